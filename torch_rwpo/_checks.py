@@ -1,0 +1,82 @@
+"""Validation helpers for the public boundary: every error names the argument."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+
+
+def as_tensor(value, name: str, *, dtype: torch.dtype, device) -> torch.Tensor:
+    """``value`` as a floating tensor of ``dtype`` on ``device``, or a TypeError naming it."""
+    if isinstance(value, torch.Tensor):
+        if value.dtype.is_complex or value.dtype == torch.bool:
+            raise TypeError(f"{name} must be a real floating tensor, got dtype {value.dtype}")
+        return value.to(dtype=dtype, device=device)
+    try:
+        return torch.as_tensor(value, dtype=dtype, device=device)
+    except (TypeError, ValueError, RuntimeError) as err:
+        raise TypeError(f"{name} must be a tensor or array-like of numbers, got "
+                        f"{type(value).__name__}") from err
+
+
+def check_finite(x: torch.Tensor, name: str) -> None:
+    """ValueError if ``x`` holds NaN or Inf, saying how many and where the first is."""
+    bad = ~torch.isfinite(x)
+    if bool(bad.any()):
+        first = tuple(int(i) for i in bad.nonzero()[0])
+        raise ValueError(f"{name} must be finite, but {int(bad.sum())} entries are NaN/Inf "
+                         f"(first at index {first})")
+
+
+def check_last_dims(x: torch.Tensor, name: str, expected: Sequence[int], layout: str) -> None:
+    """ValueError unless ``x.shape[-len(expected):] == expected``."""
+    n = len(expected)
+    if x.ndim < n or tuple(x.shape[x.ndim - n:]) != tuple(expected):
+        raise ValueError(f"{name} must have shape {layout} = (..., "
+                         f"{', '.join(map(str, expected))}), got {tuple(x.shape)}")
+
+
+def check_int(value, name: str, *, minimum: int) -> int:
+    """``value`` as an int >= ``minimum``, or a ValueError/TypeError naming it."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise TypeError(f"{name} must be an int, got {type(value).__name__} {value!r}")
+    if value < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value}")
+    return value
+
+
+def check_positive(value, name: str, *, allow_zero: bool = False) -> float:
+    """``value`` as a finite float > 0 (or >= 0), or a ValueError naming it."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as err:
+        raise TypeError(f"{name} must be a number, got {type(value).__name__}") from err
+    ok = v >= 0 if allow_zero else v > 0
+    if not ok or not math.isfinite(v):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ValueError(f"{name} must be a finite number {bound}, got {value!r}")
+    return v
+
+
+def check_phase(z: torch.Tensor, name: str = "phase") -> None:
+    """ValueError unless every phase lies in [0, 1]."""
+    check_finite(z, name)
+    if bool(((z < 0) | (z > 1)).any()):
+        raise ValueError(f"{name} must lie in [0, 1] (phases, not time indices), got "
+                         f"values from {float(z.min()):g} to {float(z.max()):g}")
+
+
+def check_psd(cov: torch.Tensor, name: str) -> None:
+    """ValueError unless ``cov`` (..., n, n) is symmetric positive semi-definite."""
+    check_finite(cov, name)
+    scale = float(cov.abs().amax()) if cov.numel() else 0.0
+    tol = 1e-6 * scale + 1e-12
+    if float((cov - cov.transpose(-1, -2)).abs().amax()) > tol:
+        raise ValueError(f"{name} must be symmetric, its largest asymmetry is "
+                         f"{float((cov - cov.transpose(-1, -2)).abs().amax()):g}")
+    lowest = float(torch.linalg.eigvalsh(cov.double()).amin())
+    if lowest < -tol:
+        raise ValueError(f"{name} must be positive semi-definite, its smallest eigenvalue is "
+                         f"{lowest:g}")

@@ -1,0 +1,135 @@
+"""Phase variable and normalised Gaussian basis functions (thesis eq. 2.1-2.3).
+
+A trajectory with D degrees of freedom is ``y[t, d] = sum_k psi_k(z_t) w[d*K + k]``:
+the weights are flattened DoF-major (indices ``[d*K, (d+1)*K)`` belong to DoF d), and
+the block basis of all DoFs is ``kron(I_D, psi)``. The kernels here never build that
+block matrix; they reshape the weights to ``(..., D, K)`` instead.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+__all__ = [
+    "phase",
+    "default_width",
+    "gaussian_basis",
+    "block_basis",
+    "weights_to_trajectory",
+]
+
+#: Overlap of neighbouring basis functions used for the default width (as in
+#: movement_primitives' ProMP, so both libraries agree on the same basis).
+DEFAULT_OVERLAP = 0.7
+
+
+def phase(n_steps: int, *, dtype: torch.dtype | None = None, device=None) -> torch.Tensor:
+    """Phase ``z_t = t / (T - 1)`` of a trajectory with ``T = n_steps`` steps.
+
+    Returns
+    -------
+    torch.Tensor
+        ``(T,)`` phases from 0 to 1.
+    """
+    if not isinstance(n_steps, int) or isinstance(n_steps, bool) or n_steps < 2:
+        raise ValueError(f"n_steps must be an int >= 2 (a trajectory needs a start and an "
+                         f"end), got {n_steps!r}")
+    return torch.linspace(0.0, 1.0, n_steps, dtype=dtype, device=device)
+
+
+def default_width(n_basis: int) -> float:
+    """Default width ``h`` (the Gaussian's variance in phase units) for ``K`` centres.
+
+    ``h = 1 / (8 K^2 ln(1 / 0.7))``: neighbouring basis functions overlap at about 0.7
+    of their peak, the choice of movement_primitives.
+    """
+    return 1.0 / (8.0 * n_basis**2 * math.log(1.0 / DEFAULT_OVERLAP))
+
+
+def _flush_tiny(values: torch.Tensor) -> torch.Tensor:
+    """Zero entries below ``sqrt(finfo.tiny)``.
+
+    The far tails of a Gaussian basis are denormal numbers in float32 and make every
+    matmul that touches them up to 40x slower on common CPUs. Entries below
+    ``sqrt(tiny)`` (1e-19 in float32, 1e-154 in float64) are far below the dtype's
+    resolution of a normalised basis (whose rows sum to 1), and products of two numbers
+    above that bound stay normal.
+    """
+    bound = math.sqrt(torch.finfo(values.dtype).tiny)
+    return torch.where(values < bound, torch.zeros((), dtype=values.dtype,
+                                                   device=values.device), values)
+
+
+def gaussian_basis(z: torch.Tensor, n_basis: int, *, width: float | None = None) -> torch.Tensor:
+    """Normalised Gaussian basis ``psi_k(z) = b_k(z) / sum_j b_j(z)`` (thesis eq. 2.1).
+
+    ``b_k(z) = exp(-(z - c_k)^2 / (2 h))`` with ``K = n_basis`` centres ``c_k`` evenly spaced
+    on [0, 1]. The normalisation is a softmax of the log-activations, so it never divides
+    0 by 0 however narrow the basis; denormal tails are flushed to zero.
+
+    Parameters
+    ----------
+    z : torch.Tensor
+        ``(..., T)`` phases in [0, 1].
+    n_basis : int
+        Number of basis functions K >= 1.
+    width : float, optional
+        ``h`` > 0; :func:`default_width` when None.
+
+    Returns
+    -------
+    torch.Tensor
+        ``(..., T, K)`` basis values; each row sums to 1.
+    """
+    if not isinstance(n_basis, int) or isinstance(n_basis, bool) or n_basis < 1:
+        raise ValueError(f"n_basis must be an int >= 1, got {n_basis!r}")
+    h = default_width(n_basis) if width is None else float(width)
+    if not h > 0 or not math.isfinite(h):
+        raise ValueError(f"width must be a finite float > 0, got {width!r}")
+    centres = torch.linspace(0.0, 1.0, n_basis, dtype=z.dtype, device=z.device)
+    logits = -((z[..., None] - centres) ** 2) / (2.0 * h)  # (..., T, K)
+    return _flush_tiny(torch.softmax(logits, dim=-1))
+
+
+def block_basis(psi: torch.Tensor, n_dofs: int) -> torch.Tensor:
+    """Block basis ``kron(I_D, psi)`` for D DoFs, rows ordered ``(t, d)``.
+
+    Parameters
+    ----------
+    psi : torch.Tensor
+        ``(..., T, K)`` basis from :func:`gaussian_basis`.
+    n_dofs : int
+        D.
+
+    Returns
+    -------
+    torch.Tensor
+        ``(..., T, D, D*K)``: ``Phi[..., t, d, e*K + k] = psi[t, k] * (d == e)``, so that
+        ``Phi @ w`` is the ``(T, D)`` trajectory of the DoF-major weights ``w``.
+    """
+    eye = torch.eye(n_dofs, dtype=psi.dtype, device=psi.device)
+    # (..., T, 1, 1, K) * (D, D, 1) -> (..., T, D, D, K)
+    phi = psi[..., :, None, None, :] * eye[:, :, None]
+    return phi.reshape(*psi.shape[:-1], n_dofs, n_dofs * psi.shape[-1])
+
+
+def weights_to_trajectory(w: torch.Tensor, psi: torch.Tensor) -> torch.Tensor:
+    """Trajectories of DoF-major weight vectors.
+
+    Parameters
+    ----------
+    w : torch.Tensor
+        ``(..., D*K)`` weights.
+    psi : torch.Tensor
+        ``(T, K)`` basis.
+
+    Returns
+    -------
+    torch.Tensor
+        ``(..., T, D)`` with ``y[..., t, d] = sum_k psi[t, k] w[..., d*K + k]``.
+    """
+    n_basis = psi.shape[-1]
+    wk = w.unflatten(-1, (w.shape[-1] // n_basis, n_basis))  # (..., D, K)
+    return torch.matmul(wk, psi.transpose(-1, -2)).transpose(-1, -2)  # (..., T, D)

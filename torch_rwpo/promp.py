@@ -1,0 +1,368 @@
+"""Probabilistic Movement Primitives (thesis 2.1, Algorithm 1)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+from torch_rwpo._checks import (
+    as_tensor,
+    check_finite,
+    check_int,
+    check_last_dims,
+    check_phase,
+    check_positive,
+    check_psd,
+)
+from torch_rwpo.basis import block_basis, gaussian_basis, phase, weights_to_trajectory
+
+__all__ = ["ProMP", "cov_sqrt"]
+
+
+def cov_sqrt(cov: torch.Tensor) -> torch.Tensor:
+    """A matrix ``L`` with ``L @ L.mT == cov`` for PSD ``cov`` ``(..., N, N)``.
+
+    Cholesky in float64; where a matrix is only semi-definite (a conditioned or a
+    rank-deficient covariance), the symmetric square root of its eigen-decomposition with
+    negative round-off eigenvalues clipped to 0. Returned in ``cov``'s dtype.
+    """
+    c64 = cov.double()
+    chol, info = torch.linalg.cholesky_ex(c64)
+    if bool((info != 0).any()):
+        vals, vecs = torch.linalg.eigh(c64)
+        sym = vecs * vals.clamp_min(0).sqrt()[..., None, :]
+        chol = torch.where((info != 0)[..., None, None], sym, chol)
+    return chol.to(cov.dtype)
+
+
+class ProMP(nn.Module):
+    """A Gaussian distribution ``N(mean, cov)`` over the weights of a D-DoF trajectory.
+
+    A trajectory is ``y[t, d] = sum_k psi_k(z_t) w[d*K + k]`` with the normalised Gaussian
+    basis ``psi`` of :func:`torch_rwpo.basis.gaussian_basis` on the phase ``z``; the
+    ``N = D*K`` weights are DoF-major.
+
+    Parameters
+    ----------
+    n_dofs : int
+        D, degrees of freedom of the trajectory.
+    n_basis : int
+        K, basis functions per DoF.
+    width : float, optional
+        Basis width ``h`` (variance in phase units); :func:`~torch_rwpo.basis.default_width`.
+    ridge : float
+        ``lambda`` of the per-demonstration ridge regression (thesis: 1e-11).
+    cov_floor : float
+        Added to the diagonal of the fitted covariance, so that a covariance estimated from
+        fewer demonstrations than weights stays positive definite (default 1e-8, in squared
+        trajectory units).
+    batch_shape : tuple of int
+        Batch shape of the distribution (e.g. ``(B,)`` tasks optimised at once).
+    dtype, device
+        Of the buffers; ``torch.get_default_dtype()`` and CPU by default.
+
+    Attributes
+    ----------
+    mean : torch.Tensor
+        ``(*batch, N)`` buffer, zeros until :meth:`fit`.
+    cov : torch.Tensor
+        ``(*batch, N, N)`` buffer, identity until :meth:`fit`.
+
+    Examples
+    --------
+    >>> import torch
+    >>> from torch_rwpo import ProMP
+    >>> t = torch.linspace(0, 1, 50)[:, None]
+    >>> demos = [torch.cat([t, t**2], -1) + 0.01 * i for i in range(5)]
+    >>> promp = ProMP(n_dofs=2, n_basis=8).fit(demos)
+    >>> promp.mean_trajectory(50).shape
+    torch.Size([50, 2])
+    """
+
+    mean: torch.Tensor
+    cov: torch.Tensor
+
+    def __init__(self, n_dofs: int, n_basis: int, *, width: float | None = None,
+                 ridge: float = 1e-11, cov_floor: float = 1e-8,
+                 batch_shape: Sequence[int] = (), dtype: torch.dtype | None = None,
+                 device=None):
+        super().__init__()
+        self.n_dofs = check_int(n_dofs, "n_dofs", minimum=1)
+        self.n_basis = check_int(n_basis, "n_basis", minimum=1)
+        self.width = None if width is None else check_positive(width, "width")
+        self.ridge = check_positive(ridge, "ridge", allow_zero=True)
+        self.cov_floor = check_positive(cov_floor, "cov_floor", allow_zero=True)
+        batch_shape = tuple(batch_shape)
+        dtype = dtype or torch.get_default_dtype()
+        n = self.n_weights
+        self.register_buffer("mean", torch.zeros(*batch_shape, n, dtype=dtype, device=device))
+        self.register_buffer("cov", torch.eye(n, dtype=dtype, device=device)
+                             .expand(*batch_shape, n, n).clone())
+
+    # ------------------------------------------------------------------ structure
+    @property
+    def n_weights(self) -> int:
+        """N = D*K."""
+        return self.n_dofs * self.n_basis
+
+    @property
+    def batch_shape(self) -> torch.Size:
+        return self.mean.shape[:-1]
+
+    @property
+    def dtype(self) -> torch.dtype:
+        return self.mean.dtype
+
+    @property
+    def device(self) -> torch.device:
+        return self.mean.device
+
+    def extra_repr(self) -> str:
+        return (f"n_dofs={self.n_dofs}, n_basis={self.n_basis}, width={self.width}, "
+                f"batch_shape={tuple(self.batch_shape)}")
+
+    def basis(self, n_steps: int) -> torch.Tensor:
+        """``(T, K)`` basis on the phase grid of ``T = n_steps`` steps."""
+        z = phase(n_steps, dtype=self.dtype, device=self.device)
+        return gaussian_basis(z, self.n_basis, width=self.width)
+
+    def basis_at(self, z) -> torch.Tensor:
+        """``(M, K)`` basis at the phases ``z`` ``(M,)`` (checked to lie in [0, 1])."""
+        z = as_tensor(z, "phase", dtype=self.dtype, device=self.device).reshape(-1)
+        check_phase(z)
+        return gaussian_basis(z, self.n_basis, width=self.width)
+
+    def with_distribution(self, mean: torch.Tensor, cov: torch.Tensor) -> ProMP:
+        """A ProMP with this one's basis and the weight distribution ``N(mean, cov)``.
+
+        Parameters
+        ----------
+        mean : torch.Tensor
+            ``(*batch, N)``.
+        cov : torch.Tensor
+            ``(*batch, N, N)``, symmetric positive semi-definite.
+        """
+        mean = as_tensor(mean, "mean", dtype=self.dtype, device=self.device)
+        cov = as_tensor(cov, "cov", dtype=self.dtype, device=self.device)
+        n = self.n_weights
+        check_last_dims(mean, "mean", (n,), "(*batch, N)")
+        check_last_dims(cov, "cov", (n, n), "(*batch, N, N)")
+        if mean.shape[:-1] != cov.shape[:-2]:
+            raise ValueError(f"mean (*batch, N) and cov (*batch, N, N) must share the batch "
+                             f"shape, got {tuple(mean.shape)} and {tuple(cov.shape)}")
+        check_finite(mean, "mean")
+        check_finite(cov, "cov")
+        out = ProMP(self.n_dofs, self.n_basis, width=self.width, ridge=self.ridge,
+                    cov_floor=self.cov_floor, batch_shape=mean.shape[:-1], dtype=self.dtype,
+                    device=self.device)
+        out.mean = mean.clone()
+        out.cov = cov.clone()
+        return out
+
+    def expand(self, *batch_shape: int) -> ProMP:
+        """This distribution repeated over a new leading ``batch_shape`` (e.g. B tasks)."""
+        shape = (*batch_shape, *self.batch_shape)
+        n = self.n_weights
+        return self.with_distribution(self.mean.expand(*shape, n), self.cov.expand(*shape, n, n))
+
+    # ------------------------------------------------------------------ learning
+    def _demo_list(self, demos) -> list[torch.Tensor]:
+        if isinstance(demos, torch.Tensor) and demos.ndim == 3:
+            items = list(demos.unbind(0))
+        elif isinstance(demos, torch.Tensor) or not isinstance(demos, Sequence):
+            shape = tuple(demos.shape) if hasattr(demos, "shape") else type(demos).__name__
+            raise TypeError(f"demos must be a list of (T_i, D) tensors or an (n, T, D) "
+                            f"tensor, got {shape}")
+        else:
+            items = list(demos)
+        out = []
+        for i, demo in enumerate(items):
+            name = f"demos[{i}]"
+            y = as_tensor(demo, name, dtype=torch.float64, device=self.device)
+            if y.ndim != 2 or y.shape[1] != self.n_dofs:
+                raise ValueError(f"{name} must have shape (T_i, D) = (T_i, {self.n_dofs}), got "
+                                 f"{tuple(y.shape)}")
+            if y.shape[0] < 2:
+                raise ValueError(f"{name} must have at least T_i = 2 time steps, got "
+                                 f"{y.shape[0]}")
+            check_finite(y, name)
+            out.append(y)
+        return out
+
+    def demo_weights(self, demos) -> torch.Tensor:
+        """Ridge-regression weights of each demonstration on its own phase grid.
+
+        ``w_i = (Psi_i^T Psi_i + lambda I)^-1 Psi_i^T y_i`` per DoF (Algorithm 1), solved in
+        float64.
+
+        Parameters
+        ----------
+        demos : list of torch.Tensor or torch.Tensor
+            ``(T_i, D)`` demonstrations of any lengths ``T_i >= 2``, or ``(n, T, D)``.
+
+        Returns
+        -------
+        torch.Tensor
+            ``(n, N)`` weights, DoF-major, in the module's dtype.
+        """
+        ys = self._demo_list(demos)
+        eye = torch.eye(self.n_basis, dtype=torch.float64, device=self.device)
+        weights = torch.empty(len(ys), self.n_weights, dtype=torch.float64, device=self.device)
+        by_length: dict[int, list[int]] = {}
+        for i, y in enumerate(ys):
+            by_length.setdefault(y.shape[0], []).append(i)
+        for n_steps, idx in by_length.items():  # one batched solve per distinct length
+            z = phase(n_steps, dtype=torch.float64, device=self.device)
+            psi = gaussian_basis(z, self.n_basis, width=self.width)  # (T, K)
+            gram = psi.T @ psi + self.ridge * eye
+            y = torch.stack([ys[i] for i in idx])  # (n_T, T, D)
+            w = torch.linalg.solve(gram, psi.T @ y)  # (n_T, K, D)
+            weights[idx] = w.transpose(-1, -2).reshape(len(idx), -1)
+        return weights.to(self.dtype)
+
+    def fit(self, demos) -> ProMP:
+        """Fit mean and covariance of the weights to demonstrations (Algorithm 1).
+
+        The covariance is the unbiased sample covariance ``1/(n-1) sum (w_i - mu)(w_i - mu)^T``
+        plus ``cov_floor * I``. A batched ProMP gets the same fit in every batch entry.
+
+        Parameters
+        ----------
+        demos : list of torch.Tensor or torch.Tensor
+            At least 2 demonstrations ``(T_i, D)`` of any lengths, or ``(n, T, D)``.
+
+        Returns
+        -------
+        ProMP
+            ``self``.
+        """
+        w = self.demo_weights(demos).double()
+        n = w.shape[0]
+        if n < 2:
+            raise ValueError(
+                f"fit needs at least 2 demonstrations: the unbiased covariance "
+                f"1/(n-1) sum (w_i - mean)(w_i - mean)^T is undefined for n = {n}. For one "
+                f"demonstration, use promp.with_distribution(promp.demo_weights(demos)[0], "
+                f"cov) with a covariance of your choice.")
+        mean = w.mean(0)
+        centred = w - mean
+        cov = centred.T @ centred / (n - 1)
+        cov = cov + self.cov_floor * torch.eye(self.n_weights, dtype=cov.dtype, device=cov.device)
+        shape = self.batch_shape
+        self.mean = mean.to(self.dtype).expand(*shape, -1).clone()
+        self.cov = cov.to(self.dtype).expand(*shape, -1, -1).clone()
+        return self
+
+    # ------------------------------------------------------------------ trajectories
+    def trajectory(self, w: torch.Tensor, n_steps: int) -> torch.Tensor:
+        """Trajectories of weight vectors: ``(..., N) -> (..., T, D)``."""
+        check_last_dims(w, "w", (self.n_weights,), "(..., N)")
+        return weights_to_trajectory(w, self.basis(n_steps).to(w.dtype))
+
+    def sample_weights(self, n_samples: int, *,
+                       generator: torch.Generator | None = None) -> torch.Tensor:
+        """``(S, *batch, N)`` weight vectors drawn from ``N(mean, cov)``."""
+        check_int(n_samples, "n_samples", minimum=1)
+        eps = torch.randn(n_samples, *self.mean.shape, dtype=self.dtype, device=self.device,
+                          generator=generator)
+        chol = cov_sqrt(self.cov)
+        # (S, *batch, N) x (*batch, N, N) -> (S, *batch, N): eps @ L^T
+        return self.mean + torch.einsum("...j,...ij->...i", eps, chol)
+
+    def sample(self, n_samples: int, n_steps: int, *,
+               generator: torch.Generator | None = None) -> torch.Tensor:
+        """``(S, *batch, T, D)`` trajectories of weights drawn from the distribution."""
+        return self.trajectory(self.sample_weights(n_samples, generator=generator), n_steps)
+
+    def mean_trajectory(self, n_steps: int) -> torch.Tensor:
+        """``(*batch, T, D)`` trajectory of the mean weights."""
+        return self.trajectory(self.mean, n_steps)
+
+    def cov_trajectory(self, n_steps: int) -> torch.Tensor:
+        """``(*batch, T, D, D)`` covariance between the DoFs at each time step."""
+        psi = self.basis(n_steps)
+        blocks = self.cov.unflatten(-1, (self.n_dofs, self.n_basis)).unflatten(
+            -3, (self.n_dofs, self.n_basis))  # (*batch, D, K, D, K)
+        # psi (T, K), blocks (*batch, D, K, E, L) -> (*batch, T, D, E)
+        return torch.einsum("tk,...dkel,tl->...tde", psi, blocks, psi)
+
+    def std_trajectory(self, n_steps: int) -> torch.Tensor:
+        """``(*batch, T, D)`` standard deviation of each DoF at each time step."""
+        var = torch.diagonal(self.cov_trajectory(n_steps), dim1=-2, dim2=-1)
+        return var.clamp_min(0).sqrt()
+
+    def log_prob(self, y: torch.Tensor, *, noise: float = 1e-6) -> torch.Tensor:
+        """Log density of trajectories ``(..., T, D) -> (...)``.
+
+        Under the ProMP's trajectory distribution ``N(Phi mean, Phi cov Phi^T + noise I)``
+        on the phase grid of the trajectory's T steps; ``noise`` is the variance of the
+        i.i.d. observation noise (thesis eq. 2.2), needed because ``Phi cov Phi^T`` has rank
+        at most N.
+        """
+        noise = check_positive(noise, "noise")
+        y = as_tensor(y, "y", dtype=self.dtype, device=self.device)
+        if y.ndim < 2 or y.shape[-1] != self.n_dofs or y.shape[-2] < 2:
+            raise ValueError(f"y must have shape (..., T, D) = (..., T >= 2, {self.n_dofs}), got "
+                             f"{tuple(y.shape)}")
+        n_steps = y.shape[-2]
+        phi = block_basis(self.basis(n_steps), self.n_dofs).flatten(0, 1)  # (T*D, N)
+        loc = self.mean @ phi.T  # (*batch, T*D)
+        cov = phi @ self.cov @ phi.T
+        cov = cov + noise * torch.eye(cov.shape[-1], dtype=self.dtype, device=self.device)
+        dist = torch.distributions.MultivariateNormal(loc, covariance_matrix=cov)
+        return dist.log_prob(y.flatten(-2))
+
+    # ------------------------------------------------------------------ conditioning
+    def condition(self, phase, y: torch.Tensor, cov: torch.Tensor | None = None) -> ProMP:
+        """Condition on passing through joint-space via points (Gaussian conditioning).
+
+        With the observation matrix ``H`` (the block basis at the via point phases) and
+        ``S = H cov H^T + R``: ``mean' = mean + cov H^T S^-1 (y - H mean)`` and
+        ``cov' = cov - cov H^T S^-1 H cov``. The trajectory variance at a via point becomes
+        ``V - V (V + R)^-1 V`` (V its prior variance there): 0 for an exact via point.
+
+        Parameters
+        ----------
+        phase : float or sequence of float or torch.Tensor
+            ``(M,)`` via point phases in [0, 1].
+        y : torch.Tensor
+            ``(*batch, M, D)`` via points (``(D,)`` for one).
+        cov : torch.Tensor, optional
+            Observation covariance, ``(D, D)`` shared or ``(M, D, D)`` per via point,
+            positive semi-definite. None: exact via points.
+
+        Returns
+        -------
+        ProMP
+            A new conditioned ProMP; this one is unchanged.
+        """
+        psi = self.basis_at(phase)  # (M, K)
+        m, d = psi.shape[0], self.n_dofs
+        y = as_tensor(y, "y", dtype=self.dtype, device=self.device)
+        if y.ndim == 1:
+            y = y[None]
+        check_last_dims(y, "y", (m, d), "(*batch, M, D)")
+        check_finite(y, "y")
+        if cov is None:
+            obs = torch.zeros(m, d, d, dtype=self.dtype, device=self.device)
+        else:
+            obs = as_tensor(cov, "cov", dtype=self.dtype, device=self.device)
+            if obs.shape == (d, d):
+                obs = obs.expand(m, d, d)
+            if obs.shape != (m, d, d):
+                raise ValueError(f"cov must have shape (D, D) = ({d}, {d}) or (M, D, D) = "
+                                 f"({m}, {d}, {d}), got {tuple(obs.shape)}")
+            check_psd(obs, "cov")
+        h = block_basis(psi, d).flatten(0, 1)  # (M*D, N)
+        r = torch.block_diag(*obs.unbind(0))  # (M*D, M*D)
+        a = h @ self.cov  # (*batch, M*D, N)
+        s = a @ h.T + r
+        gain_t = torch.linalg.solve(s, a)  # S^-1 H cov: (*batch, M*D, N)
+        innovation = y.flatten(-2) - self.mean @ h.T  # (*batch, M*D)
+        mean = self.mean + (innovation[..., None, :] @ gain_t)[..., 0, :]
+        cov_new = self.cov - a.transpose(-1, -2) @ gain_t
+        cov_new = 0.5 * (cov_new + cov_new.transpose(-1, -2))
+        cov_new = cov_new.expand(*mean.shape, mean.shape[-1])
+        return self.with_distribution(mean, cov_new)
