@@ -128,8 +128,12 @@ def weights_to_trajectory(w: torch.Tensor, psi: torch.Tensor) -> torch.Tensor:
     Returns
     -------
     torch.Tensor
-        ``(..., T, D)`` with ``y[..., t, d] = sum_k psi[t, k] w[..., d*K + k]``.
+        ``(..., T, D)`` with ``y[..., t, d] = sum_k psi[t, k] w[..., d*K + k]``, a view of a
+        contiguous ``(..., D, T)`` tensor (``.transpose(-1, -2)`` gives it back for free).
     """
     n_basis = psi.shape[-1]
-    wk = w.unflatten(-1, (w.shape[-1] // n_basis, n_basis))  # (..., D, K)
-    return torch.matmul(wk, psi.transpose(-1, -2)).transpose(-1, -2)  # (..., T, D)
+    n_dofs = w.shape[-1] // n_basis
+    # one (M*D, K) @ (K, T) product, whose (..., D, T) result is the joint-major layout that
+    # reductions over D and compiled kernels prefer; returned as its (..., T, D) view
+    joint_major = (w.reshape(-1, n_basis) @ psi.T).reshape(*w.shape[:-1], n_dofs, -1)
+    return joint_major.transpose(-1, -2)

@@ -1,0 +1,163 @@
+"""Objectives of RWPO: via points, and length and jerk penalties (thesis eq. 2.6, 4.1).
+
+The objective protocol
+----------------------
+An objective is any callable ``objective(traj) -> cost`` that maps trajectories
+``(..., T, D)`` to one finite cost per trajectory ``(...)``, lower is better: e.g. a
+distance to a via point, or an obstacle clearance penalty. Give it a ``name`` attribute to
+have it named in histories and error messages. :class:`ViaPoint` is the built-in one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import torch
+
+from torch_rwpo._checks import as_tensor, check_finite, check_phase, check_positive
+
+__all__ = ["ViaPoint", "Penalties", "trajectory_length", "trajectory_jerk", "at_phase"]
+
+TrajectoryMap = Callable[[torch.Tensor], torch.Tensor]
+
+
+def at_phase(traj: torch.Tensor, z: float) -> torch.Tensor:
+    """Linear interpolation of trajectories at phase ``z``: ``(..., T, D) -> (..., D)``."""
+    n_steps = traj.shape[-2]
+    s = z * (n_steps - 1)
+    i = min(int(s), n_steps - 2)
+    frac = s - i
+    return (1.0 - frac) * traj[..., i, :] + frac * traj[..., i + 1, :]
+
+
+class ViaPoint:
+    """Distance of each trajectory to a via point ``target``.
+
+    With a ``phase``, the distance is measured at that phase (linear interpolation between
+    the two nearest steps); without, it is the minimum distance over the whole trajectory
+    (thesis eq. 2.6). ``map`` turns the trajectory into the target's space first, e.g.
+    ``Kinematics.position`` for a 3D via point of a joint-space trajectory. With a phase, only
+    the interpolated configuration is mapped.
+
+    Parameters
+    ----------
+    target : torch.Tensor
+        ``(*batch, P)`` via point (one per batched task, or ``(P,)`` shared).
+    phase : float, optional
+        Phase in [0, 1] at which the trajectory should pass through the target.
+    map : callable, optional
+        ``(..., T, D) -> (..., T, P)``; identity by default.
+    name : str, optional
+        Shown in histories and errors.
+
+    Examples
+    --------
+    >>> import torch
+    >>> vp = ViaPoint(torch.tensor([1.0, 0.0]), phase=1.0)
+    >>> traj = torch.stack([torch.linspace(0, 1, 5), torch.zeros(5)], -1)  # (T=5, D=2)
+    >>> float(vp(traj))
+    0.0
+    """
+
+    def __init__(self, target, *, phase: float | None = None, map: TrajectoryMap | None = None,
+                 name: str | None = None):
+        if not isinstance(target, torch.Tensor):
+            target = as_tensor(target, "target", dtype=torch.get_default_dtype(), device=None)
+        if target.ndim < 1 or not target.is_floating_point():
+            raise ValueError(f"target must be a floating tensor of shape (*batch, P), got "
+                             f"{target!r}")
+        check_finite(target, "target")
+        self.target = target
+        if phase is not None:
+            phase = float(phase)
+            check_phase(torch.tensor(phase))
+        self.phase = phase
+        self.map = map
+        if name is None:
+            name = (f"via point {[round(v, 3) for v in target.tolist()]}" if target.ndim == 1
+                    else f"via point (batch {tuple(target.shape[:-1])})")
+        self.name = name
+
+    def __repr__(self) -> str:
+        return f"ViaPoint(name={self.name!r}, phase={self.phase})"
+
+    def mapped(self, traj: torch.Tensor) -> torch.Tensor:
+        """The trajectory in the target's space: ``(..., T, P)``, or ``(..., P)`` at the phase."""
+        x = traj if self.phase is None else at_phase(traj, self.phase)
+        return x if self.map is None else self.map(x)
+
+    def distance(self, mapped: torch.Tensor) -> torch.Tensor:
+        """Distances ``(...)`` of trajectories already passed through :meth:`mapped`."""
+        p = self.target.shape[-1]
+        if mapped.shape[-1] != p:
+            raise ValueError(f"{self.name}: target has P = {p} coordinates but the trajectory "
+                             f"map gives {mapped.shape[-1]} (map output {tuple(mapped.shape)});"
+                             f" give a target in the map's output space")
+        target = self.target.to(dtype=mapped.dtype, device=mapped.device)
+        if self.phase is not None:
+            return _squared_norm(mapped - target).sqrt()
+        # the minimum of the squared distances, then one square root per trajectory
+        return _squared_norm(mapped - target[..., None, :]).amin(-1).sqrt()
+
+    def __call__(self, traj: torch.Tensor) -> torch.Tensor:
+        """Distances ``(...)`` of trajectories ``(..., T, D)``."""
+        return self.distance(self.mapped(traj))
+
+
+def _squared_norm(x: torch.Tensor) -> torch.Tensor:
+    """``(..., P) -> (...)``; faster than ``vector_norm`` for the few coordinates here."""
+    return (x * x).sum(-1)
+
+
+def trajectory_length(traj: torch.Tensor) -> torch.Tensor:
+    """Path length ``sum_t |y_{t+1} - y_t|`` of trajectories ``(..., T, D) -> (...)``."""
+    return torch.linalg.vector_norm(torch.diff(traj, dim=-2), dim=-1).sum(-1)
+
+
+def trajectory_jerk(traj: torch.Tensor) -> torch.Tensor:
+    """Jerkiness ``sum_t |third finite difference of y at t|``: ``(..., T, D) -> (...)``.
+
+    In trajectory units per step^3 (no division by a time step), so it does not depend on
+    a trajectory's duration; 0 for trajectories with fewer than 4 steps.
+    """
+    if traj.shape[-2] < 4:
+        return traj.new_zeros(traj.shape[:-2])
+    return torch.linalg.vector_norm(torch.diff(traj, n=3, dim=-2), dim=-1).sum(-1)
+
+
+@dataclass(frozen=True)
+class Penalties:
+    """Length and jerk penalties ``beta_1 length + beta_2 jerkiness`` (thesis eq. 4.1).
+
+    Added to the cost of every objective. The thesis used beta_1 = 0.1, beta_2 = 1000 for its
+    3D tasks and beta_1 = 0.15, beta_2 = 100 for the 7-DoF robot.
+
+    Parameters
+    ----------
+    length : float
+        beta_1 >= 0, weight of :func:`trajectory_length`.
+    jerk : float
+        beta_2 >= 0, weight of :func:`trajectory_jerk`.
+    map : callable, optional
+        Measure length and jerk in another space, e.g. the end effector's
+        (``Kinematics.position``); the trajectory's own space by default.
+    """
+
+    length: float = 0.0
+    jerk: float = 0.0
+    map: TrajectoryMap | None = None
+
+    def __post_init__(self):
+        check_positive(self.length, "length", allow_zero=True)
+        check_positive(self.jerk, "jerk", allow_zero=True)
+
+    def __call__(self, traj: torch.Tensor) -> torch.Tensor:
+        """Penalty ``(...)`` of trajectories ``(..., T, D)``."""
+        x = traj if self.map is None else self.map(traj)
+        cost = traj.new_zeros(traj.shape[:-2])
+        if self.length:
+            cost = cost + self.length * trajectory_length(x)
+        if self.jerk:
+            cost = cost + self.jerk * trajectory_jerk(x)
+        return cost

@@ -1,0 +1,215 @@
+"""Relevance coefficients ``f_o in [0, 1]^N`` of each weight for each objective.
+
+Every estimator gets ``evaluate``: a function from weight vectors ``(R, *batch, N)`` to the
+objectives' distances ``(O, R, *batch)``, and returns relevances ``(O, *batch, N)``.
+
+- :func:`pcc_relevance`: |Pearson correlation| between weights sampled with a tiny
+  isotropic variance and each objective (thesis 3.1), rescaled by :func:`rescale_relevance`.
+- :class:`SigmoidRelevance`: explicit relevance functions, clipped weighted sums of
+  sigmoids over the weight index, learned by RWR (Ewerton et al. 2018, thesis 2.2.1).
+- :func:`uniform_relevance`: all ones, i.e. plain RWR.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import torch
+
+from torch_rwpo._checks import check_int, check_positive
+from torch_rwpo.rwr import reward_weights, weighted_moments
+
+__all__ = [
+    "pcc_relevance",
+    "rescale_relevance",
+    "RESCALE_MODES",
+    "SigmoidRelevance",
+    "sigmoid_features",
+    "uniform_relevance",
+]
+
+Evaluate = Callable[[torch.Tensor], torch.Tensor]
+
+#: Rescaling modes of PCC relevances (thesis 3.1.2).
+RESCALE_MODES = ("none", "max", "threshold")
+
+
+def pcc_relevance(mean: torch.Tensor, evaluate: Evaluate, *, samples: int = 1000,
+                  variance: float = 1e-7, chunk: int = 4096,
+                  generator: torch.Generator | None = None) -> torch.Tensor:
+    """Relevances as the absolute Pearson correlation of weights and distances (thesis 3.1).
+
+    Weights ``w = mean + sqrt(variance) eps`` with ``eps ~ N(0, I)``; for each objective o
+    and weight n, ``f_o(n) = |corr(w_n, d_o(w))|`` over the samples, all weights and
+    objectives in one vectorised pass. The correlation uses ``eps`` itself (exact, where
+    ``w - mean`` would lose digits in float32) and float64 moments; an objective whose
+    distance does not vary gets relevance 0, never NaN. The samples are evaluated in chunks
+    of ``chunk``, which keeps large evaluations in cache.
+
+    Parameters
+    ----------
+    mean : torch.Tensor
+        ``(*batch, N)`` mean weights.
+    evaluate : callable
+        ``(R, *batch, N) -> (O, R, *batch)`` distances.
+    samples : int
+        R >= 3.
+    variance : float
+        Isotropic variance of the perturbation (thesis: 1e-7).
+
+    Returns
+    -------
+    torch.Tensor
+        ``(O, *batch, N)`` relevances in [0, 1].
+    """
+    check_int(samples, "relevance_samples", minimum=3)
+    check_positive(variance, "relevance_variance")
+    check_int(chunk, "chunk", minimum=1)
+    eps = torch.randn(samples, *mean.shape, dtype=mean.dtype, device=mean.device,
+                      generator=generator)
+    scale = math.sqrt(variance)
+    dist = torch.cat([evaluate(mean + scale * e) for e in eps.split(chunk)], dim=1)
+    d = dist.double()
+    d = d - d.mean(1, keepdim=True)  # (O, R, *batch)
+    e = eps.double()
+    e = e - e.mean(0)  # (R, *batch, N)
+    # covariance of each objective with each weight: (O, R, *batch) x (R, *batch, N)
+    cov = torch.einsum("or...,r...n->o...n", d, e) / samples
+    denom = d.pow(2).mean(1).sqrt()[..., None] * e.pow(2).mean(0).sqrt()  # (O, *batch, N)
+    corr = torch.where(denom > 0, cov / denom.clamp_min(torch.finfo(torch.float64).tiny),
+                       torch.zeros((), dtype=torch.float64, device=cov.device))
+    return corr.abs().clamp(0.0, 1.0).to(mean.dtype)
+
+
+def rescale_relevance(relevance: torch.Tensor, mode: str = "threshold", *,
+                      scale: float | None = None) -> torch.Tensor:
+    """Rescale PCC relevances ``(O, *batch, N)`` (thesis 3.1.2).
+
+    ``"none"`` keeps them; ``"max"`` divides each objective's relevances by their maximum
+    over the weights; ``"threshold"`` multiplies by ``s`` and clips at 1, with
+    ``s = 2 * n_objectives`` by default (the thesis' ``s = 2 n_viapoints``: relevances of
+    ``1/s`` and above become 1).
+    """
+    if mode not in RESCALE_MODES:
+        raise ValueError(f"rescale must be one of {RESCALE_MODES}, got {mode!r}")
+    if mode == "none":
+        return relevance
+    if mode == "max":
+        peak = relevance.amax(-1, keepdim=True)
+        return relevance / peak.clamp_min(torch.finfo(relevance.dtype).tiny)
+    s = 2.0 * relevance.shape[0] if scale is None else check_positive(scale, "scale")
+    return (relevance * s).clamp(max=1.0)
+
+
+def uniform_relevance(n_objectives: int, mean: torch.Tensor) -> torch.Tensor:
+    """All-ones relevances ``(O, *batch, N)``: plain RWR, the baseline."""
+    return torch.ones(n_objectives, *mean.shape, dtype=mean.dtype, device=mean.device)
+
+
+def sigmoid_features(n_basis: int, n_features: int, steepness: float, *,
+                     dtype: torch.dtype, device=None) -> torch.Tensor:
+    """``(J, K)`` sigmoid features ``1 / (1 + exp(-k (n - c_j)))`` over the weight index n.
+
+    The J centres ``c_j`` are evenly spaced on ``[-0.5, K - 0.5]``, so that ``+1`` on one
+    feature and ``-1`` on a later one make a bump over the indices between them.
+    """
+    n = torch.arange(n_basis, dtype=dtype, device=device)
+    centres = torch.linspace(-0.5, n_basis - 0.5, n_features, dtype=dtype, device=device)
+    return torch.sigmoid(steepness * (n - centres[:, None]))
+
+
+@dataclass(frozen=True)
+class SigmoidRelevance:
+    """Explicit relevance functions learned by RWR (Ewerton et al. 2018, thesis 2.2.1).
+
+    Each objective o has a relevance function ``f_rho(n) = clip(sum_j rho_j sigmoid_j(n), 0,
+    1)`` over the weight index n in [0, K), shared by every DoF. A Gaussian over ``rho``
+    (mean 0, variance 1 at first) is improved for ``iterations`` RWR steps: each of
+    ``samples`` draws of rho scales the ProMP's variances (eq. 2.4), ``inner_samples`` weight
+    vectors are drawn with them, and rho's reward is
+    ``exp(beta (sigma_o - 1/(O-1) sum_{i != o} sigma_i))`` with ``sigma_i`` the standard
+    deviation of the distances to objective i (eq. 2.5 with the thesis' normalisation;
+    ``normalise=False`` gives the original sum).
+
+    Parameters
+    ----------
+    iterations, samples, inner_samples : int
+        RWR iterations, rho samples per iteration, weight samples per rho (thesis: 20 x 40).
+    beta : float
+        beta_relevance (thesis: 200).
+    steepness : float
+        k of the sigmoids, in weight-index units (thesis: 1).
+    n_features : int, optional
+        J; ``K + 1`` by default.
+    normalise : bool
+        Divide the sum over the other objectives by ``O - 1`` (default, thesis 3.1).
+    """
+
+    iterations: int = 20
+    samples: int = 40
+    inner_samples: int = 40
+    beta: float = 200.0
+    steepness: float = 1.0
+    n_features: int | None = None
+    normalise: bool = True
+
+    def __post_init__(self):
+        check_int(self.iterations, "iterations", minimum=1)
+        check_int(self.samples, "samples", minimum=2)
+        check_int(self.inner_samples, "inner_samples", minimum=2)
+        check_positive(self.beta, "beta")
+        check_positive(self.steepness, "steepness")
+        if self.n_features is not None:
+            check_int(self.n_features, "n_features", minimum=1)
+
+    def __call__(self, mean: torch.Tensor, var: torch.Tensor, evaluate: Evaluate, *,
+                 n_objectives: int, n_basis: int,
+                 generator: torch.Generator | None = None) -> torch.Tensor:
+        """Learn the relevance functions around ``N(mean, diag(var))``.
+
+        Parameters
+        ----------
+        mean, var : torch.Tensor
+            ``(*batch, N)`` weight distribution, ``N = D*K``.
+        evaluate : callable
+            ``(R, *batch, N) -> (O, R, *batch)`` distances.
+
+        Returns
+        -------
+        torch.Tensor
+            ``(O, *batch, N)`` relevances in [0, 1].
+        """
+        o, batch, n = n_objectives, mean.shape[:-1], mean.shape[-1]
+        n_dofs = n // n_basis
+        features = sigmoid_features(n_basis, self.n_features or n_basis + 1, self.steepness,
+                                    dtype=mean.dtype, device=mean.device)  # (J, K)
+        rho_mean = mean.new_zeros(o, *batch, features.shape[0])
+        rho_var = torch.ones_like(rho_mean)
+        m, inner = self.samples, self.inner_samples
+        for _ in range(self.iterations):
+            rho = rho_mean + rho_var.sqrt() * torch.randn(
+                m, *rho_mean.shape, dtype=mean.dtype, device=mean.device, generator=generator)
+            f = self.tile(rho @ features, n_dofs)  # (M, O, *batch, N)
+            eps = torch.randn(inner, *f.shape, dtype=mean.dtype, device=mean.device,
+                              generator=generator)
+            w = mean + (var * f).sqrt() * eps  # (L, M, O, *batch, N)
+            dist = evaluate(w.reshape(inner * m * o, *batch, n))  # (O', L*M*O, *batch)
+            sigma = dist.reshape(o, inner, m, o, *batch).std(1)  # (O', M, O, *batch)
+            sigma = sigma.movedim(0, 2)  # (M, O, O', *batch)
+            own = torch.diagonal(sigma, dim1=1, dim2=2).movedim(-1, 1)  # (M, O, *batch)
+            others = sigma.sum(2) - own
+            if self.normalise and o > 1:
+                others = others / (o - 1)
+            weights = reward_weights(-(own - others), self.beta)  # softmax over M
+            rho_mean, rho_var = weighted_moments(rho, weights)
+            rho_var = rho_var.clamp_min(1e-6)
+        return self.tile(rho_mean @ features, n_dofs)
+
+    @staticmethod
+    def tile(f: torch.Tensor, n_dofs: int) -> torch.Tensor:
+        """Per-index relevances ``(..., K)`` clipped to [0, 1] and repeated for every DoF:
+        ``(..., D*K)``, DoF-major."""
+        f = f.clamp(0.0, 1.0)
+        return f.unsqueeze(-2).expand(*f.shape[:-1], n_dofs, f.shape[-1]).flatten(-2)
