@@ -1,0 +1,187 @@
+"""RWPO: convergence, reproducibility, batched tasks, history, schedules, bad input."""
+
+import pytest
+import torch
+
+from torch_rwpo import ProMP
+from torch_rwpo.demos import synthetic_demos
+from torch_rwpo.objectives import Penalties, ViaPoint, trajectory_jerk
+from torch_rwpo.rwpo import RWPO
+
+WAYPOINTS = torch.tensor([[0.0, 0.0, 1.0], [0.5, 0.3, 1.4], [1.0, -0.2, 1.1]])
+TARGETS = torch.tensor([[0.05, -0.05, 1.02], [0.5, 0.35, 1.35], [0.95, -0.15, 1.15]])
+
+
+@pytest.fixture(scope="module")
+def promp():
+    demos = synthetic_demos(WAYPOINTS, n=10, noise=0.08,
+                            generator=torch.Generator().manual_seed(0))
+    return ProMP(3, 9).fit(demos)
+
+
+def via_points(targets=TARGETS):
+    return [ViaPoint(t) for t in targets]
+
+
+def make(promp, objectives=None, seed=1, **kw):
+    kw.setdefault("samples", 60)
+    kw.setdefault("n_steps", 50)
+    kw.setdefault("relevance_samples", 300)
+    return RWPO(promp, objectives or via_points(), generator=torch.Generator().manual_seed(seed),
+                **kw)
+
+
+def test_rwpo_reaches_via_points(promp):
+    opt = make(promp)
+    result = opt.run(30)
+    d = opt.sample_distances(result.promp, 500, generator=torch.Generator().manual_seed(9))
+    assert d.shape == (3, 500)
+    assert (d.mean(1) < 0.01).all(), d.mean(1)
+    before = opt.sample_distances(promp, 500, generator=torch.Generator().manual_seed(9))
+    assert (d.mean(1) < before.mean(1)).all()
+
+
+def test_same_seed_same_numbers(promp):
+    a = make(promp, seed=4).run(5)
+    b = make(promp, seed=4).run(5)
+    assert torch.equal(a.promp.mean, b.promp.mean) and torch.equal(a.promp.cov, b.promp.cov)
+    assert torch.equal(a.history.distance_mean, b.history.distance_mean)
+    c = make(promp, seed=5).run(5)
+    assert not torch.equal(a.promp.mean, c.promp.mean)
+
+
+def test_result_and_history(promp):
+    result = make(promp).run(7)
+    h = result.history
+    assert result.iterations == 7 and not result.converged and result.seconds > 0
+    assert result.relevances.shape == (3, 27)
+    assert ((result.relevances >= 0) & (result.relevances <= 1)).all()
+    for field in (h.reward_mean, h.reward_min, h.reward_max, h.distance_mean, h.distance_min,
+                  h.distance_max):
+        assert field.shape == (7, 3) and torch.isfinite(field).all()
+    assert (h.distance_min <= h.distance_mean).all() and (h.distance_mean <= h.distance_max).all()
+    assert (h.reward_min <= h.reward_max).all() and (h.reward_max <= 1).all()
+    assert result.objective_names[0].startswith("via point")
+    # the optimised ProMP is N(mean, diag(var)) with this ProMP's basis
+    assert result.promp.n_basis == promp.n_basis
+    assert torch.equal(result.promp.cov, torch.diag_embed(result.promp.cov.diagonal()))
+
+
+def test_zero_relevance_changes_nothing(promp):
+    opt = make(promp, relevance=torch.zeros(3, 27))
+    result = opt.run(3)
+    torch.testing.assert_close(result.promp.mean, promp.mean)
+    torch.testing.assert_close(result.promp.cov.diagonal(), promp.cov.diagonal())
+
+
+def test_batched_tasks_are_independent(promp):
+    """Task 0 of a batch evolves the same whatever task 1's target is."""
+    batched = promp.expand(2)
+    other = TARGETS + torch.tensor([0.0, 0.1, -0.1])
+    first = make(batched, [ViaPoint(torch.stack([t, t])) for t in TARGETS]).run(5)
+    second = make(batched, [ViaPoint(torch.stack([t, o])) for t, o in zip(TARGETS, other,
+                                                                          strict=True)]).run(5)
+    torch.testing.assert_close(first.promp.mean[0], second.promp.mean[0], rtol=1e-5, atol=1e-6)
+    assert not torch.allclose(first.promp.mean[1], second.promp.mean[1])
+    assert first.history.distance_mean.shape == (5, 3, 2)
+
+
+def test_batched_tasks_all_converge(promp):
+    b = 4
+    shift = torch.linspace(-0.05, 0.05, b)[:, None]
+    objectives = [ViaPoint(t + shift) for t in TARGETS]  # (B, 3) targets
+    opt = make(promp.expand(b), objectives)
+    result = opt.run(30)
+    d = opt.sample_distances(result.promp, 300, generator=torch.Generator().manual_seed(0))
+    assert d.shape == (3, 300, b)
+    assert (d.mean(1) < 0.01).all(), d.mean(1)
+
+
+def test_uniform_and_sigmoid_relevances_run(promp):
+    for relevance in ("uniform", "sigmoid"):
+        result = make(promp, relevance=relevance).run(3)
+        assert torch.isfinite(result.promp.mean).all()
+    assert torch.equal(make(promp, relevance="uniform").run(1).relevances, torch.ones(3, 27))
+
+
+def test_relevance_schedule(promp, monkeypatch):
+    opt = make(promp, relevance_every=4)
+    calls = []
+    original = opt.compute_relevances
+    monkeypatch.setattr(opt, "compute_relevances", lambda m, v: calls.append(1) or original(m, v))
+    opt.run(10)
+    assert len(calls) == 3  # iterations 0, 4, 8
+    once = make(promp)
+    monkeypatch.setattr(once, "compute_relevances", lambda m, v: calls.append(1) or original(m, v))
+    calls.clear()
+    once.run(10)
+    assert len(calls) == 1
+
+
+def test_convergence_stop_and_callback(promp):
+    result = make(promp, tol=1.0, window=2).run(50)
+    assert result.converged and result.iterations == 4
+    seen = []
+    result = make(promp).run(50, callback=lambda info: seen.append(info.iteration) or
+                             info.iteration == 2)
+    assert seen == [0, 1, 2] and result.iterations == 3 and not result.converged
+
+
+def test_penalties_make_smoother_trajectories(promp):
+    plain = make(promp).run(20).promp.mean_trajectory(50)
+    smooth = make(promp, penalties=Penalties(length=0.1, jerk=1000.0)).run(20)
+    assert trajectory_jerk(smooth.promp.mean_trajectory(50)) < trajectory_jerk(plain)
+
+
+def test_progress_bar_goes_to_stderr(promp, capsys):
+    make(promp).run(2, progress=True)
+    err = capsys.readouterr().err
+    assert "2/2" in err
+
+
+def test_non_finite_objective_is_named(promp):
+    calls = {"n": 0}
+
+    def flaky(traj):
+        calls["n"] += 1
+        d = traj[..., 0].amin(-1)
+        return d if calls["n"] < 4 else d * float("nan")
+
+    flaky.name = "flaky"
+    opt = make(promp, [ViaPoint(TARGETS[0]), flaky], relevance="uniform")
+    # call 1 checks shapes in the constructor; calls 2, 3, 4 are iterations 0, 1, 2
+    with pytest.raises(ValueError, match="objective 'flaky' returned NaN/Inf at iteration 2"):
+        opt.run(5)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"beta": 0.0}, "beta must be a finite number > 0"),
+        ({"samples": 1}, "samples must be >= 2"),
+        ({"rescale": "median"}, "rescale must be one of"),
+        ({"relevance": "magic"}, "relevance must be 'pcc'"),
+        ({"relevance": torch.ones(2, 27)}, r"relevance must have shape \(O, N\) = \(3, 27\)"),
+        ({"relevance": torch.full((3, 27), 2.0)}, r"relevance values must lie in \[0, 1\]"),
+        ({"penalties": {"length": 1}}, "penalties must be a Penalties"),
+        ({"relevance_every": 0}, "relevance_every must be >= 1"),
+    ],
+)
+def test_bad_options(promp, kwargs, match):
+    with pytest.raises((ValueError, TypeError), match=match):
+        make(promp, **kwargs)
+
+
+def test_bad_objectives(promp):
+    with pytest.raises(ValueError, match="at least one objective"):
+        RWPO(promp, [])
+    with pytest.raises(TypeError, match=r"objectives\[1\] must be callable"):
+        RWPO(promp, [ViaPoint(TARGETS[0]), 3.0])
+    with pytest.raises(ValueError, match="target has P = 2 coordinates"):
+        RWPO(promp, [ViaPoint(torch.zeros(2))])
+    with pytest.raises(ValueError, match=r"must map trajectories .* to costs \(S, \*batch\)"):
+        RWPO(promp, [lambda traj: traj.sum(-1)])
+    with pytest.raises(TypeError, match="promp must be a ProMP"):
+        RWPO("promp", via_points())
+    with pytest.raises(ValueError, match="iterations must be >= 1"):
+        make(promp).run(0)

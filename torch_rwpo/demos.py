@@ -1,0 +1,140 @@
+"""Demonstrations: a generator of human-like ones, and loaders for .npy/.npz/.csv files."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from torch_rwpo._checks import as_tensor, check_finite, check_int, check_positive
+
+__all__ = ["minimum_jerk", "synthetic_demos", "load_demos"]
+
+
+def minimum_jerk(s: torch.Tensor) -> torch.Tensor:
+    """Minimum-jerk profile ``10 s^3 - 15 s^4 + 6 s^5`` of ``s`` clamped to [0, 1]."""
+    s = s.clamp(0.0, 1.0)
+    return s**3 * (10.0 + s * (-15.0 + 6.0 * s))
+
+
+def synthetic_demos(waypoints, *, n: int = 10, lengths: tuple[int, int] = (70, 90),
+                    noise: float = 0.05, overlap: float = 0.5,
+                    generator: torch.Generator | None = None,
+                    dtype: torch.dtype | None = None) -> list[torch.Tensor]:
+    """Smooth human-like demonstrations through noisy intermediate points.
+
+    Each demonstration perturbs every waypoint by Gaussian noise of std ``noise`` and
+    blends minimum-jerk steps between consecutive waypoints; neighbouring steps overlap by
+    ``overlap`` of a segment, so the motion flows through the intermediate points instead
+    of stopping at them. It starts at the first perturbed waypoint and ends at the last.
+
+    Parameters
+    ----------
+    waypoints : torch.Tensor
+        ``(M, D)`` nominal points, M >= 2, in the order they are visited.
+    n : int
+        Number of demonstrations.
+    lengths : (int, int)
+        Each demonstration's length is drawn uniformly from ``[lengths[0], lengths[1]]``.
+    noise : float
+        Std of the waypoint perturbation.
+    overlap : float
+        In [0, 1): overlap of neighbouring minimum-jerk steps, in segment durations.
+
+    Returns
+    -------
+    list of torch.Tensor
+        ``n`` demonstrations ``(T_i, D)``.
+    """
+    dtype = dtype or torch.get_default_dtype()
+    points = as_tensor(waypoints, "waypoints", dtype=dtype, device=None)
+    if points.ndim != 2 or points.shape[0] < 2:
+        raise ValueError(f"waypoints must have shape (M, D) with M >= 2, got "
+                         f"{tuple(points.shape)}")
+    check_finite(points, "waypoints")
+    check_int(n, "n", minimum=1)
+    lo, hi = (check_int(v, "lengths", minimum=2) for v in lengths)
+    if hi < lo:
+        raise ValueError(f"lengths must be (min, max) with min <= max, got {lengths}")
+    check_positive(noise, "noise", allow_zero=True)
+    if not 0.0 <= overlap < 1.0:
+        raise ValueError(f"overlap must lie in [0, 1), got {overlap}")
+    n_seg = points.shape[0] - 1
+    knots = torch.linspace(0.0, 1.0, n_seg + 1, dtype=dtype)
+    half = 0.5 * overlap / n_seg
+    demos = []
+    for _ in range(n):
+        n_steps = int(torch.randint(lo, hi + 1, (1,), generator=generator))
+        p = points + noise * torch.randn(points.shape, dtype=dtype, generator=generator)
+        t = torch.linspace(0.0, 1.0, n_steps, dtype=dtype)
+        # segment j blends from knot j - half to knot j + 1 + half, squeezed into [0, 1]
+        a = (knots[:-1] - half).clamp_min(0.0)
+        b = (knots[1:] + half).clamp_max(1.0)
+        s = minimum_jerk((t[:, None] - a) / (b - a))  # (T, n_seg)
+        demos.append(p[0] + s @ torch.diff(p, dim=0))
+    return demos
+
+
+def load_demos(path, *, dtype: torch.dtype | None = None) -> list[torch.Tensor]:
+    """Load demonstrations ``(T_i, D)`` from a file.
+
+    - ``.npy``: an ``(n, T, D)`` array, or a ``(T, D)`` array for one demonstration;
+    - ``.npz``: one ``(T_i, D)`` array per demonstration (in the archive's order);
+    - ``.csv``: a header row; with a first column named ``demo``, rows are grouped by its
+      value (in order of first appearance), the other columns are the DoFs; without it the
+      whole file is one demonstration.
+
+    Returns
+    -------
+    list of torch.Tensor
+        Demonstrations as float tensors (default dtype).
+    """
+    path = Path(path)
+    dtype = dtype or torch.get_default_dtype()
+    if not path.is_file():
+        raise FileNotFoundError(f"demonstrations file not found: {path}")
+    suffix = path.suffix.lower()
+    if suffix == ".npy":
+        arr = np.load(path, allow_pickle=False)
+        arrays = [arr] if arr.ndim == 2 else list(arr)
+    elif suffix == ".npz":
+        with np.load(path, allow_pickle=False) as archive:
+            arrays = [archive[k] for k in archive.files]
+    elif suffix == ".csv":
+        arrays = _read_csv(path)
+    else:
+        raise ValueError(f"demonstrations file must be .npy, .npz or .csv, got {path.name}")
+    demos = []
+    for i, a in enumerate(arrays):
+        y = as_tensor(np.asarray(a, dtype=float), f"{path.name}: demo {i}", dtype=dtype,
+                      device=None)
+        if y.ndim != 2:
+            raise ValueError(f"{path.name}: demo {i} must have shape (T, D), got "
+                             f"{tuple(y.shape)}")
+        check_finite(y, f"{path.name}: demo {i}")
+        demos.append(y)
+    if not demos:
+        raise ValueError(f"{path.name} holds no demonstrations")
+    return demos
+
+
+def _read_csv(path: Path) -> list[np.ndarray]:
+    with path.open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    if len(rows) < 2:
+        raise ValueError(f"{path.name}: a CSV needs a header row and at least one data row")
+    header, body = rows[0], rows[1:]
+    try:
+        values = [[float(v) for v in row] for row in body]
+    except ValueError as err:
+        raise ValueError(f"{path.name}: every value after the header must be a number "
+                         f"({err})") from err
+    data = np.asarray(values)
+    if header[0].strip().lower() != "demo":
+        return [data]
+    groups: dict[float, list[np.ndarray]] = {}
+    for row in data:
+        groups.setdefault(row[0], []).append(row[1:])
+    return [np.stack(g) for g in groups.values()]

@@ -1,0 +1,341 @@
+"""Relevance Weighted Policy Optimization (Ewerton et al. 2018; thesis 2.2 and 3)."""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import torch
+
+from torch_rwpo._checks import check_int, check_positive
+from torch_rwpo.basis import weights_to_trajectory
+from torch_rwpo.objectives import Penalties, ViaPoint
+from torch_rwpo.promp import ProMP
+from torch_rwpo.relevance import (
+    RESCALE_MODES,
+    SigmoidRelevance,
+    pcc_relevance,
+    rescale_relevance,
+    uniform_relevance,
+)
+from torch_rwpo.rwr import rwr_update
+
+__all__ = ["RWPO", "RWPOResult", "History", "IterationInfo"]
+
+Objective = Callable[[torch.Tensor], torch.Tensor]
+
+
+@dataclass(frozen=True)
+class History:
+    """Per iteration and objective statistics over the samples of that objective's update.
+
+    Each field is ``(iterations, O, *batch)``; rewards are ``exp(-beta cost)`` in float64
+    (they may underflow to 0 there; the updates themselves work in the log domain).
+    """
+
+    reward_mean: torch.Tensor
+    reward_min: torch.Tensor
+    reward_max: torch.Tensor
+    distance_mean: torch.Tensor
+    distance_min: torch.Tensor
+    distance_max: torch.Tensor
+
+
+@dataclass(frozen=True)
+class IterationInfo:
+    """What a ``callback`` sees after each iteration: return True from it to stop."""
+
+    iteration: int
+    mean: torch.Tensor
+    var: torch.Tensor
+    distance_mean: torch.Tensor
+
+
+@dataclass(frozen=True)
+class RWPOResult:
+    """The outcome of :meth:`RWPO.run`.
+
+    Attributes
+    ----------
+    promp : ProMP
+        The optimised ProMP, ``N(mean, diag(var))``.
+    relevances : torch.Tensor
+        ``(O, *batch, N)``, the last ones used.
+    history : History
+        Per iteration and objective statistics.
+    objective_names : list of str
+    iterations : int
+        Iterations run (fewer than asked when it converged or a callback stopped it).
+    converged : bool
+        Whether the convergence test stopped the run.
+    seconds : float
+        Wall time of the run, relevances included.
+    """
+
+    promp: ProMP
+    relevances: torch.Tensor
+    history: History
+    objective_names: list[str]
+    iterations: int
+    converged: bool
+    seconds: float
+
+
+class RWPO:
+    """Relevance Weighted Policy Optimization of a ProMP towards objectives.
+
+    Per iteration and per objective o in order: sample ``samples`` weight vectors from
+    ``N(mean, diag(var * f_o))``, cost ``c = d_o + penalties``, normalised rewards
+    ``softmax(-beta c)``, RWR update of the mean, and ``var <- (1 - f_o) var + f_o var_w``
+    (irrelevant weights keep their variance). The ProMP's diagonal variances start the run.
+
+    Parameters
+    ----------
+    promp : ProMP
+        Initial distribution (e.g. fitted to demonstrations), any ``batch_shape``.
+    objectives : sequence of callables
+        :class:`~torch_rwpo.objectives.ViaPoint` or any ``(..., T, D) -> (...)`` cost.
+    samples : int
+        Weight samples per objective update (thesis: 120).
+    beta : float
+        beta_policy (thesis: 200).
+    n_steps : int
+        T of the trajectories the objectives see (thesis 3D tasks: 80).
+    relevance : {"pcc", "sigmoid", "uniform"} or SigmoidRelevance or torch.Tensor
+        How relevances are found: "pcc" (thesis 3.1), "sigmoid" (``SigmoidRelevance()``),
+        "uniform" (plain RWR), or a given ``(O, N)`` / ``(O, *batch, N)`` tensor in [0, 1].
+    rescale : {"none", "max", "threshold"}
+        Rescaling of PCC relevances (thesis 3.1.2).
+    relevance_samples : int
+        Samples of the PCC estimate.
+    relevance_variance : float
+        Isotropic variance of the PCC samples (thesis: 1e-7).
+    relevance_every : int, optional
+        Recompute the relevances every k iterations; once at the start when None.
+    penalties : Penalties, optional
+        Length and jerk penalties added to every objective's cost.
+    var_floor : float
+        Lower bound of the variances, so the distribution never collapses into NaN.
+    tol, window : float, int
+        Convergence stop: after at least ``2 * window`` iterations, stop once the mean
+        distance of every objective, averaged over the last ``window`` iterations, changed by
+        less than ``tol`` from the ``window`` before. Off when ``tol`` is None.
+    generator : torch.Generator, optional
+        Source of all randomness: the same seed gives the same run.
+    """
+
+    def __init__(self, promp: ProMP, objectives: Sequence[Objective], *, samples: int = 120,
+                 beta: float = 200.0, n_steps: int = 100, relevance="pcc",
+                 rescale: str = "threshold", relevance_samples: int = 1000,
+                 relevance_variance: float = 1e-7, relevance_every: int | None = None,
+                 penalties: Penalties | None = None, var_floor: float = 1e-10,
+                 tol: float | None = None, window: int = 10,
+                 generator: torch.Generator | None = None):
+        if not isinstance(promp, ProMP):
+            raise TypeError(f"promp must be a ProMP, got {type(promp).__name__}")
+        objectives = list(objectives) if isinstance(objectives, Sequence) else [objectives]
+        if not objectives:
+            raise ValueError("objectives must hold at least one objective, got an empty list")
+        for i, obj in enumerate(objectives):
+            if not callable(obj):
+                raise TypeError(f"objectives[{i}] must be callable (..., T, D) -> (...), got "
+                                f"{type(obj).__name__}")
+        self.promp = promp
+        self.objectives = objectives
+        self.names = [getattr(obj, "name", None) or f"objective {i}"
+                      for i, obj in enumerate(objectives)]
+        self.samples = check_int(samples, "samples", minimum=2)
+        self.beta = check_positive(beta, "beta")
+        self.n_steps = check_int(n_steps, "n_steps", minimum=2)
+        if rescale not in RESCALE_MODES:
+            raise ValueError(f"rescale must be one of {RESCALE_MODES}, got {rescale!r}")
+        self.rescale = rescale
+        self.relevance = self._check_relevance(relevance)
+        self.relevance_samples = check_int(relevance_samples, "relevance_samples", minimum=3)
+        self.relevance_variance = check_positive(relevance_variance, "relevance_variance")
+        self.relevance_every = (None if relevance_every is None
+                                else check_int(relevance_every, "relevance_every", minimum=1))
+        if penalties is not None and not isinstance(penalties, Penalties):
+            raise TypeError(f"penalties must be a Penalties, got {type(penalties).__name__}")
+        self.penalties = penalties
+        self.var_floor = check_positive(var_floor, "var_floor", allow_zero=True)
+        self.tol = None if tol is None else check_positive(tol, "tol")
+        self.window = check_int(window, "window", minimum=1)
+        self.generator = generator
+        self.basis = promp.basis(self.n_steps)
+        self._check_objective_shapes()
+
+    # ------------------------------------------------------------------ validation
+    def _check_relevance(self, relevance):
+        if isinstance(relevance, torch.Tensor):
+            o, p = len(self.objectives), self.promp
+            rel = relevance.to(dtype=p.dtype, device=p.device)
+            if rel.ndim == 2 and rel.shape[0] == o:
+                rel = rel.view(o, *([1] * len(p.batch_shape)), -1).expand(o, *p.batch_shape, -1)
+            if rel.shape != (o, *p.batch_shape, p.n_weights):
+                raise ValueError(f"relevance must have shape (O, N) = ({o}, {p.n_weights}) or "
+                                 f"(O, *batch, N), got {tuple(relevance.shape)}")
+            if not bool(((rel >= 0) & (rel <= 1)).all()):
+                raise ValueError("relevance values must lie in [0, 1]")
+            return rel
+        if relevance == "sigmoid":
+            return SigmoidRelevance()
+        if isinstance(relevance, SigmoidRelevance) or relevance in ("pcc", "uniform"):
+            return relevance
+        raise ValueError(f"relevance must be 'pcc', 'sigmoid', 'uniform', a SigmoidRelevance "
+                         f"or an (O, N) tensor, got {relevance!r}")
+
+    def _check_objective_shapes(self):
+        p = self.promp
+        traj = weights_to_trajectory(p.mean.expand(2, *p.mean.shape), self.basis)
+        for name, obj in zip(self.names, self.objectives, strict=True):
+            cost = obj(traj)
+            if not isinstance(cost, torch.Tensor) or cost.shape != (2, *p.batch_shape):
+                shape = tuple(cost.shape) if isinstance(cost, torch.Tensor) else type(cost)
+                raise ValueError(f"objective {name!r} must map trajectories (S, *batch, T, D) ="
+                                 f" {tuple(traj.shape)} to costs (S, *batch) = "
+                                 f"{(2, *p.batch_shape)}, got {shape}")
+
+    # ------------------------------------------------------------------ evaluation
+    def distances(self, w: torch.Tensor) -> torch.Tensor:
+        """Distances ``(O, R, *batch)`` of the trajectories of weights ``(R, *batch, N)``.
+
+        Via points that share a map and have no phase map the trajectories once.
+        """
+        traj = weights_to_trajectory(w, self.basis)
+        shared: dict[int, torch.Tensor] = {}
+        out = []
+        for obj in self.objectives:
+            if isinstance(obj, ViaPoint) and obj.phase is None:
+                key = id(obj.map)
+                if key not in shared:
+                    shared[key] = obj.mapped(traj)
+                out.append(obj.distance(shared[key]))
+            else:
+                out.append(obj(traj))
+        return torch.stack(out)
+
+    def sample_distances(self, promp: ProMP, samples: int, *,
+                         generator: torch.Generator | None = None) -> torch.Tensor:
+        """Distances ``(O, S, *batch)`` of ``samples`` trajectories drawn from ``promp``."""
+        return self.distances(promp.sample_weights(samples, generator=generator))
+
+    def compute_relevances(self, mean: torch.Tensor, var: torch.Tensor) -> torch.Tensor:
+        """Relevances ``(O, *batch, N)`` around ``N(mean, diag(var))``."""
+        rel = self.relevance
+        if isinstance(rel, torch.Tensor):
+            return rel
+        if rel == "uniform":
+            return uniform_relevance(len(self.objectives), mean)
+        if isinstance(rel, SigmoidRelevance):
+            return rel(mean, var, self.distances, n_objectives=len(self.objectives),
+                       n_basis=self.promp.n_basis, generator=self.generator)
+        pcc = pcc_relevance(mean, self.distances, samples=self.relevance_samples,
+                            variance=self.relevance_variance, generator=self.generator)
+        return rescale_relevance(pcc, self.rescale)
+
+    def _cost(self, index: int, traj: torch.Tensor):
+        distance = self.objectives[index](traj)
+        cost = distance if self.penalties is None else distance + self.penalties(traj)
+        return distance, cost
+
+    def _raise_non_finite(self, iteration: int, distances, costs) -> None:
+        for name, distance, cost in zip(self.names, distances, costs, strict=True):
+            if not bool(torch.isfinite(distance).all()):
+                raise ValueError(f"objective {name!r} returned NaN/Inf at iteration "
+                                 f"{iteration}: objectives must give finite costs")
+            if not bool(torch.isfinite(cost).all()):
+                raise ValueError(f"the penalties of objective {name!r} are NaN/Inf at "
+                                 f"iteration {iteration}")
+        raise ValueError(f"the weight distribution became NaN/Inf at iteration {iteration}")
+
+    # ------------------------------------------------------------------ optimisation
+    def run(self, iterations: int, *, callback: Callable[[IterationInfo], bool | None] | None
+            = None, progress: bool = False) -> RWPOResult:
+        """Optimise for up to ``iterations`` iterations.
+
+        Parameters
+        ----------
+        iterations : int
+            Maximum number of iterations (each updates every objective once).
+        callback : callable, optional
+            Called with an :class:`IterationInfo` after each iteration; returning True stops.
+        progress : bool
+            Draw a progress bar on stderr.
+
+        Returns
+        -------
+        RWPOResult
+        """
+        check_int(iterations, "iterations", minimum=1)
+        start = time.perf_counter()
+        p = self.promp
+        n_obj = len(self.objectives)
+        mean = p.mean.clone()
+        var = torch.diagonal(p.cov, dim1=-2, dim2=-1).clamp_min(self.var_floor)
+        distances: list[torch.Tensor] = []  # per update (S, *batch), for the history
+        costs: list[torch.Tensor] = []
+        relevances = self.compute_relevances(mean, var)
+        sd_relevance = relevances.sqrt()
+        converged = False
+        done = 0
+        for it in range(iterations):
+            if self.relevance_every and it and it % self.relevance_every == 0:
+                relevances = self.compute_relevances(mean, var)
+                sd_relevance = relevances.sqrt()
+            eps = torch.randn(n_obj, self.samples, *mean.shape, dtype=mean.dtype,
+                              device=mean.device, generator=self.generator)
+            for o in range(n_obj):
+                w = torch.addcmul(mean, var.sqrt() * sd_relevance[o], eps[o])  # (S, *batch, N)
+                distance, cost = self._cost(o, weights_to_trajectory(w, self.basis))
+                mean, var = rwr_update(var, w, cost, relevances[o], beta=self.beta,
+                                       var_floor=self.var_floor)
+                distances.append(distance)
+                costs.append(cost)
+            if not bool(torch.isfinite(mean).all()):
+                self._raise_non_finite(it, distances[-n_obj:], costs[-n_obj:])
+            done = it + 1
+            if progress:
+                _progress_bar(done, iterations)
+            if callback is not None or self.tol is not None:
+                recent = torch.stack(distances[-n_obj:]).mean(1)  # (O, *batch)
+                if callback is not None and callback(IterationInfo(it, mean, var, recent)):
+                    break
+                if self.tol is not None and self._converged(distances, n_obj):
+                    converged = True
+                    break
+        if progress:
+            sys.stderr.write("\n")
+        history = _history(torch.stack(distances), torch.stack(costs), done, n_obj, self.beta)
+        return RWPOResult(promp=p.with_distribution(mean, torch.diag_embed(var)),
+                          relevances=relevances, history=history,
+                          objective_names=list(self.names), iterations=done,
+                          converged=converged, seconds=time.perf_counter() - start)
+
+    def _converged(self, distances: list[torch.Tensor], n_obj: int) -> bool:
+        w = self.window
+        if len(distances) < 2 * w * n_obj:
+            return False
+        per_iteration = torch.stack(distances[-2 * w * n_obj:]).mean(1)  # (2w*O, *batch)
+        per_iteration = per_iteration.unflatten(0, (2 * w, n_obj))
+        before, recent = per_iteration[:w].mean(0), per_iteration[w:].mean(0)
+        return bool(((recent - before).abs() < self.tol).all())
+
+
+def _history(distances: torch.Tensor, costs: torch.Tensor, iterations: int, n_obj: int,
+             beta: float) -> History:
+    """History from the stacked ``(iterations * O, S, *batch)`` distances and costs."""
+    d = distances.double().unflatten(0, (iterations, n_obj)).movedim(2, 0)  # (S, it, O, ...)
+    reward = torch.exp(-beta * costs.double()).unflatten(0, (iterations, n_obj)).movedim(2, 0)
+    return History(reward_mean=reward.mean(0), reward_min=reward.amin(0),
+                   reward_max=reward.amax(0), distance_mean=d.mean(0),
+                   distance_min=d.amin(0), distance_max=d.amax(0))
+
+
+def _progress_bar(done: int, total: int, width: int = 30) -> None:
+    filled = math.floor(width * done / total)
+    sys.stderr.write(f"\rRWPO [{'#' * filled}{'.' * (width - filled)}] {done}/{total}")
+    sys.stderr.flush()
