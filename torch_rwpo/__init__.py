@@ -8,8 +8,25 @@ dims, and sampling puts the sample dim first: ``(S, *batch, ...)``. Phases z lie
 """
 
 from torch_rwpo.basis import block_basis, gaussian_basis, phase
+from torch_rwpo.demos import load_demos, synthetic_demos
+from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.promp import ProMP
+from torch_rwpo.relevance import SigmoidRelevance
+from torch_rwpo.rwpo import RWPO, RWPOResult
 
 __version__ = "0.1.0"
 
-__all__ = ["ProMP", "block_basis", "gaussian_basis", "phase", "__version__"]
+__all__ = [
+    "RWPO",
+    "Penalties",
+    "ProMP",
+    "RWPOResult",
+    "SigmoidRelevance",
+    "ViaPoint",
+    "block_basis",
+    "gaussian_basis",
+    "load_demos",
+    "phase",
+    "synthetic_demos",
+    "__version__",
+]
