@@ -72,11 +72,11 @@ def test_via_point_bad_input():
 def test_length_and_jerk_closed_form():
     torch.testing.assert_close(trajectory_length(line()), torch.tensor(1.0, dtype=torch.float64))
     # a straight line at constant speed has no jerk; y = t^3 has a constant third
-    # difference of 6 dt^3 = 6 for unit steps
+    # difference of 6 dt^3 = 6 for unit steps: 7 of them, squared
     assert float(trajectory_jerk(line())) < 1e-12
     t = torch.arange(10, dtype=torch.float64)
     cubic = torch.stack([t**3, torch.zeros_like(t)], -1)
-    torch.testing.assert_close(trajectory_jerk(cubic), torch.tensor(6.0 * 7, dtype=torch.float64))
+    torch.testing.assert_close(trajectory_jerk(cubic), torch.tensor(36.0 * 7, dtype=torch.float64))
     assert trajectory_jerk(line(3)).shape == ()
 
 

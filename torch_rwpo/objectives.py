@@ -116,14 +116,16 @@ def trajectory_length(traj: torch.Tensor) -> torch.Tensor:
 
 
 def trajectory_jerk(traj: torch.Tensor) -> torch.Tensor:
-    """Jerkiness ``sum_t |third finite difference of y at t|``: ``(..., T, D) -> (...)``.
+    """Jerkiness ``sum_t |third finite difference of y at t|^2``: ``(..., T, D) -> (...)``.
 
-    In trajectory units per step^3 (no division by a time step), so it does not depend on
-    a trajectory's duration; 0 for trajectories with fewer than 4 steps.
+    The sum of squared jerk, in squared trajectory units per step^6 (no division by a time
+    step). On the thesis' 3D tasks (~1 m, T = 80) a demonstration has about 1e-4, so its
+    beta_2 = 1000 puts the penalty in the domain of the distances, as the thesis asks.
+    0 for trajectories with fewer than 4 steps.
     """
     if traj.shape[-2] < 4:
         return traj.new_zeros(traj.shape[:-2])
-    return torch.linalg.vector_norm(torch.diff(traj, n=3, dim=-2), dim=-1).sum(-1)
+    return _squared_norm(torch.diff(traj, n=3, dim=-2)).sum(-1)
 
 
 @dataclass(frozen=True)

@@ -110,7 +110,8 @@ class RWPO:
     rescale : {"none", "max", "threshold"}
         Rescaling of PCC relevances (thesis 3.1.2).
     relevance_samples : int
-        Samples of the PCC estimate.
+        Samples of the PCC estimate. Its noise, about ``1/sqrt(R)``, is multiplied by the
+        threshold rescaling; the thesis needed 100,000 for via points far from the demos.
     relevance_variance : float
         Isotropic variance of the PCC samples (thesis: 1e-7).
     relevance_every : int, optional
@@ -129,7 +130,7 @@ class RWPO:
 
     def __init__(self, promp: ProMP, objectives: Sequence[Objective], *, samples: int = 120,
                  beta: float = 200.0, n_steps: int = 100, relevance="pcc",
-                 rescale: str = "threshold", relevance_samples: int = 1000,
+                 rescale: str = "threshold", relevance_samples: int = 10_000,
                  relevance_variance: float = 1e-7, relevance_every: int | None = None,
                  penalties: Penalties | None = None, var_floor: float = 1e-10,
                  tol: float | None = None, window: int = 10,
