@@ -73,6 +73,8 @@ class RWPOResult:
         Whether the convergence test stopped the run.
     seconds : float
         Wall time of the run, relevances included.
+    relevance_seconds : float
+        The part of ``seconds`` spent computing relevances.
     """
 
     promp: ProMP
@@ -82,6 +84,7 @@ class RWPOResult:
     iterations: int
     converged: bool
     seconds: float
+    relevance_seconds: float
 
 
 class RWPO:
@@ -281,12 +284,15 @@ class RWPO:
         costs: list[torch.Tensor] = []
         relevances = self.compute_relevances(mean, var)
         sd_relevance = relevances.sqrt()
+        relevance_seconds = time.perf_counter() - start
         converged = False
         done = 0
         for it in range(iterations):
             if self.relevance_every and it and it % self.relevance_every == 0:
+                tic = time.perf_counter()
                 relevances = self.compute_relevances(mean, var)
                 sd_relevance = relevances.sqrt()
+                relevance_seconds += time.perf_counter() - tic
             eps = torch.randn(n_obj, self.samples, *mean.shape, dtype=mean.dtype,
                               device=mean.device, generator=self.generator)
             for o in range(n_obj):
@@ -314,7 +320,8 @@ class RWPO:
         return RWPOResult(promp=p.with_distribution(mean, torch.diag_embed(var)),
                           relevances=relevances, history=history,
                           objective_names=list(self.names), iterations=done,
-                          converged=converged, seconds=time.perf_counter() - start)
+                          converged=converged, seconds=time.perf_counter() - start,
+                          relevance_seconds=relevance_seconds)
 
     def _converged(self, distances: list[torch.Tensor], n_obj: int) -> bool:
         w = self.window

@@ -1,0 +1,74 @@
+"""Via points far from the demonstrations: plain and rescaled PCC (thesis 3.1.2, Fig. 3.8).
+
+Four via points 0.1-0.25 m off the demonstrations. As in the thesis, the PCC relevances
+come from 100,000 sampled trajectories (so their noise does not get rescaled into
+relevance), are computed once, and the policy optimisation runs 120 iterations x 240
+samples with length and jerk penalties beta_1 = 0.1, beta_2 = 1000. Plain PCCs rarely
+reach 1 and the samples "stick" to the demonstrations; rescaling them (divide by the
+maximum, or multiply by ``s = 2 n_viapoints`` and clip at 1) explores more and gets closer
+to the hardest via point.
+
+Run::
+
+    python examples/far_via_points.py [--quick] [--out out/far_via_points]
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import torch
+
+from torch_rwpo import RWPO, Penalties
+from torch_rwpo.plotting import plot_relevances, plot_trajectories_3d
+from torch_rwpo.scenarios import cartesian_scenario
+from torch_rwpo.tables import format_table
+
+RESCALES = {"PCC": "none", "PCC / max": "max", "PCC, threshold": "threshold"}
+
+
+def main(*, iterations: int = 120, samples: int = 240, relevance_samples: int = 100_000,
+         seeds=(1, 2, 3), out: str | Path = "out/far_via_points") -> dict:
+    """Run the three rescalings; returns ``{label: (n_via_points,) mean sample distances}``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    scenario = cartesian_scenario(4, far=True)
+    promp = scenario.promp()
+    distances, rows = {}, []
+    for label, rescale in RESCALES.items():
+        per_seed = []
+        for seed in seeds:
+            opt = RWPO(promp, scenario.objectives(), samples=samples, n_steps=80,
+                       rescale=rescale, relevance_samples=relevance_samples,
+                       penalties=Penalties(length=0.1, jerk=1000.0),
+                       generator=torch.Generator().manual_seed(seed))
+            result = opt.run(iterations)
+            per_seed.append(opt.sample_distances(
+                result.promp, 1000, generator=torch.Generator().manual_seed(seed)).mean(1))
+        d = torch.stack(per_seed).mean(0)
+        distances[label] = d
+        rows.append([label, *d.tolist(), result.relevance_seconds, result.seconds])
+        name = rescale
+        plot_relevances(result.relevances, n_dofs=3, names=result.objective_names,
+                        title=f"far via points: {label}").savefig(out / f"relevances_{name}.png")
+        plot_trajectories_3d(result.promp.sample(10, 80,
+                                                 generator=torch.Generator().manual_seed(0)),
+                             demos=scenario.demos, via_points=scenario.via_points,
+                             title=f"far via points: {label}").savefig(
+            out / f"samples_{name}.png")
+    print(f"{scenario.name} - {iterations} it x {samples} samples, PCC from "
+          f"{relevance_samples} samples, mean over {len(seeds)} seeds")
+    print(format_table(["relevance", "via 1", "via 2", "via 3", "via 4", "relevance s",
+                        "total s"], rows))
+    return distances
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="a reduced run for smoke tests")
+    parser.add_argument("--out", default="out/far_via_points")
+    args = parser.parse_args()
+    kw = ({"iterations": 30, "samples": 80, "relevance_samples": 20_000, "seeds": (1,)}
+          if args.quick else {})
+    main(out=args.out, **kw)

@@ -1,0 +1,77 @@
+"""3D, 3 via points: RWPO with PCC relevances against plain RWR (thesis 2.2, Fig. 2.1-2.3).
+
+Ten synthetic demonstrations on a ~1 m scale; via points at the start, the middle and the
+end of the path. Both methods run 60 iterations x 120 samples per via point (beta = 200)
+for several seeds; the table gives the mean distance of 1,000 trajectories sampled from
+each optimised ProMP to every via point.
+
+Run::
+
+    python examples/via_points_3d.py [--quick] [--out out/via_points_3d]
+
+Figures: ``relevances.png`` (Fig. 2.1), ``samples.png`` (Fig. 2.2 a/b) and
+``learning_curves.png`` (Fig. 2.3).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import torch
+from matplotlib.figure import Figure
+
+from torch_rwpo import RWPO
+from torch_rwpo.plotting import plot_learning_curves, plot_relevances, plot_trajectories_3d
+from torch_rwpo.scenarios import cartesian_scenario
+from torch_rwpo.tables import format_table
+
+METHODS = {"RWPO (PCC)": "pcc", "plain RWR": "uniform"}
+
+
+def main(*, iterations: int = 60, samples: int = 120, seeds=(1, 2, 3, 4, 5),
+         out: str | Path = "out/via_points_3d") -> dict:
+    """Run the comparison; returns ``{method: (n_via_points,) mean sample distances}``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    scenario = cartesian_scenario(3)
+    promp = scenario.promp()
+    distances, last = {}, {}
+    for label, relevance in METHODS.items():
+        per_seed = []
+        for seed in seeds:
+            opt = RWPO(promp, scenario.objectives(), samples=samples, n_steps=80,
+                       relevance=relevance, generator=torch.Generator().manual_seed(seed))
+            result = opt.run(iterations)
+            d = opt.sample_distances(result.promp, 1000,
+                                     generator=torch.Generator().manual_seed(seed))
+            per_seed.append(d.mean(1))
+        distances[label] = torch.stack(per_seed).mean(0)
+        last[label] = result
+    rows = [[label, *d.tolist(), float(d.max()), last[label].seconds * 1e3]
+            for label, d in distances.items()]
+    print(scenario.name, f"- {iterations} it x {samples} samples, mean over {len(seeds)} seeds")
+    print(format_table(["method", "via 1", "via 2", "via 3", "worst", "ms/run"], rows))
+
+    rwpo = last["RWPO (PCC)"]
+    plot_relevances(rwpo.relevances, n_dofs=3, names=rwpo.objective_names,
+                    title="PCC relevances (threshold-rescaled)").savefig(out / "relevances.png")
+    fig = Figure(figsize=(11, 5), layout="constrained")
+    gen = torch.Generator().manual_seed(0)
+    for i, (label, result) in enumerate(last.items()):
+        ax = fig.add_subplot(1, 2, i + 1, projection="3d")
+        plot_trajectories_3d(result.promp.sample(10, 80, generator=gen), demos=scenario.demos,
+                             via_points=scenario.via_points, title=label, ax=ax)
+    fig.savefig(out / "samples.png")
+    plot_learning_curves(rwpo.history, names=rwpo.objective_names,
+                         title="RWPO").savefig(out / "learning_curves.png")
+    return distances
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="a reduced run for smoke tests")
+    parser.add_argument("--out", default="out/via_points_3d")
+    args = parser.parse_args()
+    kw = {"iterations": 20, "samples": 60, "seeds": (1,)} if args.quick else {}
+    main(out=args.out, **kw)

@@ -1,0 +1,57 @@
+"""Every example runs (at full or reduced size) and reaches its documented outcome."""
+
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def load(name):
+    spec = importlib.util.spec_from_file_location(name, EXAMPLES / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_via_points_3d_rwpo_beats_plain_rwr(tmp_path):
+    # full size: 60 iterations x 120 samples, 5 seeds
+    d = load("via_points_3d").main(out=tmp_path)
+    rwpo, rwr = d["RWPO (PCC)"], d["plain RWR"]
+    assert (rwpo < 0.01).all(), rwpo
+    assert rwpo.mean() < rwr.mean() and rwpo.max() < rwr.max(), (rwpo, rwr)
+    for name in ("relevances.png", "samples.png", "learning_curves.png"):
+        assert (tmp_path / name).stat().st_size > 10_000
+
+
+def test_sigmoid_relevances_need_the_normalisation(tmp_path):
+    out = load("sigmoid_relevances").main(iterations=40, samples=100, sigmoid_iterations=10,
+                                          sigmoid_samples=20, out=tmp_path)
+    worst = {key: float(v["distances"].max()) for key, v in out.items()}
+    assert worst[5, "sigmoid, normalised"] < 0.01
+    assert worst[5, "sigmoid, sum"] > 2 * worst[5, "sigmoid, normalised"]
+    assert worst[4, "PCC"] < 0.01 and worst[5, "PCC"] < 0.01
+    # the explicit relevances cost far more time than PCC
+    r = {key: v["result"].relevance_seconds for key, v in out.items()}
+    assert r[5, "sigmoid, normalised"] > r[5, "PCC"]
+    assert len(list(tmp_path.glob("relevances_*.png"))) == 6
+
+
+def test_far_via_points_rescaling_gets_closer(tmp_path):
+    d = load("far_via_points").main(iterations=60, samples=160, relevance_samples=100_000,
+                                    seeds=(1, 2), out=tmp_path)
+    hardest = 1  # the second via point lies farthest from the demonstrations
+    assert d["PCC, threshold"][hardest] < d["PCC"][hardest]
+    assert d["PCC / max"][hardest] < d["PCC"][hardest]
+
+
+@pytest.mark.parametrize("name", ["via_points_3d", "sigmoid_relevances", "far_via_points"])
+def test_example_scripts_run_from_the_command_line(name, tmp_path):
+    proc = subprocess.run([sys.executable, str(EXAMPLES / f"{name}.py"), "--quick", "--out",
+                           str(tmp_path)], capture_output=True, text=True, timeout=300,
+                          env={"MPLBACKEND": "Agg", "PATH": "/usr/bin:/bin"})
+    assert proc.returncode == 0, proc.stderr
+    assert "via" in proc.stdout and any(tmp_path.glob("*.png"))

@@ -1,0 +1,126 @@
+"""Matplotlib figures of the thesis' kinds; each function returns a ``Figure``.
+
+The figures are built with ``matplotlib.figure.Figure`` (no pyplot state), so they work
+headless; save them with ``fig.savefig(path)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from matplotlib.figure import Figure
+
+from torch_rwpo.promp import ProMP
+from torch_rwpo.rwpo import History
+
+__all__ = ["plot_relevances", "plot_trajectories_3d", "plot_learning_curves", "plot_mean_std"]
+
+
+def _names(names: Sequence[str] | None, n: int, prefix: str) -> list[str]:
+    return list(names) if names is not None else [f"{prefix} {i + 1}" for i in range(n)]
+
+
+def plot_relevances(relevances: torch.Tensor, *, n_dofs: int,
+                    names: Sequence[str] | None = None, title: str = "Relevances") -> Figure:
+    """Relevance of each weight index per objective (thesis Fig. 2.1, 3.8).
+
+    Parameters
+    ----------
+    relevances : torch.Tensor
+        ``(O, N)`` relevances, DoF-major weights.
+    n_dofs : int
+        D, to mark where each DoF's block of weights starts.
+    """
+    rel = relevances.detach().cpu().double()
+    if rel.ndim != 2:
+        raise ValueError(f"relevances must have shape (O, N), got {tuple(rel.shape)}; select "
+                         f"one batch entry first")
+    fig = Figure(figsize=(7, 3.5), layout="constrained")
+    ax = fig.add_subplot()
+    for name, r in zip(_names(names, rel.shape[0], "objective"), rel, strict=True):
+        ax.plot(range(rel.shape[1]), r.numpy(), marker=".", label=name)
+    n_basis = rel.shape[1] // n_dofs
+    for d in range(1, n_dofs):
+        ax.axvline(d * n_basis - 0.5, color="0.7", lw=0.8, ls="--")
+    ax.set(xlabel="weight index", ylabel="relevance", ylim=(-0.02, 1.05), title=title)
+    ax.legend(fontsize="small")
+    return fig
+
+
+def plot_trajectories_3d(trajectories: torch.Tensor, *, demos: Sequence[torch.Tensor] = (),
+                         via_points: torch.Tensor | None = None, title: str = "Trajectories",
+                         ax=None) -> Figure:
+    """Sampled 3D trajectories with demonstrations and via points (thesis Fig. 2.2).
+
+    Parameters
+    ----------
+    trajectories : torch.Tensor
+        ``(S, T, 3)`` trajectories, drawn solid.
+    demos : sequence of torch.Tensor
+        ``(T_i, 3)`` demonstrations, drawn transparent.
+    via_points : torch.Tensor, optional
+        ``(M, 3)`` via points, drawn as spheres.
+    ax : Axes3D, optional
+        Draw into this axes (of another figure) instead of a new figure.
+    """
+    if ax is None:
+        fig = Figure(figsize=(5.5, 5), layout="constrained")
+        ax = fig.add_subplot(projection="3d")
+    fig = ax.figure
+    for demo in demos:
+        y = demo.detach().cpu()
+        ax.plot(y[:, 0], y[:, 1], y[:, 2], color="0.5", alpha=0.35, lw=1)
+    for y in trajectories.detach().cpu():
+        ax.plot(y[:, 0], y[:, 1], y[:, 2], lw=1.2)
+    if via_points is not None:
+        v = via_points.detach().cpu().reshape(-1, 3)
+        ax.scatter(v[:, 0], v[:, 1], v[:, 2], s=60, color="crimson", depthshade=False,
+                   label="via points")
+        ax.legend(fontsize="small")
+    ax.set(xlabel="x", ylabel="y", zlabel="z", title=title)
+    return fig
+
+
+def plot_learning_curves(history: History, *, names: Sequence[str] | None = None,
+                         title: str = "RWPO") -> Figure:
+    """Mean reward and distance (with min-max band) per objective over the iterations
+    (thesis Fig. 2.3). Batched histories show batch entry 0."""
+    fig = Figure(figsize=(9, 3.5), layout="constrained")
+    axes = fig.subplots(1, 2)
+    fields = [("reward", history.reward_mean, history.reward_min, history.reward_max),
+              ("distance", history.distance_mean, history.distance_min, history.distance_max)]
+    for ax, (label, mean, lo, hi) in zip(axes, fields, strict=True):
+        mean, lo, hi = (x.reshape(x.shape[0], x.shape[1], -1)[..., 0].cpu() for x in
+                        (mean, lo, hi))
+        it = range(1, mean.shape[0] + 1)
+        for o, name in enumerate(_names(names, mean.shape[1], "objective")):
+            line = ax.plot(it, mean[:, o], label=name)[0]
+            ax.fill_between(it, lo[:, o], hi[:, o], color=line.get_color(), alpha=0.15)
+        ax.set(xlabel="iteration", ylabel=label, title=f"{title}: {label}")
+    axes[1].set_yscale("log")
+    axes[0].legend(fontsize="small")
+    return fig
+
+
+def plot_mean_std(promp: ProMP, n_steps: int, *, demos: Sequence[torch.Tensor] = (),
+                  dof_names: Sequence[str] | None = None, title: str = "ProMP") -> Figure:
+    """Mean +- 2 std of each DoF over the phase, with the demonstrations."""
+    if promp.batch_shape:
+        raise ValueError(f"plot_mean_std needs an unbatched ProMP, got batch_shape "
+                         f"{tuple(promp.batch_shape)}")
+    mean = promp.mean_trajectory(n_steps).detach().cpu()
+    std = promp.std_trajectory(n_steps).detach().cpu()
+    z = torch.linspace(0, 1, n_steps)
+    fig = Figure(figsize=(3 * promp.n_dofs, 2.8), layout="constrained")
+    axes = fig.subplots(1, promp.n_dofs, squeeze=False)[0]
+    for d, (ax, name) in enumerate(zip(axes, _names(dof_names, promp.n_dofs, "DoF"),
+                                       strict=True)):
+        for demo in demos:
+            ax.plot(torch.linspace(0, 1, demo.shape[0]), demo[:, d].cpu(), color="0.6", lw=0.8)
+        ax.plot(z, mean[:, d], color="C0")
+        ax.fill_between(z, mean[:, d] - 2 * std[:, d], mean[:, d] + 2 * std[:, d], color="C0",
+                        alpha=0.25)
+        ax.set(xlabel="phase", title=name)
+    fig.suptitle(title)
+    return fig
