@@ -12,6 +12,8 @@ import math
 
 import torch
 
+from torch_rwpo.numerics import flush_tiny
+
 __all__ = [
     "phase",
     "default_width",
@@ -48,20 +50,6 @@ def default_width(n_basis: int) -> float:
     return 1.0 / (8.0 * n_basis**2 * math.log(1.0 / DEFAULT_OVERLAP))
 
 
-def _flush_tiny(values: torch.Tensor) -> torch.Tensor:
-    """Zero entries below ``sqrt(finfo.tiny)``.
-
-    The far tails of a Gaussian basis are denormal numbers in float32 and make every
-    matmul that touches them up to 40x slower on common CPUs. Entries below
-    ``sqrt(tiny)`` (1e-19 in float32, 1e-154 in float64) are far below the dtype's
-    resolution of a normalised basis (whose rows sum to 1), and products of two numbers
-    above that bound stay normal.
-    """
-    bound = math.sqrt(torch.finfo(values.dtype).tiny)
-    return torch.where(values < bound, torch.zeros((), dtype=values.dtype,
-                                                   device=values.device), values)
-
-
 def gaussian_basis(z: torch.Tensor, n_basis: int, *, width: float | None = None) -> torch.Tensor:
     """Normalised Gaussian basis ``psi_k(z) = b_k(z) / sum_j b_j(z)`` (thesis eq. 2.1).
 
@@ -90,7 +78,7 @@ def gaussian_basis(z: torch.Tensor, n_basis: int, *, width: float | None = None)
         raise ValueError(f"width must be a finite float > 0, got {width!r}")
     centres = torch.linspace(0.0, 1.0, n_basis, dtype=z.dtype, device=z.device)
     logits = -((z[..., None] - centres) ** 2) / (2.0 * h)  # (..., T, K)
-    return _flush_tiny(torch.softmax(logits, dim=-1))
+    return flush_tiny(torch.softmax(logits, dim=-1))
 
 
 def block_basis(psi: torch.Tensor, n_dofs: int) -> torch.Tensor:

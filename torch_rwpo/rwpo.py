@@ -283,7 +283,7 @@ class RWPO:
         distances: list[torch.Tensor] = []  # per update (S, *batch), for the history
         costs: list[torch.Tensor] = []
         relevances = self.compute_relevances(mean, var)
-        sd_relevance = relevances.sqrt()
+        rel, sd_rel = relevances.unbind(0), relevances.sqrt().unbind(0)
         relevance_seconds = time.perf_counter() - start
         converged = False
         done = 0
@@ -291,14 +291,14 @@ class RWPO:
             if self.relevance_every and it and it % self.relevance_every == 0:
                 tic = time.perf_counter()
                 relevances = self.compute_relevances(mean, var)
-                sd_relevance = relevances.sqrt()
+                rel, sd_rel = relevances.unbind(0), relevances.sqrt().unbind(0)
                 relevance_seconds += time.perf_counter() - tic
             eps = torch.randn(n_obj, self.samples, *mean.shape, dtype=mean.dtype,
-                              device=mean.device, generator=self.generator)
+                              device=mean.device, generator=self.generator).unbind(0)
             for o in range(n_obj):
-                w = torch.addcmul(mean, var.sqrt() * sd_relevance[o], eps[o])  # (S, *batch, N)
+                w = torch.addcmul(mean, var.sqrt() * sd_rel[o], eps[o])  # (S, *batch, N)
                 distance, cost = self._cost(o, weights_to_trajectory(w, self.basis))
-                mean, var = rwr_update(var, w, cost, relevances[o], beta=self.beta,
+                mean, var = rwr_update(var, w, cost, rel[o], beta=self.beta,
                                        var_floor=self.var_floor)
                 distances.append(distance)
                 costs.append(cost)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import torch
 
+from torch_rwpo.numerics import flush_tiny
+
 __all__ = ["reward_weights", "weighted_moments", "rwr_update"]
 
 
@@ -23,9 +25,11 @@ def reward_weights(costs: torch.Tensor, beta: float, dim: int = 0) -> torch.Tens
     Returns
     -------
     torch.Tensor
-        Weights of the same shape, non-negative, summing to 1 along ``dim``.
+        Weights of the same shape, non-negative, summing to 1 along ``dim``; weights below
+        ``sqrt(finfo.tiny)`` are flushed to 0 (:func:`~torch_rwpo.numerics.flush_tiny`),
+        so that the weighted sums never run into slow denormal arithmetic.
     """
-    return torch.softmax(-beta * costs, dim=dim)
+    return flush_tiny(torch.softmax(-beta * costs, dim=dim))
 
 
 def weighted_moments(samples: torch.Tensor, weights: torch.Tensor):
@@ -43,9 +47,9 @@ def weighted_moments(samples: torch.Tensor, weights: torch.Tensor):
     mean, var : torch.Tensor
         ``(*batch, N)`` each.
     """
-    w = weights[..., None]
+    w = weights.unsqueeze(-1)
     mean = (w * samples).sum(0)
-    var = (w * (samples - mean) ** 2).sum(0)
+    var = (w * (samples - mean).square()).sum(0)
     return mean, var
 
 
@@ -77,5 +81,5 @@ def rwr_update(var: torch.Tensor, samples: torch.Tensor,
         Updated ``(*batch, N)``.
     """
     new_mean, weighted_var = weighted_moments(samples, reward_weights(costs, beta))
-    new_var = (1.0 - relevance) * var + relevance * weighted_var
+    new_var = torch.lerp(var, weighted_var, relevance)  # (1 - f) var + f var_w
     return new_mean, new_var.clamp_min(var_floor)
