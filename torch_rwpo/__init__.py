@@ -9,6 +9,7 @@ dims, and sampling puts the sample dim first: ``(S, *batch, ...)``. Phases z lie
 
 from torch_rwpo.basis import block_basis, gaussian_basis, phase
 from torch_rwpo.demos import load_demos, synthetic_demos
+from torch_rwpo.kinematics import Kinematics
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.promp import ProMP
 from torch_rwpo.relevance import SigmoidRelevance
@@ -18,6 +19,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "RWPO",
+    "Kinematics",
     "Penalties",
     "ProMP",
     "RWPOResult",

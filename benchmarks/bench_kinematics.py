@@ -1,0 +1,159 @@
+"""Forward-kinematics throughput on the KUKA iiwa 14: pytorch-kinematics vs torch_rwpo.
+
+What it measures
+----------------
+Configurations per second of one call on a batch of random joint configurations within
+the limits, at batch 1, 100, 25,600 and 256,000, in float32 and float64:
+
+``pk forward_kinematics``
+    pytorch-kinematics' ``SerialChain.forward_kinematics(q)`` (the end-link pose as a
+    ``Transform3d``; it has no position-only mode). The baseline of the ratio.
+``pose``
+    :meth:`torch_rwpo.Kinematics.pose`, position and quaternion, ``(B, 7)`` input.
+``position``
+    :meth:`torch_rwpo.Kinematics.position`, ``(B, 7) -> (B, 3)`` (it transposes to the
+    kernel's joint-major layout and back).
+``position_joint_major``
+    :meth:`torch_rwpo.Kinematics.position_joint_major`, ``(7, B) -> (3, B)``: the RWPO
+    hot path, whose weights -> trajectory product produces that layout for free.
+
+each run eagerly (``compile_mode="never"``) and compiled (``compile_mode="always"``; one
+``torch.compile(dynamic=True)`` graph per kernel and dtype, plus one for batch 1). Each
+time is the median of ``--repeats`` calls (default 7; pytorch-kinematics at batch
+256,000 takes at most 3) after one untimed warm-up call, which includes the compile;
+the calls of all rows at one batch size and dtype are interleaved, so that a slow spell
+of the machine does not land on one row only. torch uses its default number of threads.
+A cell reads ``configurations/s (ratio)``, the ratio being the row's rate over
+pytorch-kinematics' rate at the same batch and dtype.
+
+How to run
+----------
+From the repository root::
+
+    python benchmarks/bench_kinematics.py                # about two minutes on 2 cores
+    python benchmarks/bench_kinematics.py --repeats 3    # quicker
+    python benchmarks/bench_kinematics.py --device cuda
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import statistics
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import torch
+
+from torch_rwpo import Kinematics
+
+BATCHES = (1, 100, 25_600, 256_000)
+DTYPES = (torch.float32, torch.float64)
+BASELINE = "pk forward_kinematics"
+PK_MAX_REPEATS_LARGE = 3  # pytorch-kinematics takes about a second per call at 256,000
+
+
+@dataclass
+class Row:
+    """One line of the table: configurations/s per batch size (missing: not measured)."""
+
+    label: str
+    dtype: torch.dtype
+    rates: dict[int, float] = field(default_factory=dict)
+
+
+def time_round_robin(fns: list[Callable[[], object]], repeats: list[int],
+                     device: torch.device) -> list[float]:
+    """Median wall time (s) of every ``fn``, ``repeats[i]`` calls each, after a warm-up call.
+
+    The calls are interleaved (one call of every function per pass), so a slow spell of
+    the machine lands in one or two samples of each function rather than in all the
+    samples of one, and the medians stay comparable.
+    """
+    def call(fn: Callable[[], object]) -> float:
+        start = time.perf_counter()
+        fn()
+        if device.type == "cuda":
+            torch.cuda.synchronize(device)
+        return time.perf_counter() - start
+
+    for fn in fns:
+        call(fn)
+    times: list[list[float]] = [[] for _ in fns]
+    for i in range(max(repeats)):
+        for fn, n, out in zip(fns, repeats, times, strict=True):
+            if i < n:
+                out.append(call(fn))
+    return [statistics.median(t) for t in times]
+
+
+def fk_rows(device: torch.device, repeats: int) -> list[Row]:
+    """pytorch-kinematics and torch_rwpo's kernels, every batch size, both dtypes."""
+    rows = []
+    gen = torch.Generator().manual_seed(0)
+    for dtype in DTYPES:
+        eager = Kinematics.iiwa14(dtype=dtype, device=device, compile_mode="never")
+        compiled = Kinematics.iiwa14(dtype=dtype, device=device, compile_mode="always")
+        lower, upper = eager.joint_limits
+        cases: list[tuple[str, Callable[[torch.Tensor, torch.Tensor], object]]] = [
+            (BASELINE, lambda q, qT, chain=eager.chain: chain.forward_kinematics(q)),
+        ]
+        for mode, kin in (("eager", eager), ("compiled", compiled)):
+            cases += [
+                (f"pose, {mode}", lambda q, qT, kin=kin: kin.pose(q)),
+                (f"position, {mode}", lambda q, qT, kin=kin: kin.position(q)),
+                (f"position_joint_major, {mode}",
+                 lambda q, qT, kin=kin: kin.position_joint_major(qT)),
+            ]
+        dtype_rows = [Row(label, dtype) for label, _ in cases]
+        for batch in BATCHES:
+            u = torch.rand(batch, eager.n_joints, generator=gen, dtype=torch.float64)
+            q = (lower + (upper - lower) * u.to(device=device, dtype=dtype)).contiguous()
+            qT = q.T.contiguous()
+            fns = [lambda fn=fn, q=q, qT=qT: fn(q, qT) for _, fn in cases]
+            counts = [min(repeats, PK_MAX_REPEATS_LARGE)
+                      if label == BASELINE and batch > 25_600 else repeats
+                      for label, _ in cases]
+            for row, seconds in zip(dtype_rows, time_round_robin(fns, counts, device),
+                                    strict=True):
+                row.rates[batch] = batch / seconds
+        rows += dtype_rows
+    return rows
+
+
+def print_table(rows: list[Row]) -> None:
+    """One table: a line per row, a column per batch size, ratios over the baseline."""
+    baseline = {row.dtype: row.rates for row in rows if row.label == BASELINE}
+    width = max(len(row.label) for row in rows) + 10
+    header = f"{'method':<{width}}" + "".join(f"{f'batch {b:,}':>22}" for b in BATCHES)
+    print(header)
+    print("-" * len(header))
+    for row in rows:
+        name = f"{row.label} {str(row.dtype).removeprefix('torch.')}"
+        cells = []
+        for batch in BATCHES:
+            rate = row.rates.get(batch)
+            if rate is None:
+                cells.append(f"{'-':>22}")
+                continue
+            ratio = rate / baseline[row.dtype][batch]
+            cells.append(f"{f'{rate:.3g} ({ratio:.3g}x)':>22}")
+        print(f"{name:<{width}}" + "".join(cells))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--device", default="cpu", help="torch device (default: cpu)")
+    parser.add_argument("--repeats", type=int, default=7,
+                        help="timed calls per cell, the median is reported (default: 7)")
+    args = parser.parse_args()
+    device = torch.device(args.device)
+    print(f"iiwa 14 forward kinematics, configurations/s (ratio over pytorch-kinematics); "
+          f"torch {torch.__version__}, {torch.get_num_threads()} threads, device {device}, "
+          f"{platform.processor() or platform.machine()}, median of {args.repeats}\n")
+    print_table(fk_rows(device, args.repeats))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,473 @@
+"""Kinematics: fused kernel vs pytorch-kinematics, closed-form iiwa geometry, IK, errors."""
+
+import math
+import warnings
+from pathlib import Path
+
+import pytest
+import pytorch_kinematics as pk
+import torch
+import yourdfpy
+
+from torch_rwpo import Kinematics
+from torch_rwpo.kinematics import IIWA14_HOME, IIWA14_URDF
+
+TOL = {torch.float32: 1e-5, torch.float64: 1e-10}
+DTYPES = [torch.float32, torch.float64]
+
+# Offsets along the chain at zero configuration: base->J1 ... J6->J7, then the flange.
+IIWA_OFFSETS = (0.1575, 0.2025, 0.2045, 0.2155, 0.1845, 0.2155, 0.081)
+IIWA_FLANGE = 0.045
+
+# A tree with a side branch, a general axis, non-trivial rpy offsets, fixed joints
+# inside the chain, a prismatic and a continuous (unlimited) joint.
+GENERIC_URDF = """<?xml version="1.0"?>
+<robot name="generic">
+  <link name="base"/> <link name="a"/> <link name="b"/> <link name="c"/> <link name="d"/>
+  <link name="tool"/> <link name="side"/>
+  <joint name="j1" type="revolute">
+    <parent link="base"/><child link="a"/>
+    <origin xyz="0.1 -0.05 0.2" rpy="0.3 -0.2 0.5"/><axis xyz="0.3 0.5 0.8"/>
+    <limit lower="-2" upper="2" effort="1" velocity="1"/>
+  </joint>
+  <joint name="side_joint" type="revolute">
+    <parent link="base"/><child link="side"/>
+    <origin xyz="0 0.3 0"/><axis xyz="1 0 0"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/>
+  </joint>
+  <joint name="fix" type="fixed">
+    <parent link="a"/><child link="b"/><origin xyz="0 0.1 0.05" rpy="1.5707963 0 0"/>
+  </joint>
+  <joint name="j2" type="prismatic">
+    <parent link="b"/><child link="c"/>
+    <origin xyz="0.02 0 0.1" rpy="0 0.4 0"/><axis xyz="1 0 0"/>
+    <limit lower="-0.3" upper="0.3" effort="1" velocity="1"/>
+  </joint>
+  <joint name="j3" type="continuous">
+    <parent link="c"/><child link="d"/>
+    <origin xyz="0 0 0.3" rpy="0.1 0.2 0.3"/><axis xyz="0 -1 0"/>
+  </joint>
+  <joint name="tool_joint" type="fixed">
+    <parent link="d"/><child link="tool"/><origin xyz="0.05 0.02 0.1" rpy="0 0 1.0"/>
+  </joint>
+</robot>
+"""
+
+
+@pytest.fixture(scope="module")
+def iiwa():
+    """Eager float32 and float64 iiwa models (compiling is tested separately)."""
+    return {dt: Kinematics.iiwa14(dtype=dt, compile_mode="never") for dt in DTYPES}
+
+
+@pytest.fixture
+def generic_urdf(tmp_path):
+    path = tmp_path / "generic.urdf"
+    path.write_text(GENERIC_URDF)
+    return path
+
+
+def random_q(kin, n, generator, scale=1.0):
+    """``(n, n_joints)`` uniform within ``scale`` times the limits (+-pi if unlimited)."""
+    lower, upper = kin.joint_limits
+    lo = torch.where(lower.isfinite(), lower, -math.pi)
+    hi = torch.where(upper.isfinite(), upper, math.pi)
+    mid, half = (lo + hi) / 2, scale * (hi - lo) / 2
+    u = torch.rand(n, kin.n_joints, generator=generator, dtype=torch.float64).to(kin.dtype)
+    return mid + half * (2 * u - 1)
+
+
+def assert_same_quaternion(a, b, tol):
+    """Quaternions ``(..., 4)`` equal up to sign."""
+    err = torch.minimum((a - b).abs().amax(-1), (a + b).abs().amax(-1))
+    assert float(err.max()) < tol
+
+
+def pk_pose(chain, q):
+    mat = chain.forward_kinematics(q).get_matrix()
+    return mat[:, :3, 3], pk.matrix_to_quaternion(mat[:, :3, :3])
+
+
+# ------------------------------------------------------------------ vs pytorch-kinematics
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+def test_fused_matches_pytorch_kinematics(iiwa, dtype, generator):
+    kin = iiwa[dtype]
+    q = random_q(kin, 256, generator)
+    ref_pos, ref_quat = pk_pose(kin.chain, q)
+    assert torch.allclose(kin.position(q), ref_pos, rtol=0, atol=TOL[dtype])
+    pos, quat = kin.pose(q)
+    assert pos.dtype == quat.dtype == dtype
+    assert torch.allclose(pos, ref_pos, rtol=0, atol=TOL[dtype])
+    assert_same_quaternion(quat, ref_quat, TOL[dtype])
+    assert bool((quat[:, 0] >= 0).all())
+    ref_jac = kin.chain.jacobian(q)[:, :3]
+    assert torch.allclose(kin.jacobian(q), ref_jac, rtol=0, atol=TOL[dtype])
+
+
+@pytest.mark.parametrize("root_link", [None, "b"])
+def test_generic_chain_matches_pytorch_kinematics(generic_urdf, root_link, generator):
+    kin = Kinematics.from_urdf(generic_urdf, "tool", root_link=root_link,
+                               dtype=torch.float64, compile_mode="never")
+    assert kin.joint_names == (["j1", "j2", "j3"] if root_link is None else ["j2", "j3"])
+    assert kin.root_link == (root_link or "base") and kin.end_link == "tool"
+    q = random_q(kin, 200, generator)
+    ref_pos, ref_quat = pk_pose(kin.chain, q)
+    pos, quat = kin.pose(q)
+    assert torch.allclose(kin.position(q), ref_pos, rtol=0, atol=1e-10)
+    assert torch.allclose(pos, ref_pos, rtol=0, atol=1e-10)
+    assert_same_quaternion(quat, ref_quat, 1e-10)
+    # the Jacobian is the exact derivative of the kernel; pk's geometric Jacobian assumes
+    # unit axes and orthonormal offsets, which its float32-rounded values are to ~1e-8
+    jac = kin.jacobian(q)
+    # rows are independent: d(sum_b p_b)/dq_b is the Jacobian of configuration b
+    auto = torch.autograd.functional.jacobian(lambda x: kin.position(x).sum(0), q)
+    auto = auto.permute(1, 0, 2)  # (3, B, n) -> (B, 3, n)
+    assert torch.allclose(jac, auto, rtol=0, atol=1e-12)
+    assert torch.allclose(jac, kin.chain.jacobian(q)[:, :3], rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+def test_pk_backend_is_equivalent(iiwa, dtype, generator):
+    ref = Kinematics.iiwa14(dtype=dtype, backend="pk")
+    kin = iiwa[dtype]
+    q = random_q(kin, 64, generator).reshape(8, 8, 7)
+    assert torch.allclose(ref.position(q), kin.position(q), rtol=0, atol=TOL[dtype])
+    (p1, q1), (p2, q2) = ref.pose(q), kin.pose(q)
+    assert torch.allclose(p1, p2, rtol=0, atol=TOL[dtype])
+    assert torch.allclose(q1, q2, rtol=0, atol=TOL[dtype])  # both use w >= 0
+    assert torch.allclose(ref.jacobian(q), kin.jacobian(q), rtol=0, atol=TOL[dtype])
+    assert ref.jacobian(q).shape == (8, 8, 3, 7)
+
+
+# ------------------------------------------------------------------ closed-form geometry
+
+
+def test_iiwa_description():
+    assert IIWA14_URDF.is_file()
+    kin = Kinematics.iiwa14()
+    assert kin.joint_names == [f"iiwa_joint_{i}" for i in range(1, 8)]
+    assert (kin.root_link, kin.end_link) == ("iiwa_link_0", "iiwa_link_ee")
+    deg = torch.tensor([170, 120, 170, 120, 170, 120, 175], dtype=torch.float64)
+    lower, upper = kin.joint_limits
+    assert torch.allclose(upper.double(), torch.deg2rad(deg), atol=1e-6)
+    assert torch.equal(lower, -upper)
+    urdf = yourdfpy.URDF.load(str(IIWA14_URDF), build_scene_graph=False, load_meshes=False)
+    joints = [urdf.joint_map[n] for n in kin.joint_names]
+    vel = torch.tensor([j.limit.velocity for j in joints], dtype=torch.float64)
+    assert torch.allclose(vel, torch.deg2rad(torch.tensor([85.0, 85, 100, 75, 130, 135, 135],
+                                                          dtype=torch.float64)), atol=1e-6)
+    assert [j.limit.effort for j in joints] == [320, 320, 176, 176, 110, 40, 40]
+    assert [tuple(j.axis) for j in joints] == [(0, 0, 1), (0, 1, 0), (0, 0, 1), (0, -1, 0),
+                                               (0, 0, 1), (0, 1, 0), (0, 0, 1)]
+    for i in range(8):
+        link = urdf.link_map[f"iiwa_link_{i}"]
+        assert link.inertial.mass > 0
+        inertia = torch.as_tensor(link.inertial.inertia)
+        assert float(torch.linalg.eigvalsh(inertia).min()) > 0
+        d = torch.diagonal(inertia)
+        assert bool((d.sum() - d >= d).all())  # triangle inequality, checked by MuJoCo
+        assert link.collisions and link.visuals
+        for geom in link.collisions + link.visuals:
+            assert geom.geometry.mesh is None and geom.geometry.box is None
+
+
+def test_iiwa_compiles_in_mujoco():
+    mujoco = pytest.importorskip("mujoco")
+    model = mujoco.MjModel.from_xml_path(str(IIWA14_URDF))
+    assert model.njnt == 7
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    # MuJoCo fuses the fixed flange into link 7: that body sits 0.045 m below the flange
+    assert abs(data.xpos[-1][2] - (sum(IIWA_OFFSETS))) < 1e-9
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+def test_iiwa_closed_form(iiwa, dtype):
+    kin = iiwa[dtype]
+    d1 = IIWA_OFFSETS[0] + IIWA_OFFSETS[1]  # base to the shoulder (J2)
+    d3 = IIWA_OFFSETS[2] + IIWA_OFFSETS[3]  # shoulder to elbow (J4)
+    d5 = IIWA_OFFSETS[4] + IIWA_OFFSETS[5]  # elbow to wrist (J6)
+    d7 = IIWA_OFFSETS[6] + IIWA_FLANGE  # wrist to flange
+    assert d1 + d3 + d5 + d7 == pytest.approx(1.306)
+    deg = math.pi / 2
+
+    def at(**joints):
+        q = torch.zeros(7, dtype=dtype)
+        for name, value in joints.items():
+            q[int(name[1]) - 1] = value
+        return kin.pose(q)
+
+    # zero configuration: straight up, identity orientation. pk rounds the offsets to
+    # float32, so float64 matches the exact numbers only to ~1e-7 m.
+    tol = max(TOL[dtype], 1e-7)
+    pos, quat = at()
+    assert torch.allclose(pos, torch.tensor([0, 0, 1.306], dtype=dtype), atol=tol)
+    assert torch.allclose(quat, torch.tensor([1.0, 0, 0, 0], dtype=dtype), atol=tol)
+    # J2 = +90 deg about y: the arm lies horizontal along +x at shoulder height
+    pos, quat = at(j2=deg)
+    assert torch.allclose(pos, torch.tensor([d3 + d5 + d7, 0, d1], dtype=dtype), atol=tol)
+    h = math.sqrt(0.5)
+    assert torch.allclose(quat, torch.tensor([h, 0, h, 0], dtype=dtype), atol=tol)
+    # ... and J1 = +90 deg about z turns it to +y
+    pos, _ = at(j1=deg, j2=deg)
+    assert torch.allclose(pos, torch.tensor([0, d3 + d5 + d7, d1], dtype=dtype), atol=tol)
+    # J4 = +90 deg about -y: the forearm points along -x at elbow height
+    pos, _ = at(j4=deg)
+    assert torch.allclose(pos, torch.tensor([-(d5 + d7), 0, d1 + d3], dtype=dtype), atol=tol)
+    # J6 = +90 deg about y: only the flange segment turns, to +x
+    pos, _ = at(j6=deg)
+    assert torch.allclose(pos, torch.tensor([d7, 0, d1 + d3 + d5], dtype=dtype), atol=tol)
+    # J7 turns the flange about its own (vertical) axis
+    pos, quat = at(j7=deg)
+    assert torch.allclose(pos, torch.tensor([0, 0, 1.306], dtype=dtype), atol=tol)
+    assert torch.allclose(quat, torch.tensor([h, 0, 0, h], dtype=dtype), atol=tol)
+    # J3, J5, J7 spin about the vertical line of the straight arm: no effect on position
+    pos, _ = at(j3=1.0, j5=-0.7, j7=2.0)
+    assert torch.allclose(pos, torch.tensor([0, 0, 1.306], dtype=dtype), atol=tol)
+
+
+# ------------------------------------------------------------------ shapes and layouts
+
+
+@pytest.mark.parametrize("batch", [(), (5,), (2, 3)])
+def test_batch_shapes_and_batch_equals_loop(iiwa, batch, generator):
+    kin = iiwa[torch.float64]
+    q = random_q(kin, max(math.prod(batch), 1), generator).reshape(*batch, 7)
+    pos, (p2, quat), jac = kin.position(q), kin.pose(q), kin.jacobian(q)
+    assert pos.shape == p2.shape == (*batch, 3)
+    assert quat.shape == (*batch, 4) and jac.shape == (*batch, 3, 7)
+    flat = q.reshape(-1, 7)
+    loop = torch.stack([kin.position(qi) for qi in flat]).reshape(*batch, 3)
+    assert torch.allclose(pos, loop, rtol=0, atol=1e-12)
+    loop = torch.stack([kin.jacobian(qi) for qi in flat]).reshape(*batch, 3, 7)
+    assert torch.allclose(jac, loop, rtol=0, atol=1e-12)
+    assert torch.equal(kin(q), pos)
+
+
+def test_joint_major_layout(iiwa, generator):
+    kin = iiwa[torch.float32]
+    q = random_q(kin, 24, generator).reshape(4, 6, 7)
+    qT = q.permute(2, 0, 1)  # (7, 4, 6)
+    pos = kin.position_joint_major(qT)
+    assert pos.shape == (3, 4, 6)
+    assert torch.allclose(pos.permute(1, 2, 0), kin.position(q), atol=1e-6)
+    p, quat = kin.pose_joint_major(qT)
+    p_ref, quat_ref = kin.pose(q)
+    assert quat.shape == (4, 4, 6)
+    assert torch.allclose(p.permute(1, 2, 0), p_ref, atol=1e-6)
+    assert torch.allclose(quat.permute(1, 2, 0), quat_ref, atol=1e-6)
+
+
+def test_compiled_matches_eager(generator):
+    kin = Kinematics.iiwa14(compile_mode="always")
+    eager = Kinematics.iiwa14(compile_mode="never")
+    qT = random_q(kin, 512, generator).T.contiguous()
+    pos = kin.position_joint_major(qT)
+    assert "position" in kin._compiled and not kin._compile_failed
+    assert torch.allclose(pos, eager.position_joint_major(qT), rtol=0, atol=1e-6)
+
+
+def test_auto_compiles_only_large_batches_without_grad(monkeypatch, generator):
+    calls = []
+
+    def fake_compile(fn, **kwargs):
+        calls.append(kwargs)
+        return fn
+
+    monkeypatch.setattr(torch, "compile", fake_compile)
+    kin = Kinematics.iiwa14(compile_mode="auto", compile_min_batch=100)
+    kin.position(torch.zeros(99, 7))
+    assert calls == []
+    kin.position(torch.zeros(10, 10, 7, requires_grad=True))
+    assert calls == []
+    kin.inverse(torch.zeros(100, 3), iterations=1)  # one-off: eager under "auto"
+    assert calls == []
+    kin64 = Kinematics.iiwa14(dtype=torch.float64, compile_mode="auto", compile_min_batch=100)
+    kin64.position(torch.zeros(100, 7))  # float64: eager under "auto"
+    assert calls == []
+    kin.position(torch.zeros(10, 10, 7))
+    assert len(calls) == 1
+
+
+def test_compile_failure_falls_back_to_eager(monkeypatch, generator):
+    def broken(*args):
+        raise RuntimeError("no compiler here")
+
+    monkeypatch.setattr(torch, "compile", lambda fn, **kwargs: broken)
+    kin = Kinematics.iiwa14(compile_mode="always")
+    q = random_q(kin, 4, generator)
+    with pytest.warns(RuntimeWarning, match="no compiler here"):
+        pos = kin.position(q)
+    assert torch.allclose(pos, Kinematics.iiwa14(compile_mode="never").position(q))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        kin.position(q)  # no second warning: eager from now on
+
+
+# ------------------------------------------------------------------ gradients
+
+
+def test_gradcheck_position(iiwa, generator):
+    kin = iiwa[torch.float64]
+    q = random_q(kin, 3, generator).requires_grad_(True)
+    assert torch.autograd.gradcheck(kin.position, (q,))
+    compiled = Kinematics.iiwa14(dtype=torch.float64, compile_mode="always")  # grads run eagerly
+    assert torch.autograd.gradcheck(compiled.position, (q,))
+    assert compiled._compiled == {}
+
+
+def test_jacobian_matches_finite_differences(iiwa, generator):
+    kin = iiwa[torch.float64]
+    q = random_q(kin, 4, generator)
+    h = 1e-6
+    eye = torch.eye(7, dtype=torch.float64)
+    fd = torch.stack([(kin.position(q + h * e) - kin.position(q - h * e)) / (2 * h)
+                      for e in eye], dim=-1)  # (4, 3, 7)
+    assert torch.allclose(kin.jacobian(q), fd, rtol=0, atol=1e-8)
+
+
+# ------------------------------------------------------------------ inverse kinematics
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+def test_inverse_reaches_reachable_targets(iiwa, dtype, generator):
+    kin = iiwa[dtype]
+    q_true = random_q(kin, 64, generator, scale=0.8).reshape(2, 32, 7)
+    target = kin.position(q_true)
+    q, error = kin.inverse(target)
+    assert q.shape == (2, 32, 7) and error.shape == (2, 32)
+    lower, upper = kin.joint_limits
+    assert bool(((q >= lower) & (q <= upper)).all())
+    reached = torch.linalg.vector_norm(kin.position(q) - target, dim=-1)
+    assert float(reached.max()) < 1e-4
+    assert torch.allclose(error, reached, atol=1e-6)
+
+
+def test_inverse_respects_limits_and_start(iiwa):
+    kin = iiwa[torch.float64]
+    lower, upper = kin.joint_limits
+    # out of reach: the best it can do is stretch towards it, within the limits
+    q, error = kin.inverse(torch.tensor([2.0, 0.0, 0.4], dtype=torch.float64))
+    assert q.shape == (7,) and float(error) > 2.0 - 1.306
+    assert bool(((q >= lower) & (q <= upper)).all())
+    # a start configuration, broadcast over targets; zero iterations return it clamped
+    q0 = torch.full((7,), 10.0, dtype=torch.float64)
+    q, _ = kin.inverse(torch.zeros(3, 3), q0, iterations=0)
+    assert torch.equal(q, upper.expand(3, 7))
+    assert torch.allclose(kin.home, torch.tensor(IIWA14_HOME, dtype=torch.float64))
+
+
+# ------------------------------------------------------------------ bad input
+
+
+def test_bad_q_raises(iiwa):
+    kin = iiwa[torch.float32]
+    with pytest.raises(ValueError, match=r"q must have shape \(\.\.\., n_joints\) = "
+                                         r"\(\.\.\., 7\), got \(5, 6\)"):
+        kin.position(torch.zeros(5, 6))
+    for method in (kin.pose, kin.jacobian, kin.clamp):
+        with pytest.raises(ValueError, match="got \\(6,\\)"):
+            method(torch.zeros(6))
+    with pytest.raises(ValueError, match=r"qT must have shape \(n_joints, \.\.\.\) = \(7"):
+        kin.position_joint_major(torch.zeros(5, 7))
+    bad = torch.zeros(4, 7)
+    bad[2, 3] = float("nan")
+    with pytest.raises(ValueError, match=r"q must be finite, but 1 entries.*\(2, 3\)"):
+        kin.position(bad)
+    bad[2, 3] = float("inf")
+    with pytest.raises(ValueError, match="q must be finite"):
+        kin.jacobian(bad)
+    huge = torch.full((2, 7), 3e38)  # finite, but its sum overflows: still accepted
+    assert bool(torch.isfinite(kin.position(huge)).all())
+    with pytest.raises(ValueError, match="position must be finite"):
+        kin.inverse(torch.tensor([float("nan"), 0, 1]))
+    with pytest.raises(ValueError, match="position must have shape"):
+        kin.inverse(torch.zeros(2))
+    with pytest.raises(TypeError, match="q must be a real floating tensor"):
+        kin.position(torch.zeros(7, dtype=torch.complex64))
+
+
+def test_dtype_and_device_are_converted(iiwa, generator):
+    kin = iiwa[torch.float32]
+    q64 = random_q(iiwa[torch.float64], 5, generator)
+    pos = kin.position(q64)
+    assert pos.dtype == torch.float32
+    assert torch.allclose(pos, kin.position(q64.float()))
+    assert kin.position([0.0] * 7).dtype == torch.float32  # array-likes too
+    assert kin.position(torch.zeros(7, dtype=torch.int64)).shape == (3,)
+    moved = Kinematics.iiwa14(compile_mode="never").to(torch.float64)
+    assert moved.dtype == torch.float64 and moved.chain.dtype == torch.float64
+    assert torch.allclose(moved.position(q64), pk_pose(moved.chain, q64)[0], atol=1e-10)
+    assert set(moved.state_dict()) == {"lower", "upper", "home"}
+
+
+# ------------------------------------------------------------------ loading errors
+
+
+def test_missing_file():
+    with pytest.raises(FileNotFoundError, match="URDF file not found"):
+        Kinematics.from_urdf("/nonexistent/robot.urdf", "tool")
+
+
+def test_truncated_file(tmp_path):
+    path = tmp_path / "truncated.urdf"
+    path.write_text(IIWA14_URDF.read_text()[:3000])
+    with pytest.raises(ValueError, match="not a well-formed URDF"):
+        Kinematics.from_urdf(path, "iiwa_link_ee")
+    path.write_text("<mujoco/>")
+    with pytest.raises(ValueError, match="expected <robot>"):
+        Kinematics.from_urdf(path, "iiwa_link_ee")
+
+
+def test_unknown_links_list_the_available_links(generic_urdf):
+    with pytest.raises(ValueError, match="end_link 'flange' is not a link.*base, a, b, c"):
+        Kinematics.from_urdf(generic_urdf, "flange")
+    with pytest.raises(ValueError, match="root_link 'world' is not a link.*tool, side"):
+        Kinematics.from_urdf(generic_urdf, "tool", root_link="world")
+    with pytest.raises(ValueError, match="root_link 'side' is not on the path.*base, a, b"):
+        Kinematics.from_urdf(generic_urdf, "tool", root_link="side")
+
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    ('type="continuous"', 'type="floating"', "joint 'j3' has type 'floating'"),
+    ('name="j2"', 'name="j1"', "duplicate joint names \\['j1'\\]"),
+    ('lower="-2" upper="2"', 'lower="2" upper="-2"', "joint 'j1' has invalid limits"),
+    ('<link name="tool"/>',
+     '<link name="tool"><collision><geometry><sphere radius="-1"/></geometry></collision>'
+     '</link>', "link 'tool' has collision geometry with non-positive size"),
+    ('<joint name="j1" type="revolute">', '<joint type="revolute">', "KeyError: 'name'"),
+    ('<link name="side"/>', '<link name="side"/><link name="island"/>',
+     "exactly one root link.*'island'"),
+    ("</robot>", '<joint name="loop" type="fixed"><parent link="side"/><child link="a"/>'
+     "</joint></robot>", "several parent joints\\) names \\['a'\\]"),
+    ('<limit lower="-0.3" upper="0.3" effort="1" velocity="1"/>', "",
+     "The <limit> of a \\(prismatic, revolute\\) joint is missing"),
+])
+def test_invalid_urdf(tmp_path, old, new, message):
+    assert old in GENERIC_URDF
+    path = tmp_path / "bad.urdf"
+    path.write_text(GENERIC_URDF.replace(old, new, 1))
+    with pytest.raises(ValueError, match=message):
+        Kinematics.from_urdf(path, "tool")
+
+
+def test_bad_options(generic_urdf):
+    with pytest.raises(ValueError, match="backend must be one of"):
+        Kinematics.from_urdf(generic_urdf, "tool", backend="mujoco")
+    with pytest.raises(ValueError, match="compile_mode must be one of"):
+        Kinematics.from_urdf(generic_urdf, "tool", compile_mode=True)
+    with pytest.raises(TypeError, match="dtype must be a floating"):
+        Kinematics.from_urdf(generic_urdf, "tool", dtype=torch.int32)
+    with pytest.raises(ValueError, match="home must have shape"):
+        Kinematics.from_urdf(generic_urdf, "tool", home=[0.0, 0.0])
+    with pytest.raises(ValueError, match="no movable joints"):
+        Kinematics.from_urdf(generic_urdf, "a", root_link="a")
+
+
+def test_urdf_path_is_relative_to_the_package():
+    import torch_rwpo
+
+    assert IIWA14_URDF == Path(torch_rwpo.__file__).resolve().parent.parent / "robots" / \
+        "iiwa14" / "iiwa14.urdf"
