@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from torch_rwpo.demos import load_demos, minimum_jerk, synthetic_demos
+from torch_rwpo.demos import cut_demos, load_demos, minimum_jerk, synthetic_demos
 
 WAYPOINTS = torch.tensor([[0.0, 0.0], [1.0, 0.5], [2.0, 0.0]], dtype=torch.float64)
 
@@ -77,3 +77,21 @@ def test_loader_errors(tmp_path):
     np.save(tmp_path / "nan.npy", np.array([[0.0, np.nan], [1.0, 1.0]]))
     with pytest.raises(ValueError, match="must be finite"):
         load_demos(tmp_path / "nan.npy")
+
+
+def test_cut_demos_at_the_closest_point():
+    t = torch.linspace(0, 1, 101, dtype=torch.float64)[:, None]
+    demo = torch.cat([t, 1 - t], -1)  # from (0, 1) to (1, 0)
+    target = torch.tensor([0.5, 0.5], dtype=torch.float64)  # reached at step 50
+    after = cut_demos([demo], target, margin=0.1)[0]
+    before = cut_demos([demo], target, margin=0.1, keep="before")[0]
+    torch.testing.assert_close(after, demo[40:])
+    torch.testing.assert_close(before, demo[:61])
+    # a map: cut where the first coordinate doubled reaches 0.5, i.e. at step 25
+    mapped = cut_demos([demo], torch.tensor([0.5], dtype=torch.float64),
+                       map=lambda y: 2 * y[:, :1], margin=0.0)[0]
+    torch.testing.assert_close(mapped, demo[25:])
+    # the cut keeps at least 2 steps
+    assert cut_demos([demo], demo[-1], margin=0.0)[0].shape[0] == 2
+    with pytest.raises(ValueError, match="keep must be"):
+        cut_demos([demo], target, keep="middle")

@@ -10,7 +10,7 @@ import torch
 
 from torch_rwpo._checks import as_tensor, check_finite, check_int, check_positive
 
-__all__ = ["minimum_jerk", "synthetic_demos", "load_demos"]
+__all__ = ["minimum_jerk", "synthetic_demos", "cut_demos", "load_demos"]
 
 
 def minimum_jerk(s: torch.Tensor) -> torch.Tensor:
@@ -75,6 +75,54 @@ def synthetic_demos(waypoints, *, n: int = 10, lengths: tuple[int, int] = (70, 9
         s = minimum_jerk((t[:, None] - a) / (b - a))  # (T, n_seg)
         demos.append(p[0] + s @ torch.diff(p, dim=0))
     return demos
+
+
+def cut_demos(demos, target, *, map=None, margin: float = 0.05,
+              keep: str = "after") -> list[torch.Tensor]:
+    """Cut demonstrations at their closest approach to ``target`` (thesis 4.4.2).
+
+    To split a task into sub-tasks, each demonstration is cut where it passes closest to a
+    via point: ``keep="after"`` keeps it from a little before that point (``margin`` of its
+    length) to its end, the demonstrations of the second sub-task; ``keep="before"`` keeps
+    it from its start to a little after that point, those of the first sub-task.
+
+    Parameters
+    ----------
+    demos : sequence of torch.Tensor
+        ``(T_i, D)`` demonstrations.
+    target : torch.Tensor
+        ``(P,)`` point in the space of ``map``.
+    map : callable, optional
+        ``(T, D) -> (T, P)``, e.g. ``Kinematics.position``; identity by default.
+    margin : float
+        In [0, 1): fraction of each demonstration's length kept beyond the cut.
+    keep : {"after", "before"}
+
+    Returns
+    -------
+    list of torch.Tensor
+        The cut demonstrations, each at least 2 steps long.
+    """
+    if keep not in ("after", "before"):
+        raise ValueError(f"keep must be 'after' or 'before', got {keep!r}")
+    if not 0.0 <= margin < 1.0:
+        raise ValueError(f"margin must lie in [0, 1), got {margin}")
+    out = []
+    for i, demo in enumerate(demos):
+        x = demo if map is None else map(demo)
+        if x.ndim != 2 or x.shape[-1] != target.shape[-1]:
+            raise ValueError(f"demos[{i}] mapped to {tuple(x.shape)}, expected (T_i, "
+                             f"{target.shape[-1]}) like target")
+        n_steps = demo.shape[0]
+        closest = int(torch.linalg.vector_norm(x - target.to(x), dim=-1).argmin())
+        extra = int(round(margin * n_steps))
+        if keep == "after":
+            start = min(max(closest - extra, 0), n_steps - 2)
+            out.append(demo[start:])
+        else:
+            stop = max(min(closest + extra + 1, n_steps), 2)
+            out.append(demo[:stop])
+    return out
 
 
 def load_demos(path, *, dtype: torch.dtype | None = None) -> list[torch.Tensor]:
