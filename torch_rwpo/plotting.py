@@ -14,7 +14,13 @@ from matplotlib.figure import Figure
 from torch_rwpo.promp import ProMP
 from torch_rwpo.rwpo import History
 
-__all__ = ["plot_relevances", "plot_trajectories_3d", "plot_learning_curves", "plot_mean_std"]
+__all__ = [
+    "plot_relevances",
+    "plot_trajectories_3d",
+    "plot_learning_curves",
+    "plot_mean_std",
+    "plot_robot_paths",
+]
 
 
 def _names(names: Sequence[str] | None, n: int, prefix: str) -> list[str]:
@@ -123,4 +129,43 @@ def plot_mean_std(promp: ProMP, n_steps: int, *, demos: Sequence[torch.Tensor] =
                         alpha=0.25)
         ax.set(xlabel="phase", title=name)
     fig.suptitle(title)
+    return fig
+
+
+def plot_robot_paths(kinematics, trajectories: torch.Tensor, *,
+                     demos: Sequence[torch.Tensor] = (), via_points: torch.Tensor | None = None,
+                     phases: Sequence[float] = (0.0, 0.5, 1.0),
+                     title: str = "End-effector paths") -> Figure:
+    """End-effector paths of joint-space trajectories, with the robot drawn.
+
+    The end-effector paths of ``trajectories`` (solid) and ``demos`` (transparent), the
+    via points, and the robot's links (a polyline through its link frames) at ``phases``
+    of the first trajectory.
+
+    Parameters
+    ----------
+    kinematics : Kinematics
+        The robot; its pytorch-kinematics chain gives the link frames.
+    trajectories : torch.Tensor
+        ``(S, T, n_joints)`` joint-space trajectories.
+    demos : sequence of torch.Tensor
+        ``(T_i, n_joints)`` joint-space demonstrations.
+    via_points : torch.Tensor, optional
+        ``(M, 3)`` task-space via points.
+    """
+    with torch.no_grad():
+        ee = kinematics.position(trajectories)
+        fig = plot_trajectories_3d(ee, demos=[kinematics.position(d) for d in demos],
+                                   via_points=via_points, title=title)
+        ax = fig.axes[0]
+        first = trajectories[0]
+        steps = [round(z * (first.shape[0] - 1)) for z in phases]
+        q = first[steps].to(kinematics.dtype)
+        frames = kinematics.chain.forward_kinematics(q, end_only=False)
+        links = kinematics.chain.get_link_names()
+        points = torch.stack([frames[name].get_matrix()[:, :3, 3] for name in links])
+        for c in range(len(steps)):
+            p = points[:, c].cpu()
+            ax.plot(p[:, 0], p[:, 1], p[:, 2], color="0.15", marker="o", ms=3, lw=2.5,
+                    alpha=0.8)
     return fig

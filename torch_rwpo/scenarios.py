@@ -1,11 +1,13 @@
-"""The thesis' Cartesian (3D) experiments as reusable scenarios (thesis 2.2, 3.1).
+"""The thesis' experiments as reusable scenarios (thesis 2.2, 3.1, 4.4).
 
-A scenario is a set of synthetic demonstrations on a ~1 m scale and via points on or
-away from them; the examples, tests and benchmarks share them.
+A scenario is a set of synthetic demonstrations and via points; the examples, tests,
+benchmarks and the command line share them. Cartesian scenarios are on a ~1 m scale; the
+iiwa scenario has 7-DoF joint-space demonstrations and 3D via points for its end effector.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -15,7 +17,7 @@ from torch_rwpo.demos import synthetic_demos
 from torch_rwpo.objectives import ViaPoint
 from torch_rwpo.promp import ProMP
 
-__all__ = ["Scenario", "cartesian_scenario"]
+__all__ = ["Scenario", "cartesian_scenario", "iiwa_table_scenario", "IIWA_TASK"]
 
 # A path above a table: start, rise, cross, lower to the end (metres).
 _PATH = torch.tensor([[0.0, 0.0, 1.0], [0.3, 0.3, 1.4], [0.65, 0.15, 1.5], [1.0, -0.2, 1.1]])
@@ -36,15 +38,22 @@ def _along(path: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
 
 @dataclass(frozen=True)
 class Scenario:
-    """Demonstrations ``(T_i, D)`` and via points ``(M, D)`` of one experiment."""
+    """Demonstrations ``(T_i, D)`` and via points ``(M, P)`` of one experiment.
+
+    ``phases`` gives each via point's phase (None: the minimum distance over the
+    trajectory) and ``map`` takes trajectories into the via points' space (None: they are
+    in the trajectory's own space).
+    """
 
     name: str
     demos: list[torch.Tensor]
     via_points: torch.Tensor
+    phases: tuple[float | None, ...] | None = None
+    map: Callable[[torch.Tensor], torch.Tensor] | None = None
 
     @property
     def n_dofs(self) -> int:
-        return self.via_points.shape[-1]
+        return self.demos[0].shape[-1]
 
     def promp(self, n_basis: int | None = None, *, dtype: torch.dtype | None = None) -> ProMP:
         """A ProMP fitted to the demonstrations; ``K = D * M`` by default (thesis 3.2.1)."""
@@ -54,8 +63,9 @@ class Scenario:
     def objectives(self, *, dtype: torch.dtype | None = None) -> list[ViaPoint]:
         """One :class:`~torch_rwpo.objectives.ViaPoint` (minimum distance) per via point."""
         dtype = dtype or torch.get_default_dtype()
-        return [ViaPoint(v.to(dtype), name=f"via point {i + 1}")
-                for i, v in enumerate(self.via_points)]
+        phases = self.phases or (None,) * len(self.via_points)
+        return [ViaPoint(v.to(dtype), phase=z, map=self.map, name=f"via point {i + 1}")
+                for i, (v, z) in enumerate(zip(self.via_points, phases, strict=True))]
 
 
 def cartesian_scenario(n_via_points: int = 3, *, far: bool = False, n_demos: int = 10,
@@ -84,3 +94,41 @@ def cartesian_scenario(n_via_points: int = 3, *, far: bool = False, n_demos: int
         via = via + _FAR[:n_via_points]
     kind = "far" if far else "near"
     return Scenario(name=f"3D, {n_via_points} via points ({kind})", demos=demos, via_points=via)
+
+
+#: The iiwa task above a table (metres, robot base frame; the table top is z = 0): start
+#: over the right of the table, grasp low in front of the robot, place over the left.
+IIWA_TASK = torch.tensor([[0.45, -0.35, 0.45], [0.65, 0.0, 0.15], [0.45, 0.35, 0.45]])
+# Where the demonstrations pass: the grasp and place a little off the task's.
+_IIWA_DEMO_OFFSET = torch.tensor([[0.0, 0.0, 0.0], [-0.05, 0.06, 0.08], [0.04, -0.05, 0.05]])
+
+
+def iiwa_table_scenario(kinematics, *, n_demos: int = 10, noise: float = 0.05,
+                        lengths: tuple[int, int] = (90, 110), seed: int = 0) -> Scenario:
+    """7-DoF demonstrations that move the iiwa's end effector above a table (thesis 4.4).
+
+    The demonstrations are smooth joint-space paths (:func:`synthetic_demos`, joint noise
+    ``noise`` rad) through the inverse kinematics of a start, a lift, a grasp near the
+    table and a place position, each passing a few centimetres from the task's grasp and
+    place. The 3 via points are 3D end-effector positions: the start (phase 0), the grasp
+    (minimum distance over the trajectory) and the place (phase 1), mapped through
+    ``kinematics.position``.
+
+    Parameters
+    ----------
+    kinematics : Kinematics
+        The robot, e.g. ``Kinematics.iiwa14()``.
+    """
+    demo_points = IIWA_TASK + _IIWA_DEMO_OFFSET
+    lift = 0.5 * (demo_points[0] + demo_points[1]) + torch.tensor([0.0, 0.0, 0.15])
+    task_path = torch.stack([demo_points[0], lift, demo_points[1], demo_points[2]])
+    ik = kinematics.inverse(task_path.to(kinematics.dtype))
+    if float(ik.error.max()) > 1e-3:
+        raise ValueError(f"the iiwa task is out of reach: IK errors {ik.error.tolist()} m")
+    g = torch.Generator().manual_seed(seed)
+    demos = [kinematics.clamp(d) for d in
+             synthetic_demos(ik.q.to(torch.get_default_dtype()), n=n_demos, noise=noise,
+                             lengths=lengths, generator=g)]
+    return Scenario(name="iiwa 14, 3 task-space via points", demos=demos,
+                    via_points=IIWA_TASK.clone(), phases=(0.0, None, 1.0),
+                    map=kinematics.position)

@@ -1,0 +1,63 @@
+"""Plotting: every figure type renders from real results and rejects bad shapes."""
+
+import pytest
+import torch
+from matplotlib.figure import Figure
+
+from torch_rwpo import RWPO
+from torch_rwpo.kinematics import Kinematics
+from torch_rwpo.plotting import (
+    plot_learning_curves,
+    plot_mean_std,
+    plot_relevances,
+    plot_robot_paths,
+    plot_trajectories_3d,
+)
+from torch_rwpo.scenarios import cartesian_scenario
+
+
+@pytest.fixture(scope="module")
+def run():
+    scenario = cartesian_scenario(3)
+    promp = scenario.promp()
+    opt = RWPO(promp, scenario.objectives(), samples=30, n_steps=40, relevance_samples=200,
+               generator=torch.Generator().manual_seed(0))
+    return scenario, promp, opt.run(4)
+
+
+def saved(fig, tmp_path, name):
+    assert isinstance(fig, Figure)
+    fig.savefig(tmp_path / name)
+    return (tmp_path / name).stat().st_size
+
+
+def test_figures_render(run, tmp_path):
+    scenario, promp, result = run
+    assert saved(plot_relevances(result.relevances, n_dofs=3), tmp_path, "r.png") > 5000
+    fig = plot_trajectories_3d(result.promp.sample(5, 40), demos=scenario.demos,
+                               via_points=scenario.via_points)
+    assert len(fig.axes[0].lines) == 5 + len(scenario.demos)
+    assert saved(fig, tmp_path, "t.png") > 5000
+    fig = plot_learning_curves(result.history, names=result.objective_names)
+    assert len(fig.axes) == 2 and len(fig.axes[0].lines) == 3
+    assert saved(fig, tmp_path, "l.png") > 5000
+    fig = plot_mean_std(promp, 40, demos=scenario.demos)
+    assert len(fig.axes) == 3
+    assert saved(fig, tmp_path, "m.png") > 5000
+
+
+def test_robot_paths_draw_the_robot(tmp_path):
+    kin = Kinematics.iiwa14()
+    q = kin.home + 0.2 * torch.linspace(0, 1, 30)[:, None] * torch.ones(7)
+    fig = plot_robot_paths(kin, q[None].expand(2, 30, 7), via_points=torch.zeros(1, 3))
+    # 2 end-effector paths + the robot at 3 phases
+    assert len(fig.axes[0].lines) == 5
+    assert saved(fig, tmp_path, "robot.png") > 5000
+
+
+def test_bad_shapes(run):
+    _, promp, result = run
+    with pytest.raises(ValueError, match=r"relevances must have shape \(O, N\)"):
+        plot_relevances(result.relevances[None], n_dofs=3)
+    with pytest.raises(ValueError, match="needs an unbatched ProMP"):
+        plot_mean_std(promp.expand(2), 10)

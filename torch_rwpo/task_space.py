@@ -1,0 +1,91 @@
+"""Task-space via points for joint-space ProMPs: IK conditioning (the thesis' future work).
+
+Thesis 4.3.1 proposes to find, for a 3D via point, a joint configuration that reaches it,
+and to optimise the 7D trajectories towards that configuration. :func:`condition_on_positions`
+does it with inverse kinematics and Gaussian conditioning: each 3D target becomes a joint-
+space via point at the phase where the mean trajectory passes closest to it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+
+from torch_rwpo._checks import as_tensor, check_last_dims, check_positive
+from torch_rwpo.objectives import at_phase
+from torch_rwpo.promp import ProMP
+
+__all__ = ["condition_on_positions"]
+
+
+def condition_on_positions(promp: ProMP, kinematics, targets,
+                           phases: Sequence[float | None] | None = None, *,
+                           n_steps: int = 100, prior_var: float = 1e-3,
+                           obs_var: float = 1e-6):
+    """Condition a joint-space ProMP on end-effector positions through IK.
+
+    For each target, the phase is the given one, or the phase where the mean trajectory's
+    end effector passes closest to the target (on a grid of ``n_steps``). IK starts from
+    the mean configuration at that phase, so the solution keeps the demonstrated posture,
+    and the ProMP is conditioned on all the IK configurations at once.
+
+    A ProMP fitted to n demonstrations has a covariance of rank n - 1 (plus its floor), so
+    it cannot move outside the demonstrations' span; ``prior_var`` is added to its
+    diagonal before conditioning to let it.
+
+    Parameters
+    ----------
+    promp : ProMP
+        Unbatched joint-space ProMP with ``kinematics.n_joints`` DoFs.
+    kinematics : Kinematics
+        Its ``position`` and ``inverse`` are used.
+    targets : torch.Tensor
+        ``(M, 3)`` end-effector positions.
+    phases : sequence of float or None, optional
+        One per target; None (or a None entry): the closest approach of the mean.
+    n_steps : int
+        Grid on which the closest approach is searched.
+    prior_var, obs_var : float
+        Variance added to the ProMP's diagonal, and of the joint-space observations.
+
+    Returns
+    -------
+    conditioned : ProMP
+    q : torch.Tensor
+        ``(M, n_joints)`` the IK configurations.
+    phases : list of float
+        The phases used.
+    error : torch.Tensor
+        ``(M,)`` IK position errors (m).
+    """
+    if promp.batch_shape:
+        raise ValueError(f"condition_on_positions needs an unbatched ProMP, got batch_shape "
+                         f"{tuple(promp.batch_shape)}")
+    if promp.n_dofs != kinematics.n_joints:
+        raise ValueError(f"promp has {promp.n_dofs} DoFs but the robot has "
+                         f"{kinematics.n_joints} joints")
+    target = as_tensor(targets, "targets", dtype=promp.dtype, device=promp.device)
+    check_last_dims(target, "targets", (3,), "(M, 3)")
+    target = target.reshape(-1, 3)
+    phases = list(phases) if phases is not None else [None] * len(target)
+    if len(phases) != len(target):
+        raise ValueError(f"phases must have one entry per target ({len(target)}), got "
+                         f"{len(phases)}")
+    check_positive(prior_var, "prior_var", allow_zero=True)
+    check_positive(obs_var, "obs_var")
+    mean = promp.mean_trajectory(n_steps)  # (T, n_joints)
+    ee = kinematics.position(mean)  # (T, 3)
+    chosen = []
+    for z, x in zip(phases, target, strict=True):
+        if z is None:
+            z = float(torch.linalg.vector_norm(ee - x, dim=-1).argmin()) / (n_steps - 1)
+        chosen.append(float(z))
+    q0 = torch.stack([at_phase(mean, z) for z in chosen])
+    ik = kinematics.inverse(target, q0)
+    n = promp.n_weights
+    eye = torch.eye(n, dtype=promp.dtype, device=promp.device)
+    widened = promp.with_distribution(promp.mean, promp.cov + prior_var * eye)
+    d = promp.n_dofs
+    cov = obs_var * torch.eye(d, dtype=promp.dtype, device=promp.device)
+    return widened.condition(chosen, ik.q, cov), ik.q, chosen, ik.error
