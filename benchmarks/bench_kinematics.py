@@ -26,6 +26,12 @@ of the machine does not land on one row only. torch uses its default number of t
 A cell reads ``configurations/s (ratio)``, the ratio being the row's rate over
 pytorch-kinematics' rate at the same batch and dtype.
 
+A second table times one full iiwa RWPO run (7 DoF, K = 21, T = 100, 3 task-space via
+points of :func:`torch_rwpo.scenarios.iiwa_table_scenario`, 100 iterations x 256 samples
+per objective, PCC relevances from 10,000 samples) with the fused kinematics (compiled
+where it helps, ``compile_mode="auto"``) against the same run through pytorch-kinematics'
+FK (``backend="pk"``, one run: it takes about half a minute). Target: < 0.5 s.
+
 How to run
 ----------
 From the repository root::
@@ -46,7 +52,9 @@ from dataclasses import dataclass, field
 
 import torch
 
-from torch_rwpo import Kinematics
+from torch_rwpo import RWPO, Kinematics, ProMP
+from torch_rwpo.scenarios import iiwa_table_scenario
+from torch_rwpo.tables import format_table
 
 BATCHES = (1, 100, 25_600, 256_000)
 DTYPES = (torch.float32, torch.float64)
@@ -142,6 +150,33 @@ def print_table(rows: list[Row]) -> None:
         print(f"{name:<{width}}" + "".join(cells))
 
 
+def rwpo_run_seconds(backend: str, device: torch.device, repeats: int) -> float:
+    """Median seconds of one full iiwa RWPO run through ``backend``'s FK (after a warm-up)."""
+    kin = Kinematics.iiwa14(device=device, backend=backend)
+    scenario = iiwa_table_scenario(Kinematics.iiwa14(compile_mode="never"))
+    promp = ProMP(7, 21, cov_floor=1e-2, device=device).fit(scenario.demos)
+    objectives = task_space_objectives(scenario, kin, device)
+    opt = RWPO(promp, objectives, samples=256, n_steps=100, relevance_samples=10_000,
+               generator=torch.Generator(device=device).manual_seed(0))
+    return time_round_robin([lambda: opt.run(100)], [repeats], device)[0]
+
+
+def task_space_objectives(scenario, kin: Kinematics, device: torch.device):
+    """The scenario's via points, mapped through ``kin`` and on ``device``."""
+    return [type(v)(v.target.to(device), phase=v.phase, map=kin.position, name=v.name)
+            for v in scenario.objectives()]
+
+
+def print_rwpo_table(device: torch.device, repeats: int) -> None:
+    fused = rwpo_run_seconds("fused", device, repeats)
+    pk = rwpo_run_seconds("pk", device, 1)
+    print("\nfull iiwa RWPO run: 7 DoF, K = 21, T = 100, 3 task-space via points, "
+          "100 it x 256 samples, PCC from 10,000 samples")
+    print(format_table(["FK", "seconds", "target s", "speed-up over pk"],
+                       [["torch_rwpo fused (compile auto)", fused, "< 0.5", pk / fused],
+                        ["pytorch-kinematics", pk, "", 1.0]]))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--device", default="cpu", help="torch device (default: cpu)")
@@ -153,6 +188,7 @@ def main() -> None:
           f"torch {torch.__version__}, {torch.get_num_threads()} threads, device {device}, "
           f"{platform.processor() or platform.machine()}, median of {args.repeats}\n")
     print_table(fk_rows(device, args.repeats))
+    print_rwpo_table(device, min(args.repeats, 3))
 
 
 if __name__ == "__main__":

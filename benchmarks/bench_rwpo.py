@@ -1,0 +1,140 @@
+"""RWPO timings on this machine: one table from one run.
+
+Rows (median of ``--repeats`` runs after a warm-up, float32, CPU):
+
+(a) 3D, 3 via points, 60 iterations x 120 samples (thesis: 2.02 s on a 2016 laptop):
+    the policy optimisation with given relevances, and the whole run with PCC relevances
+    from 10,000 samples; baseline: the same optimisation written the straightforward way,
+    one sample at a time in NumPy.
+(b) PCC relevances from 100,000 sampled 3D trajectories, 36 weights, 4 via points, T = 80
+    (thesis: about 4 s); baseline: a naive torch version (all trajectories at once,
+    ``vector_norm`` distances, ``corrcoef`` per weight).
+(c) Sigmoid relevances, 20 iterations x 40 samples (thesis: 13 s including optimisation).
+(d) B = 1 vs B = 64 batched tasks of (a): time per task.
+
+Run::
+
+    python benchmarks/bench_rwpo.py [--repeats 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+import torch
+
+from torch_rwpo import RWPO, SigmoidRelevance
+from torch_rwpo.relevance import pcc_relevance
+from torch_rwpo.scenarios import cartesian_scenario
+from torch_rwpo.tables import format_table
+
+
+def median_seconds(fn, repeats: int) -> float:
+    fn()  # warm-up
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def numpy_rwpo(promp, targets: np.ndarray, relevances: np.ndarray, *, iterations: int,
+               samples: int, n_steps: int, beta: float, seed: int) -> np.ndarray:
+    """The same algorithm, one sample at a time in NumPy (the baseline of row a)."""
+    rng = np.random.default_rng(seed)
+    psi = promp.basis(n_steps).double().numpy()  # (T, K)
+    mean = promp.mean.double().numpy().copy()
+    var = np.diag(promp.cov.double().numpy()).copy()
+    n_dofs, n_basis = promp.n_dofs, promp.n_basis
+    for _ in range(iterations):
+        for target, f in zip(targets, relevances, strict=True):
+            w = mean + np.sqrt(var * f) * rng.standard_normal((samples, mean.size))
+            cost = np.empty(samples)
+            for s in range(samples):
+                traj = psi @ w[s].reshape(n_dofs, n_basis).T  # (T, D)
+                cost[s] = np.linalg.norm(traj - target, axis=1).min()
+            r = np.exp(-beta * (cost - cost.min()))
+            r /= r.sum()
+            mean = r @ w
+            var = np.maximum((1 - f) * var + f * (r @ (w - mean) ** 2), 1e-10)
+    return mean
+
+
+def naive_pcc(promp, targets: torch.Tensor, samples: int, n_steps: int) -> torch.Tensor:
+    """PCC relevances the naive torch way (the baseline of row b)."""
+    eps = torch.randn(samples, promp.n_weights)
+    w = promp.mean + 1e-7**0.5 * eps
+    traj = promp.trajectory(w, n_steps)
+    dist = torch.stack([torch.linalg.vector_norm(traj - t, dim=-1).amin(-1) for t in targets])
+    return torch.stack([torch.stack([torch.corrcoef(torch.stack([eps[:, n], d]))[0, 1]
+                                     for n in range(promp.n_weights)]) for d in dist]).abs()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+    reps = args.repeats
+    torch.manual_seed(0)
+    rows = []
+
+    # (a) 3D, 3 via points, 60 x 120
+    s3 = cartesian_scenario(3)
+    p3 = s3.promp()
+    opt = RWPO(p3, s3.objectives(), samples=120, n_steps=80,
+               generator=torch.Generator().manual_seed(0))
+    rel = opt.compute_relevances(p3.mean, p3.cov.diagonal())
+    given = RWPO(p3, s3.objectives(), samples=120, n_steps=80, relevance=rel,
+                 generator=torch.Generator().manual_seed(0))
+    t_given = median_seconds(lambda: given.run(60), reps)
+    t_full = median_seconds(lambda: opt.run(60), reps)
+    t_numpy = median_seconds(lambda: numpy_rwpo(p3, s3.via_points.double().numpy(),
+                                                rel.double().numpy(), iterations=60,
+                                                samples=120, n_steps=80, beta=200.0, seed=0),
+                             max(1, reps // 2))
+    rows += [["(a) 60 it x 120, policy optimisation", t_given * 1e3, "< 40", "numpy loop",
+              t_numpy * 1e3, t_numpy / t_given],
+             ["(a) 60 it x 120, with PCC (10k samples)", t_full * 1e3, "", "numpy loop",
+              t_numpy * 1e3, t_numpy / t_full]]
+
+    # (b) PCC from 100,000 trajectories, 36 weights, 4 via points, T = 80
+    s4 = cartesian_scenario(4)
+    p4 = s4.promp()
+    opt4 = RWPO(p4, s4.objectives(), samples=120, n_steps=80)
+    g = torch.Generator().manual_seed(0)
+    t_pcc = median_seconds(lambda: pcc_relevance(p4.mean, opt4.distances, samples=100_000,
+                                                 generator=g), reps)
+    t_naive = median_seconds(lambda: naive_pcc(p4, s4.via_points, 100_000, 80),
+                             max(1, reps // 2))
+    rows.append(["(b) PCC, 100k trajectories, N = 36, 4 via", t_pcc * 1e3, "< 100",
+                 "naive torch", t_naive * 1e3, t_naive / t_pcc])
+
+    # (c) sigmoid relevances, 20 x 40
+    sig = SigmoidRelevance(iterations=20, samples=40)
+    t_sig = median_seconds(lambda: sig(p4.mean, p4.cov.diagonal(), opt4.distances,
+                                       n_objectives=4, n_basis=p4.n_basis, generator=g),
+                           max(1, reps // 2))
+    rows.append(["(c) sigmoid relevances, 20 it x 40", t_sig * 1e3, "", "thesis (2018 laptop)",
+                 13_000.0, 13.0 / t_sig])
+
+    # (d) B = 1 vs B = 64 tasks of (a): per-task time
+    b = 64
+    shift = torch.linspace(-0.05, 0.05, b)[:, None]
+    batched = RWPO(p3.expand(b), [type(v)(v.target + shift) for v in s3.objectives()],
+                   samples=120, n_steps=80, relevance=rel[:, None].expand(3, b, -1),
+                   generator=torch.Generator().manual_seed(0))
+    t_b = median_seconds(lambda: batched.run(60), max(1, reps // 2)) / b
+    rows.append([f"(d) per task at B = {b} (B = 1: row a)", t_b * 1e3, "<= 1/8 of B = 1",
+                 "B = 1", t_given * 1e3, t_given / t_b])
+
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, float32, CPU")
+    print(format_table(["case", "ms", "target ms", "baseline", "baseline ms", "speed-up"],
+                       rows))
+
+
+if __name__ == "__main__":
+    main()
