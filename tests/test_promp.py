@@ -138,6 +138,20 @@ def test_cov_trajectory_closed_form():
                                torch.diagonal(expected, dim1=-2, dim2=-1).sqrt())
 
 
+def test_log_prob_in_float32_from_a_fitted_promp():
+    # the 700 x 700 trajectory covariance is not positive definite in float32 precision
+    g = torch.Generator().manual_seed(0)
+    z = torch.linspace(0, 1, 100)[None, :, None]
+    demos = (1 + torch.rand(20, 1, 7, generator=g)) * torch.sin(
+        3 * z + 6 * torch.rand(20, 1, 7, generator=g))
+    p32 = ProMP(7, 20, dtype=torch.float32).fit(demos)
+    p64 = ProMP(7, 20, dtype=torch.float64).fit(demos.double())
+    lp = p32.log_prob(demos[:2])
+    assert lp.dtype == torch.float32 and torch.isfinite(lp).all()
+    torch.testing.assert_close(lp.double(), p64.log_prob(demos[:2].double()), rtol=1e-3,
+                               atol=1.0)
+
+
 def test_log_prob_against_explicit_gaussian():
     promp = random_promp(2, 4)
     y = promp.sample(3, 10, generator=torch.Generator().manual_seed(3))
@@ -274,6 +288,8 @@ def test_gradcheck_condition():
         ([torch.zeros(10, 2), torch.full((8, 2), float("nan"))], r"demos\[1\] must be finite"),
         ([torch.zeros(1, 2), torch.zeros(10, 2)], "at least T_i = 2"),
         (torch.zeros(10, 2), r"\(n, T, D\)"),
+        (torch.zeros(3, 10, 3), r"demos must have shape \(n, T, D\) = \(n, T >= 2, 2\)"),
+        (torch.full((3, 10, 2), float("inf")), "demos must be finite"),
     ],
 )
 def test_fit_bad_input(demos, match):

@@ -55,9 +55,11 @@ class ProMP(nn.Module):
     ridge : float
         ``lambda`` of the per-demonstration ridge regression (thesis: 1e-11).
     cov_floor : float
-        Added to the diagonal of the fitted covariance, so that a covariance estimated from
-        fewer demonstrations than weights stays positive definite (default 1e-8, in squared
-        trajectory units).
+        Added to the diagonal of the fitted covariance (default 1e-8, in squared trajectory
+        units), so that a covariance estimated from fewer demonstrations than weights is
+        positive definite in float64. In float32 a floor this small is lost to rounding
+        (the matrix is then only semi-definite, which sampling handles); a larger floor
+        also widens the exploration of RWPO, which starts from the diagonal.
     batch_shape : tuple of int
         Batch shape of the distribution (e.g. ``(B,)`` tasks optimised at once).
     dtype, device
@@ -170,15 +172,18 @@ class ProMP(nn.Module):
     # ------------------------------------------------------------------ learning
     def _demo_list(self, demos) -> list[torch.Tensor]:
         if isinstance(demos, torch.Tensor) and demos.ndim == 3:
-            items = list(demos.unbind(0))
-        elif isinstance(demos, torch.Tensor) or not isinstance(demos, Sequence):
+            y = as_tensor(demos, "demos", dtype=torch.float64, device=self.device)
+            if y.shape[2] != self.n_dofs or y.shape[1] < 2:
+                raise ValueError(f"demos must have shape (n, T, D) = (n, T >= 2, "
+                                 f"{self.n_dofs}), got {tuple(y.shape)}")
+            check_finite(y, "demos")
+            return list(y.unbind(0))
+        if isinstance(demos, torch.Tensor) or not isinstance(demos, Sequence):
             shape = tuple(demos.shape) if hasattr(demos, "shape") else type(demos).__name__
             raise TypeError(f"demos must be a list of (T_i, D) tensors or an (n, T, D) "
                             f"tensor, got {shape}")
-        else:
-            items = list(demos)
         out = []
-        for i, demo in enumerate(items):
+        for i, demo in enumerate(demos):
             name = f"demos[{i}]"
             y = as_tensor(demo, name, dtype=torch.float64, device=self.device)
             if y.ndim != 2 or y.shape[1] != self.n_dofs:
@@ -307,12 +312,14 @@ class ProMP(nn.Module):
             raise ValueError(f"y must have shape (..., T, D) = (..., T >= 2, {self.n_dofs}), got "
                              f"{tuple(y.shape)}")
         n_steps = y.shape[-2]
-        phi = block_basis(self.basis(n_steps), self.n_dofs).flatten(0, 1)  # (T*D, N)
-        loc = self.mean @ phi.T  # (*batch, T*D)
-        cov = phi @ self.cov @ phi.T
-        cov = cov + noise * torch.eye(cov.shape[-1], dtype=self.dtype, device=self.device)
+        # in float64: Phi cov Phi^T has rank <= N, and in float32 the small noise on its
+        # diagonal is lost to rounding, so the matrix would not be positive definite
+        phi = block_basis(self.basis(n_steps).double(), self.n_dofs).flatten(0, 1)  # (T*D, N)
+        loc = self.mean.double() @ phi.T  # (*batch, T*D)
+        cov = phi @ self.cov.double() @ phi.T
+        cov = cov + noise * torch.eye(cov.shape[-1], dtype=cov.dtype, device=self.device)
         dist = torch.distributions.MultivariateNormal(loc, covariance_matrix=cov)
-        return dist.log_prob(y.flatten(-2))
+        return dist.log_prob(y.double().flatten(-2)).to(self.dtype)
 
     # ------------------------------------------------------------------ conditioning
     def condition(self, phase, y: torch.Tensor, cov: torch.Tensor | None = None) -> ProMP:
