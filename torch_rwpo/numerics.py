@@ -19,4 +19,4 @@ def flush_tiny(values: torch.Tensor) -> torch.Tensor:
     stay normal.
     """
     bound = math.sqrt(torch.finfo(values.dtype).tiny)
-    return torch.where(values < bound, 0.0, values)
+    return values.masked_fill(values < bound, 0)

@@ -47,10 +47,12 @@ def weighted_moments(samples: torch.Tensor, weights: torch.Tensor):
     mean, var : torch.Tensor
         ``(*batch, N)`` each.
     """
+    if samples.ndim == 2:  # unbatched: two matrix-vector products
+        mean = weights @ samples
+        return mean, weights @ (samples - mean).square()
     w = weights.unsqueeze(-1)
     mean = (w * samples).sum(0)
-    var = (w * (samples - mean).square()).sum(0)
-    return mean, var
+    return mean, (w * (samples - mean).square()).sum(0)
 
 
 def rwr_update(var: torch.Tensor, samples: torch.Tensor,
