@@ -185,3 +185,23 @@ def test_bad_objectives(promp):
         RWPO("promp", via_points())
     with pytest.raises(ValueError, match="iterations must be >= 1"):
         make(promp).run(0)
+
+
+def test_compiled_relevances_equal_eager(promp):
+    eager = make(promp, seed=3).compute_relevances(promp.mean, promp.cov.diagonal())
+    compiled = make(promp, seed=3, compile=True).compute_relevances(promp.mean,
+                                                                    promp.cov.diagonal())
+    torch.testing.assert_close(compiled, eager, rtol=1e-4, atol=1e-4)
+
+
+def test_compile_failure_falls_back_to_eager(promp):
+    from torch_rwpo.rwpo import _Compiled
+
+    def broken(*args):
+        raise RuntimeError("no compiler here")
+
+    wrapper = _Compiled(lambda x: x + 1)
+    wrapper.compiled = broken
+    with pytest.warns(RuntimeWarning, match="torch.compile failed"):
+        assert wrapper(1) == 2
+    assert wrapper.compiled is None and wrapper(2) == 3

@@ -46,7 +46,8 @@ def pcc_relevance(mean: torch.Tensor, evaluate: Evaluate, *, samples: int = 1000
     objectives in one vectorised pass. The correlation uses ``eps`` itself (exact, where
     ``w - mean`` would lose digits in float32) and float64 moments; an objective whose
     distance does not vary gets relevance 0, never NaN. The samples are evaluated in chunks
-    of ``chunk``, which keeps large evaluations in cache.
+    of ``chunk`` (the last one padded, so that ``evaluate`` always sees the same shape),
+    which keeps large evaluations in cache.
 
     Parameters
     ----------
@@ -70,7 +71,14 @@ def pcc_relevance(mean: torch.Tensor, evaluate: Evaluate, *, samples: int = 1000
     eps = torch.randn(samples, *mean.shape, dtype=mean.dtype, device=mean.device,
                       generator=generator)
     scale = math.sqrt(variance)
-    dist = torch.cat([evaluate(mean + scale * e) for e in eps.split(chunk)], dim=1)
+    chunk = min(chunk, samples)
+    parts = []
+    for e in eps.split(chunk):
+        n = e.shape[0]
+        if n < chunk:  # pad the last chunk: every call sees one shape (for compiled evaluators)
+            e = torch.cat([e, e.new_zeros(chunk - n, *e.shape[1:])])
+        parts.append(evaluate(mean + scale * e)[:, :n])
+    dist = torch.cat(parts, dim=1)
     d = dist.double()
     d = d - d.mean(1, keepdim=True)  # (O, R, *batch)
     e = eps.double()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -127,6 +128,12 @@ class RWPO:
         Convergence stop: after at least ``2 * window`` iterations, stop once the mean
         distance of every objective, averaged over the last ``window`` iterations, changed by
         less than ``tol`` from the ``window`` before. Off when ``tol`` is None.
+    compile : bool
+        ``torch.compile`` the relevance evaluation (:meth:`distances`: one fused kernel per
+        objective instead of five passes over memory; about 2x faster on the thesis' 100,000
+        PCC samples) after a one-off compilation of a few seconds. Falls back to eager, with
+        a warning, where compilation fails. (Compiling the update steps themselves gained
+        nothing measurable: they are dominated by per-call overhead.)
     generator : torch.Generator, optional
         Source of all randomness: the same seed gives the same run.
     """
@@ -136,7 +143,7 @@ class RWPO:
                  rescale: str = "threshold", relevance_samples: int = 10_000,
                  relevance_variance: float = 1e-7, relevance_every: int | None = None,
                  penalties: Penalties | None = None, var_floor: float = 1e-10,
-                 tol: float | None = None, window: int = 10,
+                 tol: float | None = None, window: int = 10, compile: bool = False,
                  generator: torch.Generator | None = None):
         if not isinstance(promp, ProMP):
             raise TypeError(f"promp must be a ProMP, got {type(promp).__name__}")
@@ -171,6 +178,8 @@ class RWPO:
         self.generator = generator
         self.basis = promp.basis(self.n_steps)
         self._check_objective_shapes()
+        self._evaluate = _Compiled(self.distances) if compile else self.distances
+
 
     # ------------------------------------------------------------------ validation
     def _check_relevance(self, relevance):
@@ -235,16 +244,21 @@ class RWPO:
         if rel == "uniform":
             return uniform_relevance(len(self.objectives), mean)
         if isinstance(rel, SigmoidRelevance):
-            return rel(mean, var, self.distances, n_objectives=len(self.objectives),
+            return rel(mean, var, self._evaluate, n_objectives=len(self.objectives),
                        n_basis=self.promp.n_basis, generator=self.generator)
-        pcc = pcc_relevance(mean, self.distances, samples=self.relevance_samples,
+        pcc = pcc_relevance(mean, self._evaluate, samples=self.relevance_samples,
                             variance=self.relevance_variance, generator=self.generator)
         return rescale_relevance(pcc, self.rescale)
 
-    def _cost(self, index: int, traj: torch.Tensor):
+    def _step(self, index: int, mean: torch.Tensor, var: torch.Tensor, eps: torch.Tensor,
+              sd_relevance: torch.Tensor, relevance: torch.Tensor):
+        """One RWR update for objective ``index``: sample, cost, update mean and var."""
+        w = torch.addcmul(mean, var.sqrt() * sd_relevance, eps)  # (S, *batch, N)
+        traj = weights_to_trajectory(w, self.basis)
         distance = self.objectives[index](traj)
         cost = distance if self.penalties is None else distance + self.penalties(traj)
-        return distance, cost
+        mean, var = rwr_update(var, w, cost, relevance, beta=self.beta, var_floor=self.var_floor)
+        return mean, var, distance, cost
 
     def _raise_non_finite(self, iteration: int, distances, costs) -> None:
         for name, distance, cost in zip(self.names, distances, costs, strict=True):
@@ -296,10 +310,7 @@ class RWPO:
             eps = torch.randn(n_obj, self.samples, *mean.shape, dtype=mean.dtype,
                               device=mean.device, generator=self.generator).unbind(0)
             for o in range(n_obj):
-                w = torch.addcmul(mean, var.sqrt() * sd_rel[o], eps[o])  # (S, *batch, N)
-                distance, cost = self._cost(o, weights_to_trajectory(w, self.basis))
-                mean, var = rwr_update(var, w, cost, rel[o], beta=self.beta,
-                                       var_floor=self.var_floor)
+                mean, var, distance, cost = self._step(o, mean, var, eps[o], sd_rel[o], rel[o])
                 distances.append(distance)
                 costs.append(cost)
             if not bool(torch.isfinite(mean).all()):
@@ -341,6 +352,24 @@ def _history(distances: torch.Tensor, costs: torch.Tensor, iterations: int, n_ob
     return History(reward_mean=reward.mean(0), reward_min=reward.amin(0),
                    reward_max=reward.amax(0), distance_mean=d.mean(0),
                    distance_min=d.amin(0), distance_max=d.amax(0))
+
+
+class _Compiled:
+    """``torch.compile(fn)``, falling back to ``fn`` (once, with a warning) if it fails."""
+
+    def __init__(self, fn):
+        self.fn = fn
+        self.compiled = torch.compile(fn, dynamic=False)
+
+    def __call__(self, *args):
+        if self.compiled is not None:
+            try:
+                return self.compiled(*args)
+            except Exception as err:  # noqa: BLE001 - any compiler failure means eager
+                warnings.warn(f"torch.compile failed ({type(err).__name__}: {err}); "
+                              f"evaluating eagerly", RuntimeWarning, stacklevel=2)
+                self.compiled = None
+        return self.fn(*args)
 
 
 def _progress_bar(done: int, total: int, width: int = 30) -> None:
