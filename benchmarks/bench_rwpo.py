@@ -7,7 +7,8 @@ Rows (median of ``--repeats`` runs after a warm-up, float32, CPU):
     from 10,000 samples; baseline: the same optimisation written the straightforward way,
     one sample at a time in NumPy.
 (b) PCC relevances from 100,000 sampled 3D trajectories, 36 weights, 4 via points, T = 80
-    (thesis: about 4 s); baseline: a naive torch version (all trajectories at once,
+    (thesis: about 4 s), eager and with ``RWPO(compile=True)`` (its one-off compilation
+    is reported apart); baseline: a naive torch version (all trajectories at once,
     ``vector_norm`` distances, ``corrcoef`` per weight).
 (c) Sigmoid relevances, 20 iterations x 40 samples (thesis: 13 s including optimisation).
 (d) B = 1 vs B = 64 batched tasks of (a): time per task.
@@ -108,10 +109,19 @@ def main() -> None:
     g = torch.Generator().manual_seed(0)
     t_pcc = median_seconds(lambda: pcc_relevance(p4.mean, opt4.distances, samples=100_000,
                                                  generator=g), reps)
+    compiled = RWPO(p4, s4.objectives(), samples=120, n_steps=80, relevance_samples=100_000,
+                    compile=True, generator=g)
+    tic = time.perf_counter()
+    compiled.compute_relevances(p4.mean, p4.cov.diagonal())  # includes the compilation
+    t_compile = time.perf_counter() - tic
+    t_pcc_c = median_seconds(lambda: compiled.compute_relevances(p4.mean, p4.cov.diagonal()),
+                             reps)
     t_naive = median_seconds(lambda: naive_pcc(p4, s4.via_points, 100_000, 80),
                              max(1, reps // 2))
     rows.append(["(b) PCC, 100k trajectories, N = 36, 4 via", t_pcc * 1e3, "< 100",
                  "naive torch", t_naive * 1e3, t_naive / t_pcc])
+    rows.append([f"(b) same, compile=True (first call {t_compile:.1f} s)", t_pcc_c * 1e3,
+                 "< 100", "naive torch", t_naive * 1e3, t_naive / t_pcc_c])
 
     # (c) sigmoid relevances, 20 x 40
     sig = SigmoidRelevance(iterations=20, samples=40)
