@@ -684,8 +684,9 @@ class Kinematics(nn.Module):
         else:
             check_last_dims(q, name, (n,), "(..., n_joints)")
         # one cheap reduction; the elementwise check (and its message) only if it fails,
-        # which includes the harmless case of a sum that overflows
-        if not bool(torch.isfinite(q.detach().sum())):
+        # which includes the harmless case of a sum that overflows. Skipped inside a
+        # torch.compile-d caller (RWPO(compile=True)), where it would break the graph.
+        if not torch.compiler.is_compiling() and not bool(torch.isfinite(q.detach().sum())):
             check_finite(q, name)
         return q
 
