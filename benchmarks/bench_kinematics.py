@@ -29,8 +29,9 @@ pytorch-kinematics' rate at the same batch and dtype.
 A second table times one full iiwa RWPO run (7 DoF, K = 21, T = 100, 3 task-space via
 points of :func:`torch_rwpo.scenarios.iiwa_table_scenario`, 100 iterations x 256 samples
 per objective, PCC relevances from 10,000 samples) with the fused kinematics (compiled
-where it helps, ``compile_mode="auto"``) against the same run through pytorch-kinematics'
-FK (``backend="pk"``, one run: it takes about half a minute). Target: < 0.5 s.
+where it helps, ``compile_mode="auto"``; and compiled always, with
+``RWPO(compile=True)``) against the same run through pytorch-kinematics' FK
+(``backend="pk"``, one run: it takes about half a minute). Target: < 0.5 s.
 
 How to run
 ----------
@@ -150,31 +151,32 @@ def print_table(rows: list[Row]) -> None:
         print(f"{name:<{width}}" + "".join(cells))
 
 
-def rwpo_run_seconds(backend: str, device: torch.device, repeats: int) -> float:
-    """Median seconds of one full iiwa RWPO run through ``backend``'s FK (after a warm-up)."""
-    kin = Kinematics.iiwa14(device=device, backend=backend)
+def rwpo_run_seconds(device: torch.device, repeats: int, *, backend: str = "fused",
+                     compile_mode: str = "auto", compile_rwpo: bool = False) -> float:
+    """Median seconds of one full iiwa RWPO run (after a warm-up run, which compiles)."""
+    kin = Kinematics.iiwa14(device=device, backend=backend, compile_mode=compile_mode)
     scenario = iiwa_table_scenario(Kinematics.iiwa14(compile_mode="never"))
     promp = ProMP(7, 21, cov_floor=1e-2, device=device).fit(scenario.demos)
-    objectives = task_space_objectives(scenario, kin, device)
+    objectives = [type(v)(v.target.to(device), phase=v.phase, map=kin.position, name=v.name)
+                  for v in scenario.objectives()]
     opt = RWPO(promp, objectives, samples=256, n_steps=100, relevance_samples=10_000,
-               generator=torch.Generator(device=device).manual_seed(0))
+               compile=compile_rwpo, generator=torch.Generator(device=device).manual_seed(0))
     return time_round_robin([lambda: opt.run(100)], [repeats], device)[0]
 
 
-def task_space_objectives(scenario, kin: Kinematics, device: torch.device):
-    """The scenario's via points, mapped through ``kin`` and on ``device``."""
-    return [type(v)(v.target.to(device), phase=v.phase, map=kin.position, name=v.name)
-            for v in scenario.objectives()]
-
-
 def print_rwpo_table(device: torch.device, repeats: int) -> None:
-    fused = rwpo_run_seconds("fused", device, repeats)
-    pk = rwpo_run_seconds("pk", device, 1)
+    pk = rwpo_run_seconds(device, 1, backend="pk")
+    cases = [("fused FK (compile auto), eager RWPO", {}),
+             ("fused FK (compile always), RWPO(compile=True)",
+              {"compile_mode": "always", "compile_rwpo": True})]
+    rows = []
+    for label, kw in cases:
+        seconds = rwpo_run_seconds(device, repeats, **kw)
+        rows.append([label, seconds, "< 0.5", pk / seconds])
+    rows.append(["pytorch-kinematics FK (backend='pk')", pk, "", 1.0])
     print("\nfull iiwa RWPO run: 7 DoF, K = 21, T = 100, 3 task-space via points, "
           "100 it x 256 samples, PCC from 10,000 samples")
-    print(format_table(["FK", "seconds", "target s", "speed-up over pk"],
-                       [["torch_rwpo fused (compile auto)", fused, "< 0.5", pk / fused],
-                        ["pytorch-kinematics", pk, "", 1.0]]))
+    print(format_table(["FK and RWPO", "seconds", "target s", "speed-up over pk"], rows))
 
 
 def main() -> None:
