@@ -1,0 +1,240 @@
+"""MuJoCo execution check (torch_rwpo.sim): model, tracking, contacts, instability, pictures."""
+
+import importlib.util
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from PIL import Image
+
+from torch_rwpo.kinematics import IIWA14_HOME, Kinematics
+from torch_rwpo.sim import (
+    DIVERGENCE_FACTOR,
+    Thresholds,
+    execute,
+    format_reports,
+    load_model,
+    render_frames,
+    save_gif,
+    save_png,
+)
+from torch_rwpo.sim.reference import resample
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+HOME = np.array(IIWA14_HOME)
+
+
+@pytest.fixture(scope="module")
+def kin64():
+    return Kinematics.iiwa14(dtype=torch.float64)
+
+
+def blend(q0, q1, n=60):
+    """``(n, 7)`` a smooth rest-to-rest move from ``q0`` to ``q1`` (cosine profile)."""
+    s = 0.5 * (1 - np.cos(np.linspace(0.0, math.pi, n)))[:, None]
+    return np.asarray(q0) + s * (np.asarray(q1) - np.asarray(q0))
+
+
+def test_mujoco_end_effector_is_kinematics_position(kin64, generator):
+    import mujoco
+
+    sim = load_model("table")
+    assert sim.joint_names == tuple(kin64.joint_names)
+    np.testing.assert_array_equal(sim.lower, kin64.lower.numpy())
+    np.testing.assert_array_equal(sim.upper, kin64.upper.numpy())
+    lo, hi = kin64.joint_limits
+    q = lo + (hi - lo) * torch.rand(500, 7, generator=generator, dtype=torch.float64)
+    data = mujoco.MjData(sim.model)
+    site = sim.model.site("iiwa/ee").id
+    ee = []
+    for qi in q.numpy():
+        data.qpos[sim.qpos_adr] = qi
+        mujoco.mj_kinematics(sim.model, data)
+        ee.append(data.site_xpos[site].copy())
+    # pytorch-kinematics keeps the offsets in float32 (~1e-7 m, DESIGN.md)
+    np.testing.assert_allclose(np.array(ee), kin64.position(q).numpy(), rtol=0, atol=1e-6)
+
+
+def test_model_takes_torque_limits_from_the_urdf():
+    sim = load_model("empty")
+    m = sim.model
+    np.testing.assert_array_equal(sim.effort_limit, [320, 320, 176, 176, 110, 40, 40])
+    np.testing.assert_array_equal(m.jnt_actfrcrange, np.stack([-sim.effort_limit,
+                                                               sim.effort_limit], 1))
+    assert m.jnt_actfrclimited.all() and m.jnt_actgravcomp.all()
+    np.testing.assert_array_equal(m.body_gravcomp[list(sim.link_of_body)], 1.0)
+    np.testing.assert_array_equal(m.actuator_forcerange, 0.0)  # the joints clamp the sum
+    assert (sim.kp > 0).all() and (sim.kv > 0).all()
+
+
+def test_resample_is_exact_for_quadratics():
+    t = np.linspace(0.0, 2.0, 11)
+    coef = np.array([0.3, -1.0, 0.5])
+    traj = (coef[0] + coef[1] * t + coef[2] * t * t)[None, :, None] * np.ones(7)
+    q, qd = resample(traj, 2.0, 0.002)
+    tk = np.arange(1001) * 0.002
+    np.testing.assert_allclose(q[0, :, 3], coef[0] + coef[1] * tk + coef[2] * tk * tk,
+                               atol=1e-12)
+    np.testing.assert_allclose(qd[0, :, 3], coef[1] + 2 * coef[2] * tk, atol=1e-10)
+    # it passes through every sample
+    np.testing.assert_allclose(q[0, ::100], traj[0], atol=1e-12)
+
+
+def test_slow_smooth_trajectory_is_tracked_and_passes(kin64):
+    target = HOME + np.array([0.6, 0.3, -0.4, 0.4, 0.5, -0.4, 0.8])
+    traj = blend(HOME, target)
+    ends = kin64.position(torch.from_numpy(traj[[0, -1]]))
+    report = execute(torch.from_numpy(traj), duration=4.0, scene="table", via_points=ends)
+    assert report.passed, report.failures
+    assert report.stable and not report.contacts and not report.limit_violations
+    assert report.joint_max < 2e-3 and report.ee_rms < 5e-4
+    assert (report.via_distances < 2e-3).all()
+    assert report.time[-1] == pytest.approx(4.0) and report.joint_path.shape == (2001, 7)
+    # MuJoCo's end effector follows its joints as Kinematics says, and the reference's
+    # end-effector path is Kinematics on the reference
+    np.testing.assert_allclose(report.ee_path, kin64.position(
+        torch.from_numpy(report.joint_path)).numpy(), atol=1e-6)
+    np.testing.assert_allclose(report.ee_reference, kin64.position(
+        torch.from_numpy(report.reference)).numpy(), atol=1e-12)
+    # a stricter criterion fails the same execution, and says why
+    strict = execute(traj, duration=4.0, thresholds=Thresholds(ee_rms=1e-6))
+    assert not strict.passed and "tracking rms" in strict.failures[0]
+
+
+def test_batch_equals_loop_and_threads_agree():
+    trajs = np.stack([blend(HOME, HOME + d) for d in (0.3, -0.3, 0.5)])
+    batch = execute(trajs, duration=1.0, threads=2)
+    single = execute(trajs, duration=1.0, threads=1)
+    assert len(batch) == 3
+    for i, traj in enumerate(trajs):
+        alone = execute(traj, duration=1.0)
+        np.testing.assert_array_equal(batch[i].joint_path, alone.joint_path)
+        np.testing.assert_array_equal(single[i].ee_path, batch[i].ee_path)
+
+
+def test_trajectory_through_the_table_reports_the_contact():
+    down = HOME + np.radians([0, 85, 0, -30, 0, 40, 0])  # the flange ends below the table top
+    report = execute(blend(HOME, down), duration=3.0, scene="table")
+    assert not report.passed and report.stable
+    assert ("iiwa_link_7", "table_top") in {(c.link, c.geom) for c in report.contacts}
+    c = report.contacts[0]
+    assert 0.5 < c.start <= c.end <= 3.0 and c.depth > 0
+    assert any(f.startswith("contacts: ") and "table_top" in f for f in report.failures)
+    assert "table_top" in format_reports(report)
+    # allowed contacts do not fail it
+    allowed = execute(blend(HOME, down), duration=3.0,
+                      thresholds=Thresholds(allow_contacts=True, ee_rms=1.0))
+    assert allowed.passed and allowed.contacts == report.contacts
+    # the empty scene has nothing to touch
+    assert not execute(blend(HOME, down), duration=3.0, scene="empty").contacts
+
+
+def test_trajectory_into_a_u_shape_reports_its_geoms():
+    kin = Kinematics.iiwa14(dtype=torch.float64)
+    # the right U-shape stands at (0.85, -0.35); reach through its bar and the S hanging there
+    q_bar = kin.inverse(torch.tensor([0.85, -0.35, 0.30], dtype=torch.float64)).q.numpy()
+    report = execute(blend(HOME, q_bar), duration=3.0)
+    geoms = {c.geom for c in report.contacts}
+    assert geoms and all(g.startswith(("u_right", "s_right")) for g in geoms), geoms
+    assert not report.passed
+
+
+def test_bad_input_raises_errors_that_name_the_argument(tmp_path):
+    ok = blend(HOME, HOME + 0.1, n=10)
+    with pytest.raises(ValueError, match="trajectories"):
+        execute(ok[:, :6], duration=1.0)
+    with pytest.raises(ValueError, match="trajectories"):
+        execute(ok[:1], duration=1.0)
+    with pytest.raises(ValueError, match="trajectories"):
+        execute(np.zeros((2, 3, 10, 7)), duration=1.0)
+    bad = ok.copy()
+    bad[3, 2] = np.nan
+    with pytest.raises(ValueError, match="trajectories must be finite"):
+        execute(bad, duration=1.0)
+    for duration in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="duration"):
+            execute(ok, duration=duration)
+    with pytest.raises(FileNotFoundError, match="scene 'kitchen'.*built-in scenes: empty, "
+                                                "table"):
+        execute(ok, duration=1.0, scene="kitchen")
+    with pytest.raises(FileNotFoundError, match="scene"):
+        execute(ok, duration=1.0, scene=tmp_path / "missing.xml")
+    with pytest.raises(ValueError, match="via_points"):
+        execute(ok, duration=1.0, via_points=np.zeros((2, 7)))
+    with pytest.raises(ValueError, match="threads"):
+        execute(ok, duration=1.0, threads=0)
+    with pytest.raises(ValueError, match="ee_rms"):
+        Thresholds(ee_rms=-1.0)
+
+
+def test_absurd_reference_jumps_are_reported_as_unstable():
+    jumps = np.random.default_rng(0).uniform(-300.0, 300.0, size=(20, 7))
+    report = execute(jumps, duration=0.5, scene="empty")
+    assert not report.stable and not report.passed
+    assert f"more than {DIVERGENCE_FACTOR:g}x its velocity limit" in report.instability
+    assert report.failures[0].startswith("unstable: ")
+    assert {v.kind for v in report.limit_violations} >= {"reference", "velocity"}
+    assert "False" in format_reports(report).splitlines()[2]
+
+
+def test_diverging_simulation_is_reported_with_mujoco_warnings(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo appends its warnings to ./MUJOCO_LOG.TXT
+    # a world whose gravity no torque-limited arm can hold: MuJoCo diverges at once
+    scene = tmp_path / "heavy.xml"
+    scene.write_text('<mujoco><option gravity="0 0 -1e200"/><worldbody/></mujoco>')
+    hold = np.tile(HOME, (10, 1))
+    reports = execute(np.stack([hold, hold]), duration=1.0, scene=scene)
+    for report in reports:
+        assert not report.stable and not report.passed
+        assert "diverging" in report.instability and "BADQACC" in report.instability
+    assert execute(hold, duration=1.0, scene="empty").stable
+
+
+def test_missing_mujoco_says_how_to_install_it(monkeypatch):
+    monkeypatch.setitem(sys.modules, "mujoco", None)
+    with pytest.raises(ImportError, match=r"pip install 'torch-rwpo\[sim\]'"):
+        execute(np.zeros((10, 7)), duration=1.0)
+
+
+def test_format_reports_rows_and_names():
+    reports = execute(np.stack([blend(HOME, HOME + 0.2, n=10)] * 2), duration=1.0,
+                      via_points=[[0.5, 0.0, 0.5]])
+    table = format_reports(reports, ["a", "b"])
+    lines = table.splitlines()
+    assert "via point 1 (mm)" in lines[0] and "EE rms (mm)" in lines[0]
+    assert lines[2].startswith("a ") and lines[3].startswith("b ") and len(lines) == 4
+    with pytest.raises(ValueError, match="names"):
+        format_reports(reports, ["a"])
+
+
+def test_rendering_writes_png_and_gif(tmp_path):
+    report = execute(blend(HOME, HOME + 0.3, n=20), duration=1.0,
+                     via_points=[[0.6, 0.0, 0.6]])
+    frames = render_frames(report, [0.0, 1.0], width=64, height=48)
+    assert frames.shape == (2, 48, 64, 3) and frames.dtype == np.uint8
+    assert frames.std() > 0 and np.abs(frames[0].astype(int) - frames[1]).sum() > 0
+    png = save_png(report, tmp_path / "frame.png", width=96, height=72)
+    gif = save_gif(report, tmp_path / "run.gif", n_frames=4, width=64, height=48)
+    assert png.stat().st_size > 0 and gif.stat().st_size > 0
+    assert Image.open(png).size == (96, 72)
+    with Image.open(gif) as im:
+        assert im.n_frames == 4
+
+
+def test_iiwa_example_optimised_trajectory_executes_cleanly(tmp_path):
+    # the real pipeline (IK conditioning + RWPO) at the example's quick size
+    spec = importlib.util.spec_from_file_location("iiwa_mujoco_check",
+                                                  EXAMPLES / "iiwa_mujoco_check.py")
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    reports = example.main(iterations=30, samples=96, n_executed_samples=1, gif_frames=5,
+                           out=tmp_path)
+    mean = reports[0]
+    assert mean.via_names == ("start", "grasp", "place")
+    assert (mean.via_distances < 0.015).all(), mean.via_distances
+    assert mean.ee_rms < 0.005 and not mean.contacts and mean.stable and mean.passed
+    assert (tmp_path / "grasp.png").stat().st_size > 10_000
+    assert (tmp_path / "execution.gif").stat().st_size > 10_000

@@ -1,0 +1,313 @@
+"""Execute joint trajectories on the simulated iiwa and check what happened.
+
+:func:`execute` resamples each trajectory at the model's time step, tracks it with the
+joint servos of :mod:`torch_rwpo.sim.model` (all trajectories at once, with
+``mujoco.rollout`` on a pool of threads) and reports, per trajectory, the executed joint
+and end-effector paths, tracking errors, distances to via points, contacts with the
+scene, limit violations and instabilities.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+
+from torch_rwpo._checks import as_tensor, check_finite, check_int, check_positive
+from torch_rwpo.kinematics import Kinematics
+from torch_rwpo.objectives import ViaPoint, at_phase
+from torch_rwpo.sim._mujoco import require_mujoco
+from torch_rwpo.sim.model import SimModel, load_model
+from torch_rwpo.sim.reference import resample
+from torch_rwpo.sim.report import Contact, ExecutionReport, LimitViolation, Thresholds
+
+__all__ = ["DIVERGENCE_FACTOR", "execute"]
+
+#: A joint faster than this multiple of its velocity limit means the simulation has left
+#: anything the robot can do (a servo chasing a reference that jumps, or a numerical
+#: instability): the trajectory is reported as unstable.
+DIVERGENCE_FACTOR = 10.0
+
+
+def execute(trajectories, *, duration: float, scene="table", via_points=None,
+            thresholds: Thresholds | None = None, threads: int | None = None):
+    """Track joint trajectories in MuJoCo and report what the robot did.
+
+    Each trajectory's T samples lie evenly over ``duration`` seconds. The reference is
+    resampled at the model's time step (:func:`~torch_rwpo.sim.reference.resample`:
+    positions and velocities of a cubic Hermite interpolant), and the servos get its
+    position and velocity as setpoints, clamped to the joint position and velocity limits
+    as the robot's controller would clamp them. The robot starts at rest at the (clamped)
+    first sample. All trajectories are simulated in one ``mujoco.rollout`` call.
+
+    A trajectory is **unstable** if MuJoCo stopped its rollout as diverging (``rollout``
+    then repeats the last state: the simulation time stops increasing), or it produced
+    NaN/Inf, values beyond ``mujoco.mjMAXVAL``, or a joint faster than
+    :data:`DIVERGENCE_FACTOR` times its velocity limit. Such a trajectory is simulated once
+    more on its own to collect MuJoCo's warnings (``rollout`` clears them between
+    trajectories) for the report. Its paths are kept as the rollout returned them, and its
+    contacts are searched only before the instability.
+
+    The reports' distances and errors are measured on MuJoCo's executed end-effector
+    path; the reference's end-effector path comes from :meth:`Kinematics.position`
+    (float64) on the interpolated reference.
+
+    Parameters
+    ----------
+    trajectories : torch.Tensor or array_like
+        ``(T, 7)`` or ``(S, T, 7)`` joint positions (rad), T >= 2.
+    duration : float
+        Seconds from the first sample to the last (> 0).
+    scene : str or Path
+        "table" (:file:`robots/scenes/table.xml`), "empty", or an MJCF scene file.
+    via_points : array_like or sequence of ViaPoint, optional
+        ``(M, 3)`` end-effector positions (m, robot base frame), whose distance is the
+        minimum over the executed path, or :class:`~torch_rwpo.objectives.ViaPoint`\\ s
+        with 3D targets (e.g. ``scenario.objectives()``): one with a phase is measured at
+        that phase of the executed path.
+    thresholds : Thresholds, optional
+        Pass/fail criteria; :class:`~torch_rwpo.sim.report.Thresholds` defaults.
+    threads : int, optional
+        Threads of the rollout; all available CPUs by default.
+
+    Returns
+    -------
+    ExecutionReport or list of ExecutionReport
+        One report for a ``(T, 7)`` input, a list of S for ``(S, T, 7)``.
+
+    Raises
+    ------
+    ValueError
+        For trajectories of the wrong shape or with NaN/Inf, a ``duration`` that is not
+        a positive number, or via points that are not 3D; the message names the argument.
+    FileNotFoundError
+        If ``scene`` is not a file.
+    ImportError
+        If MuJoCo (the extra ``sim``) is not installed.
+    """
+    mujoco = require_mujoco()
+    sim = load_model(scene)
+    traj, single = _as_trajectories(trajectories, sim.n_joints)
+    duration = check_positive(duration, "duration")
+    vias = _as_via_points(via_points)
+    if thresholds is None:
+        thresholds = Thresholds()
+    elif not isinstance(thresholds, Thresholds):
+        raise TypeError(f"thresholds must be a Thresholds, got {type(thresholds).__name__}")
+    threads = _available_cpus() if threads is None else check_int(threads, "threads",
+                                                                 minimum=1)
+
+    q_ref, qd_ref = resample(traj, duration, sim.timestep)  # (S, N, 7) each
+    states, control = _initial_states(mujoco, sim, q_ref), _control(sim, q_ref, qd_ref)
+    datas = [mujoco.MjData(sim.model) for _ in range(threads)]
+    with mujoco.rollout.Rollout(nthread=threads if threads > 1 else 0) as pool:
+        sim_state, sensordata = pool.rollout(sim.model, datas, states, control)
+    with torch.no_grad():
+        ee_ref = _reference_kinematics().position(torch.from_numpy(q_ref)).numpy()
+    time = np.arange(q_ref.shape[1]) * sim.timestep
+    # the simulation time after each step: the first entry of a full-physics state
+    reports = [_report(mujoco, sim, time, q_ref[i], ee_ref[i], sim_state[i, :, 0],
+                       sensordata[i], states[i], control[i], vias, thresholds)
+               for i in range(len(traj))]
+    return reports[0] if single else reports
+
+
+def _available_cpus() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+@functools.cache
+def _reference_kinematics() -> Kinematics:
+    return Kinematics.iiwa14(dtype=torch.float64)
+
+
+def _as_trajectories(trajectories, n_joints: int) -> tuple[np.ndarray, bool]:
+    """``(S, T, n_joints)`` float64 array and whether the input was a single trajectory."""
+    x = as_tensor(trajectories, "trajectories", dtype=torch.float64, device="cpu")
+    if x.ndim not in (2, 3) or x.shape[-1] != n_joints or x.shape[-2] < 2:
+        raise ValueError(f"trajectories must have shape (T, {n_joints}) or (S, T, {n_joints})"
+                         f" with T >= 2 samples of the iiwa's {n_joints} joints, got "
+                         f"{tuple(x.shape)}")
+    check_finite(x, "trajectories")
+    x = x.detach().numpy()
+    return (x[None], True) if x.ndim == 2 else (x, False)
+
+
+def _as_via_points(via_points) -> list[ViaPoint]:
+    """``via_points`` as ViaPoints with 3D targets: given, or one per row of an ``(M, 3)``."""
+    if via_points is None:
+        return []
+    if isinstance(via_points, ViaPoint):
+        via_points = [via_points]
+    if isinstance(via_points, (list, tuple)) and via_points and all(
+            isinstance(v, ViaPoint) for v in via_points):
+        vias = list(via_points)
+    else:
+        x = as_tensor(via_points, "via_points", dtype=torch.float64, device="cpu")
+        if x.ndim != 2 or x.shape[-1] != 3:
+            raise ValueError(f"via_points must have shape (M, 3) (end-effector positions), "
+                             f"got {tuple(x.shape)}")
+        check_finite(x, "via_points")
+        vias = [ViaPoint(v, name=f"via point {i + 1}") for i, v in enumerate(x)]
+    for v in vias:
+        if v.target.shape != (3,):
+            raise ValueError(f"via_points: {v.name} must have a 3D end-effector target, got "
+                             f"shape {tuple(v.target.shape)}")
+    return vias
+
+
+def _initial_states(mujoco, sim: SimModel, q_ref: np.ndarray) -> np.ndarray:
+    """``(S, nstate)`` full physics states: at rest at the clamped first reference sample."""
+    kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    data = mujoco.MjData(sim.model)
+    states = np.empty((len(q_ref), mujoco.mj_stateSize(sim.model, kind)))
+    for state, q in zip(states, np.clip(q_ref[:, 0], sim.lower, sim.upper), strict=True):
+        data.qpos[sim.qpos_adr] = q
+        mujoco.mj_getState(sim.model, data, state, kind)
+    return states
+
+
+def _control(sim: SimModel, q_ref: np.ndarray, qd_ref: np.ndarray) -> np.ndarray:
+    """``(S, N, nu)`` servo setpoints, clamped to the joint position and velocity limits."""
+    control = np.zeros((*q_ref.shape[:2], sim.model.nu))
+    control[..., sim.ctrl_adr] = np.clip(q_ref, sim.lower, sim.upper)
+    control[..., sim.ctrl_adr + 1] = np.clip(qd_ref, -sim.velocity_limit, sim.velocity_limit)
+    return control
+
+
+def _report(mujoco, sim: SimModel, time: np.ndarray, q_ref: np.ndarray, ee_ref: np.ndarray,
+            sim_time: np.ndarray, sensordata: np.ndarray, state: np.ndarray,
+            control: np.ndarray, vias: Sequence[ViaPoint],
+            thresholds: Thresholds) -> ExecutionReport:
+    """The report of one trajectory from its ``(N, nsensordata)`` sensor readings."""
+    q, qd = sensordata[:, sim.joint_sensors("q")], sensordata[:, sim.joint_sensors("qd")]
+    ee = sensordata[:, sim.sensor("ee")]
+    found = sensordata[:, sim.sensor("contact").start]
+
+    instability, end = _instability(mujoco, sim, time, sim_time, sensordata, qd, state,
+                                    control)
+    joint_err = np.linalg.norm(q - q_ref, axis=-1)
+    ee_err = np.linalg.norm(ee - ee_ref, axis=-1)
+    ee_path = torch.from_numpy(ee)
+    via_distances = np.array([float(v.distance(ee_path if v.phase is None
+                                               else at_phase(ee_path, v.phase)))
+                              for v in vias])
+    contacts = _contacts(mujoco, sim, time[:end], q[:end], found[:end])
+    violations = _limit_violations(sim, time, q_ref, q, qd)
+    joint_rms, ee_rms = (float(np.sqrt(np.mean(e * e))) for e in (joint_err, ee_err))
+
+    failures = []
+    if instability:
+        failures.append(f"unstable: {instability}")
+    for v, d in zip(vias, via_distances, strict=True):
+        if not d <= thresholds.via_distance:  # NaN fails too
+            failures.append(f"{v.name}: {1e3 * d:.1f} mm from the path > "
+                            f"{1e3 * thresholds.via_distance:g} mm")
+    if not ee_rms <= thresholds.ee_rms:
+        failures.append(f"end-effector tracking rms {1e3 * ee_rms:.2f} mm > "
+                        f"{1e3 * thresholds.ee_rms:g} mm")
+    if contacts and not thresholds.allow_contacts:
+        pairs = ", ".join(dict.fromkeys(f"{c.link}-{c.geom}" for c in contacts))
+        failures.append(f"contacts: {pairs}")
+    if violations and not thresholds.allow_limit_violations:
+        failures.append("limit violations: " + ", ".join(f"{v.joint} {v.kind}"
+                                                         for v in violations))
+    return ExecutionReport(
+        scene=sim.scene, time=time, reference=q_ref, joint_path=q, joint_velocity=qd,
+        ee_reference=ee_ref, ee_path=ee, joint_rms=joint_rms, joint_max=float(joint_err.max()),
+        ee_rms=ee_rms, ee_max=float(ee_err.max()), via_names=tuple(v.name for v in vias),
+        via_points=np.array([v.target.tolist() for v in vias]).reshape(-1, 3),
+        via_distances=via_distances, contacts=contacts, limit_violations=violations,
+        stable=not instability, instability=instability, thresholds=thresholds,
+        failures=tuple(failures))
+
+
+def _instability(mujoco, sim: SimModel, time: np.ndarray, sim_time: np.ndarray,
+                 sensordata: np.ndarray, qd: np.ndarray, state: np.ndarray,
+                 control: np.ndarray) -> tuple[str, int]:
+    """Why the simulation is unstable ("" if it is not) and its first unstable step.
+
+    ``sim_time`` ``(N,)`` is the time after each step: ``mujoco.rollout`` stops a rollout
+    that diverges (a MuJoCo warning) and repeats its last state for the remaining steps, so
+    a time that does not increase marks the divergence.
+    """
+    with np.errstate(invalid="ignore"):
+        criteria = {
+            "MuJoCo stopped the diverging simulation": ~(np.diff(sim_time, prepend=0.0) > 0),
+            "NaN/Inf": ~np.isfinite(sensordata).all(-1),
+            f"values beyond {mujoco.mjMAXVAL:g}": (np.abs(sensordata) >= mujoco.mjMAXVAL).any(-1),
+            "fast": (np.abs(qd) > DIVERGENCE_FACTOR * sim.velocity_limit).any(-1),
+        }
+    bad = np.logical_or.reduce(list(criteria.values()))
+    if not bad.any():
+        return "", len(time)
+    k = int(np.argmax(bad))
+    reason = next(name for name, hit in criteria.items() if hit[k])
+    if reason == "fast":
+        j = int(np.argmax(np.abs(qd[k]) / sim.velocity_limit))
+        reason = (f"{sim.joint_names[j]} at {abs(qd[k, j]):.3g} rad/s, more than "
+                  f"{DIVERGENCE_FACTOR:g}x its velocity limit")
+    # rollout resets each trajectory's MuJoCo warnings: run this one alone to read them
+    data = mujoco.MjData(sim.model)
+    mujoco.rollout.rollout(sim.model, data, state[None], control[None])
+    warnings = [f"{w.name.removeprefix('mjWARN_')} x{data.warning[int(w)].number}"
+                for w in mujoco.mjtWarning.__members__.values()
+                if w != mujoco.mjtWarning.mjNWARNING and data.warning[int(w)].number]
+    message = f"{reason} at t = {time[k]:.3f} s"
+    return message + (f"; MuJoCo warnings: {', '.join(warnings)}" if warnings else ""), k
+
+
+def _contacts(mujoco, sim: SimModel, time: np.ndarray, q: np.ndarray,
+              found: np.ndarray) -> tuple[Contact, ...]:
+    """Contact intervals per (link, geom) pair, from the steps where the sensor found any.
+
+    The sensor counts contacts; which geoms touch is found by running MuJoCo's collision
+    detection again on the executed configuration of those steps.
+    """
+    steps = np.flatnonzero(found > 0)
+    data = mujoco.MjData(sim.model)
+    hits: dict[tuple[str, str], list[tuple[int, float]]] = {}
+    for k in steps:
+        data.qpos[sim.qpos_adr] = q[k]
+        mujoco.mj_kinematics(sim.model, data)
+        mujoco.mj_collision(sim.model, data)
+        for (g1, g2), dist in zip(data.contact.geom[:data.ncon], data.contact.dist[:data.ncon],
+                                  strict=True):
+            (link1, name1), (link2, name2) = sim.geom_label(g1), sim.geom_label(g2)
+            pair = (link1, name2) if link1 is not None else (link2, name1)
+            hits.setdefault(pair, []).append((int(k), max(0.0, -float(dist))))
+    contacts = []
+    for (link, geom), events in hits.items():
+        start = prev = events[0][0]
+        depth = 0.0
+        for k, d in events:  # steps in order; several contacts of a pair share a step
+            if k > prev + 1:
+                contacts.append(Contact(link, geom, float(time[start]), float(time[prev]), depth))
+                start, depth = k, 0.0
+            prev, depth = k, max(depth, d)
+        contacts.append(Contact(link, geom, float(time[start]), float(time[prev]), depth))
+    return tuple(sorted(contacts, key=lambda c: (c.start, c.link, c.geom)))
+
+
+def _limit_violations(sim: SimModel, time: np.ndarray, q_ref: np.ndarray, q: np.ndarray,
+                      qd: np.ndarray) -> tuple[LimitViolation, ...]:
+    """Per joint and kind (position, velocity, reference), the first time and largest excess."""
+    violations = []
+    limits = (("position", q, sim.lower, sim.upper),
+              ("velocity", qd, -sim.velocity_limit, sim.velocity_limit),
+              ("reference", q_ref, sim.lower, sim.upper))
+    for kind, x, lower, upper in limits:
+        with np.errstate(invalid="ignore"):
+            excess = np.maximum(x - upper, lower - x)  # (N, 7), NaN where x is
+            beyond = excess > 0
+        for j in np.flatnonzero(beyond.any(0)):
+            violations.append(LimitViolation(sim.joint_names[j], kind,
+                                             float(time[np.argmax(beyond[:, j])]),
+                                             float(np.nanmax(excess[:, j]))))
+    return tuple(violations)

@@ -1,0 +1,144 @@
+"""Pictures of an executed trajectory: frames, a PNG and an animated GIF (Pillow).
+
+Rendering needs an OpenGL context. MuJoCo picks its backend when it is first imported,
+and pytorch-kinematics imports it (when installed) with ``torch_rwpo``: on a machine
+without a display, set ``MUJOCO_GL=egl`` before importing torch_rwpo.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from torch_rwpo._checks import check_int
+from torch_rwpo.sim._mujoco import require_mujoco
+from torch_rwpo.sim.model import load_model
+from torch_rwpo.sim.report import ExecutionReport
+
+__all__ = ["render_frames", "save_gif", "save_png"]
+
+_VIA_RGBA = np.array([0.9, 0.1, 0.1, 0.45], dtype=np.float32)
+_PATH_RGBA = np.array([0.1, 0.3, 0.9, 1.0], dtype=np.float32)
+_REFERENCE_RGBA = np.array([0.35, 0.35, 0.35, 1.0], dtype=np.float32)
+_MAX_SEGMENTS = 100
+
+
+def render_frames(report: ExecutionReport, times=None, *, width: int = 480, height: int = 360,
+                  camera: dict | None = None) -> np.ndarray:
+    """Images of the robot executing ``report``'s trajectory in its scene.
+
+    Each image shows the executed configuration at a time, the via points as translucent
+    red spheres of the pass radius (``report.thresholds.via_distance``), the reference
+    end-effector path (grey) and the executed path so far (blue). Times after an
+    instability show the last finite configuration. Shadows are off.
+
+    Parameters
+    ----------
+    report : ExecutionReport
+        An executed trajectory.
+    times : array_like, optional
+        ``(F,)`` seconds; the end of the trajectory by default.
+    width, height : int
+        Image size in pixels (at most the scene's offscreen buffer, 1280 x 960 for the
+        built-in scenes).
+    camera : dict, optional
+        ``lookat`` (3,), ``distance``, ``azimuth``, ``elevation`` (deg) of a free camera;
+        keys not given come from the scene (its ``statistic`` and ``visual/global``).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(F, height, width, 3)`` uint8 RGB images.
+    """
+    mujoco = require_mujoco()
+    sim = load_model(report.scene)
+    model = sim.model
+    times = np.atleast_1d(np.asarray(report.duration if times is None else times, float))
+    steps = np.clip(np.round(times / sim.timestep).astype(int), 0, len(report.time) - 1)
+    finite = np.isfinite(report.joint_path).all(-1) & np.isfinite(report.ee_path).all(-1)
+    last_finite = np.maximum.accumulate(np.where(finite, np.arange(len(finite)), 0))
+    cam = mujoco.MjvCamera()
+    mujoco.mjv_defaultFreeCamera(model, cam)
+    for key, value in (camera or {}).items():
+        setattr(cam, key, value)
+    data = mujoco.MjData(model)
+    frames = []
+    with mujoco.Renderer(model, height=check_int(height, "height", minimum=1),
+                         width=check_int(width, "width", minimum=1)) as renderer:
+        # software OpenGL (EGL without a GPU) renders shadows 8x slower than the rest
+        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+        for k in last_finite[steps]:
+            data.qpos[sim.qpos_adr] = report.joint_path[k]
+            mujoco.mj_forward(model, data)
+            renderer.update_scene(data, camera=cam)
+            _draw_overlays(mujoco, renderer.scene, report, int(k))
+            frames.append(renderer.render().copy())
+    return np.stack(frames)
+
+
+def _draw_overlays(mujoco, scene, report: ExecutionReport, step: int) -> None:
+    """Via point spheres, the reference path and the executed path up to ``step``."""
+
+    def add():
+        if scene.ngeom >= scene.maxgeom:
+            return None
+        scene.ngeom += 1
+        return scene.geoms[scene.ngeom - 1]
+
+    radius = report.thresholds.via_distance
+    for p in report.via_points:
+        geom = add()
+        if geom is not None:
+            mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_SPHERE, np.full(3, radius), p,
+                                np.eye(3).ravel(), _VIA_RGBA)
+    for path, end, rgba, width in ((report.ee_reference, len(report.time) - 1,
+                                    _REFERENCE_RGBA, 2.0),
+                                   (report.ee_path, step, _PATH_RGBA, 4.0)):
+        idx = np.unique(np.linspace(0, end, min(end, _MAX_SEGMENTS) + 1).round().astype(int))
+        for a, b in zip(idx[:-1], idx[1:], strict=True):
+            geom = add()
+            if geom is None:
+                return
+            mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3),
+                                np.eye(3).ravel(), rgba)
+            mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_LINE, width, path[a], path[b])
+
+
+def save_png(report: ExecutionReport, path: str | Path, *, time: float | None = None,
+             **kwargs) -> Path:
+    """Write one frame (:func:`render_frames`) at ``time`` (s; the end by default) as PNG.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    from PIL import Image
+
+    path = Path(path)
+    Image.fromarray(render_frames(report, time, **kwargs)[0]).save(path, format="PNG")
+    return path
+
+
+def save_gif(report: ExecutionReport, path: str | Path, *, n_frames: int = 40,
+             **kwargs) -> Path:
+    """Write an animated GIF of the execution, ``n_frames`` evenly in time, in real time.
+
+    ``kwargs`` go to :func:`render_frames` (``width``, ``height``, ``camera``).
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    from PIL import Image
+
+    check_int(n_frames, "n_frames", minimum=2)
+    path = Path(path)
+    times = np.linspace(0.0, report.duration, n_frames)
+    images = [Image.fromarray(f) for f in render_frames(report, times, **kwargs)]
+    frame_ms = round(1000 * report.duration / (n_frames - 1))
+    images[0].save(path, format="GIF", save_all=True, append_images=images[1:],
+                   duration=max(frame_ms, 20), loop=0)
+    return path
