@@ -21,26 +21,16 @@ Run::
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
 
 import numpy as np
 import torch
+from timing import median_seconds  # benchmarks/timing.py
 
 from torch_rwpo import RWPO, SigmoidRelevance
 from torch_rwpo.relevance import pcc_relevance
 from torch_rwpo.scenarios import cartesian_scenario
 from torch_rwpo.tables import format_table
-
-
-def median_seconds(fn, repeats: int) -> float:
-    fn()  # warm-up
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def numpy_rwpo(promp, targets: np.ndarray, relevances: np.ndarray, *, iterations: int,

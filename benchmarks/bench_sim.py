@@ -23,10 +23,10 @@ import argparse
 import importlib.util
 import os
 import statistics
-import time
 from pathlib import Path
 
 import torch
+from timing import median_seconds, seconds  # benchmarks/timing.py
 
 from torch_rwpo.kinematics import Kinematics
 from torch_rwpo.scenarios import iiwa_table_scenario
@@ -38,18 +38,6 @@ from torch_rwpo.tables import format_table
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "iiwa_mujoco_check.py"
 N_TRAJECTORIES = 256
 DURATION = 2.0
-
-
-def seconds(fn) -> float:
-    start = time.perf_counter()
-    fn()
-    return time.perf_counter() - start
-
-
-def median_seconds(fn, repeats: int) -> float:
-    """Median wall time of ``repeats`` calls after a warm-up call."""
-    fn()
-    return statistics.median(seconds(fn) for _ in range(repeats))
 
 
 def main() -> None:
@@ -69,8 +57,8 @@ def main() -> None:
     runs = []
 
     def rwpo():
-        runs.append(example.optimised_promp(kin, scenario, iterations=100, samples=256,
-                                            seed=0)[0])
+        runs.append(example.iiwa_via_points.ik_conditioned_rwpo(kin, scenario, iterations=100,
+                                                                samples=256, seed=0)[0])
 
     t_first = seconds(rwpo)  # also the warm-up of the runs after it
     t_rwpo = statistics.median(seconds(rwpo) for _ in range(args.rwpo_repeats))

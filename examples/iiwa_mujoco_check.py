@@ -31,11 +31,10 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from torch_rwpo import ProMP, ViaPoint  # noqa: E402
+from torch_rwpo import ViaPoint  # noqa: E402
 from torch_rwpo.kinematics import Kinematics  # noqa: E402
 from torch_rwpo.scenarios import iiwa_table_scenario  # noqa: E402
 from torch_rwpo.sim import execute, format_reports, save_gif, save_png  # noqa: E402
-from torch_rwpo.task_space import condition_on_positions  # noqa: E402
 
 
 def _sibling(name: str):
@@ -54,18 +53,6 @@ DURATION = 5.0
 VIA_NAMES = ("start", "grasp", "place")
 
 
-def optimised_promp(kin: Kinematics, scenario, *, iterations: int, samples: int, seed: int):
-    """``iiwa_via_points``' "IK conditioning + RWPO": (RWPO result, (3,) mean distances)."""
-    promp = ProMP(7, iiwa_via_points.N_BASIS, cov_floor=iiwa_via_points.COV_FLOOR).fit(
-        scenario.demos)
-    conditioned, _, _, ik_error = condition_on_positions(
-        promp, kin, scenario.via_points, scenario.phases, n_steps=iiwa_via_points.N_STEPS)
-    if float(ik_error.max()) > 1e-3:
-        raise RuntimeError(f"IK did not reach the via points: errors {ik_error.tolist()} m")
-    return iiwa_via_points.optimise(kin, conditioned, scenario.objectives(),
-                                    iterations=iterations, samples=samples, seed=seed)
-
-
 def main(*, iterations: int = 100, samples: int = 256, n_executed_samples: int = 4,
          seed: int = 0, gif_frames: int = 50, out: str | Path = "out/iiwa_mujoco_check"):
     """Optimise, execute the mean and ``n_executed_samples`` samples; returns their reports
@@ -74,8 +61,9 @@ def main(*, iterations: int = 100, samples: int = 256, n_executed_samples: int =
     out.mkdir(parents=True, exist_ok=True)
     kin = Kinematics.iiwa14()
     scenario = iiwa_table_scenario(kin, seed=seed)
-    result, distances = optimised_promp(kin, scenario, iterations=iterations, samples=samples,
-                                        seed=seed)
+    result, distances = iiwa_via_points.ik_conditioned_rwpo(kin, scenario,
+                                                            iterations=iterations,
+                                                            samples=samples, seed=seed)
     n_steps = iiwa_via_points.N_STEPS
     mean = result.promp.mean_trajectory(n_steps)  # (T, 7)
     sampled = result.promp.sample(n_executed_samples, n_steps,

@@ -60,6 +60,21 @@ def optimise(kin: Kinematics, promp: ProMP, objectives, *, iterations: int, samp
     return result, d.mean(1)
 
 
+def ik_conditioned_rwpo(kin: Kinematics, scenario, *, iterations: int, samples: int,
+                        seed: int):
+    """The default method: fit, IK-condition on the 3D via points, then RWPO.
+
+    Returns (RWPOResult, (3,) mean sample distances).
+    """
+    promp = ProMP(7, N_BASIS, cov_floor=COV_FLOOR).fit(scenario.demos)
+    conditioned, _, _, ik_error = condition_on_positions(promp, kin, scenario.via_points,
+                                                         scenario.phases, n_steps=N_STEPS)
+    if float(ik_error.max()) > 1e-3:
+        raise RuntimeError(f"IK did not reach the via points: errors {ik_error.tolist()} m")
+    return optimise(kin, conditioned, scenario.objectives(), iterations=iterations,
+                    samples=samples, seed=seed)
+
+
 def within_limits(kin: Kinematics, traj: torch.Tensor) -> bool:
     lower, upper = kin.joint_limits
     return bool(((traj >= lower) & (traj <= upper)).all())
@@ -78,11 +93,8 @@ def main(*, iterations: int = 100, samples: int = 256, seed: int = 0,
     report = {}
 
     tic = time.perf_counter()
-    conditioned, _, _, ik_error = condition_on_positions(promp, kin, scenario.via_points,
-                                                         scenario.phases, n_steps=N_STEPS)
-    assert float(ik_error.max()) < 1e-3, ik_error
-    after_ik, d = optimise(kin, conditioned, objectives, iterations=iterations,
-                           samples=samples, seed=seed)
+    after_ik, d = ik_conditioned_rwpo(kin, scenario, iterations=iterations, samples=samples,
+                                      seed=seed)
     report["IK conditioning + RWPO"] = {
         "distances": d, "seconds": time.perf_counter() - tic,
         "within_limits": within_limits(kin, after_ik.promp.mean_trajectory(N_STEPS))}
