@@ -7,13 +7,21 @@ dims, and sampling puts the sample dim first: ``(S, *batch, ...)``. Phases z lie
 [0, 1]; a trajectory of T steps has ``z_t = t / (T - 1)``.
 """
 
-from torch_rwpo.basis import block_basis, gaussian_basis, phase
-from torch_rwpo.demos import load_demos, synthetic_demos
-from torch_rwpo.kinematics import Kinematics
-from torch_rwpo.objectives import Penalties, ViaPoint
-from torch_rwpo.promp import ProMP
-from torch_rwpo.relevance import SigmoidRelevance
-from torch_rwpo.rwpo import RWPO, RWPOResult
+import os as _os
+import sys as _sys
+
+# MuJoCo picks its OpenGL backend when it is first imported, and pytorch-kinematics imports
+# it together with this package: on Linux without a display, render headless through EGL.
+if _sys.platform.startswith("linux") and not _os.environ.get("DISPLAY"):
+    _os.environ.setdefault("MUJOCO_GL", "egl")
+
+from torch_rwpo.basis import block_basis, gaussian_basis, phase  # noqa: E402
+from torch_rwpo.demos import load_demos, synthetic_demos  # noqa: E402
+from torch_rwpo.kinematics import Kinematics  # noqa: E402
+from torch_rwpo.objectives import Penalties, ViaPoint  # noqa: E402
+from torch_rwpo.promp import ProMP  # noqa: E402
+from torch_rwpo.relevance import SigmoidRelevance  # noqa: E402
+from torch_rwpo.rwpo import RWPO, RWPOResult  # noqa: E402
 
 __version__ = "0.1.0"
 
