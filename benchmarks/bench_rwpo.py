@@ -11,7 +11,8 @@ Rows (median of ``--repeats`` runs after a warm-up, float32, CPU):
     is reported apart); baseline: a naive torch version (all trajectories at once,
     ``vector_norm`` distances, ``corrcoef`` per weight).
 (c) Sigmoid relevances, 20 iterations x 40 samples (thesis: 13 s including optimisation).
-(d) B = 1 vs B = 64 batched tasks of (a): time per task.
+(d) B = 1 vs B = 64 batched tasks of (a): time per task, eager and with
+    ``RWPO(compile=True)`` (compilation in the warm-up).
 
 Run::
 
@@ -121,15 +122,20 @@ def main() -> None:
     rows.append(["(c) sigmoid relevances, 20 it x 40", t_sig * 1e3, "", "thesis (2018 laptop)",
                  13_000.0, 13.0 / t_sig])
 
-    # (d) B = 1 vs B = 64 tasks of (a): per-task time
+    # (d) B = 1 vs B = 64 tasks of (a): per-task time, eager and compiled
     b = 64
     shift = torch.linspace(-0.05, 0.05, b)[:, None]
-    batched = RWPO(p3.expand(b), [type(v)(v.target + shift) for v in s3.objectives()],
-                   samples=120, n_steps=80, relevance=rel[:, None].expand(3, b, -1),
-                   generator=torch.Generator().manual_seed(0))
-    t_b = median_seconds(lambda: batched.run(60), max(1, reps // 2)) / b
-    rows.append([f"(d) per task at B = {b} (B = 1: row a)", t_b * 1e3, "<= 1/8 of B = 1",
-                 "B = 1", t_given * 1e3, t_given / t_b])
+    for compile_ in (False, True):
+        single = RWPO(p3, s3.objectives(), samples=120, n_steps=80, relevance=rel,
+                      compile=compile_, generator=torch.Generator().manual_seed(0))
+        batched = RWPO(p3.expand(b), [type(v)(v.target + shift) for v in s3.objectives()],
+                       samples=120, n_steps=80, relevance=rel[:, None].expand(3, b, -1),
+                       compile=compile_, generator=torch.Generator().manual_seed(0))
+        t_1 = median_seconds(lambda single=single: single.run(60), reps)
+        t_b = median_seconds(lambda batched=batched: batched.run(60), max(1, reps // 2)) / b
+        label = "compile=True" if compile_ else "eager"
+        rows.append([f"(d) per task at B = {b}, {label}", t_b * 1e3, "<= 1/8 of B = 1",
+                     f"B = 1, {label}", t_1 * 1e3, t_1 / t_b])
 
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, float32, CPU")
     print(format_table(["case", "ms", "target ms", "baseline", "baseline ms", "speed-up"],

@@ -205,3 +205,11 @@ def test_compile_failure_falls_back_to_eager(promp):
     with pytest.warns(RuntimeWarning, match="torch.compile failed"):
         assert wrapper(1) == 2
     assert wrapper.compiled is None and wrapper(2) == 3
+
+
+def test_compiled_run_matches_eager(promp):
+    eager = make(promp, seed=6, relevance="uniform").run(3)
+    compiled = make(promp, seed=6, relevance="uniform", compile=True).run(3)
+    torch.testing.assert_close(compiled.promp.mean, eager.promp.mean, rtol=1e-4, atol=1e-5)
+    torch.testing.assert_close(compiled.history.distance_mean, eager.history.distance_mean,
+                               rtol=1e-4, atol=1e-5)

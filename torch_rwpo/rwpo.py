@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
 import time
@@ -129,11 +130,12 @@ class RWPO:
         distance of every objective, averaged over the last ``window`` iterations, changed by
         less than ``tol`` from the ``window`` before. Off when ``tol`` is None.
     compile : bool
-        ``torch.compile`` the relevance evaluation (:meth:`distances`: one fused kernel per
-        objective instead of five passes over memory; about 2x faster on the thesis' 100,000
-        PCC samples) after a one-off compilation of a few seconds. Falls back to eager, with
-        a warning, where compilation fails. (Compiling the update steps themselves gained
-        nothing measurable: they are dominated by per-call overhead.)
+        ``torch.compile`` the relevance evaluation (:meth:`distances`) and each objective's
+        update step: fused kernels instead of several passes over memory, after a one-off
+        compilation of a few seconds per objective. It pays off for large evaluations
+        (PCC from 100,000 samples: about 2x) and batched tasks (B = 64: about 5x); a small
+        unbatched run is dominated by per-call overhead and gains little. Falls back to
+        eager, with a warning, where compilation fails.
     generator : torch.Generator, optional
         Source of all randomness: the same seed gives the same run.
     """
@@ -179,6 +181,8 @@ class RWPO:
         self.basis = promp.basis(self.n_steps)
         self._check_objective_shapes()
         self._evaluate = _Compiled(self.distances) if compile else self.distances
+        steps = [functools.partial(self._step, o) for o in range(len(objectives))]
+        self._steps = [_Compiled(step) for step in steps] if compile else steps
 
 
     # ------------------------------------------------------------------ validation
@@ -310,7 +314,8 @@ class RWPO:
             eps = torch.randn(n_obj, self.samples, *mean.shape, dtype=mean.dtype,
                               device=mean.device, generator=self.generator).unbind(0)
             for o in range(n_obj):
-                mean, var, distance, cost = self._step(o, mean, var, eps[o], sd_rel[o], rel[o])
+                mean, var, distance, cost = self._steps[o](mean, var, eps[o].clone(), sd_rel[o],
+                                                           rel[o])
                 distances.append(distance)
                 costs.append(cost)
             if not bool(torch.isfinite(mean).all()):
