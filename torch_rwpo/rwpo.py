@@ -133,9 +133,10 @@ class RWPO:
         ``torch.compile`` the relevance evaluation (:meth:`distances`) and each objective's
         update step: fused kernels instead of several passes over memory, after a one-off
         compilation of a few seconds per objective. It pays off for large evaluations
-        (PCC from 100,000 samples: about 2x) and batched tasks (B = 64: about 5x); a small
-        unbatched run is dominated by per-call overhead and gains little. Falls back to
-        eager, with a warning, where compilation fails.
+        (PCC from 100,000 samples: about 1.7x); runs of small or batched tasks gain 10-15%
+        (per-call overhead, and the random numbers and the weights -> trajectory product,
+        which stay outside the fused kernels, dominate them). Falls back to eager, with a
+        warning, where compilation fails.
     generator : torch.Generator, optional
         Source of all randomness: the same seed gives the same run.
     """
