@@ -20,22 +20,20 @@ Run::
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
 import statistics
-from pathlib import Path
 
 import torch
 from timing import median_seconds, seconds  # benchmarks/timing.py
 
 from torch_rwpo.kinematics import Kinematics
+from torch_rwpo.pipelines import IIWA_N_STEPS, iiwa_ik_rwpo
 from torch_rwpo.scenarios import iiwa_table_scenario
 from torch_rwpo.sim import execute, load_model
 from torch_rwpo.sim.execute import _control, _initial_states
 from torch_rwpo.sim.reference import resample
 from torch_rwpo.tables import format_table
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "iiwa_mujoco_check.py"
 N_TRAJECTORIES = 256
 DURATION = 2.0
 
@@ -49,20 +47,17 @@ def main() -> None:
     import mujoco
     import mujoco.rollout
 
-    spec = importlib.util.spec_from_file_location("iiwa_mujoco_check", EXAMPLE)
-    example = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(example)
     kin = Kinematics.iiwa14()
     scenario = iiwa_table_scenario(kin, seed=0)
     runs = []
 
     def rwpo():
-        runs.append(example.iiwa_via_points.ik_conditioned_rwpo(kin, scenario, iterations=100,
+        runs.append(iiwa_ik_rwpo(kin, scenario, iterations=100,
                                                                 samples=256, seed=0)[0])
 
     t_first = seconds(rwpo)  # also the warm-up of the runs after it
     t_rwpo = statistics.median(seconds(rwpo) for _ in range(args.rwpo_repeats))
-    trajectories = runs[-1].promp.sample(N_TRAJECTORIES, example.iiwa_via_points.N_STEPS,
+    trajectories = runs[-1].promp.sample(N_TRAJECTORIES, IIWA_N_STEPS,
                                          generator=torch.Generator().manual_seed(0))
 
     sim = load_model("table")

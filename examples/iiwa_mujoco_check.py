@@ -25,7 +25,6 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering: before MuJoCo is imported
 
 import argparse  # noqa: E402
-import importlib.util  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -33,19 +32,9 @@ import torch  # noqa: E402
 
 from torch_rwpo import ViaPoint  # noqa: E402
 from torch_rwpo.kinematics import Kinematics  # noqa: E402
+from torch_rwpo.pipelines import IIWA_N_STEPS, iiwa_ik_rwpo  # noqa: E402
 from torch_rwpo.scenarios import iiwa_table_scenario  # noqa: E402
 from torch_rwpo.sim import execute, format_reports, save_gif, save_png  # noqa: E402
-
-
-def _sibling(name: str):
-    """Import the example script ``name`` next to this one (examples are not a package)."""
-    spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name(f"{name}.py"))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-iiwa_via_points = _sibling("iiwa_via_points")
 
 #: Seconds for one trajectory (its joint velocities stay within their limits: the report
 #: checks it).
@@ -61,10 +50,10 @@ def main(*, iterations: int = 100, samples: int = 256, n_executed_samples: int =
     out.mkdir(parents=True, exist_ok=True)
     kin = Kinematics.iiwa14()
     scenario = iiwa_table_scenario(kin, seed=seed)
-    result, distances = iiwa_via_points.ik_conditioned_rwpo(kin, scenario,
+    result, distances = iiwa_ik_rwpo(kin, scenario,
                                                             iterations=iterations,
                                                             samples=samples, seed=seed)
-    n_steps = iiwa_via_points.N_STEPS
+    n_steps = IIWA_N_STEPS
     mean = result.promp.mean_trajectory(n_steps)  # (T, 7)
     sampled = result.promp.sample(n_executed_samples, n_steps,
                                   generator=torch.Generator().manual_seed(seed))  # (S, T, 7)

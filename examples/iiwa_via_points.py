@@ -33,46 +33,20 @@ from pathlib import Path
 
 import torch
 
-from torch_rwpo import RWPO, Penalties, ProMP
+from torch_rwpo import ProMP
 from torch_rwpo.demos import cut_demos
 from torch_rwpo.kinematics import Kinematics
 from torch_rwpo.objectives import ViaPoint
+from torch_rwpo.pipelines import (
+    IIWA_COV_FLOOR,
+    IIWA_N_BASIS,
+    IIWA_N_STEPS,
+    iiwa_ik_rwpo,
+    optimise_task,
+)
 from torch_rwpo.plotting import plot_relevances, plot_robot_paths
 from torch_rwpo.scenarios import iiwa_table_scenario
 from torch_rwpo.tables import format_table
-from torch_rwpo.task_space import condition_on_positions
-
-N_BASIS = 21  # K = n_dofs * n_viapoints (thesis 3.2.1)
-N_STEPS = 100
-#: Exploration: a ProMP from 10 demonstrations has a rank-9 covariance; this floor
-#: (std 0.1 rad) lets RWPO explore every weight.
-COV_FLOOR = 1e-2
-
-
-def optimise(kin: Kinematics, promp: ProMP, objectives, *, iterations: int, samples: int,
-             seed: int):
-    """RWPO with the thesis' 7D penalties; returns (result, (O,) mean sample distances)."""
-    opt = RWPO(promp, objectives, samples=samples, n_steps=N_STEPS,
-               penalties=Penalties(length=0.15, jerk=100.0, map=kin.position),
-               generator=torch.Generator().manual_seed(seed))
-    result = opt.run(iterations)
-    d = opt.sample_distances(result.promp, 1000, generator=torch.Generator().manual_seed(seed))
-    return result, d.mean(1)
-
-
-def ik_conditioned_rwpo(kin: Kinematics, scenario, *, iterations: int, samples: int,
-                        seed: int):
-    """The default method: fit, IK-condition on the 3D via points, then RWPO.
-
-    Returns (RWPOResult, (3,) mean sample distances).
-    """
-    promp = ProMP(7, N_BASIS, cov_floor=COV_FLOOR).fit(scenario.demos)
-    conditioned, _, _, ik_error = condition_on_positions(promp, kin, scenario.via_points,
-                                                         scenario.phases, n_steps=N_STEPS)
-    if float(ik_error.max()) > 1e-3:
-        raise RuntimeError(f"IK did not reach the via points: errors {ik_error.tolist()} m")
-    return optimise(kin, conditioned, scenario.objectives(), iterations=iterations,
-                    samples=samples, seed=seed)
 
 
 def within_limits(kin: Kinematics, traj: torch.Tensor) -> bool:
@@ -88,23 +62,23 @@ def main(*, iterations: int = 100, samples: int = 256, seed: int = 0,
     out.mkdir(parents=True, exist_ok=True)
     kin = Kinematics.iiwa14()
     scenario = iiwa_table_scenario(kin, seed=seed)
-    promp = ProMP(7, N_BASIS, cov_floor=COV_FLOOR).fit(scenario.demos)
+    promp = ProMP(7, IIWA_N_BASIS, cov_floor=IIWA_COV_FLOOR).fit(scenario.demos)
     objectives = scenario.objectives()
     report = {}
 
     tic = time.perf_counter()
-    after_ik, d = ik_conditioned_rwpo(kin, scenario, iterations=iterations, samples=samples,
+    after_ik, d = iiwa_ik_rwpo(kin, scenario, iterations=iterations, samples=samples,
                                       seed=seed)
     report["IK conditioning + RWPO"] = {
         "distances": d, "seconds": time.perf_counter() - tic,
-        "within_limits": within_limits(kin, after_ik.promp.mean_trajectory(N_STEPS))}
+        "within_limits": within_limits(kin, after_ik.promp.mean_trajectory(IIWA_N_STEPS))}
 
     tic = time.perf_counter()
-    direct, d = optimise(kin, promp, objectives, iterations=iterations, samples=samples,
+    direct, d = optimise_task(kin, promp, objectives, iterations=iterations, samples=samples,
                          seed=seed)
     report["RWPO, task space"] = {
         "distances": d, "seconds": time.perf_counter() - tic,
-        "within_limits": within_limits(kin, direct.promp.mean_trajectory(N_STEPS))}
+        "within_limits": within_limits(kin, direct.promp.mean_trajectory(IIWA_N_STEPS))}
 
     # two sub-tasks from demonstrations cut where they pass closest to the grasp
     tic = time.perf_counter()
@@ -115,13 +89,13 @@ def main(*, iterations: int = 100, samples: int = 256, seed: int = 0,
                                            keep="after"), grasp, place)}
     sub_distances, sub_paths = [], []
     for name, (demos, first, last) in halves.items():
-        sub = ProMP(7, 14, cov_floor=COV_FLOOR).fit(demos)
+        sub = ProMP(7, 14, cov_floor=IIWA_COV_FLOOR).fit(demos)
         sub_objectives = [ViaPoint(first, phase=0.0, map=kin.position, name=f"{name}: first"),
                           ViaPoint(last, phase=1.0, map=kin.position, name=f"{name}: last")]
-        result, d = optimise(kin, sub, sub_objectives, iterations=iterations,
+        result, d = optimise_task(kin, sub, sub_objectives, iterations=iterations,
                              samples=samples, seed=seed)
         sub_distances.append(d)
-        sub_paths.append(result.promp.mean_trajectory(N_STEPS // 2))
+        sub_paths.append(result.promp.mean_trajectory(IIWA_N_STEPS // 2))
     joined = torch.cat(sub_paths)
     # start, grasp (the seam: the worse of the two halves' ends), place
     d = torch.stack([sub_distances[0][0], torch.maximum(sub_distances[0][1],
@@ -133,14 +107,14 @@ def main(*, iterations: int = 100, samples: int = 256, seed: int = 0,
 
     rows = [[label, *r["distances"].tolist(), float(r["distances"].max()),
              r["within_limits"], r["seconds"]] for label, r in report.items()]
-    print(f"{scenario.name}: {iterations} it x {samples} samples, K = {N_BASIS}, T = {N_STEPS};"
-          f" mean end-effector distance (m) of 1,000 sampled trajectories")
+    print(f"{scenario.name}: {iterations} it x {samples} samples, K = {IIWA_N_BASIS}, "
+          f"T = {IIWA_N_STEPS}; mean end-effector distance (m) of 1,000 sampled trajectories")
     print(format_table(["method", "start", "grasp", "place", "worst", "mean in limits", "s"],
                        rows))
     report["result"] = after_ik
 
     gen = torch.Generator().manual_seed(0)
-    plot_robot_paths(kin, after_ik.promp.sample(8, N_STEPS, generator=gen),
+    plot_robot_paths(kin, after_ik.promp.sample(8, IIWA_N_STEPS, generator=gen),
                      demos=scenario.demos, via_points=scenario.via_points,
                      title="iiwa: IK conditioning + RWPO").savefig(
         out / "end_effector_paths.png")

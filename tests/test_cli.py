@@ -7,10 +7,15 @@ from torch_rwpo.cli import main
 
 
 def test_demo_writes_figures_and_table(tmp_path, capsys):
-    assert main(["demo", "--out", str(tmp_path), "--iterations", "10"]) == 0
+    assert main(["demo", "--out", str(tmp_path), "--iterations", "20", "--samples", "96"]) == 0
     out = capsys.readouterr().out
-    assert "distance after" in out and "via point 1" in out
-    for name in ("relevances.png", "samples.png", "learning_curves.png"):
+    assert "optimised: mean distance mm" in out and "grasp" in out
+    assert "within the joint limits: True" in out
+    # the optimised distances (last column, mm) are all below 10 mm
+    rows = [line.split() for line in out.splitlines() if line.startswith(("start", "grasp",
+                                                                          "place"))]
+    assert len(rows) == 3 and all(float(r[-1]) < 10.0 for r in rows), rows
+    for name in ("relevances.png", "end_effector_paths.png", "learning_curves.png"):
         assert (tmp_path / name).stat().st_size > 10_000
 
 

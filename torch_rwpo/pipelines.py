@@ -1,0 +1,74 @@
+"""End-to-end recipes: the iiwa table task of thesis chapter 4, optimised in task space.
+
+:func:`iiwa_ik_rwpo` is the library's default way through 3D via points with the iiwa:
+fit a joint-space ProMP, condition it on the inverse kinematics of the via points
+(:func:`~torch_rwpo.task_space.condition_on_positions`), then run RWPO on the task-space
+distances with the thesis' 7D length and jerk penalties. The examples, the benchmarks and
+``torch-rwpo demo`` share it.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from torch_rwpo.objectives import Penalties
+from torch_rwpo.promp import ProMP
+from torch_rwpo.rwpo import RWPO, RWPOResult
+from torch_rwpo.task_space import condition_on_positions
+
+__all__ = ["IIWA_N_BASIS", "IIWA_N_STEPS", "IIWA_COV_FLOOR", "optimise_task", "iiwa_ik_rwpo"]
+
+IIWA_N_BASIS = 21  #: K = n_dofs * n_viapoints (thesis 3.2.1)
+IIWA_N_STEPS = 100  #: T of the optimised trajectories
+#: Exploration: a ProMP from 10 demonstrations has a rank-9 covariance; this floor
+#: (std 0.1 rad) lets RWPO explore every weight.
+IIWA_COV_FLOOR = 1e-2
+
+
+def optimise_task(kinematics, promp: ProMP, objectives, *, iterations: int = 100,
+                  samples: int = 256, seed: int = 0,
+                  progress: bool = False) -> tuple[RWPOResult, torch.Tensor]:
+    """RWPO with the thesis' 7D penalties (beta_1 = 0.15, beta_2 = 100) on the
+    end-effector path.
+
+    Returns
+    -------
+    result : RWPOResult
+    distances : torch.Tensor
+        ``(O,)`` mean distance of 1,000 trajectories sampled from the result to each
+        objective.
+    """
+    opt = RWPO(promp, objectives, samples=samples, n_steps=IIWA_N_STEPS,
+               penalties=Penalties(length=0.15, jerk=100.0, map=kinematics.position),
+               generator=torch.Generator().manual_seed(seed))
+    result = opt.run(iterations, progress=progress)
+    d = opt.sample_distances(result.promp, 1000, generator=torch.Generator().manual_seed(seed))
+    return result, d.mean(1)
+
+
+def iiwa_ik_rwpo(kinematics, scenario, *, iterations: int = 100, samples: int = 256,
+                 seed: int = 0, progress: bool = False) -> tuple[RWPOResult, torch.Tensor]:
+    """Fit, IK-condition on the scenario's 3D via points, then :func:`optimise_task`.
+
+    Parameters
+    ----------
+    kinematics : Kinematics
+        The robot (``Kinematics.iiwa14()``).
+    scenario : Scenario
+        E.g. :func:`~torch_rwpo.scenarios.iiwa_table_scenario`.
+
+    Returns
+    -------
+    result : RWPOResult
+    distances : torch.Tensor
+        ``(3,)`` mean sample distances to the via points (m).
+    """
+    promp = ProMP(kinematics.n_joints, IIWA_N_BASIS, cov_floor=IIWA_COV_FLOOR).fit(
+        scenario.demos)
+    conditioned, _, _, ik_error = condition_on_positions(
+        promp, kinematics, scenario.via_points, scenario.phases, n_steps=IIWA_N_STEPS)
+    if float(ik_error.max()) > 1e-3:
+        raise RuntimeError(f"IK did not reach the via points: errors {ik_error.tolist()} m")
+    return optimise_task(kinematics, conditioned, scenario.objectives(),
+                         iterations=iterations, samples=samples, seed=seed,
+                         progress=progress)
