@@ -40,8 +40,8 @@ def demo(out: Path, *, iterations: int, samples: int, seed: int) -> int:
     print(f"{scenario.name}: IK conditioning + RWPO, {result.iterations} iterations x "
           f"{samples} samples in {result.seconds:.2f} s; mean trajectory within the joint "
           f"limits: {inside}")
-    print(format_table(["via point", "fitted ProMP: mean distance mm", "optimised: mean distance mm"],
-                       rows))
+    headers = ["via point", "fitted ProMP: mean distance mm", "optimised: mean distance mm"]
+    print(format_table(headers, rows))
     plot_robot_paths(kin, result.promp.sample(8, IIWA_N_STEPS, generator=gen),
                      demos=scenario.demos, via_points=scenario.via_points,
                      title="iiwa 14: optimised end-effector paths").savefig(
