@@ -17,6 +17,25 @@ def test_demo_writes_figures_and_table(tmp_path, capsys):
     assert len(rows) == 3 and all(float(r[-1]) < 10.0 for r in rows), rows
     for name in ("relevances.png", "end_effector_paths.png", "learning_curves.png"):
         assert (tmp_path / name).stat().st_size > 10_000
+    # the saved result checks in MuJoCo: reaches the via points, touches nothing
+    assert main(["check", str(tmp_path / "result.pt"), "--samples", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "executed in MuJoCo" in out and "mean" in out and "True" in out
+
+
+def test_check_rejects_a_result_without_iiwa_config(tmp_path, capsys):
+    from torch_rwpo import RWPO
+    from torch_rwpo.results import save_result
+    from torch_rwpo.scenarios import cartesian_scenario
+
+    scenario = cartesian_scenario(3)
+    opt = RWPO(scenario.promp(), scenario.objectives(), samples=20, n_steps=30,
+               relevance_samples=100)
+    save_result(opt.run(1), tmp_path / "r.pt")
+    assert main(["check", str(tmp_path / "r.pt")]) == 1
+    assert "holds no iiwa result" in capsys.readouterr().err
+    assert main(["check", str(tmp_path / "missing.pt")]) == 1
+    assert "result file not found" in capsys.readouterr().err
 
 
 def test_user_error_is_one_line_without_traceback(tmp_path, capsys):

@@ -21,6 +21,7 @@ from torch_rwpo.kinematics import Kinematics  # noqa: E402
 from torch_rwpo.objectives import Penalties, ViaPoint  # noqa: E402
 from torch_rwpo.promp import ProMP  # noqa: E402
 from torch_rwpo.relevance import SigmoidRelevance  # noqa: E402
+from torch_rwpo.results import load_result, save_result  # noqa: E402
 from torch_rwpo.rwpo import RWPO, RWPOResult  # noqa: E402
 
 __version__ = "0.1.0"
@@ -36,7 +37,9 @@ __all__ = [
     "block_basis",
     "gaussian_basis",
     "load_demos",
+    "load_result",
     "phase",
+    "save_result",
     "synthetic_demos",
     "__version__",
 ]
