@@ -29,7 +29,10 @@ def reward_weights(costs: torch.Tensor, beta: float, dim: int = 0) -> torch.Tens
         ``sqrt(finfo.tiny)`` are flushed to 0 (:func:`~torch_rwpo.numerics.flush_tiny`),
         so that the weighted sums never run into slow denormal arithmetic.
     """
-    return flush_tiny(torch.softmax(-beta * costs, dim=dim))
+    # shifted by the best cost: -beta * c alone overflows to -inf for every sample when
+    # the costs are huge, and the softmax of all -inf is NaN
+    shifted = costs - costs.amin(dim, keepdim=True)
+    return flush_tiny(torch.softmax(-beta * shifted, dim=dim))
 
 
 def weighted_moments(samples: torch.Tensor, weights: torch.Tensor):

@@ -1,0 +1,82 @@
+"""Property-based tests (hypothesis): invariants that must hold for any valid input."""
+
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from torch_rwpo import RWPO, ProMP, ViaPoint
+from torch_rwpo.relevance import pcc_relevance, rescale_relevance
+from torch_rwpo.rwr import reward_weights
+
+finite32 = st.floats(allow_nan=False, allow_infinity=False, width=32)
+
+
+@settings(max_examples=200, deadline=None)
+@given(arrays("float32", st.integers(2, 50), elements=finite32),
+       st.floats(min_value=1e-3, max_value=1e4))
+def test_reward_weights_are_a_distribution_for_any_finite_costs(costs, beta):
+    w = reward_weights(torch.from_numpy(costs), beta)
+    assert torch.isfinite(w).all() and (w >= 0).all()
+    assert abs(float(w.double().sum()) - 1.0) < 1e-5
+    assert w[int(costs.argmin())] == w.max()
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.integers(1, 4), st.integers(1, 8), st.lists(st.integers(2, 60), min_size=1,
+                                                      max_size=4), st.integers(0, 2**31 - 1))
+def test_fit_recovers_weights_of_trajectories_it_generated(n_dofs, n_basis, lengths, seed):
+    promp = ProMP(n_dofs, n_basis, dtype=torch.float64, ridge=0.0)
+    w = torch.randn(len(lengths), n_dofs * n_basis, dtype=torch.float64,
+                    generator=torch.Generator().manual_seed(seed))
+    demos = [promp.trajectory(wi, n) for wi, n in zip(w, lengths, strict=True)]
+    # with at least K distinct phases the regression is exact; then the round trip is too
+    recovered = promp.demo_weights(demos)
+    for wi, ri, n, demo in zip(w, recovered, lengths, demos, strict=True):
+        torch.testing.assert_close(promp.trajectory(ri, n), demo, rtol=0, atol=1e-6)
+        if n >= 3 * n_basis:
+            torch.testing.assert_close(ri, wi, rtol=0, atol=1e-5)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(1, 3), st.integers(2, 6), st.integers(0, 2**31 - 1),
+       st.sampled_from(["none", "max", "threshold"]))
+def test_relevances_lie_in_unit_interval(n_dofs, n_basis, seed, rescale):
+    g = torch.Generator().manual_seed(seed)
+    n = n_dofs * n_basis
+    a = torch.randn(2, n, generator=g)
+
+    def evaluate(w):  # (R, N) -> (2, R): a linear and a non-linear objective
+        return torch.stack([w @ a[0], (w @ a[1]).abs().sqrt()])
+
+    rel = rescale_relevance(pcc_relevance(torch.randn(n, generator=g), evaluate, samples=64,
+                                          generator=g), rescale)
+    assert rel.shape == (2, n) and torch.isfinite(rel).all()
+    assert ((rel >= 0) & (rel <= 1)).all()
+
+
+@settings(max_examples=5, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.sampled_from([torch.float32, torch.float64]))
+def test_variances_stay_finite_and_above_the_floor_through_many_iterations(seed, dtype):
+    g = torch.Generator().manual_seed(seed)
+    demos = torch.randn(6, 30, 2, generator=g, dtype=dtype).cumsum(1) * 0.1
+    promp = ProMP(2, 4, dtype=dtype).fit(demos)
+    target = torch.randn(2, generator=g, dtype=dtype)
+    opt = RWPO(promp, [ViaPoint(target), ViaPoint(target + 1, phase=1.0)], samples=16,
+               n_steps=20, beta=1e4, relevance_samples=50, var_floor=1e-12, generator=g)
+    result = opt.run(300)
+    var = result.promp.cov.diagonal()
+    assert torch.isfinite(result.promp.mean).all() and torch.isfinite(var).all()
+    assert (var >= 1e-12 * (1 - 1e-6)).all()
+    torch.testing.assert_close(result.promp.cov, result.promp.cov.mT)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(1, 3), st.integers(1, 5), st.integers(1, 4), st.integers(2, 30))
+def test_batched_trajectory_equals_loop(n_dofs, n_basis, batch, n_steps):
+    promp = ProMP(n_dofs, n_basis, dtype=torch.float64)
+    w = torch.randn(batch, 2, n_dofs * n_basis, dtype=torch.float64)
+    traj = promp.trajectory(w, n_steps)
+    for i in range(batch):
+        for j in range(2):
+            torch.testing.assert_close(traj[i, j], promp.trajectory(w[i, j], n_steps))
