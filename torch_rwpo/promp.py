@@ -223,10 +223,11 @@ class ProMP(nn.Module):
             psi = gaussian_basis(z, self.n_basis, width=self.width)  # (T, K)
             gram = psi.T @ psi + self.ridge * eye
             y = torch.stack([ys[i] for i in idx])  # (n_T, T, D)
-            # least squares (SVD): the minimum-norm solution where the system is singular,
-            # e.g. fewer time steps than basis functions without a ridge
-            w = torch.linalg.lstsq(gram.expand(len(idx), -1, -1), psi.T @ y,
-                                   driver="gelsd").solution  # (n_T, K, D)
+            rhs = psi.T @ y  # (n_T, K, D)
+            w, info = torch.linalg.solve_ex(gram, rhs)
+            if bool(info.any()):  # singular (e.g. fewer steps than basis functions, no ridge):
+                w = torch.linalg.lstsq(gram.expand(len(idx), -1, -1), rhs,  # minimum norm
+                                       driver="gelsd").solution
             weights[idx] = w.transpose(-1, -2).reshape(len(idx), -1)
         return weights.to(self.dtype)
 
