@@ -315,7 +315,7 @@ class RWPO:
             eps = torch.randn(n_obj, self.samples, *mean.shape, dtype=mean.dtype,
                               device=mean.device, generator=self.generator).unbind(0)
             for o in range(n_obj):
-                mean, var, distance, cost = self._steps[o](mean, var, eps[o].clone(), sd_rel[o],
+                mean, var, distance, cost = self._steps[o](mean, var, eps[o], sd_rel[o],
                                                            rel[o])
                 distances.append(distance)
                 costs.append(cost)
