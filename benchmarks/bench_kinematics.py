@@ -53,7 +53,8 @@ from dataclasses import dataclass, field
 
 import torch
 
-from torch_rwpo import RWPO, Kinematics, ProMP
+from torch_rwpo import RWPO, Kinematics
+from torch_rwpo.pipelines import iiwa_promp
 from torch_rwpo.scenarios import iiwa_table_scenario
 from torch_rwpo.tables import format_table
 
@@ -156,7 +157,7 @@ def rwpo_run_seconds(device: torch.device, repeats: int, *, backend: str = "fuse
     """Median seconds of one full iiwa RWPO run (after a warm-up run, which compiles)."""
     kin = Kinematics.iiwa14(device=device, backend=backend, compile_mode=compile_mode)
     scenario = iiwa_table_scenario(Kinematics.iiwa14(compile_mode="never"))
-    promp = ProMP(7, 21, cov_floor=1e-2, device=device).fit(scenario.demos)
+    promp = iiwa_promp(scenario, device=device)
     objectives = [type(v)(v.target.to(device), phase=v.phase, map=kin.position, name=v.name)
                   for v in scenario.objectives()]
     opt = RWPO(promp, objectives, samples=256, n_steps=100, relevance_samples=10_000,

@@ -42,6 +42,7 @@ from torch_rwpo.pipelines import (
     IIWA_N_BASIS,
     IIWA_N_STEPS,
     iiwa_ik_rwpo,
+    iiwa_promp,
     optimise_task,
 )
 from torch_rwpo.plotting import plot_relevances, plot_robot_paths
@@ -62,12 +63,13 @@ def main(*, iterations: int = 100, samples: int = 256, seed: int = 0,
     out.mkdir(parents=True, exist_ok=True)
     kin = Kinematics.iiwa14()
     scenario = iiwa_table_scenario(kin, seed=seed)
-    promp = ProMP(7, IIWA_N_BASIS, cov_floor=IIWA_COV_FLOOR).fit(scenario.demos)
+    promp = iiwa_promp(scenario)
     objectives = scenario.objectives()
     report = {}
 
     tic = time.perf_counter()
-    after_ik, d = iiwa_ik_rwpo(kin, scenario, iterations=iterations, samples=samples,
+    after_ik, d = iiwa_ik_rwpo(kin, scenario, promp=promp, iterations=iterations,
+                               samples=samples,
                                       seed=seed)
     report["IK conditioning + RWPO"] = {
         "distances": d, "seconds": time.perf_counter() - tic,

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import torch
 
-from torch_rwpo import RWPO, ProMP, ViaPoint, __version__
+from torch_rwpo import RWPO, ViaPoint, __version__
 from torch_rwpo.kinematics import Kinematics
-from torch_rwpo.pipelines import IIWA_COV_FLOOR, IIWA_N_BASIS, IIWA_N_STEPS, iiwa_ik_rwpo
+from torch_rwpo.pipelines import IIWA_N_STEPS, iiwa_ik_rwpo, iiwa_promp
 from torch_rwpo.plotting import plot_learning_curves, plot_relevances, plot_robot_paths
 from torch_rwpo.results import load_result, save_result
 from torch_rwpo.scenarios import iiwa_table_scenario
@@ -32,12 +32,12 @@ def demo(out: Path, *, iterations: int, samples: int, seed: int) -> int:
     out.mkdir(parents=True, exist_ok=True)
     kin = Kinematics.iiwa14()
     scenario = iiwa_table_scenario(kin, seed=seed)
-    fitted = ProMP(kin.n_joints, IIWA_N_BASIS, cov_floor=IIWA_COV_FLOOR).fit(scenario.demos)
+    fitted = iiwa_promp(scenario)
     gen = torch.Generator().manual_seed(seed)
     before = RWPO(fitted, scenario.objectives(), n_steps=IIWA_N_STEPS).sample_distances(
         fitted, 1000, generator=gen).mean(1)
-    result, after = iiwa_ik_rwpo(kin, scenario, iterations=iterations, samples=samples,
-                                 seed=seed, progress=True)
+    result, after = iiwa_ik_rwpo(kin, scenario, promp=fitted, iterations=iterations,
+                                 samples=samples, seed=seed, progress=True)
     mean = result.promp.mean_trajectory(IIWA_N_STEPS)
     lower, upper = kin.joint_limits
     inside = bool(((mean >= lower) & (mean <= upper)).all())

@@ -16,13 +16,26 @@ from torch_rwpo.promp import ProMP
 from torch_rwpo.rwpo import RWPO, RWPOResult
 from torch_rwpo.task_space import condition_on_positions
 
-__all__ = ["IIWA_N_BASIS", "IIWA_N_STEPS", "IIWA_COV_FLOOR", "optimise_task", "iiwa_ik_rwpo"]
+__all__ = [
+    "IIWA_N_BASIS",
+    "IIWA_N_STEPS",
+    "IIWA_COV_FLOOR",
+    "iiwa_promp",
+    "optimise_task",
+    "iiwa_ik_rwpo",
+]
 
 IIWA_N_BASIS = 21  #: K = n_dofs * n_viapoints (thesis 3.2.1)
 IIWA_N_STEPS = 100  #: T of the optimised trajectories
 #: Exploration: a ProMP from 10 demonstrations has a rank-9 covariance; this floor
 #: (std 0.1 rad) lets RWPO explore every weight.
 IIWA_COV_FLOOR = 1e-2
+
+
+def iiwa_promp(scenario, *, device=None) -> ProMP:
+    """The joint-space ProMP of the recipe, fitted to the scenario's demonstrations."""
+    return ProMP(scenario.n_dofs, IIWA_N_BASIS, cov_floor=IIWA_COV_FLOOR,
+                 device=device).fit(scenario.demos)
 
 
 def optimise_task(kinematics, promp: ProMP, objectives, *, iterations: int = 100,
@@ -46,9 +59,10 @@ def optimise_task(kinematics, promp: ProMP, objectives, *, iterations: int = 100
     return result, d.mean(1)
 
 
-def iiwa_ik_rwpo(kinematics, scenario, *, iterations: int = 100, samples: int = 256,
-                 seed: int = 0, progress: bool = False) -> tuple[RWPOResult, torch.Tensor]:
-    """Fit, IK-condition on the scenario's 3D via points, then :func:`optimise_task`.
+def iiwa_ik_rwpo(kinematics, scenario, *, promp: ProMP | None = None, iterations: int = 100,
+                 samples: int = 256, seed: int = 0,
+                 progress: bool = False) -> tuple[RWPOResult, torch.Tensor]:
+    """IK-condition a ProMP on the scenario's 3D via points, then :func:`optimise_task`.
 
     Parameters
     ----------
@@ -56,6 +70,8 @@ def iiwa_ik_rwpo(kinematics, scenario, *, iterations: int = 100, samples: int = 
         The robot (``Kinematics.iiwa14()``).
     scenario : Scenario
         E.g. :func:`~torch_rwpo.scenarios.iiwa_table_scenario`.
+    promp : ProMP, optional
+        The fitted ProMP to start from; :func:`iiwa_promp` of the scenario by default.
 
     Returns
     -------
@@ -63,8 +79,7 @@ def iiwa_ik_rwpo(kinematics, scenario, *, iterations: int = 100, samples: int = 
     distances : torch.Tensor
         ``(3,)`` mean sample distances to the via points (m).
     """
-    promp = ProMP(kinematics.n_joints, IIWA_N_BASIS, cov_floor=IIWA_COV_FLOOR).fit(
-        scenario.demos)
+    promp = iiwa_promp(scenario) if promp is None else promp
     conditioned, _, _, ik_error = condition_on_positions(
         promp, kinematics, scenario.via_points, scenario.phases, n_steps=IIWA_N_STEPS)
     if float(ik_error.max()) > 1e-3:
