@@ -3,6 +3,8 @@
 import subprocess
 import sys
 
+import pytest
+
 from torch_rwpo.cli import main
 
 
@@ -15,7 +17,7 @@ def test_demo_writes_figures_and_table(tmp_path, capsys):
     rows = [line.split() for line in out.splitlines() if line.startswith(("start", "grasp",
                                                                           "place"))]
     assert len(rows) == 3 and all(float(r[-1]) < 10.0 for r in rows), rows
-    for name in ("relevances.png", "end_effector_paths.png", "learning_curves.png"):
+    for name in ("relevances.png", "trajectories.png", "learning_curves.png"):
         assert (tmp_path / name).stat().st_size > 10_000
     # the saved result checks in MuJoCo: reaches the via points, touches nothing
     assert main(["check", str(tmp_path / "result.pt"), "--samples", "1"]) == 0
@@ -49,3 +51,63 @@ def test_module_entry_point_help():
     proc = subprocess.run([sys.executable, "-m", "torch_rwpo", "--help"], capture_output=True,
                           text=True, timeout=120)
     assert proc.returncode == 0 and "demo" in proc.stdout
+
+
+def test_run_a_joint_space_config_with_demos_from_a_file(tmp_path, capsys):
+    import numpy as np
+
+    from torch_rwpo.results import load_result
+    from torch_rwpo.scenarios import cartesian_scenario
+
+    scenario = cartesian_scenario(3)
+    np.savez(tmp_path / "demos.npz", *[d.numpy() for d in scenario.demos])
+    via = "".join(f"[[via_points]]\ntarget = {v.tolist()}\n" for v in scenario.via_points)
+    (tmp_path / "task.toml").write_text(
+        f'[demos]\npath = "demos.npz"\n{via}[rwpo]\niterations = 15\nn_steps = 50\n'
+        f'relevance_samples = 1000\n[penalties]\nlength = 0.1\n')
+    out = tmp_path / "out"
+    assert main(["run", str(tmp_path / "task.toml"), "--out", str(out), "--seed", "1"]) == 0
+    text = capsys.readouterr().out
+    assert "task: RWPO, joint-space via points, 15 iterations x 120 samples" in text
+    rows = [line.split() for line in text.splitlines()
+            if line.startswith("via point ") and "mean" not in line]
+    # fitted -> optimised mean distances (last two columns): every via point got closer
+    assert len(rows) == 3 and all(float(r[4]) < float(r[3]) for r in rows), rows
+    for name in ("relevances.png", "trajectories.png", "learning_curves.png"):
+        assert (out / name).stat().st_size > 10_000
+    loaded = load_result(out / "result.pt")
+    assert loaded.result.iterations == 15 and loaded.config["seed"] == 1
+    assert loaded.config["rwpo"]["n_steps"] == 50 and loaded.config["robot"] is None
+    assert loaded.result.promp.n_dofs == 3
+    # a joint-space result has no robot to execute
+    assert main(["check", str(out / "result.pt")]) == 1
+    assert "holds no iiwa result" in capsys.readouterr().err
+
+
+def test_run_reports_config_mistakes_in_one_line(tmp_path, capsys):
+    (tmp_path / "bad.toml").write_text('[demos]\nscenario = "cartesian"\n[[via_points]]\n'
+                                       'target = [1.0, 2.0]\n')
+    assert main(["run", str(tmp_path / "bad.toml")]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert "via point targets have 2 numbers but the demonstrations" in err
+    assert main(["run", str(tmp_path / "absent.toml")]) == 1
+    assert "config file not found" in capsys.readouterr().err
+    (tmp_path / "typo.toml").write_text('[demos]\nscenario = "cartesian"\n[[via_points]]\n'
+                                        'target = [1.0, 2.0, 1.0]\n[rwpo]\nsample = 3\n')
+    assert main(["run", str(tmp_path / "typo.toml")]) == 1
+    assert "[rwpo] unknown key 'sample'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", [[], ["demo"], ["run"], ["check"]])
+def test_help_of_every_subcommand(command, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main([*command, "--help"])
+    assert exit_.value.code == 0
+    assert "usage: torch-rwpo" in capsys.readouterr().out
+
+
+def test_bad_usage_exits_2(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["frobnicate"])
+    assert exit_.value.code == 2

@@ -1,9 +1,11 @@
 """The ``torch-rwpo`` command line.
 
 ``torch-rwpo demo`` runs the built-in iiwa task end to end on defaults - synthetic 7-DoF
-demonstrations, 3D via points, IK conditioning + RWPO - prints a table and writes its
-figures and a result file (:mod:`torch_rwpo.results`) into an output folder;
-``torch-rwpo check RESULT`` executes a saved result in MuJoCo and prints the report.
+demonstrations, 3D via points, IK conditioning + RWPO (:data:`~torch_rwpo.runner.DEMO_CONFIG`)
+- prints a table and writes its figures and a result file (:mod:`torch_rwpo.results`) into
+an output folder; ``torch-rwpo run CONFIG.toml`` does the same for a user scenario
+(:mod:`torch_rwpo.config`); ``torch-rwpo check RESULT`` executes a saved iiwa result in
+MuJoCo and prints the report.
 Exit codes: 0 success, 1 a user error (one line, no traceback), 2 bad usage, 3 a checked
 trajectory failed.
 """
@@ -11,59 +13,88 @@ trajectory failed.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
 import torch
 
-from torch_rwpo import RWPO, ViaPoint, __version__
-from torch_rwpo.kinematics import Kinematics
-from torch_rwpo.pipelines import IIWA_N_STEPS, iiwa_ik_rwpo, iiwa_promp
-from torch_rwpo.plotting import plot_learning_curves, plot_relevances, plot_robot_paths
+from torch_rwpo import ViaPoint, __version__
+from torch_rwpo.config import RunConfig, load_config
+from torch_rwpo.pipelines import IIWA_N_STEPS
+from torch_rwpo.plotting import (
+    plot_learning_curves,
+    plot_mean_std,
+    plot_relevances,
+    plot_robot_paths,
+    plot_trajectories_3d,
+)
 from torch_rwpo.results import load_result, save_result
-from torch_rwpo.scenarios import iiwa_table_scenario
+from torch_rwpo.runner import DEMO_CONFIG, RunOutcome, run_config
 from torch_rwpo.tables import format_table
 
-VIA_NAMES = ("start", "grasp", "place")
+
+def _figures(outcome: RunOutcome, n_steps: int, via_points: torch.Tensor, out: Path) -> list:
+    """The run's figures: trajectories, relevances and learning curves."""
+    result, kin = outcome.result, outcome.kinematics
+    samples = result.promp.sample(8, n_steps, generator=torch.Generator().manual_seed(0))
+    if kin is not None:
+        paths = plot_robot_paths(kin, samples, demos=outcome.demos, via_points=via_points,
+                                 title="Optimised end-effector paths")
+    elif samples.shape[-1] == 3:
+        paths = plot_trajectories_3d(samples, demos=outcome.demos, via_points=via_points,
+                                     title="Optimised trajectories")
+    else:
+        paths = plot_mean_std(result.promp, n_steps, demos=outcome.demos,
+                              title="Optimised ProMP")
+    figures = {"trajectories.png": paths,
+               "relevances.png": plot_relevances(result.relevances, n_dofs=result.promp.n_dofs,
+                                                 names=result.objective_names),
+               "learning_curves.png": plot_learning_curves(result.history,
+                                                           names=result.objective_names)}
+    for name, fig in figures.items():
+        fig.savefig(out / name)
+    return list(figures)
 
 
-def demo(out: Path, *, iterations: int, samples: int, seed: int) -> int:
-    """The iiwa table task: 3D via points, IK conditioning + RWPO; table and figures."""
-    out.mkdir(parents=True, exist_ok=True)
-    kin = Kinematics.iiwa14()
-    scenario = iiwa_table_scenario(kin, seed=seed)
-    fitted = iiwa_promp(scenario)
-    gen = torch.Generator().manual_seed(seed)
-    before = RWPO(fitted, scenario.objectives(), n_steps=IIWA_N_STEPS).sample_distances(
-        fitted, 1000, generator=gen).mean(1)
-    result, after = iiwa_ik_rwpo(kin, scenario, promp=fitted, iterations=iterations,
-                                 samples=samples, seed=seed, progress=True)
-    mean = result.promp.mean_trajectory(IIWA_N_STEPS)
-    lower, upper = kin.joint_limits
-    inside = bool(((mean >= lower) & (mean <= upper)).all())
-    rows = [[name, float(b) * 1e3, float(a) * 1e3] for name, b, a in
-            zip(VIA_NAMES, before, after, strict=True)]
-    print(f"{scenario.name}: IK conditioning + RWPO, {result.iterations} iterations x "
-          f"{samples} samples in {result.seconds:.2f} s; mean trajectory within the joint "
-          f"limits: {inside}")
-    headers = ["via point", "fitted ProMP: mean distance mm", "optimised: mean distance mm"]
-    print(format_table(headers, rows))
-    plot_robot_paths(kin, result.promp.sample(8, IIWA_N_STEPS, generator=gen),
-                     demos=scenario.demos, via_points=scenario.via_points,
-                     title="iiwa 14: optimised end-effector paths").savefig(
-        out / "end_effector_paths.png")
-    plot_relevances(result.relevances, n_dofs=kin.n_joints,
-                    names=result.objective_names).savefig(out / "relevances.png")
-    plot_learning_curves(result.history,
-                         names=result.objective_names).savefig(out / "learning_curves.png")
-    config = {"scenario": "iiwa_table", "seed": seed, "iterations": iterations,
-              "samples": samples, "n_steps": IIWA_N_STEPS, "robot": "iiwa14",
-              "via_points": scenario.via_points.tolist(), "phases": list(scenario.phases),
-              "via_names": list(VIA_NAMES)}
-    path = save_result(result, out / "result.pt", config=config)
-    print(f"figures and {path.name} written to {out}/ (check it in MuJoCo: "
-          f"torch-rwpo check {path})")
+def run(config: RunConfig) -> int:
+    """Run a configuration: print a table, write figures and ``result.pt`` to its folder."""
+    outcome = run_config(config, progress=True)
+    result, kin = outcome.result, outcome.kinematics
+    n_steps = config.rwpo["n_steps"]
+    method = "IK conditioning + RWPO" if config.condition == "ik" else "RWPO"
+    space = "end-effector via points" if kin is not None else "joint-space via points"
+    line = (f"{config.name}: {method}, {space}, {result.iterations} iterations x "
+            f"{config.rwpo['samples']} samples in {result.seconds:.2f} s")
+    if kin is not None:
+        mean = result.promp.mean_trajectory(n_steps)
+        lower, upper = kin.joint_limits
+        line += (f"; mean trajectory within the joint limits: "
+                 f"{bool(((mean >= lower) & (mean <= upper)).all())}")
+    print(line)
+    unit, scale = ("mm", 1e3) if kin is not None else ("", 1.0)
+    rows = [[v.name, float(b) * scale, float(a) * scale] for v, b, a in
+            zip(config.via_points, outcome.before, outcome.after, strict=True)]
+    print(format_table(["via point", f"fitted ProMP: mean distance {unit}".rstrip(),
+                        f"optimised: mean distance {unit}".rstrip()], rows))
+    config.out.mkdir(parents=True, exist_ok=True)
+    via_points = torch.tensor([v.target for v in config.via_points])
+    names = _figures(outcome, n_steps, via_points, config.out)
+    path = save_result(result, config.out / "result.pt", config=config.to_dict())
+    hint = f" (check it in MuJoCo: torch-rwpo check {path})" if config.urdf == "iiwa14" else ""
+    print(f"{', '.join(names)} and {path.name} written to {config.out}/{hint}")
     return 0
+
+
+def _with_options(config: RunConfig, args) -> RunConfig:
+    """``config`` with the command line's --out, --seed, --iterations, --samples."""
+    rwpo = dict(config.rwpo)
+    for key in ("iterations", "samples"):
+        if getattr(args, key) is not None:
+            rwpo[key] = getattr(args, key)
+    return dataclasses.replace(config, rwpo=rwpo,
+                               out=config.out if args.out is None else args.out,
+                               seed=config.seed if args.seed is None else args.seed)
 
 
 def check(path: Path, *, duration: float, samples: int, seed: int) -> int:
@@ -90,18 +121,32 @@ def check(path: Path, *, duration: float, samples: int, seed: int) -> int:
     return 0 if all(r.passed for r in reports) else 3
 
 
+def _add_run_options(p: argparse.ArgumentParser, default_out: str) -> None:
+    p.add_argument("--out", type=Path, default=None, help=f"output folder ({default_out})")
+    p.add_argument("--iterations", type=int, default=None, help="override [rwpo] iterations")
+    p.add_argument("--samples", type=int, default=None,
+                   help="override [rwpo] samples (per objective update)")
+    p.add_argument("--seed", type=int, default=None, help="override the seed")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="torch-rwpo", description="ProMPs and Relevance "
                                      "Weighted Policy Optimization.")
     parser.add_argument("--version", action="version", version=f"torch-rwpo {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("demo", help="optimise the built-in iiwa task and save its figures")
-    p.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder")
-    p.add_argument("--iterations", type=int, default=100)
-    p.add_argument("--samples", type=int, default=256, help="samples per objective update")
-    p.add_argument("--seed", type=int, default=0)
+    p = sub.add_parser("demo", help="optimise the built-in iiwa task and save its figures",
+                       description="The iiwa table task (torch_rwpo/configs/demo.toml): "
+                       "IK conditioning + RWPO through 3 end-effector via points.")
+    _add_run_options(p, "default: out/demo")
+    p = sub.add_parser("run", help="optimise the scenario of a TOML configuration file",
+                       description="Run a user scenario: demonstrations, optional robot, "
+                       "via points and hyperparameters in a TOML file (format: "
+                       "torch_rwpo.config; template: torch_rwpo/configs/demo.toml).")
+    p.add_argument("config", type=Path, help="the TOML configuration file")
+    _add_run_options(p, "default: the config's out, or out/<name>")
     p = sub.add_parser("check", help="execute a saved iiwa result in MuJoCo and report it")
-    p.add_argument("result", type=Path, help="a result file written by `torch-rwpo demo`")
+    p.add_argument("result", type=Path, help="a result file written by `torch-rwpo demo` "
+                   "or `torch-rwpo run` with the iiwa14 robot")
     p.add_argument("--duration", type=float, default=5.0, help="seconds per trajectory")
     p.add_argument("--samples", type=int, default=4, help="sampled trajectories besides the mean")
     p.add_argument("--seed", type=int, default=0)
@@ -115,7 +160,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "check":
             return check(args.result, duration=args.duration, samples=args.samples,
                          seed=args.seed)
-        return demo(args.out, iterations=args.iterations, samples=args.samples, seed=args.seed)
+        config = load_config(DEMO_CONFIG if args.command == "demo" else args.config)
+        return run(_with_options(config, args))
     except (ValueError, TypeError, OSError, ImportError) as err:
         print(f"torch-rwpo: error: {err}", file=sys.stderr)
         return 1

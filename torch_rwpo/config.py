@@ -1,0 +1,306 @@
+"""Run configurations: a user scenario in a TOML file, validated, for ``torch-rwpo run``.
+
+A configuration names the demonstrations, optionally a robot (then the via points are
+end-effector positions), the via points and the hyperparameters::
+
+    name = "pick"                      # optional: the run's name (default: the file's stem)
+    seed = 0                           # optional: seeds every random number of the run
+    out = "out/pick"                   # optional: output folder (default out/<name>),
+                                       #   relative to the current directory
+
+    [demos]                            # exactly one of:
+    path = "demos.npz"                 #   .npy / .npz / .csv, relative to the config file
+    # scenario = "iiwa_table"          #   or built-in synthetic demos: "iiwa_table" (7-DoF),
+                                       #   "cartesian" (3D)
+
+    [robot]                            # optional; without it, everything is in joint space
+    urdf = "iiwa14"                    # "iiwa14" (built-in) or a URDF path (relative to the
+                                       #   config file)
+    end_link = "iiwa_link_ee"          # required with a URDF path
+    # root_link = "base"               # optional
+
+    [promp]                            # optional
+    n_basis = 21                       # default: n_dofs * number of via points
+    cov_floor = 1e-2                   # default: 1e-2 rad^2 with a robot, else 1e-8
+
+    [[via_points]]                     # one table per via point, at least one
+    target = [0.6, 0.0, 0.6]           # D numbers (3 with a robot)
+    phase = 0.0                        # optional, in [0, 1]; without: the closest point
+    name = "start"                     # optional
+
+    [rwpo]                             # optional; the defaults are RWPO's
+    iterations = 100
+    samples = 120
+    beta = 200.0
+    n_steps = 100
+    relevance = "pcc"                  # "pcc", "sigmoid" or "uniform"
+    rescale = "threshold"              # "none", "max" or "threshold"
+    relevance_samples = 10000
+    # relevance_every = 10
+    # tol = 1e-5                       # convergence stop (with window)
+    # window = 10
+    condition = "ik"                   # with a robot: "ik" (IK conditioning first, the
+                                       #   default) or "none"
+
+    [penalties]                        # optional: beta_1 * length + beta_2 * jerk
+    length = 0.15                      #   (on the end-effector path with a robot)
+    jerk = 100.0
+
+Every key is checked: an unknown key, a value of the wrong type or out of range, or a
+missing one raises a :class:`ConfigError` that names the file, the table and the key.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+__all__ = ["ConfigError", "RunConfig", "ViaPointConfig", "load_config", "parse_config"]
+
+BUILTIN_SCENARIOS = ("iiwa_table", "cartesian")
+BUILTIN_ROBOTS = ("iiwa14",)
+
+_REQUIRED = object()
+
+
+class ConfigError(ValueError):
+    """A configuration file that cannot be run; the message names the file and the key."""
+
+
+@dataclass(frozen=True)
+class ViaPointConfig:
+    """One ``[[via_points]]`` table."""
+
+    target: tuple[float, ...]
+    phase: float | None
+    name: str
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """A validated configuration (see the module docstring for the file format).
+
+    Paths are resolved against the configuration file's folder (``out`` against the
+    current directory); ``source`` is that file.
+    """
+
+    source: Path
+    name: str
+    seed: int
+    out: Path
+    demos_path: Path | None
+    scenario: str | None
+    urdf: str | None
+    end_link: str | None
+    root_link: str | None
+    n_basis: int | None
+    cov_floor: float
+    via_points: tuple[ViaPointConfig, ...]
+    rwpo: dict = field(default_factory=dict)
+    condition: str = "none"
+    penalties: dict | None = None
+
+    @property
+    def has_robot(self) -> bool:
+        return self.urdf is not None
+
+    def to_dict(self) -> dict:
+        """Plain values (strings, numbers, lists, dicts) for a result file."""
+        return {
+            "source": str(self.source), "name": self.name, "seed": self.seed,
+            "out": str(self.out),
+            "demos": str(self.demos_path) if self.demos_path else self.scenario,
+            "robot": self.urdf, "end_link": self.end_link, "root_link": self.root_link,
+            "n_basis": self.n_basis, "cov_floor": self.cov_floor,
+            "via_points": [list(v.target) for v in self.via_points],
+            "phases": [v.phase for v in self.via_points],
+            "via_names": [v.name for v in self.via_points],
+            "rwpo": dict(self.rwpo), "condition": self.condition,
+            "penalties": dict(self.penalties) if self.penalties else None,
+            "n_steps": self.rwpo["n_steps"],
+        }
+
+
+# (type or tuple of types, default or _REQUIRED, description of the expected value)
+_RWPO_KEYS = {
+    "iterations": (int, 100, "an integer >= 1"),
+    "samples": (int, 120, "an integer >= 2"),
+    "beta": ((int, float), 200.0, "a number > 0"),
+    "n_steps": (int, 100, "an integer >= 2"),
+    "relevance": (str, "pcc", "one of 'pcc', 'sigmoid', 'uniform'"),
+    "rescale": (str, "threshold", "one of 'none', 'max', 'threshold'"),
+    "relevance_samples": (int, 10_000, "an integer >= 3"),
+    "relevance_every": (int, None, "an integer >= 1"),
+    "tol": ((int, float), None, "a number > 0"),
+    "window": (int, 10, "an integer >= 1"),
+    "condition": (str, None, "'ik' or 'none'"),
+}
+_RANGES = {
+    "iterations": lambda v: v >= 1, "samples": lambda v: v >= 2, "beta": lambda v: v > 0,
+    "n_steps": lambda v: v >= 2, "relevance": lambda v: v in ("pcc", "sigmoid", "uniform"),
+    "rescale": lambda v: v in ("none", "max", "threshold"),
+    "relevance_samples": lambda v: v >= 3, "relevance_every": lambda v: v >= 1,
+    "tol": lambda v: v > 0, "window": lambda v: v >= 1,
+    "condition": lambda v: v in ("ik", "none"), "n_basis": lambda v: v >= 1,
+    "cov_floor": lambda v: v >= 0, "length": lambda v: v >= 0, "jerk": lambda v: v >= 0,
+    "phase": lambda v: 0 <= v <= 1,
+}
+
+
+class _Reader:
+    """Reads the tables of one file, raising ConfigError with ``file: [table] key ...``."""
+
+    def __init__(self, source: Path):
+        self.source = source
+
+    def error(self, where: str, message: str) -> ConfigError:
+        return ConfigError(f"{self.source}: {where}{message}")
+
+    def table(self, data: dict, name: str, keys: dict, *, where: str | None = None) -> dict:
+        where = f"[{name}] " if where is None else where
+        if not isinstance(data, dict):
+            raise self.error("", f"{name} must be a table ([{name}]), got "
+                             f"{type(data).__name__}")
+        unknown = sorted(set(data) - set(keys))
+        if unknown:
+            raise self.error(where, f"unknown key {unknown[0]!r} (known keys: "
+                             f"{', '.join(keys)})")
+        out = {}
+        for key, (types, default, expected) in keys.items():
+            if key not in data:
+                if default is _REQUIRED:
+                    raise self.error(where, f"missing key {key!r} ({expected})")
+                out[key] = default
+                continue
+            out[key] = self.value(data[key], key, types, expected, where)
+        return out
+
+    def value(self, value, key: str, types, expected: str, where: str):
+        types = types if isinstance(types, tuple) else (types,)
+        if isinstance(value, bool) or not isinstance(value, types):
+            raise self.error(where, f"{key} must be {expected}, got {value!r}")
+        if key in _RANGES and not _RANGES[key](value):
+            raise self.error(where, f"{key} must be {expected}, got {value!r}")
+        return float(value) if float in types and int in types else value
+
+
+def load_config(path) -> RunConfig:
+    """Read and validate a TOML run configuration.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` does not exist.
+    ConfigError
+        If it is not valid TOML or not a valid configuration (the message names the file,
+        the table and the key).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"config file not found: {path}")
+    try:
+        data = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        raise ConfigError(f"{path}: not valid TOML ({err})") from err
+    return parse_config(data, source=path)
+
+
+def parse_config(data: dict, *, source) -> RunConfig:
+    """Validate the parsed TOML ``data`` of the file ``source`` (see :func:`load_config`)."""
+    source = Path(source)
+    read = _Reader(source)
+    base = source.parent
+    top = read.table(data, "config", {
+        "name": (str, source.stem, "a string"), "seed": (int, 0, "an integer"),
+        "out": (str, None, "a folder path"), "demos": (dict, _REQUIRED, "a [demos] table"),
+        "robot": (dict, None, "a [robot] table"), "promp": (dict, {}, "a [promp] table"),
+        "via_points": (list, _REQUIRED, "[[via_points]] tables"),
+        "rwpo": (dict, {}, "an [rwpo] table"), "penalties": (dict, None, "a [penalties] table"),
+    }, where="")
+    demos = read.table(top["demos"], "demos", {
+        "path": (str, None, "a demonstrations file (.npy, .npz, .csv)"),
+        "scenario": (str, None, f"one of {', '.join(map(repr, BUILTIN_SCENARIOS))}"),
+    })
+    if (demos["path"] is None) == (demos["scenario"] is None):
+        raise read.error("[demos] ", "give exactly one of 'path' (a demonstrations file) "
+                         "and 'scenario' (built-in synthetic demonstrations)")
+    if demos["scenario"] is not None and demos["scenario"] not in BUILTIN_SCENARIOS:
+        raise read.error("[demos] ", f"scenario must be one of "
+                         f"{', '.join(map(repr, BUILTIN_SCENARIOS))}, got "
+                         f"{demos['scenario']!r}")
+    demos_path = None if demos["path"] is None else base / demos["path"]
+    if demos_path is not None and not demos_path.is_file():
+        raise read.error("[demos] ", f"path: demonstrations file not found: {demos_path}")
+
+    urdf = end_link = root_link = None
+    if top["robot"] is not None:
+        robot = read.table(top["robot"], "robot", {
+            "urdf": (str, _REQUIRED, "'iiwa14' or a URDF file"),
+            "end_link": (str, None, "a link name"), "root_link": (str, None, "a link name"),
+        })
+        urdf, end_link, root_link = robot["urdf"], robot["end_link"], robot["root_link"]
+        if urdf not in BUILTIN_ROBOTS:
+            if not (base / urdf).is_file():
+                raise read.error("[robot] ", f"urdf: file not found: {base / urdf} (or use "
+                                 f"the built-in 'iiwa14')")
+            urdf = str(base / urdf)
+            if end_link is None:
+                raise read.error("[robot] ", "missing key 'end_link' (the link whose "
+                                 "position the via points give)")
+
+    promp = read.table(top["promp"], "promp", {
+        "n_basis": (int, None, "an integer >= 1"),
+        "cov_floor": ((int, float), None, "a number >= 0"),
+    })
+    cov_floor = promp["cov_floor"]
+    if cov_floor is None:
+        from torch_rwpo.pipelines import IIWA_COV_FLOOR
+        cov_floor = IIWA_COV_FLOOR if urdf is not None else 1e-8
+
+    via_list = top["via_points"]
+    if not via_list:
+        raise read.error("", "via_points: give at least one [[via_points]] table")
+    via_points = []
+    for i, table in enumerate(via_list):
+        v = read.table(table, "via_points", {
+            "target": (list, _REQUIRED, "a list of numbers"),
+            "phase": ((int, float), None, "a number in [0, 1]"),
+            "name": (str, f"via point {i + 1}", "a string"),
+        }, where=f"[[via_points]] #{i + 1} ")
+        target = v["target"]
+        if not target or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                 for x in target):
+            raise read.error(f"[[via_points]] #{i + 1} ", f"target must be a non-empty list "
+                             f"of numbers, got {target!r}")
+        if urdf is not None and len(target) != 3:
+            raise read.error(f"[[via_points]] #{i + 1} ", f"target must have 3 numbers (an "
+                             f"end-effector position) with a [robot], got {len(target)}")
+        via_points.append(ViaPointConfig(tuple(float(x) for x in target), v["phase"],
+                                         v["name"]))
+    if len({len(v.target) for v in via_points}) > 1:
+        raise read.error("", "via_points: every target must have the same length, got "
+                         f"{[len(v.target) for v in via_points]}")
+
+    rwpo = read.table(top["rwpo"], "rwpo", _RWPO_KEYS)
+    condition = rwpo.pop("condition") or ("ik" if urdf is not None else "none")
+    if condition == "ik" and urdf is None:
+        raise read.error("[rwpo] ", "condition = 'ik' needs a [robot] (IK conditioning on "
+                         "end-effector positions)")
+    penalties = None
+    if top["penalties"] is not None:
+        penalties = read.table(top["penalties"], "penalties", {
+            "length": ((int, float), 0.0, "a number >= 0"),
+            "jerk": ((int, float), 0.0, "a number >= 0"),
+        })
+    out = Path(top["out"]) if top["out"] is not None else Path("out") / top["name"]
+    return RunConfig(source=source, name=top["name"], seed=top["seed"], out=out,
+                     demos_path=demos_path, scenario=demos["scenario"], urdf=urdf,
+                     end_link=end_link, root_link=root_link, n_basis=promp["n_basis"],
+                     cov_floor=float(cov_floor), via_points=tuple(via_points), rwpo=rwpo,
+                     condition=condition, penalties=penalties)

@@ -1,0 +1,125 @@
+"""Running a :class:`~torch_rwpo.config.RunConfig`: demonstrations -> ProMP -> RWPO.
+
+:func:`run_config` is what ``torch-rwpo run CONFIG.toml`` and ``torch-rwpo demo`` do
+before they print and plot: load or generate the demonstrations, load the robot, fit the
+ProMP, optionally IK-condition it on the end-effector via points, and optimise it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from torch_rwpo.config import RunConfig
+from torch_rwpo.demos import load_demos
+from torch_rwpo.objectives import Penalties, ViaPoint
+from torch_rwpo.promp import ProMP
+from torch_rwpo.rwpo import RWPO, RWPOResult
+from torch_rwpo.task_space import condition_on_positions
+
+__all__ = ["RunOutcome", "run_config", "DEMO_CONFIG"]
+
+#: The configuration of ``torch-rwpo demo`` (the iiwa table task); a template for your own.
+DEMO_CONFIG = Path(__file__).parent / "configs" / "demo.toml"
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """What :func:`run_config` produced.
+
+    Attributes
+    ----------
+    result : RWPOResult
+    fitted : ProMP
+        The ProMP fitted to the demonstrations (before conditioning and RWPO).
+    demos : list of torch.Tensor
+        The demonstrations ``(T_i, D)``.
+    kinematics : Kinematics or None
+        The robot, when the configuration has one.
+    before, after : torch.Tensor
+        ``(O,)`` mean distances of 1,000 trajectories sampled from the fitted and from the
+        optimised ProMP to each via point.
+    ik_error : torch.Tensor or None
+        ``(O,)`` IK position errors (m) of the conditioning, when it ran.
+    """
+
+    result: RWPOResult
+    fitted: ProMP
+    demos: list
+    kinematics: object
+    before: torch.Tensor
+    after: torch.Tensor
+    ik_error: torch.Tensor | None
+
+
+def _demos(config: RunConfig, kinematics):
+    if config.demos_path is not None:
+        return load_demos(config.demos_path)
+    from torch_rwpo.scenarios import cartesian_scenario, iiwa_table_scenario
+
+    if config.scenario == "cartesian":
+        return cartesian_scenario(3, seed=config.seed).demos
+    if kinematics is None or kinematics.n_joints != 7:
+        from torch_rwpo.kinematics import Kinematics
+
+        kinematics = Kinematics.iiwa14()
+    return iiwa_table_scenario(kinematics, seed=config.seed).demos
+
+
+def _kinematics(config: RunConfig):
+    if not config.has_robot:
+        return None
+    from torch_rwpo.kinematics import Kinematics
+
+    if config.urdf == "iiwa14":
+        return Kinematics.iiwa14()
+    return Kinematics.from_urdf(config.urdf, config.end_link, root_link=config.root_link)
+
+
+def run_config(config: RunConfig, *, progress: bool = False) -> RunOutcome:
+    """Run the scenario of ``config``.
+
+    Raises
+    ------
+    ValueError
+        If the demonstrations do not match the robot or the via points (the message says
+        which file and which numbers), or IK cannot reach a via point.
+    """
+    kin = _kinematics(config)
+    demos = _demos(config, kin)
+    n_dofs = demos[0].shape[-1]
+    where = config.demos_path or f"scenario {config.scenario!r}"
+    if kin is not None and n_dofs != kin.n_joints:
+        raise ValueError(f"{config.source}: the demonstrations ({where}) have {n_dofs} DoFs "
+                         f"but the robot has {kin.n_joints} joints")
+    if kin is None and len(config.via_points[0].target) != n_dofs:
+        raise ValueError(f"{config.source}: via point targets have "
+                         f"{len(config.via_points[0].target)} numbers but the demonstrations "
+                         f"({where}) have {n_dofs} DoFs (joint space, no [robot])")
+    n_basis = config.n_basis or n_dofs * len(config.via_points)
+    fitted = ProMP(n_dofs, n_basis, cov_floor=config.cov_floor).fit(demos)
+    position = None if kin is None else kin.position
+    objectives = [ViaPoint(torch.tensor(v.target), phase=v.phase, map=position, name=v.name)
+                  for v in config.via_points]
+    options = dict(config.rwpo)
+    iterations, n_steps = options.pop("iterations"), options["n_steps"]
+    promp, ik_error = fitted, None
+    if config.condition == "ik":
+        targets = torch.tensor([v.target for v in config.via_points])
+        promp, _, _, ik_error = condition_on_positions(
+            fitted, kin, targets, [v.phase for v in config.via_points], n_steps=n_steps)
+        if float(ik_error.max()) > 1e-3:
+            raise ValueError(f"{config.source}: IK does not reach the via points (errors "
+                             f"{[round(float(e), 4) for e in ik_error]} m): out of reach?")
+    penalties = (None if config.penalties is None
+                 else Penalties(**config.penalties, map=position))
+    opt = RWPO(promp, objectives, penalties=penalties,
+               generator=torch.Generator().manual_seed(config.seed), **options)
+    result = opt.run(iterations, progress=progress)
+    gen = torch.Generator().manual_seed(config.seed)
+    before = opt.sample_distances(fitted, 1000, generator=gen).mean(1)
+    after = opt.sample_distances(result.promp, 1000, generator=gen).mean(1)
+    return RunOutcome(result=result, fitted=fitted, demos=demos, kinematics=kin,
+                      before=before, after=after, ik_error=ik_error)
