@@ -1,0 +1,609 @@
+"""Haptic guidance from a ProMP: stiff where the distribution is narrow (thesis 2.2.3, 5.2).
+
+In the teleoperation experiments of Ewerton et al. (2018) and the thesis (chapter 5), a
+haptic device pulls the user's hand towards the mean trajectory of the optimised ProMP
+with a spring-damper whose stiffness depends on the standard deviation of the
+distribution there: "If the standard deviation at a certain part of the distribution is
+high, the haptic device becomes compliant in that region, while it becomes stiff given a
+low standard deviation. The virtual object always lies along the mean trajectory."
+
+:class:`HapticGuidance` computes that force,
+
+    F = -K(sigma(z)) (x - mu(z)) - D v_rel,
+
+per DoF (``K`` and ``D`` are diagonal), for a batch of hand positions ``x`` and
+velocities ``v``. The phase ``z`` is the closest point of the mean trajectory to ``x``:
+the mean is tabulated on ``n_steps`` phases and read as the polyline through them, and
+``x`` is projected onto every segment at once (exact closest point of the polyline, not
+only of its vertices), so ``x - mu(z)`` is normal to the path and the force never pulls
+the hand back or forth along it. ``mu`` and ``sigma`` are interpolated linearly within a
+segment. Given the previous phase, the search can be restricted to a window around it
+(``window``), so that a path that crosses or nearly touches itself does not make the
+phase jump to the other branch.
+
+The stiffness falls with the standard deviation as
+
+    K(sigma) = K_min + (K_max - K_min) / (1 + (sigma / sigma_ref)^2),
+
+``K_max`` where the distribution is narrow, halfway at ``sigma = sigma_ref``, and
+``K_min`` where it is wide; between the two, ``K - K_min`` is proportional to
+``1 / sigma^2``, the precision of the distribution.
+
+:func:`simulate_user` executes the guidance with noisy simulated users (point masses
+that track a noisy intention with their own arm impedance), batched over users.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from torch_rwpo._checks import as_tensor, check_finite, check_int, check_phase, check_positive
+from torch_rwpo.promp import ProMP
+
+__all__ = [
+    "HapticGuidance",
+    "UserSimulation",
+    "closest_phase",
+    "guidance_force",
+    "simulate_user",
+    "smooth_noise",
+    "stiffness_from_std",
+]
+
+
+# ----------------------------------------------------------------------------- kernels
+def stiffness_from_std(sigma: torch.Tensor, stiffness_max: torch.Tensor,
+                       stiffness_min: torch.Tensor, sigma_ref: torch.Tensor) -> torch.Tensor:
+    """``K(sigma) = K_min + (K_max - K_min) / (1 + (sigma / sigma_ref)^2)``, elementwise.
+
+    Monotone decreasing in ``sigma >= 0`` when ``K_max > K_min``: ``K(0) = K_max``,
+    ``K(sigma_ref) = (K_max + K_min) / 2``, ``K -> K_min`` as ``sigma -> inf``.
+
+    Parameters
+    ----------
+    sigma : torch.Tensor
+        ``(..., D)`` standard deviations.
+    stiffness_max, stiffness_min, sigma_ref : torch.Tensor
+        ``(D,)`` (or broadcastable) gains and reference standard deviation.
+
+    Returns
+    -------
+    torch.Tensor
+        ``(..., D)`` stiffness.
+    """
+    r = sigma / sigma_ref
+    return stiffness_min + (stiffness_max - stiffness_min) / (1.0 + r * r)
+
+
+def _window_bounds(window: float | tuple[float, float]) -> tuple[float, float]:
+    if isinstance(window, tuple | list):
+        if len(window) != 2:
+            raise ValueError(f"window must be a phase width or a (behind, ahead) pair, got "
+                             f"{window!r}")
+        behind, ahead = window
+    else:
+        behind = ahead = window
+    return (check_positive(behind, "window (behind)", allow_zero=True),
+            check_positive(ahead, "window (ahead)", allow_zero=True))
+
+
+def _project(x: torch.Tensor, mean: torch.Tensor, previous: torch.Tensor | None,
+             window: tuple[float, float] | None):
+    """Closest point of the polyline ``mean`` to ``x``; no checks (a pure kernel).
+
+    ``x (*B, D)``, ``mean (*P, T, D)`` on the phase grid ``t / (T - 1)``; ``*B`` and
+    ``*P`` broadcast to ``*S``. Returns the segment index ``j (*S, 1)``, the fraction
+    ``s (*S,)`` along it and the point ``p (*S, D)``.
+    """
+    n_seg = mean.shape[-2] - 1
+    a = mean[..., :-1, :]  # (*P, n_seg, D)
+    seg = mean[..., 1:, :] - a
+    len2 = (seg * seg).sum(-1)  # (*P, n_seg)
+    nonzero = len2 > 0
+    safe = torch.where(nonzero, len2, torch.ones_like(len2))
+    # unconstrained projection on every segment: (*S, n_seg)
+    s = torch.where(nonzero, ((x[..., None, :] - a) * seg).sum(-1) / safe, 0.0)
+    valid = None
+    if previous is None or window is None:
+        s = s.clamp(0.0, 1.0)
+    else:
+        # the part of segment j inside the phase window [lo, hi], in units of s
+        grid = torch.arange(n_seg, dtype=x.dtype, device=x.device)  # (n_seg,)
+        lo = (previous[..., None] - window[0]) * n_seg - grid  # (*B, n_seg)
+        hi = (previous[..., None] + window[1]) * n_seg - grid
+        valid = (lo <= 1.0) & (hi >= 0.0)
+        s = torch.clamp(s, lo.clamp(0.0, 1.0), hi.clamp(0.0, 1.0))
+    p = torch.lerp(a, mean[..., 1:, :], s[..., None])  # (*S, n_seg, D)
+    d2 = ((x[..., None, :] - p) ** 2).sum(-1)  # (*S, n_seg)
+    if valid is not None:
+        d2 = torch.where(valid, d2, torch.inf)
+    j = d2.argmin(-1, keepdim=True)  # (*S, 1)
+    s_j = torch.take_along_dim(s, j, dim=-1)[..., 0]
+    p_j = torch.take_along_dim(p, j[..., None], dim=-2)[..., 0, :]
+    return j, s_j, p_j
+
+
+def _gather_segment(table: torch.Tensor, j: torch.Tensor, s: torch.Tensor,
+                    batch: torch.Size) -> torch.Tensor:
+    """``table (*P, T, D)`` linearly interpolated at segment ``j (*S, 1)``, fraction ``s``."""
+    d = table.shape[-1]
+    a = table[..., :-1, :].expand(*batch, -1, d)
+    b = table[..., 1:, :].expand(*batch, -1, d)
+    idx = j[..., None]  # (*S, 1, 1)
+    a_j = torch.take_along_dim(a, idx, dim=-2)[..., 0, :]
+    b_j = torch.take_along_dim(b, idx, dim=-2)[..., 0, :]
+    return torch.lerp(a_j, b_j, s[..., None])
+
+
+def closest_phase(x: torch.Tensor, mean: torch.Tensor, *, phase: torch.Tensor | None = None,
+                  window: float | tuple[float, float] | None = None):
+    """Phase of the closest point of a trajectory (read as a polyline) to points ``x``.
+
+    A pure kernel (no input checks): projects every ``x`` on every segment of the polyline
+    through ``mean``'s ``T`` points at the phases ``t / (T - 1)`` and keeps the closest.
+
+    Parameters
+    ----------
+    x : torch.Tensor
+        ``(*batch, D)`` points.
+    mean : torch.Tensor
+        ``(*P, T, D)`` trajectory, ``T >= 2``; ``*batch`` and ``*P`` broadcast to ``*S``.
+    phase : torch.Tensor, optional
+        ``(*batch,)`` previous phases; with ``window``, only the part of the trajectory
+        with phases in ``[phase - behind, phase + ahead]`` is searched.
+    window : float or (float, float), optional
+        Phase half-width, or ``(behind, ahead)``. None: the whole trajectory.
+
+    Returns
+    -------
+    phase : torch.Tensor
+        ``(*S,)`` phases in [0, 1] (differentiable in ``x`` inside a segment).
+    point : torch.Tensor
+        ``(*S, D)`` the closest points ``mu(phase)``.
+    """
+    win = None if window is None else _window_bounds(window)
+    j, s, p = _project(x, mean, phase, win)
+    return (j[..., 0].to(s.dtype) + s) / (mean.shape[-2] - 1), p
+
+
+def guidance_force(x: torch.Tensor, v: torch.Tensor, mean: torch.Tensor, std: torch.Tensor,
+                   stiffness_max: torch.Tensor, stiffness_min: torch.Tensor,
+                   sigma_ref: torch.Tensor, damping: torch.Tensor, *,
+                   phase: torch.Tensor | None = None,
+                   window: tuple[float, float] | None = None,
+                   relative_damping: bool = True):
+    """``F = -K(sigma(z)) (x - mu(z)) - D v_rel``; a pure kernel (no input checks).
+
+    Parameters
+    ----------
+    x, v : torch.Tensor
+        ``(*batch, D)`` positions and velocities.
+    mean, std : torch.Tensor
+        ``(*P, T, D)`` mean and standard deviation tables on the phase grid.
+    stiffness_max, stiffness_min, sigma_ref, damping : torch.Tensor
+        ``(D,)`` gains (see :func:`stiffness_from_std`) and damping.
+    phase : torch.Tensor, optional
+        ``(*batch,)`` previous phases, used with ``window``.
+    window : (float, float), optional
+        ``(behind, ahead)`` phase window around ``phase``.
+    relative_damping : bool
+        Damp ``v_rel = v - (v . u) u``, the velocity relative to a guide that slides along
+        the mean path (``u`` the unit tangent of the closest segment); False damps ``v``.
+
+    Returns
+    -------
+    force : torch.Tensor
+        ``(*S, D)``.
+    phase : torch.Tensor
+        ``(*S,)`` the phase ``z`` of the closest point.
+    """
+    j, s, mu = _project(x, mean, phase, window)
+    batch = mu.shape[:-1]
+    sigma = _gather_segment(std, j, s, batch)
+    k = stiffness_from_std(sigma, stiffness_max, stiffness_min, sigma_ref)
+    if relative_damping:
+        seg = mean[..., 1:, :] - mean[..., :-1, :]
+        seg_j = torch.take_along_dim(seg.expand(*batch, -1, seg.shape[-1]), j[..., None],
+                                     dim=-2)[..., 0, :]
+        norm = torch.linalg.vector_norm(seg_j, dim=-1, keepdim=True)
+        u = seg_j / torch.where(norm > 0, norm, torch.ones_like(norm))
+        v = v - (v * u).sum(-1, keepdim=True) * u
+    force = -k * (x - mu) - damping * v
+    z = (j[..., 0].to(s.dtype) + s) / (mean.shape[-2] - 1)
+    return force, z
+
+
+# ----------------------------------------------------------------------------- module
+class HapticGuidance(nn.Module):
+    """Guidance force towards the mean of a ProMP, stiff where its std is small.
+
+    ``F = -K(sigma(z)) (x - mu(z)) - D v_rel`` per DoF, with the stiffness
+    ``K(sigma) = K_min + (K_max - K_min) / (1 + (sigma / sigma_ref)^2)`` of
+    :func:`stiffness_from_std` and ``z`` the phase of the closest point of the mean
+    trajectory (a polyline through ``n_steps`` phases) to ``x``; see the module docstring.
+    Mean and standard deviation are tabulated once, as buffers that move with ``.to()``
+    (detached from the ProMP: later changes to it do not reach the guidance).
+
+    Parameters
+    ----------
+    promp : ProMP
+        The distribution (e.g. ``RWPOResult.promp``), any ``batch_shape`` ``*P``.
+    n_steps : int
+        T of the mean and std tables (the resolution of the phase search).
+    stiffness_max : float or torch.Tensor
+        ``K_max > 0``, scalar or ``(D,)``: the stiffness where the std is 0.
+    stiffness_min : float or torch.Tensor
+        ``0 <= K_min <= K_max``, scalar or ``(D,)``: the stiffness where the std is large.
+    sigma_ref : float or torch.Tensor, optional
+        ``> 0``, scalar or ``(D,)``: the std at which ``K`` is halfway. None: per DoF, the
+        geometric mean of the std table (over phases and the ProMP's batch), so that ``K``
+        is above halfway on the narrower half of the distribution (in the log sense) and
+        below it on the wider one.
+    damping : float or torch.Tensor
+        ``D >= 0``, scalar or ``(D,)``. For a hand of mass ``m``, ``2 sqrt(K_max m)`` damps
+        the stiffest spring critically.
+    relative_damping : bool
+        True (default): damp only the velocity relative to the guide, which slides along
+        the mean path with the hand, i.e. ``v`` without its component along the path's
+        tangent at ``z``; the guide then resists leaving the path, not moving along it.
+        False: damp the full velocity, ``F = -K (x - mu) - D v``.
+    window : float or (float, float), optional
+        Restrict the phase search to ``[phase - behind, phase + ahead]`` around the
+        previous phase passed to :meth:`force` (a float: the same both ways). None: search
+        the whole trajectory every time. A window makes the phase continuous on paths
+        that cross themselves; it must be wider than the phase advance per call.
+
+    Examples
+    --------
+    >>> import torch
+    >>> from torch_rwpo import ProMP
+    >>> from torch_rwpo.guidance import HapticGuidance
+    >>> t = torch.linspace(0, 1, 50)[:, None]
+    >>> demos = [torch.cat([t, t**2], -1) + 0.01 * i * t for i in range(5)]
+    >>> promp = ProMP(n_dofs=2, n_basis=8).fit(demos)
+    >>> guide = HapticGuidance(promp, stiffness_max=500.0, stiffness_min=10.0, damping=5.0)
+    >>> force, z = guide.force(torch.tensor([[0.5, 0.4]]), torch.zeros(1, 2))
+    >>> force.shape, z.shape
+    (torch.Size([1, 2]), torch.Size([1]))
+    """
+
+    phases: torch.Tensor
+    mean: torch.Tensor
+    std: torch.Tensor
+    stiffness_max: torch.Tensor
+    stiffness_min: torch.Tensor
+    sigma_ref: torch.Tensor
+    damping: torch.Tensor
+
+    def __init__(self, promp: ProMP, *, n_steps: int = 200, stiffness_max,
+                 stiffness_min=0.0, sigma_ref=None, damping=0.0,
+                 relative_damping: bool = True,
+                 window: float | tuple[float, float] | None = None):
+        super().__init__()
+        if not isinstance(promp, ProMP):
+            raise TypeError(f"promp must be a ProMP, got {type(promp).__name__}")
+        check_int(n_steps, "n_steps", minimum=2)
+        self.n_dofs = promp.n_dofs
+        self.relative_damping = bool(relative_damping)
+        self.window = None if window is None else _window_bounds(window)
+        dtype, device = promp.dtype, promp.device
+        with torch.no_grad():
+            mean = promp.mean_trajectory(n_steps).detach().clone()
+            std = promp.std_trajectory(n_steps).detach().clone()
+        check_finite(mean, "promp.mean_trajectory")
+        check_finite(std, "promp.std_trajectory")
+        self.register_buffer("phases", torch.linspace(0, 1, n_steps, dtype=dtype, device=device))
+        self.register_buffer("mean", mean)
+        self.register_buffer("std", std)
+        k_max = self._gain(stiffness_max, "stiffness_max", allow_zero=False)
+        k_min = self._gain(stiffness_min, "stiffness_min", allow_zero=True)
+        if bool((k_min > k_max).any()):
+            raise ValueError(f"stiffness_min must be <= stiffness_max per DoF, got "
+                             f"stiffness_min={k_min.tolist()} and stiffness_max="
+                             f"{k_max.tolist()}")
+        if sigma_ref is None:
+            tiny = torch.finfo(dtype).tiny
+            sigma_ref = std.clamp_min(tiny).log().reshape(-1, self.n_dofs).mean(0).exp()
+        self.register_buffer("stiffness_max", k_max)
+        self.register_buffer("stiffness_min", k_min)
+        self.register_buffer("sigma_ref", self._gain(sigma_ref, "sigma_ref", allow_zero=False))
+        self.register_buffer("damping", self._gain(damping, "damping", allow_zero=True))
+
+    def _gain(self, value, name: str, *, allow_zero: bool) -> torch.Tensor:
+        """A scalar or ``(D,)`` gain as a ``(D,)`` tensor of the tables' dtype, checked."""
+        d = self.n_dofs
+        g = as_tensor(value, name, dtype=self.mean.dtype, device=self.mean.device)
+        if g.ndim == 0:
+            g = g.expand(d)
+        if g.shape != (d,):
+            raise ValueError(f"{name} must be a number or have shape (D,) = ({d},), got "
+                             f"{tuple(g.shape)}")
+        check_finite(g, name)
+        bad = (g < 0) if allow_zero else (g <= 0)
+        if bool(bad.any()):
+            bound = ">= 0" if allow_zero else "> 0"
+            raise ValueError(f"{name} must be {bound}, got {g.tolist()}")
+        return g.detach().clone()
+
+    # ------------------------------------------------------------------ structure
+    @property
+    def n_steps(self) -> int:
+        return self.phases.shape[0]
+
+    @property
+    def batch_shape(self) -> torch.Size:
+        """``*P``, the batch shape of the ProMP the tables came from."""
+        return self.mean.shape[:-2]
+
+    @property
+    def dtype(self) -> torch.dtype:
+        return self.mean.dtype
+
+    @property
+    def device(self) -> torch.device:
+        return self.mean.device
+
+    def extra_repr(self) -> str:
+        return (f"n_dofs={self.n_dofs}, n_steps={self.n_steps}, batch_shape="
+                f"{tuple(self.batch_shape)}, window={self.window}, "
+                f"relative_damping={self.relative_damping}")
+
+    def stiffness(self, sigma: torch.Tensor) -> torch.Tensor:
+        """``K(sigma)``: ``(..., D)`` standard deviations -> ``(..., D)`` stiffness."""
+        sigma = as_tensor(sigma, "sigma", dtype=self.dtype, device=self.device)
+        return stiffness_from_std(sigma, self.stiffness_max, self.stiffness_min, self.sigma_ref)
+
+    def stiffness_profile(self) -> torch.Tensor:
+        """``(*P, T, D)`` stiffness on the phase grid :attr:`phases`."""
+        return self.stiffness(self.std)
+
+    # ------------------------------------------------------------------ validation
+    def _check_points(self, x, name: str) -> torch.Tensor:
+        x = as_tensor(x, name, dtype=self.dtype, device=self.device)
+        if x.ndim < 1 or x.shape[-1] != self.n_dofs:
+            raise ValueError(f"{name} must have shape (*batch, D) = (*batch, {self.n_dofs}), "
+                             f"got {tuple(x.shape)}")
+        check_finite(x, name)
+        return x
+
+    def _batch(self, x: torch.Tensor) -> torch.Size:
+        """``*S``: the batch shape of ``x (*batch, D)`` broadcast with the ProMP's."""
+        try:
+            return torch.broadcast_shapes(x.shape[:-1], self.batch_shape)
+        except RuntimeError:
+            raise ValueError(f"the batch shape of x {tuple(x.shape[:-1])} must broadcast with "
+                             f"the ProMP's batch shape {tuple(self.batch_shape)}") from None
+
+    def _check_phase(self, phase, batch: torch.Size) -> torch.Tensor | None:
+        if phase is None:
+            return None
+        z = as_tensor(phase, "phase", dtype=self.dtype, device=self.device)
+        try:
+            out = torch.broadcast_shapes(z.shape, batch)
+        except RuntimeError:
+            out = None
+        if out != batch:
+            raise ValueError(f"phase must have shape (*S,) = {tuple(batch)} (or broadcast to "
+                             f"it), got {tuple(z.shape)}")
+        check_phase(z)
+        return z
+
+    # ------------------------------------------------------------------ evaluation
+    def closest_phase(self, x, *, phase=None):
+        """Phase and point of the mean trajectory closest to ``x``.
+
+        Parameters
+        ----------
+        x : torch.Tensor
+            ``(*batch, D)`` positions.
+        phase : torch.Tensor, optional
+            ``(*S,)`` previous phases; used when the guidance has a ``window``.
+
+        Returns
+        -------
+        phase : torch.Tensor
+            ``(*S,)``, ``*S`` the broadcast of ``*batch`` and the ProMP's ``*P``.
+        point : torch.Tensor
+            ``(*S, D)``, ``mu(phase)``.
+        """
+        x = self._check_points(x, "x")
+        z = self._check_phase(phase, self._batch(x))
+        return closest_phase(x, self.mean, phase=z, window=self.window)
+
+    def force(self, x, v, *, phase=None):
+        """The guidance force at positions ``x`` and velocities ``v``.
+
+        Parameters
+        ----------
+        x : torch.Tensor
+            ``(*batch, D)`` positions (cast to the guidance's dtype and device).
+        v : torch.Tensor
+            ``(*batch, D)`` velocities.
+        phase : torch.Tensor, optional
+            ``(*S,)`` the phases returned by the previous call; with a ``window`` the
+            search stays near them. Ignored without a window.
+
+        Returns
+        -------
+        force : torch.Tensor
+            ``(*S, D)``, ``*S`` the broadcast of ``*batch`` and the ProMP's ``*P``.
+        phase : torch.Tensor
+            ``(*S,)`` the phase ``z`` of the closest point, to pass to the next call.
+        """
+        x = self._check_points(x, "x")
+        v = as_tensor(v, "v", dtype=self.dtype, device=self.device)
+        if v.shape != x.shape:
+            raise ValueError(f"v must have the shape of x (*batch, D) = {tuple(x.shape)}, got "
+                             f"{tuple(v.shape)}")
+        check_finite(v, "v")
+        z = self._check_phase(phase, self._batch(x))
+        return self._force(x, v, z)
+
+    forward = force
+
+    def _force(self, x, v, phase):
+        return guidance_force(x, v, self.mean, self.std, self.stiffness_max, self.stiffness_min,
+                              self.sigma_ref, self.damping, phase=phase, window=self.window,
+                              relative_damping=self.relative_damping)
+
+
+# ----------------------------------------------------------------------------- users
+@dataclass(frozen=True)
+class UserSimulation:
+    """What :func:`simulate_user` returns.
+
+    Attributes
+    ----------
+    paths : torch.Tensor
+        ``(*batch, T, D)`` executed positions.
+    forces : torch.Tensor
+        ``(*batch, T, D)`` guidance force at each step (zeros without guidance).
+    phases : torch.Tensor
+        ``(*batch, T)`` phase of the closest point of the guide (NaN without guidance).
+    targets : torch.Tensor
+        ``(*batch, T, D)`` what the users aimed at: the intention plus their noise.
+    """
+
+    paths: torch.Tensor
+    forces: torch.Tensor
+    phases: torch.Tensor
+    targets: torch.Tensor
+
+
+def smooth_noise(shape, *, std: float, correlation_steps: float,
+                 generator: torch.Generator | None = None, dtype=None,
+                 device=None) -> torch.Tensor:
+    """Smooth Gaussian noise ``(*batch, T, D)``, std ``std`` at every step.
+
+    White noise along ``T`` convolved with a Gaussian kernel of std ``correlation_steps``
+    steps, each row of the kernel normalised to unit 2-norm, so every entry is exactly
+    ``N(0, std^2)`` and neighbouring steps are correlated.
+    """
+    *batch, n_steps, d = shape
+    white = torch.randn(*batch, n_steps, d, generator=generator, dtype=dtype, device=device)
+    if correlation_steps == 0:
+        return std * white
+    t = torch.arange(n_steps, dtype=white.dtype, device=white.device)
+    kernel = torch.exp(-0.5 * ((t[:, None] - t) / correlation_steps) ** 2)  # (T, T)
+    kernel = kernel / torch.linalg.vector_norm(kernel, dim=-1, keepdim=True)
+    return std * torch.einsum("ts,...sd->...td", kernel, white)
+
+
+def simulate_user(intention, *, guidance: HapticGuidance | None = None, mass: float = 1.0,
+                  dt: float = 0.01, stiffness: float = 200.0, damping: float | None = None,
+                  noise: float = 0.02, noise_time: float = 0.25,
+                  generator: torch.Generator | None = None) -> UserSimulation:
+    """Noisy users, modelled as point masses, executing an intention with haptic guidance.
+
+    Each user aims at ``y = intention + n``, with smooth noise ``n`` of std ``noise`` and
+    correlation time ``noise_time`` (:func:`smooth_noise`), and moves a hand of mass ``m``
+    with an inverse model of it and the impedance of their arm:
+
+        m a = m ydd + k_u (y - x) + d_u (yd - v) + F_guide(x, v),
+
+    integrated with semi-implicit Euler (``v += dt a``, then ``x += dt v``). The
+    derivatives of ``y`` are the differences that make this scheme reproduce ``y``
+    exactly without guidance (the users start at rest at ``y[0]``), so every deviation
+    from the target is the guide's doing. With guidance, the phase is carried from step to
+    step (the guidance's ``window`` then applies). A Python loop over time steps, batched
+    over users.
+
+    Parameters
+    ----------
+    intention : torch.Tensor
+        ``(*batch, T, D)`` intended paths, one per user (e.g. ``path.expand(n, T, D)``
+        for ``n`` users with one intention), sampled every ``dt`` seconds.
+    guidance : HapticGuidance, optional
+        The guide; None for unguided users. Its dtype and device are used (without one,
+        the intention's).
+    mass : float
+        ``m`` (kg).
+    dt : float
+        Time step (s). Semi-implicit Euler is stable for ``dt < 2 sqrt(m / k)`` with the
+        total stiffness ``k = k_u + K_max``.
+    stiffness : float
+        ``k_u``, the arm's stiffness (N/m) with which users hold to their target.
+    damping : float, optional
+        ``d_u`` (N s/m); None: critical, ``2 sqrt(k_u m)``.
+    noise : float
+        Std of the users' deviation from the intention (m).
+    noise_time : float
+        Correlation time of that deviation (s).
+    generator : torch.Generator, optional
+        Source of the noise.
+
+    Returns
+    -------
+    UserSimulation
+        Paths, guidance forces, phases and targets, each ``(*batch, T, ...)``.
+    """
+    if guidance is not None and not isinstance(guidance, HapticGuidance):
+        raise TypeError(f"guidance must be a HapticGuidance or None, got "
+                        f"{type(guidance).__name__}")
+    if guidance is not None:
+        dtype, device = guidance.dtype, guidance.device
+    elif isinstance(intention, torch.Tensor) and intention.dtype.is_floating_point:
+        dtype, device = intention.dtype, intention.device
+    else:
+        dtype, device = torch.get_default_dtype(), None
+    y = as_tensor(intention, "intention", dtype=dtype, device=device)
+    if y.ndim < 2 or y.shape[-2] < 2:
+        raise ValueError(f"intention must have shape (*batch, T, D) with T >= 2, got "
+                         f"{tuple(y.shape)}")
+    if guidance is not None and y.shape[-1] != guidance.n_dofs:
+        raise ValueError(f"intention must have shape (*batch, T, D) = (*batch, T, "
+                         f"{guidance.n_dofs}) to match the guidance, got {tuple(y.shape)}")
+    check_finite(y, "intention")
+    if guidance is not None:
+        try:
+            batch = torch.broadcast_shapes(y.shape[:-2], guidance.batch_shape)
+        except RuntimeError:
+            raise ValueError(f"the batch shape of intention {tuple(y.shape[:-2])} must "
+                             f"broadcast with the guidance's {tuple(guidance.batch_shape)}"
+                             ) from None
+        y = y.expand(*batch, *y.shape[-2:])
+    mass = check_positive(mass, "mass")
+    dt = check_positive(dt, "dt")
+    k_u = check_positive(stiffness, "stiffness", allow_zero=True)
+    d_u = (2.0 * math.sqrt(k_u * mass) if damping is None
+           else check_positive(damping, "damping", allow_zero=True))
+    noise = check_positive(noise, "noise", allow_zero=True)
+    noise_time = check_positive(noise_time, "noise_time", allow_zero=True)
+    if guidance is not None:
+        k_total = k_u + float(guidance.stiffness_max.max())
+        if dt >= 2.0 * math.sqrt(mass / k_total):
+            raise ValueError(f"dt = {dt:g} s is too large for a mass of {mass:g} kg on a total "
+                             f"stiffness of {k_total:g} N/m: semi-implicit Euler needs dt < "
+                             f"2 sqrt(m / k) = {2.0 * math.sqrt(mass / k_total):.4g} s")
+    target = y + smooth_noise(y.shape, std=noise, correlation_steps=noise_time / dt,
+                              generator=generator, dtype=y.dtype, device=y.device)
+    # velocities v_t = (y_t - y_{t-1}) / dt with v_0 = 0, accelerations (v_{t+1} - v_t) / dt:
+    # the exact discrete derivatives of semi-implicit Euler
+    vel = torch.cat([torch.zeros_like(target[..., :1, :]), torch.diff(target, dim=-2) / dt],
+                    dim=-2)
+    acc = torch.diff(vel, dim=-2) / dt  # (*batch, T - 1, D)
+    x, v = target[..., 0, :], vel[..., 0, :]
+    n_steps = target.shape[-2]
+    paths, forces, phases = [x], [], []
+    z = None
+    for t in range(n_steps):
+        if guidance is not None:
+            f, z = guidance._force(x, v, z)
+        else:
+            f, z = torch.zeros_like(x), torch.full(x.shape[:-1], math.nan, dtype=x.dtype,
+                                                    device=x.device)
+        forces.append(f)
+        phases.append(z)
+        if t == n_steps - 1:
+            break
+        user = (mass * acc[..., t, :] + k_u * (target[..., t, :] - x)
+                + d_u * (vel[..., t, :] - v))
+        v = v + dt * (user + f) / mass
+        x = x + dt * v
+        paths.append(x)
+    return UserSimulation(paths=torch.stack(paths, -2), forces=torch.stack(forces, -2),
+                          phases=torch.stack(phases, -1), targets=target)
