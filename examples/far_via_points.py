@@ -1,4 +1,6 @@
-"""Via points far from the demonstrations: plain and rescaled PCC (thesis 3.1.2, Fig. 3.8).
+"""
+Via points far from the demonstrations: plain and rescaled PCC (thesis 3.1.2, Fig. 3.8)
+=======================================================================================
 
 Four via points 0.1-0.25 m off the demonstrations. As in the thesis, the PCC relevances
 come from 100,000 sampled trajectories (so their noise does not get rescaled into
@@ -65,7 +67,8 @@ def main(*, iterations: int = 120, samples: int = 240, relevance_samples: int = 
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="a reduced run for smoke tests")
     parser.add_argument("--out", default="out/far_via_points")
     args = parser.parse_args()

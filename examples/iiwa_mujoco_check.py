@@ -1,4 +1,6 @@
-"""KUKA iiwa 14: execute the RWPO-optimised trajectories in MuJoCo (thesis 4.4.3).
+"""
+KUKA iiwa 14: execute the RWPO-optimised trajectories in MuJoCo (thesis 4.4.3)
+==============================================================================
 
 The thesis ran its learnt trajectories in gazebo and saw the robot reach every via point.
 Here the trajectories of ``iiwa_via_points.py``'s best method - a joint-space ProMP
@@ -50,9 +52,8 @@ def main(*, iterations: int = 100, samples: int = 256, n_executed_samples: int =
     out.mkdir(parents=True, exist_ok=True)
     kin = Kinematics.iiwa14()
     scenario = iiwa_table_scenario(kin, seed=seed)
-    result, distances = iiwa_ik_rwpo(kin, scenario,
-                                                            iterations=iterations,
-                                                            samples=samples, seed=seed)
+    result, distances = iiwa_ik_rwpo(kin, scenario, iterations=iterations, samples=samples,
+                                     seed=seed)
     n_steps = IIWA_N_STEPS
     mean = result.promp.mean_trajectory(n_steps)  # (T, 7)
     sampled = result.promp.sample(n_executed_samples, n_steps,
@@ -85,7 +86,8 @@ def main(*, iterations: int = 100, samples: int = 256, n_executed_samples: int =
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="a reduced run for smoke tests")
     parser.add_argument("--out", default="out/iiwa_mujoco_check")
     args = parser.parse_args()

@@ -1,4 +1,6 @@
-"""KUKA iiwa 14: a 7-DoF joint-space ProMP through 3D task-space via points (thesis chapter 4).
+"""
+KUKA iiwa 14: a 7-DoF joint-space ProMP through 3D task-space via points (thesis chapter 4)
+===========================================================================================
 
 Ten synthetic joint-space demonstrations move the end effector above a table; the via
 points are given in 3D - start (phase 0), grasp (closest approach) and place (phase 1) -
@@ -126,7 +128,8 @@ def main(*, iterations: int = 100, samples: int = 256, seed: int = 0,
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="a reduced run for smoke tests")
     parser.add_argument("--out", default="out/iiwa_via_points")
     args = parser.parse_args()

@@ -1,4 +1,6 @@
-"""3D, 4 and 5 via points: explicit sigmoid relevances against PCC (thesis 3.1, Fig. 3.1-3.3).
+"""
+3D, 4 and 5 via points: explicit sigmoid relevances against PCC (thesis 3.1, Fig. 3.1-3.3)
+==========================================================================================
 
 Sigmoid relevance functions (Ewerton et al. 2018) are learned by RWR on the reward
 ``exp(beta (sigma_o - sum_{i != o} sigma_i))`` - with 5 via points the sum outweighs
@@ -68,7 +70,8 @@ def main(*, iterations: int = 60, samples: int = 120, sigmoid_iterations: int = 
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="a reduced run for smoke tests")
     parser.add_argument("--out", default="out/sigmoid_relevances")
     args = parser.parse_args()

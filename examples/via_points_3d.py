@@ -1,4 +1,6 @@
-"""3D, 3 via points: RWPO with PCC relevances against plain RWR (thesis 2.2, Fig. 2.1-2.3).
+"""
+3D, 3 via points: RWPO with PCC relevances against plain RWR (thesis 2.2, Fig. 2.1-2.3)
+=======================================================================================
 
 Ten synthetic demonstrations on a ~1 m scale; via points at the start, the middle and the
 end of the path. Both methods run 60 iterations x 120 samples per via point (beta = 200)
@@ -69,7 +71,8 @@ def main(*, iterations: int = 60, samples: int = 120, seeds=(1, 2, 3, 4, 5),
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="a reduced run for smoke tests")
     parser.add_argument("--out", default="out/via_points_3d")
     args = parser.parse_args()

@@ -3,7 +3,7 @@
 Every estimator gets ``evaluate``: a function from weight vectors ``(R, *batch, N)`` to the
 objectives' distances ``(O, R, *batch)``, and returns relevances ``(O, *batch, N)``.
 
-- :func:`pcc_relevance`: |Pearson correlation| between weights sampled with a tiny
+- :func:`pcc_relevance`: the absolute Pearson correlation between weights sampled with a tiny
   isotropic variance and each objective (thesis 3.1), rescaled by :func:`rescale_relevance`.
 - :class:`SigmoidRelevance`: explicit relevance functions, clipped weighted sums of
   sigmoids over the weight index, learned by RWR (Ewerton et al. 2018, thesis 2.2.1).

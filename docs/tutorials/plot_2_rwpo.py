@@ -1,0 +1,95 @@
+"""
+RWPO: relevances and policy optimisation through via points
+===========================================================
+
+Relevance Weighted Policy Optimization (Ewerton et al. 2018; thesis 2.2 and 3) optimises
+a ProMP so that its trajectories pass through via points. Each via point is one
+objective; reward-weighted regression (RWR) updates the weight distribution once per
+objective and iteration, but only along the weights that are *relevant* to it, so the
+updates for one via point do not undo the others.
+"""
+
+# %%
+# A task
+# ------
+# Ten demonstrations on a ~1 m scale and three via points on their path
+# (:func:`~torch_rwpo.scenarios.cartesian_scenario`, the thesis' 3D task).
+import torch
+
+from torch_rwpo import RWPO
+from torch_rwpo.plotting import plot_learning_curves, plot_relevances, plot_trajectories_3d
+from torch_rwpo.relevance import pcc_relevance, rescale_relevance
+from torch_rwpo.scenarios import cartesian_scenario
+
+scenario = cartesian_scenario(3, seed=0)
+promp = scenario.promp()  # K = D * M = 9 basis functions per DoF
+objectives = scenario.objectives()
+print(promp.n_weights, "weights;", [o.name for o in objectives])
+
+# %%
+# Relevances from Pearson correlations
+# ------------------------------------
+# Sample weights around the mean with a tiny isotropic variance (1e-7), evaluate every
+# objective on the sampled trajectories, and take ``f_o(n) = |corr(w_n, d_o)|``. A via
+# point at the start correlates with the first basis functions of each DoF, one at the
+# end with the last: the relevance plot has one bump per DoF and via point.
+opt = RWPO(promp, objectives, samples=120, n_steps=80,
+           generator=torch.Generator().manual_seed(0))
+pcc = pcc_relevance(promp.mean, opt.distances, samples=10_000, variance=1e-7,
+                    generator=torch.Generator().manual_seed(0))
+fig_pcc = plot_relevances(pcc, n_dofs=3, names=[o.name for o in objectives],
+                          title="|PCC| relevances")
+
+# %%
+# Rescaling
+# ---------
+# Plain correlations rarely reach 1, so RWPO would only move the relevant weights part of
+# the way. The thesis' ``threshold`` rescaling (the default) multiplies them by
+# ``s = 2 n_viapoints`` and clips at 1; ``max`` divides by the largest.
+fig_threshold = plot_relevances(rescale_relevance(pcc, "threshold"), n_dofs=3,
+                                names=[o.name for o in objectives],
+                                title="threshold-rescaled relevances (the default)")
+
+# %%
+# Optimisation
+# ------------
+# Per iteration and objective: sample from ``N(mu, diag(sigma^2 f_o))``, cost = distance,
+# normalised rewards ``softmax(-beta c)`` (log domain: never underflows), RWR mean update,
+# and ``sigma^2 <- (1 - f_o) sigma^2 + f_o sigma_w^2`` so irrelevant weights keep their
+# variance. Plain RWR is ``relevance="uniform"``.
+result = opt.run(60)
+plain = RWPO(promp, objectives, samples=120, n_steps=80, relevance="uniform",
+             generator=torch.Generator().manual_seed(0)).run(60)
+check = torch.Generator().manual_seed(2)
+for label, res in (("RWPO", result), ("plain RWR", plain)):
+    d = opt.sample_distances(res.promp, 1000, generator=check).mean(1)
+    print(f"{label:10s} mean distance per via point:", [f"{x:.4f}" for x in d.tolist()])
+
+# %%
+# The history holds reward and distance statistics per iteration and objective:
+fig_curves = plot_learning_curves(result.history, names=result.objective_names)
+fig_samples = plot_trajectories_3d(result.promp.sample(20, 80, generator=check),
+                                   demos=scenario.demos, via_points=scenario.via_points,
+                                   title="samples after RWPO")
+
+# %%
+# Penalties, sigmoid relevances, batches
+# --------------------------------------
+# ``penalties=Penalties(length=0.1, jerk=1000)`` adds the thesis' length and jerk terms
+# to every cost; ``relevance="sigmoid"`` learns explicit sigmoid relevance functions by
+# RWR instead of correlations (see the gallery's sigmoid example); a ProMP with a batch
+# shape ``(B,)`` and via points with targets ``(B, 3)`` optimise B tasks in the same
+# tensor operations. Any callable ``(..., T, D) -> (...)`` is an objective, e.g. an
+# obstacle clearance:
+obstacle = torch.tensor([0.5, 0.1, 1.3])
+
+
+def clearance(traj):
+    """Cost that grows when a trajectory comes within 0.1 m of the obstacle."""
+    d = torch.linalg.vector_norm(traj - obstacle, dim=-1).amin(-1)
+    return torch.relu(0.1 - d)
+
+
+clearance.name = "obstacle"
+print(RWPO(promp, [*objectives, clearance], samples=60, n_steps=80, relevance_samples=2000,
+           generator=torch.Generator().manual_seed(0)).run(5).objective_names)

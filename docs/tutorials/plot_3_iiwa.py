@@ -1,0 +1,69 @@
+"""
+Task-space via points on the KUKA iiwa 14
+=========================================
+
+The thesis (chapter 4) learns 7-DoF joint-space trajectories but wants them to pass
+through 3D points with the end effector. :class:`~torch_rwpo.Kinematics` loads the robot
+from its URDF (``robots/iiwa14/``) and maps whole batches of trajectories
+``(..., T, 7) -> (..., T, 3)`` through the forward kinematics, differentiably, so a via
+point objective just composes the trajectory with that map.
+"""
+
+# %%
+# The robot
+# ---------
+import torch
+
+from torch_rwpo import RWPO, Kinematics, Penalties, ViaPoint
+from torch_rwpo.pipelines import IIWA_N_STEPS, iiwa_promp
+from torch_rwpo.plotting import plot_robot_paths
+from torch_rwpo.scenarios import iiwa_table_scenario
+from torch_rwpo.task_space import condition_on_positions
+
+kin = Kinematics.iiwa14()
+print(kin)
+print("joints:", kin.joint_names)
+q = torch.zeros(7)
+print("end effector at q = 0:", kin.position(q).tolist())
+print("batched FK:", tuple(kin.position(torch.zeros(256, 100, 7)).shape))
+
+# %%
+# Inverse kinematics (damped least squares, within the joint limits) and the analytic
+# Jacobian:
+ik = kin.inverse(torch.tensor([[0.6, 0.1, 0.4], [0.4, -0.3, 0.6]]))
+print("IK errors (m):", ik.error.tolist())
+print("Jacobian:", tuple(kin.jacobian(ik.q).shape))
+
+# %%
+# The table task
+# --------------
+# Ten synthetic joint-space demonstrations move the end effector above a table; the via
+# points are 3D: start (phase 0), grasp (closest approach) and place (phase 1). The
+# demonstrations miss the grasp by ~8 cm.
+scenario = iiwa_table_scenario(kin, seed=0)
+promp = iiwa_promp(scenario)  # K = 21, covariance floor 1e-2 rad^2 for exploration
+names = ["start", "grasp", "place"]
+objectives = [ViaPoint(v, phase=z, map=kin.position, name=n)
+              for v, z, n in zip(scenario.via_points, scenario.phases, names, strict=True)]
+
+# %%
+# IK conditioning, then RWPO
+# --------------------------
+# The library's recipe (:func:`~torch_rwpo.pipelines.iiwa_ik_rwpo`): IK turns each 3D via
+# point into a joint configuration, Gaussian conditioning pulls the ProMP through them,
+# and RWPO then optimises the task-space distances with the thesis' 7-DoF length and jerk
+# penalties measured on the end-effector path.
+conditioned, q_via, phases, ik_error = condition_on_positions(
+    promp, kin, scenario.via_points, scenario.phases, n_steps=IIWA_N_STEPS)
+opt = RWPO(conditioned, objectives, samples=128, n_steps=IIWA_N_STEPS,
+           penalties=Penalties(length=0.15, jerk=100.0, map=kin.position),
+           generator=torch.Generator().manual_seed(0))
+result = opt.run(30)
+d = opt.sample_distances(result.promp, 1000, generator=torch.Generator().manual_seed(1))
+print("mean distance per via point (mm):", [f"{1e3 * x:.1f}" for x in d.mean(1).tolist()])
+
+# %%
+# End-effector paths of sampled trajectories, with the robot drawn along the mean:
+gen = torch.Generator().manual_seed(2)
+fig_paths = plot_robot_paths(kin, result.promp.sample(8, IIWA_N_STEPS, generator=gen),
+                             demos=scenario.demos, via_points=scenario.via_points)

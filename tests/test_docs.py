@@ -1,0 +1,27 @@
+"""The documentation builds without a warning (``sphinx-build -W``), gallery included."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+
+
+def test_docs_build_without_warnings(tmp_path):
+    env = dict(os.environ, MPLBACKEND="Agg", MUJOCO_GL="egl")
+    proc = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b",
+                           "html", str(DOCS), str(tmp_path / "html")], capture_output=True,
+                          text=True, env=env, timeout=900)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-5000:]
+    html = tmp_path / "html"
+    for page in ("index.html", "getting_started.html", "cli.html", "api.html",
+                 "auto_tutorials/plot_2_rwpo.html", "auto_examples/via_points_3d.html"):
+        assert (html / page).stat().st_size > 5_000, page
+    # the tutorials' figures were scraped into the pages
+    assert "sphx_glr_plot_2_rwpo_001.png" in (html / "auto_tutorials/plot_2_rwpo.html"
+                                              ).read_text()
+    api = (html / "api.html").read_text()
+    for name in ("torch_rwpo.rwpo.RWPO", "torch_rwpo.promp.ProMP.condition",
+                 "torch_rwpo.kinematics.Kinematics.inverse", "torch_rwpo.sim.execute"):
+        assert f'id="{name}"' in api, name
