@@ -18,12 +18,12 @@ dicts only, so :func:`load_result` reads it with ``weights_only=True``)::
 from __future__ import annotations
 
 import dataclasses
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import torch
 
+from torch_rwpo.checkpoint import atomic_save
 from torch_rwpo.promp import ProMP
 from torch_rwpo.rwpo import History, RWPOResult
 
@@ -65,11 +65,7 @@ def save_result(result: RWPOResult, path, *, config: dict | None = None) -> Path
         "relevance_seconds": result.relevance_seconds,
         "config": dict(config or {}),
     }
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(data, tmp)
-    os.replace(tmp, path)
-    return path
+    return atomic_save(data, path)
 
 
 def load_result(path, *, device=None) -> LoadedResult:

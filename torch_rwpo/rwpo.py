@@ -14,6 +14,7 @@ import torch
 
 from torch_rwpo._checks import check_int, check_positive
 from torch_rwpo.basis import weights_to_trajectory
+from torch_rwpo.checkpoint import Checkpoint, load_checkpoint, save_checkpoint
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.promp import ProMP
 from torch_rwpo.relevance import (
@@ -277,36 +278,72 @@ class RWPO:
 
     # ------------------------------------------------------------------ optimisation
     def run(self, iterations: int, *, callback: Callable[[IterationInfo], bool | None] | None
-            = None, progress: bool = False) -> RWPOResult:
+            = None, progress: bool = False, checkpoint=None, checkpoint_every: int | None = None,
+            resume: bool = False) -> RWPOResult:
         """Optimise for up to ``iterations`` iterations.
 
         Parameters
         ----------
         iterations : int
-            Maximum number of iterations (each updates every objective once).
+            Maximum number of iterations (each updates every objective once), counted from
+            the start of the run, resumed iterations included.
         callback : callable, optional
             Called with an :class:`IterationInfo` after each iteration; returning True stops.
         progress : bool
             Draw a progress bar on stderr.
+        checkpoint : str or Path, optional
+            File for checkpoints (:mod:`torch_rwpo.checkpoint`), written atomically every
+            ``checkpoint_every`` iterations and when the run ends.
+        checkpoint_every : int, optional
+            Checkpoint interval; only at the end when None.
+        resume : bool
+            Continue from ``checkpoint`` instead of starting afresh: the result is
+            bit-identical to an uninterrupted run with the same seed. The optimiser's
+            settings must be those that wrote it. Without a ``generator``, the default
+            generator's state is restored.
 
         Returns
         -------
         RWPOResult
         """
         check_int(iterations, "iterations", minimum=1)
+        if checkpoint_every is not None:
+            check_int(checkpoint_every, "checkpoint_every", minimum=1)
+        if checkpoint is None and (checkpoint_every is not None or resume):
+            raise ValueError("checkpoint_every and resume need a checkpoint file: pass "
+                             "checkpoint=path")
         start = time.perf_counter()
         p = self.promp
         n_obj = len(self.objectives)
-        mean = p.mean.clone()
-        var = torch.diagonal(p.cov, dim1=-2, dim2=-1).clamp_min(self.var_floor)
-        distances: list[torch.Tensor] = []  # per update (S, *batch), for the history
-        costs: list[torch.Tensor] = []
-        relevances = self.compute_relevances(mean, var)
+        rng = self._rng()
+        if resume:
+            state = self._load(checkpoint)
+            mean, var = state.mean.to(p.device), state.var.to(p.device)
+            relevances = state.relevances.to(p.device)
+            distances = list(state.distances.to(p.device).unbind(0))
+            costs = list(state.costs.to(p.device).unbind(0))
+            rng.set_state(state.rng_state)
+            done, converged = state.iteration, state.converged
+            earlier, relevance_seconds = state.seconds, state.relevance_seconds
+        else:
+            mean = p.mean.clone()
+            var = torch.diagonal(p.cov, dim1=-2, dim2=-1).clamp_min(self.var_floor)
+            distances, costs = [], []  # per update (S, *batch), for the history
+            relevances = self.compute_relevances(mean, var)
+            done, converged, earlier = 0, False, 0.0
+            relevance_seconds = time.perf_counter() - start
+
+        def save() -> None:
+            save_checkpoint(Checkpoint(
+                iteration=done, mean=mean, var=var, relevances=relevances,
+                distances=torch.stack(distances), costs=torch.stack(costs),
+                rng_state=rng.get_state(),
+                converged=converged, seconds=earlier + time.perf_counter() - start,
+                relevance_seconds=relevance_seconds, fingerprint=self._fingerprint()),
+                checkpoint)
+
         rel, sd_rel = relevances.unbind(0), relevances.sqrt().unbind(0)
-        relevance_seconds = time.perf_counter() - start
-        converged = False
-        done = 0
-        for it in range(iterations):
+        for it in range(done, done if converged else iterations):
             if self.relevance_every and it and it % self.relevance_every == 0:
                 tic = time.perf_counter()
                 relevances = self.compute_relevances(mean, var)
@@ -324,6 +361,8 @@ class RWPO:
             done = it + 1
             if progress:
                 _progress_bar(done, iterations)
+            if checkpoint_every and done % checkpoint_every == 0 and done < iterations:
+                save()
             if callback is not None or self.tol is not None:
                 recent = torch.stack(distances[-n_obj:]).mean(1)  # (O, *batch)
                 if callback is not None and callback(IterationInfo(it, mean, var, recent)):
@@ -333,12 +372,49 @@ class RWPO:
                     break
         if progress:
             sys.stderr.write("\n")
+        if checkpoint is not None:
+            save()
         history = _history(torch.stack(distances), torch.stack(costs), done, n_obj, self.beta)
         return RWPOResult(promp=p.with_distribution(mean, torch.diag_embed(var)),
                           relevances=relevances, history=history,
                           objective_names=list(self.names), iterations=done,
-                          converged=converged, seconds=time.perf_counter() - start,
+                          converged=converged,
+                          seconds=earlier + time.perf_counter() - start,
                           relevance_seconds=relevance_seconds)
+
+    # ------------------------------------------------------------------ checkpoints
+    def _rng(self) -> torch.Generator:
+        """The generator whose state a checkpoint saves: ``generator`` or the default one."""
+        if self.generator is not None:
+            return self.generator
+        device = self.promp.device
+        if device.type == "cuda":
+            return torch.cuda.default_generators[device.index if device.index is not None
+                                                 else torch.cuda.current_device()]
+        return torch.default_generator
+
+    def _fingerprint(self) -> dict:
+        """The settings a resumed run must share with the run that wrote the checkpoint."""
+        p = self.promp
+        rel = self.relevance
+        return {"objectives": list(self.names), "samples": self.samples, "beta": self.beta,
+                "n_steps": self.n_steps, "n_weights": p.n_weights,
+                "batch_shape": list(p.batch_shape), "dtype": str(p.dtype),
+                "relevance": "tensor" if isinstance(rel, torch.Tensor) else repr(rel),
+                "rescale": self.rescale, "relevance_samples": self.relevance_samples,
+                "relevance_variance": self.relevance_variance,
+                "relevance_every": self.relevance_every, "var_floor": self.var_floor,
+                "penalties": None if self.penalties is None
+                else [self.penalties.length, self.penalties.jerk]}
+
+    def _load(self, path) -> Checkpoint:
+        state = load_checkpoint(path)
+        mine = self._fingerprint()
+        for key, value in state.fingerprint.items():
+            if mine.get(key) != value:
+                raise ValueError(f"checkpoint {path} was written by an RWPO with {key} = "
+                                 f"{value!r}, this one has {mine.get(key)!r}")
+        return state
 
     def _converged(self, distances: list[torch.Tensor], n_obj: int) -> bool:
         w = self.window
