@@ -436,14 +436,15 @@ def test_unknown_links_list_the_available_links(generic_urdf):
     ('lower="-2" upper="2"', 'lower="2" upper="-2"', "joint 'j1' has invalid limits"),
     ('<link name="tool"/>',
      '<link name="tool"><collision><geometry><sphere radius="-1"/></geometry></collision>'
-     '</link>', "link 'tool' has collision geometry with non-positive size"),
-    ('<joint name="j1" type="revolute">', '<joint type="revolute">', "KeyError: 'name'"),
+     '</link>', "link 'tool' <collision>/<geometry>/<sphere> radius='-1' must be positive"),
+    ('<joint name="j1" type="revolute">', '<joint type="revolute">',
+     "<joint> number 1 has no name attribute"),
     ('<link name="side"/>', '<link name="side"/><link name="island"/>',
      "exactly one root link.*'island'"),
     ("</robot>", '<joint name="loop" type="fixed"><parent link="side"/><child link="a"/>'
      "</joint></robot>", "several parent joints\\) names \\['a'\\]"),
     ('<limit lower="-0.3" upper="0.3" effort="1" velocity="1"/>', "",
-     "The <limit> of a \\(prismatic, revolute\\) joint is missing"),
+     "joint 'j2' is prismatic but has no <limit> element"),
 ])
 def test_invalid_urdf(tmp_path, old, new, message):
     assert old in GENERIC_URDF
