@@ -25,3 +25,17 @@ def test_docs_build_without_warnings(tmp_path):
     for name in ("torch_rwpo.rwpo.RWPO", "torch_rwpo.promp.ProMP.condition",
                  "torch_rwpo.kinematics.Kinematics.inverse", "torch_rwpo.sim.execute"):
         assert f'id="{name}"' in api, name
+
+
+def test_tests_named_in_the_docs_exist():
+    """Every ``tests/test_x.py::test_name`` a docs page cites is a test of that file."""
+    import re
+
+    root = DOCS.parent
+    cited = set()
+    for page in DOCS.glob("*.md"):
+        cited |= set(re.findall(r"(tests/test_\w+\.py)::(test_\w+)", page.read_text()))
+    assert len(cited) > 20
+    for path, name in sorted(cited):
+        source = (root / path).read_text()
+        assert re.search(rf"^def {name}\(", source, re.M), f"{path}::{name} does not exist"

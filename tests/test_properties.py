@@ -57,18 +57,20 @@ def test_relevances_lie_in_unit_interval(n_dofs, n_basis, seed, rescale):
 
 @settings(max_examples=5, deadline=None)
 @given(st.integers(0, 2**31 - 1), st.sampled_from([torch.float32, torch.float64]))
-def test_variances_stay_finite_and_above_the_floor_through_many_iterations(seed, dtype):
+def test_covariance_stays_psd_finite_and_above_the_floor_through_1000_iterations(seed, dtype):
     g = torch.Generator().manual_seed(seed)
     demos = torch.randn(6, 30, 2, generator=g, dtype=dtype).cumsum(1) * 0.1
     promp = ProMP(2, 4, dtype=dtype).fit(demos)
     target = torch.randn(2, generator=g, dtype=dtype)
     opt = RWPO(promp, [ViaPoint(target), ViaPoint(target + 1, phase=1.0)], samples=16,
                n_steps=20, beta=1e4, relevance_samples=50, var_floor=1e-12, generator=g)
-    result = opt.run(300)
-    var = result.promp.cov.diagonal()
+    result = opt.run(1000)
+    cov = result.promp.cov
+    var = cov.diagonal()
     assert torch.isfinite(result.promp.mean).all() and torch.isfinite(var).all()
     assert (var >= 1e-12 * (1 - 1e-6)).all()
-    torch.testing.assert_close(result.promp.cov, result.promp.cov.mT)
+    assert torch.equal(cov, cov.mT)
+    assert torch.linalg.eigvalsh(cov.double()).min() >= 0
 
 
 @settings(max_examples=30, deadline=None)
