@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 import pytest
+import torch
 
 from torch_rwpo.cli import main
 
@@ -82,6 +83,28 @@ def test_run_a_joint_space_config_with_demos_from_a_file(tmp_path, capsys):
     # a joint-space result has no robot to execute
     assert main(["check", str(out / "result.pt")]) == 1
     assert "holds no iiwa result" in capsys.readouterr().err
+
+
+def test_run_checkpoints_and_resumes(tmp_path, capsys):
+    from torch_rwpo.checkpoint import load_checkpoint
+    from torch_rwpo.results import load_result
+
+    config = tmp_path / "c.toml"
+    config.write_text('[demos]\nscenario = "cartesian"\n[[via_points]]\n'
+                      'target = [0.0, 0.0, 1.0]\n[[via_points]]\ntarget = [1.0, -0.2, 1.1]\n'
+                      '[rwpo]\niterations = 6\nsamples = 30\nn_steps = 30\n'
+                      'relevance_samples = 200\n')
+    whole, part = tmp_path / "whole", tmp_path / "part"
+    assert main(["run", str(config), "--out", str(whole)]) == 0
+    assert main(["run", str(config), "--out", str(part), "--iterations", "4",
+                 "--checkpoint-every", "2"]) == 0
+    assert load_checkpoint(part / "checkpoint.pt").iteration == 4
+    assert main(["run", str(config), "--out", str(part), "--resume"]) == 0
+    capsys.readouterr()
+    a, b = load_result(whole / "result.pt").result, load_result(part / "result.pt").result
+    assert b.iterations == 6 and torch.equal(a.promp.mean, b.promp.mean)
+    assert main(["run", str(config), "--out", str(tmp_path / "none"), "--resume"]) == 1
+    assert "checkpoint not found" in capsys.readouterr().err
 
 
 def test_run_reports_config_mistakes_in_one_line(tmp_path, capsys):

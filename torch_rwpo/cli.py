@@ -57,9 +57,10 @@ def _figures(outcome: RunOutcome, n_steps: int, via_points: torch.Tensor, out: P
     return list(figures)
 
 
-def run(config: RunConfig) -> int:
+def run(config: RunConfig, *, checkpoint_every: int | None = None, resume: bool = False) -> int:
     """Run a configuration: print a table, write figures and ``result.pt`` to its folder."""
-    outcome = run_config(config, progress=True)
+    outcome = run_config(config, progress=True, checkpoint_every=checkpoint_every,
+                         resume=resume)
     result, kin = outcome.result, outcome.kinematics
     n_steps = config.rwpo["n_steps"]
     method = "IK conditioning + RWPO" if config.condition == "ik" else "RWPO"
@@ -127,6 +128,10 @@ def _add_run_options(p: argparse.ArgumentParser, default_out: str) -> None:
     p.add_argument("--samples", type=int, default=None,
                    help="override [rwpo] samples (per objective update)")
     p.add_argument("--seed", type=int, default=None, help="override the seed")
+    p.add_argument("--checkpoint-every", type=int, default=None, metavar="K",
+                   help="checkpoint the optimisation into OUT/checkpoint.pt every K iterations")
+    p.add_argument("--resume", action="store_true",
+                   help="continue an interrupted run from OUT/checkpoint.pt (same options)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -161,7 +166,8 @@ def main(argv: list[str] | None = None) -> int:
             return check(args.result, duration=args.duration, samples=args.samples,
                          seed=args.seed)
         config = load_config(DEMO_CONFIG if args.command == "demo" else args.config)
-        return run(_with_options(config, args))
+        return run(_with_options(config, args), checkpoint_every=args.checkpoint_every,
+                   resume=args.resume)
     except (ValueError, TypeError, OSError, ImportError) as err:
         print(f"torch-rwpo: error: {err}", file=sys.stderr)
         return 1

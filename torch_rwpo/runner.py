@@ -78,8 +78,13 @@ def _kinematics(config: RunConfig):
     return Kinematics.from_urdf(config.urdf, config.end_link, root_link=config.root_link)
 
 
-def run_config(config: RunConfig, *, progress: bool = False) -> RunOutcome:
+def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: int | None = None,
+               resume: bool = False) -> RunOutcome:
     """Run the scenario of ``config``.
+
+    With ``checkpoint_every`` (or ``resume``), RWPO checkpoints into
+    ``config.out / "checkpoint.pt"`` every k iterations and at the end; ``resume``
+    continues from that file (:meth:`~torch_rwpo.rwpo.RWPO.run`).
 
     Raises
     ------
@@ -117,7 +122,12 @@ def run_config(config: RunConfig, *, progress: bool = False) -> RunOutcome:
                  else Penalties(**config.penalties, map=position))
     opt = RWPO(promp, objectives, penalties=penalties,
                generator=torch.Generator().manual_seed(config.seed), **options)
-    result = opt.run(iterations, progress=progress)
+    checkpoint = None
+    if checkpoint_every is not None or resume:
+        config.out.mkdir(parents=True, exist_ok=True)
+        checkpoint = config.out / "checkpoint.pt"
+    result = opt.run(iterations, progress=progress, checkpoint=checkpoint,
+                     checkpoint_every=checkpoint_every, resume=resume)
     gen = torch.Generator().manual_seed(config.seed)
     before = opt.sample_distances(fitted, 1000, generator=gen).mean(1)
     after = opt.sample_distances(result.promp, 1000, generator=gen).mean(1)
