@@ -17,6 +17,7 @@ if _sys.platform.startswith("linux") and not _os.environ.get("DISPLAY"):
 
 from torch_rwpo.basis import block_basis, gaussian_basis, phase  # noqa: E402
 from torch_rwpo.demos import load_demos, synthetic_demos  # noqa: E402
+from torch_rwpo.guidance import HapticGuidance, simulate_user  # noqa: E402
 from torch_rwpo.kinematics import Kinematics  # noqa: E402
 from torch_rwpo.objectives import Penalties, ViaPoint  # noqa: E402
 from torch_rwpo.promp import ProMP  # noqa: E402
@@ -28,6 +29,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "RWPO",
+    "HapticGuidance",
     "Kinematics",
     "Penalties",
     "ProMP",
@@ -40,6 +42,7 @@ __all__ = [
     "load_result",
     "phase",
     "save_result",
+    "simulate_user",
     "synthetic_demos",
     "__version__",
 ]
