@@ -80,3 +80,76 @@ def check_psd(cov: torch.Tensor, name: str) -> None:
     if lowest < -tol:
         raise ValueError(f"{name} must be positive semi-definite, its smallest eigenvalue is "
                          f"{lowest:g}")
+
+
+def as_float(value, name: str, *, dtype: torch.dtype | None = None, device=None) -> torch.Tensor:
+    """``value`` as a real floating tensor, keeping a floating tensor's dtype.
+
+    A floating tensor is returned as it is (moved to ``device`` if one is given); integer
+    tensors and array-likes become ``dtype`` (the default dtype when None); bool and
+    complex tensors are a TypeError naming ``name``. No value is read, so it is free.
+    """
+    if isinstance(value, torch.Tensor) and value.is_floating_point():
+        return value if device is None else value.to(device=device)
+    return as_tensor(value, name, dtype=dtype or torch.get_default_dtype(), device=device)
+
+
+def check_dtype(dtype, name: str = "dtype") -> torch.dtype | None:
+    """``dtype`` if it is None or a floating ``torch.dtype``, else a TypeError naming it."""
+    if dtype is not None and (not isinstance(dtype, torch.dtype) or not dtype.is_floating_point):
+        raise TypeError(f"{name} must be a floating torch.dtype (e.g. torch.float64), got "
+                        f"{dtype!r}")
+    return dtype
+
+
+def check_generator(generator, name: str = "generator") -> None:
+    """TypeError unless ``generator`` is None or a ``torch.Generator``."""
+    if generator is not None and not isinstance(generator, torch.Generator):
+        raise TypeError(f"{name} must be a torch.Generator or None, got "
+                        f"{type(generator).__name__}")
+
+
+def check_ndim(x: torch.Tensor, name: str, minimum: int, layout: str) -> None:
+    """ValueError unless ``x`` has at least ``minimum`` dims (shape ``layout``)."""
+    if x.ndim < minimum:
+        raise ValueError(f"{name} must have shape {layout} (at least {minimum} dims), got "
+                         f"{tuple(x.shape)}")
+
+
+def check_bool(value, name: str) -> bool:
+    """``value`` if it is a bool, else a TypeError naming it."""
+    if not isinstance(value, bool):
+        raise TypeError(f"{name} must be True or False, got {type(value).__name__} {value!r}")
+    return value
+
+
+def check_callable(value, name: str, signature: str) -> None:
+    """TypeError unless ``value`` is callable (``signature`` says what it should map)."""
+    if not callable(value):
+        raise TypeError(f"{name} must be callable {signature}, got {type(value).__name__}")
+
+
+def check_fraction(value, name: str, *, closed: bool = False) -> float:
+    """``value`` as a float in [0, 1) (or [0, 1] with ``closed``), else an error naming it."""
+    if isinstance(value, bool):
+        raise TypeError(f"{name} must be a number, got bool")
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as err:
+        raise TypeError(f"{name} must be a number, got {type(value).__name__} {value!r}") from err
+    if not (0.0 <= v <= 1.0 if closed else 0.0 <= v < 1.0):
+        raise ValueError(f"{name} must lie in [0, 1{']' if closed else ')'}, got {value!r}")
+    return v
+
+
+def check_phase_value(value, name: str = "phase") -> float:
+    """A single phase (a number in [0, 1]) as a float, else an error naming it."""
+    return check_fraction(value, name, closed=True)
+
+
+def check_sequence_of_ints(value, name: str, *, minimum: int) -> tuple[int, ...]:
+    """``value`` as a tuple of ints >= ``minimum`` (a shape), else an error naming it."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+        raise TypeError(f"{name} must be a sequence of ints (a shape), got "
+                        f"{type(value).__name__} {value!r}")
+    return tuple(check_int(v, f"{name}[{i}]", minimum=minimum) for i, v in enumerate(value))

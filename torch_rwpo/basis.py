@@ -12,6 +12,7 @@ import math
 
 import torch
 
+from torch_rwpo._checks import as_float, check_dtype, check_finite, check_int, check_ndim
 from torch_rwpo.numerics import flush_tiny
 
 __all__ = [
@@ -38,6 +39,7 @@ def phase(n_steps: int, *, dtype: torch.dtype | None = None, device=None) -> tor
     if not isinstance(n_steps, int) or isinstance(n_steps, bool) or n_steps < 2:
         raise ValueError(f"n_steps must be an int >= 2 (a trajectory needs a start and an "
                          f"end), got {n_steps!r}")
+    check_dtype(dtype)
     return torch.linspace(0.0, 1.0, n_steps, dtype=dtype, device=device)
 
 
@@ -45,8 +47,9 @@ def default_width(n_basis: int) -> float:
     """Default width ``h`` (the Gaussian's variance in phase units) for ``K`` centres.
 
     ``h = 1 / (8 K^2 ln(1 / 0.7))``: neighbouring basis functions overlap at about 0.7
-    of their peak, the choice of movement_primitives.
+    of their peak, the choice of movement_primitives. ``n_basis`` must be an int >= 1.
     """
+    check_int(n_basis, "n_basis", minimum=1)
     return 1.0 / (8.0 * n_basis**2 * math.log(1.0 / DEFAULT_OVERLAP))
 
 
@@ -60,7 +63,9 @@ def gaussian_basis(z: torch.Tensor, n_basis: int, *, width: float | None = None)
     Parameters
     ----------
     z : torch.Tensor
-        ``(..., T)`` phases in [0, 1].
+        ``(..., T)`` phases, finite (in [0, 1] for a trajectory; the basis is defined
+        everywhere). Integer tensors and array-likes become the default dtype; an empty
+        ``z`` gives an empty basis.
     n_basis : int
         Number of basis functions K >= 1.
     width : float, optional
@@ -73,7 +78,13 @@ def gaussian_basis(z: torch.Tensor, n_basis: int, *, width: float | None = None)
     """
     if not isinstance(n_basis, int) or isinstance(n_basis, bool) or n_basis < 1:
         raise ValueError(f"n_basis must be an int >= 1, got {n_basis!r}")
-    h = default_width(n_basis) if width is None else float(width)
+    z = as_float(z, "z")
+    if not torch.compiler.is_compiling():
+        check_finite(z, "z")
+    try:
+        h = default_width(n_basis) if width is None else float(width)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"width must be a finite float > 0, got {width!r}") from err
     if not h > 0 or not math.isfinite(h):
         raise ValueError(f"width must be a finite float > 0, got {width!r}")
     centres = torch.linspace(0.0, 1.0, n_basis, dtype=z.dtype, device=z.device)
@@ -89,7 +100,7 @@ def block_basis(psi: torch.Tensor, n_dofs: int) -> torch.Tensor:
     psi : torch.Tensor
         ``(..., T, K)`` basis from :func:`gaussian_basis`.
     n_dofs : int
-        D.
+        D >= 1.
 
     Returns
     -------
@@ -97,6 +108,9 @@ def block_basis(psi: torch.Tensor, n_dofs: int) -> torch.Tensor:
         ``(..., T, D, D*K)``: ``Phi[..., t, d, e*K + k] = psi[t, k] * (d == e)``, so that
         ``Phi @ w`` is the ``(T, D)`` trajectory of the DoF-major weights ``w``.
     """
+    psi = as_float(psi, "psi")
+    check_ndim(psi, "psi", 2, "(..., T, K)")
+    check_int(n_dofs, "n_dofs", minimum=1)
     eye = torch.eye(n_dofs, dtype=psi.dtype, device=psi.device)
     # (..., T, 1, 1, K) * (D, D, 1) -> (..., T, D, D, K)
     phi = psi[..., :, None, None, :] * eye[:, :, None]
@@ -106,10 +120,14 @@ def block_basis(psi: torch.Tensor, n_dofs: int) -> torch.Tensor:
 def weights_to_trajectory(w: torch.Tensor, psi: torch.Tensor) -> torch.Tensor:
     """Trajectories of DoF-major weight vectors.
 
+    Shapes and dtypes are checked (a mismatch is a ValueError/TypeError naming ``w`` or
+    ``psi``); values are not, since reading a value would cost a device synchronisation:
+    NaN/Inf weights give NaN/Inf trajectories.
+
     Parameters
     ----------
     w : torch.Tensor
-        ``(..., D*K)`` weights.
+        ``(..., D*K)`` weights, floating, of ``psi``'s dtype.
     psi : torch.Tensor
         ``(T, K)`` basis.
 
@@ -119,6 +137,24 @@ def weights_to_trajectory(w: torch.Tensor, psi: torch.Tensor) -> torch.Tensor:
         ``(..., T, D)`` with ``y[..., t, d] = sum_k psi[t, k] w[..., d*K + k]``, a view of a
         contiguous ``(..., D, T)`` tensor (``.transpose(-1, -2)`` gives it back for free).
     """
+    if not isinstance(psi, torch.Tensor) or psi.ndim != 2 or psi.shape[-1] < 1:
+        shape = tuple(psi.shape) if isinstance(psi, torch.Tensor) else type(psi).__name__
+        raise ValueError(f"psi must have shape (T, K) with K >= 1, got {shape}")
+    n_basis = psi.shape[-1]
+    if not isinstance(w, torch.Tensor):
+        raise TypeError(f"w must be a tensor (..., D*K), got {type(w).__name__}")
+    if w.ndim < 1 or w.shape[-1] < n_basis or w.shape[-1] % n_basis:
+        raise ValueError(f"w must have shape (..., D*K) with a last dim divisible by the "
+                         f"K = {n_basis} basis functions of psi, got {tuple(w.shape)}")
+    if not w.is_floating_point() or w.dtype != psi.dtype:
+        raise TypeError(f"w ({w.dtype}) and psi ({psi.dtype}) must have the same floating "
+                        f"dtype")
+    return _weights_to_trajectory(w, psi)
+
+
+def _weights_to_trajectory(w: torch.Tensor, psi: torch.Tensor) -> torch.Tensor:
+    """The kernel of :func:`weights_to_trajectory`, without checks (for hot loops whose
+    shapes were checked once)."""
     n_basis = psi.shape[-1]
     n_dofs = w.shape[-1] // n_basis
     # one (M*D, K) @ (K, T) product, whose (..., D, T) result is the joint-major layout that

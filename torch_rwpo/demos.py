@@ -8,14 +8,27 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from torch_rwpo._checks import as_tensor, check_finite, check_int, check_positive
+from torch_rwpo._checks import (
+    as_float,
+    as_tensor,
+    check_callable,
+    check_dtype,
+    check_finite,
+    check_fraction,
+    check_generator,
+    check_int,
+    check_positive,
+)
 
 __all__ = ["minimum_jerk", "synthetic_demos", "cut_demos", "load_demos"]
 
 
 def minimum_jerk(s: torch.Tensor) -> torch.Tensor:
-    """Minimum-jerk profile ``10 s^3 - 15 s^4 + 6 s^5`` of ``s`` clamped to [0, 1]."""
-    s = s.clamp(0.0, 1.0)
+    """Minimum-jerk profile ``10 s^3 - 15 s^4 + 6 s^5`` of ``s`` clamped to [0, 1].
+
+    ``s`` is a floating tensor, or an integer tensor/array-like (default dtype); NaN stays NaN.
+    """
+    s = as_float(s, "s").clamp(0.0, 1.0)
     return s**3 * (10.0 + s * (-15.0 + 6.0 * s))
 
 
@@ -33,7 +46,7 @@ def synthetic_demos(waypoints, *, n: int = 10, lengths: tuple[int, int] = (70, 9
     Parameters
     ----------
     waypoints : torch.Tensor
-        ``(M, D)`` nominal points, M >= 2, in the order they are visited.
+        ``(M, D)`` nominal points, M >= 2, D >= 1, finite, in the order they are visited.
     n : int
         Number of demonstrations.
     lengths : (int, int)
@@ -48,19 +61,21 @@ def synthetic_demos(waypoints, *, n: int = 10, lengths: tuple[int, int] = (70, 9
     list of torch.Tensor
         ``n`` demonstrations ``(T_i, D)``.
     """
-    dtype = dtype or torch.get_default_dtype()
+    dtype = check_dtype(dtype) or torch.get_default_dtype()
     points = as_tensor(waypoints, "waypoints", dtype=dtype, device=None)
-    if points.ndim != 2 or points.shape[0] < 2:
-        raise ValueError(f"waypoints must have shape (M, D) with M >= 2, got "
+    if points.ndim != 2 or points.shape[0] < 2 or points.shape[1] < 1:
+        raise ValueError(f"waypoints must have shape (M, D) with M >= 2, D >= 1, got "
                          f"{tuple(points.shape)}")
     check_finite(points, "waypoints")
     check_int(n, "n", minimum=1)
+    if isinstance(lengths, (str, bytes)) or not hasattr(lengths, "__len__") or len(lengths) != 2:
+        raise TypeError(f"lengths must be a pair (min, max) of ints >= 2, got {lengths!r}")
     lo, hi = (check_int(v, "lengths", minimum=2) for v in lengths)
     if hi < lo:
         raise ValueError(f"lengths must be (min, max) with min <= max, got {lengths}")
     check_positive(noise, "noise", allow_zero=True)
-    if not 0.0 <= overlap < 1.0:
-        raise ValueError(f"overlap must lie in [0, 1), got {overlap}")
+    overlap = check_fraction(overlap, "overlap")
+    check_generator(generator)
     n_seg = points.shape[0] - 1
     knots = torch.linspace(0.0, 1.0, n_seg + 1, dtype=dtype)
     half = 0.5 * overlap / n_seg
@@ -89,11 +104,12 @@ def cut_demos(demos, target, *, map=None, margin: float = 0.05,
     Parameters
     ----------
     demos : sequence of torch.Tensor
-        ``(T_i, D)`` demonstrations.
+        ``(T_i, D)`` demonstrations, ``T_i >= 2``, finite. An empty sequence gives ``[]``.
     target : torch.Tensor
-        ``(P,)`` point in the space of ``map``.
+        ``(P,)`` point in the space of ``map``, finite.
     map : callable, optional
-        ``(T, D) -> (T, P)``, e.g. ``Kinematics.position``; identity by default.
+        ``(T, D) -> (T, P)``, e.g. ``Kinematics.position``; identity by default. Its output
+        must be finite.
     margin : float
         In [0, 1): fraction of each demonstration's length kept beyond the cut.
     keep : {"after", "before"}
@@ -105,14 +121,31 @@ def cut_demos(demos, target, *, map=None, margin: float = 0.05,
     """
     if keep not in ("after", "before"):
         raise ValueError(f"keep must be 'after' or 'before', got {keep!r}")
-    if not 0.0 <= margin < 1.0:
-        raise ValueError(f"margin must lie in [0, 1), got {margin}")
+    margin = check_fraction(margin, "margin")
+    target = as_float(target, "target")
+    if target.ndim != 1 or target.shape[0] < 1:
+        raise ValueError(f"target must have shape (P,) with P >= 1, got {tuple(target.shape)}")
+    check_finite(target, "target")
+    if map is not None:
+        check_callable(map, "map", "(T, D) -> (T, P)")
+    if isinstance(demos, torch.Tensor) and demos.ndim == 3:
+        demos = list(demos.unbind(0))
+    if isinstance(demos, (str, bytes, torch.Tensor)) or not hasattr(demos, "__iter__"):
+        raise TypeError(f"demos must be a sequence of (T_i, D) tensors, got "
+                        f"{type(demos).__name__}")
     out = []
     for i, demo in enumerate(demos):
+        demo = as_float(demo, f"demos[{i}]")
+        if demo.ndim != 2 or demo.shape[0] < 2:
+            raise ValueError(f"demos[{i}] must have shape (T_i, D) with T_i >= 2, got "
+                             f"{tuple(demo.shape)}")
+        check_finite(demo, f"demos[{i}]")
         x = demo if map is None else map(demo)
-        if x.ndim != 2 or x.shape[-1] != target.shape[-1]:
-            raise ValueError(f"demos[{i}] mapped to {tuple(x.shape)}, expected (T_i, "
+        if not isinstance(x, torch.Tensor) or x.ndim != 2 or x.shape[-1] != target.shape[-1]:
+            shape = tuple(x.shape) if isinstance(x, torch.Tensor) else type(x).__name__
+            raise ValueError(f"demos[{i}] mapped to {shape}, expected (T_i, "
                              f"{target.shape[-1]}) like target")
+        check_finite(x, f"map(demos[{i}])")
         n_steps = demo.shape[0]
         closest = int(torch.linalg.vector_norm(x - target.to(x), dim=-1).argmin())
         extra = int(round(margin * n_steps))
@@ -134,46 +167,75 @@ def load_demos(path, *, dtype: torch.dtype | None = None) -> list[torch.Tensor]:
       value (in order of first appearance), the other columns are the DoFs; without it the
       whole file is one demonstration.
 
+    Every demonstration must be real, finite, ``(T_i, D)`` with ``T_i >= 2`` and the same
+    ``D >= 1`` as the others; anything else, and files that numpy or the CSV reader cannot
+    parse, is a ValueError naming the file (and the demonstration, row or column).
+
     Returns
     -------
     list of torch.Tensor
         Demonstrations as float tensors (default dtype).
     """
+    if not isinstance(path, (str, Path)):
+        raise TypeError(f"path must be a str or Path, got {type(path).__name__}")
     path = Path(path)
-    dtype = dtype or torch.get_default_dtype()
+    dtype = check_dtype(dtype) or torch.get_default_dtype()
     if not path.is_file():
         raise FileNotFoundError(f"demonstrations file not found: {path}")
     suffix = path.suffix.lower()
-    if suffix == ".npy":
-        arr = np.load(path, allow_pickle=False)
-        arrays = [arr] if arr.ndim == 2 else list(arr)
-    elif suffix == ".npz":
-        with np.load(path, allow_pickle=False) as archive:
-            arrays = [archive[k] for k in archive.files]
-    elif suffix == ".csv":
-        arrays = _read_csv(path)
-    else:
+    if suffix not in (".npy", ".npz", ".csv"):
         raise ValueError(f"demonstrations file must be .npy, .npz or .csv, got {path.name}")
+    try:
+        if suffix == ".npy":
+            arr = np.load(path, allow_pickle=False)
+            arrays = [arr] if arr.ndim <= 2 else list(arr)
+        elif suffix == ".npz":
+            with np.load(path, allow_pickle=False) as archive:
+                arrays = [archive[k] for k in archive.files]
+        else:
+            arrays = _read_csv(path)
+    except (ValueError, OSError, EOFError) as err:
+        if isinstance(err, ValueError) and str(err).startswith(path.name):
+            raise
+        raise ValueError(f"{path.name}: not a readable {suffix} demonstrations file "
+                         f"({_one_line(err)})") from err
     demos = []
     for i, a in enumerate(arrays):
-        y = as_tensor(np.asarray(a, dtype=float), f"{path.name}: demo {i}", dtype=dtype,
-                      device=None)
-        if y.ndim != 2:
-            raise ValueError(f"{path.name}: demo {i} must have shape (T, D), got "
-                             f"{tuple(y.shape)}")
-        check_finite(y, f"{path.name}: demo {i}")
+        name = f"{path.name}: demo {i}"
+        a = np.asarray(a)
+        if a.dtype.kind not in "biuf":
+            raise ValueError(f"{name} must hold real numbers, got numpy dtype {a.dtype}")
+        y = as_tensor(a.astype(float), name, dtype=dtype, device=None)
+        if y.ndim != 2 or y.shape[0] < 2 or y.shape[1] < 1:
+            raise ValueError(f"{name} must have shape (T, D) with T >= 2 steps and D >= 1, "
+                             f"got {tuple(y.shape)}")
+        if demos and y.shape[1] != demos[0].shape[1]:
+            raise ValueError(f"{name} has D = {y.shape[1]} columns, but demo 0 has "
+                             f"{demos[0].shape[1]}: every demonstration needs the same DoFs")
+        check_finite(y, name)
         demos.append(y)
     if not demos:
         raise ValueError(f"{path.name} holds no demonstrations")
     return demos
 
 
+def _one_line(err: BaseException) -> str:
+    return " ".join(str(err).split())[:200] or type(err).__name__
+
+
 def _read_csv(path: Path) -> list[np.ndarray]:
-    with path.open(newline="") as fh:
-        rows = list(csv.reader(fh))
+    try:
+        with path.open(newline="") as fh:
+            rows = list(csv.reader(fh))
+    except (UnicodeDecodeError, csv.Error) as err:
+        raise ValueError(f"{path.name}: not a text CSV file ({_one_line(err)})") from err
     if len(rows) < 2:
         raise ValueError(f"{path.name}: a CSV needs a header row and at least one data row")
     header, body = rows[0], rows[1:]
+    for r, row in enumerate(body):
+        if len(row) != len(header):
+            raise ValueError(f"{path.name}: row {r + 2} has {len(row)} values, the header has "
+                             f"{len(header)} columns")
     try:
         values = [[float(v) for v in row] for row in body]
     except ValueError as err:

@@ -837,6 +837,9 @@ class Kinematics(nn.Module):
                  compile_mode: str = "auto", compile_min_batch: int = 4096,
                  home: Sequence[float] | None = None):
         super().__init__()
+        if not isinstance(chain, pk.SerialChain):
+            raise TypeError(f"chain must be a pytorch_kinematics SerialChain (or use "
+                            f"Kinematics.from_urdf), got {type(chain).__name__}")
         if backend not in _BACKENDS:
             raise ValueError(f"backend must be one of {list(_BACKENDS)}, got {backend!r}")
         if compile_mode not in _COMPILE_MODES:
@@ -860,6 +863,7 @@ class Kinematics(nn.Module):
             if mid.shape != (self.n_joints,):
                 raise ValueError(f"home must have shape (n_joints,) = ({self.n_joints},), "
                                  f"got {tuple(mid.shape)}")
+            check_finite(mid, "home")
         self.register_buffer("home", torch.clamp(mid, lower, upper))
         self._kernel = _FusedKernel.from_chain(chain) if backend == "fused" else _PkKernel(chain)
         self._compiled: dict[str, Callable] = {}
@@ -1070,9 +1074,13 @@ class Kinematics(nn.Module):
         -------
         torch.Tensor
             ``(..., n_joints)``, ``lower <= q <= upper``.
+
+        Raises
+        ------
+        ValueError
+            If the last dim of ``q`` is not ``n_joints`` or ``q`` is not finite.
         """
-        q = as_tensor(q, "q", dtype=self.dtype, device=self.device)
-        check_last_dims(q, "q", (self.n_joints,), "(..., n_joints)")
+        q = self._as_q(q, "q", joint_major=False)
         return torch.clamp(q, self.lower, self.upper)
 
     def position(self, q) -> torch.Tensor:

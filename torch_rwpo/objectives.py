@@ -6,6 +6,10 @@ An objective is any callable ``objective(traj) -> cost`` that maps trajectories
 ``(..., T, D)`` to one finite cost per trajectory ``(...)``, lower is better: e.g. a
 distance to a via point, or an obstacle clearance penalty. Give it a ``name`` attribute to
 have it named in histories and error messages. :class:`ViaPoint` is the built-in one.
+
+Objectives and penalties run on every RWPO step, so they check shapes and dtypes (free)
+but not values (a device synchronisation): NaN/Inf trajectories give NaN/Inf costs, which
+:class:`~torch_rwpo.rwpo.RWPO` reports once per iteration, naming the objective.
 """
 
 from __future__ import annotations
@@ -15,7 +19,14 @@ from dataclasses import dataclass
 
 import torch
 
-from torch_rwpo._checks import as_tensor, check_finite, check_phase, check_positive
+from torch_rwpo._checks import (
+    as_float,
+    as_tensor,
+    check_callable,
+    check_finite,
+    check_phase_value,
+    check_positive,
+)
 
 __all__ = ["ViaPoint", "Penalties", "trajectory_length", "trajectory_jerk", "at_phase"]
 
@@ -23,7 +34,12 @@ TrajectoryMap = Callable[[torch.Tensor], torch.Tensor]
 
 
 def at_phase(traj: torch.Tensor, z: float) -> torch.Tensor:
-    """Linear interpolation of trajectories at phase ``z``: ``(..., T, D) -> (..., D)``."""
+    """Linear interpolation of trajectories at phase ``z``: ``(..., T, D) -> (..., D)``.
+
+    ``traj`` needs T >= 2 steps (phases ``t / (T - 1)``) and ``z`` must lie in [0, 1].
+    """
+    _check_trajectory(traj, "traj", min_steps=2)
+    z = check_phase_value(z, "z")
     n_steps = traj.shape[-2]
     s = z * (n_steps - 1)
     i = min(int(s), n_steps - 2)
@@ -43,7 +59,8 @@ class ViaPoint:
     Parameters
     ----------
     target : torch.Tensor
-        ``(*batch, P)`` via point (one per batched task, or ``(P,)`` shared).
+        ``(*batch, P)`` via point (one per batched task, or ``(P,)`` shared), P >= 1,
+        finite, floating (a list of numbers becomes the default dtype).
     phase : float, optional
         Phase in [0, 1] at which the trajectory should pass through the target.
     map : callable, optional
@@ -64,15 +81,16 @@ class ViaPoint:
                  name: str | None = None):
         if not isinstance(target, torch.Tensor):
             target = as_tensor(target, "target", dtype=torch.get_default_dtype(), device=None)
-        if target.ndim < 1 or not target.is_floating_point():
-            raise ValueError(f"target must be a floating tensor of shape (*batch, P), got "
-                             f"{target!r}")
+        if target.ndim < 1 or not target.is_floating_point() or target.shape[-1] < 1:
+            raise ValueError(f"target must be a floating tensor of shape (*batch, P) with "
+                             f"P >= 1, got {target!r}")
         check_finite(target, "target")
         self.target = target
         if phase is not None:
-            phase = float(phase)
-            check_phase(torch.tensor(phase))
+            phase = check_phase_value(phase, "phase")
         self.phase = phase
+        if map is not None:
+            check_callable(map, "map", "(..., T, D) -> (..., T, P)")
         self.map = map
         if name is None:
             name = (f"via point {[round(v, 3) for v in target.tolist()]}" if target.ndim == 1
@@ -84,16 +102,30 @@ class ViaPoint:
 
     def mapped(self, traj: torch.Tensor) -> torch.Tensor:
         """The trajectory in the target's space: ``(..., T, P)``, or ``(..., P)`` at the phase."""
+        traj = _check_trajectory(traj, "traj", min_steps=1 if self.phase is None else 2)
         x = traj if self.phase is None else at_phase(traj, self.phase)
         return x if self.map is None else self.map(x)
 
     def distance(self, mapped: torch.Tensor) -> torch.Tensor:
         """Distances ``(...)`` of trajectories already passed through :meth:`mapped`."""
         p = self.target.shape[-1]
+        at = self.phase is not None
+        if not isinstance(mapped, torch.Tensor) or mapped.ndim < (1 if at else 2):
+            shape = tuple(mapped.shape) if isinstance(mapped, torch.Tensor) else type(mapped)
+            raise ValueError(f"{self.name}: the mapped trajectory must have shape "
+                             f"{'(..., P)' if at else '(..., T, P)'}, got {shape}")
         if mapped.shape[-1] != p:
             raise ValueError(f"{self.name}: target has P = {p} coordinates but the trajectory "
                              f"map gives {mapped.shape[-1]} (map output {tuple(mapped.shape)});"
                              f" give a target in the map's output space")
+        if self.target.ndim > 1:  # a batched target must broadcast with the trajectories
+            batch = mapped.shape[:-1] if self.phase is not None else mapped.shape[:-2]
+            try:
+                torch.broadcast_shapes(self.target.shape[:-1], batch)
+            except RuntimeError as err:
+                raise ValueError(f"{self.name}: the target's batch shape "
+                                 f"{tuple(self.target.shape[:-1])} does not broadcast with the "
+                                 f"trajectories' batch shape {tuple(batch)}") from err
         target = self.target.to(dtype=mapped.dtype, device=mapped.device)
         if self.phase is not None:
             return _squared_norm(mapped - target).sqrt()
@@ -105,13 +137,27 @@ class ViaPoint:
         return self.distance(self.mapped(traj))
 
 
+def _check_trajectory(traj, name: str, *, min_steps: int) -> torch.Tensor:
+    """``traj`` as a floating ``(..., T, D)`` tensor with T >= ``min_steps``; shapes only."""
+    traj = as_float(traj, name)
+    if traj.ndim < 2 or traj.shape[-2] < min_steps:
+        steps = f" with T >= {min_steps}" if min_steps else ""
+        raise ValueError(f"{name} must have shape (..., T, D){steps}, got "
+                         f"{tuple(traj.shape)}")
+    return traj
+
+
 def _squared_norm(x: torch.Tensor) -> torch.Tensor:
     """``(..., P) -> (...)``; faster than ``vector_norm`` for the few coordinates here."""
     return (x * x).sum(-1)
 
 
 def trajectory_length(traj: torch.Tensor) -> torch.Tensor:
-    """Path length ``sum_t |y_{t+1} - y_t|`` of trajectories ``(..., T, D) -> (...)``."""
+    """Path length ``sum_t |y_{t+1} - y_t|`` of trajectories ``(..., T, D) -> (...)``.
+
+    0 for a single step (T = 1), and for T = 0.
+    """
+    traj = _check_trajectory(traj, "traj", min_steps=0)
     return torch.linalg.vector_norm(torch.diff(traj, dim=-2), dim=-1).sum(-1)
 
 
@@ -123,6 +169,7 @@ def trajectory_jerk(traj: torch.Tensor) -> torch.Tensor:
     beta_2 = 1000 puts the penalty in the domain of the distances, as the thesis asks.
     0 for trajectories with fewer than 4 steps.
     """
+    traj = _check_trajectory(traj, "traj", min_steps=0)
     if traj.shape[-2] < 4:
         return traj.new_zeros(traj.shape[:-2])
     return _squared_norm(torch.diff(traj, n=3, dim=-2)).sum(-1)
@@ -153,9 +200,12 @@ class Penalties:
     def __post_init__(self):
         check_positive(self.length, "length", allow_zero=True)
         check_positive(self.jerk, "jerk", allow_zero=True)
+        if self.map is not None:
+            check_callable(self.map, "map", "(..., T, D) -> (..., T, P)")
 
     def __call__(self, traj: torch.Tensor) -> torch.Tensor:
         """Penalty ``(...)`` of trajectories ``(..., T, D)``."""
+        traj = _check_trajectory(traj, "traj", min_steps=0)
         x = traj if self.map is None else self.map(traj)
         cost = traj.new_zeros(traj.shape[:-2])
         if self.length:

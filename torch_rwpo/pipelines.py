@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import torch
 
+from torch_rwpo._checks import check_int
 from torch_rwpo.objectives import Penalties
 from torch_rwpo.promp import ProMP
 from torch_rwpo.rwpo import RWPO, RWPOResult
@@ -34,6 +35,7 @@ IIWA_COV_FLOOR = 1e-2
 
 def iiwa_promp(scenario, *, device=None) -> ProMP:
     """The joint-space ProMP of the recipe, fitted to the scenario's demonstrations."""
+    _check_scenario(scenario)
     return ProMP(scenario.n_dofs, IIWA_N_BASIS, cov_floor=IIWA_COV_FLOOR,
                  device=device).fit(scenario.demos)
 
@@ -51,6 +53,8 @@ def optimise_task(kinematics, promp: ProMP, objectives, *, iterations: int = 100
         ``(O,)`` mean distance of 1,000 trajectories sampled from the result to each
         objective.
     """
+    _check_kinematics(kinematics)
+    check_int(seed, "seed", minimum=0)
     opt = RWPO(promp, objectives, samples=samples, n_steps=IIWA_N_STEPS,
                penalties=Penalties(length=0.15, jerk=100.0, map=kinematics.position),
                generator=torch.Generator().manual_seed(seed))
@@ -78,12 +82,36 @@ def iiwa_ik_rwpo(kinematics, scenario, *, promp: ProMP | None = None, iterations
     result : RWPOResult
     distances : torch.Tensor
         ``(3,)`` mean sample distances to the via points (m).
+
+    Raises
+    ------
+    ValueError
+        If IK cannot reach a via point within 1 mm (outside the robot's workspace): the
+        message lists the IK errors (m). Nothing is optimised then.
     """
+    _check_kinematics(kinematics)
+    _check_scenario(scenario)
+    if promp is not None and not isinstance(promp, ProMP):
+        raise TypeError(f"promp must be a ProMP or None, got {type(promp).__name__}")
     promp = iiwa_promp(scenario) if promp is None else promp
     conditioned, _, _, ik_error = condition_on_positions(
         promp, kinematics, scenario.via_points, scenario.phases, n_steps=IIWA_N_STEPS)
     if float(ik_error.max()) > 1e-3:
-        raise RuntimeError(f"IK did not reach the via points: errors {ik_error.tolist()} m")
+        raise ValueError(f"IK did not reach the via points within 1 mm: errors "
+                         f"{[round(e, 4) for e in ik_error.tolist()]} m (a via point outside "
+                         f"the robot's workspace?)")
     return optimise_task(kinematics, conditioned, scenario.objectives(),
                          iterations=iterations, samples=samples, seed=seed,
                          progress=progress)
+
+
+def _check_kinematics(kinematics) -> None:
+    if not all(hasattr(kinematics, a) for a in ("n_joints", "position", "inverse")):
+        raise TypeError(f"kinematics must be a Kinematics (e.g. Kinematics.iiwa14()), got "
+                        f"{type(kinematics).__name__}")
+
+
+def _check_scenario(scenario) -> None:
+    if not all(hasattr(scenario, a) for a in ("demos", "n_dofs", "via_points", "objectives")):
+        raise TypeError(f"scenario must be a Scenario (e.g. iiwa_table_scenario(kinematics)), "
+                        f"got {type(scenario).__name__}")

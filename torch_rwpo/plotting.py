@@ -11,6 +11,7 @@ from collections.abc import Sequence
 import torch
 from matplotlib.figure import Figure
 
+from torch_rwpo._checks import as_float, check_int, check_phase_value
 from torch_rwpo.promp import ProMP
 from torch_rwpo.rwpo import History
 
@@ -23,8 +24,22 @@ __all__ = [
 ]
 
 
-def _names(names: Sequence[str] | None, n: int, prefix: str) -> list[str]:
-    return list(names) if names is not None else [f"{prefix} {i + 1}" for i in range(n)]
+def _names(names: Sequence[str] | None, n: int, prefix: str, arg: str = "names") -> list[str]:
+    if names is None:
+        return [f"{prefix} {i + 1}" for i in range(n)]
+    if isinstance(names, (str, bytes)) or not hasattr(names, "__len__"):
+        raise TypeError(f"{arg} must be a sequence of strings, got {type(names).__name__}")
+    if len(names) != n:
+        raise ValueError(f"{arg} must have one entry per {prefix} ({n}), got {len(names)}")
+    return list(names)
+
+
+def _points(x, name: str, layout: str, ndim: int, last: int | None = 3) -> torch.Tensor:
+    """``x`` as a CPU float64 tensor of ``ndim`` dims (last dim ``last``), or a ValueError."""
+    x = as_float(x, name).detach().cpu().double()
+    if x.ndim != ndim or (last is not None and x.shape[-1] != last):
+        raise ValueError(f"{name} must have shape {layout}, got {tuple(x.shape)}")
+    return x
 
 
 def plot_relevances(relevances: torch.Tensor, *, n_dofs: int,
@@ -36,12 +51,18 @@ def plot_relevances(relevances: torch.Tensor, *, n_dofs: int,
     relevances : torch.Tensor
         ``(O, N)`` relevances, DoF-major weights.
     n_dofs : int
-        D, to mark where each DoF's block of weights starts.
+        D >= 1 dividing N, to mark where each DoF's block of weights starts.
+    names : sequence of str, optional
+        One per objective.
     """
-    rel = relevances.detach().cpu().double()
+    rel = as_float(relevances, "relevances").detach().cpu().double()
     if rel.ndim != 2:
         raise ValueError(f"relevances must have shape (O, N), got {tuple(rel.shape)}; select "
                          f"one batch entry first")
+    check_int(n_dofs, "n_dofs", minimum=1)
+    if rel.shape[1] % n_dofs:
+        raise ValueError(f"relevances (O, N) = {tuple(rel.shape)}: N must be a multiple of "
+                         f"n_dofs = {n_dofs} (N = D*K)")
     fig = Figure(figsize=(7, 3.5), layout="constrained")
     ax = fig.add_subplot()
     for name, r in zip(_names(names, rel.shape[0], "objective"), rel, strict=True):
@@ -66,21 +87,27 @@ def plot_trajectories_3d(trajectories: torch.Tensor, *, demos: Sequence[torch.Te
     demos : sequence of torch.Tensor
         ``(T_i, 3)`` demonstrations, drawn transparent.
     via_points : torch.Tensor, optional
-        ``(M, 3)`` via points, drawn as spheres.
+        ``(M, 3)`` via points (or ``(3,)`` for one), drawn as spheres.
     ax : Axes3D, optional
         Draw into this axes (of another figure) instead of a new figure.
     """
+    trajectories = _points(trajectories, "trajectories", "(S, T, 3)", 3)
+    demos = [_points(d, f"demos[{i}]", "(T_i, 3)", 2) for i, d in enumerate(demos)]
+    if via_points is not None:
+        via_points = as_float(via_points, "via_points")
+        if via_points.shape == (3,):
+            via_points = via_points[None]
+        via_points = _points(via_points, "via_points", "(M, 3) or (3,)", 2)
     if ax is None:
         fig = Figure(figsize=(5.5, 5), layout="constrained")
         ax = fig.add_subplot(projection="3d")
     fig = ax.figure
-    for demo in demos:
-        y = demo.detach().cpu()
+    for y in demos:
         ax.plot(y[:, 0], y[:, 1], y[:, 2], color="0.5", alpha=0.35, lw=1)
-    for y in trajectories.detach().cpu():
+    for y in trajectories:
         ax.plot(y[:, 0], y[:, 1], y[:, 2], lw=1.2)
     if via_points is not None:
-        v = via_points.detach().cpu().reshape(-1, 3)
+        v = via_points
         ax.scatter(v[:, 0], v[:, 1], v[:, 2], s=60, color="crimson", depthshade=False,
                    label="via points")
         ax.legend(fontsize="small")
@@ -91,7 +118,11 @@ def plot_trajectories_3d(trajectories: torch.Tensor, *, demos: Sequence[torch.Te
 def plot_learning_curves(history: History, *, names: Sequence[str] | None = None,
                          title: str = "RWPO") -> Figure:
     """Mean reward and distance (with min-max band) per objective over the iterations
-    (thesis Fig. 2.3). Batched histories show batch entry 0."""
+    (thesis Fig. 2.3). Batched histories show batch entry 0; ``names``: one per objective."""
+    if not isinstance(history, History):
+        raise TypeError(f"history must be a History (RWPOResult.history), got "
+                        f"{type(history).__name__}")
+    names = _names(names, history.distance_mean.shape[1], "objective")
     fig = Figure(figsize=(9, 3.5), layout="constrained")
     axes = fig.subplots(1, 2)
     fields = [("reward", history.reward_mean, history.reward_min, history.reward_max),
@@ -111,10 +142,16 @@ def plot_learning_curves(history: History, *, names: Sequence[str] | None = None
 
 def plot_mean_std(promp: ProMP, n_steps: int, *, demos: Sequence[torch.Tensor] = (),
                   dof_names: Sequence[str] | None = None, title: str = "ProMP") -> Figure:
-    """Mean +- 2 std of each DoF over the phase, with the demonstrations."""
+    """Mean +- 2 std of each DoF over the phase, with the demonstrations ``(T_i, D)``;
+    ``dof_names``: one per DoF."""
+    if not isinstance(promp, ProMP):
+        raise TypeError(f"promp must be a ProMP, got {type(promp).__name__}")
     if promp.batch_shape:
         raise ValueError(f"plot_mean_std needs an unbatched ProMP, got batch_shape "
                          f"{tuple(promp.batch_shape)}")
+    demos = [_points(d, f"demos[{i}]", f"(T_i, D) = (T_i, {promp.n_dofs})", 2, promp.n_dofs)
+             for i, d in enumerate(demos)]
+    dof_names = _names(dof_names, promp.n_dofs, "DoF", "dof_names")
     mean = promp.mean_trajectory(n_steps).detach().cpu()
     std = promp.std_trajectory(n_steps).detach().cpu()
     z = torch.linspace(0, 1, n_steps)
@@ -152,7 +189,15 @@ def plot_robot_paths(kinematics, trajectories: torch.Tensor, *,
         ``(T_i, n_joints)`` joint-space demonstrations.
     via_points : torch.Tensor, optional
         ``(M, 3)`` task-space via points.
+    phases : sequence of float
+        In [0, 1], where the robot is drawn.
     """
+    n = kinematics.n_joints
+    trajectories = as_float(trajectories, "trajectories")
+    if trajectories.ndim != 3 or trajectories.shape[-1] != n or trajectories.shape[0] < 1:
+        raise ValueError(f"trajectories must have shape (S, T, n_joints) = (S, T, {n}) with "
+                         f"S >= 1, got {tuple(trajectories.shape)}")
+    phases = [check_phase_value(z, f"phases[{i}]") for i, z in enumerate(phases)]
     with torch.no_grad():
         ee = kinematics.position(trajectories)
         fig = plot_trajectories_3d(ee, demos=[kinematics.position(d) for d in demos],

@@ -2,19 +2,25 @@
 
 from __future__ import annotations
 
+import math
+import warnings
 from collections.abc import Sequence
 
 import torch
 from torch import nn
 
 from torch_rwpo._checks import (
+    as_float,
     as_tensor,
+    check_dtype,
     check_finite,
+    check_generator,
     check_int,
     check_last_dims,
     check_phase,
     check_positive,
     check_psd,
+    check_sequence_of_ints,
 )
 from torch_rwpo.basis import block_basis, gaussian_basis, phase, weights_to_trajectory
 
@@ -25,13 +31,31 @@ def cov_sqrt(cov: torch.Tensor) -> torch.Tensor:
     """A matrix ``L`` with ``L @ L.mT == cov`` for PSD ``cov`` ``(..., N, N)``.
 
     Cholesky in float64; where a matrix is only semi-definite (a conditioned or a
-    rank-deficient covariance), the symmetric square root of its eigen-decomposition with
-    negative round-off eigenvalues clipped to 0. Returned in ``cov``'s dtype.
+    rank-deficient covariance, e.g. one fitted to fewer demonstrations than weights with
+    ``cov_floor = 0``), the symmetric square root of its eigen-decomposition with negative
+    round-off eigenvalues clipped to 0. Returned in ``cov``'s dtype.
+
+    Raises
+    ------
+    ValueError
+        If ``cov`` is not ``(..., N, N)``, holds NaN/Inf, or has an eigenvalue below
+        ``-sqrt(eps) * |cov|`` (``eps`` of its dtype): negative beyond round-off, so not a
+        covariance.
     """
+    cov = as_float(cov, "cov")
+    if cov.ndim < 2 or cov.shape[-1] != cov.shape[-2]:
+        raise ValueError(f"cov must have shape (..., N, N), got {tuple(cov.shape)}")
+    check_finite(cov, "cov")
     c64 = cov.double()
     chol, info = torch.linalg.cholesky_ex(c64)
     if bool((info != 0).any()):
         vals, vecs = torch.linalg.eigh(c64)
+        scale = vals.abs().amax(-1, keepdim=True)
+        tol = math.sqrt(torch.finfo(cov.dtype).eps) * scale
+        if bool((vals < -tol).any()):
+            raise ValueError(f"cov must be positive semi-definite, but its smallest eigenvalue "
+                             f"is {float(vals.amin()):.3g} (largest "
+                             f"{float(scale.amax()):.3g})")
         sym = vecs * vals.clamp_min(0).sqrt()[..., None, :]
         chol = torch.where((info != 0)[..., None, None], sym, chol)
     return chol.to(cov.dtype)
@@ -59,11 +83,14 @@ class ProMP(nn.Module):
         units), so that a covariance estimated from fewer demonstrations than weights is
         positive definite in float64. In float32 a floor this small is lost to rounding
         (the matrix is then only semi-definite, which sampling handles); a larger floor
-        also widens the exploration of RWPO, which starts from the diagonal.
+        also widens the exploration of RWPO, which starts from the diagonal. Fitted to
+        identical demonstrations, the covariance is only this floor, so it sets RWPO's
+        whole exploration (:meth:`fit` warns).
     batch_shape : tuple of int
-        Batch shape of the distribution (e.g. ``(B,)`` tasks optimised at once).
+        Batch shape of the distribution (e.g. ``(B,)`` tasks optimised at once), sizes >= 1.
     dtype, device
-        Of the buffers; ``torch.get_default_dtype()`` and CPU by default.
+        Of the buffers; ``torch.get_default_dtype()`` and CPU by default. ``dtype`` must
+        be a floating dtype.
 
     Attributes
     ----------
@@ -96,8 +123,8 @@ class ProMP(nn.Module):
         self.width = None if width is None else check_positive(width, "width")
         self.ridge = check_positive(ridge, "ridge", allow_zero=True)
         self.cov_floor = check_positive(cov_floor, "cov_floor", allow_zero=True)
-        batch_shape = tuple(batch_shape)
-        dtype = dtype or torch.get_default_dtype()
+        batch_shape = check_sequence_of_ints(batch_shape, "batch_shape", minimum=1)
+        dtype = check_dtype(dtype) or torch.get_default_dtype()
         n = self.n_weights
         self.register_buffer("mean", torch.zeros(*batch_shape, n, dtype=dtype, device=device))
         self.register_buffer("cov", torch.eye(n, dtype=dtype, device=device)
@@ -144,7 +171,10 @@ class ProMP(nn.Module):
         mean : torch.Tensor
             ``(*batch, N)``.
         cov : torch.Tensor
-            ``(*batch, N, N)``, symmetric positive semi-definite.
+            ``(*batch, N, N)``, symmetric positive semi-definite. Checked to be finite,
+            symmetric (to ``1e-6`` of its largest entry) and to have a non-negative
+            diagonal; an indefinite matrix that passes these is refused when sampled
+            (:func:`cov_sqrt`).
         """
         mean = as_tensor(mean, "mean", dtype=self.dtype, device=self.device)
         cov = as_tensor(cov, "cov", dtype=self.dtype, device=self.device)
@@ -156,6 +186,7 @@ class ProMP(nn.Module):
                              f"shape, got {tuple(mean.shape)} and {tuple(cov.shape)}")
         check_finite(mean, "mean")
         check_finite(cov, "cov")
+        _check_cov(cov, "cov")
         out = ProMP(self.n_dofs, self.n_basis, width=self.width, ridge=self.ridge,
                     cov_floor=self.cov_floor, batch_shape=mean.shape[:-1], dtype=self.dtype,
                     device=self.device)
@@ -165,6 +196,7 @@ class ProMP(nn.Module):
 
     def expand(self, *batch_shape: int) -> ProMP:
         """This distribution repeated over a new leading ``batch_shape`` (e.g. B tasks)."""
+        batch_shape = check_sequence_of_ints(batch_shape, "batch_shape", minimum=1)
         shape = (*batch_shape, *self.batch_shape)
         n = self.n_weights
         return self.with_distribution(self.mean.expand(*shape, n), self.cov.expand(*shape, n, n))
@@ -176,8 +208,11 @@ class ProMP(nn.Module):
             if y.shape[2] != self.n_dofs or y.shape[1] < 2:
                 raise ValueError(f"demos must have shape (n, T, D) = (n, T >= 2, "
                                  f"{self.n_dofs}), got {tuple(y.shape)}")
-            check_finite(y, "demos")
-            return list(y.unbind(0))
+            ys = list(y.unbind(0))
+            if not bool(torch.isfinite(y).all()):
+                for i, demo in enumerate(ys):
+                    _check_demo_rows(demo, f"demos[{i}]", "demos")
+            return ys
         if isinstance(demos, torch.Tensor) or not isinstance(demos, Sequence):
             shape = tuple(demos.shape) if hasattr(demos, "shape") else type(demos).__name__
             raise TypeError(f"demos must be a list of (T_i, D) tensors or an (n, T, D) "
@@ -192,7 +227,7 @@ class ProMP(nn.Module):
             if y.shape[0] < 2:
                 raise ValueError(f"{name} must have at least T_i = 2 time steps, got "
                                  f"{y.shape[0]}")
-            check_finite(y, name)
+            _check_demo_rows(y, name)
             out.append(y)
         return out
 
@@ -205,7 +240,10 @@ class ProMP(nn.Module):
         Parameters
         ----------
         demos : list of torch.Tensor or torch.Tensor
-            ``(T_i, D)`` demonstrations of any lengths ``T_i >= 2``, or ``(n, T, D)``.
+            ``(T_i, D)`` demonstrations of any lengths ``T_i >= 2``, or ``(n, T, D)``;
+            finite. A demonstration with NaN/Inf rows is a ValueError naming it and the
+            rows: drop them first (``y[torch.isfinite(y).all(-1)]``), which puts the
+            remaining samples on an evenly spaced phase grid again.
 
         Returns
         -------
@@ -237,6 +275,16 @@ class ProMP(nn.Module):
         The covariance is the unbiased sample covariance ``1/(n-1) sum (w_i - mu)(w_i - mu)^T``
         plus ``cov_floor * I``. A batched ProMP gets the same fit in every batch entry.
 
+        Degenerate demonstrations give a finite, documented result, never NaN:
+
+        - **a single demonstration**: a ValueError (the unbiased covariance is undefined).
+        - **identical demonstrations** (zero sample covariance, to round-off): the
+          covariance is ``cov_floor * I`` alone, with a :class:`UserWarning`.
+        - **NaN/Inf rows**: a ValueError naming the demonstration and its rows
+          (:meth:`demo_weights` says how to drop them).
+        - weights that overflow the module's dtype (e.g. float32 demonstrations of
+          ``1e30``): a ValueError; fit in float64 or rescale the data.
+
         Parameters
         ----------
         demos : list of torch.Tensor or torch.Tensor
@@ -246,9 +294,16 @@ class ProMP(nn.Module):
         -------
         ProMP
             ``self``.
+
+        Warns
+        -----
+        UserWarning
+            With identical demonstrations: the covariance is only the floor.
         """
         w = self.demo_weights(demos).double()
         n = w.shape[0]
+        if n < 1:
+            raise ValueError("demos must hold at least one demonstration, got none")
         if n < 2:
             raise ValueError(
                 f"fit needs at least 2 demonstrations: the unbiased covariance "
@@ -257,8 +312,26 @@ class ProMP(nn.Module):
                 f"cov) with a covariance of your choice.")
         mean = w.mean(0)
         centred = w - mean
-        cov = centred.T @ centred / (n - 1)
-        cov = cov + self.cov_floor * torch.eye(self.n_weights, dtype=cov.dtype, device=cov.device)
+        floor = self.cov_floor * torch.eye(self.n_weights, dtype=w.dtype, device=w.device)
+        if n == 1:
+            cov = floor
+            reason = "a single demonstration has no sample covariance (n - 1 = 0)"
+        else:
+            cov = centred.T @ centred / (n - 1) + floor
+            spread = float(centred.abs().amax())
+            reason = ("the demonstrations are identical (zero sample covariance)"
+                      if spread <= 1e-12 * max(float(w.abs().amax()), 1e-300) else None)
+        if reason is not None:
+            warnings.warn(f"ProMP.fit: {reason}, so the covariance is only cov_floor * I = "
+                          f"{self.cov_floor:g} * I: RWPO explores with a std of "
+                          f"{math.sqrt(self.cov_floor):.3g} around the mean. Set cov_floor "
+                          f"to the exploration variance you want.", UserWarning, stacklevel=2)
+        mean_out, cov_out = mean.to(self.dtype), cov.to(self.dtype)
+        if not (bool(torch.isfinite(mean_out).all()) and bool(torch.isfinite(cov_out).all())):
+            raise ValueError(f"demos: their weights (largest {float(w.abs().amax()):.3g}) or "
+                             f"covariance overflow {self.dtype}; fit a float64 ProMP or rescale "
+                             f"the demonstrations")
+        mean, cov = mean_out, cov_out
         shape = self.batch_shape
         self.mean = mean.to(self.dtype).expand(*shape, -1).clone()
         self.cov = cov.to(self.dtype).expand(*shape, -1, -1).clone()
@@ -266,14 +339,26 @@ class ProMP(nn.Module):
 
     # ------------------------------------------------------------------ trajectories
     def trajectory(self, w: torch.Tensor, n_steps: int) -> torch.Tensor:
-        """Trajectories of weight vectors: ``(..., N) -> (..., T, D)``."""
+        """Trajectories of weight vectors: ``(..., N) -> (..., T, D)``.
+
+        ``w`` is a floating tensor (computed in its dtype) or an integer tensor/array-like
+        (converted to the module's dtype); it must be finite.
+        """
+        w = as_float(w, "w", dtype=self.dtype, device=self.device)
         check_last_dims(w, "w", (self.n_weights,), "(..., N)")
+        check_finite(w, "w")
         return weights_to_trajectory(w, self.basis(n_steps).to(w.dtype))
 
     def sample_weights(self, n_samples: int, *,
                        generator: torch.Generator | None = None) -> torch.Tensor:
-        """``(S, *batch, N)`` weight vectors drawn from ``N(mean, cov)``."""
+        """``(S, *batch, N)`` weight vectors drawn from ``N(mean, cov)``.
+
+        A covariance that is only positive semi-definite (rank-deficient, e.g. fitted to
+        fewer demonstrations than weights with ``cov_floor = 0``) is sampled through its
+        symmetric square root (:func:`cov_sqrt`): the samples stay in its range.
+        """
         check_int(n_samples, "n_samples", minimum=1)
+        check_generator(generator)
         eps = torch.randn(n_samples, *self.mean.shape, dtype=self.dtype, device=self.device,
                           generator=generator)
         chol = cov_sqrt(self.cov)
@@ -315,6 +400,7 @@ class ProMP(nn.Module):
         if y.ndim < 2 or y.shape[-1] != self.n_dofs or y.shape[-2] < 2:
             raise ValueError(f"y must have shape (..., T, D) = (..., T >= 2, {self.n_dofs}), got "
                              f"{tuple(y.shape)}")
+        check_finite(y, "y")
         n_steps = y.shape[-2]
         # in float64: Phi cov Phi^T has rank <= N, and in float32 the small noise on its
         # diagonal is lost to rounding, so the matrix would not be positive definite
@@ -348,6 +434,13 @@ class ProMP(nn.Module):
         -------
         ProMP
             A new conditioned ProMP; this one is unchanged.
+
+        Raises
+        ------
+        ValueError
+            If ``S`` is singular: exact via points (``cov=None``) where the ProMP has no
+            variance, or two exact via points at the same phase. Give an observation
+            ``cov`` with positive variances.
         """
         psi = self.basis_at(phase)  # (M, K)
         m, d = psi.shape[0], self.n_dofs
@@ -370,10 +463,46 @@ class ProMP(nn.Module):
         r = torch.block_diag(*obs.unbind(0))  # (M*D, M*D)
         a = h @ self.cov  # (*batch, M*D, N)
         s = a @ h.T + r
-        gain_t = torch.linalg.solve(s, a)  # S^-1 H cov: (*batch, M*D, N)
+        gain_t, info = torch.linalg.solve_ex(s, a)  # S^-1 H cov: (*batch, M*D, N)
+        if bool((info != 0).any()) or not bool(torch.isfinite(gain_t).all()):
+            raise ValueError(
+                "condition: S = H cov H^T + R is singular at the via points (an exact via "
+                "point where the ProMP has no variance, or two exact via points at the same "
+                "phase); pass an observation cov with positive variances, e.g. "
+                "cov=1e-6 * torch.eye(D)")
         innovation = y.flatten(-2) - self.mean @ h.T  # (*batch, M*D)
         mean = self.mean + (innovation[..., None, :] @ gain_t)[..., 0, :]
         cov_new = self.cov - a.transpose(-1, -2) @ gain_t
         cov_new = 0.5 * (cov_new + cov_new.transpose(-1, -2))
         cov_new = cov_new.expand(*mean.shape, mean.shape[-1])
         return self.with_distribution(mean, cov_new)
+
+
+def _check_demo_rows(y: torch.Tensor, name: str, argument: str | None = None) -> None:
+    """ValueError naming the rows of a ``(T, D)`` demonstration ``name`` that hold NaN/Inf.
+
+    ``argument`` is what the message says must be finite (``name`` by default).
+    """
+    bad = ~torch.isfinite(y).all(-1)
+    if bool(bad.any()):
+        rows = bad.nonzero()[:, 0].tolist()
+        shown = ", ".join(map(str, rows[:5])) + (", ..." if len(rows) > 5 else "")
+        raise ValueError(f"{argument or name} must be finite, but {len(rows)} of the "
+                         f"{y.shape[0]} rows of {name} hold NaN/Inf (rows {shown}); drop "
+                         f"them first, e.g. y[torch.isfinite(y).all(-1)]")
+
+
+def _check_cov(cov: torch.Tensor, name: str) -> None:
+    """ValueError unless ``cov`` is symmetric (to 1e-6 relative) with a non-negative diagonal."""
+    if cov.numel() == 0:
+        return
+    scale = float(cov.abs().amax())
+    tol = 1e-6 * scale + 1e-30
+    asym = float((cov - cov.transpose(-1, -2)).abs().amax())
+    if asym > tol:
+        raise ValueError(f"{name} must be symmetric, its largest asymmetry is {asym:.3g} "
+                         f"(largest entry {scale:.3g})")
+    lowest = float(torch.diagonal(cov, dim1=-2, dim2=-1).amin())
+    if lowest < -tol:
+        raise ValueError(f"{name} must be positive semi-definite, but its diagonal has the "
+                         f"negative variance {lowest:.3g}")

@@ -18,7 +18,17 @@ from dataclasses import dataclass
 
 import torch
 
-from torch_rwpo._checks import check_int, check_positive
+from torch_rwpo._checks import (
+    as_float,
+    check_bool,
+    check_callable,
+    check_dtype,
+    check_finite,
+    check_generator,
+    check_int,
+    check_ndim,
+    check_positive,
+)
 from torch_rwpo.rwr import reward_weights, weighted_moments
 
 __all__ = [
@@ -52,9 +62,9 @@ def pcc_relevance(mean: torch.Tensor, evaluate: Evaluate, *, samples: int = 1000
     Parameters
     ----------
     mean : torch.Tensor
-        ``(*batch, N)`` mean weights.
+        ``(*batch, N)`` mean weights, finite.
     evaluate : callable
-        ``(R, *batch, N) -> (O, R, *batch)`` distances.
+        ``(R, *batch, N) -> (O, R, *batch)`` distances, finite.
     samples : int
         R >= 3.
     variance : float
@@ -64,10 +74,21 @@ def pcc_relevance(mean: torch.Tensor, evaluate: Evaluate, *, samples: int = 1000
     -------
     torch.Tensor
         ``(O, *batch, N)`` relevances in [0, 1].
+
+    Raises
+    ------
+    ValueError
+        If ``evaluate`` returns another shape than ``(O, R, *batch)`` or NaN/Inf distances
+        (naming the objective), or ``mean`` is not finite.
     """
     check_int(samples, "relevance_samples", minimum=3)
     check_positive(variance, "relevance_variance")
     check_int(chunk, "chunk", minimum=1)
+    mean = as_float(mean, "mean")
+    check_ndim(mean, "mean", 1, "(*batch, N)")
+    check_finite(mean, "mean")
+    check_callable(evaluate, "evaluate", "(R, *batch, N) -> (O, R, *batch)")
+    check_generator(generator)
     eps = torch.randn(samples, *mean.shape, dtype=mean.dtype, device=mean.device,
                       generator=generator)
     scale = math.sqrt(variance)
@@ -77,8 +98,14 @@ def pcc_relevance(mean: torch.Tensor, evaluate: Evaluate, *, samples: int = 1000
         n = e.shape[0]
         if n < chunk:  # pad the last chunk: every call sees one shape (for compiled evaluators)
             e = torch.cat([e, e.new_zeros(chunk - n, *e.shape[1:])])
-        parts.append(evaluate(mean + scale * e)[:, :n])
+        out = evaluate(mean + scale * e)
+        _check_evaluated(out, (chunk, *mean.shape[:-1]), parts[0].shape[0] if parts else None)
+        parts.append(out[:, :n])
     dist = torch.cat(parts, dim=1)
+    if not bool(torch.isfinite(dist).all()):
+        bad = (~torch.isfinite(dist)).flatten(1).any(1).nonzero()[:, 0].tolist()
+        raise ValueError(f"evaluate returned NaN/Inf distances for objective(s) {bad} (of "
+                         f"{dist.shape[0]}): the objectives must give finite costs")
     d = dist.double()
     d = d - d.mean(1, keepdim=True)  # (O, R, *batch)
     e = eps.double()
@@ -102,6 +129,9 @@ def rescale_relevance(relevance: torch.Tensor, mode: str = "threshold", *,
     """
     if mode not in RESCALE_MODES:
         raise ValueError(f"rescale must be one of {RESCALE_MODES}, got {mode!r}")
+    relevance = as_float(relevance, "relevance")
+    check_ndim(relevance, "relevance", 2, "(O, *batch, N)")
+    check_finite(relevance, "relevance")
     if mode == "none":
         return relevance
     if mode == "max":
@@ -112,7 +142,16 @@ def rescale_relevance(relevance: torch.Tensor, mode: str = "threshold", *,
 
 
 def uniform_relevance(n_objectives: int, mean: torch.Tensor) -> torch.Tensor:
-    """All-ones relevances ``(O, *batch, N)``: plain RWR, the baseline."""
+    """All-ones relevances ``(O, *batch, N)``: plain RWR, the baseline.
+
+    ``n_objectives`` is O >= 1; ``mean`` a ``(*batch, N)`` floating tensor (its shape,
+    dtype and device are used).
+    """
+    check_int(n_objectives, "n_objectives", minimum=1)
+    if not isinstance(mean, torch.Tensor) or not mean.is_floating_point() or mean.ndim < 1:
+        what = (f"{mean.dtype} {tuple(mean.shape)}" if isinstance(mean, torch.Tensor)
+                else type(mean).__name__)
+        raise TypeError(f"mean must be a floating tensor (*batch, N), got {what}")
     return torch.ones(n_objectives, *mean.shape, dtype=mean.dtype, device=mean.device)
 
 
@@ -122,7 +161,13 @@ def sigmoid_features(n_basis: int, n_features: int, steepness: float, *,
 
     The J centres ``c_j`` are evenly spaced on ``[-0.5, K - 0.5]``, so that ``+1`` on one
     feature and ``-1`` on a later one make a bump over the indices between them.
+    ``n_basis`` (K) and ``n_features`` (J) are ints >= 1, ``steepness`` > 0, ``dtype``
+    floating.
     """
+    check_int(n_basis, "n_basis", minimum=1)
+    check_int(n_features, "n_features", minimum=1)
+    check_positive(steepness, "steepness")
+    check_dtype(dtype)
     n = torch.arange(n_basis, dtype=dtype, device=device)
     centres = torch.linspace(-0.5, n_basis - 0.5, n_features, dtype=dtype, device=device)
     return torch.sigmoid(steepness * (n - centres[:, None]))
@@ -171,6 +216,7 @@ class SigmoidRelevance:
         check_positive(self.steepness, "steepness")
         if self.n_features is not None:
             check_int(self.n_features, "n_features", minimum=1)
+        check_bool(self.normalise, "normalise")
 
     def __call__(self, mean: torch.Tensor, var: torch.Tensor, evaluate: Evaluate, *,
                  n_objectives: int, n_basis: int,
@@ -180,15 +226,36 @@ class SigmoidRelevance:
         Parameters
         ----------
         mean, var : torch.Tensor
-            ``(*batch, N)`` weight distribution, ``N = D*K``.
+            ``(*batch, N)`` weight distribution, ``N = D*K``; finite, ``var >= 0``.
         evaluate : callable
-            ``(R, *batch, N) -> (O, R, *batch)`` distances.
+            ``(R, *batch, N) -> (O, R, *batch)`` distances, finite.
+        n_objectives : int
+            O >= 1, the first dim of ``evaluate``'s output.
+        n_basis : int
+            K >= 1, dividing N.
 
         Returns
         -------
         torch.Tensor
             ``(O, *batch, N)`` relevances in [0, 1].
         """
+        check_int(n_objectives, "n_objectives", minimum=1)
+        check_int(n_basis, "n_basis", minimum=1)
+        check_callable(evaluate, "evaluate", "(R, *batch, N) -> (O, R, *batch)")
+        check_generator(generator)
+        mean = as_float(mean, "mean")
+        check_ndim(mean, "mean", 1, "(*batch, N)")
+        var = as_float(var, "var", dtype=mean.dtype)
+        if var.shape != mean.shape:
+            raise ValueError(f"var must have the shape of mean (*batch, N) = "
+                             f"{tuple(mean.shape)}, got {tuple(var.shape)}")
+        if mean.shape[-1] % n_basis:
+            raise ValueError(f"mean (*batch, N) = {tuple(mean.shape)}: N must be a multiple "
+                             f"of n_basis = {n_basis} (N = D*K)")
+        check_finite(mean, "mean")
+        check_finite(var, "var")
+        if bool((var < 0).any()):
+            raise ValueError(f"var must be >= 0, got a smallest entry of {float(var.amin()):g}")
         o, batch, n = n_objectives, mean.shape[:-1], mean.shape[-1]
         n_dofs = n // n_basis
         features = sigmoid_features(n_basis, self.n_features or n_basis + 1, self.steepness,
@@ -204,6 +271,10 @@ class SigmoidRelevance:
                               generator=generator)
             w = mean + (var * f).sqrt() * eps  # (L, M, O, *batch, N)
             dist = evaluate(w.reshape(inner * m * o, *batch, n))  # (O', L*M*O, *batch)
+            _check_evaluated(dist, (inner * m * o, *batch), o)
+            if not bool(torch.isfinite(dist).all()):
+                raise ValueError("evaluate returned NaN/Inf distances: the objectives must "
+                                 "give finite costs")
             sigma = dist.reshape(o, inner, m, o, *batch).std(1)  # (O', M, O, *batch)
             sigma = sigma.movedim(0, 2)  # (M, O, O', *batch)
             own = torch.diagonal(sigma, dim1=1, dim2=2).movedim(-1, 1)  # (M, O, *batch)
@@ -218,6 +289,21 @@ class SigmoidRelevance:
     @staticmethod
     def tile(f: torch.Tensor, n_dofs: int) -> torch.Tensor:
         """Per-index relevances ``(..., K)`` clipped to [0, 1] and repeated for every DoF:
-        ``(..., D*K)``, DoF-major."""
+        ``(..., D*K)``, DoF-major (``n_dofs`` = D >= 1)."""
+        check_int(n_dofs, "n_dofs", minimum=1)
+        f = as_float(f, "f")
+        check_ndim(f, "f", 1, "(..., K)")
         f = f.clamp(0.0, 1.0)
         return f.unsqueeze(-2).expand(*f.shape[:-1], n_dofs, f.shape[-1]).flatten(-2)
+
+
+def _check_evaluated(out, shape: tuple[int, ...], n_objectives: int | None) -> None:
+    """ValueError unless ``evaluate``'s output is ``(O, *shape)`` (with O = ``n_objectives``)."""
+    ok = (isinstance(out, torch.Tensor) and out.ndim == len(shape) + 1
+          and tuple(out.shape[1:]) == shape and out.shape[0] >= 1
+          and (n_objectives is None or out.shape[0] == n_objectives))
+    if not ok:
+        got = tuple(out.shape) if isinstance(out, torch.Tensor) else type(out).__name__
+        o = "O" if n_objectives is None else str(n_objectives)
+        raise ValueError(f"evaluate must return distances (O, R, *batch) = ({o}, "
+                         f"{', '.join(map(str, shape))}), got {got}")

@@ -46,8 +46,25 @@ def save_result(result: RWPOResult, path, *, config: dict | None = None) -> Path
 
     The file is written next to its destination and renamed into place, so an interrupted
     save never leaves a half-written result.
+
+    Raises
+    ------
+    TypeError
+        If ``result`` is not an :class:`~torch_rwpo.rwpo.RWPOResult`, or ``config`` is not a
+        dict of plain values (None, bool, int, float, str, and lists/tuples/dicts with
+        string keys of them) that :func:`load_result` could read back; the message names
+        the offending key.
     """
     from torch_rwpo import __version__
+
+    if not isinstance(result, RWPOResult):
+        raise TypeError(f"result must be an RWPOResult, got {type(result).__name__}")
+    if config is not None and not isinstance(config, dict):
+        raise TypeError(f"config must be a dict of plain values, got {type(config).__name__}")
+    _check_plain(config or {}, "config")
+    if not Path(path).parent.is_dir():
+        raise FileNotFoundError(f"cannot save the result to {path}: its directory "
+                                f"{Path(path).parent} does not exist")
 
     p = result.promp
     data = {
@@ -76,7 +93,7 @@ def load_result(path, *, device=None) -> LoadedResult:
     FileNotFoundError
         If ``path`` does not exist.
     ValueError
-        If it is not a torch_rwpo result file.
+        If it is not a torch_rwpo result file, or one with missing or malformed entries.
     """
     path = Path(path)
     if not path.is_file():
@@ -89,13 +106,42 @@ def load_result(path, *, device=None) -> LoadedResult:
         raise ValueError(f"{path} is not a torch_rwpo result file (format "
                          f"{data.get('format') if isinstance(data, dict) else None!r}, "
                          f"expected {FORMAT!r})")
-    q = data["promp"]
-    promp = ProMP(q["n_dofs"], q["n_basis"], width=q["width"], ridge=q["ridge"],
-                  cov_floor=q["cov_floor"], dtype=q["mean"].dtype,
-                  device=device).with_distribution(q["mean"], q["cov"])
-    result = RWPOResult(promp=promp, relevances=data["relevances"],
-                        history=History(**data["history"]),
-                        objective_names=list(data["objective_names"]),
-                        iterations=data["iterations"], converged=data["converged"],
-                        seconds=data["seconds"], relevance_seconds=data["relevance_seconds"])
-    return LoadedResult(result=result, config=data["config"], version=data["version"])
+    try:
+        q = data["promp"]
+        promp = ProMP(q["n_dofs"], q["n_basis"], width=q["width"], ridge=q["ridge"],
+                      cov_floor=q["cov_floor"], dtype=q["mean"].dtype,
+                      device=device).with_distribution(q["mean"], q["cov"])
+        result = RWPOResult(promp=promp, relevances=data["relevances"],
+                            history=History(**data["history"]),
+                            objective_names=list(data["objective_names"]),
+                            iterations=data["iterations"], converged=data["converged"],
+                            seconds=data["seconds"],
+                            relevance_seconds=data["relevance_seconds"])
+        return LoadedResult(result=result, config=data["config"], version=data["version"])
+    except KeyError as err:
+        raise ValueError(f"{path} is an incomplete torch_rwpo result file: it has no entry "
+                         f"{err.args[0]!r}") from err
+    except (TypeError, ValueError, AttributeError) as err:
+        raise ValueError(f"{path} is a malformed torch_rwpo result file: "
+                         f"{type(err).__name__}: {err}") from err
+
+
+_PLAIN = (type(None), bool, int, float, str)
+
+
+def _check_plain(value, where: str) -> None:
+    """TypeError naming the first entry of ``value`` that is not a plain value."""
+    if isinstance(value, _PLAIN):
+        return
+    if isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            _check_plain(v, f"{where}[{i}]")
+        return
+    if isinstance(value, dict):
+        for k, v in value.items():
+            if not isinstance(k, str):
+                raise TypeError(f"{where} keys must be strings, got {k!r}")
+            _check_plain(v, f"{where}[{k!r}]")
+        return
+    raise TypeError(f"{where} must be a plain value (None, bool, int, float, str, list, "
+                    f"dict), got {type(value).__name__}")

@@ -1,9 +1,16 @@
-"""Reward-weighted regression (RWR) updates of a diagonal Gaussian, in the log domain."""
+"""Reward-weighted regression (RWR) updates of a diagonal Gaussian, in the log domain.
+
+These kernels run on every RWPO step. They check shapes, dtypes and the scalar
+hyperparameters, all without reading a tensor's values; NaN/Inf inputs are not checked (a
+check would cost a device synchronisation per step) and give NaN weights and moments,
+which :class:`~torch_rwpo.rwpo.RWPO` detects once per iteration and reports.
+"""
 
 from __future__ import annotations
 
 import torch
 
+from torch_rwpo._checks import check_positive
 from torch_rwpo.numerics import flush_tiny
 
 __all__ = ["reward_weights", "weighted_moments", "rwr_update"]
@@ -18,9 +25,10 @@ def reward_weights(costs: torch.Tensor, beta: float, dim: int = 0) -> torch.Tens
     Parameters
     ----------
     costs : torch.Tensor
-        ``(S, *batch)`` costs, finite.
+        ``(S, *batch)`` costs, finite (not checked: a NaN cost makes its weights NaN), at
+        least one along ``dim``. Integer costs become the default dtype.
     beta : float
-        Inverse temperature > 0.
+        Inverse temperature > 0, finite.
 
     Returns
     -------
@@ -29,6 +37,24 @@ def reward_weights(costs: torch.Tensor, beta: float, dim: int = 0) -> torch.Tens
         ``sqrt(finfo.tiny)`` are flushed to 0 (:func:`~torch_rwpo.numerics.flush_tiny`),
         so that the weighted sums never run into slow denormal arithmetic.
     """
+    if not isinstance(costs, torch.Tensor):
+        raise TypeError(f"costs must be a tensor (S, *batch), got {type(costs).__name__}")
+    if costs.dtype.is_complex or costs.dtype == torch.bool:
+        raise TypeError(f"costs must be a real tensor, got dtype {costs.dtype}")
+    ndim = max(costs.ndim, 1)
+    if isinstance(dim, bool) or not isinstance(dim, int) or not -ndim <= dim < ndim:
+        raise ValueError(f"dim must be an int in [-{ndim}, {ndim}) for costs of shape "
+                         f"{tuple(costs.shape)}, got {dim!r}")
+    if costs.ndim and costs.shape[dim] == 0:
+        raise ValueError(f"costs must hold at least one sample along dim {dim}, got shape "
+                         f"{tuple(costs.shape)}")
+    return _reward_weights(costs, check_positive(beta, "beta"), dim)
+
+
+def _reward_weights(costs: torch.Tensor, beta: float, dim: int = 0) -> torch.Tensor:
+    """The kernel of :func:`reward_weights`, without checks."""
+    if not costs.is_floating_point():
+        costs = costs.to(torch.get_default_dtype())
     # shifted by the best cost: -beta * c alone overflows to -inf for every sample when
     # the costs are huge, and the softmax of all -inf is NaN
     shifted = costs - costs.amin(dim, keepdim=True)
@@ -41,15 +67,23 @@ def weighted_moments(samples: torch.Tensor, weights: torch.Tensor):
     Parameters
     ----------
     samples : torch.Tensor
-        ``(S, *batch, N)``.
+        ``(S, *batch, N)``, floating, S >= 1.
     weights : torch.Tensor
-        ``(S, *batch)``, summing to 1 over dim 0.
+        ``(S, *batch)``, summing to 1 over dim 0; cast to ``samples``' dtype.
 
     Returns
     -------
     mean, var : torch.Tensor
         ``(*batch, N)`` each.
     """
+    _check_samples(samples, weights, "weights")
+    return _weighted_moments(samples, weights)
+
+
+def _weighted_moments(samples: torch.Tensor, weights: torch.Tensor):
+    """The kernel of :func:`weighted_moments`, without checks."""
+    if weights.dtype != samples.dtype:
+        weights = weights.to(samples.dtype)
     if samples.ndim == 2:  # unbatched: two matrix-vector products
         mean = weights @ samples
         return mean, weights @ (samples - mean).square()
@@ -72,19 +106,72 @@ def rwr_update(var: torch.Tensor, samples: torch.Tensor,
     Parameters
     ----------
     var : torch.Tensor
-        ``(*batch, N)`` variances before the update.
+        ``(*batch, N)`` variances before the update (>= 0; not checked).
     samples : torch.Tensor
         ``(S, *batch, N)``.
     costs : torch.Tensor
-        ``(S, *batch)``.
+        ``(S, *batch)``, any real dtype (the weights are cast to ``samples``').
     relevance : torch.Tensor
-        ``(*batch, N)`` or ``(N,)`` in [0, 1].
+        ``(*batch, N)`` or ``(N,)`` in [0, 1] (the range is not checked).
+    beta : float
+        Inverse temperature > 0.
+    var_floor : float
+        Lower bound of the variances, >= 0.
 
     Returns
     -------
     mean, var : torch.Tensor
         Updated ``(*batch, N)``.
     """
-    new_mean, weighted_var = weighted_moments(samples, reward_weights(costs, beta))
+    try:  # the common case in one expression; the messages only when it fails
+        ok = (samples.is_floating_point() and samples.ndim >= 2 and samples.shape[0] >= 1
+              and costs.shape == samples.shape[:-1] and var.shape == samples.shape[1:]
+              and (relevance.shape == var.shape or relevance.shape == var.shape[-1:])
+              and costs.dtype != torch.bool and not costs.dtype.is_complex)
+    except AttributeError:
+        ok = False
+    if not ok:
+        _explain_update(var, samples, costs, relevance)
+    return _rwr_update(var, samples, costs, relevance, beta=check_positive(beta, "beta"),
+                       var_floor=check_positive(var_floor, "var_floor", allow_zero=True))
+
+
+def _rwr_update(var: torch.Tensor, samples: torch.Tensor, costs: torch.Tensor,
+                relevance: torch.Tensor, *, beta: float, var_floor: float):
+    """The kernel of :func:`rwr_update`, without checks (for hot loops whose shapes were
+    checked once)."""
+    new_mean, weighted_var = _weighted_moments(samples, _reward_weights(costs, beta))
     new_var = torch.lerp(var, weighted_var, relevance)  # (1 - f) var + f var_w
     return new_mean, new_var.clamp_min(var_floor)
+
+
+def _check_samples(samples, other, name: str) -> None:
+    """Samples ``(S, *batch, N)`` floating with S >= 1, and ``other`` ``(S, *batch)``."""
+    if not isinstance(samples, torch.Tensor) or not samples.is_floating_point():
+        what = samples.dtype if isinstance(samples, torch.Tensor) else type(samples).__name__
+        raise TypeError(f"samples must be a floating tensor (S, *batch, N), got {what}")
+    if samples.ndim < 2 or samples.shape[0] < 1:
+        raise ValueError(f"samples must have shape (S, *batch, N) with S >= 1, got "
+                         f"{tuple(samples.shape)}")
+    if not isinstance(other, torch.Tensor):
+        raise TypeError(f"{name} must be a tensor (S, *batch), got {type(other).__name__}")
+    if other.dtype == torch.bool or other.dtype.is_complex:
+        raise TypeError(f"{name} must be a real tensor, got dtype {other.dtype}")
+    if other.shape != samples.shape[:-1]:
+        raise ValueError(f"{name} must have shape (S, *batch) = {tuple(samples.shape[:-1])} "
+                         f"like samples (S, *batch, N) = {tuple(samples.shape)}, got "
+                         f"{tuple(other.shape)}")
+
+
+def _explain_update(var, samples, costs, relevance) -> None:
+    """Raise the error that says which argument of :func:`rwr_update` is wrong."""
+    _check_samples(samples, costs, "costs")
+    for tensor, name in ((var, "var"), (relevance, "relevance")):
+        if not isinstance(tensor, torch.Tensor):
+            raise TypeError(f"{name} must be a tensor, got {type(tensor).__name__}")
+    if var.shape != samples.shape[1:]:
+        raise ValueError(f"var must have shape (*batch, N) = {tuple(samples.shape[1:])} like "
+                         f"samples (S, *batch, N) = {tuple(samples.shape)}, got "
+                         f"{tuple(var.shape)}")
+    raise ValueError(f"relevance must have shape (*batch, N) = {tuple(var.shape)} or "
+                     f"(N,) = {tuple(var.shape[-1:])}, got {tuple(relevance.shape)}")

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import torch
 
-from torch_rwpo._checks import check_int
+from torch_rwpo._checks import as_float, check_bool, check_callable, check_int
 from torch_rwpo.demos import synthetic_demos
 from torch_rwpo.objectives import ViaPoint
 from torch_rwpo.promp import ProMP
@@ -43,6 +43,10 @@ class Scenario:
     ``phases`` gives each via point's phase (None: the minimum distance over the
     trajectory) and ``map`` takes trajectories into the via points' space (None: they are
     in the trajectory's own space).
+
+    Checked on construction: at least one demonstration, each a ``(T_i, D)`` tensor with
+    the same D; ``via_points`` ``(M, P)`` with M >= 1; ``phases`` None or one entry per
+    via point; ``map`` callable.
     """
 
     name: str
@@ -51,13 +55,38 @@ class Scenario:
     phases: tuple[float | None, ...] | None = None
     map: Callable[[torch.Tensor], torch.Tensor] | None = None
 
+    def __post_init__(self):
+        demos = self.demos
+        if isinstance(demos, (str, bytes, torch.Tensor)) or not isinstance(demos, list):
+            raise TypeError(f"demos must be a list of (T_i, D) tensors, got "
+                            f"{type(demos).__name__}")
+        if not demos:
+            raise ValueError("demos must hold at least one demonstration, got an empty list")
+        for i, d in enumerate(demos):
+            if not isinstance(d, torch.Tensor) or d.ndim != 2:
+                what = tuple(d.shape) if isinstance(d, torch.Tensor) else type(d).__name__
+                raise ValueError(f"demos[{i}] must be a (T_i, D) tensor, got {what}")
+            if d.shape[1] != demos[0].shape[1]:
+                raise ValueError(f"demos[{i}] has D = {d.shape[1]}, demos[0] has "
+                                 f"{demos[0].shape[1]}: every demonstration needs the same DoFs")
+        via = as_float(self.via_points, "via_points")
+        if via.ndim != 2 or via.shape[0] < 1:
+            raise ValueError(f"via_points must have shape (M, P) with M >= 1, got "
+                             f"{tuple(via.shape)}")
+        object.__setattr__(self, "via_points", via)
+        if self.phases is not None and len(self.phases) != via.shape[0]:
+            raise ValueError(f"phases must have one entry per via point ({via.shape[0]}), got "
+                             f"{len(self.phases)}")
+        if self.map is not None:
+            check_callable(self.map, "map", "(..., T, D) -> (..., T, P)")
+
     @property
     def n_dofs(self) -> int:
         return self.demos[0].shape[-1]
 
     def promp(self, n_basis: int | None = None, *, dtype: torch.dtype | None = None) -> ProMP:
         """A ProMP fitted to the demonstrations; ``K = D * M`` by default (thesis 3.2.1)."""
-        k = n_basis or self.n_dofs * self.via_points.shape[0]
+        k = self.n_dofs * self.via_points.shape[0] if n_basis is None else n_basis
         return ProMP(self.n_dofs, k, dtype=dtype).fit(self.demos)
 
     def objectives(self, *, dtype: torch.dtype | None = None) -> list[ViaPoint]:
@@ -87,6 +116,9 @@ def cartesian_scenario(n_via_points: int = 3, *, far: bool = False, n_demos: int
     check_int(n_via_points, "n_via_points", minimum=2)
     if n_via_points > len(_FAR):
         raise ValueError(f"n_via_points must be <= {len(_FAR)}, got {n_via_points}")
+    check_bool(far, "far")
+    check_int(n_demos, "n_demos", minimum=1)
+    check_int(seed, "seed", minimum=0)
     g = torch.Generator().manual_seed(seed)
     demos = synthetic_demos(_PATH, n=n_demos, noise=noise, generator=g)
     via = _along(_PATH, torch.linspace(0, 1, n_via_points))
@@ -118,7 +150,15 @@ def iiwa_table_scenario(kinematics, *, n_demos: int = 10, noise: float = 0.05,
     ----------
     kinematics : Kinematics
         The robot, e.g. ``Kinematics.iiwa14()``.
+    n_demos, noise, lengths, seed
+        Number of demonstrations (>= 1), their joint noise (rad, >= 0), the range of
+        their lengths, and the seed (>= 0).
     """
+    if not all(hasattr(kinematics, a) for a in ("inverse", "clamp", "position", "dtype")):
+        raise TypeError(f"kinematics must be a Kinematics (e.g. Kinematics.iiwa14()), got "
+                        f"{type(kinematics).__name__}")
+    check_int(n_demos, "n_demos", minimum=1)
+    check_int(seed, "seed", minimum=0)
     demo_points = IIWA_TASK + _IIWA_DEMO_OFFSET
     lift = 0.5 * (demo_points[0] + demo_points[1]) + torch.tensor([0.0, 0.0, 0.15])
     task_path = torch.stack([demo_points[0], lift, demo_points[1], demo_points[2]])

@@ -12,7 +12,14 @@ from collections.abc import Sequence
 
 import torch
 
-from torch_rwpo._checks import as_tensor, check_last_dims, check_positive
+from torch_rwpo._checks import (
+    as_tensor,
+    check_finite,
+    check_int,
+    check_last_dims,
+    check_phase_value,
+    check_positive,
+)
 from torch_rwpo.objectives import at_phase
 from torch_rwpo.promp import ProMP
 
@@ -34,6 +41,11 @@ def condition_on_positions(promp: ProMP, kinematics, targets,
     it cannot move outside the demonstrations' span; ``prior_var`` is added to its
     diagonal before conditioning to let it.
 
+    A target the robot cannot reach (outside its workspace) is not an error: IK ends at
+    the closest configuration it finds, the ProMP is conditioned on that one (a finite
+    result), and ``error`` says how far from the target it is. Check ``error`` (e.g.
+    ``error.max() < 1e-3``) before relying on the result.
+
     Parameters
     ----------
     promp : ProMP
@@ -41,9 +53,9 @@ def condition_on_positions(promp: ProMP, kinematics, targets,
     kinematics : Kinematics
         Its ``position`` and ``inverse`` are used.
     targets : torch.Tensor
-        ``(M, 3)`` end-effector positions.
+        ``(M, 3)`` end-effector positions, M >= 1, finite (``(3,)`` for one).
     phases : sequence of float or None, optional
-        One per target; None (or a None entry): the closest approach of the mean.
+        One per target, in [0, 1]; None (or a None entry): the closest approach of the mean.
     n_steps : int
         Grid on which the closest approach is searched.
     prior_var, obs_var : float
@@ -57,8 +69,13 @@ def condition_on_positions(promp: ProMP, kinematics, targets,
     phases : list of float
         The phases used.
     error : torch.Tensor
-        ``(M,)`` IK position errors (m).
+        ``(M,)`` IK position errors (m): large where a target is out of reach.
     """
+    if not isinstance(promp, ProMP):
+        raise TypeError(f"promp must be a ProMP, got {type(promp).__name__}")
+    if not all(hasattr(kinematics, a) for a in ("n_joints", "position", "inverse")):
+        raise TypeError(f"kinematics must be a Kinematics (with n_joints, position and "
+                        f"inverse), got {type(kinematics).__name__}")
     if promp.batch_shape:
         raise ValueError(f"condition_on_positions needs an unbatched ProMP, got batch_shape "
                          f"{tuple(promp.batch_shape)}")
@@ -68,10 +85,20 @@ def condition_on_positions(promp: ProMP, kinematics, targets,
     target = as_tensor(targets, "targets", dtype=promp.dtype, device=promp.device)
     check_last_dims(target, "targets", (3,), "(M, 3)")
     target = target.reshape(-1, 3)
+    if len(target) == 0:
+        raise ValueError("targets must hold at least one position (M, 3), got none")
+    check_finite(target, "targets")
+    if phases is not None and (isinstance(phases, (str, bytes))
+                               or not hasattr(phases, "__len__")):
+        raise TypeError(f"phases must be a sequence of floats or None, got "
+                        f"{type(phases).__name__}")
     phases = list(phases) if phases is not None else [None] * len(target)
     if len(phases) != len(target):
         raise ValueError(f"phases must have one entry per target ({len(target)}), got "
                          f"{len(phases)}")
+    phases = [None if z is None else check_phase_value(z, f"phases[{i}]")
+              for i, z in enumerate(phases)]
+    check_int(n_steps, "n_steps", minimum=2)
     check_positive(prior_var, "prior_var", allow_zero=True)
     check_positive(obs_var, "obs_var")
     mean = promp.mean_trajectory(n_steps)  # (T, n_joints)

@@ -58,7 +58,7 @@ def execute(trajectories, *, duration: float, scene="table", via_points=None,
     Parameters
     ----------
     trajectories : torch.Tensor or array_like
-        ``(T, 7)`` or ``(S, T, 7)`` joint positions (rad), T >= 2.
+        ``(T, 7)`` or ``(S, T, 7)`` joint positions (rad), S >= 1, T >= 2, finite.
     duration : float
         Seconds from the first sample to the last (> 0).
     scene : str or Path
@@ -130,10 +130,11 @@ def _reference_kinematics() -> Kinematics:
 def _as_trajectories(trajectories, n_joints: int) -> tuple[np.ndarray, bool]:
     """``(S, T, n_joints)`` float64 array and whether the input was a single trajectory."""
     x = as_tensor(trajectories, "trajectories", dtype=torch.float64, device="cpu")
-    if x.ndim not in (2, 3) or x.shape[-1] != n_joints or x.shape[-2] < 2:
+    if (x.ndim not in (2, 3) or x.shape[-1] != n_joints or x.shape[-2] < 2
+            or (x.ndim == 3 and x.shape[0] < 1)):
         raise ValueError(f"trajectories must have shape (T, {n_joints}) or (S, T, {n_joints})"
-                         f" with T >= 2 samples of the iiwa's {n_joints} joints, got "
-                         f"{tuple(x.shape)}")
+                         f" with S >= 1 trajectories of T >= 2 samples of the iiwa's "
+                         f"{n_joints} joints, got {tuple(x.shape)}")
     check_finite(x, "trajectories")
     x = x.detach().numpy()
     return (x[None], True) if x.ndim == 2 else (x, False)

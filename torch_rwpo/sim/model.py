@@ -159,9 +159,22 @@ def load_model(scene: str | Path = "table") -> SimModel:
     Returns
     -------
     SimModel
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``scene`` is not a built-in name or an existing file.
+    ValueError
+        If MuJoCo cannot parse or compile the scene (the message names the file).
     """
     path = scene_path(scene)
-    return _load_model(path, path.stat().st_mtime_ns)
+    try:
+        return _load_model(path, path.stat().st_mtime_ns)
+    except ValueError as err:
+        if str(path) in str(err):
+            raise
+        raise ValueError(f"scene {str(path)!r}: MuJoCo could not load it: "
+                         f"{' '.join(str(err).split())}") from err
 
 
 def _urdf_limits(root: ET.Element) -> dict[str, tuple[float, float]]:

@@ -22,6 +22,7 @@ _VIA_RGBA = np.array([0.9, 0.1, 0.1, 0.45], dtype=np.float32)
 _PATH_RGBA = np.array([0.1, 0.3, 0.9, 1.0], dtype=np.float32)
 _REFERENCE_RGBA = np.array([0.35, 0.35, 0.35, 1.0], dtype=np.float32)
 _MAX_SEGMENTS = 100
+_CAMERA_KEYS = frozenset({"lookat", "distance", "azimuth", "elevation"})
 
 
 def render_frames(report: ExecutionReport, times=None, *, width: int = 480, height: int = 360,
@@ -38,13 +39,15 @@ def render_frames(report: ExecutionReport, times=None, *, width: int = 480, heig
     report : ExecutionReport
         An executed trajectory.
     times : array_like, optional
-        ``(F,)`` seconds; the end of the trajectory by default.
+        ``(F,)`` seconds in ``[0, report.duration]``, F >= 1; the end of the trajectory by
+        default.
     width, height : int
         Image size in pixels (at most the scene's offscreen buffer, 1280 x 960 for the
         built-in scenes).
     camera : dict, optional
         ``lookat`` (3,), ``distance``, ``azimuth``, ``elevation`` (deg) of a free camera;
         keys not given come from the scene (its ``statistic`` and ``visual/global``).
+        Other keys are a ValueError.
 
     Returns
     -------
@@ -52,9 +55,24 @@ def render_frames(report: ExecutionReport, times=None, *, width: int = 480, heig
         ``(F, height, width, 3)`` uint8 RGB images.
     """
     mujoco = require_mujoco()
+    if not isinstance(report, ExecutionReport):
+        raise TypeError(f"report must be an ExecutionReport, got {type(report).__name__}")
+    try:
+        times = np.atleast_1d(np.asarray(report.duration if times is None else times, float))
+    except (TypeError, ValueError) as err:
+        raise TypeError(f"times must be numbers (seconds), got {times!r}") from err
+    if times.ndim != 1 or times.size == 0:
+        raise ValueError(f"times must have shape (F,) with F >= 1, got {times.shape}")
+    duration = report.duration
+    if not np.isfinite(times).all() or times.min() < 0 or times.max() > duration * (1 + 1e-9):
+        raise ValueError(f"times must lie in [0, duration] = [0, {duration:g}] s, got "
+                         f"{times.tolist()[:5]}")
+    unknown = sorted(set(camera or {}) - _CAMERA_KEYS)
+    if unknown:
+        raise ValueError(f"camera has unknown keys {unknown}; use "
+                         f"{', '.join(sorted(_CAMERA_KEYS))}")
     sim = load_model(report.scene)
     model = sim.model
-    times = np.atleast_1d(np.asarray(report.duration if times is None else times, float))
     steps = np.clip(np.round(times / sim.timestep).astype(int), 0, len(report.time) - 1)
     finite = np.isfinite(report.joint_path).all(-1) & np.isfinite(report.ee_path).all(-1)
     last_finite = np.maximum.accumulate(np.where(finite, np.arange(len(finite)), 0))

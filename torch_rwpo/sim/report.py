@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from torch_rwpo._checks import check_positive
+from torch_rwpo._checks import check_bool, check_positive
 from torch_rwpo.tables import format_table
 
 __all__ = ["Contact", "ExecutionReport", "LimitViolation", "Thresholds", "format_reports"]
@@ -42,6 +42,8 @@ class Thresholds:
     def __post_init__(self):
         check_positive(self.via_distance, "via_distance")
         check_positive(self.ee_rms, "ee_rms")
+        check_bool(self.allow_contacts, "allow_contacts")
+        check_bool(self.allow_limit_violations, "allow_limit_violations")
 
 
 @dataclass(frozen=True)
@@ -201,6 +203,12 @@ def format_reports(reports: ExecutionReport | Sequence[ExecutionReport],
     """
     if isinstance(reports, ExecutionReport):
         reports = [reports]
+    if isinstance(reports, (str, bytes)) or not isinstance(reports, Sequence):
+        raise TypeError(f"reports must be an ExecutionReport or a sequence of them, got "
+                        f"{type(reports).__name__}")
+    for i, r in enumerate(reports):
+        if not isinstance(r, ExecutionReport):
+            raise TypeError(f"reports[{i}] must be an ExecutionReport, got {type(r).__name__}")
     names = list(names) if names is not None else [f"trajectory {i}"
                                                    for i in range(len(reports))]
     if len(names) != len(reports):
