@@ -83,9 +83,9 @@ class ProMP(nn.Module):
         units), so that a covariance estimated from fewer demonstrations than weights is
         positive definite in float64. In float32 a floor this small is lost to rounding
         (the matrix is then only semi-definite, which sampling handles); a larger floor
-        also widens the exploration of RWPO, which starts from the diagonal. Fitted to
-        identical demonstrations, the covariance is only this floor, so it sets RWPO's
-        whole exploration (:meth:`fit` warns).
+        also widens the exploration of RWPO, which starts from the diagonal. Fitted to a
+        single demonstration or to identical ones, the covariance is only this floor, so
+        it sets RWPO's whole exploration (:meth:`fit` warns).
     batch_shape : tuple of int
         Batch shape of the distribution (e.g. ``(B,)`` tasks optimised at once), sizes >= 1.
     dtype, device
@@ -277,9 +277,12 @@ class ProMP(nn.Module):
 
         Degenerate demonstrations give a finite, documented result, never NaN:
 
-        - **a single demonstration**: a ValueError (the unbiased covariance is undefined).
-        - **identical demonstrations** (zero sample covariance, to round-off): the
-          covariance is ``cov_floor * I`` alone, with a :class:`UserWarning`.
+        - **a single demonstration**: the sample covariance is undefined (``n - 1 = 0``);
+          the mean is that demonstration's weights and the covariance is ``cov_floor * I``
+          alone, with a :class:`UserWarning`. RWPO's exploration then is exactly
+          ``cov_floor``: choose it (e.g. ``cov_floor=1e-2``, a std of 0.1 trajectory units).
+        - **identical demonstrations** (zero sample covariance, to round-off): the same
+          covariance ``cov_floor * I``, and the same warning.
         - **NaN/Inf rows**: a ValueError naming the demonstration and its rows
           (:meth:`demo_weights` says how to drop them).
         - weights that overflow the module's dtype (e.g. float32 demonstrations of
@@ -288,7 +291,7 @@ class ProMP(nn.Module):
         Parameters
         ----------
         demos : list of torch.Tensor or torch.Tensor
-            At least 2 demonstrations ``(T_i, D)`` of any lengths, or ``(n, T, D)``.
+            At least one demonstration ``(T_i, D)`` of any lengths, or ``(n, T, D)``.
 
         Returns
         -------
@@ -298,18 +301,12 @@ class ProMP(nn.Module):
         Warns
         -----
         UserWarning
-            With identical demonstrations: the covariance is only the floor.
+            With a single demonstration or identical ones: the covariance is only the floor.
         """
         w = self.demo_weights(demos).double()
         n = w.shape[0]
         if n < 1:
             raise ValueError("demos must hold at least one demonstration, got none")
-        if n < 2:
-            raise ValueError(
-                f"fit needs at least 2 demonstrations: the unbiased covariance "
-                f"1/(n-1) sum (w_i - mean)(w_i - mean)^T is undefined for n = {n}. For one "
-                f"demonstration, use promp.with_distribution(promp.demo_weights(demos)[0], "
-                f"cov) with a covariance of your choice.")
         mean = w.mean(0)
         centred = w - mean
         floor = self.cov_floor * torch.eye(self.n_weights, dtype=w.dtype, device=w.device)
