@@ -112,7 +112,8 @@ def check_generator(generator, name: str = "generator") -> None:
 def check_ndim(x: torch.Tensor, name: str, minimum: int, layout: str) -> None:
     """ValueError unless ``x`` has at least ``minimum`` dims (shape ``layout``)."""
     if x.ndim < minimum:
-        raise ValueError(f"{name} must have shape {layout} (at least {minimum} dims), got "
+        raise ValueError(f"{name} must have shape {layout} (at least {minimum} dim"
+                         f"{'' if minimum == 1 else 's'}), got "
                          f"{tuple(x.shape)}")
 
 
