@@ -1,0 +1,236 @@
+"""
+Bar through a window
+====================
+
+The experiment of thesis chapter 5: a bar of 0.4 m x 3 cm is carried from a start before a
+wall to an end behind it, through a 0.15 x 0.5 m window at a random position. Carried
+level it does not fit; rolled about the wall normal it does. Four 6D via points (position
+and the xyz part of the orientation quaternion) ask for it: the start, the bar turned just
+before and just after the window, and the end. Twenty 6D demonstrations explore the space:
+each crosses the wall plane at a random point, rolled by a random angle.
+
+For 20 random windows, the thesis' two-stage scheme (5.2: RWPO on the position in 3D, then
+a 6D ProMP whose orientation is optimised on the weight indices that stage one found
+relevant for each via point) is compared with the one-stage 6D variant the thesis found to
+fail (overlapping relevances). The mean trajectory of each result is checked for
+collisions of the bar with the wall, in torch and in MuJoCo, and counts as a success when
+its centre crosses the wall inside the window and the bar never touches the wall.
+
+Run::
+
+    python examples/bar_through_window.py [--quick] [--out out/bar_through_window]
+
+Figures: ``scene.png`` (the bar along both mean trajectories, thesis Fig. 5.4-5.6),
+``relevances_position.png`` and ``relevances_orientation.png`` (the two stages, thesis
+Fig. 5.3 a/b), ``relevances_one_stage.png`` (Fig. 5.2), ``orientation.png`` (the bar's
+rotation away from the turned orientation along the trajectories, Fig. 5.3 d) and
+``clearance.png`` (the smallest clearance from the wall, per window and method).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from pathlib import Path
+
+import torch
+from matplotlib.figure import Figure
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+from torch_rwpo.bar_window import (
+    Bar,
+    BarWindowTask,
+    TwoStageSettings,
+    Window,
+    bar_demos,
+    bar_segment,
+    one_stage,
+    random_windows,
+    two_stage,
+    wall_boxes,
+)
+from torch_rwpo.orientation import geodesic_angle, quaternion_from_xyz
+from torch_rwpo.plotting import plot_relevances
+from torch_rwpo.tables import format_table
+
+METHODS = {"two-stage": two_stage, "one-stage 6D": one_stage}
+QUICK = TwoStageSettings(iterations=(80, 30), samples=150, relevance_samples=3_000)
+
+
+def _mujoco_check():
+    """The MuJoCo check, or None where MuJoCo is not installed."""
+    try:
+        from torch_rwpo.sim._mujoco import require_mujoco
+        from torch_rwpo.sim.bar_window import mujoco_check_trajectories
+
+        require_mujoco()
+    except ImportError:
+        return None
+    return mujoco_check_trajectories
+
+
+def main(*, quick: bool = False, out: str | Path = "out/bar_through_window",
+         seed: int = 0) -> dict:
+    """Run both methods on 20 random windows (2, with fewer iterations, with ``quick``).
+
+    Returns
+    -------
+    dict
+        Per method (``"two-stage"``, ``"one-stage 6D"``): ``success_rate``,
+        ``statuses``, ``window_error_deg`` (per window, degrees), ``clearance`` (m),
+        ``seconds``; and ``mujoco_agrees`` (None without MuJoCo), ``infeasible`` (the
+        status of a bar that cannot turn), ``n_windows``.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    threads = torch.get_num_threads()
+    # the tensors are small (200 samples x 100 steps): one thread avoids the sync cost
+    # that made two threads up to 20x slower on a shared 2-core machine
+    torch.set_num_threads(1)
+    try:
+        return _run(quick=quick, out=out, seed=seed)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _run(*, quick: bool, out: Path, seed: int) -> dict:
+    settings = QUICK if quick else TwoStageSettings()
+    demos = bar_demos(n=20, generator=torch.Generator().manual_seed(seed))
+    windows = random_windows(2 if quick else 20,
+                             generator=torch.Generator().manual_seed(seed + 1))
+    mujoco_check = _mujoco_check()
+    outcomes: dict[str, list] = {name: [] for name in METHODS}
+    agree = []
+    seconds = {}
+    for name, method in METHODS.items():
+        tic = time.perf_counter()
+        for i, window in enumerate(windows):
+            task = BarWindowTask(window)
+            result = method(task, demos, settings=settings,
+                            generator=torch.Generator().manual_seed(seed + 100 + i))
+            outcomes[name].append(result)
+            if mujoco_check is not None and result.trajectory is not None:
+                agree.append(bool(mujoco_check(result.trajectory, task))
+                             == bool(result.check.hit))
+        seconds[name] = time.perf_counter() - tic
+
+    # a bar that may not turn cannot pass: reported at once, nothing optimised
+    stiff = BarWindowTask(Window(0.0, 1.0), bar=Bar(), can_turn=False)
+    infeasible = two_stage(stiff, demos, settings=settings)
+
+    summary: dict = {"n_windows": len(windows),
+                     "mujoco_agrees": all(agree) if mujoco_check is not None else None,
+                     "infeasible": infeasible.status}
+    rows = []
+    for name, results in outcomes.items():
+        errors = [r.window_error_deg for r in results]
+        summary[name] = {
+            "success_rate": sum(r.success for r in results) / len(results),
+            "statuses": [r.status for r in results],
+            "window_error_deg": errors,
+            "clearance": [float(r.check.clearance) for r in results],
+            "seconds": seconds[name],
+        }
+        finite = [e for e in errors if math.isfinite(e)]
+        rows.append([name, f"{sum(r.success for r in results)}/{len(results)}",
+                     sum(finite) / max(len(finite), 1), max(finite, default=float("nan")),
+                     max(float(r.position_errors[1:3].max()) for r in results) * 100,
+                     seconds[name] / len(results)])
+    print(f"Bar through a window: {len(windows)} random windows, 20 demonstrations")
+    print(format_table(["method", "success", "window err mean (deg)", "window err max (deg)",
+                        "worst window via point (cm)", "s/window"], rows))
+    per_window = [[f"({w.y:+.2f}, {w.z:.2f})",
+                   *(f"{r[i].status} {r[i].window_error_deg:.1f} deg "
+                     f"{1000 * float(r[i].check.clearance):+.0f} mm"
+                     for r in outcomes.values())] for i, w in enumerate(windows)]
+    print(format_table(["window (y, z)", *METHODS], per_window))
+    if mujoco_check is not None:
+        print(f"MuJoCo contact check agrees with the torch check on {sum(agree)}/"
+              f"{len(agree)} mean trajectories")
+    print(f"bar that cannot turn: {infeasible.status} ({infeasible.feasibility.reason})")
+
+    _figures(out, demos, windows[0], {n: r[0] for n, r in outcomes.items()}, outcomes)
+    return summary
+
+
+def _draw_wall(ax, task: BarWindowTask) -> None:
+    lo, hi = wall_boxes(task.wall, task.window, dtype=torch.float64)
+    x = task.wall.x
+    faces = [[(x, a[1], a[2]), (x, b[1], a[2]), (x, b[1], b[2]), (x, a[1], b[2])]
+             for a, b in zip(lo.tolist(), hi.tolist(), strict=True)]
+    ax.add_collection3d(Poly3DCollection(faces, facecolor="0.75", edgecolor="0.5",
+                                         alpha=0.35))
+
+
+def _figures(out: Path, demos, window: Window, first: dict, outcomes: dict) -> None:
+    task = BarWindowTask(window)
+    fig = Figure(figsize=(12, 5.5), layout="constrained")
+    for i, (name, result) in enumerate(first.items()):
+        ax = fig.add_subplot(1, 2, i + 1, projection="3d")
+        _draw_wall(ax, task)
+        for demo in demos:
+            ax.plot(demo[:, 0], demo[:, 1], demo[:, 2], color="0.6", alpha=0.3, lw=0.8)
+        traj = result.trajectory
+        ax.plot(traj[:, 0], traj[:, 1], traj[:, 2], color="C0", lw=1.5)
+        a, b = bar_segment(traj[:, :3], quaternion_from_xyz(traj[:, 3:]), task.bar)
+        for t in range(0, traj.shape[0], 8):
+            ax.plot([a[t, 0], b[t, 0]], [a[t, 1], b[t, 1]], [a[t, 2], b[t, 2]], color="C3",
+                    lw=2)
+        pos, _ = task.via_points()
+        ax.scatter(pos[:, 0], pos[:, 1], pos[:, 2], color="k", s=30, depthshade=False)
+        ax.set(xlabel="x", ylabel="y", zlabel="z", title=f"{name}: {result.status}")
+        ax.view_init(elev=20, azim=-60)
+    fig.savefig(out / "scene.png")
+
+    two, one = first["two-stage"], first["one-stage 6D"]
+    position = two.results["position"]
+    plot_relevances(position.relevances, n_dofs=3, names=position.objective_names,
+                    title="Stage 1: relevances for the position (3D)"
+                    ).savefig(out / "relevances_position.png")
+    orientation = two.results["orientation"]
+    plot_relevances(orientation.relevances, n_dofs=6, names=orientation.objective_names,
+                    title="Stage 2: relevances for the orientation (6D)"
+                    ).savefig(out / "relevances_orientation.png")
+    plot_relevances(one.results["6d"].relevances, n_dofs=6,
+                    names=one.results["6d"].objective_names,
+                    title="One stage: relevances of the 6D via points"
+                    ).savefig(out / "relevances_one_stage.png")
+
+    fig = Figure(figsize=(7, 3.5), layout="constrained")
+    ax = fig.add_subplot()
+    turned = task.turned
+    for name, result in first.items():
+        traj = result.trajectory.double()
+        z = torch.linspace(0, 1, traj.shape[0])
+        ax.plot(z, torch.rad2deg(geodesic_angle(quaternion_from_xyz(traj[:, 3:]), turned)),
+                label=name)
+        s = traj[:, 0] - task.wall.x
+        cross = ((s[:-1] < 0) != (s[1:] < 0)).nonzero()
+        if len(cross):
+            ax.axvline(float(z[int(cross[0])]), color=ax.lines[-1].get_color(), ls=":")
+    ax.set(xlabel="phase", ylabel="angle to the turned bar (deg)",
+           title="Orientation along the mean (dotted: crossing the wall)")
+    ax.legend(fontsize="small")
+    fig.savefig(out / "orientation.png")
+
+    fig = Figure(figsize=(8, 3.5), layout="constrained")
+    ax = fig.add_subplot()
+    n = len(next(iter(outcomes.values())))
+    for k, (name, results) in enumerate(outcomes.items()):
+        ax.bar([i + 0.4 * k for i in range(n)],
+               [1000 * float(r.check.clearance) for r in results], width=0.4, label=name)
+    ax.axhline(0, color="k", lw=0.8)
+    ax.set(xlabel="window", ylabel="smallest clearance (mm)",
+           title="Bar vs wall along the mean trajectory (< 0: contact)")
+    ax.legend(fontsize="small")
+    fig.savefig(out / "clearance.png")
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="2 windows, fewer iterations")
+    parser.add_argument("--out", default="out/bar_through_window")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    main(quick=args.quick, out=Path(args.out), seed=args.seed)
