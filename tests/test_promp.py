@@ -283,7 +283,7 @@ def test_gradcheck_condition():
 @pytest.mark.parametrize(
     ("demos", "match"),
     [
-        ([torch.zeros(10, 2)], "at least 2 demonstrations"),
+        ([], "at least one demonstration"),
         ([torch.zeros(10, 2), torch.zeros(10, 3)], r"demos\[1\] must have shape \(T_i, D\)"),
         ([torch.zeros(10, 2), torch.full((8, 2), float("nan"))], r"demos\[1\] must be finite"),
         ([torch.zeros(1, 2), torch.zeros(10, 2)], "at least T_i = 2"),

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import torch
 
 from torch_rwpo._checks import check_int, check_positive
-from torch_rwpo.basis import weights_to_trajectory
+from torch_rwpo.basis import _weights_to_trajectory, weights_to_trajectory
 from torch_rwpo.checkpoint import Checkpoint, load_checkpoint, save_checkpoint
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.promp import ProMP
@@ -24,7 +24,7 @@ from torch_rwpo.relevance import (
     rescale_relevance,
     uniform_relevance,
 )
-from torch_rwpo.rwr import rwr_update
+from torch_rwpo.rwr import _rwr_update
 
 __all__ = ["RWPO", "RWPOResult", "History", "IterationInfo"]
 
@@ -211,7 +211,14 @@ class RWPO:
         p = self.promp
         traj = weights_to_trajectory(p.mean.expand(2, *p.mean.shape), self.basis)
         for name, obj in zip(self.names, self.objectives, strict=True):
-            cost = obj(traj)
+            try:
+                cost = obj(traj)
+            except Exception as err:  # noqa: BLE001 - a user's objective: say which one failed
+                raise ValueError(f"objective {name!r} failed on trajectories (S, *batch, T, D) ="
+                                 f" {tuple(traj.shape)}: {type(err).__name__}: {err}") from err
+            if isinstance(cost, torch.Tensor) and not cost.is_floating_point():
+                raise TypeError(f"objective {name!r} must return floating costs, got dtype "
+                                f"{cost.dtype}")
             if not isinstance(cost, torch.Tensor) or cost.shape != (2, *p.batch_shape):
                 shape = tuple(cost.shape) if isinstance(cost, torch.Tensor) else type(cost)
                 raise ValueError(f"objective {name!r} must map trajectories (S, *batch, T, D) ="
@@ -260,10 +267,11 @@ class RWPO:
               sd_relevance: torch.Tensor, relevance: torch.Tensor):
         """One RWR update for objective ``index``: sample, cost, update mean and var."""
         w = torch.addcmul(mean, var.sqrt() * sd_relevance, eps)  # (S, *batch, N)
-        traj = weights_to_trajectory(w, self.basis)
+        traj = _weights_to_trajectory(w, self.basis)  # shapes checked at construction
         distance = self.objectives[index](traj)
         cost = distance if self.penalties is None else distance + self.penalties(traj)
-        mean, var = rwr_update(var, w, cost, relevance, beta=self.beta, var_floor=self.var_floor)
+        mean, var = _rwr_update(var, w, cost, relevance, beta=self.beta,
+                                var_floor=self.var_floor)
         return mean, var, distance, cost
 
     def _raise_non_finite(self, iteration: int, distances, costs) -> None:
