@@ -421,3 +421,22 @@ def test_example_guidance_reduces_the_via_point_error(tmp_path):
     assert out["variable stiffness"]["force"] < const["force"]
     assert out["variable stiffness"]["deviation"] < const["deviation"]
     assert (tmp_path / "haptic_guidance.png").stat().st_size > 20_000
+
+
+@pytest.mark.parametrize(("kwargs", "error", "match"), [
+    ({"shape": (5,)}, ValueError, "shape must be \\(\\*batch, T, D\\)"),
+    ({"shape": (0, 3)}, ValueError, "shape\\[0\\] must be"),
+    ({"shape": "ab"}, TypeError, "shape must be a sequence"),
+    ({"std": -1.0}, ValueError, "std"),
+    ({"correlation_steps": -2.0}, ValueError, "correlation_steps"),
+    ({"generator": 3}, TypeError, "generator must be a torch.Generator"),
+])
+def test_smooth_noise_bad_input(kwargs, error, match):
+    args = {"shape": (10, 3), "std": 0.1, "correlation_steps": 2.0, **kwargs}
+    with pytest.raises(error, match=match):
+        smooth_noise(args.pop("shape"), **args)
+
+
+def test_simulate_user_bad_generator():
+    with pytest.raises(TypeError, match="generator must be a torch.Generator"):
+        simulate_user(torch.zeros(10, 3), generator="seed")

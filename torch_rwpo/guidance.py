@@ -41,7 +41,15 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from torch_rwpo._checks import as_tensor, check_finite, check_int, check_phase, check_positive
+from torch_rwpo._checks import (
+    as_tensor,
+    check_finite,
+    check_generator,
+    check_int,
+    check_phase,
+    check_positive,
+    check_sequence_of_ints,
+)
 from torch_rwpo.promp import ProMP
 
 __all__ = [
@@ -482,7 +490,23 @@ def smooth_noise(shape, *, std: float, correlation_steps: float,
     White noise along ``T`` convolved with a Gaussian kernel of std ``correlation_steps``
     steps, each row of the kernel normalised to unit 2-norm, so every entry is exactly
     ``N(0, std^2)`` and neighbouring steps are correlated.
+
+    Parameters
+    ----------
+    shape : sequence of int
+        ``(*batch, T, D)``, every size >= 1.
+    std : float
+        Standard deviation >= 0.
+    correlation_steps : float
+        Kernel std in steps, >= 0 (0: white noise).
+    generator : torch.Generator, optional
     """
+    shape = check_sequence_of_ints(shape, "shape", minimum=1)
+    if len(shape) < 2:
+        raise ValueError(f"shape must be (*batch, T, D), got {shape}")
+    check_positive(std, "std", allow_zero=True)
+    check_positive(correlation_steps, "correlation_steps", allow_zero=True)
+    check_generator(generator)
     *batch, n_steps, d = shape
     white = torch.randn(*batch, n_steps, d, generator=generator, dtype=dtype, device=device)
     if correlation_steps == 0:
@@ -541,6 +565,7 @@ def simulate_user(intention, *, guidance: HapticGuidance | None = None, mass: fl
     UserSimulation
         Paths, guidance forces, phases and targets, each ``(*batch, T, ...)``.
     """
+    check_generator(generator)
     if guidance is not None and not isinstance(guidance, HapticGuidance):
         raise TypeError(f"guidance must be a HapticGuidance or None, got "
                         f"{type(guidance).__name__}")
