@@ -36,6 +36,7 @@ from pathlib import Path
 
 import torch
 from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from torch_rwpo.bar_window import (
@@ -150,7 +151,11 @@ def _run(*, quick: bool, out: Path, seed: int) -> dict:
               f"{len(agree)} mean trajectories")
     print(f"bar that cannot turn: {infeasible.status} ({infeasible.feasibility.reason})")
 
-    _figures(out, demos, windows[0], {n: r[0] for n, r in outcomes.items()}, outcomes)
+    # the figures show the first window where the methods' outcomes differ (else the first)
+    differ = [i for i in range(len(windows))
+              if len({r[i].status for r in outcomes.values()}) > 1]
+    k = differ[0] if differ else 0
+    _figures(out, demos, windows[k], {n: r[k] for n, r in outcomes.items()}, outcomes)
     return summary
 
 
@@ -165,9 +170,9 @@ def _draw_wall(ax, task: BarWindowTask) -> None:
 
 def _figures(out: Path, demos, window: Window, first: dict, outcomes: dict) -> None:
     task = BarWindowTask(window)
-    fig = Figure(figsize=(12, 5.5), layout="constrained")
+    fig = Figure(figsize=(12, 10), layout="constrained")
     for i, (name, result) in enumerate(first.items()):
-        ax = fig.add_subplot(1, 2, i + 1, projection="3d")
+        ax = fig.add_subplot(2, 2, i + 1, projection="3d")
         _draw_wall(ax, task)
         for demo in demos:
             ax.plot(demo[:, 0], demo[:, 1], demo[:, 2], color="0.6", alpha=0.3, lw=0.8)
@@ -181,6 +186,18 @@ def _figures(out: Path, demos, window: Window, first: dict, outcomes: dict) -> N
         ax.scatter(pos[:, 0], pos[:, 1], pos[:, 2], color="k", s=30, depthshade=False)
         ax.set(xlabel="x", ylabel="y", zlabel="z", title=f"{name}: {result.status}")
         ax.view_init(elev=20, azim=-60)
+        # seen along the wall normal: the bar wherever it is within 5 cm of the wall
+        ax = fig.add_subplot(2, 2, i + 3)
+        w = task.window
+        ax.add_patch(Rectangle((w.y - w.width / 2, w.z - w.height / 2), w.width, w.height,
+                               fill=False, color="k", lw=1.5))
+        near = ((traj[:, 0] - task.wall.x).abs() < task.wall.thickness / 2 + 0.05).nonzero()
+        for t in near.flatten().tolist():
+            ax.plot([a[t, 1], b[t, 1]], [a[t, 2], b[t, 2]], color="C3", alpha=0.5,
+                    lw=72 * task.bar.thickness * 4)
+        ax.set(xlabel="y", ylabel="z", aspect="equal",
+               xlim=(w.y - 0.3, w.y + 0.3), ylim=(w.z - 0.35, w.z + 0.35),
+               title=f"{name}: the bar near the wall, seen along x (window in black)")
     fig.savefig(out / "scene.png")
 
     two, one = first["two-stage"], first["one-stage 6D"]
@@ -228,7 +245,8 @@ def _figures(out: Path, demos, window: Window, first: dict, outcomes: dict) -> N
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="2 windows, fewer iterations")
     parser.add_argument("--out", default="out/bar_through_window")
     parser.add_argument("--seed", type=int, default=0)
