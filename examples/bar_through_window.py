@@ -36,7 +36,7 @@ from pathlib import Path
 
 import torch
 from matplotlib.figure import Figure
-from matplotlib.patches import Rectangle
+from matplotlib.patches import Polygon, Rectangle
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from torch_rwpo.bar_window import (
@@ -78,10 +78,12 @@ def main(*, quick: bool = False, out: str | Path = "out/bar_through_window",
     Returns
     -------
     dict
-        Per method (``"two-stage"``, ``"one-stage 6D"``): ``success_rate``,
-        ``statuses``, ``window_error_deg`` (per window, degrees), ``clearance`` (m),
-        ``seconds``; and ``mujoco_agrees`` (None without MuJoCo), ``infeasible`` (the
-        status of a bar that cannot turn), ``n_windows``.
+        Per method (``"two-stage"``, ``"one-stage 6D"``): ``success_rate`` (the bar
+        through the window without touching the wall), ``criterion_rate`` (that and the
+        orientation at the wall within 5 degrees of the turned one), ``statuses``,
+        ``window_error_deg`` (per window, degrees), ``clearance`` (m), ``seconds``; and
+        ``mujoco_agrees`` (None without MuJoCo), ``infeasible`` (the status of a bar that
+        cannot turn), ``n_windows``, ``seconds`` (all of it).
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -96,6 +98,7 @@ def main(*, quick: bool = False, out: str | Path = "out/bar_through_window",
 
 
 def _run(*, quick: bool, out: Path, seed: int) -> dict:
+    start = time.perf_counter()
     settings = QUICK if quick else TwoStageSettings()
     demos = bar_demos(n=20, generator=torch.Generator().manual_seed(seed))
     windows = random_windows(2 if quick else 20,
@@ -126,8 +129,10 @@ def _run(*, quick: bool, out: Path, seed: int) -> dict:
     rows = []
     for name, results in outcomes.items():
         errors = [r.window_error_deg for r in results]
+        good = [r.success and r.window_error_deg < 5.0 for r in results]
         summary[name] = {
             "success_rate": sum(r.success for r in results) / len(results),
+            "criterion_rate": sum(good) / len(results),
             "statuses": [r.status for r in results],
             "window_error_deg": errors,
             "clearance": [float(r.check.clearance) for r in results],
@@ -135,11 +140,13 @@ def _run(*, quick: bool, out: Path, seed: int) -> dict:
         }
         finite = [e for e in errors if math.isfinite(e)]
         rows.append([name, f"{sum(r.success for r in results)}/{len(results)}",
+                     f"{sum(good)}/{len(results)}",
                      sum(finite) / max(len(finite), 1), max(finite, default=float("nan")),
                      max(float(r.position_errors[1:3].max()) for r in results) * 100,
                      seconds[name] / len(results)])
     print(f"Bar through a window: {len(windows)} random windows, 20 demonstrations")
-    print(format_table(["method", "success", "window err mean (deg)", "window err max (deg)",
+    print(format_table(["method", "no contact", "and < 5 deg", "window err mean (deg)",
+                        "window err max (deg)",
                         "worst window via point (cm)", "s/window"], rows))
     per_window = [[f"({w.y:+.2f}, {w.z:.2f})",
                    *(f"{r[i].status} {r[i].window_error_deg:.1f} deg "
@@ -156,6 +163,8 @@ def _run(*, quick: bool, out: Path, seed: int) -> dict:
               if len({r[i].status for r in outcomes.values()}) > 1]
     k = differ[0] if differ else 0
     _figures(out, demos, windows[k], {n: r[k] for n, r in outcomes.items()}, outcomes)
+    summary["seconds"] = time.perf_counter() - start
+    print(f"total {summary['seconds']:.0f} s (figures of window {k})")
     return summary
 
 
@@ -192,9 +201,14 @@ def _figures(out: Path, demos, window: Window, first: dict, outcomes: dict) -> N
         ax.add_patch(Rectangle((w.y - w.width / 2, w.z - w.height / 2), w.width, w.height,
                                fill=False, color="k", lw=1.5))
         near = ((traj[:, 0] - task.wall.x).abs() < task.wall.thickness / 2 + 0.05).nonzero()
+        r = task.bar.radius
         for t in near.flatten().tolist():
-            ax.plot([a[t, 1], b[t, 1]], [a[t, 2], b[t, 2]], color="C3", alpha=0.5,
-                    lw=72 * task.bar.thickness * 4)
+            # the bar's outline projected on the wall plane (to scale)
+            u = (b[t, 1:] - a[t, 1:]).double()
+            n = torch.stack([-u[1], u[0]]) / u.norm().clamp_min(1e-9) * r
+            corners = torch.stack([a[t, 1:] + n, b[t, 1:] + n, b[t, 1:] - n, a[t, 1:] - n])
+            ax.add_patch(Polygon(corners.tolist(), closed=True, color="C3", alpha=0.25,
+                                 lw=0))
         ax.set(xlabel="y", ylabel="z", aspect="equal",
                xlim=(w.y - 0.3, w.y + 0.3), ylim=(w.z - 0.35, w.z + 0.35),
                title=f"{name}: the bar near the wall, seen along x (window in black)")

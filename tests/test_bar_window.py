@@ -264,7 +264,9 @@ def test_example_two_stage_passes_one_stage_does_not(tmp_path):
     assert two["success_rate"] == 1.0, two["statuses"]
     assert max(two["window_error_deg"]) < 5.0
     assert min(two["clearance"]) > 0
+    assert two["criterion_rate"] == 1.0
     assert one["success_rate"] < two["success_rate"], one["statuses"]
+    assert one["criterion_rate"] < two["criterion_rate"]
     assert out["mujoco_agrees"] is True
     assert out["infeasible"] == "infeasible"
     for name in ("scene.png", "relevances_position.png", "relevances_orientation.png",
