@@ -513,10 +513,11 @@ class WindowPassage:
     the path reaches the window's centre and runs along its axis through the zone.
 
     Why: the min-distance via points before and after the window (thesis eq. 2.6) leave
-    the path between them free. On this task, RWR's first update (from the demonstrations'
-    large variance) fixes a W-shaped path that touches both via points and crosses the
-    wall 4.9 cm (mean over 20 windows) and up to 10 cm off the window's axis, beyond the
-    3.6 cm the turned bar has on each side; no min-distance cost can see it.
+    the path between them free. On this task RWR settles on W-shaped paths that touch
+    both via points and cross the wall off the window's axis: without this objective the
+    optimised means of the example's 20 windows crossed 4.5 cm (mean) and up to 20 cm
+    off it, beyond the 3.6 cm the turned bar has on each side, and 9 of 20 failed
+    (with it: 1.4 cm, at most 4 cm, none). No min-distance cost can see it.
 
     Parameters
     ----------
@@ -667,11 +668,13 @@ class TwoStageSettings:
     iterations : (int, int)
         RWPO iterations of stage 1 and stage 2; the one-stage run gets their sum.
     samples : int
-        Samples per objective update (200: with the thesis' 120, 2 of 20 windows failed).
+        Samples per objective update (200; with the thesis' 120, 1 of the example's 20
+        windows failed, 2 with other seeds).
     beta : float
         beta_policy of the position stage (and of the one-stage run), per metre of cost.
-        The thesis' 200 makes the first update nearly greedy (the demonstrations start
-        0.1-0.3 m off the window) and freezes its path; 50 converges.
+        With the thesis' 200 the first updates are nearly greedy (the demonstrations start
+        0.1-0.3 m off the window's via points), the variances collapse around the path
+        they pick, and 7 of 20 windows failed; 50 converges.
     beta_orientation : float, optional
         beta_policy of stage 2, per radian; ``beta`` when None. 20/rad is 100/m at the
         bar's 0.2 m half-length.
@@ -681,8 +684,9 @@ class TwoStageSettings:
         T of the optimised trajectories.
     length, jerk : float
         beta_1, beta_2 of the length and jerk penalties on the position path (thesis eq.
-        4.1); the thesis' 0.1 and 1000 (for T = 80) pulled the path up to 7 cm off the
-        window's via points here.
+        4.1); the thesis' 0.1 and 1000 (for its T = 80) pulled the path up to 7 cm off the
+        window's via points here. (All of the thesis' settings together, without the two
+        additions below: 3 of 20 windows passed.)
     passage : bool
         Add the :class:`WindowPassage` objective to the position stage (and to the
         one-stage run); False gives the thesis' 4 via points alone.
@@ -690,8 +694,9 @@ class TwoStageSettings:
         In stage 2 the window via points hold the turned orientation from where the
         optimised path passes them to where it crosses the wall's mid-plane
         (:class:`~torch_rwpo.orientation.OrientationViaPoint` over a phase interval);
-        False measures it at their phases only (then RWR leaves the orientation between
-        them free, 5-45 degrees off at the wall).
+        False measures it at their phases only: RWR then leaves the orientation between
+        them free, 8.9 degrees (mean) and up to 23 degrees off at the wall, and 6 of the
+        example's 20 windows failed.
     keep_threshold : float
         A basis index k is kept for a via point when its stage-1 relevance on some
         position DoF is at least this.
