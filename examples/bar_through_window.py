@@ -71,7 +71,7 @@ def _mujoco_check():
     return mujoco_check_trajectories
 
 
-def main(*, quick: bool = False, out: str | Path = "out/bar_through_window",
+def main(*, quick: bool = False, out: str | Path = Path("out/bar_through_window"),
          seed: int = 0) -> dict:
     """Run both methods on 20 random windows (2, with fewer iterations, with ``quick``).
 
