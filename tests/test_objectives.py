@@ -97,3 +97,13 @@ def test_gradient_flows_through_via_point():
     traj = line().clone().requires_grad_()
     ViaPoint(torch.tensor([0.5, 1.0, 0.0], dtype=torch.float64), phase=0.5)(traj).backward()
     assert torch.isfinite(traj.grad).all() and traj.grad.abs().sum() > 0
+
+
+def test_trajectory_length_equals_vector_norm_and_has_finite_gradients():
+    y = torch.randn(4, 10, 3, dtype=torch.float64, requires_grad=True)
+    reference = torch.linalg.vector_norm(torch.diff(y, dim=-2), dim=-1).sum(-1)
+    torch.testing.assert_close(trajectory_length(y), reference)
+    assert torch.autograd.gradcheck(trajectory_length, (y,))
+    still = torch.zeros(6, 3, dtype=torch.float64, requires_grad=True)  # zero-length steps
+    trajectory_length(still).backward()
+    assert torch.equal(still.grad, torch.zeros_like(still))

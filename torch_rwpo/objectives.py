@@ -155,10 +155,14 @@ def _squared_norm(x: torch.Tensor) -> torch.Tensor:
 def trajectory_length(traj: torch.Tensor) -> torch.Tensor:
     """Path length ``sum_t |y_{t+1} - y_t|`` of trajectories ``(..., T, D) -> (...)``.
 
-    0 for a single step (T = 1), and for T = 0.
+    0 for a single step (T = 1), and for T = 0. The step lengths are square roots of
+    squared norms clamped to ``finfo.tiny`` (so a step of length 0 has gradient 0, not
+    NaN): ``vector_norm`` over D of the strided trajectory views that
+    :func:`~torch_rwpo.basis.weights_to_trajectory` returns is about 30x slower.
     """
     traj = _check_trajectory(traj, "traj", min_steps=0)
-    return torch.linalg.vector_norm(torch.diff(traj, dim=-2), dim=-1).sum(-1)
+    squared = _squared_norm(torch.diff(traj, dim=-2))
+    return squared.clamp_min(torch.finfo(squared.dtype).tiny).sqrt().sum(-1)
 
 
 def trajectory_jerk(traj: torch.Tensor) -> torch.Tensor:
