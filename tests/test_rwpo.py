@@ -213,3 +213,14 @@ def test_compiled_run_matches_eager(promp):
     torch.testing.assert_close(compiled.promp.mean, eager.promp.mean, rtol=1e-4, atol=1e-5)
     torch.testing.assert_close(compiled.history.distance_mean, eager.history.distance_mean,
                                rtol=1e-4, atol=1e-5)
+
+
+def test_result_holds_ordinary_tensors_that_autograd_can_use(promp):
+    result = make(promp).run(3)
+    for t in (result.promp.mean, result.promp.cov, result.relevances,
+              result.history.distance_mean):
+        assert not t.is_inference()
+    target = torch.tensor([0.5, 0.3, 1.4], requires_grad=True)
+    cond = result.promp.condition(0.5, target, 1e-6 * torch.eye(3))
+    cond.mean_trajectory(20).sum().backward()
+    assert target.grad is not None and torch.isfinite(target.grad).all()

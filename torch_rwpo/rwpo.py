@@ -297,6 +297,9 @@ class RWPO:
             the start of the run, resumed iterations included.
         callback : callable, optional
             Called with an :class:`IterationInfo` after each iteration; returning True stops.
+            The run (objectives and callback included) executes under
+            ``torch.inference_mode()``: clone what the callback keeps before using it with
+            autograd. The result holds ordinary tensors.
         progress : bool
             Draw a progress bar on stderr.
         checkpoint : str or Path, optional
@@ -322,69 +325,72 @@ class RWPO:
                              "checkpoint=path")
         start = time.perf_counter()
         p = self.promp
-        n_obj = len(self.objectives)
-        rng = self._rng()
-        if resume:
-            state = self._load(checkpoint)
-            mean, var = state.mean.to(p.device), state.var.to(p.device)
-            relevances = state.relevances.to(p.device)
-            distances = list(state.distances.to(p.device).unbind(0))
-            costs = list(state.costs.to(p.device).unbind(0))
-            rng.set_state(state.rng_state)
-            done, converged = state.iteration, state.converged
-            earlier, relevance_seconds = state.seconds, state.relevance_seconds
-        else:
-            mean = p.mean.clone()
-            var = torch.diagonal(p.cov, dim1=-2, dim2=-1).clamp_min(self.var_floor)
-            distances, costs = [], []  # per update (S, *batch), for the history
-            relevances = self.compute_relevances(mean, var)
-            done, converged, earlier = 0, False, 0.0
-            relevance_seconds = time.perf_counter() - start
-
-        def save() -> None:
-            save_checkpoint(Checkpoint(
-                iteration=done, mean=mean, var=var, relevances=relevances,
-                distances=torch.stack(distances), costs=torch.stack(costs),
-                rng_state=rng.get_state(),
-                converged=converged, seconds=earlier + time.perf_counter() - start,
-                relevance_seconds=relevance_seconds, fingerprint=self._fingerprint()),
-                checkpoint)
-
-        rel, sd_rel = relevances.unbind(0), relevances.sqrt().unbind(0)
-        for it in range(done, done if converged else iterations):
-            if self.relevance_every and it and it % self.relevance_every == 0:
-                tic = time.perf_counter()
+        # inference mode: no autograd bookkeeping per op (10-15% of a small run); the
+        # result is built outside it from copies, so it holds ordinary tensors
+        with torch.inference_mode():
+            n_obj = len(self.objectives)
+            rng = self._rng()
+            if resume:
+                state = self._load(checkpoint)
+                mean, var = state.mean.to(p.device), state.var.to(p.device)
+                relevances = state.relevances.to(p.device)
+                distances = list(state.distances.to(p.device).unbind(0))
+                costs = list(state.costs.to(p.device).unbind(0))
+                rng.set_state(state.rng_state)
+                done, converged = state.iteration, state.converged
+                earlier, relevance_seconds = state.seconds, state.relevance_seconds
+            else:
+                mean = p.mean.clone()
+                var = torch.diagonal(p.cov, dim1=-2, dim2=-1).clamp_min(self.var_floor)
+                distances, costs = [], []  # per update (S, *batch), for the history
                 relevances = self.compute_relevances(mean, var)
-                rel, sd_rel = relevances.unbind(0), relevances.sqrt().unbind(0)
-                relevance_seconds += time.perf_counter() - tic
-            eps = torch.randn(n_obj, self.samples, *mean.shape, dtype=mean.dtype,
-                              device=mean.device, generator=self.generator).unbind(0)
-            for o in range(n_obj):
-                mean, var, distance, cost = self._steps[o](mean, var, eps[o], sd_rel[o],
-                                                           rel[o])
-                distances.append(distance)
-                costs.append(cost)
-            if not bool(torch.isfinite(mean).all()):
-                self._raise_non_finite(it, distances[-n_obj:], costs[-n_obj:])
-            done = it + 1
+                done, converged, earlier = 0, False, 0.0
+                relevance_seconds = time.perf_counter() - start
+
+            def save() -> None:
+                save_checkpoint(Checkpoint(
+                    iteration=done, mean=mean, var=var, relevances=relevances,
+                    distances=torch.stack(distances), costs=torch.stack(costs),
+                    rng_state=rng.get_state(),
+                    converged=converged, seconds=earlier + time.perf_counter() - start,
+                    relevance_seconds=relevance_seconds, fingerprint=self._fingerprint()),
+                    checkpoint)
+
+            rel, sd_rel = relevances.unbind(0), relevances.sqrt().unbind(0)
+            for it in range(done, done if converged else iterations):
+                if self.relevance_every and it and it % self.relevance_every == 0:
+                    tic = time.perf_counter()
+                    relevances = self.compute_relevances(mean, var)
+                    rel, sd_rel = relevances.unbind(0), relevances.sqrt().unbind(0)
+                    relevance_seconds += time.perf_counter() - tic
+                eps = torch.randn(n_obj, self.samples, *mean.shape, dtype=mean.dtype,
+                                  device=mean.device, generator=self.generator).unbind(0)
+                for o in range(n_obj):
+                    mean, var, distance, cost = self._steps[o](mean, var, eps[o], sd_rel[o],
+                                                               rel[o])
+                    distances.append(distance)
+                    costs.append(cost)
+                if not bool(torch.isfinite(mean).all()):
+                    self._raise_non_finite(it, distances[-n_obj:], costs[-n_obj:])
+                done = it + 1
+                if progress:
+                    _progress_bar(done, iterations)
+                if checkpoint_every and done % checkpoint_every == 0 and done < iterations:
+                    save()
+                if callback is not None or self.tol is not None:
+                    recent = torch.stack(distances[-n_obj:]).mean(1)  # (O, *batch)
+                    if callback is not None and callback(IterationInfo(it, mean, var, recent)):
+                        break
+                    if self.tol is not None and self._converged(distances, n_obj):
+                        converged = True
+                        break
             if progress:
-                _progress_bar(done, iterations)
-            if checkpoint_every and done % checkpoint_every == 0 and done < iterations:
+                sys.stderr.write("\n")
+            if checkpoint is not None:
                 save()
-            if callback is not None or self.tol is not None:
-                recent = torch.stack(distances[-n_obj:]).mean(1)  # (O, *batch)
-                if callback is not None and callback(IterationInfo(it, mean, var, recent)):
-                    break
-                if self.tol is not None and self._converged(distances, n_obj):
-                    converged = True
-                    break
-        if progress:
-            sys.stderr.write("\n")
-        if checkpoint is not None:
-            save()
         history = _history(torch.stack(distances), torch.stack(costs), done, n_obj, self.beta)
-        return RWPOResult(promp=p.with_distribution(mean, torch.diag_embed(var)),
-                          relevances=relevances, history=history,
+        return RWPOResult(promp=p.with_distribution(mean.clone(), torch.diag_embed(var)),
+                          relevances=relevances.clone(), history=history,
                           objective_names=list(self.names), iterations=done,
                           converged=converged,
                           seconds=earlier + time.perf_counter() - start,
