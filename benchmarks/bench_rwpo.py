@@ -88,8 +88,14 @@ def main() -> None:
                                                 rel.double().numpy(), iterations=60,
                                                 samples=120, n_steps=80, beta=200.0, seed=0),
                              max(1, reps // 2))
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # small tensors: the thread pool's hand-offs cost more than it wins
+    t_given_1 = median_seconds(lambda: given.run(60), reps)
+    torch.set_num_threads(threads)
     rows += [["(a) 60 it x 120, policy optimisation", t_given * 1e3, "< 40", "numpy loop",
               t_numpy * 1e3, t_numpy / t_given],
+             ["(a) same, torch.set_num_threads(1)", t_given_1 * 1e3, "< 40", "numpy loop",
+              t_numpy * 1e3, t_numpy / t_given_1],
              ["(a) 60 it x 120, with PCC (10k samples)", t_full * 1e3, "", "numpy loop",
               t_numpy * 1e3, t_numpy / t_full]]
 
