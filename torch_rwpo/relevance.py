@@ -47,7 +47,7 @@ RESCALE_MODES = ("none", "max", "threshold")
 
 
 def pcc_relevance(mean: torch.Tensor, evaluate: Evaluate, *, samples: int = 1000,
-                  variance: float = 1e-7, chunk: int = 4096,
+                  variance: float = 1e-7, chunk: int = 2048,
                   generator: torch.Generator | None = None) -> torch.Tensor:
     """Relevances as the absolute Pearson correlation of weights and distances (thesis 3.1).
 
