@@ -22,6 +22,7 @@ __all__ = [
     "IIWA_N_STEPS",
     "IIWA_COV_FLOOR",
     "iiwa_promp",
+    "ik_conditioned",
     "optimise_task",
     "iiwa_ik_rwpo",
 ]
@@ -94,15 +95,30 @@ def iiwa_ik_rwpo(kinematics, scenario, *, promp: ProMP | None = None, iterations
     if promp is not None and not isinstance(promp, ProMP):
         raise TypeError(f"promp must be a ProMP or None, got {type(promp).__name__}")
     promp = iiwa_promp(scenario) if promp is None else promp
-    conditioned, _, _, ik_error = condition_on_positions(
-        promp, kinematics, scenario.via_points, scenario.phases, n_steps=IIWA_N_STEPS)
+    conditioned = ik_conditioned(promp, kinematics, scenario.via_points, scenario.phases,
+                                 n_steps=IIWA_N_STEPS)
+    return optimise_task(kinematics, conditioned, scenario.objectives(),
+                         iterations=iterations, samples=samples, seed=seed,
+                         progress=progress)
+
+
+def ik_conditioned(promp: ProMP, kinematics, targets, phases, *, n_steps: int) -> ProMP:
+    """:func:`~torch_rwpo.task_space.condition_on_positions`, refusing via points that IK
+    cannot reach within 1 mm.
+
+    Raises
+    ------
+    ValueError
+        If IK misses a via point by more than 1 mm (outside the robot's workspace): the
+        message lists the IK errors (m).
+    """
+    conditioned, _, _, ik_error = condition_on_positions(promp, kinematics, targets, phases,
+                                                         n_steps=n_steps)
     if float(ik_error.max()) > 1e-3:
         raise ValueError(f"IK did not reach the via points within 1 mm: errors "
                          f"{[round(e, 4) for e in ik_error.tolist()]} m (a via point outside "
                          f"the robot's workspace?)")
-    return optimise_task(kinematics, conditioned, scenario.objectives(),
-                         iterations=iterations, samples=samples, seed=seed,
-                         progress=progress)
+    return conditioned
 
 
 def _check_kinematics(kinematics) -> None:

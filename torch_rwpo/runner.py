@@ -15,9 +15,9 @@ import torch
 from torch_rwpo.config import RunConfig
 from torch_rwpo.demos import load_demos
 from torch_rwpo.objectives import Penalties, ViaPoint
+from torch_rwpo.pipelines import ik_conditioned
 from torch_rwpo.promp import ProMP
 from torch_rwpo.rwpo import RWPO, RWPOResult
-from torch_rwpo.task_space import condition_on_positions
 
 __all__ = ["RunOutcome", "run_config", "DEMO_CONFIG"]
 
@@ -41,8 +41,6 @@ class RunOutcome:
     before, after : torch.Tensor
         ``(O,)`` mean distances of 1,000 trajectories sampled from the fitted and from the
         optimised ProMP to each via point.
-    ik_error : torch.Tensor or None
-        ``(O,)`` IK position errors (m) of the conditioning, when it ran.
     """
 
     result: RWPOResult
@@ -51,7 +49,6 @@ class RunOutcome:
     kinematics: object
     before: torch.Tensor
     after: torch.Tensor
-    ik_error: torch.Tensor | None
 
 
 def _demos(config: RunConfig, kinematics):
@@ -110,14 +107,11 @@ def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: i
                   for v in config.via_points]
     options = dict(config.rwpo)
     iterations, n_steps = options.pop("iterations"), options["n_steps"]
-    promp, ik_error = fitted, None
+    promp = fitted
     if config.condition == "ik":
         targets = torch.tensor([v.target for v in config.via_points])
-        promp, _, _, ik_error = condition_on_positions(
-            fitted, kin, targets, [v.phase for v in config.via_points], n_steps=n_steps)
-        if float(ik_error.max()) > 1e-3:
-            raise ValueError(f"{config.source}: IK does not reach the via points (errors "
-                             f"{[round(float(e), 4) for e in ik_error]} m): out of reach?")
+        promp = ik_conditioned(fitted, kin, targets, [v.phase for v in config.via_points],
+                               n_steps=n_steps)
     penalties = (None if config.penalties is None
                  else Penalties(**config.penalties, map=position))
     opt = RWPO(promp, objectives, penalties=penalties,
@@ -132,4 +126,4 @@ def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: i
     before = opt.sample_distances(fitted, 1000, generator=gen).mean(1)
     after = opt.sample_distances(result.promp, 1000, generator=gen).mean(1)
     return RunOutcome(result=result, fitted=fitted, demos=demos, kinematics=kin,
-                      before=before, after=after, ik_error=ik_error)
+                      before=before, after=after)
