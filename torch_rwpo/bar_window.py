@@ -918,7 +918,6 @@ def one_stage(task: BarWindowTask, demos: Sequence[torch.Tensor], *,
 
 
 def _position(traj: torch.Tensor) -> torch.Tensor:
-    """The position DoFs ``(..., T, 3)`` of 3D or 6D trajectories, contiguous (the length
-    penalty's norm over a DoF-major view is ~10x slower)."""
-    return traj[..., :3].contiguous()
+    """The position DoFs ``(..., T, 3)`` of 3D or 6D trajectories (a view)."""
+    return traj[..., :3]
 
