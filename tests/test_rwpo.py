@@ -200,7 +200,7 @@ def test_compile_failure_falls_back_to_eager(promp):
     def broken(*args):
         raise RuntimeError("no compiler here")
 
-    wrapper = _Compiled(lambda x: x + 1)
+    wrapper = _Compiled(lambda x: x + 1, torch.device("cpu"))
     wrapper.compiled = broken
     with pytest.warns(RuntimeWarning, match="torch.compile failed"):
         assert wrapper(1) == 2

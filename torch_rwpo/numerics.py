@@ -10,7 +10,7 @@ __all__ = ["flush_tiny"]
 
 
 def flush_tiny(values: torch.Tensor) -> torch.Tensor:
-    """Zero the non-negative entries below ``sqrt(finfo.tiny)``.
+    """Zero the entries at or below ``sqrt(finfo.tiny)`` (negative ones included; NaN stays).
 
     Gaussian basis tails and log-domain reward weights reach denormal numbers (below
     ``finfo.tiny``), which make every later matmul up to 40x slower on common CPUs.
@@ -18,5 +18,8 @@ def flush_tiny(values: torch.Tensor) -> torch.Tensor:
     resolution of weights that sum to 1, and products of two numbers above that bound
     stay normal.
     """
-    bound = math.sqrt(torch.finfo(values.dtype).tiny)
-    return values.masked_fill(values < bound, 0)
+    return torch.threshold(values, _TINY_ROOT[values.dtype], 0.0)  # keeps NaN
+
+
+_TINY_ROOT = {dtype: math.sqrt(torch.finfo(dtype).tiny)
+              for dtype in (torch.float16, torch.bfloat16, torch.float32, torch.float64)}

@@ -58,7 +58,7 @@ def _reward_weights(costs: torch.Tensor, beta: float, dim: int = 0) -> torch.Ten
     # shifted by the best cost: -beta * c alone overflows to -inf for every sample when
     # the costs are huge, and the softmax of all -inf is NaN
     shifted = costs - costs.amin(dim, keepdim=True)
-    return flush_tiny(torch.softmax(-beta * shifted, dim=dim))
+    return flush_tiny(torch.softmax(shifted.mul_(-beta), dim=dim))
 
 
 def weighted_moments(samples: torch.Tensor, weights: torch.Tensor):
@@ -86,10 +86,10 @@ def _weighted_moments(samples: torch.Tensor, weights: torch.Tensor):
         weights = weights.to(samples.dtype)
     if samples.ndim == 2:  # unbatched: two matrix-vector products
         mean = weights @ samples
-        return mean, weights @ (samples - mean).square()
+        return mean, weights @ (samples - mean).square_()
     w = weights.unsqueeze(-1)
     mean = (w * samples).sum(0)
-    return mean, (w * (samples - mean).square()).sum(0)
+    return mean, (w * (samples - mean).square_()).sum(0)
 
 
 def rwr_update(var: torch.Tensor, samples: torch.Tensor,
@@ -142,7 +142,7 @@ def _rwr_update(var: torch.Tensor, samples: torch.Tensor, costs: torch.Tensor,
     checked once)."""
     new_mean, weighted_var = _weighted_moments(samples, _reward_weights(costs, beta))
     new_var = torch.lerp(var, weighted_var, relevance)  # (1 - f) var + f var_w
-    return new_mean, new_var.clamp_min(var_floor)
+    return new_mean, new_var.clamp_min_(var_floor)
 
 
 def _check_samples(samples, other, name: str) -> None:
