@@ -93,29 +93,65 @@ def pcc_relevance(mean: torch.Tensor, evaluate: Evaluate, *, samples: int = 1000
                       generator=generator)
     scale = math.sqrt(variance)
     chunk = min(chunk, samples)
-    parts = []
+    moments = _CorrelationMoments()
     for e in eps.split(chunk):
         n = e.shape[0]
         if n < chunk:  # pad the last chunk: every call sees one shape (for compiled evaluators)
             e = torch.cat([e, e.new_zeros(chunk - n, *e.shape[1:])])
-        out = evaluate(mean + scale * e)
-        _check_evaluated(out, (chunk, *mean.shape[:-1]), parts[0].shape[0] if parts else None)
-        parts.append(out[:, :n])
-    dist = torch.cat(parts, dim=1)
-    if not bool(torch.isfinite(dist).all()):
-        bad = (~torch.isfinite(dist)).flatten(1).any(1).nonzero()[:, 0].tolist()
+        out = evaluate(torch.add(mean, e, alpha=scale))
+        _check_evaluated(out, (chunk, *mean.shape[:-1]), moments.n_objectives)
+        moments.add(out[:, :n], e[:n])
+    finite = torch.isfinite(moments.d).reshape(moments.d.shape[0], -1).all(1)  # NaN/Inf reach it
+    if not bool(finite.all()):
+        bad = (~finite).nonzero()[:, 0].tolist()
         raise ValueError(f"evaluate returned NaN/Inf distances for objective(s) {bad} (of "
-                         f"{dist.shape[0]}): the objectives must give finite costs")
-    d = dist.double()
-    d = d - d.mean(1, keepdim=True)  # (O, R, *batch)
-    e = eps.double()
-    e = e - e.mean(0)  # (R, *batch, N)
-    # covariance of each objective with each weight: (O, R, *batch) x (R, *batch, N)
-    cov = torch.einsum("or...,r...n->o...n", d, e) / samples
-    denom = d.pow(2).mean(1).sqrt()[..., None] * e.pow(2).mean(0).sqrt()  # (O, *batch, N)
-    corr = torch.where(denom > 0, cov / denom.clamp_min(torch.finfo(torch.float64).tiny),
-                       torch.zeros((), dtype=torch.float64, device=cov.device))
-    return corr.abs().clamp(0.0, 1.0).to(mean.dtype)
+                         f"{finite.shape[0]}): the objectives must give finite costs")
+    return moments.correlation().abs().clamp(0.0, 1.0).to(mean.dtype)
+
+
+class _CorrelationMoments:
+    """Float64 sums, chunk by chunk, for the correlations of distances and noise.
+
+    The distances are shifted by the first chunk's mean, so that their sums of squares do
+    not lose the tiny variations (~1e-4 around distances of ~1) to cancellation; the noise
+    is centred already. Summing per chunk never holds all ``R x N`` samples in float64.
+    """
+
+    def __init__(self):
+        self.count = 0
+        self.shift = self.d = self.dd = self.e = self.ee = self.de = None
+
+    @property
+    def n_objectives(self) -> int | None:
+        return None if self.shift is None else self.shift.shape[0]
+
+    def add(self, distances: torch.Tensor, eps: torch.Tensor) -> None:
+        """Distances ``(O, n, *batch)`` of the samples with noise ``eps`` ``(n, *batch, N)``."""
+        d, e = distances.double(), eps.double()
+        if self.shift is None:
+            self.shift = d.mean(1, keepdim=True)
+        d = d - self.shift
+        # sums over the samples: (O, *batch), (*batch, N) and (O, *batch, N)
+        sums = (d.sum(1), d.square().sum(1), e.sum(0), e.square().sum(0),
+                torch.einsum("or...,r...n->o...n", d, e))
+        if self.count == 0:
+            self.d, self.dd, self.e, self.ee, self.de = sums
+        else:
+            for total, part in zip((self.d, self.dd, self.e, self.ee, self.de), sums,
+                                   strict=True):
+                total += part
+        self.count += eps.shape[0]
+
+    def correlation(self) -> torch.Tensor:
+        """Pearson correlations ``(O, *batch, N)``; 0 where either side does not vary."""
+        r = self.count
+        mean_d, mean_e = self.d / r, self.e / r
+        cov = self.de / r - mean_d[..., None] * mean_e
+        var_d = (self.dd / r - mean_d.square()).clamp_min(0.0)
+        var_e = (self.ee / r - mean_e.square()).clamp_min(0.0)
+        denom = var_d.sqrt()[..., None] * var_e.sqrt()
+        return torch.where(denom > 0, cov / denom.clamp_min(torch.finfo(torch.float64).tiny),
+                           torch.zeros((), dtype=torch.float64, device=cov.device))
 
 
 def rescale_relevance(relevance: torch.Tensor, mode: str = "threshold", *,
