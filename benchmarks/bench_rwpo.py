@@ -3,16 +3,18 @@
 Rows (median of ``--repeats`` runs after a warm-up, float32, CPU):
 
 (a) 3D, 3 via points, 60 iterations x 120 samples (thesis: 2.02 s on a 2016 laptop):
-    the policy optimisation with given relevances, and the whole run with PCC relevances
-    from 10,000 samples; baseline: the same optimisation written the straightforward way,
-    one sample at a time in NumPy.
+    the policy optimisation with given relevances (eager and ``RWPO(compile=True)``, with
+    torch's threads and with one), and the whole run with PCC relevances from 10,000
+    samples; baseline: the same optimisation written the straightforward way, one sample at
+    a time in NumPy.
 (b) PCC relevances from 100,000 sampled 3D trajectories, 36 weights, 4 via points, T = 80
     (thesis: about 4 s), eager and with ``RWPO(compile=True)`` (its one-off compilation
     is reported apart); baseline: a naive torch version (all trajectories at once,
     ``vector_norm`` distances, ``corrcoef`` per weight).
 (c) Sigmoid relevances, 20 iterations x 40 samples (thesis: 13 s including optimisation).
 (d) B = 1 vs B = 64 batched tasks of (a): time per task, eager and with
-    ``RWPO(compile=True)`` (compilation in the warm-up).
+    ``RWPO(compile=True)`` (compilation in the warm-up); and the time per task of drawing
+    the run's standard normal noise alone (torch.randn), which no fusion removes.
 
 Run::
 
@@ -88,16 +90,20 @@ def main() -> None:
                                                 rel.double().numpy(), iterations=60,
                                                 samples=120, n_steps=80, beta=200.0, seed=0),
                              max(1, reps // 2))
+    compiled_given = RWPO(p3, s3.objectives(), samples=120, n_steps=80, relevance=rel,
+                          compile=True, generator=torch.Generator().manual_seed(0))
+    t_compiled = median_seconds(lambda: compiled_given.run(60), reps)  # compiles in warm-up
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # small tensors: the thread pool's hand-offs cost more than it wins
     t_given_1 = median_seconds(lambda: given.run(60), reps)
+    t_compiled_1 = median_seconds(lambda: compiled_given.run(60), reps)
     torch.set_num_threads(threads)
-    rows += [["(a) 60 it x 120, policy optimisation", t_given * 1e3, "< 40", "numpy loop",
-              t_numpy * 1e3, t_numpy / t_given],
-             ["(a) same, torch.set_num_threads(1)", t_given_1 * 1e3, "< 40", "numpy loop",
-              t_numpy * 1e3, t_numpy / t_given_1],
-             ["(a) 60 it x 120, with PCC (10k samples)", t_full * 1e3, "", "numpy loop",
-              t_numpy * 1e3, t_numpy / t_full]]
+    rows += [["(a) 60 it x 120, policy optimisation", t_given, "< 40"],
+             ["(a) same, torch.set_num_threads(1)", t_given_1, "< 40"],
+             ["(a) same, compile=True", t_compiled, "< 40"],
+             ["(a) same, compile=True, 1 thread", t_compiled_1, "< 40"],
+             ["(a) 60 it x 120, with PCC (10k samples)", t_full, ""]]
+    rows = [[*row[:2], row[2], "numpy loop", t_numpy, t_numpy / row[1]] for row in rows]
 
     # (b) PCC from 100,000 trajectories, 36 weights, 4 via points, T = 80
     s4 = cartesian_scenario(4)
@@ -115,18 +121,18 @@ def main() -> None:
                              reps)
     t_naive = median_seconds(lambda: naive_pcc(p4, s4.via_points, 100_000, 80),
                              max(1, reps // 2))
-    rows.append(["(b) PCC, 100k trajectories, N = 36, 4 via", t_pcc * 1e3, "< 100",
-                 "naive torch", t_naive * 1e3, t_naive / t_pcc])
-    rows.append([f"(b) same, compile=True (first call {t_compile:.1f} s)", t_pcc_c * 1e3,
-                 "< 100", "naive torch", t_naive * 1e3, t_naive / t_pcc_c])
+    rows.append(["(b) PCC, 100k trajectories, N = 36, 4 via", t_pcc, "< 100",
+                 "naive torch", t_naive, t_naive / t_pcc])
+    rows.append([f"(b) same, compile=True (first call {t_compile:.1f} s)", t_pcc_c,
+                 "< 100", "naive torch", t_naive, t_naive / t_pcc_c])
 
     # (c) sigmoid relevances, 20 x 40
     sig = SigmoidRelevance(iterations=20, samples=40)
     t_sig = median_seconds(lambda: sig(p4.mean, p4.cov.diagonal(), opt4.distances,
                                        n_objectives=4, n_basis=p4.n_basis, generator=g),
                            max(1, reps // 2))
-    rows.append(["(c) sigmoid relevances, 20 it x 40", t_sig * 1e3, "", "thesis (2018 laptop)",
-                 13_000.0, 13.0 / t_sig])
+    rows.append(["(c) sigmoid relevances, 20 it x 40", t_sig, "", "thesis (2018 laptop)",
+                 13.0, 13.0 / t_sig])
 
     # (d) B = 1 vs B = 64 tasks of (a): per-task time, eager and compiled
     b = 64
@@ -140,10 +146,17 @@ def main() -> None:
         t_1 = median_seconds(lambda single=single: single.run(60), reps)
         t_b = median_seconds(lambda batched=batched: batched.run(60), max(1, reps // 2)) / b
         label = "compile=True" if compile_ else "eager"
-        rows.append([f"(d) per task at B = {b}, {label}", t_b * 1e3, "<= 1/8 of B = 1",
-                     f"B = 1, {label}", t_1 * 1e3, t_1 / t_b])
+        rows.append([f"(d) per task at B = {b}, {label}", t_b, "<= 1/8 of B = 1",
+                     f"B = 1, {label}", t_1, t_1 / t_b])
+    # the part of (d) no kernel fusion removes: the normal draws of 60 iterations at B = 64
+    noise_shape = (3, 120, b, p3.n_weights)
+    t_noise = median_seconds(lambda: [torch.randn(noise_shape, generator=g) for _ in range(60)],
+                             max(1, reps // 2)) / b
+    rows.append([f"(d) drawing the noise alone, per task at B = {b}", t_noise, "", "", "", ""])
 
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, float32, CPU")
+    rows = [[case, ms * 1e3, target, baseline, base * 1e3 if base else "", ratio]
+            for case, ms, target, baseline, base, ratio in rows]
     print(format_table(["case", "ms", "target ms", "baseline", "baseline ms", "speed-up"],
                        rows))
 

@@ -130,13 +130,15 @@ class RWPO:
         distance of every objective, averaged over the last ``window`` iterations, changed by
         less than ``tol`` from the ``window`` before. Off when ``tol`` is None.
     compile : bool
-        ``torch.compile`` the relevance evaluation (:meth:`distances`) and each objective's
-        update step: fused kernels instead of several passes over memory, after a one-off
-        compilation of a few seconds per objective. It pays off for large evaluations
-        (PCC from 100,000 samples: about 1.7x); runs of small or batched tasks gain 10-15%
-        (per-call overhead, and the random numbers and the weights -> trajectory product,
-        which stay outside the fused kernels, dominate them). Falls back to eager, with a
-        warning, where compilation fails.
+        ``torch.compile`` the relevance evaluation (:meth:`distances`) and the iteration
+        (every objective's update, one graph): fused kernels instead of many small ops and
+        passes over memory, after a one-off compilation of a few seconds (cached on disk
+        by inductor for later processes). On a 2-core CPU the 60 x 120 3D run of the thesis
+        takes 36 ms instead of 65 ms, PCC from 100,000 samples 93 ms instead of 160 ms;
+        batched tasks gain less (the random numbers, drawn outside the graph so that
+        ``generator`` keeps its meaning, take about a third of a B = 64 run). The random
+        numbers are the same as eagerly, the results equal to rounding. Falls back to
+        eager, with a warning, where compilation fails.
     generator : torch.Generator, optional
         Source of all randomness: the same seed gives the same run.
     """
