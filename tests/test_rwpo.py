@@ -194,17 +194,16 @@ def test_compiled_relevances_equal_eager(promp):
     torch.testing.assert_close(compiled, eager, rtol=1e-4, atol=1e-4)
 
 
-def test_compile_failure_falls_back_to_eager(promp):
-    from torch_rwpo.rwpo import _Compiled
-
+def test_compile_failure_falls_back_to_eager(promp, monkeypatch):
     def broken(*args):
         raise RuntimeError("no compiler here")
 
-    wrapper = _Compiled(lambda x: x + 1, torch.device("cpu"))
-    wrapper.compiled = broken
-    with pytest.warns(RuntimeWarning, match="torch.compile failed"):
-        assert wrapper(1) == 2
-    assert wrapper.compiled is None and wrapper(2) == 3
+    monkeypatch.setattr(torch, "compile", lambda fn, **kwargs: broken)
+    opt = make(promp, seed=6, relevance="uniform", compile=True)
+    with pytest.warns(RuntimeWarning, match="RWPO iteration failed.*no compiler here"):
+        result = opt.run(3)
+    eager = make(promp, seed=6, relevance="uniform").run(3)
+    assert torch.equal(result.promp.mean, eager.promp.mean)
 
 
 def test_compiled_run_matches_eager(promp):

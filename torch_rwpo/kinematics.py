@@ -19,8 +19,7 @@ from __future__ import annotations
 
 import math
 import re
-import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import NamedTuple
 
@@ -36,6 +35,7 @@ from torch_rwpo._checks import (
     check_last_dims,
     check_positive,
 )
+from torch_rwpo.compiling import CompiledOrEager
 
 __all__ = ["IIWA14_HOME", "IIWA14_URDF", "InverseResult", "Kinematics"]
 
@@ -866,8 +866,7 @@ class Kinematics(nn.Module):
             check_finite(mid, "home")
         self.register_buffer("home", torch.clamp(mid, lower, upper))
         self._kernel = _FusedKernel.from_chain(chain) if backend == "fused" else _PkKernel(chain)
-        self._compiled: dict[str, Callable] = {}
-        self._compile_failed = False
+        self._compiled: dict[str, CompiledOrEager] = {}
         self.end_link = chain.get_frame_names(exclude_fixed=False)[-1]
         self.root_link = chain.get_frame_names(exclude_fixed=False)[0]
 
@@ -1036,16 +1035,15 @@ class Kinematics(nn.Module):
         if self.backend == "fused" and self._wants_compile(qT, auto):
             compiled = self._compiled.get(kind)
             if compiled is None:
-                compiled = self._compiled[kind] = torch.compile(fn, fullgraph=True,
-                                                                dynamic=True)
-            try:
-                return compiled(qT)
-            except Exception as err:  # a missing compiler, an unsupported platform, ...
-                warnings.warn(f"torch.compile of the kinematics kernel failed, using the "
-                              f"eager kernel from now on: {type(err).__name__}: {err}",
-                              RuntimeWarning, stacklevel=3)
-                self._compile_failed = True
+                compiled = self._compiled[kind] = CompiledOrEager(
+                    fn, what="the kinematics kernel", fullgraph=True, dynamic=True)
+            return compiled(qT)
         return fn(qT)
+
+    @property
+    def _compile_failed(self) -> bool:
+        """Whether a kernel failed to compile: then every kernel runs eagerly."""
+        return any(compiled.failed for compiled in self._compiled.values())
 
     def _wants_compile(self, qT: torch.Tensor, auto: bool) -> bool:
         if self.compile_mode == "never" or self._compile_failed:

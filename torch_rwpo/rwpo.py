@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import sys
 import time
-import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -14,6 +13,7 @@ import torch
 from torch_rwpo._checks import check_int, check_positive
 from torch_rwpo.basis import _weights_to_trajectory, weights_to_trajectory
 from torch_rwpo.checkpoint import Checkpoint, load_checkpoint, save_checkpoint
+from torch_rwpo.compiling import CompiledOrEager
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.promp import ProMP
 from torch_rwpo.relevance import (
@@ -183,8 +183,13 @@ class RWPO:
         self.generator = generator
         self.basis = promp.basis(self.n_steps)
         self._check_objective_shapes()
-        self._evaluate = _Compiled(self.distances, promp.device) if compile else self.distances
-        self._update = _Compiled(self._iteration, promp.device) if compile else self._iteration
+        # on CPU, inductor's cpp_wrapper calls a graph's kernels from C++ instead of Python:
+        # 15-20% off the small per-iteration graphs (60 x 120 3D run: 41 -> 36 ms)
+        options = {"cpp_wrapper": True} if promp.device.type == "cpu" else None
+        self._evaluate = (CompiledOrEager(self.distances, what="the RWPO distances",
+                                          options=options) if compile else self.distances)
+        self._update = (CompiledOrEager(self._iteration, what="the RWPO iteration",
+                                        options=options) if compile else self._iteration)
 
 
     # ------------------------------------------------------------------ validation
@@ -458,30 +463,6 @@ def _history(distances: torch.Tensor, costs: torch.Tensor, iterations: int, n_ob
     return History(reward_mean=reward.mean(0), reward_min=reward.amin(0),
                    reward_max=reward.amax(0), distance_mean=d.mean(0),
                    distance_min=d.amin(0), distance_max=d.amax(0))
-
-
-class _Compiled:
-    """``torch.compile(fn)``, falling back to ``fn`` (once, with a warning) if it fails.
-
-    On CPU, inductor's ``cpp_wrapper`` calls the kernels of a graph from C++ instead of
-    Python: 15-20% off the small per-iteration graphs of RWPO (60 x 120 3D run on a 2-core
-    CPU: 41 -> 36 ms).
-    """
-
-    def __init__(self, fn, device: torch.device):
-        self.fn = fn
-        options = {"cpp_wrapper": True} if device.type == "cpu" else None
-        self.compiled = torch.compile(fn, dynamic=False, options=options)
-
-    def __call__(self, *args):
-        if self.compiled is not None:
-            try:
-                return self.compiled(*args)
-            except Exception as err:  # noqa: BLE001 - any compiler failure means eager
-                warnings.warn(f"torch.compile failed ({type(err).__name__}: {err}); "
-                              f"evaluating eagerly", RuntimeWarning, stacklevel=2)
-                self.compiled = None
-        return self.fn(*args)
 
 
 def _progress_bar(done: int, total: int, width: int = 30) -> None:
