@@ -7,7 +7,7 @@ Here the trajectories of ``iiwa_via_points.py``'s best method - a joint-space Pr
 (K = 21, covariance floor 1e-2) fitted to the table scenario's demonstrations, conditioned
 on the IK solutions of the 3 task-space via points, then optimised by RWPO with the length
 and jerk penalties - are tracked by the iiwa's position servos in MuJoCo
-(:mod:`torch_rwpo.sim`) on the disentangling table of ``robots/scenes/table.xml``: the
+(:mod:`torch_rwpo.sim`) on the disentangling table of ``torch_rwpo/robots/scenes/table.xml``: the
 mean trajectory and a few samples, each over 5 s. The table reports, per trajectory, the
 distance of the *executed* end effector to the start, grasp and place, the tracking error,
 contacts with the table and the U/S shapes, joint limit violations and stability.

@@ -470,5 +470,5 @@ def test_bad_options(generic_urdf):
 def test_urdf_path_is_relative_to_the_package():
     import torch_rwpo
 
-    assert IIWA14_URDF == Path(torch_rwpo.__file__).resolve().parent.parent / "robots" / \
+    assert IIWA14_URDF == Path(torch_rwpo.__file__).resolve().parent / "robots" / \
         "iiwa14" / "iiwa14.urdf"

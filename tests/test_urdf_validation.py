@@ -3,7 +3,7 @@
 Every malformed URDF must raise ValueError (FileNotFoundError for a missing file) with a
 one-line message that names the file and the problem; never a raw lxml /
 pytorch-kinematics exception, an IndexError or a KeyError. The fuzz feeds mutated copies
-of robots/iiwa14/iiwa14.urdf and checks that each one either loads into a Kinematics
+of torch_rwpo/robots/iiwa14/iiwa14.urdf and checks that each one either loads into a Kinematics
 whose FK is finite (and agrees with pytorch-kinematics' FK of the same chain) or is
 rejected that way.
 """

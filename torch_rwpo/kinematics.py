@@ -39,10 +39,9 @@ from torch_rwpo.compiling import CompiledOrEager
 
 __all__ = ["IIWA14_HOME", "IIWA14_URDF", "InverseResult", "Kinematics"]
 
-#: The built-in KUKA LBR iiwa 14 R820 description. It is looked up in the repository
-#: (``robots/`` next to the ``torch_rwpo/`` package directory), which is where an
-#: editable install finds it.
-IIWA14_URDF = Path(__file__).resolve().parent.parent / "robots" / "iiwa14" / "iiwa14.urdf"
+#: The built-in KUKA LBR iiwa 14 R820 description, package data of ``torch_rwpo``
+#: (``torch_rwpo/robots/iiwa14/``): found by every install, editable or not.
+IIWA14_URDF = Path(__file__).resolve().parent / "robots" / "iiwa14" / "iiwa14.urdf"
 
 #: A bent, non-singular configuration of the iiwa 14 (rad): the default start of
 #: :meth:`Kinematics.inverse` for :meth:`Kinematics.iiwa14`.
@@ -948,7 +947,7 @@ class Kinematics(nn.Module):
     def iiwa14(cls, **kwargs) -> Kinematics:
         """The built-in KUKA LBR iiwa 14 R820, from ``iiwa_link_0`` to ``iiwa_link_ee``.
 
-        ``robots/iiwa14/iiwa14.urdf`` (:data:`IIWA14_URDF`); ``iiwa_link_ee`` is the
+        ``torch_rwpo/robots/iiwa14/iiwa14.urdf`` (:data:`IIWA14_URDF`); ``iiwa_link_ee`` is the
         flange, 0.045 m beyond joint 7. The default ``home`` is :data:`IIWA14_HOME`.
 
         Parameters

@@ -4,7 +4,7 @@ Task-space via points on the KUKA iiwa 14
 
 The thesis (chapter 4) learns 7-DoF joint-space trajectories but wants them to pass
 through 3D points with the end effector. :class:`~torch_rwpo.Kinematics` loads the robot
-from its URDF (``robots/iiwa14/``) and maps whole batches of trajectories
+from its URDF (``torch_rwpo/robots/iiwa14/``) and maps whole batches of trajectories
 ``(..., T, 7) -> (..., T, 3)`` through the forward kinematics, differentiably, so a via
 point objective just composes the trajectory with that map.
 """

@@ -1,7 +1,7 @@
 """MuJoCo execution check for optimised trajectories (the optional extra ``sim``).
 
 Joint trajectories of the iiwa are tracked by position servos in MuJoCo, in a scene of
-``robots/scenes/``, and each execution is reported: tracking errors, distances to via
+``torch_rwpo/robots/scenes/``, and each execution is reported: tracking errors, distances to via
 points, contacts with scene objects, limit violations, stability, pass/fail.
 
 >>> import torch

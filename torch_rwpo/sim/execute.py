@@ -62,7 +62,7 @@ def execute(trajectories, *, duration: float, scene="table", via_points=None,
     duration : float
         Seconds from the first sample to the last (> 0).
     scene : str or Path
-        "table" (:file:`robots/scenes/table.xml`), "empty", or an MJCF scene file.
+        "table" (:file:`torch_rwpo/robots/scenes/table.xml`), "empty", or an MJCF scene file.
     via_points : array_like or sequence of ViaPoint, optional
         ``(M, 3)`` end-effector positions (m, robot base frame), whose distance is the
         minimum over the executed path, or :class:`~torch_rwpo.objectives.ViaPoint`\\ s

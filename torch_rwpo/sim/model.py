@@ -1,6 +1,6 @@
 """The MuJoCo model of the iiwa in a scene, compiled from the URDF that :class:`Kinematics` reads.
 
-One source of truth for the kinematics: MuJoCo compiles ``robots/iiwa14/iiwa14.urdf``
+One source of truth for the kinematics: MuJoCo compiles ``torch_rwpo/robots/iiwa14/iiwa14.urdf``
 (:data:`~torch_rwpo.kinematics.IIWA14_URDF`) with ``fusestatic="false"`` (every link stays a
 body, ``iiwa_link_ee`` included, so the end-effector site sits on the flange frame itself)
 and ``discardvisual="false"`` (the coloured visual geoms are kept for rendering). What
@@ -27,7 +27,7 @@ MuJoCo needs beyond the URDF is added with the MjSpec API:
   ``ee`` (on ``iiwa_link_ee``, the point :meth:`Kinematics.position` computes), and a
   contact sensor (the number of robot-scene contacts).
 
-Scenes are MJCF files under ``robots/scenes/`` (:data:`SCENES_DIR`), in the robot base
+Scenes are MJCF files under ``torch_rwpo/robots/scenes/`` (:data:`SCENES_DIR`), in the robot base
 frame; the robot is attached at the world origin with the name prefix ``iiwa/``.
 """
 
@@ -47,7 +47,7 @@ from torch_rwpo.sim._mujoco import require_mujoco
 __all__ = ["BANDWIDTH_HZ", "DAMPING_RATIO", "SCENES_DIR", "TIMESTEP", "SimModel", "load_model",
            "scene_path"]
 
-#: Built-in scenes: ``robots/scenes/<name>.xml`` ("table", "empty").
+#: Built-in scenes: ``torch_rwpo/robots/scenes/<name>.xml`` ("table", "empty").
 SCENES_DIR = IIWA14_URDF.parent.parent / "scenes"
 #: Simulation time step (s).
 TIMESTEP = 0.002
