@@ -1,6 +1,7 @@
 """Run configurations: the documented format parses, every mistake names file, table, key."""
 
 import pytest
+import torch
 
 from torch_rwpo.config import ConfigError, load_config
 from torch_rwpo.runner import DEMO_CONFIG
@@ -35,6 +36,24 @@ def test_demo_config_parses_with_its_documented_values():
     assert config.rwpo["samples"] == 256 and config.rwpo["beta"] == 200.0
     assert config.penalties == {"length": 0.15, "jerk": 100.0}
     assert str(config.out) == "out/demo"
+
+
+def test_demo_config_is_the_iiwa_recipe():
+    # the demo's config and the recipe of torch_rwpo.pipelines are two sources of the same
+    # numbers: this ties them together
+    from torch_rwpo import pipelines
+    from torch_rwpo.scenarios import IIWA_TASK, IIWA_TASK_PHASES
+
+    config = load_config(DEMO_CONFIG)
+    assert config.scenario == "iiwa_table"
+    assert config.n_basis == pipelines.IIWA_N_BASIS
+    assert config.cov_floor == pipelines.IIWA_COV_FLOOR
+    assert config.rwpo["n_steps"] == pipelines.IIWA_N_STEPS
+    assert config.rwpo["iterations"] == pipelines.IIWA_ITERATIONS
+    assert config.rwpo["samples"] == pipelines.IIWA_SAMPLES
+    assert config.penalties == pipelines.IIWA_PENALTIES
+    assert torch.equal(torch.tensor([v.target for v in config.via_points]), IIWA_TASK)
+    assert tuple(v.phase for v in config.via_points) == IIWA_TASK_PHASES
 
 
 def test_joint_space_defaults(tmp_path):

@@ -21,6 +21,9 @@ __all__ = [
     "IIWA_N_BASIS",
     "IIWA_N_STEPS",
     "IIWA_COV_FLOOR",
+    "IIWA_ITERATIONS",
+    "IIWA_SAMPLES",
+    "IIWA_PENALTIES",
     "iiwa_promp",
     "ik_conditioned",
     "optimise_task",
@@ -32,6 +35,10 @@ IIWA_N_STEPS = 100  #: T of the optimised trajectories
 #: Exploration: a ProMP from 10 demonstrations has a rank-9 covariance; this floor
 #: (std 0.1 rad) lets RWPO explore every weight.
 IIWA_COV_FLOOR = 1e-2
+IIWA_ITERATIONS = 100  #: RWPO iterations of the recipe
+IIWA_SAMPLES = 256  #: samples per RWPO update
+#: The thesis' 7-DoF penalties: beta_1 (length) and beta_2 (jerk), on the end-effector path
+IIWA_PENALTIES = {"length": 0.15, "jerk": 100.0}
 
 
 def iiwa_promp(scenario, *, device=None) -> ProMP:
@@ -41,8 +48,8 @@ def iiwa_promp(scenario, *, device=None) -> ProMP:
                  device=device).fit(scenario.demos)
 
 
-def optimise_task(kinematics, promp: ProMP, objectives, *, iterations: int = 100,
-                  samples: int = 256, seed: int = 0,
+def optimise_task(kinematics, promp: ProMP, objectives, *, iterations: int = IIWA_ITERATIONS,
+                  samples: int = IIWA_SAMPLES, seed: int = 0,
                   progress: bool = False) -> tuple[RWPOResult, torch.Tensor]:
     """RWPO with the thesis' 7D penalties (beta_1 = 0.15, beta_2 = 100) on the
     end-effector path.
@@ -57,15 +64,15 @@ def optimise_task(kinematics, promp: ProMP, objectives, *, iterations: int = 100
     _check_kinematics(kinematics)
     check_int(seed, "seed", minimum=0)
     opt = RWPO(promp, objectives, samples=samples, n_steps=IIWA_N_STEPS,
-               penalties=Penalties(length=0.15, jerk=100.0, map=kinematics.position),
+               penalties=Penalties(**IIWA_PENALTIES, map=kinematics.position),
                generator=torch.Generator().manual_seed(seed))
     result = opt.run(iterations, progress=progress)
     d = opt.sample_distances(result.promp, 1000, generator=torch.Generator().manual_seed(seed))
     return result, d.mean(1)
 
 
-def iiwa_ik_rwpo(kinematics, scenario, *, promp: ProMP | None = None, iterations: int = 100,
-                 samples: int = 256, seed: int = 0,
+def iiwa_ik_rwpo(kinematics, scenario, *, promp: ProMP | None = None,
+                 iterations: int = IIWA_ITERATIONS, samples: int = IIWA_SAMPLES, seed: int = 0,
                  progress: bool = False) -> tuple[RWPOResult, torch.Tensor]:
     """IK-condition a ProMP on the scenario's 3D via points, then :func:`optimise_task`.
 

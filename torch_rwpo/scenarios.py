@@ -17,7 +17,8 @@ from torch_rwpo.demos import synthetic_demos
 from torch_rwpo.objectives import ViaPoint
 from torch_rwpo.promp import ProMP
 
-__all__ = ["Scenario", "cartesian_scenario", "iiwa_table_scenario", "IIWA_TASK"]
+__all__ = ["Scenario", "cartesian_scenario", "iiwa_table_scenario", "IIWA_TASK",
+           "IIWA_TASK_PHASES"]
 
 # A path above a table: start, rise, cross, lower to the end (metres).
 _PATH = torch.tensor([[0.0, 0.0, 1.0], [0.3, 0.3, 1.4], [0.65, 0.15, 1.5], [1.0, -0.2, 1.1]])
@@ -131,6 +132,8 @@ def cartesian_scenario(n_via_points: int = 3, *, far: bool = False, n_demos: int
 #: The iiwa task above a table (metres, robot base frame; the table top is z = 0): start
 #: over the right of the table, grasp low in front of the robot, place over the left.
 IIWA_TASK = torch.tensor([[0.45, -0.35, 0.45], [0.65, 0.0, 0.15], [0.45, 0.35, 0.45]])
+#: Their phases: the start at 0, the grasp anywhere (the closest point), the place at 1.
+IIWA_TASK_PHASES = (0.0, None, 1.0)
 # Where the demonstrations pass: the grasp and place a little off the task's.
 _IIWA_DEMO_OFFSET = torch.tensor([[0.0, 0.0, 0.0], [-0.05, 0.06, 0.08], [0.04, -0.05, 0.05]])
 
@@ -170,5 +173,5 @@ def iiwa_table_scenario(kinematics, *, n_demos: int = 10, noise: float = 0.05,
              synthetic_demos(ik.q.to(torch.get_default_dtype()), n=n_demos, noise=noise,
                              lengths=lengths, generator=g)]
     return Scenario(name="iiwa 14, 3 task-space via points", demos=demos,
-                    via_points=IIWA_TASK.clone(), phases=(0.0, None, 1.0),
+                    via_points=IIWA_TASK.clone(), phases=IIWA_TASK_PHASES,
                     map=kinematics.position)
