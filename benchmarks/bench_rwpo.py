@@ -13,8 +13,9 @@ Rows (median of ``--repeats`` runs after a warm-up, float32, CPU):
     ``vector_norm`` distances, ``corrcoef`` per weight).
 (c) Sigmoid relevances, 20 iterations x 40 samples (thesis: 13 s including optimisation).
 (d) B = 1 vs B = 64 batched tasks of (a): time per task, eager and with
-    ``RWPO(compile=True)`` (compilation in the warm-up); and the time per task of drawing
-    the run's standard normal noise alone (torch.randn), which no fusion removes.
+    ``RWPO(compile=True)`` (compilation in the warm-up); and the floor every implementation
+    shares, timed alone: drawing the run's standard normal noise (torch.randn), and that
+    plus the 180 weights -> trajectory products.
 
 Run::
 
@@ -31,6 +32,7 @@ import torch
 from timing import median_seconds  # benchmarks/timing.py
 
 from torch_rwpo import RWPO, SigmoidRelevance
+from torch_rwpo.basis import weights_to_trajectory
 from torch_rwpo.relevance import pcc_relevance
 from torch_rwpo.scenarios import cartesian_scenario
 from torch_rwpo.tables import format_table
@@ -148,11 +150,22 @@ def main() -> None:
         label = "compile=True" if compile_ else "eager"
         rows.append([f"(d) per task at B = {b}, {label}", t_b, "<= 1/8 of B = 1",
                      f"B = 1, {label}", t_1, t_1 / t_b])
-    # the part of (d) no kernel fusion removes: the normal draws of 60 iterations at B = 64
+    # the floor of (d): what every implementation does at B = 64, timed alone: the normal
+    # draws of 60 iterations, and those plus the 180 weights -> trajectory products
     noise_shape = (3, 120, b, p3.n_weights)
-    t_noise = median_seconds(lambda: [torch.randn(noise_shape, generator=g) for _ in range(60)],
-                             max(1, reps // 2)) / b
-    rows.append([f"(d) drawing the noise alone, per task at B = {b}", t_noise, "", "", "", ""])
+    psi = p3.basis(80)
+
+    def noise_and_trajectories(products: bool) -> None:
+        for _ in range(60):
+            eps = torch.randn(noise_shape, generator=g)
+            if products:
+                for e in eps:
+                    weights_to_trajectory(p3.mean + 0.01 * e, psi)
+
+    for products, what in ((False, "the noise"), (True, "the noise, weights, trajectories")):
+        t_floor = median_seconds(lambda products=products: noise_and_trajectories(products),
+                                 max(1, reps // 2)) / b
+        rows.append([f"(d) {what} alone, per task at B = {b}", t_floor, "", "", "", ""])
 
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, float32, CPU")
     rows = [[case, ms * 1e3, target, baseline, base * 1e3 if base else "", ratio]
