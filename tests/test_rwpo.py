@@ -214,6 +214,40 @@ def test_compiled_run_matches_eager(promp):
                                rtol=1e-4, atol=1e-5)
 
 
+def test_compiled_batched_penalised_run_with_a_graph_breaking_objective_matches_eager(promp):
+    # batched tasks, penalties, a phase via point and a user objective that dynamo cannot
+    # trace in one graph (a Python side effect on every call): still equal to eager
+    calls = []
+
+    def clearance(traj):  # (S, B, T, 3) -> (S, B): stay above z = 1
+        calls.append(1)
+        return torch.relu(1.0 - traj[..., 2]).amax(-1)
+
+    targets = TARGETS[:2, None] + torch.tensor([[0.0], [0.03]])  # (2 via, B = 2, 3)
+
+    def objectives():
+        return [ViaPoint(targets[0], phase=0.0), ViaPoint(targets[1]), clearance]
+
+    kw = dict(relevance="uniform", penalties=Penalties(length=0.1, jerk=10.0))
+    batched = promp.expand(2)
+    eager = make(batched, objectives(), seed=8, **kw).run(3)
+    compiled = make(batched, objectives(), seed=8, compile=True, **kw).run(3)
+    assert calls, "the user objective ran"
+    torch.testing.assert_close(compiled.promp.mean, eager.promp.mean, rtol=1e-4, atol=1e-5)
+    torch.testing.assert_close(compiled.history.distance_mean, eager.history.distance_mean,
+                               rtol=1e-4, atol=1e-5)
+
+
+def test_compiled_resume_is_bit_identical(promp, tmp_path):
+    whole = make(promp, seed=2, relevance="uniform", compile=True).run(4)
+    path = tmp_path / "run.pt"
+    make(promp, seed=2, relevance="uniform", compile=True).run(2, checkpoint=path)
+    resumed = make(promp, seed=2, relevance="uniform", compile=True).run(4, checkpoint=path,
+                                                                         resume=True)
+    assert torch.equal(resumed.promp.mean, whole.promp.mean)
+    assert torch.equal(resumed.history.distance_mean, whole.history.distance_mean)
+
+
 def test_result_holds_ordinary_tensors_that_autograd_can_use(promp):
     result = make(promp).run(3)
     for t in (result.promp.mean, result.promp.cov, result.relevances,
