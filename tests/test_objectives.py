@@ -3,6 +3,7 @@
 import pytest
 import torch
 
+from torch_rwpo.basis import gaussian_basis, phase, weights_to_trajectory
 from torch_rwpo.objectives import (
     Penalties,
     ViaPoint,
@@ -97,6 +98,17 @@ def test_gradient_flows_through_via_point():
     traj = line().clone().requires_grad_()
     ViaPoint(torch.tensor([0.5, 1.0, 0.0], dtype=torch.float64), phase=0.5)(traj).backward()
     assert torch.isfinite(traj.grad).all() and traj.grad.abs().sum() > 0
+
+
+def test_gradcheck_of_the_minimum_distance_on_joint_major_trajectories():
+    # weights_to_trajectory returns (..., T, D) views of (..., D, T) memory, which the
+    # minimum distance works on directly: its gradient must survive that path
+    psi = gaussian_basis(phase(12, dtype=torch.float64), 4)
+    w = torch.randn(5, 2, 12, dtype=torch.float64, generator=torch.Generator().manual_seed(0))
+    vp = ViaPoint(torch.tensor([0.2, -0.1, 0.3], dtype=torch.float64))
+    assert weights_to_trajectory(w, psi).transpose(-1, -2).is_contiguous()
+    assert torch.autograd.gradcheck(lambda w: vp(weights_to_trajectory(w, psi)),
+                                    (w.requires_grad_(),))
 
 
 def test_trajectory_length_equals_vector_norm_and_has_finite_gradients():

@@ -56,3 +56,15 @@ def test_rwr_update_variance_floor():
     _, var = rwr_update(torch.ones(3), samples, torch.zeros(10), torch.ones(3), beta=1.0,
                         var_floor=1e-6)
     torch.testing.assert_close(var, torch.full((3,), 1e-6))
+
+
+@pytest.mark.parametrize("dtype", [torch.float16, torch.bfloat16, torch.float32, torch.float64])
+def test_flush_tiny_zeroes_below_the_root_of_tiny_and_keeps_nan(dtype):
+    from torch_rwpo.numerics import flush_tiny
+
+    root = torch.finfo(dtype).tiny ** 0.5
+    x = torch.tensor([float("nan"), 0.5 * root, 2.0 * root, 0.5, -1.0, float("inf")],
+                     dtype=torch.float64).to(dtype)
+    out = flush_tiny(x)
+    assert torch.isnan(out[0]) and out[1] == 0 and out[2] == x[2] and out[3] == x[3]
+    assert out[4] == 0 and out[5] == float("inf") and out.dtype == dtype

@@ -25,12 +25,17 @@ class CompiledOrEager:
         What ``fn`` computes, for the warning.
     dynamic, fullgraph, options
         Passed to ``torch.compile``.
+    stacklevel : int
+        Where the warning points, counted from the caller of the wrapper (as in
+        ``warnings.warn``): 2 for the caller's caller, e.g. the user of a public method
+        that calls the wrapper.
     """
 
     def __init__(self, fn: Callable, *, what: str, dynamic: bool = False,
-                 fullgraph: bool = False, options: dict | None = None):
+                 fullgraph: bool = False, options: dict | None = None, stacklevel: int = 1):
         self.fn = fn
         self.what = what
+        self.stacklevel = stacklevel
         self.compiled = torch.compile(fn, dynamic=dynamic, fullgraph=fullgraph,
                                       options=options)
 
@@ -46,6 +51,6 @@ class CompiledOrEager:
             except Exception as err:  # noqa: BLE001 - any compiler failure means eager
                 warnings.warn(f"torch.compile of {self.what} failed, running it eagerly from "
                               f"now on: {type(err).__name__}: {err}", RuntimeWarning,
-                              stacklevel=2)
+                              stacklevel=self.stacklevel + 1)
                 self.compiled = None
         return self.fn(*args)

@@ -1034,8 +1034,10 @@ class Kinematics(nn.Module):
         if self.backend == "fused" and self._wants_compile(qT, auto):
             compiled = self._compiled.get(kind)
             if compiled is None:
+                # the warning points at the user of the public method that called _run
                 compiled = self._compiled[kind] = CompiledOrEager(
-                    fn, what="the kinematics kernel", fullgraph=True, dynamic=True)
+                    fn, what="the kinematics kernel", fullgraph=True, dynamic=True,
+                    stacklevel=3)
             return compiled(qT)
         return fn(qT)
 

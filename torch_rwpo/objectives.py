@@ -156,8 +156,7 @@ def _min_distance(traj: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """
     joint_major = traj.transpose(-1, -2)
     if joint_major.is_contiguous():
-        diff = joint_major - target[..., None]  # (..., P, T)
-        return diff.mul_(diff).sum(-2).amin(-1).sqrt_()
+        return (joint_major - target[..., None]).square().sum(-2).amin(-1).sqrt()
     return _squared_norm(traj - target[..., None, :]).amin(-1).sqrt()
 
 

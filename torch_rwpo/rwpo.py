@@ -186,10 +186,13 @@ class RWPO:
         # on CPU, inductor's cpp_wrapper calls a graph's kernels from C++ instead of Python:
         # 15-20% off the small per-iteration graphs (60 x 120 3D run: 41 -> 36 ms)
         options = {"cpp_wrapper": True} if promp.device.type == "cpu" else None
+        # the warning of a failed compilation points at the caller of run/compute_relevances
         self._evaluate = (CompiledOrEager(self.distances, what="the RWPO distances",
-                                          options=options) if compile else self.distances)
+                                          options=options, stacklevel=3)
+                          if compile else self.distances)
         self._update = (CompiledOrEager(self._iteration, what="the RWPO iteration",
-                                        options=options) if compile else self._iteration)
+                                        options=options, stacklevel=2)
+                        if compile else self._iteration)
 
 
     # ------------------------------------------------------------------ validation
