@@ -34,7 +34,12 @@ import torch  # noqa: E402
 
 from torch_rwpo import ViaPoint  # noqa: E402
 from torch_rwpo.kinematics import Kinematics  # noqa: E402
-from torch_rwpo.pipelines import IIWA_N_STEPS, iiwa_ik_rwpo  # noqa: E402
+from torch_rwpo.pipelines import (  # noqa: E402
+    IIWA_ITERATIONS,
+    IIWA_N_STEPS,
+    IIWA_SAMPLES,
+    iiwa_ik_rwpo,
+)
 from torch_rwpo.scenarios import iiwa_table_scenario  # noqa: E402
 from torch_rwpo.sim import execute, format_reports, save_gif, save_png  # noqa: E402
 
@@ -44,8 +49,9 @@ DURATION = 5.0
 VIA_NAMES = ("start", "grasp", "place")
 
 
-def main(*, iterations: int = 100, samples: int = 256, n_executed_samples: int = 4,
-         seed: int = 0, gif_frames: int = 50, out: str | Path = "out/iiwa_mujoco_check"):
+def main(*, iterations: int = IIWA_ITERATIONS, samples: int = IIWA_SAMPLES,
+         n_executed_samples: int = 4, seed: int = 0, gif_frames: int = 50,
+         out: str | Path = "out/iiwa_mujoco_check"):
     """Optimise, execute the mean and ``n_executed_samples`` samples; returns their reports
     (the mean's first)."""
     out = Path(out)

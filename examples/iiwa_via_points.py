@@ -41,8 +41,10 @@ from torch_rwpo.kinematics import Kinematics
 from torch_rwpo.objectives import ViaPoint
 from torch_rwpo.pipelines import (
     IIWA_COV_FLOOR,
+    IIWA_ITERATIONS,
     IIWA_N_BASIS,
     IIWA_N_STEPS,
+    IIWA_SAMPLES,
     iiwa_ik_rwpo,
     iiwa_promp,
     optimise_task,
@@ -57,7 +59,7 @@ def within_limits(kin: Kinematics, traj: torch.Tensor) -> bool:
     return bool(((traj >= lower) & (traj <= upper)).all())
 
 
-def main(*, iterations: int = 100, samples: int = 256, seed: int = 0,
+def main(*, iterations: int = IIWA_ITERATIONS, samples: int = IIWA_SAMPLES, seed: int = 0,
          out: str | Path = "out/iiwa_via_points") -> dict:
     """Run the three methods; returns ``{method: {"distances": (3,), "within_limits": bool,
     "seconds": float}}`` and, under ``"result"``, the default method's RWPOResult."""
