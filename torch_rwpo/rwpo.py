@@ -272,21 +272,24 @@ class RWPO:
         return rescale_relevance(pcc, self.rescale)
 
     def _iteration(self, mean: torch.Tensor, var: torch.Tensor, eps: torch.Tensor,
-                   sd_relevance: torch.Tensor, relevance: torch.Tensor):
+                   sd_relevances: Sequence[torch.Tensor], relevances: Sequence[torch.Tensor]):
         """One iteration: the RWR update of every objective in order.
 
-        ``eps`` is ``(O, S, *batch, N)`` standard normal noise, ``relevance`` and its square
-        root ``sd_relevance`` are ``(O, *batch, N)``. Returns the new ``mean`` and ``var``
-        and the distances and costs ``(O, S, *batch)`` of the samples of each update.
+        ``eps`` is ``(O, S, *batch, N)`` standard normal noise; ``relevances`` and their
+        square roots ``sd_relevances`` hold one ``(*batch, N)`` tensor per objective.
+        Returns the new ``mean`` and ``var`` and the distances and costs ``(O, S, *batch)``
+        of the samples of each update.
         """
         distances, costs = [], []
-        for o, objective in enumerate(self.objectives):
+        for objective, e, sd_relevance, relevance in zip(self.objectives, eps.unbind(0),
+                                                         sd_relevances, relevances,
+                                                         strict=True):
             # w ~ N(mean, diag(var * f_o)): (S, *batch, N)
-            w = torch.addcmul(mean, var.sqrt().mul_(sd_relevance[o]), eps[o])
+            w = torch.addcmul(mean, var.sqrt().mul_(sd_relevance), e)
             traj = _weights_to_trajectory(w, self.basis)  # shapes checked at construction
             distance = objective(traj)
             cost = distance if self.penalties is None else distance + self.penalties(traj)
-            mean, var = _rwr_update(var, w, cost, relevance[o], beta=self.beta,
+            mean, var = _rwr_update(var, w, cost, relevance, beta=self.beta,
                                     var_floor=self.var_floor)
             distances.append(distance)
             costs.append(cost)
@@ -375,17 +378,16 @@ class RWPO:
                     relevance_seconds=relevance_seconds, fingerprint=self._fingerprint()),
                     checkpoint)
 
-            sd_relevances = relevances.sqrt()
+            rel, sd_rel = relevances.unbind(0), relevances.sqrt().unbind(0)
             for it in range(done, done if converged else iterations):
                 if self.relevance_every and it and it % self.relevance_every == 0:
                     tic = time.perf_counter()
                     relevances = self.compute_relevances(mean, var)
-                    sd_relevances = relevances.sqrt()
+                    rel, sd_rel = relevances.unbind(0), relevances.sqrt().unbind(0)
                     relevance_seconds += time.perf_counter() - tic
                 eps = torch.randn(n_obj, self.samples, *mean.shape, dtype=mean.dtype,
                                   device=mean.device, generator=self.generator)
-                mean, var, distance, cost = self._update(mean, var, eps, sd_relevances,
-                                                         relevances)
+                mean, var, distance, cost = self._update(mean, var, eps, sd_rel, rel)
                 distances.extend(distance.unbind(0))
                 costs.extend(cost.unbind(0))
                 if not bool(torch.isfinite(mean).all()):
