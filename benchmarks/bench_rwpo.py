@@ -12,8 +12,8 @@ Rows (median of ``--repeats`` runs after a warm-up, float32, CPU):
     is reported apart); baseline: a naive torch version (all trajectories at once,
     ``vector_norm`` distances, ``corrcoef`` per weight).
 (c) Sigmoid relevances, 20 iterations x 40 samples (thesis: 13 s including optimisation).
-(d) B = 1 vs B = 64 batched tasks of (a): time per task, eager and with
-    ``RWPO(compile=True)`` (compilation in the warm-up); and the floor every implementation
+(d) B = 1 (the run of (a)) vs B = 64 batched tasks of (a): time per task, eager and
+    with ``RWPO(compile=True)`` (compilation in the warm-up); and the floor every implementation
     shares, timed alone: drawing the run's standard normal noise (torch.randn), and that
     plus the 180 weights -> trajectory products.
 
@@ -100,12 +100,12 @@ def main() -> None:
     t_given_1 = median_seconds(lambda: given.run(60), reps)
     t_compiled_1 = median_seconds(lambda: compiled_given.run(60), reps)
     torch.set_num_threads(threads)
-    rows += [["(a) 60 it x 120, policy optimisation", t_given, "< 40"],
-             ["(a) same, torch.set_num_threads(1)", t_given_1, "< 40"],
-             ["(a) same, compile=True", t_compiled, "< 40"],
-             ["(a) same, compile=True, 1 thread", t_compiled_1, "< 40"],
-             ["(a) 60 it x 120, with PCC (10k samples)", t_full, ""]]
-    rows = [[*row[:2], row[2], "numpy loop", t_numpy, t_numpy / row[1]] for row in rows]
+    for case, seconds, target in (("(a) 60 it x 120, policy optimisation", t_given, "< 40"),
+                                  ("(a) same, torch.set_num_threads(1)", t_given_1, "< 40"),
+                                  ("(a) same, compile=True", t_compiled, "< 40"),
+                                  ("(a) same, compile=True, 1 thread", t_compiled_1, "< 40"),
+                                  ("(a) 60 it x 120, with PCC (10k samples)", t_full, "")):
+        rows.append([case, seconds, target, "numpy loop", t_numpy, t_numpy / seconds])
 
     # (b) PCC from 100,000 trajectories, 36 weights, 4 via points, T = 80
     s4 = cartesian_scenario(4)
@@ -136,16 +136,13 @@ def main() -> None:
     rows.append(["(c) sigmoid relevances, 20 it x 40", t_sig, "", "thesis (2018 laptop)",
                  13.0, 13.0 / t_sig])
 
-    # (d) B = 1 vs B = 64 tasks of (a): per-task time, eager and compiled
+    # (d) B = 1 vs B = 64 tasks of (a): per-task time, eager and compiled; B = 1 is (a)'s run
     b = 64
     shift = torch.linspace(-0.05, 0.05, b)[:, None]
-    for compile_ in (False, True):
-        single = RWPO(p3, s3.objectives(), samples=120, n_steps=80, relevance=rel,
-                      compile=compile_, generator=torch.Generator().manual_seed(0))
+    for compile_, t_1 in ((False, t_given), (True, t_compiled)):
         batched = RWPO(p3.expand(b), [type(v)(v.target + shift) for v in s3.objectives()],
                        samples=120, n_steps=80, relevance=rel[:, None].expand(3, b, -1),
                        compile=compile_, generator=torch.Generator().manual_seed(0))
-        t_1 = median_seconds(lambda single=single: single.run(60), reps)
         t_b = median_seconds(lambda batched=batched: batched.run(60), max(1, reps // 2)) / b
         label = "compile=True" if compile_ else "eager"
         rows.append([f"(d) per task at B = {b}, {label}", t_b, "<= 1/8 of B = 1",
