@@ -18,9 +18,5 @@ def flush_tiny(values: torch.Tensor) -> torch.Tensor:
     resolution of weights that sum to 1, and products of two numbers above that bound
     stay normal.
     """
-    bound = _TINY_ROOT.get(values.dtype) or math.sqrt(torch.finfo(values.dtype).tiny)
+    bound = math.sqrt(torch.finfo(values.dtype).tiny)
     return torch.threshold(values, bound, 0.0)  # keeps NaN
-
-
-_TINY_ROOT = {dtype: math.sqrt(torch.finfo(dtype).tiny)
-              for dtype in (torch.float16, torch.bfloat16, torch.float32, torch.float64)}
