@@ -135,13 +135,17 @@ def test_hand_made_poses(task):
                                                                      turned)
 
 
-def test_segment_distance_against_dense_sampling(task, generator):
-    n = 400
-    p = torch.stack([0.5 + 0.5 * (torch.rand(n, generator=generator, dtype=F64) - 0.5),
-                     0.1 + 0.6 * (torch.rand(n, generator=generator, dtype=F64) - 0.5),
-                     1.1 + 0.8 * (torch.rand(n, generator=generator, dtype=F64) - 0.5)], -1)
+def random_poses(n, spans, generator):
+    """``n`` bar positions uniform in a box of ``spans`` (m) around (0.5, 0.1, 1.1), the
+    window's neighbourhood, and uniformly random unit quaternions."""
+    p = torch.stack([c + s * (torch.rand(n, generator=generator, dtype=F64) - 0.5)
+                     for c, s in zip((0.5, 0.1, 1.1), spans, strict=True)], -1)
     q = torch.randn(n, 4, generator=generator, dtype=F64)
-    q = q / q.norm(dim=-1, keepdim=True)
+    return p, q / q.norm(dim=-1, keepdim=True)
+
+
+def test_segment_distance_against_dense_sampling(task, generator):
+    p, q = random_poses(400, (0.5, 0.6, 0.8), generator)
     got = bar_clearance(p, q, task.wall, task.window, task.bar)
     a, b = bar_segment(p, q, task.bar)
     t = torch.linspace(0, 1, 4001, dtype=F64)[:, None, None]
@@ -206,11 +210,7 @@ def test_window_passage_closed_form(task):
 # ---------------------------------------------------------------- against MuJoCo
 def test_mujoco_agrees_on_random_poses(task, generator):
     n = 300
-    p = torch.stack([0.5 + 0.3 * (torch.rand(n, generator=generator, dtype=F64) - 0.5),
-                     0.1 + 0.5 * (torch.rand(n, generator=generator, dtype=F64) - 0.5),
-                     1.1 + 0.8 * (torch.rand(n, generator=generator, dtype=F64) - 0.5)], -1)
-    q = torch.randn(n, 4, generator=generator, dtype=F64)
-    q = q / q.norm(dim=-1, keepdim=True)
+    p, q = random_poses(n, (0.3, 0.5, 0.8), generator)
     ours = bar_clearance(p, q, task.wall, task.window, task.bar)
     contacts = mujoco_contacts(p, q, task.wall, task.window, task.bar)
     hit = ours <= 0
