@@ -25,7 +25,7 @@ from torch_rwpo import results as RS
 from torch_rwpo import rwr as W
 from torch_rwpo import scenarios as SC
 from torch_rwpo import tables as TB
-from torch_rwpo import task_space as TS
+from torch_rwpo.kinematics import conditioning as TS
 from torch_rwpo.pipelines import iiwa_ik_rwpo, iiwa_promp
 from torch_rwpo.promp import cov_sqrt
 

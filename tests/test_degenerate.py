@@ -16,11 +16,11 @@ import pytest
 import torch
 
 from torch_rwpo import Kinematics, Penalties, ProMP, SigmoidRelevance, ViaPoint
+from torch_rwpo.kinematics.conditioning import condition_on_positions
 from torch_rwpo.promp import cov_sqrt
 from torch_rwpo.relevance import pcc_relevance, rescale_relevance
 from torch_rwpo.rwpo import RWPO
 from torch_rwpo.rwr import reward_weights
-from torch_rwpo.task_space import condition_on_positions
 
 DTYPES = [torch.float32, torch.float64]
 

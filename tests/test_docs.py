@@ -23,7 +23,7 @@ def test_docs_build_without_warnings(tmp_path):
                                               ).read_text()
     api = (html / "api.html").read_text()
     for name in ("torch_rwpo.rwpo.RWPO", "torch_rwpo.promp.ProMP.condition",
-                 "torch_rwpo.kinematics.Kinematics.inverse", "torch_rwpo.sim.execute"):
+                 "torch_rwpo.kinematics.robot.Kinematics.inverse", "torch_rwpo.sim.execute"):
         assert f'id="{name}"' in api, name
 
 

@@ -8,8 +8,8 @@ import torch
 
 from torch_rwpo import ProMP
 from torch_rwpo.kinematics import Kinematics
+from torch_rwpo.kinematics.conditioning import condition_on_positions
 from torch_rwpo.scenarios import IIWA_TASK, iiwa_table_scenario
-from torch_rwpo.task_space import condition_on_positions
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

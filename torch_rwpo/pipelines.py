@@ -2,9 +2,9 @@
 
 :func:`iiwa_ik_rwpo` is the library's default way through 3D via points with the iiwa:
 fit a joint-space ProMP, condition it on the inverse kinematics of the via points
-(:func:`~torch_rwpo.task_space.condition_on_positions`), then run RWPO on the task-space
-distances with the thesis' 7D length and jerk penalties. The examples, the benchmarks and
-``torch-rwpo demo`` share it.
+(:func:`~torch_rwpo.kinematics.conditioning.condition_on_positions`), then run RWPO on the
+task-space distances with the thesis' 7D length and jerk penalties. The examples, the
+benchmarks and ``torch-rwpo demo`` share it.
 """
 
 from __future__ import annotations
@@ -12,10 +12,10 @@ from __future__ import annotations
 import torch
 
 from torch_rwpo._checks import check_int
+from torch_rwpo.kinematics.conditioning import condition_on_positions
 from torch_rwpo.objectives import Penalties
 from torch_rwpo.promp import ProMP
 from torch_rwpo.rwpo import RWPO, RWPOResult
-from torch_rwpo.task_space import condition_on_positions
 
 __all__ = [
     "IIWA_N_BASIS",
@@ -110,8 +110,8 @@ def iiwa_ik_rwpo(kinematics, scenario, *, promp: ProMP | None = None,
 
 
 def ik_conditioned(promp: ProMP, kinematics, targets, phases, *, n_steps: int) -> ProMP:
-    """:func:`~torch_rwpo.task_space.condition_on_positions`, refusing via points that IK
-    cannot reach within 1 mm.
+    """:func:`~torch_rwpo.kinematics.conditioning.condition_on_positions`, refusing via
+    points that IK cannot reach within 1 mm.
 
     Raises
     ------

@@ -15,10 +15,10 @@ point objective just composes the trajectory with that map.
 import torch
 
 from torch_rwpo import RWPO, Kinematics, Penalties, ViaPoint
+from torch_rwpo.kinematics.conditioning import condition_on_positions
 from torch_rwpo.pipelines import IIWA_N_STEPS, iiwa_promp
 from torch_rwpo.plotting import plot_robot_paths
 from torch_rwpo.scenarios import iiwa_table_scenario
-from torch_rwpo.task_space import condition_on_positions
 
 kin = Kinematics.iiwa14()
 print(kin)

@@ -1,7 +1,7 @@
 """The MuJoCo model of the iiwa in a scene, compiled from the URDF that :class:`Kinematics` reads.
 
 One source of truth for the kinematics: MuJoCo compiles ``torch_rwpo/robots/iiwa14/iiwa14.urdf``
-(:data:`~torch_rwpo.kinematics.IIWA14_URDF`) with ``fusestatic="false"`` (every link stays a
+(:data:`~torch_rwpo.kinematics.robot.IIWA14_URDF`) with ``fusestatic="false"`` (every link stays a
 body, ``iiwa_link_ee`` included, so the end-effector site sits on the flange frame itself)
 and ``discardvisual="false"`` (the coloured visual geoms are kept for rendering). What
 MuJoCo needs beyond the URDF is added with the MjSpec API:
@@ -11,7 +11,7 @@ MuJoCo needs beyond the URDF is added with the MjSpec API:
   on every link, applied through the actuators: ``actuatorgravcomp``). The sum is clamped
   to the URDF's effort limit of the joint (joint ``actuatorfrcrange``).
 - **Gains**: a critically damped closed loop with natural frequency :data:`BANDWIDTH_HZ`
-  for each joint's own inertia ``M_ii`` at :data:`~torch_rwpo.kinematics.IIWA14_HOME`:
+  for each joint's own inertia ``M_ii`` at :data:`~torch_rwpo.kinematics.robot.IIWA14_HOME`:
   ``kp = M_ii w^2``, ``kv = 2 zeta M_ii w`` (w = 2 pi 10 Hz, zeta = 1). The velocity setpoint
   is the reference's own velocity, so a smooth reference is followed with an error of about
   its acceleration / w^2 rather than the lag ``kv qd / kp`` of a position-only servo.

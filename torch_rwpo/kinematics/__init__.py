@@ -1,0 +1,12 @@
+"""Robot kinematics: a serial chain loaded from URDF, and task space for joint-space ProMPs.
+
+- :mod:`~torch_rwpo.kinematics.robot`: :class:`Kinematics`, batched differentiable forward
+  kinematics, Jacobian and inverse kinematics of a serial chain; the built-in iiwa 14.
+- :mod:`~torch_rwpo.kinematics.conditioning`: IK conditioning of joint-space ProMPs on
+  end-effector positions.
+"""
+
+from torch_rwpo.kinematics.conditioning import condition_on_positions
+from torch_rwpo.kinematics.robot import IIWA14_HOME, IIWA14_URDF, InverseResult, Kinematics
+
+__all__ = ["IIWA14_HOME", "IIWA14_URDF", "InverseResult", "Kinematics", "condition_on_positions"]
