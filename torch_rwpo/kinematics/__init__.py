@@ -1,12 +1,17 @@
 """Robot kinematics: a serial chain loaded from URDF, and task space for joint-space ProMPs.
 
-- :mod:`~torch_rwpo.kinematics.robot`: :class:`Kinematics`, batched differentiable forward
-  kinematics, Jacobian and inverse kinematics of a serial chain; the built-in iiwa 14.
+- :mod:`~torch_rwpo.kinematics.robot`: :class:`~torch_rwpo.kinematics.robot.Kinematics`,
+  batched differentiable forward kinematics, Jacobian and inverse kinematics of a serial
+  chain; the built-in iiwa 14.
+- :mod:`~torch_rwpo.kinematics.description`: URDF reading and checks.
+- :mod:`~torch_rwpo.kinematics.fused`: the generated forward-kinematics kernels.
+- :mod:`~torch_rwpo.kinematics.ik`: damped least-squares inverse kinematics.
 - :mod:`~torch_rwpo.kinematics.conditioning`: IK conditioning of joint-space ProMPs on
   end-effector positions.
 """
 
 from torch_rwpo.kinematics.conditioning import condition_on_positions
-from torch_rwpo.kinematics.robot import IIWA14_HOME, IIWA14_URDF, InverseResult, Kinematics
+from torch_rwpo.kinematics.ik import InverseResult
+from torch_rwpo.kinematics.robot import IIWA14_HOME, IIWA14_URDF, Kinematics
 
 __all__ = ["IIWA14_HOME", "IIWA14_URDF", "InverseResult", "Kinematics", "condition_on_positions"]

@@ -1,0 +1,378 @@
+"""URDF descriptions: the schema of what pytorch-kinematics reads, parsing and graph checks.
+
+The file is parsed once with lxml (the parser pytorch-kinematics uses, with entity
+resolution and network access off), checked element by element against what pk reads
+(every number it parses, every element it requires), then as a graph (references, one
+parent per link, no cycles, one root). pk builds the chain from the checked tree,
+normalised to the URDF specification where pk departs from it. Every problem becomes a
+one-line ValueError that names the file and, where there is one, the line.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Sequence
+from typing import NamedTuple
+
+from lxml import etree
+
+_SUPPORTED_JOINTS = ("revolute", "continuous", "prismatic", "fixed")
+
+#: Joint types of the URDF specification; Kinematics supports ``_SUPPORTED_JOINTS``.
+_URDF_JOINTS = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
+_MOVABLE_JOINTS = ("revolute", "continuous", "prismatic")
+_MAX_PROBLEMS = 6  # problems listed in one message
+_MAX_NAMES = 12  # names listed in one problem
+_LINE_SUFFIX = re.compile(r",? line \d+, column \d+\s*$")
+
+
+class _Attr(NamedTuple):
+    """An attribute rule: ``count`` numbers, or a non-empty string if ``count == 0``."""
+
+    count: int
+    required: bool = False
+    sign: str = ""  # "", "nonneg" or "positive"
+
+
+class _Elem(NamedTuple):
+    """An element rule: its attributes and child elements (tag -> rule, required, repeated).
+
+    ``one_of``: the element holds exactly one child element, one of ``children``
+    (``<geometry>``).
+    """
+
+    attrs: dict[str, _Attr]
+    children: dict[str, tuple[_Elem, bool, bool]]
+    one_of: bool = False
+
+
+def _geometry(sign: str) -> _Elem:
+    shapes = {
+        "box": _Elem({"size": _Attr(3, True, sign)}, {}),
+        "cylinder": _Elem({"radius": _Attr(1, True, sign), "length": _Attr(1, True, sign)}, {}),
+        "capsule": _Elem({"radius": _Attr(1, True, sign), "length": _Attr(1, True, sign)}, {}),
+        "sphere": _Elem({"radius": _Attr(1, True, sign)}, {}),
+        "mesh": _Elem({"filename": _Attr(0, True), "scale": _Attr(3)}, {}),
+    }
+    return _Elem({}, {tag: (rule, False, False) for tag, rule in shapes.items()}, one_of=True)
+
+
+_ORIGIN = _Elem({"xyz": _Attr(3), "rpy": _Attr(3)}, {})
+_MATERIAL = _Elem({"name": _Attr(0, True)}, {
+    "color": (_Elem({"rgba": _Attr(4, True)}, {}), False, False),
+    "texture": (_Elem({"filename": _Attr(0, True)}, {}), False, False),
+})
+_INERTIA = _Elem({key: _Attr(1, True) for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}, {})
+_LINK = _Elem({}, {
+    "origin": (_ORIGIN, False, False),  # not in the URDF specification, but pk applies it
+    "inertial": (_Elem({}, {
+        "origin": (_ORIGIN, False, False),
+        "mass": (_Elem({"value": _Attr(1, True, "nonneg")}, {}), True, False),
+        "inertia": (_INERTIA, False, False),
+    }), False, False),
+    "visual": (_Elem({}, {
+        "origin": (_ORIGIN, False, False),
+        "geometry": (_geometry("nonneg"), True, False),
+        "material": (_MATERIAL, False, False),
+    }), False, True),
+    "collision": (_Elem({}, {
+        "origin": (_ORIGIN, False, False),
+        "geometry": (_geometry("positive"), True, False),
+    }), False, True),
+})
+_LINK_REF = _Elem({"link": _Attr(0, True)}, {})
+_JOINT = _Elem({}, {
+    "origin": (_ORIGIN, False, False),
+    "axis": (_Elem({"xyz": _Attr(3, True)}, {}), False, False),
+    "parent": (_LINK_REF, True, False),
+    "child": (_LINK_REF, True, False),
+    "limit": (_Elem({"lower": _Attr(1), "upper": _Attr(1), "effort": _Attr(1, True, "nonneg"),
+                     "velocity": _Attr(1, True, "nonneg")}, {}), False, False),
+    "dynamics": (_Elem({"damping": _Attr(1), "friction": _Attr(1)}, {}), False, False),
+    "safety_controller": (_Elem({"k_velocity": _Attr(1, True), "k_position": _Attr(1),
+                                 "soft_lower_limit": _Attr(1), "soft_upper_limit": _Attr(1)},
+                                {}), False, False),
+    "calibration": (_Elem({"rising": _Attr(1), "falling": _Attr(1)}, {}), False, False),
+    "mimic": (_Elem({"joint": _Attr(0, True), "multiplier": _Attr(1), "offset": _Attr(1)}, {}),
+              False, False),
+})
+
+
+class _Problems:
+    """Problems found in one URDF document, each with the line it refers to."""
+
+    def __init__(self):
+        self.items: list[str] = []
+
+    def add(self, elem, text: str) -> None:
+        line = getattr(elem, "sourceline", None)
+        self.items.append(f"line {line}: {text}" if line else text)
+
+    def raise_if_any(self, name: str) -> None:
+        if not self.items:
+            return
+        shown = self.items[:_MAX_PROBLEMS]
+        more = len(self.items) - len(shown)
+        raise ValueError(f"{name}: " + "; ".join(shown)
+                         + (f"; and {more} more problem{'s' * (more > 1)}" if more else ""))
+
+
+def _short(text: str, limit: int = 40) -> str:
+    """``repr`` of ``text``, shortened to about ``limit`` characters."""
+    return repr(text if len(text) <= limit else text[:limit] + "...")
+
+
+def _names(names: Sequence[str]) -> str:
+    shown = ", ".join(names[:_MAX_NAMES])
+    return shown + (f", ... ({len(names)} in all)" if len(names) > _MAX_NAMES else "")
+
+
+def _one_line(err: BaseException) -> str:
+    text = " ".join(str(err).split())
+    return f"{type(err).__name__}: {text[:300]}" if text else type(err).__name__
+
+
+def _elements(elem, tag: str | None = None) -> list:
+    """Child elements of ``elem`` (no comments or processing instructions), by ``tag``."""
+    return [c for c in elem if isinstance(c.tag, str) and (tag is None or c.tag == tag)]
+
+
+def _floats(raw: str | None, count: int) -> list[float] | None:
+    """``count`` finite numbers from ``raw``, or None."""
+    if raw is None:
+        return None
+    try:
+        values = [float(t) for t in raw.split()]
+    except ValueError:
+        return None
+    return values if len(values) == count and all(map(math.isfinite, values)) else None
+
+
+def _check_attr(elem, attr: str, rule: _Attr, where: str, problems: _Problems) -> None:
+    raw = elem.get(attr)
+    if raw is None:
+        if rule.required:
+            problems.add(elem, f"{where} has no {attr!r} attribute")
+        return
+    if rule.count == 0:
+        if not raw.strip():
+            problems.add(elem, f"{where} has an empty {attr!r} attribute")
+        return
+    tokens = raw.split()
+    if len(tokens) != rule.count:
+        need = "1 number" if rule.count == 1 else f"{rule.count} numbers"
+        problems.add(elem, f"{where} {attr}={_short(raw)} needs {need}, got {len(tokens)}")
+        return
+    for token in tokens:
+        try:
+            value = float(token)
+        except ValueError:
+            problems.add(elem, f"{where} {attr}={_short(raw)}: {_short(token)} is not a number")
+            return
+        if not math.isfinite(value):
+            problems.add(elem, f"{where} {attr}={_short(raw)} is not finite")
+            return
+        if (rule.sign == "positive" and value <= 0) or (rule.sign == "nonneg" and value < 0):
+            problems.add(elem, f"{where} {attr}={_short(raw)} must be "
+                               f"{'positive' if rule.sign == 'positive' else 'non-negative'}")
+            return
+
+
+def _check_element(elem, rule: _Elem, where: str, problems: _Problems) -> None:
+    """Check ``elem`` and its children recursively against ``rule``."""
+    for attr, attr_rule in rule.attrs.items():
+        _check_attr(elem, attr, attr_rule, where, problems)
+    children = _elements(elem)
+    if rule.one_of:
+        tags = [c.tag for c in children]
+        if len(tags) != 1 or tags[0] not in rule.children:
+            found = ", ".join(f"<{t}>" for t in tags) or "nothing"
+            problems.add(elem, f"{where} must hold exactly one of "
+                               f"{', '.join(f'<{t}>' for t in rule.children)}, found {found}")
+    for tag, (sub, required, repeated) in rule.children.items():
+        found = [c for c in children if c.tag == tag]
+        if required and not found:
+            problems.add(elem, f"{where} has no <{tag}> element")
+        elif len(found) > 1 and not repeated:
+            problems.add(found[1], f"{where} has {len(found)} <{tag}> elements, at most one "
+                                   f"is allowed")
+        sep = "/" if where.endswith(">") or where.endswith("]") else " "
+        for i, child in enumerate(found[:None if repeated else 1]):
+            index = f"[{i + 1}]" if repeated and len(found) > 1 else ""
+            _check_element(child, sub, f"{where}{sep}<{tag}>{index}", problems)
+
+
+def _named(elems: Sequence, kind: str, problems: _Problems) -> dict[str, object]:
+    """``{name: element}`` of the named ``elems``; missing, empty and duplicate names."""
+    named: dict[str, object] = {}
+    duplicates: dict[str, list[int]] = {}
+    for i, elem in enumerate(elems):
+        name = elem.get("name")
+        if name is None or not name.strip():
+            problems.add(elem, f"<{kind}> number {i + 1} has "
+                               f"{'no name attribute' if name is None else 'an empty name'}")
+        elif name in named:
+            duplicates.setdefault(name, [named[name].sourceline]).append(elem.sourceline)
+        else:
+            named[name] = elem
+    if duplicates:
+        lines = "; ".join(f"{n!r} at lines {', '.join(map(str, ls))}"
+                          for n, ls in list(duplicates.items())[:_MAX_NAMES])
+        problems.add(None, f"duplicate {kind} names {sorted(duplicates)[:_MAX_NAMES]} ({lines})")
+    return named
+
+
+class _Urdf(NamedTuple):
+    """A validated URDF: its tree as far as a chain needs it, and the document pk builds."""
+
+    links: list[str]  # in document order
+    parent: dict[str, tuple[str, str]]  # child link -> (joint, parent link)
+    joint_type: dict[str, str]  # joint -> type
+    root: str
+    document: bytes
+
+
+def _parse_urdf(data: bytes, name: str) -> _Urdf:
+    """Parse and validate URDF ``data``; ValueError naming ``name`` on any problem."""
+    parser = etree.XMLParser(resolve_entities=False, no_network=True, huge_tree=False)
+    try:
+        root = etree.fromstring(data, parser)
+    except etree.XMLSyntaxError as err:
+        line, column = err.position if err.position else (err.lineno, 0)
+        msg = _LINE_SUFFIX.sub("", " ".join((err.msg or str(err)).split()))
+        hint = " (truncated file?)" if line >= data.count(b"\n") + 1 and data.strip() else ""
+        raise ValueError(f"{name}: not a well-formed URDF (XML) file: error at line {line}, "
+                         f"column {column}: {msg}{hint}") from err
+    except (etree.LxmlError, ValueError) as err:
+        raise ValueError(f"{name}: not a well-formed URDF (XML) file: {_one_line(err)}") from err
+    if root.tag != "robot":
+        raise ValueError(f"{name}: not a URDF file: its root element is <{root.tag}>, "
+                         f"expected <robot>")
+    problems = _Problems()
+    dtd = root.getroottree().docinfo.internalDTD
+    if dtd is not None and list(dtd.iterentities()):
+        problems.add(root, "the document declares XML entities, which are not supported")
+    links = _named(_elements(root, "link"), "link", problems)
+    joints = _named(_elements(root, "joint"), "joint", problems)
+    for link_name, elem in links.items():
+        _check_element(elem, _LINK, f"link {link_name!r}", problems)
+    for elem in _elements(root, "material"):
+        _check_element(elem, _MATERIAL, "<material>", problems)
+    if not links:
+        problems.add(root, "the URDF has no <link> elements")
+    elif not joints and not problems.items:
+        problems.add(root, "the URDF has no <joint> elements")
+
+    joint_type: dict[str, str] = {}
+    edges = []  # (joint, parent link, child link, element) with both links defined
+    for joint_name, elem in joints.items():
+        where = f"joint {joint_name!r}"
+        _check_element(elem, _JOINT, where, problems)
+        kind = elem.get("type")
+        joint_type[joint_name] = kind
+        supported = ", ".join(_SUPPORTED_JOINTS)
+        if kind is None:
+            problems.add(elem, f"{where} has no 'type' attribute (expected {supported})")
+        elif kind not in _URDF_JOINTS:
+            problems.add(elem, f"{where} has unknown type {_short(kind)} (expected {supported})")
+        elif kind not in _SUPPORTED_JOINTS:
+            problems.add(elem, f"{where} has type {kind!r}, which Kinematics does not support "
+                               f"(supported types: {supported})")
+        if _elements(elem, "mimic"):
+            problems.add(elem, f"{where} is a mimic joint, which is not supported")
+        if kind in ("revolute", "prismatic"):
+            limit = _elements(elem, "limit")
+            if not limit:
+                problems.add(elem, f"{where} is {kind} but has no <limit> element (a {kind} "
+                                   f"joint needs one, with effort and velocity)")
+            else:
+                lo, hi = (_floats(limit[0].get(a, "0"), 1) for a in ("lower", "upper"))
+                if lo is not None and hi is not None and lo[0] > hi[0]:
+                    problems.add(limit[0], f"{where} has invalid limits: lower {lo[0]:g} > "
+                                           f"upper {hi[0]:g}")
+        axis = _elements(elem, "axis")
+        xyz = _floats(axis[0].get("xyz"), 3) if axis else None
+        if kind in _MOVABLE_JOINTS and xyz is not None and not any(xyz):
+            problems.add(axis[0], f"{where} has a zero <axis> xyz='0 0 0'")
+        ends = []
+        for tag in ("parent", "child"):
+            ref = _elements(elem, tag)
+            link = ref[0].get("link") if ref else None
+            if link is not None and link.strip() and link not in links:
+                problems.add(ref[0], f"{where} names {tag} link {_short(link)} that does not "
+                                     f"exist (links: {_names(list(links))})")
+                link = None
+            ends.append(link if link and link.strip() else None)
+        if None not in ends and ends[0] == ends[1]:
+            problems.add(ref[0], f"{where} connects link {ends[0]!r} to itself (a kinematic "
+                                 f"cycle through links {ends[0]} -> {ends[0]})")
+        elif None not in ends:
+            edges.append((joint_name, *ends, elem))
+
+    # the graph: one parent per link, no cycles, one root
+    parents: dict[str, list[tuple[str, str]]] = {}
+    for joint_name, parent, child, _ in edges:
+        parents.setdefault(child, []).append((joint_name, parent))
+    several = sorted(child for child, ps in parents.items() if len(ps) > 1)
+    if several:
+        which = "; ".join(f"{c!r} by joints " + ", ".join(repr(j) for j, _ in parents[c])
+                          for c in several[:_MAX_NAMES])
+        problems.add(None, f"duplicate child link (a link with several parent joints) names "
+                           f"{several}: {which}")
+    parent = {child: ps[0] for child, ps in parents.items()}
+    state: dict[str, int] = {}  # 1: on the current walk, 2: done
+    cycles = []
+    for link in links:
+        walk = []
+        while link not in state:
+            state[link] = 1
+            walk.append(link)
+            if link not in parent:
+                break
+            link = parent[link][1]
+        if state.get(link) == 1 and link in parent and walk and link in walk:
+            loop = walk[walk.index(link):][::-1]  # parent -> child order
+            cycles.append(" -> ".join(loop + [loop[0]]))
+        for visited in walk:
+            state[visited] = 2
+    for cycle in cycles:
+        problems.add(None, f"kinematic cycle through links {cycle}")
+    roots = [link for link in links if link not in parent]
+    if links and (len(roots) > 1 or (not roots and not cycles)):
+        problems.add(None, f"a URDF needs exactly one root link (one that is no joint's "
+                           f"child), found {len(roots)}: {roots[:_MAX_NAMES]}")
+    problems.raise_if_any(name)
+
+    # normalise what pk reads differently from the URDF specification: a missing <axis>
+    # is (1, 0, 0), not pk's (0, 0, 1); a continuous joint has no position limits, where
+    # pk would read the defaults lower = upper = 0 from its <limit>
+    for joint_name, elem in joints.items():
+        if joint_type[joint_name] in _MOVABLE_JOINTS and not _elements(elem, "axis"):
+            etree.SubElement(elem, "axis", xyz="1 0 0")
+        if joint_type[joint_name] == "continuous":
+            for limit in _elements(elem, "limit"):
+                limit.set("lower", "-inf")
+                limit.set("upper", "inf")
+    return _Urdf(list(links), parent, joint_type, roots[0], etree.tostring(root))
+
+
+def _check_chain_ends(urdf: _Urdf, end_link: str, root_link: str | None, name: str) -> None:
+    """ValueError unless ``end_link`` and ``root_link`` (one of its ancestors) make a chain
+    with at least one movable joint."""
+    for arg, value in (("end_link", end_link), ("root_link", root_link)):
+        if value is not None and value not in urdf.links:
+            raise ValueError(f"{name}: {arg} {value!r} is not a link of the URDF; available "
+                             f"links: {', '.join(urdf.links)}")
+    path = [end_link]  # from end_link up to the URDF root
+    while path[-1] in urdf.parent:
+        path.append(urdf.parent[path[-1]][1])
+    base = urdf.root if root_link is None else root_link
+    if base not in path:
+        raise ValueError(f"{name}: no path from root_link {base!r} to end_link {end_link!r}: "
+                         f"root_link {base!r} is not on the path from the URDF root to "
+                         f"end_link; links on that path: {', '.join(reversed(path))}")
+    chain = path[:path.index(base)]  # the links whose parent joint is in the chain
+    if not any(urdf.joint_type[urdf.parent[link][0]] in _MOVABLE_JOINTS for link in chain):
+        raise ValueError(f"{name}: the chain from {base!r} to {end_link!r} has no movable "
+                         f"joints")

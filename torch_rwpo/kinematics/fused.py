@@ -1,0 +1,331 @@
+"""Forward kinematics kernels of a serial chain: generated (fused) and the pk reference.
+
+:class:`_FusedKernel` is generated from a pytorch-kinematics (``pk``) chain: its static
+joint offset transforms and its joint axes, read once as Python numbers. The kernel works
+on joint-major input ``(n_joints, M)`` (one row per joint, so every operation is
+elementwise over M contiguous values), folds every constant of the chain at build time (a
+zero offset or an axis-aligned joint costs nothing) and has no data-dependent branches, so
+``torch.compile`` turns it into one vectorised loop. :class:`_PkKernel` has the same
+interface and evaluates pk's own forward kinematics and Jacobian: the reference.
+
+Precision: pytorch-kinematics rounds joint offsets to float32 even in a float64 chain.
+The fused kernel uses those stored values, so in float64 it reproduces pk's float64
+forward kinematics to ~1e-15 m, and both differ from an exact float64 evaluation of the
+URDF numbers by the float32 rounding of the offsets (up to ~1e-7 m).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import pytorch_kinematics as pk
+import torch
+
+# --------------------------------------------------------------------------------------
+# Constant folding. A kernel value is either a Python float (known when the kernel is
+# traced: a constant of the chain) or a tensor. The helpers drop terms with a zero
+# coefficient, fold constants, and use subtraction for coefficients of -1, so the traced
+# graph holds only the operations the chain actually needs.
+# --------------------------------------------------------------------------------------
+
+Value = float | torch.Tensor
+_Mat3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
+_Vec = list[Value]  # a 3-vector of kernel values
+_Rows = Sequence[torch.Tensor]  # the rows of a joint-major (n_joints, M) tensor
+
+
+def _lin(terms: Sequence[tuple[float, Value]]) -> Value:
+    """``sum(coef * x for coef, x in terms)`` with constant folding."""
+    const = 0.0
+    parts = []
+    for coef, x in terms:
+        if coef == 0.0:
+            continue
+        if isinstance(x, float):
+            const += coef * x
+        else:
+            parts.append((coef, x))
+    if not parts:
+        return const
+    # start from a term with coefficient 1 where there is one: no negation needed
+    coef, acc = parts.pop(next((i for i, (c, _) in enumerate(parts) if c == 1.0), 0))
+    if coef != 1.0:
+        acc = -acc if coef == -1.0 else coef * acc
+    for coef, x in parts:
+        if coef == 1.0:
+            acc = acc + x
+        elif coef == -1.0:
+            acc = acc - x
+        else:
+            acc = torch.add(acc, x, alpha=coef)
+    return acc + const if const != 0.0 else acc
+
+
+def _prod(a: Value, b: Value) -> Value:
+    """``a * b`` with constant folding."""
+    if isinstance(a, float):
+        return _lin([(a, b)])
+    if isinstance(b, float):
+        return _lin([(b, a)])
+    return a * b
+
+
+def _matvec(m: _Mat3, v: Sequence[Value]) -> _Vec:
+    """``m @ v`` for a constant 3x3 matrix ``m``."""
+    return [_lin([(m[i][j], v[j]) for j in range(3)]) for i in range(3)]
+
+
+def _transpose(m: _Mat3) -> _Mat3:
+    return tuple(tuple(m[j][i] for j in range(3)) for i in range(3))
+
+
+def _materialize(v: Value, like: torch.Tensor) -> torch.Tensor:
+    """``v`` as a tensor of the shape of ``like`` (a constant becomes a filled tensor)."""
+    return torch.full_like(like, v) if isinstance(v, float) else v
+
+
+class _Joint(NamedTuple):
+    """One movable joint: the static transform before it, and its motion.
+
+    ``rot``/``pos`` are the composed static transforms (link and joint offsets of every
+    frame since the previous movable joint, including this joint's own offset).
+    ``alpha``, ``beta``, ``gamma`` split its rotation about the unit axis ``k`` as
+    ``Rot(q) = alpha + beta cos q + gamma sin q`` with ``alpha = k k^T``,
+    ``beta = I - k k^T`` and ``gamma = [k]_x`` (Rodrigues).
+    """
+
+    index: int
+    prismatic: bool
+    rot: _Mat3
+    pos: tuple[float, float, float]
+    axis: tuple[float, float, float]
+    alpha: _Mat3
+    beta: _Mat3
+    gamma: _Mat3
+
+
+def _rodrigues_terms(k: Sequence[float]) -> tuple[_Mat3, _Mat3, _Mat3]:
+    alpha = tuple(tuple(k[i] * k[j] for j in range(3)) for i in range(3))
+    beta = tuple(tuple((1.0 if i == j else 0.0) - k[i] * k[j] for j in range(3))
+                 for i in range(3))
+    kx, ky, kz = k
+    gamma = ((0.0, -kz, ky), (kz, 0.0, -kx), (-ky, kx, 0.0))
+    return alpha, beta, gamma
+
+
+def _rotate(alpha: _Mat3, beta: _Mat3, gamma: _Mat3, c: torch.Tensor, s: torch.Tensor,
+            v: Sequence[Value]) -> _Vec:
+    """``(alpha + beta c + gamma s) @ v`` with the products ``c v_j``, ``s v_j`` shared."""
+    cv: dict[int, Value] = {}
+    sv: dict[int, Value] = {}
+    out = []
+    for i in range(3):
+        terms: list[tuple[float, Value]] = []
+        for j in range(3):
+            terms.append((alpha[i][j], v[j]))
+            for coef, trig, cache in ((beta[i][j], c, cv), (gamma[i][j], s, sv)):
+                if coef == 0.0:
+                    continue
+                if isinstance(v[j], float):
+                    terms.append((coef * v[j], trig))
+                else:
+                    if j not in cache:
+                        cache[j] = trig * v[j]
+                    terms.append((coef, cache[j]))
+        out.append(_lin(terms))
+    return out
+
+
+def _rows(qT: torch.Tensor) -> tuple[_Rows, _Rows, _Rows]:
+    """Rows of ``qT``, ``cos(qT)`` and ``sin(qT)`` (one unbind each, not one view per use)."""
+    return qT.unbind(0), torch.cos(qT).unbind(0), torch.sin(qT).unbind(0)
+
+
+class _FusedKernel:
+    """Forward kinematics of a serial chain on joint-major input, constants folded.
+
+    The kernels ``position``, ``pose`` and ``position_jacobian`` take ``qT`` of shape
+    ``(n_joints, M)``. They are written with Python-side constant folding (the branches
+    depend only on the chain's constants, never on data) and traced once with
+    ``torch.fx`` into straight-line code, so an eager call pays for the tensor operations
+    only, and ``torch.compile`` sees the same short graph.
+    """
+
+    def __init__(self, joints: Sequence[_Joint], tail_rot: _Mat3,
+                 tail_pos: tuple[float, float, float]):
+        self.joints = tuple(joints)
+        self.n_joints = len(self.joints)
+        self.tail_rot = tail_rot
+        self.tail_pos = tail_pos
+        self.position = torch.fx.symbolic_trace(lambda qT: self._position(qT))
+        self.pose = torch.fx.symbolic_trace(lambda qT: self._pose(qT))
+        self.position_jacobian = torch.fx.symbolic_trace(
+            lambda qT: self._position_jacobian(qT))
+
+    @classmethod
+    def from_chain(cls, chain: pk.SerialChain) -> _FusedKernel:
+        """Read the static transforms and axes that pytorch-kinematics stored."""
+        names = chain.get_joint_parameter_names()
+        acc = torch.eye(4, dtype=torch.float64)
+        joints = []
+        for frame_name in chain.get_frame_names(exclude_fixed=False):
+            frame = chain.find_frame(frame_name)
+            for offset in (frame.link.offset, frame.joint.offset):
+                if offset is not None:
+                    acc = acc @ offset.get_matrix()[0].to(device="cpu", dtype=torch.float64)
+            if frame.joint.joint_type == "fixed":
+                continue
+            axis = tuple(frame.joint.axis.to(device="cpu", dtype=torch.float64).tolist())
+            rot = tuple(tuple(row) for row in acc[:3, :3].tolist())
+            joints.append(_Joint(names.index(frame.joint.name),
+                                 frame.joint.joint_type == "prismatic", rot,
+                                 tuple(acc[:3, 3].tolist()), axis, *_rodrigues_terms(axis)))
+            acc = torch.eye(4, dtype=torch.float64)
+        return cls(joints, tuple(tuple(row) for row in acc[:3, :3].tolist()),
+                   tuple(acc[:3, 3].tolist()))
+
+    def _backward(self, q: _Rows, c: _Rows, s: _Rows,
+                  record: bool) -> tuple[_Vec, list[_Vec]]:
+        """End-to-root pass: end position, and (``record``) per joint its local end position.
+
+        Only 3-vectors are rotated: ``v <- pos_j + rot_j @ Motion_j(q_j) @ v``; the
+        recorded ``v`` of joint j is the end position in joint j's moving frame.
+        """
+        v: _Vec = list(self.tail_pos)
+        local = []
+        for jt in reversed(self.joints):
+            if record:
+                local.append(v)
+            if jt.prismatic:
+                v = [_lin([(1.0, v[i]), (jt.axis[i], q[jt.index])]) for i in range(3)]
+            else:
+                v = _rotate(jt.alpha, jt.beta, jt.gamma, c[jt.index], s[jt.index], v)
+            v = [_lin([(1.0, vi), (1.0, pi)]) for vi, pi in zip(_matvec(jt.rot, v), jt.pos,
+                                                                   strict=True)]
+        return v, local[::-1]
+
+    def _forward(self, q: _Rows, c: _Rows, s: _Rows,
+                 record: bool) -> tuple[_Vec, list[_Vec], list[list[_Vec]]]:
+        """Root-to-end pass: end position and rotation, and (``record``) joint frames.
+
+        A recorded frame is the world rotation (3 rows of 3 values) of joint j's frame
+        before its motion.
+        """
+        rot: list[_Vec] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+        pos: _Vec = [0.0, 0.0, 0.0]
+        frames = []
+
+        def apply_static(static_rot, static_pos):
+            nonlocal rot, pos
+            # pos <- pos + rot @ static_pos; rot <- rot @ static_rot (row-wise)
+            pos = [_lin([(1.0, pos[i])] + [(static_pos[k], rot[i][k]) for k in range(3)])
+                   for i in range(3)]
+            rot = [_matvec(_transpose(static_rot), row) for row in rot]
+
+        for jt in self.joints:
+            apply_static(jt.rot, jt.pos)
+            if record:
+                frames.append(rot)
+            if jt.prismatic:
+                world_axis = [_lin([(jt.axis[k], rot[i][k]) for k in range(3)])
+                              for i in range(3)]
+                pos = [_lin([(1.0, pos[i]), (1.0, _prod(world_axis[i], q[jt.index]))])
+                       for i in range(3)]
+            else:
+                # rot <- rot @ Rot(q): row i of the product is Rot(q)^T @ row i, and
+                # Rot(q)^T = alpha + beta cos q - gamma sin q.
+                neg_gamma = tuple(tuple(-g for g in row) for row in jt.gamma)
+                rot = [_rotate(jt.alpha, jt.beta, neg_gamma, c[jt.index], s[jt.index], row)
+                       for row in rot]
+        apply_static(self.tail_rot, self.tail_pos)
+        return pos, rot, frames
+
+    def _position(self, qT: torch.Tensor) -> torch.Tensor:
+        """End-link position ``(3, M)`` of ``qT`` ``(n_joints, M)``."""
+        q, c, s = _rows(qT)
+        v, _ = self._backward(q, c, s, record=False)
+        return torch.stack([_materialize(vi, q[0]) for vi in v])
+
+    def _pose(self, qT: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """End-link position ``(3, M)`` and unit quaternion ``(4, M)`` (w, x, y, z), w >= 0."""
+        q, c, s = _rows(qT)
+        pos, rot, _ = self._forward(q, c, s, record=False)
+        like = q[0]
+        m = [[_materialize(x, like) for x in row] for row in rot]
+        return torch.stack([_materialize(p, like) for p in pos]), _matrix_to_quaternion(m)
+
+    def _position_jacobian(self, qT: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """End-link position ``(3, M)`` and position Jacobian ``(3, n_joints, M)``.
+
+        The exact derivative of :meth:`position`: column j is ``R_j dMotion_j/dq_j v_j``
+        with ``R_j`` the world rotation of joint j's frame and ``v_j`` the end position
+        in its moving frame; ``dRot/dq = beta (-sin q) + gamma cos q``. (For orthonormal
+        offsets and unit axes this is the geometric ``z_j x (p - o_j)``.)
+        """
+        q, c, s = _rows(qT)
+        _, _, frames = self._forward(q, c, s, record=True)
+        pos, local = self._backward(q, c, s, record=True)
+        zeros = ((0.0,) * 3,) * 3
+        like = q[0]
+        cols: list[_Vec] = [[]] * self.n_joints
+        for jt, rot, v in zip(self.joints, frames, local, strict=True):
+            if jt.prismatic:
+                w: _Vec = list(jt.axis)
+            else:
+                neg_beta = tuple(tuple(-b for b in row) for row in jt.beta)
+                w = _rotate(zeros, jt.gamma, neg_beta, c[jt.index], s[jt.index], v)
+            cols[jt.index] = [_lin([(1.0, _prod(rot[i][k], w[k])) for k in range(3)])
+                              for i in range(3)]
+        jac = torch.stack([torch.stack([_materialize(col[i], like) for col in cols])
+                           for i in range(3)])
+        return torch.stack([_materialize(p, like) for p in pos]), jac
+
+
+def _matrix_to_quaternion(m: Sequence[Sequence[torch.Tensor]]) -> torch.Tensor:
+    """Unit quaternions ``(4, M)`` (w, x, y, z), w >= 0, of rotation matrices ``m[i][j]``.
+
+    Branch-free: the four candidate formulas are evaluated and, per element, the one with
+    the largest (best conditioned) divisor is selected with ``torch.where``.
+    """
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = m
+    t = [1.0 + m00 + m11 + m22, 1.0 + m00 - m11 - m22,
+         1.0 - m00 + m11 - m22, 1.0 - m00 - m11 + m22]
+    numerators = [
+        [t[0], m21 - m12, m02 - m20, m10 - m01],
+        [m21 - m12, t[1], m10 + m01, m02 + m20],
+        [m02 - m20, m10 + m01, t[2], m12 + m21],
+        [m10 - m01, m20 + m02, m21 + m12, t[3]],
+    ]
+    best_t, best = t[0], numerators[0]
+    for ti, num in zip(t[1:], numerators[1:], strict=True):
+        pick = ti > best_t
+        best_t = torch.where(pick, ti, best_t)
+        best = [torch.where(pick, a, b) for a, b in zip(num, best, strict=True)]
+    # the selected t is >= 1 for a rotation matrix (the four sum to 4), so no clamping
+    scale = 0.5 * torch.rsqrt(best_t)
+    scale = torch.where(best[0] < 0, -scale, scale)
+    return torch.stack([b * scale for b in best])
+
+
+class _PkKernel:
+    """The same interface as :class:`_FusedKernel`, evaluated by pytorch-kinematics."""
+
+    def __init__(self, chain: pk.SerialChain):
+        self.chain = chain
+
+    def _matrix(self, qT: torch.Tensor) -> torch.Tensor:
+        return self.chain.forward_kinematics(qT.T).get_matrix()  # (M, 4, 4)
+
+    def position(self, qT: torch.Tensor) -> torch.Tensor:
+        return self._matrix(qT)[:, :3, 3].T
+
+    def pose(self, qT: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        mat = self._matrix(qT)
+        quat = pk.matrix_to_quaternion(mat[:, :3, :3])
+        quat = torch.where(quat[:, :1] < 0, -quat, quat)
+        return mat[:, :3, 3].T, quat.T
+
+    def position_jacobian(self, qT: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        jac, mat = self.chain.jacobian(qT.T, ret_eef_pose=True)  # (M, 6, n), (M, 4, 4)
+        return mat[:, :3, 3].T, jac[:, :3].permute(1, 2, 0)
