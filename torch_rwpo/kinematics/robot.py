@@ -27,7 +27,7 @@ from torch_rwpo._checks import (
 from torch_rwpo.compiling import CompiledOrEager
 from torch_rwpo.kinematics.description import _check_chain_ends, _one_line, _parse_urdf
 from torch_rwpo.kinematics.fused import _FusedKernel, _PkKernel
-from torch_rwpo.kinematics.ik import InverseResult, _dls_step
+from torch_rwpo.kinematics.ik import InverseResult, damped_least_squares
 
 __all__ = ["IIWA14_HOME", "IIWA14_URDF", "Kinematics"]
 
@@ -539,33 +539,10 @@ class Kinematics(nn.Module):
         except RuntimeError as err:
             raise ValueError(f"q0 must broadcast to (*batch, n_joints) = {(*batch, n)}, got "
                              f"{tuple(q_start.shape)}") from err
-        lam_min = math.sqrt(torch.finfo(self.dtype).eps)
         with torch.no_grad():
-            x = target.reshape(-1, 3).T  # (3, M)
-            qT = self._joint_major(self.clamp(q_start))  # (n, M)
-            lo, hi = self.lower[:, None], self.upper[:, None]
-            p, jac = self._run("position_jacobian", qT, auto=False)
-            err = x - p
-            dist = torch.linalg.vector_norm(err, dim=0)
-            lam = torch.full_like(dist, lam0)
-            eye = torch.eye(3, dtype=self.dtype, device=self.device)
-            for _ in range(iterations):
-                if bool((dist <= tol).all()):
-                    break
-                dq = _dls_step(jac, err, lam, eye)
-                # joints at a limit that the step pushes outward are held: drop their
-                # columns and solve again, so the others make up for them
-                held = ((qT <= lo) & (dq < 0)) | ((qT >= hi) & (dq > 0))  # (n, M)
-                dq = _dls_step(jac * ~held, err, lam, eye)
-                q_new = torch.clamp(qT + dq, lo, hi)
-                p_new, jac_new = self._run("position_jacobian", q_new, auto=False)
-                err_new = x - p_new
-                dist_new = torch.linalg.vector_norm(err_new, dim=0)
-                better = dist_new < dist
-                qT = torch.where(better, q_new, qT)
-                jac = torch.where(better, jac_new, jac)
-                err = torch.where(better, err_new, err)
-                dist = torch.where(better, dist_new, dist)
-                lam = torch.where(better, (lam * 0.5).clamp_min(lam_min),
-                                  (lam * 4.0).clamp_max(1e3))
+            qT, dist = damped_least_squares(
+                lambda qT: self._run("position_jacobian", qT, auto=False),
+                target.reshape(-1, 3).T, self._joint_major(self.clamp(q_start)),
+                self.lower[:, None], self.upper[:, None], iterations=iterations,
+                damping=lam0, tol=tol)
         return InverseResult(qT.T.reshape(*batch, n), dist.reshape(batch))
