@@ -51,7 +51,7 @@ from torch_rwpo.bar_window import (
     two_stage,
     wall_boxes,
 )
-from torch_rwpo.orientation import geodesic_angle, quaternion_from_xyz
+from torch_rwpo.objectives.orientation import geodesic_angle, quaternion_from_xyz
 from torch_rwpo.plotting import plot_relevances
 from torch_rwpo.tables import format_table
 

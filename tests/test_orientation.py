@@ -7,7 +7,7 @@ import pytorch_kinematics.transforms as pkt
 import torch
 
 from torch_rwpo import RWPO, ProMP
-from torch_rwpo.orientation import (
+from torch_rwpo.objectives.orientation import (
     QUATERNION_TOL,
     OrientationViaPoint,
     PoseViaPoint,

@@ -10,7 +10,7 @@ pose ``approach`` before the wall's mid-plane in front of the window's centre wi
 turned, the same pose ``approach`` behind it, and the end, with the bar turned back.
 
 Trajectories are 6D, ``(..., T, 6)``: the bar's centre (DoFs 0-2) and the xyz part of its
-orientation quaternion (DoFs 3-5, ``w >= 0`` recovered; :mod:`torch_rwpo.orientation`).
+orientation quaternion (DoFs 3-5, ``w >= 0`` recovered; :mod:`torch_rwpo.objectives.orientation`).
 
 - :func:`two_stage` is the thesis' solution (5.2): RWPO on the position in 3D; keep the
   weight indices that were relevant for each via point and the phase at which the
@@ -43,7 +43,7 @@ import torch
 from torch_rwpo._checks import check_int, check_positive
 from torch_rwpo.demos import synthetic_demos
 from torch_rwpo.objectives import Penalties, ViaPoint
-from torch_rwpo.orientation import (
+from torch_rwpo.objectives.orientation import (
     OrientationViaPoint,
     PoseViaPoint,
     _norm,
@@ -693,7 +693,7 @@ class TwoStageSettings:
     hold_orientation : bool
         In stage 2 the window via points hold the turned orientation from where the
         optimised path passes them to where it crosses the wall's mid-plane
-        (:class:`~torch_rwpo.orientation.OrientationViaPoint` over a phase interval);
+        (:class:`~torch_rwpo.objectives.orientation.OrientationViaPoint` over a phase interval);
         False measures it at their phases only: RWR then leaves the orientation between
         them free, 8.9 degrees (mean) and up to 23 degrees off at the wall, and 6 of the
         example's 20 windows failed.
@@ -815,7 +815,7 @@ def two_stage(task: BarWindowTask, demos: Sequence[torch.Tensor], *,
     2. A 6D ProMP: its position block fitted to trajectories sampled from the optimised 3D
        ProMP (its mean to the optimised mean), its orientation block to the
        demonstrations' orientations, independent of each other. RWPO towards the 4 via
-       points' orientations (:class:`~torch_rwpo.orientation.OrientationViaPoint` at the
+       points' orientations (:class:`~torch_rwpo.objectives.orientation.OrientationViaPoint` at the
        kept phases; the window ones held up to the wall, ``settings.hold_orientation``)
        with a given relevance tensor: 0 on every position weight (the optimised positions
        stay), and on the orientation weights the PCC relevance (or 1) at the kept indices
@@ -890,7 +890,7 @@ def one_stage(task: BarWindowTask, demos: Sequence[torch.Tensor], *,
               settings: TwoStageSettings | None = None,
               generator: torch.Generator | None = None) -> BarWindowOutcome:
     """The one-stage 6D variant (thesis 5.2, Fig. 5.2): one 6D ProMP (``n_basis``) and
-    RWPO with PCC relevances towards 4 :class:`~torch_rwpo.orientation.PoseViaPoint`
+    RWPO with PCC relevances towards 4 :class:`~torch_rwpo.objectives.orientation.PoseViaPoint`
     (``orientation_weight`` m/rad; start and end at phases 0 and 1, the window ones the
     minimum over the trajectory) and the :class:`WindowPassage` (``settings.passage``) at
     once, for the sum of both stages' iterations, with the same length and jerk penalties

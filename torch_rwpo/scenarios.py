@@ -91,7 +91,8 @@ class Scenario:
         return ProMP(self.n_dofs, k, dtype=dtype).fit(self.demos)
 
     def objectives(self, *, dtype: torch.dtype | None = None) -> list[ViaPoint]:
-        """One :class:`~torch_rwpo.objectives.ViaPoint` (minimum distance) per via point."""
+        """One :class:`~torch_rwpo.objectives.via_point.ViaPoint` (minimum distance) per via
+        point."""
         dtype = dtype or torch.get_default_dtype()
         phases = self.phases or (None,) * len(self.via_points)
         return [ViaPoint(v.to(dtype), phase=z, map=self.map, name=f"via point {i + 1}")

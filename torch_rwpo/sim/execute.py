@@ -65,7 +65,7 @@ def execute(trajectories, *, duration: float, scene="table", via_points=None,
         "table" (:file:`torch_rwpo/robots/scenes/table.xml`), "empty", or an MJCF scene file.
     via_points : array_like or sequence of ViaPoint, optional
         ``(M, 3)`` end-effector positions (m, robot base frame), whose distance is the
-        minimum over the executed path, or :class:`~torch_rwpo.objectives.ViaPoint`\\ s
+        minimum over the executed path, or :class:`~torch_rwpo.objectives.via_point.ViaPoint`\\ s
         with 3D targets (e.g. ``scenario.objectives()``): one with a phase is measured at
         that phase of the executed path.
     thresholds : Thresholds, optional

@@ -29,7 +29,7 @@ from collections.abc import Sequence
 import torch
 
 from torch_rwpo._checks import as_tensor, check_finite, check_phase, check_positive
-from torch_rwpo.objectives import at_phase
+from torch_rwpo.objectives.via_point import at_phase
 
 __all__ = [
     "QUATERNION_TOL",
