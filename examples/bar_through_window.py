@@ -51,8 +51,8 @@ from torch_rwpo.bar_window import (
     two_stage,
     wall_boxes,
 )
-from torch_rwpo.objectives.orientation import geodesic_angle, quaternion_from_xyz
 from torch_rwpo.plotting import plot_relevances
+from torch_rwpo.rotations import geodesic_angle, quaternion_from_xyz
 from torch_rwpo.tables import format_table
 
 METHODS = {"two-stage": two_stage, "one-stage 6D": one_stage}

@@ -27,7 +27,7 @@ from torch_rwpo.bar_window import (
     two_stage,
     wall_boxes,
 )
-from torch_rwpo.objectives.orientation import quaternion_from_axis_angle, quaternion_to_xyz
+from torch_rwpo.rotations import quaternion_from_axis_angle, quaternion_to_xyz
 from torch_rwpo.sim.bar_window import (
     bar_window_xml,
     mujoco_check_trajectories,

@@ -7,10 +7,9 @@ import pytorch_kinematics.transforms as pkt
 import torch
 
 from torch_rwpo import RWPO, ProMP
-from torch_rwpo.objectives.orientation import (
+from torch_rwpo.objectives.orientation import OrientationViaPoint, PoseViaPoint
+from torch_rwpo.rotations import (
     QUATERNION_TOL,
-    OrientationViaPoint,
-    PoseViaPoint,
     canonical_quaternion,
     chordal_distance,
     geodesic_angle,

@@ -43,9 +43,9 @@ import torch
 from torch_rwpo._checks import check_int, check_positive
 from torch_rwpo.demos import synthetic_demos
 from torch_rwpo.objectives import Penalties, ViaPoint
-from torch_rwpo.objectives.orientation import (
-    OrientationViaPoint,
-    PoseViaPoint,
+from torch_rwpo.objectives.orientation import OrientationViaPoint, PoseViaPoint
+from torch_rwpo.promp import ProMP
+from torch_rwpo.rotations import (
     _norm,
     geodesic_angle,
     quaternion_from_axis_angle,
@@ -54,7 +54,6 @@ from torch_rwpo.objectives.orientation import (
     quaternion_to_xyz,
     rotate_vector,
 )
-from torch_rwpo.promp import ProMP
 from torch_rwpo.rwpo import RWPO, RWPOResult
 
 __all__ = [

@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from torch_rwpo.bar_window import Bar, BarWindowTask, Wall, Window, densify, wall_boxes
-from torch_rwpo.objectives.orientation import quaternion_from_xyz
+from torch_rwpo.rotations import quaternion_from_xyz
 from torch_rwpo.sim._mujoco import require_mujoco
 
 __all__ = ["bar_window_xml", "bar_window_model", "mujoco_contacts", "mujoco_clearance",
