@@ -31,7 +31,7 @@ from torch_rwpo.pipelines import IIWA_N_STEPS, iiwa_ik_rwpo
 from torch_rwpo.scenarios import iiwa_table_scenario
 from torch_rwpo.sim import execute, load_model
 from torch_rwpo.sim.execute import _control, _initial_states
-from torch_rwpo.sim.reference import resample
+from torch_rwpo.sim.resample import resample
 from torch_rwpo.tables import format_table
 
 N_TRAJECTORIES = 256

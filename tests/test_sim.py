@@ -21,7 +21,7 @@ from torch_rwpo.sim import (
     save_gif,
     save_png,
 )
-from torch_rwpo.sim.reference import resample
+from torch_rwpo.sim.resample import resample
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 HOME = np.array(IIWA14_HOME)

@@ -21,8 +21,8 @@ from torch_rwpo.kinematics import Kinematics
 from torch_rwpo.objectives import ViaPoint, at_phase
 from torch_rwpo.sim._mujoco import require_mujoco
 from torch_rwpo.sim.model import SimModel, load_model
-from torch_rwpo.sim.reference import resample
 from torch_rwpo.sim.report import Contact, ExecutionReport, LimitViolation, Thresholds
+from torch_rwpo.sim.resample import resample
 
 __all__ = ["DIVERGENCE_FACTOR", "execute"]
 
@@ -37,7 +37,7 @@ def execute(trajectories, *, duration: float, scene="table", via_points=None,
     """Track joint trajectories in MuJoCo and report what the robot did.
 
     Each trajectory's T samples lie evenly over ``duration`` seconds. The reference is
-    resampled at the model's time step (:func:`~torch_rwpo.sim.reference.resample`:
+    resampled at the model's time step (:func:`~torch_rwpo.sim.resample.resample`:
     positions and velocities of a cubic Hermite interpolant), and the servos get its
     position and velocity as setpoints, clamped to the joint position and velocity limits
     as the robot's controller would clamp them. The robot starts at rest at the (clamped)
