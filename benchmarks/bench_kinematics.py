@@ -27,7 +27,7 @@ A cell reads ``configurations/s (ratio)``, the ratio being the row's rate over
 pytorch-kinematics' rate at the same batch and dtype.
 
 A second table times one full iiwa RWPO run (7 DoF, K = 21, T = 100, 3 task-space via
-points of :func:`torch_rwpo.scenarios.iiwa_table_scenario`, 100 iterations x 256 samples
+points of :func:`torch_rwpo.tasks.iiwa.iiwa_table_scenario`, 100 iterations x 256 samples
 per objective, PCC relevances from 10,000 samples) with the fused kinematics (compiled
 where it helps, ``compile_mode="auto"``; and compiled always, with
 ``RWPO(compile=True)``) against the same run through pytorch-kinematics' FK
@@ -54,9 +54,8 @@ from dataclasses import dataclass, field
 import torch
 
 from torch_rwpo import RWPO, Kinematics
-from torch_rwpo.pipelines import iiwa_promp
-from torch_rwpo.scenarios import iiwa_table_scenario
 from torch_rwpo.tables import format_table
+from torch_rwpo.tasks.iiwa import iiwa_promp, iiwa_table_scenario
 
 BATCHES = (1, 100, 25_600, 256_000)
 DTYPES = (torch.float32, torch.float64)

@@ -34,8 +34,8 @@ from timing import median_seconds  # benchmarks/timing.py
 from torch_rwpo import RWPO, SigmoidRelevance
 from torch_rwpo.basis import weights_to_trajectory
 from torch_rwpo.relevance import pcc_relevance
-from torch_rwpo.scenarios import cartesian_scenario
 from torch_rwpo.tables import format_table
+from torch_rwpo.tasks.scenarios import cartesian_scenario
 
 
 def numpy_rwpo(promp, targets: np.ndarray, relevances: np.ndarray, *, iterations: int,

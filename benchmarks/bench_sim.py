@@ -27,12 +27,11 @@ import torch
 from timing import median_seconds, seconds  # benchmarks/timing.py
 
 from torch_rwpo.kinematics import Kinematics
-from torch_rwpo.pipelines import IIWA_N_STEPS, iiwa_ik_rwpo
-from torch_rwpo.scenarios import iiwa_table_scenario
 from torch_rwpo.sim import execute, load_model
 from torch_rwpo.sim.execute import _control, _initial_states
 from torch_rwpo.sim.resample import resample
 from torch_rwpo.tables import format_table
+from torch_rwpo.tasks.iiwa import IIWA_N_STEPS, iiwa_ik_rwpo, iiwa_table_scenario
 
 N_TRAJECTORIES = 256
 DURATION = 2.0

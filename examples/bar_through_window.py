@@ -39,7 +39,10 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Polygon, Rectangle
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-from torch_rwpo.bar_window import (
+from torch_rwpo.plotting import plot_relevances
+from torch_rwpo.rotations import geodesic_angle, quaternion_from_xyz
+from torch_rwpo.tables import format_table
+from torch_rwpo.tasks.bar_window import (
     Bar,
     BarWindowTask,
     TwoStageSettings,
@@ -51,9 +54,6 @@ from torch_rwpo.bar_window import (
     two_stage,
     wall_boxes,
 )
-from torch_rwpo.plotting import plot_relevances
-from torch_rwpo.rotations import geodesic_angle, quaternion_from_xyz
-from torch_rwpo.tables import format_table
 
 METHODS = {"two-stage": two_stage, "one-stage 6D": one_stage}
 QUICK = TwoStageSettings(iterations=(80, 30), samples=150, relevance_samples=3_000)
@@ -63,7 +63,7 @@ def _mujoco_check():
     """The MuJoCo check, or None where MuJoCo is not installed."""
     try:
         from torch_rwpo.sim._mujoco import require_mujoco
-        from torch_rwpo.sim.bar_window import mujoco_check_trajectories
+        from torch_rwpo.tasks.bar_window.mujoco import mujoco_check_trajectories
 
         require_mujoco()
     except ImportError:

@@ -24,8 +24,8 @@ import torch
 
 from torch_rwpo import RWPO, Penalties
 from torch_rwpo.plotting import plot_relevances, plot_trajectories_3d
-from torch_rwpo.scenarios import cartesian_scenario
 from torch_rwpo.tables import format_table
+from torch_rwpo.tasks.scenarios import cartesian_scenario
 
 RESCALES = {"PCC": "none", "PCC / max": "max", "PCC, threshold": "threshold"}
 

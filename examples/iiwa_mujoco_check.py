@@ -34,14 +34,14 @@ import torch  # noqa: E402
 
 from torch_rwpo import ViaPoint  # noqa: E402
 from torch_rwpo.kinematics import Kinematics  # noqa: E402
-from torch_rwpo.pipelines import (  # noqa: E402
+from torch_rwpo.sim import execute, format_reports, save_gif, save_png  # noqa: E402
+from torch_rwpo.tasks.iiwa import (  # noqa: E402
     IIWA_ITERATIONS,
     IIWA_N_STEPS,
     IIWA_SAMPLES,
     iiwa_ik_rwpo,
+    iiwa_table_scenario,  # noqa: E402
 )
-from torch_rwpo.scenarios import iiwa_table_scenario  # noqa: E402
-from torch_rwpo.sim import execute, format_reports, save_gif, save_png  # noqa: E402
 
 #: Seconds for one trajectory (its joint velocities stay within their limits: the report
 #: checks it).

@@ -39,7 +39,9 @@ from torch_rwpo import ProMP
 from torch_rwpo.demos import cut_demos
 from torch_rwpo.kinematics import Kinematics
 from torch_rwpo.objectives import ViaPoint
-from torch_rwpo.pipelines import (
+from torch_rwpo.plotting import plot_relevances, plot_robot_paths
+from torch_rwpo.tables import format_table
+from torch_rwpo.tasks.iiwa import (
     IIWA_COV_FLOOR,
     IIWA_ITERATIONS,
     IIWA_N_BASIS,
@@ -47,11 +49,9 @@ from torch_rwpo.pipelines import (
     IIWA_SAMPLES,
     iiwa_ik_rwpo,
     iiwa_promp,
+    iiwa_table_scenario,
     optimise_task,
 )
-from torch_rwpo.plotting import plot_relevances, plot_robot_paths
-from torch_rwpo.scenarios import iiwa_table_scenario
-from torch_rwpo.tables import format_table
 
 
 def within_limits(kin: Kinematics, traj: torch.Tensor) -> bool:

@@ -23,8 +23,8 @@ import torch
 
 from torch_rwpo import RWPO, SigmoidRelevance
 from torch_rwpo.plotting import plot_relevances, plot_trajectories_3d
-from torch_rwpo.scenarios import cartesian_scenario
 from torch_rwpo.tables import format_table
+from torch_rwpo.tasks.scenarios import cartesian_scenario
 
 
 def main(*, iterations: int = 60, samples: int = 120, sigmoid_iterations: int = 20,

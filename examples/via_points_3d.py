@@ -25,8 +25,8 @@ from matplotlib.figure import Figure
 
 from torch_rwpo import RWPO
 from torch_rwpo.plotting import plot_learning_curves, plot_relevances, plot_trajectories_3d
-from torch_rwpo.scenarios import cartesian_scenario
 from torch_rwpo.tables import format_table
+from torch_rwpo.tasks.scenarios import cartesian_scenario
 
 METHODS = {"RWPO (PCC)": "pcc", "plain RWR": "uniform"}
 

@@ -23,11 +23,11 @@ from torch_rwpo import plotting as P
 from torch_rwpo import relevance as R
 from torch_rwpo import results as RS
 from torch_rwpo import rwr as W
-from torch_rwpo import scenarios as SC
 from torch_rwpo import tables as TB
 from torch_rwpo.kinematics import conditioning as TS
-from torch_rwpo.pipelines import iiwa_ik_rwpo, iiwa_promp
 from torch_rwpo.promp import cov_sqrt
+from torch_rwpo.tasks import scenarios as SC
+from torch_rwpo.tasks.iiwa import iiwa_ik_rwpo, iiwa_promp, iiwa_table_scenario
 
 NAN = float("nan")
 
@@ -315,7 +315,7 @@ CASES = [
      r"seed must be an int, got float 1.5"),  # RuntimeError
     ("cartesian_scenario-n_demos", lambda _: SC.cartesian_scenario(n_demos=0), ValueError,
      r"n_demos must be >= 1, got 0"),  # named "n"
-    ("iiwa_table_scenario-kinematics", lambda _: SC.iiwa_table_scenario(None), TypeError,
+    ("iiwa_table_scenario-kinematics", lambda _: iiwa_table_scenario(None), TypeError,
      r"kinematics must be a Kinematics"),  # AttributeError
     ("iiwa_promp-scenario", lambda _: iiwa_promp(None), TypeError,
      r"scenario must be a Scenario"),  # AttributeError

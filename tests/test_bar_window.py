@@ -9,7 +9,8 @@ from pathlib import Path
 import pytest
 import torch
 
-from torch_rwpo.bar_window import (
+from torch_rwpo.rotations import quaternion_from_axis_angle, quaternion_to_xyz
+from torch_rwpo.tasks.bar_window import (
     Bar,
     BarWindowTask,
     Wall,
@@ -27,8 +28,7 @@ from torch_rwpo.bar_window import (
     two_stage,
     wall_boxes,
 )
-from torch_rwpo.rotations import quaternion_from_axis_angle, quaternion_to_xyz
-from torch_rwpo.sim.bar_window import (
+from torch_rwpo.tasks.bar_window.mujoco import (
     bar_window_xml,
     mujoco_check_trajectories,
     mujoco_clearance,

@@ -29,7 +29,7 @@ def test_demo_writes_figures_and_table(tmp_path, capsys):
 def test_check_rejects_a_result_without_iiwa_config(tmp_path, capsys):
     from torch_rwpo import RWPO
     from torch_rwpo.results import save_result
-    from torch_rwpo.scenarios import cartesian_scenario
+    from torch_rwpo.tasks.scenarios import cartesian_scenario
 
     scenario = cartesian_scenario(3)
     opt = RWPO(scenario.promp(), scenario.objectives(), samples=20, n_steps=30,
@@ -58,7 +58,7 @@ def test_run_a_joint_space_config_with_demos_from_a_file(tmp_path, capsys):
     import numpy as np
 
     from torch_rwpo.results import load_result
-    from torch_rwpo.scenarios import cartesian_scenario
+    from torch_rwpo.tasks.scenarios import cartesian_scenario
 
     scenario = cartesian_scenario(3)
     np.savez(tmp_path / "demos.npz", *[d.numpy() for d in scenario.demos])

@@ -39,19 +39,19 @@ def test_demo_config_parses_with_its_documented_values():
 
 
 def test_demo_config_is_the_iiwa_recipe():
-    # the demo's config and the recipe of torch_rwpo.pipelines are two sources of the same
+    # the demo's config and the recipe of torch_rwpo.tasks.iiwa are two sources of the same
     # numbers: this ties them together
-    from torch_rwpo import pipelines
-    from torch_rwpo.scenarios import IIWA_TASK, IIWA_TASK_PHASES
+    from torch_rwpo.tasks import iiwa
+    from torch_rwpo.tasks.iiwa import IIWA_TASK, IIWA_TASK_PHASES
 
     config = load_config(DEMO_CONFIG)
     assert config.scenario == "iiwa_table"
-    assert config.n_basis == pipelines.IIWA_N_BASIS
-    assert config.cov_floor == pipelines.IIWA_COV_FLOOR
-    assert config.rwpo["n_steps"] == pipelines.IIWA_N_STEPS
-    assert config.rwpo["iterations"] == pipelines.IIWA_ITERATIONS
-    assert config.rwpo["samples"] == pipelines.IIWA_SAMPLES
-    assert config.penalties == pipelines.IIWA_PENALTIES
+    assert config.n_basis == iiwa.IIWA_N_BASIS
+    assert config.cov_floor == iiwa.IIWA_COV_FLOOR
+    assert config.rwpo["n_steps"] == iiwa.IIWA_N_STEPS
+    assert config.rwpo["iterations"] == iiwa.IIWA_ITERATIONS
+    assert config.rwpo["samples"] == iiwa.IIWA_SAMPLES
+    assert config.penalties == iiwa.IIWA_PENALTIES
     assert torch.equal(torch.tensor([v.target for v in config.via_points]), IIWA_TASK)
     assert tuple(v.phase for v in config.via_points) == IIWA_TASK_PHASES
 

@@ -13,7 +13,7 @@ from torch_rwpo.plotting import (
     plot_robot_paths,
     plot_trajectories_3d,
 )
-from torch_rwpo.scenarios import cartesian_scenario
+from torch_rwpo.tasks.scenarios import cartesian_scenario
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,7 @@ import torch
 
 from torch_rwpo import RWPO, __version__
 from torch_rwpo.results import load_result, save_result
-from torch_rwpo.scenarios import cartesian_scenario
+from torch_rwpo.tasks.scenarios import cartesian_scenario
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ import torch
 from torch_rwpo import ProMP
 from torch_rwpo.kinematics import Kinematics
 from torch_rwpo.kinematics.conditioning import condition_on_positions
-from torch_rwpo.scenarios import IIWA_TASK, iiwa_table_scenario
+from torch_rwpo.tasks.iiwa import IIWA_TASK, iiwa_table_scenario
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

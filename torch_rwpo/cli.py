@@ -21,7 +21,6 @@ import torch
 
 from torch_rwpo import ViaPoint, __version__
 from torch_rwpo.config import RunConfig, load_config
-from torch_rwpo.pipelines import IIWA_N_STEPS
 from torch_rwpo.plotting import (
     plot_learning_curves,
     plot_mean_std,
@@ -32,6 +31,7 @@ from torch_rwpo.plotting import (
 from torch_rwpo.results import load_result, save_result
 from torch_rwpo.runner import DEMO_CONFIG, RunOutcome, run_config
 from torch_rwpo.tables import format_table
+from torch_rwpo.tasks.iiwa import IIWA_N_STEPS
 
 
 def _figures(outcome: RunOutcome, n_steps: int, via_points: torch.Tensor, out: Path) -> list:

@@ -260,7 +260,7 @@ def parse_config(data: dict, *, source) -> RunConfig:
     })
     cov_floor = promp["cov_floor"]
     if cov_floor is None:
-        from torch_rwpo.pipelines import IIWA_COV_FLOOR
+        from torch_rwpo.tasks.iiwa import IIWA_COV_FLOOR
         cov_floor = IIWA_COV_FLOOR if urdf is not None else 1e-8
 
     via_list = top["via_points"]

@@ -15,9 +15,9 @@ import torch
 from torch_rwpo.config import RunConfig
 from torch_rwpo.demos import load_demos
 from torch_rwpo.objectives import Penalties, ViaPoint
-from torch_rwpo.pipelines import ik_conditioned
 from torch_rwpo.promp import ProMP
 from torch_rwpo.rwpo import RWPO, RWPOResult
+from torch_rwpo.tasks.iiwa import ik_conditioned
 
 __all__ = ["RunOutcome", "run_config", "DEMO_CONFIG"]
 
@@ -54,7 +54,8 @@ class RunOutcome:
 def _demos(config: RunConfig, kinematics):
     if config.demos_path is not None:
         return load_demos(config.demos_path)
-    from torch_rwpo.scenarios import cartesian_scenario, iiwa_table_scenario
+    from torch_rwpo.tasks.iiwa import iiwa_table_scenario
+    from torch_rwpo.tasks.scenarios import cartesian_scenario
 
     if config.scenario == "cartesian":
         return cartesian_scenario(3, seed=config.seed).demos

@@ -13,13 +13,13 @@ updates for one via point do not undo the others.
 # A task
 # ------
 # Ten demonstrations on a ~1 m scale and three via points on their path
-# (:func:`~torch_rwpo.scenarios.cartesian_scenario`, the thesis' 3D task).
+# (:func:`~torch_rwpo.tasks.scenarios.cartesian_scenario`, the thesis' 3D task).
 import torch
 
 from torch_rwpo import RWPO
 from torch_rwpo.plotting import plot_learning_curves, plot_relevances, plot_trajectories_3d
 from torch_rwpo.relevance import pcc_relevance, rescale_relevance
-from torch_rwpo.scenarios import cartesian_scenario
+from torch_rwpo.tasks.scenarios import cartesian_scenario
 
 scenario = cartesian_scenario(3, seed=0)
 promp = scenario.promp()  # K = D * M = 9 basis functions per DoF

@@ -16,9 +16,8 @@ import torch
 
 from torch_rwpo import RWPO, Kinematics, Penalties, ViaPoint
 from torch_rwpo.kinematics.conditioning import condition_on_positions
-from torch_rwpo.pipelines import IIWA_N_STEPS, iiwa_promp
 from torch_rwpo.plotting import plot_robot_paths
-from torch_rwpo.scenarios import iiwa_table_scenario
+from torch_rwpo.tasks.iiwa import IIWA_N_STEPS, iiwa_promp, iiwa_table_scenario
 
 kin = Kinematics.iiwa14()
 print(kin)
@@ -49,7 +48,7 @@ objectives = [ViaPoint(v, phase=z, map=kin.position, name=n)
 # %%
 # IK conditioning, then RWPO
 # --------------------------
-# The library's recipe (:func:`~torch_rwpo.pipelines.iiwa_ik_rwpo`): IK turns each 3D via
+# The library's recipe (:func:`~torch_rwpo.tasks.iiwa.iiwa_ik_rwpo`): IK turns each 3D via
 # point into a joint configuration, Gaussian conditioning pulls the ProMP through them,
 # and RWPO then optimises the task-space distances with the thesis' 7-DoF length and jerk
 # penalties measured on the end-effector path.

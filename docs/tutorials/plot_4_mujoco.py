@@ -15,9 +15,8 @@ the via points, contacts, limit violations and stability.
 import torch
 
 from torch_rwpo import Kinematics, ViaPoint
-from torch_rwpo.pipelines import IIWA_N_STEPS, iiwa_ik_rwpo
-from torch_rwpo.scenarios import iiwa_table_scenario
 from torch_rwpo.sim import execute, format_reports, render_frames
+from torch_rwpo.tasks.iiwa import IIWA_N_STEPS, iiwa_ik_rwpo, iiwa_table_scenario
 
 kin = Kinematics.iiwa14()
 scenario = iiwa_table_scenario(kin, seed=0)

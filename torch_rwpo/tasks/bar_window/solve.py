@@ -25,7 +25,7 @@ orientation quaternion (DoFs 3-5, ``w >= 0`` recovered; :mod:`torch_rwpo.objecti
 - :func:`check_bar_trajectories` is a batched geometric collision check of the bar's poses
   along trajectories against the wall (the exact distance of the bar's axis segment to the
   wall's four boxes, by golden-section search on the convex distance), and whether the
-  bar's centre crosses the wall plane inside the window. :mod:`torch_rwpo.sim.bar_window`
+  bar's centre crosses the wall plane inside the window. :mod:`torch_rwpo.tasks.bar_window.mujoco`
   checks the same poses in MuJoCo.
 
 Lengths are in metres, angles in radians unless a name says degrees.

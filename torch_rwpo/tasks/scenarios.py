@@ -2,7 +2,8 @@
 
 A scenario is a set of synthetic demonstrations and via points; the examples, tests,
 benchmarks and the command line share them. Cartesian scenarios are on a ~1 m scale; the
-iiwa scenario has 7-DoF joint-space demonstrations and 3D via points for its end effector.
+iiwa scenario (:func:`~torch_rwpo.tasks.iiwa.iiwa_table_scenario`) has 7-DoF joint-space
+demonstrations and 3D via points for its end effector.
 """
 
 from __future__ import annotations
@@ -17,8 +18,7 @@ from torch_rwpo.demos import synthetic_demos
 from torch_rwpo.objectives import ViaPoint
 from torch_rwpo.promp import ProMP
 
-__all__ = ["Scenario", "cartesian_scenario", "iiwa_table_scenario", "IIWA_TASK",
-           "IIWA_TASK_PHASES"]
+__all__ = ["Scenario", "cartesian_scenario"]
 
 # A path above a table: start, rise, cross, lower to the end (metres).
 _PATH = torch.tensor([[0.0, 0.0, 1.0], [0.3, 0.3, 1.4], [0.65, 0.15, 1.5], [1.0, -0.2, 1.1]])
@@ -128,51 +128,3 @@ def cartesian_scenario(n_via_points: int = 3, *, far: bool = False, n_demos: int
         via = via + _FAR[:n_via_points]
     kind = "far" if far else "near"
     return Scenario(name=f"3D, {n_via_points} via points ({kind})", demos=demos, via_points=via)
-
-
-#: The iiwa task above a table (metres, robot base frame; the table top is z = 0): start
-#: over the right of the table, grasp low in front of the robot, place over the left.
-IIWA_TASK = torch.tensor([[0.45, -0.35, 0.45], [0.65, 0.0, 0.15], [0.45, 0.35, 0.45]])
-#: Their phases: the start at 0, the grasp anywhere (the closest point), the place at 1.
-IIWA_TASK_PHASES = (0.0, None, 1.0)
-# Where the demonstrations pass: the grasp and place a little off the task's.
-_IIWA_DEMO_OFFSET = torch.tensor([[0.0, 0.0, 0.0], [-0.05, 0.06, 0.08], [0.04, -0.05, 0.05]])
-
-
-def iiwa_table_scenario(kinematics, *, n_demos: int = 10, noise: float = 0.05,
-                        lengths: tuple[int, int] = (90, 110), seed: int = 0) -> Scenario:
-    """7-DoF demonstrations that move the iiwa's end effector above a table (thesis 4.4).
-
-    The demonstrations are smooth joint-space paths (:func:`synthetic_demos`, joint noise
-    ``noise`` rad) through the inverse kinematics of a start, a lift, a grasp near the
-    table and a place position, each passing a few centimetres from the task's grasp and
-    place. The 3 via points are 3D end-effector positions: the start (phase 0), the grasp
-    (minimum distance over the trajectory) and the place (phase 1), mapped through
-    ``kinematics.position``.
-
-    Parameters
-    ----------
-    kinematics : Kinematics
-        The robot, e.g. ``Kinematics.iiwa14()``.
-    n_demos, noise, lengths, seed
-        Number of demonstrations (>= 1), their joint noise (rad, >= 0), the range of
-        their lengths, and the seed (>= 0).
-    """
-    if not all(hasattr(kinematics, a) for a in ("inverse", "clamp", "position", "dtype")):
-        raise TypeError(f"kinematics must be a Kinematics (e.g. Kinematics.iiwa14()), got "
-                        f"{type(kinematics).__name__}")
-    check_int(n_demos, "n_demos", minimum=1)
-    check_int(seed, "seed", minimum=0)
-    demo_points = IIWA_TASK + _IIWA_DEMO_OFFSET
-    lift = 0.5 * (demo_points[0] + demo_points[1]) + torch.tensor([0.0, 0.0, 0.15])
-    task_path = torch.stack([demo_points[0], lift, demo_points[1], demo_points[2]])
-    ik = kinematics.inverse(task_path.to(kinematics.dtype))
-    if float(ik.error.max()) > 1e-3:
-        raise ValueError(f"the iiwa task is out of reach: IK errors {ik.error.tolist()} m")
-    g = torch.Generator().manual_seed(seed)
-    demos = [kinematics.clamp(d) for d in
-             synthetic_demos(ik.q.to(torch.get_default_dtype()), n=n_demos, noise=noise,
-                             lengths=lengths, generator=g)]
-    return Scenario(name="iiwa 14, 3 task-space via points", demos=demos,
-                    via_points=IIWA_TASK.clone(), phases=IIWA_TASK_PHASES,
-                    map=kinematics.position)

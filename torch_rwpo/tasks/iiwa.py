@@ -1,4 +1,8 @@
-"""End-to-end recipes: the iiwa table task of thesis chapter 4, optimised in task space.
+"""The iiwa table task of thesis chapter 4: its via points, its demonstrations, and the
+recipe that optimises it in task space.
+
+:func:`iiwa_table_scenario` is the task: 7-DoF demonstrations and 3 end-effector via
+points above a table.
 
 :func:`iiwa_ik_rwpo` is the library's default way through 3D via points with the iiwa:
 fit a joint-space ProMP, condition it on the inverse kinematics of the via points
@@ -12,12 +16,17 @@ from __future__ import annotations
 import torch
 
 from torch_rwpo._checks import check_int
+from torch_rwpo.demos import synthetic_demos
 from torch_rwpo.kinematics.conditioning import condition_on_positions
 from torch_rwpo.objectives import Penalties
 from torch_rwpo.promp import ProMP
 from torch_rwpo.rwpo import RWPO, RWPOResult
+from torch_rwpo.tasks.scenarios import Scenario
 
 __all__ = [
+    "IIWA_TASK",
+    "IIWA_TASK_PHASES",
+    "iiwa_table_scenario",
     "IIWA_N_BASIS",
     "IIWA_N_STEPS",
     "IIWA_COV_FLOOR",
@@ -39,6 +48,54 @@ IIWA_ITERATIONS = 100  #: RWPO iterations of the recipe
 IIWA_SAMPLES = 256  #: samples per RWPO update
 #: The thesis' 7-DoF penalties: beta_1 (length) and beta_2 (jerk), on the end-effector path
 IIWA_PENALTIES = {"length": 0.15, "jerk": 100.0}
+
+
+#: The iiwa task above a table (metres, robot base frame; the table top is z = 0): start
+#: over the right of the table, grasp low in front of the robot, place over the left.
+IIWA_TASK = torch.tensor([[0.45, -0.35, 0.45], [0.65, 0.0, 0.15], [0.45, 0.35, 0.45]])
+#: Their phases: the start at 0, the grasp anywhere (the closest point), the place at 1.
+IIWA_TASK_PHASES = (0.0, None, 1.0)
+# Where the demonstrations pass: the grasp and place a little off the task's.
+_IIWA_DEMO_OFFSET = torch.tensor([[0.0, 0.0, 0.0], [-0.05, 0.06, 0.08], [0.04, -0.05, 0.05]])
+
+
+def iiwa_table_scenario(kinematics, *, n_demos: int = 10, noise: float = 0.05,
+                        lengths: tuple[int, int] = (90, 110), seed: int = 0) -> Scenario:
+    """7-DoF demonstrations that move the iiwa's end effector above a table (thesis 4.4).
+
+    The demonstrations are smooth joint-space paths (:func:`synthetic_demos`, joint noise
+    ``noise`` rad) through the inverse kinematics of a start, a lift, a grasp near the
+    table and a place position, each passing a few centimetres from the task's grasp and
+    place. The 3 via points are 3D end-effector positions: the start (phase 0), the grasp
+    (minimum distance over the trajectory) and the place (phase 1), mapped through
+    ``kinematics.position``.
+
+    Parameters
+    ----------
+    kinematics : Kinematics
+        The robot, e.g. ``Kinematics.iiwa14()``.
+    n_demos, noise, lengths, seed
+        Number of demonstrations (>= 1), their joint noise (rad, >= 0), the range of
+        their lengths, and the seed (>= 0).
+    """
+    if not all(hasattr(kinematics, a) for a in ("inverse", "clamp", "position", "dtype")):
+        raise TypeError(f"kinematics must be a Kinematics (e.g. Kinematics.iiwa14()), got "
+                        f"{type(kinematics).__name__}")
+    check_int(n_demos, "n_demos", minimum=1)
+    check_int(seed, "seed", minimum=0)
+    demo_points = IIWA_TASK + _IIWA_DEMO_OFFSET
+    lift = 0.5 * (demo_points[0] + demo_points[1]) + torch.tensor([0.0, 0.0, 0.15])
+    task_path = torch.stack([demo_points[0], lift, demo_points[1], demo_points[2]])
+    ik = kinematics.inverse(task_path.to(kinematics.dtype))
+    if float(ik.error.max()) > 1e-3:
+        raise ValueError(f"the iiwa task is out of reach: IK errors {ik.error.tolist()} m")
+    g = torch.Generator().manual_seed(seed)
+    demos = [kinematics.clamp(d) for d in
+             synthetic_demos(ik.q.to(torch.get_default_dtype()), n=n_demos, noise=noise,
+                             lengths=lengths, generator=g)]
+    return Scenario(name="iiwa 14, 3 task-space via points", demos=demos,
+                    via_points=IIWA_TASK.clone(), phases=IIWA_TASK_PHASES,
+                    map=kinematics.position)
 
 
 def iiwa_promp(scenario, *, device=None) -> ProMP:
@@ -81,7 +138,7 @@ def iiwa_ik_rwpo(kinematics, scenario, *, promp: ProMP | None = None,
     kinematics : Kinematics
         The robot (``Kinematics.iiwa14()``).
     scenario : Scenario
-        E.g. :func:`~torch_rwpo.scenarios.iiwa_table_scenario`.
+        E.g. :func:`iiwa_table_scenario`.
     promp : ProMP, optional
         The fitted ProMP to start from; :func:`iiwa_promp` of the scenario by default.
 

@@ -1,0 +1,6 @@
+"""The thesis' experiments, built on the algorithm and the kinematics.
+
+- :mod:`~torch_rwpo.tasks.scenarios`: demonstrations and via points of the 3D experiments;
+- :mod:`~torch_rwpo.tasks.iiwa`: the iiwa table task and its task-space recipe;
+- :mod:`~torch_rwpo.tasks.bar_window`: the bar through the window.
+"""
