@@ -1,36 +1,50 @@
 """The bar through the window (thesis chapter 5): 6D via points, two-stage RWPO, collisions.
 
-- :mod:`~torch_rwpo.tasks.bar_window.solve`: the task, its geometry, demonstrations,
-  collision check and the two-stage and one-stage solutions;
-- :mod:`~torch_rwpo.tasks.bar_window.mujoco`: the same collision check in MuJoCo (the
+A wall stands in the plane ``x = wall.x`` (thickness along x) with a rectangular window at
+a random position. A bar (a capsule: a segment of ``length`` along its body y axis, with a
+round cross-section of diameter ``thickness``) is carried from a start before the wall to
+an end behind it. Carried in its start orientation (the identity: the bar horizontal,
+parallel to the wall) it does not fit through the window; rolled about the wall normal (x)
+by the angle :func:`~torch_rwpo.tasks.bar_window.geometry.feasibility` finds, it does.
+Four 6D via points say so: the start, a pose ``approach`` before the wall's mid-plane in
+front of the window's centre with the bar turned, the same pose ``approach`` behind it,
+and the end, with the bar turned back.
+
+Trajectories are 6D, ``(..., T, 6)``: the bar's centre (DoFs 0-2) and the xyz part of its
+orientation quaternion (DoFs 3-5, ``w >= 0`` recovered; :mod:`torch_rwpo.rotations`).
+
+- :mod:`~torch_rwpo.tasks.bar_window.geometry`: the wall, the window, the bar, feasibility;
+- :mod:`~torch_rwpo.tasks.bar_window.task`: task instances and demonstrations;
+- :mod:`~torch_rwpo.tasks.bar_window.collision`: the batched collision check;
+- :mod:`~torch_rwpo.tasks.bar_window.objectives`: the window passage objective;
+- :mod:`~torch_rwpo.tasks.bar_window.evaluation`: errors and checks of a result;
+- :mod:`~torch_rwpo.tasks.bar_window.solve`: the two-stage and one-stage solutions;
+- :mod:`~torch_rwpo.tasks.bar_window.mujoco`: the collision check in MuJoCo (the
   optional extra ``sim``).
+
+Lengths are in metres, angles in radians unless a name says degrees.
 """
 
-from torch_rwpo.tasks.bar_window.solve import (
-    BAR_AXIS,
-    Bar,
+from torch_rwpo.tasks.bar_window.collision import (
     BarCheck,
-    BarWindowOutcome,
-    BarWindowTask,
-    Feasibility,
-    TwoStageSettings,
-    Wall,
-    Window,
-    WindowPassage,
     bar_clearance,
-    bar_demos,
     bar_segment,
     check_bar_trajectories,
     densify,
-    evaluate_trajectory,
-    feasibility,
-    kept_indices,
-    one_stage,
-    position_objectives,
-    random_windows,
-    two_stage,
     wall_boxes,
 )
+from torch_rwpo.tasks.bar_window.evaluation import BarWindowOutcome, evaluate_trajectory
+from torch_rwpo.tasks.bar_window.geometry import (
+    BAR_AXIS,
+    Bar,
+    Feasibility,
+    Wall,
+    Window,
+    feasibility,
+)
+from torch_rwpo.tasks.bar_window.objectives import WindowPassage, position_objectives
+from torch_rwpo.tasks.bar_window.solve import TwoStageSettings, kept_indices, one_stage, two_stage
+from torch_rwpo.tasks.bar_window.task import BarWindowTask, bar_demos, random_windows
 
 __all__ = [
     "BAR_AXIS",

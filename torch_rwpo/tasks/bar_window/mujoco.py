@@ -23,7 +23,9 @@ import torch
 
 from torch_rwpo.rotations import quaternion_from_xyz
 from torch_rwpo.sim._mujoco import require_mujoco
-from torch_rwpo.tasks.bar_window.solve import Bar, BarWindowTask, Wall, Window, densify, wall_boxes
+from torch_rwpo.tasks.bar_window.collision import densify, wall_boxes
+from torch_rwpo.tasks.bar_window.geometry import Bar, Wall, Window
+from torch_rwpo.tasks.bar_window.task import BarWindowTask
 
 __all__ = ["bar_window_xml", "bar_window_model", "mujoco_contacts", "mujoco_clearance",
            "mujoco_check_trajectories"]
@@ -34,7 +36,7 @@ _BAR_NAMES = ("bar", "bar_end0", "bar_end1")
 
 def bar_window_xml(wall: Wall, window: Window, bar: Bar) -> str:
     """MJCF of the wall (4 boxes named ``wall_*``) and the bar on a free body, its axis
-    along the body's y (:data:`~torch_rwpo.tasks.bar_window.solve.BAR_AXIS`).
+    along the body's y (:data:`~torch_rwpo.tasks.bar_window.geometry.BAR_AXIS`).
 
     The bar is the capsule of the torch check built as a cylinder (``bar``) and a sphere at
     each end (``bar_end0``, ``bar_end1``): the same set of points. Not a MuJoCo capsule:
@@ -136,7 +138,7 @@ def mujoco_check_trajectories(traj: torch.Tensor, task: BarWindowTask, *,
                               substeps: int = 4) -> torch.Tensor:
     """Whether MuJoCo finds a bar-wall contact along bar trajectories ``(..., T, 6)``
     (position, quaternion xyz), at the same densified poses as
-    :func:`~torch_rwpo.tasks.bar_window.solve.check_bar_trajectories`: bool ``(...)``."""
+    :func:`~torch_rwpo.tasks.bar_window.collision.check_bar_trajectories`: bool ``(...)``."""
     if traj.ndim < 2 or traj.shape[-1] != 6:
         raise ValueError(f"traj must have shape (..., T, 6), got {tuple(traj.shape)}")
     dense = densify(traj.detach(), substeps)

@@ -1,0 +1,172 @@
+"""A batched geometric collision check of the bar's poses against the wall.
+
+:func:`check_bar_trajectories` checks poses along trajectories: the exact distance of the
+bar's axis segment to the wall's four boxes (golden-section search on the convex
+distance), and whether the bar's centre crosses the wall plane inside the window.
+:mod:`torch_rwpo.tasks.bar_window.mujoco` checks the same poses in MuJoCo.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from torch_rwpo._checks import check_int
+from torch_rwpo.rotations import _norm, quaternion_from_xyz, rotate_vector
+from torch_rwpo.tasks.bar_window.geometry import BAR_AXIS, Bar, Wall, Window, check_window
+from torch_rwpo.tasks.bar_window.task import BarWindowTask
+
+__all__ = ["wall_boxes", "bar_segment", "bar_clearance", "densify", "BarCheck",
+           "check_bar_trajectories"]
+
+_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+
+
+def wall_boxes(wall: Wall, window: Window, *, dtype: torch.dtype | None = None,
+               device=None) -> tuple[torch.Tensor, torch.Tensor]:
+    """The wall as 4 axis-aligned boxes around the window: lower and upper corners
+    ``(4, 3)`` each (left, right, below, above)."""
+    check_window(wall, window)
+    x0, x1 = wall.x - wall.thickness / 2, wall.x + wall.thickness / 2
+    (ya, yb), (za, zb) = wall.y_range, wall.z_range
+    wy0, wy1 = window.y - window.width / 2, window.y + window.width / 2
+    wz0, wz1 = window.z - window.height / 2, window.z + window.height / 2
+    lo = [[x0, ya, za], [x0, wy1, za], [x0, wy0, za], [x0, wy0, wz1]]
+    hi = [[x1, wy0, zb], [x1, yb, zb], [x1, wy1, wz0], [x1, wy1, zb]]
+    dtype = dtype or torch.get_default_dtype()
+    return (torch.tensor(lo, dtype=dtype, device=device),
+            torch.tensor(hi, dtype=dtype, device=device))
+
+
+def bar_segment(positions: torch.Tensor, quaternions: torch.Tensor,
+                bar: Bar) -> tuple[torch.Tensor, torch.Tensor]:
+    """The two ends ``(..., 3)`` each of the bar's axis at poses ``(..., 3)``, ``(..., 4)``."""
+    axis = positions.new_tensor(BAR_AXIS)
+    half = 0.5 * bar.length * rotate_vector(quaternions, axis)
+    return positions - half, positions + half
+
+
+def _point_box_distance(p: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor) -> torch.Tensor:
+    """Euclidean distance ``(...)`` of points ``(..., 3)`` to boxes ``[lo, hi]`` (broadcast);
+    0 inside."""
+    gap = torch.maximum(lo - p, p - hi).clamp_min(0.0)
+    return _norm(gap)
+
+
+def _segment_box_distance(a: torch.Tensor, b: torch.Tensor, lo: torch.Tensor,
+                          hi: torch.Tensor, iterations: int) -> torch.Tensor:
+    """Distance ``(..., M)`` of segments ``[a, b]`` ``(..., 3)`` to M boxes ``(M, 3)``.
+
+    ``t -> dist(a + t (b - a), box)`` is convex on [0, 1], so golden-section search finds
+    its minimum (to ``0.618^iterations`` of the segment); the ends are checked too.
+    """
+    a, b = a[..., None, :], b[..., None, :]
+    d = b - a
+
+    def f(t):
+        return _point_box_distance(a + t[..., None] * d, lo, hi)
+
+    shape = torch.broadcast_shapes(a.shape[:-1], lo.shape[:-1])
+    t0 = a.new_zeros(shape)
+    t1 = a.new_ones(shape)
+    for _ in range(iterations):
+        c = t1 - _GOLDEN * (t1 - t0)
+        e = t0 + _GOLDEN * (t1 - t0)
+        left = f(c) <= f(e)  # a minimiser lies in [t0, e]
+        t1 = torch.where(left, e, t1)
+        t0 = torch.where(left, t0, c)
+    best = f(0.5 * (t0 + t1))
+    return torch.minimum(best, torch.minimum(f(torch.zeros_like(t0)), f(torch.ones_like(t0))))
+
+
+def bar_clearance(positions: torch.Tensor, quaternions: torch.Tensor, wall: Wall,
+                  window: Window, bar: Bar, *, iterations: int = 40) -> torch.Tensor:
+    """Clearance ``(...)`` of the bar at poses ``(..., 3)``, ``(..., 4)`` from the wall.
+
+    The distance of the bar's axis segment to the nearest of the wall's boxes minus the
+    bar's radius: positive when free, <= 0 on contact (down to ``-radius`` when the axis
+    enters the wall). Batched, branch-free; the quaternions need not be canonical.
+    """
+    lo, hi = wall_boxes(wall, window, dtype=positions.dtype, device=positions.device)
+    a, b = bar_segment(positions, quaternions, bar)
+    return _segment_box_distance(a, b, lo, hi, iterations).amin(-1) - bar.radius
+
+
+def densify(traj: torch.Tensor, substeps: int) -> torch.Tensor:
+    """``(..., T, D) -> (..., (T - 1) * substeps + 1, D)``: ``substeps - 1`` linearly
+    interpolated steps between each pair (the xyz encoding is interpolated as such)."""
+    check_int(substeps, "substeps", minimum=1)
+    if substeps == 1:
+        return traj
+    frac = torch.arange(substeps, dtype=traj.dtype, device=traj.device) / substeps
+    a, b = traj[..., :-1, None, :], traj[..., 1:, None, :]  # (..., T-1, 1, D)
+    mid = a + frac[:, None] * (b - a)  # (..., T-1, substeps, D)
+    return torch.cat([mid.flatten(-3, -2), traj[..., -1:, :]], -2)
+
+
+@dataclass(frozen=True)
+class BarCheck:
+    """Collision check of bar trajectories ``(..., T, 6)``; every field is ``(...)``.
+
+    Attributes
+    ----------
+    clearance : torch.Tensor
+        Smallest clearance of the bar from the wall over the trajectory (m; <= 0: contact).
+    hit : torch.Tensor
+        bool, the bar touches or enters the wall at some checked pose.
+    first_hit : torch.Tensor
+        Index of the first checked pose in contact (on the densified grid), -1 if none.
+    through_window : torch.Tensor
+        bool, the bar's centre crosses the wall's mid-plane, and every crossing lies inside
+        the window.
+    success : torch.Tensor
+        bool, ``through_window & ~hit``.
+    """
+
+    clearance: torch.Tensor
+    hit: torch.Tensor
+    first_hit: torch.Tensor
+    through_window: torch.Tensor
+    success: torch.Tensor
+
+
+def _crossings(traj: torch.Tensor, wall_x: float):
+    """Where the centre crosses ``x = wall_x``: mask ``(..., T-1)`` and the interpolated
+    steps ``(..., T-1, D)``."""
+    s = traj[..., 0] - wall_x
+    cross = (s[..., :-1] < 0) != (s[..., 1:] < 0)
+    denom = s[..., :-1] - s[..., 1:]
+    frac = torch.where(cross, s[..., :-1] / torch.where(cross, denom, torch.ones_like(denom)),
+                       torch.zeros_like(s[..., :-1]))
+    at = traj[..., :-1, :] + frac[..., None] * (traj[..., 1:, :] - traj[..., :-1, :])
+    return cross, at
+
+
+def check_bar_trajectories(traj: torch.Tensor, task: BarWindowTask, *, substeps: int = 4,
+                           iterations: int = 40) -> BarCheck:
+    """Check bar trajectories ``(..., T, 6)`` against the wall, batched.
+
+    Every step and ``substeps - 1`` interpolated poses between steps are checked with
+    :func:`bar_clearance` (a discrete check: steps must be short compared to the wall's
+    thickness, which the default densification ensures for T ~ 100 on a 1 m path).
+    """
+    if traj.ndim < 2 or traj.shape[-1] != 6 or traj.shape[-2] < 2:
+        raise ValueError(f"traj must have shape (..., T, 6) with T >= 2, got "
+                         f"{tuple(traj.shape)}")
+    dense = densify(traj, substeps)
+    q = quaternion_from_xyz(dense[..., 3:])
+    clear = bar_clearance(dense[..., :3], q, task.wall, task.window, task.bar,
+                          iterations=iterations)  # (..., T')
+    hit_steps = clear <= 0
+    hit = hit_steps.any(-1)
+    first = torch.where(hit, hit_steps.to(torch.int8).argmax(-1), torch.full_like(
+        hit, -1, dtype=torch.long))
+    cross, at = _crossings(dense, task.wall.x)
+    w = task.window
+    inside = (((at[..., 1] - w.y).abs() < w.width / 2)
+              & ((at[..., 2] - w.z).abs() < w.height / 2))
+    through = cross.any(-1) & (inside | ~cross).all(-1)
+    return BarCheck(clearance=clear.amin(-1), hit=hit, first_hit=first,
+                    through_window=through, success=through & ~hit)
