@@ -433,7 +433,7 @@ def test_sim_bad_input_names_the_argument(call, exception, match):
 
 # ---------------------------------------------------------------------- command line
 def test_cli_reports_a_bad_demonstrations_file_in_one_line(tmp_path, capsys):
-    from torch_rwpo.cli import main
+    from torch_rwpo.app.cli import main
 
     np.save(tmp_path / "demos.npy", np.full((3, 10, 2), math.nan))
     (tmp_path / "run.toml").write_text('[demos]\npath = "demos.npy"\n[[via_points]]\n'

@@ -6,7 +6,7 @@ import sys
 import pytest
 import torch
 
-from torch_rwpo.cli import main
+from torch_rwpo.app.cli import main
 
 
 def test_demo_writes_figures_and_table(tmp_path, capsys):

@@ -3,8 +3,8 @@
 import pytest
 import torch
 
-from torch_rwpo.config import ConfigError, load_config
-from torch_rwpo.runner import DEMO_CONFIG
+from torch_rwpo.app.config import ConfigError, load_config
+from torch_rwpo.app.runner import DEMO_CONFIG
 
 JOINT_SPACE = """
 name = "line"

@@ -14,8 +14,8 @@ from pathlib import Path
 import torch
 import torch_rwpo
 from torch_rwpo.kinematics import IIWA14_URDF, Kinematics
-from torch_rwpo.runner import DEMO_CONFIG
-from torch_rwpo.config import load_config
+from torch_rwpo.app.runner import DEMO_CONFIG
+from torch_rwpo.app.config import load_config
 from torch_rwpo.sim.model import SCENES_DIR
 
 site = Path(sys.argv[1]).resolve()

@@ -2,6 +2,6 @@
 
 import sys
 
-from torch_rwpo.cli import main
+from torch_rwpo.app.cli import main
 
 sys.exit(main())

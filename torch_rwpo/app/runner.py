@@ -1,4 +1,4 @@
-"""Running a :class:`~torch_rwpo.config.RunConfig`: demonstrations -> ProMP -> RWPO.
+"""Running a :class:`~torch_rwpo.app.config.RunConfig`: demonstrations -> ProMP -> RWPO.
 
 :func:`run_config` is what ``torch-rwpo run CONFIG.toml`` and ``torch-rwpo demo`` do
 before they print and plot: load or generate the demonstrations, load the robot, fit the
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import torch
 
-from torch_rwpo.config import RunConfig
+from torch_rwpo.app.config import RunConfig
 from torch_rwpo.demos import load_demos
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.promp import ProMP

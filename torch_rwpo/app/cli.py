@@ -1,11 +1,11 @@
 """The ``torch-rwpo`` command line.
 
 ``torch-rwpo demo`` runs the built-in iiwa task end to end on defaults - synthetic 7-DoF
-demonstrations, 3D via points, IK conditioning + RWPO (:data:`~torch_rwpo.runner.DEMO_CONFIG`)
-- prints a table and writes its figures and a result file (:mod:`torch_rwpo.results`) into
-an output folder; ``torch-rwpo run CONFIG.toml`` does the same for a user scenario
-(:mod:`torch_rwpo.config`); ``torch-rwpo check RESULT`` executes a saved iiwa result in
-MuJoCo and prints the report.
+demonstrations, 3D via points, IK conditioning + RWPO
+(:data:`~torch_rwpo.app.runner.DEMO_CONFIG`) - prints a table and writes its figures and a
+result file (:mod:`torch_rwpo.results`) into an output folder; ``torch-rwpo run
+CONFIG.toml`` does the same for a user scenario (:mod:`torch_rwpo.app.config`);
+``torch-rwpo check RESULT`` executes a saved iiwa result in MuJoCo and prints the report.
 Exit codes: 0 success, 1 a user error (one line, no traceback), 2 bad usage, 3 a checked
 trajectory failed.
 """
@@ -20,7 +20,8 @@ from pathlib import Path
 import torch
 
 from torch_rwpo import ViaPoint, __version__
-from torch_rwpo.config import RunConfig, load_config
+from torch_rwpo.app.config import RunConfig, load_config
+from torch_rwpo.app.runner import DEMO_CONFIG, RunOutcome, run_config
 from torch_rwpo.plotting import (
     plot_learning_curves,
     plot_mean_std,
@@ -29,7 +30,6 @@ from torch_rwpo.plotting import (
     plot_trajectories_3d,
 )
 from torch_rwpo.results import load_result, save_result
-from torch_rwpo.runner import DEMO_CONFIG, RunOutcome, run_config
 from torch_rwpo.tables import format_table
 from torch_rwpo.tasks.iiwa import IIWA_N_STEPS
 
@@ -140,13 +140,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"torch-rwpo {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("demo", help="optimise the built-in iiwa task and save its figures",
-                       description="The iiwa table task (torch_rwpo/configs/demo.toml): "
+                       description="The iiwa table task (torch_rwpo/app/configs/demo.toml): "
                        "IK conditioning + RWPO through 3 end-effector via points.")
     _add_run_options(p, "default: out/demo")
     p = sub.add_parser("run", help="optimise the scenario of a TOML configuration file",
                        description="Run a user scenario: demonstrations, optional robot, "
                        "via points and hyperparameters in a TOML file (format: "
-                       "torch_rwpo.config; template: torch_rwpo/configs/demo.toml).")
+                       "torch_rwpo.app.config; template: torch_rwpo/app/configs/demo.toml).")
     p.add_argument("config", type=Path, help="the TOML configuration file")
     _add_run_options(p, "default: the config's out, or out/<name>")
     p = sub.add_parser("check", help="execute a saved iiwa result in MuJoCo and report it")
