@@ -41,10 +41,11 @@ import torch
 from matplotlib.figure import Figure
 
 from torch_rwpo import RWPO
-from torch_rwpo.guidance import HapticGuidance, simulate_user
+from torch_rwpo.guidance import HapticGuidance
 from torch_rwpo.plotting import plot_trajectories_3d
 from torch_rwpo.tables import format_table
 from torch_rwpo.tasks.scenarios import cartesian_scenario
+from torch_rwpo.user_simulation import simulate_user
 
 MASS = 1.0  # kg, the hand and the handle
 DT = 0.01  # s

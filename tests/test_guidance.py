@@ -9,13 +9,8 @@ import pytest
 import torch
 
 from torch_rwpo import ProMP
-from torch_rwpo.guidance import (
-    HapticGuidance,
-    closest_phase,
-    simulate_user,
-    smooth_noise,
-    stiffness_from_std,
-)
+from torch_rwpo.guidance import HapticGuidance, closest_phase, stiffness_from_std
+from torch_rwpo.user_simulation import simulate_user, smooth_noise
 
 F64 = torch.float64
 
