@@ -1,13 +1,25 @@
-"""ProMP: fitting, sampling, trajectory statistics, conditioning, batching, bad input."""
+"""ProMP: fitting, sampling, trajectory statistics, conditioning, batching, bad input,
+degenerate data, properties, and the comparison with independent references."""
+
+from __future__ import annotations
 
 import copy
 import math
+import warnings
 
+import numpy as np
 import pytest
 import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from movement_primitives.promp import ProMP as RefProMP
+from movement_primitives.promp import via_points
 
-from torch_rwpo import ProMP, gaussian_basis, phase
+from torch_rwpo import ProMP
 from torch_rwpo.basis import block_basis, default_width
+from torch_rwpo.promp import cov_sqrt
+
+DTYPES = [torch.float32, torch.float64]
 
 
 def random_promp(n_dofs=3, n_basis=6, *, batch_shape=(), dtype=torch.float64, seed=0):
@@ -20,43 +32,6 @@ def random_promp(n_dofs=3, n_basis=6, *, batch_shape=(), dtype=torch.float64, se
     return ProMP(n_dofs, n_basis, dtype=dtype).with_distribution(mean, cov)
 
 
-# ----------------------------------------------------------------------------- basis
-def test_basis_closed_form_and_normalised():
-    z = torch.linspace(0, 1, 37, dtype=torch.float64)
-    k, h = 7, 0.01
-    psi = gaussian_basis(z, k, width=h)
-    centres = torch.linspace(0, 1, k, dtype=torch.float64)
-    b = torch.exp(-((z[:, None] - centres) ** 2) / (2 * h))
-    torch.testing.assert_close(psi, b / b.sum(-1, keepdim=True), rtol=1e-12, atol=1e-15)
-    torch.testing.assert_close(psi.sum(-1), torch.ones(37, dtype=torch.float64))
-
-
-def test_basis_has_no_denormals_and_no_nan_when_narrow():
-    z = phase(500, dtype=torch.float32)
-    psi = gaussian_basis(z, 50)
-    tiny = torch.finfo(torch.float32).tiny
-    assert not ((psi > 0) & (psi < tiny)).any(), "denormal entries left in the basis"
-    # a very narrow basis underflows every b_k far from its centre; the softmax still
-    # normalises without 0/0
-    psi = gaussian_basis(z, 5, width=1e-6)
-    assert torch.isfinite(psi).all()
-    torch.testing.assert_close(psi.sum(-1), torch.ones(500))
-
-
-def test_block_basis_matches_kron():
-    psi = gaussian_basis(phase(9, dtype=torch.float64), 4)
-    phi = block_basis(psi, 3)
-    for t in range(9):
-        torch.testing.assert_close(phi[t], torch.kron(torch.eye(3, dtype=torch.float64),
-                                                      psi[t][None]))
-
-
-def test_default_width_overlap():
-    k = 10
-    h = default_width(k)
-    # neighbouring Gaussians meet at exp(-(dc/2)^2 / (2h)) of their peak
-    dc = 1 / (k - 1)
-    assert 0.5 < math.exp(-((dc / 2) ** 2) / (2 * h)) < 1.0
 
 
 # ----------------------------------------------------------------------------- fit
@@ -326,3 +301,423 @@ def test_with_distribution_bad_shapes():
         p.with_distribution(torch.zeros(5), torch.eye(6))
     with pytest.raises(ValueError, match="share the batch shape"):
         p.with_distribution(torch.zeros(2, 6), torch.eye(6))
+
+
+# ----------------------------------------------------------------------------- degenerate data
+# documented in docs/errors.md
+@pytest.mark.parametrize("dtype", DTYPES)
+def test_single_demonstration_warns_and_uses_the_floor(dtype, curved_demos):
+    demo = curved_demos(1, dtype=dtype)[0]
+    promp = ProMP(2, 5, cov_floor=1e-3, dtype=dtype)
+    with pytest.warns(UserWarning, match=r"a single demonstration has no sample covariance.*"
+                                         r"only cov_floor \* I = 0.001 \* I.*std of 0.0316"):
+        promp.fit([demo])
+    assert torch.equal(promp.mean, promp.demo_weights([demo])[0])
+    assert torch.allclose(promp.cov, 1e-3 * torch.eye(10, dtype=dtype), rtol=1e-6, atol=0)
+    samples = promp.sample(2000, 30, generator=torch.Generator().manual_seed(0))
+    assert bool(torch.isfinite(samples).all())
+    # the weights' std is the floor's: sqrt(1e-3) per weight
+    w = promp.sample_weights(4000, generator=torch.Generator().manual_seed(1))
+    assert torch.allclose(w.std(0), torch.full((10,), 1e-3**0.5, dtype=dtype), rtol=0.06)
+
+
+def test_single_demonstration_without_floor_samples_its_mean(curved_demos):
+    demo = curved_demos(1)[0]
+    with pytest.warns(UserWarning, match="single demonstration"):
+        promp = ProMP(2, 4, cov_floor=0.0, dtype=torch.float64).fit(demo[None])
+    assert torch.count_nonzero(promp.cov) == 0
+    w = promp.sample_weights(5, generator=torch.Generator().manual_seed(0))
+    assert torch.equal(w, promp.mean.expand(5, -1))
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+def test_identical_demonstrations_warn_and_use_the_floor(dtype, curved_demos):
+    demo = curved_demos(1, dtype=dtype)[0]
+    for same in ([demo] * 4, torch.stack([demo] * 4)):
+        promp = ProMP(2, 5, dtype=dtype)
+        with pytest.warns(UserWarning, match=r"the demonstrations are identical \(zero sample "
+                                             r"covariance\)"):
+            promp.fit(same)
+        assert torch.allclose(promp.cov, 1e-8 * torch.eye(10, dtype=dtype), rtol=1e-6, atol=0)
+        assert torch.allclose(promp.mean, promp.demo_weights([demo])[0], rtol=1e-6, atol=1e-7)
+
+
+def test_distinct_demonstrations_do_not_warn(curved_demos):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        promp = ProMP(2, 5, cov_floor=1.0).fit(curved_demos(3))  # a floor above the spread is fine
+    assert bool((torch.linalg.eigvalsh(promp.cov.double()) >= 1.0 - 1e-5).all())
+
+
+def test_nan_rows_are_named_and_can_be_dropped(curved_demos):
+    good = curved_demos(3)
+    bad = good[1].clone()
+    bad[3, 0] = float("nan")
+    bad[7] = float("inf")
+    with pytest.raises(ValueError, match=r"demos\[1\] must be finite, but 2 of the 30 rows of "
+                                         r"demos\[1\] hold NaN/Inf \(rows 3, 7\); drop them"):
+        ProMP(2, 4).fit([good[0], bad, good[2]])
+    with pytest.raises(ValueError, match=r"demos must be finite, but 2 of the 30 rows of "
+                                         r"demos\[1\] hold NaN/Inf \(rows 3, 7\)"):
+        ProMP(2, 4).fit(torch.stack([good[0], bad, good[2]]))
+    kept = bad[torch.isfinite(bad).all(-1)]  # the recipe of ProMP.demo_weights' docstring
+    assert kept.shape == (28, 2)
+    promp = ProMP(2, 4, dtype=torch.float64).fit([good[0], kept, good[2]])
+    assert bool(torch.isfinite(promp.mean).all() and torch.isfinite(promp.cov).all())
+
+
+def test_conditioning_a_promp_without_variance_there_keeps_its_mean(curved_demos):
+    promp = ProMP(2, 4, dtype=torch.float64).fit(curved_demos())
+    frozen = promp.with_distribution(promp.mean, torch.zeros(8, 8, dtype=torch.float64))
+    y = torch.tensor([3.0, -3.0], dtype=torch.float64)
+    with pytest.raises(ValueError, match="singular"):
+        frozen.condition(0.5, y)  # exact via point, no variance: no solution
+    soft = frozen.condition(0.5, y, 1e-4 * torch.eye(2, dtype=torch.float64))
+    assert torch.equal(soft.mean, promp.mean)  # not reached: the mean stays where it was
+    assert torch.count_nonzero(soft.cov) == 0
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+def test_sampling_a_rank_deficient_covariance(dtype, curved_demos):
+    d = [x.to(dtype) for x in curved_demos(3)]
+    promp = ProMP(2, 6, cov_floor=0.0, dtype=dtype).fit(d)  # N = 12, rank 2
+    cov = promp.cov.double()
+    eigvals, eigvecs = torch.linalg.eigh(cov)
+    assert int((eigvals > 1e-6 * eigvals.max()).sum()) == 2
+    assert not bool(torch.linalg.cholesky_ex(promp.cov)[1] == 0)  # Cholesky fails ...
+    chol = cov_sqrt(promp.cov)  # ... the eigen square root does not
+    tol = 1e-4 if dtype == torch.float32 else 1e-10
+    scale = float(cov.abs().max())
+    assert torch.allclose(chol.double() @ chol.double().mT, cov, atol=tol * scale)
+    w = promp.sample_weights(500, generator=torch.Generator().manual_seed(0)).double()
+    assert bool(torch.isfinite(w).all())
+    null = eigvecs[:, eigvals < 1e-6 * eigvals.max()]  # directions without variance
+    off = (w - promp.mean.double()) @ null
+    spread = (w - promp.mean.double()).abs().max()
+    assert float(off.abs().max()) < (1e-3 if dtype == torch.float32 else 1e-6) * float(spread)
+    sample_cov = torch.cov((w - promp.mean.double()).T)
+    assert torch.allclose(sample_cov, cov, atol=0.25 * float(cov.abs().max()))
+
+
+# ----------------------------------------------------------------------------- properties
+@settings(max_examples=50, deadline=None)
+@given(st.integers(1, 4), st.integers(1, 8), st.lists(st.integers(2, 60), min_size=1,
+                                                      max_size=4), st.integers(0, 2**31 - 1))
+def test_fit_recovers_weights_of_trajectories_it_generated(n_dofs, n_basis, lengths, seed):
+    promp = ProMP(n_dofs, n_basis, dtype=torch.float64, ridge=0.0)
+    w = torch.randn(len(lengths), n_dofs * n_basis, dtype=torch.float64,
+                    generator=torch.Generator().manual_seed(seed))
+    demos = [promp.trajectory(wi, n) for wi, n in zip(w, lengths, strict=True)]
+    # with at least K distinct phases the regression is exact; then the round trip is too
+    recovered = promp.demo_weights(demos)
+    for wi, ri, n, demo in zip(w, recovered, lengths, demos, strict=True):
+        torch.testing.assert_close(promp.trajectory(ri, n), demo, rtol=0, atol=1e-6)
+        if n >= 3 * n_basis:
+            torch.testing.assert_close(ri, wi, rtol=0, atol=1e-5)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(1, 3), st.integers(1, 5), st.integers(1, 4), st.integers(2, 30))
+def test_batched_trajectory_equals_loop(n_dofs, n_basis, batch, n_steps):
+    promp = ProMP(n_dofs, n_basis, dtype=torch.float64)
+    w = torch.randn(batch, 2, n_dofs * n_basis, dtype=torch.float64)
+    traj = promp.trajectory(w, n_steps)
+    for i in range(batch):
+        for j in range(2):
+            torch.testing.assert_close(traj[i, j], promp.trajectory(w[i, j], n_steps))
+
+
+# ============================================================================= references
+# torch_rwpo's ProMP against independent references.
+#
+# The main reference is ``movement_primitives.promp.ProMP`` (numpy, dense block matrices,
+# ``pinv`` regression, ``inv`` conditioning); ``mp_pytorch``'s ProMP (torch, its own basis
+# generator) is a second one for the operations it has (per-demo regression and the
+# trajectory standard deviation; it has no conditioning).
+#
+# Both references use the same basis as ours once configured alike: K centres
+# ``linspace(0, 1, K)`` and ``exp(-(z - c)^2 / (2 h))`` normalised over the centres, with
+# ``h = -1 / (8 K^2 ln 0.7)`` (movement_primitives' ``overlap=0.7``). movement_primitives
+# normalises each demo's time grid to [0, 1] (``t / max(t)``), which for ``t_i = i * dt`` is
+# our phase ``i / (T - 1)``. mp_pytorch's width is ``h = spacing^2 / basis_bandwidth_factor``
+# with ``spacing = 1 / (K - 1)``; we pass the factor that gives our ``h``.
+#
+# Tolerances. Everything is float64 and every system solved is well conditioned (the
+# regression Gram matrix has condition number ~5-13 for K <= 30 and T >= 2K; the via-point
+# innovation covariance is a D x D PD matrix). The libraries evaluate the same closed forms
+# in a different order (SVD pseudo-inverse vs LU solve, dense ``kron(I_D, Psi)`` products vs
+# per-DoF einsums, explicit inverse vs solve), so they agree to tens of ulps times the
+# condition number: the worst error measured over these tests is 6e-15 relative to the
+# quantity's scale. We assert ``rtol = 1e-12`` (elementwise, plus an absolute term of
+# 1e-12 times the quantity's max), ~200x headroom over round-off, while every modelling
+# difference we guard against (width, centres, phase grid, weight ordering, biased ``1/n``
+# vs unbiased ``1/(n-1)`` covariance, the 1e-8 covariance floor) shows up at 1e-8 or more;
+# even our ridge 1e-11 against movement_primitives' default 1e-12 moves the weights by
+# 5e-12 and fails. Sequential conditioning on three via points gets 10x the tolerance.
+# Float32 runs (regression solved in float64, results cast) are held to ``1e-5``: measured
+# worst 2.3e-7, float32 eps 1.2e-7 times short sums.
+RIDGE = 1e-11  # ours by default; movement_primitives' default is 1e-12, so we pass it
+FLOOR = 1e-8  # ours by default; added to the reference covariance by hand
+RTOL64 = 1e-12
+RTOL32 = 1e-5
+
+
+def smooth_demos(n: int, lengths, n_dofs: int, seed: int) -> list[np.ndarray]:
+    """``n`` random smooth ``(T_i, D)`` demos: trend + 3 sines, varied per demo.
+
+    ``lengths`` is one int (all demos equally long) or a sequence of ``n`` ints.
+    """
+    rng = np.random.default_rng(seed)
+    if isinstance(lengths, int):
+        lengths = [lengths] * n
+    base = rng.normal(size=(n_dofs, 5))
+    demos = []
+    for n_steps in lengths:
+        z = np.linspace(0.0, 1.0, n_steps)[:, None]  # (T, 1)
+        coef = base + 0.3 * rng.normal(size=base.shape)  # (D, 5) per demo
+        freq = np.array([1.0, 2.0, 3.5])
+        shift = rng.uniform(0, 2 * np.pi, size=(n_dofs, 3))
+        y = coef[:, 0] + coef[:, 1] * z  # (T, D)
+        for j in range(3):
+            y = y + coef[:, 2 + j] * np.sin(np.pi * freq[j] * z + shift[:, j])
+        demos.append(y)
+    return demos
+
+
+def ref_time(n_steps: int, dt: float = 0.01) -> np.ndarray:
+    """A time grid in seconds; movement_primitives normalises it to [0, 1] itself.
+
+    A fresh array every call: movement_primitives divides its ``T`` argument in place.
+    """
+    return np.arange(n_steps) * dt
+
+
+def ref_fit(demos, n_dofs: int, n_basis: int):
+    """movement_primitives' per-demo weights, their mean and unbiased covariance + floor."""
+    ref = RefProMP(n_dofs, n_basis)
+    w = np.stack([ref.weights(ref_time(len(y)), y, lmbda=RIDGE) for y in demos])  # (n, N)
+    mean = w.mean(0)
+    cov = np.cov(w, rowvar=False) + FLOOR * np.eye(ref.n_weights)  # np.cov: 1/(n-1)
+    ref.from_weight_distribution(mean, cov)
+    return ref, w
+
+
+def assert_close(actual: torch.Tensor, expected: np.ndarray, rtol: float, what: str) -> None:
+    """``|a - e| <= rtol * (|e| + scale)`` elementwise, scale = max |e|."""
+    expected = np.asarray(expected, dtype=np.float64)
+    actual = actual.detach().double().numpy()
+    assert actual.shape == expected.shape, f"{what}: shape {actual.shape} != {expected.shape}"
+    scale = float(np.abs(expected).max())
+    err = np.abs(actual - expected)
+    bound = rtol * (np.abs(expected) + scale)
+    worst = float((err / (np.abs(expected) + scale)).max())
+    assert bool((err <= bound).all()), f"{what}: max relative error {worst:.3g} > {rtol:g}"
+
+
+# ---------------------------------------------------------------------- basis
+
+
+@pytest.mark.parametrize("n_basis,n_steps", [(5, 50), (10, 100), (20, 100), (30, 200)])
+def test_basis_equals_reference(n_basis, n_steps):
+    ref = RefProMP(2, n_basis)
+    expected = ref._rbfs_1d_sequence(ref_time(n_steps)).T  # (T, K)
+    ours = ProMP(2, n_basis, dtype=torch.float64).basis(n_steps)
+    assert_close(ours, expected, RTOL64, "basis")
+
+
+# ---------------------------------------------------------------------- (a), (b): fit
+
+
+@pytest.mark.parametrize("n_dofs,n_basis,n_steps,n_demos",
+                         [(3, 10, 100, 25), (7, 20, 100, 20), (2, 30, 150, 8)])
+def test_demo_weights_and_fit_equal_reference(n_dofs, n_basis, n_steps, n_demos):
+    demos = smooth_demos(n_demos, n_steps, n_dofs, seed=n_basis)
+    ref, w_ref = ref_fit(demos, n_dofs, n_basis)
+
+    promp = ProMP(n_dofs, n_basis, dtype=torch.float64)
+    as_torch = torch.as_tensor(np.stack(demos))
+    # (a) per-demo weights, DoF-major on both sides (theirs: Y.T.ravel())
+    assert_close(promp.demo_weights(as_torch), w_ref, RTOL64, "demo weights")
+    # the list input of equal lengths gives the same
+    assert_close(promp.demo_weights([torch.as_tensor(y) for y in demos]), w_ref, RTOL64,
+                 "demo weights (list)")
+    # (b) mean and unbiased covariance + floor
+    promp.fit(as_torch)
+    assert_close(promp.mean, ref.weight_mean, RTOL64, "mean")
+    assert_close(promp.cov, ref.weight_cov, RTOL64, "cov")
+
+
+def test_fit_is_not_biased_covariance():
+    """Guard the tolerance: the biased covariance would fail the comparison above."""
+    demos = smooth_demos(10, 80, 2, seed=3)
+    ref, w_ref = ref_fit(demos, 2, 8)
+    biased = np.cov(w_ref, rowvar=False, bias=True) + FLOOR * np.eye(16)
+    promp = ProMP(2, 8, dtype=torch.float64).fit(torch.as_tensor(np.stack(demos)))
+    assert_close(promp.cov, ref.weight_cov, RTOL64, "cov")
+    err = np.abs(promp.cov.numpy() - biased).max() / np.abs(biased).max()
+    assert err > 1e-3
+
+
+def test_fit_float32_equals_reference():
+    demos = smooth_demos(20, 100, 7, seed=11)
+    ref, w_ref = ref_fit(demos, 7, 20)
+    promp = ProMP(7, 20, dtype=torch.float32)
+    as_torch = torch.as_tensor(np.stack(demos), dtype=torch.float32)
+    assert promp.demo_weights(as_torch).dtype == torch.float32
+    assert_close(promp.demo_weights(as_torch), w_ref, RTOL32, "demo weights float32")
+    promp.fit(as_torch)
+    assert promp.mean.dtype == promp.cov.dtype == torch.float32
+    assert_close(promp.mean, ref.weight_mean, RTOL32, "mean float32")
+    assert_close(promp.cov, ref.weight_cov, RTOL32, "cov float32")
+    n_steps = 100
+    assert_close(promp.mean_trajectory(n_steps), ref.mean_trajectory(ref_time(n_steps)),
+                 RTOL32, "mean trajectory float32")
+    assert_close(promp.std_trajectory(n_steps) ** 2, ref.var_trajectory(ref_time(n_steps)),
+                 RTOL32, "var trajectory float32")
+
+
+def test_demos_of_different_lengths_equal_reference_per_demo():
+    """Each demo regressed on its own grid, then pooled (theirs: one ``weights()`` each)."""
+    n_dofs, n_basis = 3, 12
+    lengths = [40, 100, 73, 100, 150, 40, 61, 100, 88, 129, 40, 100]
+    demos = smooth_demos(len(lengths), lengths, n_dofs, seed=5)
+    ref, w_ref = ref_fit(demos, n_dofs, n_basis)
+    promp = ProMP(n_dofs, n_basis, dtype=torch.float64)
+    as_list = [torch.as_tensor(y) for y in demos]
+    assert_close(promp.demo_weights(as_list), w_ref, RTOL64, "demo weights (mixed lengths)")
+    promp.fit(as_list)
+    assert_close(promp.mean, ref.weight_mean, RTOL64, "mean (mixed lengths)")
+    assert_close(promp.cov, ref.weight_cov, RTOL64, "cov (mixed lengths)")
+
+
+# ---------------------------------------------------------------------- (c): trajectories
+
+
+@pytest.mark.parametrize("n_steps", [100, 37, 250])
+def test_trajectory_distribution_equals_reference(n_steps):
+    """mean/var/cov trajectory of one weight distribution, on grids other than the demos'."""
+    n_dofs, n_basis = 4, 15
+    demos = smooth_demos(30, 100, n_dofs, seed=7)
+    ref, _ = ref_fit(demos, n_dofs, n_basis)
+    promp = ProMP(n_dofs, n_basis, dtype=torch.float64).with_distribution(
+        torch.as_tensor(ref.weight_mean), torch.as_tensor(ref.weight_cov))
+
+    assert_close(promp.mean_trajectory(n_steps), ref.mean_trajectory(ref_time(n_steps)),
+                 RTOL64, "mean trajectory")
+    var = ref.var_trajectory(ref_time(n_steps))  # (T, D)
+    assert_close(promp.std_trajectory(n_steps) ** 2, var, RTOL64, "var trajectory")
+    assert_close(promp.std_trajectory(n_steps), np.sqrt(var), RTOL64, "std trajectory")
+    # cross-DoF covariance per step: theirs is the (D*T, D*T) DoF-major matrix
+    full = ref.cov_trajectory(ref_time(n_steps)).reshape(n_dofs, n_steps, n_dofs, n_steps)
+    steps = np.arange(n_steps)
+    per_step = full[:, steps, :, steps]  # advanced indices first: (T, D, D)
+    assert_close(promp.cov_trajectory(n_steps), per_step, RTOL64, "cov trajectory")
+
+
+def test_trajectory_of_weights_equals_reference(generator):
+    n_dofs, n_basis, n_steps = 3, 10, 64
+    promp = ProMP(n_dofs, n_basis, dtype=torch.float64)
+    w = torch.randn(5, n_dofs * n_basis, dtype=torch.float64, generator=generator)
+    ref = RefProMP(n_dofs, n_basis)
+    expected = np.stack([ref.trajectory_from_weights(ref_time(n_steps), wi) for wi in w.numpy()])
+    assert_close(promp.trajectory(w, n_steps), expected, RTOL64, "trajectory of weights")
+
+
+# ---------------------------------------------------------------------- (d): conditioning
+
+
+@pytest.mark.parametrize("phase", [0.0, 0.37, 0.5, 1.0])
+@pytest.mark.parametrize("noisy", [False, True])
+def test_condition_equals_reference(phase, noisy):
+    n_dofs, n_basis = 3, 10
+    demos = smooth_demos(25, 100, n_dofs, seed=13)
+    ref, _ = ref_fit(demos, n_dofs, n_basis)
+    promp = ProMP(n_dofs, n_basis, dtype=torch.float64).fit(torch.as_tensor(np.stack(demos)))
+
+    y = np.array([0.3, -1.2, 2.0])
+    if noisy:
+        a = np.array([[0.2, 0.05, 0.0], [0.0, 0.1, 0.03], [0.01, 0.0, 0.3]])
+        y_cov = a @ a.T
+    else:
+        y_cov = None
+    expected = ref.condition_position(y, y_cov, t=phase, t_max=1.0)
+    cond = promp.condition(phase, torch.as_tensor(y),
+                           None if y_cov is None else torch.as_tensor(y_cov))
+    assert_close(cond.mean, expected.weight_mean, RTOL64, "conditioned mean")
+    # their cov' = cov - cov H^T S^-1 H cov is not symmetrised; the asymmetry is round-off
+    assert_close(cond.cov, expected.weight_cov, RTOL64, "conditioned cov")
+    n_steps = 100
+    assert_close(cond.mean_trajectory(n_steps), expected.mean_trajectory(ref_time(n_steps)),
+                 RTOL64, "conditioned mean trajectory")
+    # variances: subtractive cancellation at the via point (V - V S^-1 V ~ 0 when exact)
+    # makes the relative error there meaningless, so compare with the prior's scale
+    var_ref = expected.var_trajectory(ref_time(n_steps))
+    var_ours = cond.std_trajectory(n_steps).numpy() ** 2
+    scale = promp.std_trajectory(n_steps).max().item() ** 2
+    assert np.abs(var_ours - var_ref).max() <= RTOL64 * scale
+
+
+def test_condition_several_via_points_equals_sequential_reference():
+    """Joint conditioning on M via points == the reference conditioning one after another."""
+    n_dofs, n_basis = 2, 12
+    demos = smooth_demos(20, 120, n_dofs, seed=17)
+    ref, _ = ref_fit(demos, n_dofs, n_basis)
+    promp = ProMP(n_dofs, n_basis, dtype=torch.float64).fit(torch.as_tensor(np.stack(demos)))
+    phases = np.array([0.1, 0.55, 0.9])
+    ys = np.array([[0.5, -0.5], [1.0, 0.2], [-0.3, 0.8]])
+    covs = np.stack([0.01 * np.eye(2), np.diag([0.02, 0.005]), 0.03 * np.eye(2)])
+
+    expected = ref
+    for p, y, c in zip(phases, ys, covs, strict=True):
+        expected = expected.condition_position(y, c, t=p, t_max=1.0)
+    cond = promp.condition(torch.as_tensor(phases), torch.as_tensor(ys), torch.as_tensor(covs))
+    # sequential updates accumulate round-off of three rank-D updates: 10x the tolerance
+    assert_close(cond.mean, expected.weight_mean, 10 * RTOL64, "mean after 3 via points")
+    assert_close(cond.cov, expected.weight_cov, 10 * RTOL64, "cov after 3 via points")
+
+    # exact via points through movement_primitives' own helper
+    expected_exact = via_points(ref, phases, ys)
+    cond_exact = promp.condition(torch.as_tensor(phases), torch.as_tensor(ys))
+    assert_close(cond_exact.mean, expected_exact.weight_mean, 10 * RTOL64,
+                 "mean after 3 exact via points")
+    assert_close(cond_exact.mean_trajectory(101)[[10, 55, 90]], ys, 10 * RTOL64,
+                 "exact via points are hit")
+
+
+# ---------------------------------------------------------------------- mp_pytorch
+
+
+def _mp_pytorch_promp(n_dofs: int, n_basis: int):
+    factory = pytest.importorskip("mp_pytorch.mp").MPFactory
+    h = 1.0 / (8.0 * n_basis**2 * math.log(1.0 / 0.7))  # movement_primitives' width
+    # mp_pytorch: exp(-(z - c)^2 * bandwidth / 2), bandwidth = factor / spacing^2
+    factor = (1.0 / (n_basis - 1)) ** 2 / h
+    return factory.init_mp(mp_type="promp", num_dof=n_dofs, tau=1.0, dtype=torch.float64,
+                           mp_args={"num_basis": n_basis, "basis_bandwidth_factor": factor,
+                                    "num_basis_outside": 0})
+
+
+def test_mp_pytorch_weights_and_std_equal_ours():
+    n_dofs, n_basis, n_steps = 3, 10, 100
+    demos = torch.as_tensor(np.stack(smooth_demos(12, n_steps, n_dofs, seed=19)))
+    mp = _mp_pytorch_promp(n_dofs, n_basis)
+    times = torch.linspace(0, 1, n_steps, dtype=torch.float64)
+    w_ref = mp.learn_mp_params_from_trajs(times.expand(len(demos), -1), demos,
+                                          reg=RIDGE)["params"]  # (n, N), DoF-major
+
+    promp = ProMP(n_dofs, n_basis, dtype=torch.float64)
+    assert_close(promp.basis(n_steps), mp.basis_gn.basis(times).numpy(), RTOL64,
+                 "basis vs mp_pytorch")
+    assert_close(promp.demo_weights(demos), w_ref.numpy(), RTOL64, "weights vs mp_pytorch")
+
+    promp.fit(demos)
+    chol = torch.linalg.cholesky(promp.cov)
+    mp.update_inputs(times=times, params=promp.mean, params_L=chol)
+    # mp_pytorch adds reg * max variance to the trajectory covariance (reg = 1e-4 by
+    # default), and get_traj_pos_std does not pass its own reg on (0.1.4): build the
+    # covariance with reg=0 first, which get_traj_pos_std then reuses from its cache
+    mp.get_traj_pos_cov(reg=0.0)
+    std_ref = mp.get_traj_pos_std()
+    assert_close(promp.std_trajectory(n_steps), std_ref.numpy(), RTOL64, "std vs mp_pytorch")
+    mean_ref = mp.get_traj_pos()
+    assert_close(promp.mean_trajectory(n_steps), mean_ref.numpy(), RTOL64, "mean vs mp_pytorch")

@@ -22,22 +22,6 @@ def test_reward_weights_are_a_distribution_for_any_finite_costs(costs, beta):
     assert w[int(costs.argmin())] == w.max()
 
 
-@settings(max_examples=50, deadline=None)
-@given(st.integers(1, 4), st.integers(1, 8), st.lists(st.integers(2, 60), min_size=1,
-                                                      max_size=4), st.integers(0, 2**31 - 1))
-def test_fit_recovers_weights_of_trajectories_it_generated(n_dofs, n_basis, lengths, seed):
-    promp = ProMP(n_dofs, n_basis, dtype=torch.float64, ridge=0.0)
-    w = torch.randn(len(lengths), n_dofs * n_basis, dtype=torch.float64,
-                    generator=torch.Generator().manual_seed(seed))
-    demos = [promp.trajectory(wi, n) for wi, n in zip(w, lengths, strict=True)]
-    # with at least K distinct phases the regression is exact; then the round trip is too
-    recovered = promp.demo_weights(demos)
-    for wi, ri, n, demo in zip(w, recovered, lengths, demos, strict=True):
-        torch.testing.assert_close(promp.trajectory(ri, n), demo, rtol=0, atol=1e-6)
-        if n >= 3 * n_basis:
-            torch.testing.assert_close(ri, wi, rtol=0, atol=1e-5)
-
-
 @settings(max_examples=30, deadline=None)
 @given(st.integers(1, 3), st.integers(2, 6), st.integers(0, 2**31 - 1),
        st.sampled_from(["none", "max", "threshold"]))
@@ -73,12 +57,3 @@ def test_covariance_stays_psd_finite_and_above_the_floor_through_1000_iterations
     assert torch.linalg.eigvalsh(cov.double()).min() >= 0
 
 
-@settings(max_examples=30, deadline=None)
-@given(st.integers(1, 3), st.integers(1, 5), st.integers(1, 4), st.integers(2, 30))
-def test_batched_trajectory_equals_loop(n_dofs, n_basis, batch, n_steps):
-    promp = ProMP(n_dofs, n_basis, dtype=torch.float64)
-    w = torch.randn(batch, 2, n_dofs * n_basis, dtype=torch.float64)
-    traj = promp.trajectory(w, n_steps)
-    for i in range(batch):
-        for j in range(2):
-            torch.testing.assert_close(traj[i, j], promp.trajectory(w[i, j], n_steps))

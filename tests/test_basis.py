@@ -1,0 +1,45 @@
+"""The phase and the normalised Gaussian basis: closed forms, denormals, the block basis."""
+
+import math
+
+import torch
+
+from torch_rwpo.basis import block_basis, default_width, gaussian_basis, phase
+
+
+def test_basis_closed_form_and_normalised():
+    z = torch.linspace(0, 1, 37, dtype=torch.float64)
+    k, h = 7, 0.01
+    psi = gaussian_basis(z, k, width=h)
+    centres = torch.linspace(0, 1, k, dtype=torch.float64)
+    b = torch.exp(-((z[:, None] - centres) ** 2) / (2 * h))
+    torch.testing.assert_close(psi, b / b.sum(-1, keepdim=True), rtol=1e-12, atol=1e-15)
+    torch.testing.assert_close(psi.sum(-1), torch.ones(37, dtype=torch.float64))
+
+
+def test_basis_has_no_denormals_and_no_nan_when_narrow():
+    z = phase(500, dtype=torch.float32)
+    psi = gaussian_basis(z, 50)
+    tiny = torch.finfo(torch.float32).tiny
+    assert not ((psi > 0) & (psi < tiny)).any(), "denormal entries left in the basis"
+    # a very narrow basis underflows every b_k far from its centre; the softmax still
+    # normalises without 0/0
+    psi = gaussian_basis(z, 5, width=1e-6)
+    assert torch.isfinite(psi).all()
+    torch.testing.assert_close(psi.sum(-1), torch.ones(500))
+
+
+def test_block_basis_matches_kron():
+    psi = gaussian_basis(phase(9, dtype=torch.float64), 4)
+    phi = block_basis(psi, 3)
+    for t in range(9):
+        torch.testing.assert_close(phi[t], torch.kron(torch.eye(3, dtype=torch.float64),
+                                                      psi[t][None]))
+
+
+def test_default_width_overlap():
+    k = 10
+    h = default_width(k)
+    # neighbouring Gaussians meet at exp(-(dc/2)^2 / (2h)) of their peak
+    dc = 1 / (k - 1)
+    assert 0.5 < math.exp(-((dc / 2) ** 2) / (2 * h)) < 1.0
