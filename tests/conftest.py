@@ -8,6 +8,43 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import pytest  # noqa: E402
 import torch  # noqa: E402
 
+from torch_rwpo import Kinematics  # noqa: E402
+from torch_rwpo.tasks.iiwa import iiwa_table_scenario  # noqa: E402
+
+# A tree with a side branch, a general axis, non-trivial rpy offsets, fixed joints
+# inside the chain, a prismatic and a continuous (unlimited) joint.
+GENERIC_URDF = """<?xml version="1.0"?>
+<robot name="generic">
+  <link name="base"/> <link name="a"/> <link name="b"/> <link name="c"/> <link name="d"/>
+  <link name="tool"/> <link name="side"/>
+  <joint name="j1" type="revolute">
+    <parent link="base"/><child link="a"/>
+    <origin xyz="0.1 -0.05 0.2" rpy="0.3 -0.2 0.5"/><axis xyz="0.3 0.5 0.8"/>
+    <limit lower="-2" upper="2" effort="1" velocity="1"/>
+  </joint>
+  <joint name="side_joint" type="revolute">
+    <parent link="base"/><child link="side"/>
+    <origin xyz="0 0.3 0"/><axis xyz="1 0 0"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/>
+  </joint>
+  <joint name="fix" type="fixed">
+    <parent link="a"/><child link="b"/><origin xyz="0 0.1 0.05" rpy="1.5707963 0 0"/>
+  </joint>
+  <joint name="j2" type="prismatic">
+    <parent link="b"/><child link="c"/>
+    <origin xyz="0.02 0 0.1" rpy="0 0.4 0"/><axis xyz="1 0 0"/>
+    <limit lower="-0.3" upper="0.3" effort="1" velocity="1"/>
+  </joint>
+  <joint name="j3" type="continuous">
+    <parent link="c"/><child link="d"/>
+    <origin xyz="0 0 0.3" rpy="0.1 0.2 0.3"/><axis xyz="0 -1 0"/>
+  </joint>
+  <joint name="tool_joint" type="fixed">
+    <parent link="d"/><child link="tool"/><origin xyz="0.05 0.02 0.1" rpy="0 0 1.0"/>
+  </joint>
+</robot>
+"""
+
 
 @pytest.fixture
 def generator():
@@ -23,3 +60,23 @@ def curved_demos():
         t = torch.linspace(0, 1, steps, dtype=dtype)[:, None]
         return [torch.cat([t, t**2], -1) + 0.02 * i * torch.sin(3 * t + i) for i in range(n)]
     return make
+
+
+@pytest.fixture
+def generic_urdf(tmp_path):
+    """:data:`GENERIC_URDF` as a file."""
+    path = tmp_path / "generic.urdf"
+    path.write_text(GENERIC_URDF)
+    return path
+
+
+@pytest.fixture(scope="session")
+def iiwa_kin():
+    """The built-in iiwa 14 (float32, default options), built once."""
+    return Kinematics.iiwa14()
+
+
+@pytest.fixture(scope="session")
+def iiwa_scenario(iiwa_kin):
+    """The iiwa table scenario of ``iiwa_kin``, built once."""
+    return iiwa_table_scenario(iiwa_kin)

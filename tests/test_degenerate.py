@@ -17,7 +17,7 @@ import warnings
 import pytest
 import torch
 
-from torch_rwpo import Kinematics, Penalties, ProMP, SigmoidRelevance, ViaPoint
+from torch_rwpo import Penalties, ProMP, SigmoidRelevance, ViaPoint
 from torch_rwpo.kinematics.conditioning import condition_on_positions
 from torch_rwpo.relevance import pcc_relevance, rescale_relevance
 from torch_rwpo.rwpo import RWPO
@@ -34,11 +34,6 @@ def assert_all_finite(result):
                     for f in dataclasses.fields(result.history)})
     for name, x in tensors.items():
         assert bool(torch.isfinite(x).all()), f"{name} is not finite"
-
-
-@pytest.fixture(scope="module")
-def kin():
-    return Kinematics.iiwa14()
 
 
 # ------------------------------------------------------------------ one / identical demos
@@ -81,7 +76,8 @@ def test_rwpo_towards_an_unreachable_via_point_stays_finite(dtype, relevance, cu
     assert float(result.history.reward_max[:, 0].max()) == 0.0
 
 
-def test_task_space_via_point_outside_the_workspace(kin):
+def test_task_space_via_point_outside_the_workspace(iiwa_kin):
+    kin = iiwa_kin
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # identical demos: only the floor
         promp = ProMP(7, 4, cov_floor=1e-2).fit([torch.zeros(20, 7) + 0.05 * i

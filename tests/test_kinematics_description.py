@@ -520,3 +520,49 @@ def test_fuzz_mutated_iiwa(tmp_path, generator):
     assert loaded >= 20 and rejected_ >= 100
     assert {kind for kind, outcome in stats if outcome == "rejected"} == {
         kind for kind, _ in stats}
+
+
+# ---------------------------------------------------------------------- the generic test chain
+# (tests/conftest.py: GENERIC_URDF)
+def test_truncated_file_and_another_root_element(tmp_path):
+    path = tmp_path / "truncated.urdf"
+    path.write_text(IIWA14_URDF.read_text()[:3000])
+    with pytest.raises(ValueError, match="not a well-formed URDF"):
+        Kinematics.from_urdf(path, "iiwa_link_ee")
+    path.write_text("<mujoco/>")
+    with pytest.raises(ValueError, match="expected <robot>"):
+        Kinematics.from_urdf(path, "iiwa_link_ee")
+
+
+def test_unknown_links_list_the_available_links(generic_urdf):
+    with pytest.raises(ValueError, match="end_link 'flange' is not a link.*base, a, b, c"):
+        Kinematics.from_urdf(generic_urdf, "flange")
+    with pytest.raises(ValueError, match="root_link 'world' is not a link.*tool, side"):
+        Kinematics.from_urdf(generic_urdf, "tool", root_link="world")
+    with pytest.raises(ValueError, match="root_link 'side' is not on the path.*base, a, b"):
+        Kinematics.from_urdf(generic_urdf, "tool", root_link="side")
+
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    ('type="continuous"', 'type="floating"', "joint 'j3' has type 'floating'"),
+    ('name="j2"', 'name="j1"', "duplicate joint names \\['j1'\\]"),
+    ('lower="-2" upper="2"', 'lower="2" upper="-2"', "joint 'j1' has invalid limits"),
+    ('<link name="tool"/>',
+     '<link name="tool"><collision><geometry><sphere radius="-1"/></geometry></collision>'
+     '</link>', "link 'tool' <collision>/<geometry>/<sphere> radius='-1' must be positive"),
+    ('<joint name="j1" type="revolute">', '<joint type="revolute">',
+     "<joint> number 1 has no name attribute"),
+    ('<link name="side"/>', '<link name="side"/><link name="island"/>',
+     "exactly one root link.*'island'"),
+    ("</robot>", '<joint name="loop" type="fixed"><parent link="side"/><child link="a"/>'
+     "</joint></robot>", "several parent joints\\) names \\['a'\\]"),
+    ('<limit lower="-0.3" upper="0.3" effort="1" velocity="1"/>', "",
+     "joint 'j2' is prismatic but has no <limit> element"),
+])
+def test_invalid_urdf(generic_urdf, old, new, message):
+    text = generic_urdf.read_text()
+    assert old in text
+    path = generic_urdf.with_name("bad.urdf")
+    path.write_text(text.replace(old, new, 1))
+    with pytest.raises(ValueError, match=message):
+        Kinematics.from_urdf(path, "tool")

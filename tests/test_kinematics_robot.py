@@ -19,52 +19,11 @@ DTYPES = [torch.float32, torch.float64]
 IIWA_OFFSETS = (0.1575, 0.2025, 0.2045, 0.2155, 0.1845, 0.2155, 0.081)
 IIWA_FLANGE = 0.045
 
-# A tree with a side branch, a general axis, non-trivial rpy offsets, fixed joints
-# inside the chain, a prismatic and a continuous (unlimited) joint.
-GENERIC_URDF = """<?xml version="1.0"?>
-<robot name="generic">
-  <link name="base"/> <link name="a"/> <link name="b"/> <link name="c"/> <link name="d"/>
-  <link name="tool"/> <link name="side"/>
-  <joint name="j1" type="revolute">
-    <parent link="base"/><child link="a"/>
-    <origin xyz="0.1 -0.05 0.2" rpy="0.3 -0.2 0.5"/><axis xyz="0.3 0.5 0.8"/>
-    <limit lower="-2" upper="2" effort="1" velocity="1"/>
-  </joint>
-  <joint name="side_joint" type="revolute">
-    <parent link="base"/><child link="side"/>
-    <origin xyz="0 0.3 0"/><axis xyz="1 0 0"/>
-    <limit lower="-1" upper="1" effort="1" velocity="1"/>
-  </joint>
-  <joint name="fix" type="fixed">
-    <parent link="a"/><child link="b"/><origin xyz="0 0.1 0.05" rpy="1.5707963 0 0"/>
-  </joint>
-  <joint name="j2" type="prismatic">
-    <parent link="b"/><child link="c"/>
-    <origin xyz="0.02 0 0.1" rpy="0 0.4 0"/><axis xyz="1 0 0"/>
-    <limit lower="-0.3" upper="0.3" effort="1" velocity="1"/>
-  </joint>
-  <joint name="j3" type="continuous">
-    <parent link="c"/><child link="d"/>
-    <origin xyz="0 0 0.3" rpy="0.1 0.2 0.3"/><axis xyz="0 -1 0"/>
-  </joint>
-  <joint name="tool_joint" type="fixed">
-    <parent link="d"/><child link="tool"/><origin xyz="0.05 0.02 0.1" rpy="0 0 1.0"/>
-  </joint>
-</robot>
-"""
-
 
 @pytest.fixture(scope="module")
 def iiwa():
     """Eager float32 and float64 iiwa models (compiling is tested separately)."""
     return {dt: Kinematics.iiwa14(dtype=dt, compile_mode="never") for dt in DTYPES}
-
-
-@pytest.fixture
-def generic_urdf(tmp_path):
-    path = tmp_path / "generic.urdf"
-    path.write_text(GENERIC_URDF)
-    return path
 
 
 def random_q(kin, n, generator, scale=1.0):
@@ -409,49 +368,6 @@ def test_dtype_and_device_are_converted(iiwa, generator):
 def test_missing_file():
     with pytest.raises(FileNotFoundError, match="URDF file not found"):
         Kinematics.from_urdf("/nonexistent/robot.urdf", "tool")
-
-
-def test_truncated_file(tmp_path):
-    path = tmp_path / "truncated.urdf"
-    path.write_text(IIWA14_URDF.read_text()[:3000])
-    with pytest.raises(ValueError, match="not a well-formed URDF"):
-        Kinematics.from_urdf(path, "iiwa_link_ee")
-    path.write_text("<mujoco/>")
-    with pytest.raises(ValueError, match="expected <robot>"):
-        Kinematics.from_urdf(path, "iiwa_link_ee")
-
-
-def test_unknown_links_list_the_available_links(generic_urdf):
-    with pytest.raises(ValueError, match="end_link 'flange' is not a link.*base, a, b, c"):
-        Kinematics.from_urdf(generic_urdf, "flange")
-    with pytest.raises(ValueError, match="root_link 'world' is not a link.*tool, side"):
-        Kinematics.from_urdf(generic_urdf, "tool", root_link="world")
-    with pytest.raises(ValueError, match="root_link 'side' is not on the path.*base, a, b"):
-        Kinematics.from_urdf(generic_urdf, "tool", root_link="side")
-
-
-@pytest.mark.parametrize(("old", "new", "message"), [
-    ('type="continuous"', 'type="floating"', "joint 'j3' has type 'floating'"),
-    ('name="j2"', 'name="j1"', "duplicate joint names \\['j1'\\]"),
-    ('lower="-2" upper="2"', 'lower="2" upper="-2"', "joint 'j1' has invalid limits"),
-    ('<link name="tool"/>',
-     '<link name="tool"><collision><geometry><sphere radius="-1"/></geometry></collision>'
-     '</link>', "link 'tool' <collision>/<geometry>/<sphere> radius='-1' must be positive"),
-    ('<joint name="j1" type="revolute">', '<joint type="revolute">',
-     "<joint> number 1 has no name attribute"),
-    ('<link name="side"/>', '<link name="side"/><link name="island"/>',
-     "exactly one root link.*'island'"),
-    ("</robot>", '<joint name="loop" type="fixed"><parent link="side"/><child link="a"/>'
-     "</joint></robot>", "several parent joints\\) names \\['a'\\]"),
-    ('<limit lower="-0.3" upper="0.3" effort="1" velocity="1"/>', "",
-     "joint 'j2' is prismatic but has no <limit> element"),
-])
-def test_invalid_urdf(tmp_path, old, new, message):
-    assert old in GENERIC_URDF
-    path = tmp_path / "bad.urdf"
-    path.write_text(GENERIC_URDF.replace(old, new, 1))
-    with pytest.raises(ValueError, match=message):
-        Kinematics.from_urdf(path, "tool")
 
 
 def test_bad_options(generic_urdf):
