@@ -80,3 +80,21 @@ def iiwa_kin():
 def iiwa_scenario(iiwa_kin):
     """The iiwa table scenario of ``iiwa_kin``, built once."""
     return iiwa_table_scenario(iiwa_kin)
+
+
+@pytest.fixture
+def line():
+    """A builder of the straight line x from 0 to 1, y = z = 0: ``(T, 3)``."""
+    def make(n_steps=11, dtype=torch.float64):
+        x = torch.linspace(0, 1, n_steps, dtype=dtype)
+        return torch.stack([x, torch.zeros_like(x), torch.zeros_like(x)], -1)
+    return make
+
+
+@pytest.fixture
+def random_quaternions():
+    """A builder of ``n`` random unit quaternions ``(n, 4)`` from a generator."""
+    def make(n, generator, dtype=torch.float64):
+        q = torch.randn(n, 4, dtype=dtype, generator=generator)
+        return q / q.norm(dim=-1, keepdim=True)
+    return make

@@ -1,0 +1,40 @@
+"""Length and jerk penalties: closed forms, weights and maps, gradients."""
+
+import pytest
+import torch
+
+from torch_rwpo.objectives import Penalties, trajectory_jerk, trajectory_length
+
+
+def test_length_and_jerk_closed_form(line):
+    torch.testing.assert_close(trajectory_length(line()), torch.tensor(1.0, dtype=torch.float64))
+    # a straight line at constant speed has no jerk; y = t^3 has a constant third
+    # difference of 6 dt^3 = 6 for unit steps: 7 of them, squared
+    assert float(trajectory_jerk(line())) < 1e-12
+    t = torch.arange(10, dtype=torch.float64)
+    cubic = torch.stack([t**3, torch.zeros_like(t)], -1)
+    torch.testing.assert_close(trajectory_jerk(cubic), torch.tensor(36.0 * 7, dtype=torch.float64))
+    assert trajectory_jerk(line(3)).shape == ()
+
+
+def test_penalties_weights_and_map(line):
+    p = Penalties(length=0.5, jerk=2.0)
+    t = torch.arange(10, dtype=torch.float64)
+    cubic = torch.stack([t**3, torch.zeros_like(t)], -1)
+    expected = 0.5 * trajectory_length(cubic) + 2.0 * trajectory_jerk(cubic)
+    torch.testing.assert_close(p(cubic), expected)
+    scaled = Penalties(length=1.0, map=lambda y: 3 * y)
+    torch.testing.assert_close(scaled(line()), torch.tensor(3.0, dtype=torch.float64))
+    assert Penalties()(line()).item() == 0.0
+    with pytest.raises(ValueError, match="jerk must be a finite number >= 0"):
+        Penalties(jerk=-1.0)
+
+
+def test_trajectory_length_equals_vector_norm_and_has_finite_gradients():
+    y = torch.randn(4, 10, 3, dtype=torch.float64, requires_grad=True)
+    reference = torch.linalg.vector_norm(torch.diff(y, dim=-2), dim=-1).sum(-1)
+    torch.testing.assert_close(trajectory_length(y), reference)
+    assert torch.autograd.gradcheck(trajectory_length, (y,))
+    still = torch.zeros(6, 3, dtype=torch.float64, requires_grad=True)  # zero-length steps
+    trajectory_length(still).backward()
+    assert torch.equal(still.grad, torch.zeros_like(still))
