@@ -9,6 +9,8 @@ import pytest  # noqa: E402
 import torch  # noqa: E402
 
 from torch_rwpo import Kinematics  # noqa: E402
+from torch_rwpo.rotations import quaternion_to_xyz  # noqa: E402
+from torch_rwpo.tasks.bar_window import BarWindowTask, Window  # noqa: E402
 from torch_rwpo.tasks.iiwa import iiwa_table_scenario  # noqa: E402
 
 # A tree with a side branch, a general axis, non-trivial rpy offsets, fixed joints
@@ -97,4 +99,36 @@ def random_quaternions():
     def make(n, generator, dtype=torch.float64):
         q = torch.randn(n, 4, dtype=dtype, generator=generator)
         return q / q.norm(dim=-1, keepdim=True)
+    return make
+
+
+@pytest.fixture
+def bar_task():
+    """A bar-window task with its window off the wall's centre."""
+    return BarWindowTask(Window(0.1, 1.1))
+
+
+@pytest.fixture
+def straight_bar():
+    """A builder of straight 6D trajectories ``(T, 6)`` from x = 0 to 1 at a constant
+    orientation, through a task's window (or at ``y``, ``z``)."""
+    def make(task, quaternion, *, y=None, z=None, n_steps=61):
+        x = torch.linspace(0.0, 1.0, n_steps, dtype=torch.float64)
+        yy = torch.full_like(x, task.window.y if y is None else y)
+        zz = torch.full_like(x, task.window.z if z is None else z)
+        xyz = quaternion_to_xyz(quaternion).expand(n_steps, 3)
+        return torch.cat([torch.stack([x, yy, zz], -1), xyz], -1)
+    return make
+
+
+@pytest.fixture
+def random_bar_poses():
+    """A builder of ``n`` bar positions uniform in a box of ``spans`` (m) around
+    (0.5, 0.1, 1.1), the window's neighbourhood, and uniformly random unit quaternions."""
+    def make(n, spans, generator):
+        f64 = torch.float64
+        p = torch.stack([c + s * (torch.rand(n, generator=generator, dtype=f64) - 0.5)
+                         for c, s in zip((0.5, 0.1, 1.1), spans, strict=True)], -1)
+        q = torch.randn(n, 4, generator=generator, dtype=f64)
+        return p, q / q.norm(dim=-1, keepdim=True)
     return make
