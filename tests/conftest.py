@@ -1,10 +1,12 @@
 """Shared test settings: headless plotting and rendering, deterministic seeds."""
 
+import math
 import os
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 import torch  # noqa: E402
 
@@ -131,4 +133,20 @@ def random_bar_poses():
                          for c, s in zip((0.5, 0.1, 1.1), spans, strict=True)], -1)
         q = torch.randn(n, 4, generator=generator, dtype=f64)
         return p, q / q.norm(dim=-1, keepdim=True)
+    return make
+
+
+@pytest.fixture(scope="session")
+def iiwa_kin64():
+    """The built-in iiwa 14 in float64, built once."""
+    return Kinematics.iiwa14(dtype=torch.float64)
+
+
+@pytest.fixture
+def blend():
+    """A builder of ``(n, 7)`` smooth rest-to-rest moves from ``q0`` to ``q1`` (cosine
+    profile), numpy."""
+    def make(q0, q1, n=60):
+        s = 0.5 * (1 - np.cos(np.linspace(0.0, math.pi, n)))[:, None]
+        return np.asarray(q0) + s * (np.asarray(q1) - np.asarray(q0))
     return make

@@ -1,6 +1,5 @@
 """Orientation and 6D pose via points: phases and intervals, batching, weighting, RWPO."""
 
-
 import pytest
 import torch
 

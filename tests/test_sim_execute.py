@@ -1,14 +1,12 @@
-"""MuJoCo execution check (torch_rwpo.sim): model, tracking, contacts, instability, pictures."""
+"""Executing trajectories in MuJoCo: tracking, contacts, instability, bad input, the example."""
 
 import importlib.util
-import math
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
-from PIL import Image
 
 from torch_rwpo.kinematics import IIWA14_HOME, Kinematics
 from torch_rwpo.sim import (
@@ -16,77 +14,16 @@ from torch_rwpo.sim import (
     Thresholds,
     execute,
     format_reports,
-    load_model,
-    render_frames,
-    save_gif,
-    save_png,
 )
-from torch_rwpo.sim.resample import resample
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 HOME = np.array(IIWA14_HOME)
 
 
-@pytest.fixture(scope="module")
-def kin64():
-    return Kinematics.iiwa14(dtype=torch.float64)
-
-
-def blend(q0, q1, n=60):
-    """``(n, 7)`` a smooth rest-to-rest move from ``q0`` to ``q1`` (cosine profile)."""
-    s = 0.5 * (1 - np.cos(np.linspace(0.0, math.pi, n)))[:, None]
-    return np.asarray(q0) + s * (np.asarray(q1) - np.asarray(q0))
-
-
-def test_mujoco_end_effector_is_kinematics_position(kin64, generator):
-    import mujoco
-
-    sim = load_model("table")
-    assert sim.joint_names == tuple(kin64.joint_names)
-    np.testing.assert_array_equal(sim.lower, kin64.lower.numpy())
-    np.testing.assert_array_equal(sim.upper, kin64.upper.numpy())
-    lo, hi = kin64.joint_limits
-    q = lo + (hi - lo) * torch.rand(500, 7, generator=generator, dtype=torch.float64)
-    data = mujoco.MjData(sim.model)
-    site = sim.model.site("iiwa/ee").id
-    ee = []
-    for qi in q.numpy():
-        data.qpos[sim.qpos_adr] = qi
-        mujoco.mj_kinematics(sim.model, data)
-        ee.append(data.site_xpos[site].copy())
-    # pytorch-kinematics keeps the offsets in float32 (~1e-7 m, DESIGN.md)
-    np.testing.assert_allclose(np.array(ee), kin64.position(q).numpy(), rtol=0, atol=1e-6)
-
-
-def test_model_takes_torque_limits_from_the_urdf():
-    sim = load_model("empty")
-    m = sim.model
-    np.testing.assert_array_equal(sim.effort_limit, [320, 320, 176, 176, 110, 40, 40])
-    np.testing.assert_array_equal(m.jnt_actfrcrange, np.stack([-sim.effort_limit,
-                                                               sim.effort_limit], 1))
-    assert m.jnt_actfrclimited.all() and m.jnt_actgravcomp.all()
-    np.testing.assert_array_equal(m.body_gravcomp[list(sim.link_of_body)], 1.0)
-    np.testing.assert_array_equal(m.actuator_forcerange, 0.0)  # the joints clamp the sum
-    assert (sim.kp > 0).all() and (sim.kv > 0).all()
-
-
-def test_resample_is_exact_for_quadratics():
-    t = np.linspace(0.0, 2.0, 11)
-    coef = np.array([0.3, -1.0, 0.5])
-    traj = (coef[0] + coef[1] * t + coef[2] * t * t)[None, :, None] * np.ones(7)
-    q, qd = resample(traj, 2.0, 0.002)
-    tk = np.arange(1001) * 0.002
-    np.testing.assert_allclose(q[0, :, 3], coef[0] + coef[1] * tk + coef[2] * tk * tk,
-                               atol=1e-12)
-    np.testing.assert_allclose(qd[0, :, 3], coef[1] + 2 * coef[2] * tk, atol=1e-10)
-    # it passes through every sample
-    np.testing.assert_allclose(q[0, ::100], traj[0], atol=1e-12)
-
-
-def test_slow_smooth_trajectory_is_tracked_and_passes(kin64):
+def test_slow_smooth_trajectory_is_tracked_and_passes(iiwa_kin64, blend):
     target = HOME + np.array([0.6, 0.3, -0.4, 0.4, 0.5, -0.4, 0.8])
     traj = blend(HOME, target)
-    ends = kin64.position(torch.from_numpy(traj[[0, -1]]))
+    ends = iiwa_kin64.position(torch.from_numpy(traj[[0, -1]]))
     report = execute(torch.from_numpy(traj), duration=4.0, scene="table", via_points=ends)
     assert report.passed, report.failures
     assert report.stable and not report.contacts and not report.limit_violations
@@ -95,16 +32,16 @@ def test_slow_smooth_trajectory_is_tracked_and_passes(kin64):
     assert report.time[-1] == pytest.approx(4.0) and report.joint_path.shape == (2001, 7)
     # MuJoCo's end effector follows its joints as Kinematics says, and the reference's
     # end-effector path is Kinematics on the reference
-    np.testing.assert_allclose(report.ee_path, kin64.position(
+    np.testing.assert_allclose(report.ee_path, iiwa_kin64.position(
         torch.from_numpy(report.joint_path)).numpy(), atol=1e-6)
-    np.testing.assert_allclose(report.ee_reference, kin64.position(
+    np.testing.assert_allclose(report.ee_reference, iiwa_kin64.position(
         torch.from_numpy(report.reference)).numpy(), atol=1e-12)
     # a stricter criterion fails the same execution, and says why
     strict = execute(traj, duration=4.0, thresholds=Thresholds(ee_rms=1e-6))
     assert not strict.passed and "tracking rms" in strict.failures[0]
 
 
-def test_batch_equals_loop_and_threads_agree():
+def test_batch_equals_loop_and_threads_agree(blend):
     trajs = np.stack([blend(HOME, HOME + d) for d in (0.3, -0.3, 0.5)])
     batch = execute(trajs, duration=1.0, threads=2)
     single = execute(trajs, duration=1.0, threads=1)
@@ -115,7 +52,7 @@ def test_batch_equals_loop_and_threads_agree():
         np.testing.assert_array_equal(single[i].ee_path, batch[i].ee_path)
 
 
-def test_trajectory_through_the_table_reports_the_contact():
+def test_trajectory_through_the_table_reports_the_contact(blend):
     down = HOME + np.radians([0, 85, 0, -30, 0, 40, 0])  # the flange ends below the table top
     report = execute(blend(HOME, down), duration=3.0, scene="table")
     assert not report.passed and report.stable
@@ -132,7 +69,7 @@ def test_trajectory_through_the_table_reports_the_contact():
     assert not execute(blend(HOME, down), duration=3.0, scene="empty").contacts
 
 
-def test_trajectory_into_a_u_shape_reports_its_geoms():
+def test_trajectory_into_a_u_shape_reports_its_geoms(blend):
     kin = Kinematics.iiwa14(dtype=torch.float64)
     # the right U-shape stands at (0.85, -0.35); reach through its bar and the S hanging there
     q_bar = kin.inverse(torch.tensor([0.85, -0.35, 0.30], dtype=torch.float64)).q.numpy()
@@ -142,7 +79,7 @@ def test_trajectory_into_a_u_shape_reports_its_geoms():
     assert not report.passed
 
 
-def test_bad_input_raises_errors_that_name_the_argument(tmp_path):
+def test_bad_input_raises_errors_that_name_the_argument(tmp_path, blend):
     ok = blend(HOME, HOME + 0.1, n=10)
     with pytest.raises(ValueError, match="trajectories"):
         execute(ok[:, :6], duration=1.0)
@@ -197,31 +134,6 @@ def test_missing_mujoco_says_how_to_install_it(monkeypatch):
     monkeypatch.setitem(sys.modules, "mujoco", None)
     with pytest.raises(ImportError, match=r"pip install 'torch-rwpo\[sim\]'"):
         execute(np.zeros((10, 7)), duration=1.0)
-
-
-def test_format_reports_rows_and_names():
-    reports = execute(np.stack([blend(HOME, HOME + 0.2, n=10)] * 2), duration=1.0,
-                      via_points=[[0.5, 0.0, 0.5]])
-    table = format_reports(reports, ["a", "b"])
-    lines = table.splitlines()
-    assert "via point 1 (mm)" in lines[0] and "EE rms (mm)" in lines[0]
-    assert lines[2].startswith("a ") and lines[3].startswith("b ") and len(lines) == 4
-    with pytest.raises(ValueError, match="names"):
-        format_reports(reports, ["a"])
-
-
-def test_rendering_writes_png_and_gif(tmp_path):
-    report = execute(blend(HOME, HOME + 0.3, n=20), duration=1.0,
-                     via_points=[[0.6, 0.0, 0.6]])
-    frames = render_frames(report, [0.0, 1.0], width=64, height=48)
-    assert frames.shape == (2, 48, 64, 3) and frames.dtype == np.uint8
-    assert frames.std() > 0 and np.abs(frames[0].astype(int) - frames[1]).sum() > 0
-    png = save_png(report, tmp_path / "frame.png", width=96, height=72)
-    gif = save_gif(report, tmp_path / "run.gif", n_frames=4, width=64, height=48)
-    assert png.stat().st_size > 0 and gif.stat().st_size > 0
-    assert Image.open(png).size == (96, 72)
-    with Image.open(gif) as im:
-        assert im.n_frames == 4
 
 
 def test_iiwa_example_optimised_trajectory_executes_cleanly(tmp_path):

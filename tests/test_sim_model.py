@@ -1,0 +1,40 @@
+"""The MuJoCo model of the iiwa: its kinematics are Kinematics', its limits the URDF's."""
+
+import numpy as np
+import torch
+
+from torch_rwpo.sim import (
+    load_model,
+)
+
+
+def test_mujoco_end_effector_is_kinematics_position(iiwa_kin64, generator):
+    import mujoco
+
+    sim = load_model("table")
+    assert sim.joint_names == tuple(iiwa_kin64.joint_names)
+    np.testing.assert_array_equal(sim.lower, iiwa_kin64.lower.numpy())
+    np.testing.assert_array_equal(sim.upper, iiwa_kin64.upper.numpy())
+    lo, hi = iiwa_kin64.joint_limits
+    q = lo + (hi - lo) * torch.rand(500, 7, generator=generator, dtype=torch.float64)
+    data = mujoco.MjData(sim.model)
+    site = sim.model.site("iiwa/ee").id
+    ee = []
+    for qi in q.numpy():
+        data.qpos[sim.qpos_adr] = qi
+        mujoco.mj_kinematics(sim.model, data)
+        ee.append(data.site_xpos[site].copy())
+    # pytorch-kinematics keeps the offsets in float32 (~1e-7 m, DESIGN.md)
+    np.testing.assert_allclose(np.array(ee), iiwa_kin64.position(q).numpy(), rtol=0, atol=1e-6)
+
+
+def test_model_takes_torque_limits_from_the_urdf():
+    sim = load_model("empty")
+    m = sim.model
+    np.testing.assert_array_equal(sim.effort_limit, [320, 320, 176, 176, 110, 40, 40])
+    np.testing.assert_array_equal(m.jnt_actfrcrange, np.stack([-sim.effort_limit,
+                                                               sim.effort_limit], 1))
+    assert m.jnt_actfrclimited.all() and m.jnt_actgravcomp.all()
+    np.testing.assert_array_equal(m.body_gravcomp[list(sim.link_of_body)], 1.0)
+    np.testing.assert_array_equal(m.actuator_forcerange, 0.0)  # the joints clamp the sum
+    assert (sim.kp > 0).all() and (sim.kv > 0).all()

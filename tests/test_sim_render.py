@@ -1,0 +1,28 @@
+"""Rendering executions: frames, PNG and GIF."""
+
+import numpy as np
+from PIL import Image
+
+from torch_rwpo.kinematics import IIWA14_HOME
+from torch_rwpo.sim import (
+    execute,
+    render_frames,
+    save_gif,
+    save_png,
+)
+
+HOME = np.array(IIWA14_HOME)
+
+
+def test_rendering_writes_png_and_gif(tmp_path, blend):
+    report = execute(blend(HOME, HOME + 0.3, n=20), duration=1.0,
+                     via_points=[[0.6, 0.0, 0.6]])
+    frames = render_frames(report, [0.0, 1.0], width=64, height=48)
+    assert frames.shape == (2, 48, 64, 3) and frames.dtype == np.uint8
+    assert frames.std() > 0 and np.abs(frames[0].astype(int) - frames[1]).sum() > 0
+    png = save_png(report, tmp_path / "frame.png", width=96, height=72)
+    gif = save_gif(report, tmp_path / "run.gif", n_frames=4, width=64, height=48)
+    assert png.stat().st_size > 0 and gif.stat().st_size > 0
+    assert Image.open(png).size == (96, 72)
+    with Image.open(gif) as im:
+        assert im.n_frames == 4
