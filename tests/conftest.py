@@ -10,7 +10,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 import torch  # noqa: E402
 
-from torch_rwpo import Kinematics  # noqa: E402
+from torch_rwpo import HapticGuidance, Kinematics, ProMP  # noqa: E402
 from torch_rwpo.rotations import quaternion_to_xyz  # noqa: E402
 from torch_rwpo.tasks.bar_window import BarWindowTask, Window  # noqa: E402
 from torch_rwpo.tasks.iiwa import iiwa_table_scenario  # noqa: E402
@@ -149,4 +149,26 @@ def blend():
     def make(q0, q1, n=60):
         s = 0.5 * (1 - np.cos(np.linspace(0.0, math.pi, n)))[:, None]
         return np.asarray(q0) + s * (np.asarray(q1) - np.asarray(q0))
+    return make
+
+
+@pytest.fixture
+def smooth_promp():
+    """A builder of ProMPs with a random smooth mean and a random full-rank covariance."""
+    def make(n_dofs=3, n_basis=6, *, batch_shape=(), dtype=torch.float64, seed=0, scale=0.01):
+        g = torch.Generator().manual_seed(seed)
+        n = n_dofs * n_basis
+        mean = torch.randn(*batch_shape, n, generator=g, dtype=dtype)
+        a = torch.randn(*batch_shape, n, n, generator=g, dtype=dtype) / math.sqrt(n)
+        cov = scale * (a @ a.transpose(-1, -2) + 0.01 * torch.eye(n, dtype=dtype))
+        return ProMP(n_dofs, n_basis, dtype=dtype).with_distribution(mean, cov)
+    return make
+
+
+@pytest.fixture
+def make_guide():
+    """A builder of HapticGuidance of a ProMP, with test defaults for its gains."""
+    def make(promp, **kw):
+        kw = {"stiffness_max": 800.0, "stiffness_min": 10.0, "damping": 3.0, **kw}
+        return HapticGuidance(promp, n_steps=kw.pop("n_steps", 60), **kw)
     return make

@@ -1,28 +1,15 @@
 """Haptic guidance: closed forms, closest-phase reference, batching, dtypes, gradients,
 bad input, the simulated users and the example at reduced size."""
 
-import importlib.util
 import math
-from pathlib import Path
 
 import pytest
 import torch
 
 from torch_rwpo import ProMP
 from torch_rwpo.guidance import HapticGuidance, closest_phase, stiffness_from_std
-from torch_rwpo.user_simulation import simulate_user, smooth_noise
 
 F64 = torch.float64
-
-
-def random_promp(n_dofs=3, n_basis=6, *, batch_shape=(), dtype=F64, seed=0, scale=0.01):
-    """A ProMP with a random smooth mean and a random full-rank covariance."""
-    g = torch.Generator().manual_seed(seed)
-    n = n_dofs * n_basis
-    mean = torch.randn(*batch_shape, n, generator=g, dtype=dtype)
-    a = torch.randn(*batch_shape, n, n, generator=g, dtype=dtype) / math.sqrt(n)
-    cov = scale * (a @ a.transpose(-1, -2) + 0.01 * torch.eye(n, dtype=dtype))
-    return ProMP(n_dofs, n_basis, dtype=dtype).with_distribution(mean, cov)
 
 
 def curve_promp(curve, n_basis=30, var=1e-4):
@@ -63,11 +50,6 @@ def dense_reference(x, mean, lo=0.0, hi=1.0, per_segment=2001):
     return d.gather(-1, best)[:, 0], z.gather(-1, best)[:, 0]
 
 
-def guide_for(promp, **kw):
-    kw = {"stiffness_max": 800.0, "stiffness_min": 10.0, "damping": 3.0, **kw}
-    return HapticGuidance(promp, n_steps=kw.pop("n_steps", 60), **kw)
-
-
 # ----------------------------------------------------------------------------- stiffness
 def test_stiffness_closed_form_and_monotone_decreasing():
     k_max = torch.tensor([1000.0, 500.0], dtype=F64)
@@ -84,9 +66,9 @@ def test_stiffness_closed_form_and_monotone_decreasing():
     assert ((k <= k_max) & (k >= k_min)).all()
 
 
-def test_stiffness_profile_follows_the_std_table():
-    promp = random_promp()
-    guide = guide_for(promp, stiffness_max=700.0, stiffness_min=5.0, sigma_ref=0.05)
+def test_stiffness_profile_follows_the_std_table(smooth_promp, make_guide):
+    promp = smooth_promp()
+    guide = make_guide(promp, stiffness_max=700.0, stiffness_min=5.0, sigma_ref=0.05)
     std = promp.std_trajectory(60)
     torch.testing.assert_close(guide.std, std)
     hand = 5.0 + 695.0 / (1.0 + (std / 0.05) ** 2)
@@ -96,17 +78,17 @@ def test_stiffness_profile_follows_the_std_table():
     assert (torch.diff(guide.stiffness_profile().flatten()[order]) <= 1e-9).all()
 
 
-def test_default_sigma_ref_is_the_geometric_mean_of_the_std():
-    promp = random_promp()
-    guide = guide_for(promp)
+def test_default_sigma_ref_is_the_geometric_mean_of_the_std(smooth_promp, make_guide):
+    promp = smooth_promp()
+    guide = make_guide(promp)
     std = promp.std_trajectory(60)
     torch.testing.assert_close(guide.sigma_ref, std.log().mean(0).exp())
 
 
 # ----------------------------------------------------------------------------- closed forms
 @pytest.mark.parametrize("relative", [True, False])
-def test_force_is_zero_on_the_mean_at_rest(relative):
-    guide = guide_for(random_promp(), relative_damping=relative)
+def test_force_is_zero_on_the_mean_at_rest(relative, smooth_promp, make_guide):
+    guide = make_guide(smooth_promp(), relative_damping=relative)
     mean = guide.mean
     mid = 0.5 * (mean[:-1] + mean[1:])
     for x in (mean, mid):
@@ -128,19 +110,19 @@ def _normal_offsets(mean, eps, seed=0):
     return p, n, p + eps * n
 
 
-def test_force_points_back_to_the_mean_with_the_hand_computed_stiffness():
-    promp = random_promp()
+def test_force_points_back_to_the_mean_with_the_hand_computed_stiffness(smooth_promp, make_guide):
+    promp = smooth_promp()
     n_steps, eps = 60, 1e-4
     k_max, k_min, ref = 900.0, 30.0, 0.04
     # constant stiffness: the force is exactly antiparallel to x - mu, of size K eps
-    const = guide_for(promp, n_steps=n_steps, stiffness_max=k_max, stiffness_min=k_max)
+    const = make_guide(promp, n_steps=n_steps, stiffness_max=k_max, stiffness_min=k_max)
     p, n, x = _normal_offsets(const.mean, eps)
     force, z = const.force(x, torch.zeros_like(x))
     torch.testing.assert_close(z, (torch.arange(n_steps - 1, dtype=F64) + 0.5) / (n_steps - 1))
     torch.testing.assert_close(force, -k_max * eps * n, rtol=1e-7, atol=1e-9)
     # variable stiffness, per DoF: K_d = K_min + (K_max - K_min) / (1 + (sigma_d / ref)^2)
     # with sigma the std interpolated at the segment midpoint
-    var = guide_for(promp, n_steps=n_steps, stiffness_max=k_max, stiffness_min=k_min,
+    var = make_guide(promp, n_steps=n_steps, stiffness_max=k_max, stiffness_min=k_min,
                     sigma_ref=ref, damping=0.0)
     force, _ = var.force(x, torch.zeros_like(x))
     sigma = 0.5 * (var.std[:-1] + var.std[1:])
@@ -148,28 +130,28 @@ def test_force_points_back_to_the_mean_with_the_hand_computed_stiffness():
     torch.testing.assert_close(force, -k * (x - p), rtol=1e-7, atol=1e-9)
 
 
-def test_damping_relative_to_the_guide_and_absolute():
-    promp = random_promp()
-    p, n, x = _normal_offsets(guide_for(promp).mean, 0.0)  # on the path
-    seg = guide_for(promp).mean.diff(dim=0)
+def test_damping_relative_to_the_guide_and_absolute(smooth_promp, make_guide):
+    promp = smooth_promp()
+    p, n, x = _normal_offsets(make_guide(promp).mean, 0.0)  # on the path
+    seg = make_guide(promp).mean.diff(dim=0)
     u = seg / seg.norm(dim=-1, keepdim=True)
     v = 0.3 * u + 0.2 * n  # along the path and off it
-    rel = guide_for(promp, damping=7.0, stiffness_min=800.0)
+    rel = make_guide(promp, damping=7.0, stiffness_min=800.0)
     force, _ = rel.force(x, v)
     torch.testing.assert_close(force, -7.0 * 0.2 * n, rtol=1e-9, atol=1e-9)
-    absolute = guide_for(promp, damping=7.0, relative_damping=False)
+    absolute = make_guide(promp, damping=7.0, relative_damping=False)
     force, _ = absolute.force(x, v)
     torch.testing.assert_close(force, -7.0 * v, rtol=1e-9, atol=1e-9)
     # per-DoF damping
     d = torch.tensor([1.0, 2.0, 3.0], dtype=F64)
-    force, _ = guide_for(promp, damping=d, relative_damping=False).force(x, v)
+    force, _ = make_guide(promp, damping=d, relative_damping=False).force(x, v)
     torch.testing.assert_close(force, -d * v, rtol=1e-9, atol=1e-9)
 
 
 # ----------------------------------------------------------------------------- phase search
-def test_closest_phase_matches_a_dense_float64_reference(generator):
-    promp = random_promp(seed=3)
-    guide = guide_for(promp, n_steps=40)
+def test_closest_phase_matches_a_dense_float64_reference(generator, smooth_promp, make_guide):
+    promp = smooth_promp(seed=3)
+    guide = make_guide(promp, n_steps=40)
     mean = guide.mean
     # points near and far from the path
     x = torch.cat([mean[torch.randint(0, 40, (60,), generator=generator)]
@@ -185,9 +167,10 @@ def test_closest_phase_matches_a_dense_float64_reference(generator):
     torch.testing.assert_close(point, torch.lerp(mean[j], mean[j + 1], s), rtol=0, atol=1e-12)
 
 
-def test_windowed_phase_matches_the_reference_restricted_to_the_window(generator):
-    promp = random_promp(seed=4)
-    guide = guide_for(promp, n_steps=40, window=(0.05, 0.15))
+def test_windowed_phase_matches_the_reference_restricted_to_the_window(generator, smooth_promp,
+                                                                        make_guide):
+    promp = smooth_promp(seed=4)
+    guide = make_guide(promp, n_steps=40, window=(0.05, 0.15))
     mean = guide.mean
     x = mean.mean(0) + 0.5 * torch.randn(80, 3, generator=generator, dtype=F64)
     prev = torch.rand(80, generator=generator, dtype=F64)
@@ -197,11 +180,11 @@ def test_windowed_phase_matches_the_reference_restricted_to_the_window(generator
     torch.testing.assert_close(z, z_ref, rtol=0, atol=1e-3)
     assert ((z >= prev - 0.05 - 1e-12) & (z <= prev + 0.15 + 1e-12)).all()
     # without a window the previous phase is ignored
-    free = guide_for(promp, n_steps=40)
+    free = make_guide(promp, n_steps=40)
     torch.testing.assert_close(free.closest_phase(x, phase=prev)[0], free.closest_phase(x)[0])
 
 
-def test_window_keeps_the_phase_on_its_turn_of_a_spiral():
+def test_window_keeps_the_phase_on_its_turn_of_a_spiral(make_guide):
     curve = spiral()
     promp = curve_promp(curve)
     z0 = torch.tensor(0.2, dtype=F64)
@@ -209,8 +192,8 @@ def test_window_keeps_the_phase_on_its_turn_of_a_spiral():
     # move it outwards, past half the gap to the second turn (phase 0.2 + 2/3)
     radial = on_first / on_first.norm()
     x = (on_first + 0.07 * radial)[None]
-    z_global, _ = guide_for(promp, n_steps=300).closest_phase(x)
-    z_window, _ = guide_for(promp, n_steps=300, window=0.1).closest_phase(x, phase=z0[None])
+    z_global, _ = make_guide(promp, n_steps=300).closest_phase(x)
+    z_window, _ = make_guide(promp, n_steps=300, window=0.1).closest_phase(x, phase=z0[None])
     assert abs(float(z_global) - (0.2 + 2 / 3)) < 0.02, z_global
     assert abs(float(z_window) - 0.2) < 0.02, z_window
 
@@ -225,8 +208,8 @@ def test_kernel_handles_a_standing_start():
 
 
 # ----------------------------------------------------------------------------- batching
-def test_batched_equals_loop(generator):
-    guide = guide_for(random_promp(), window=0.2)
+def test_batched_equals_loop(generator, smooth_promp, make_guide):
+    guide = make_guide(smooth_promp(), window=0.2)
     x = guide.mean[::5][:10] + 0.05 * torch.randn(10, 3, generator=generator, dtype=F64)
     v = torch.randn(10, 3, generator=generator, dtype=F64)
     prev = torch.rand(10, generator=generator, dtype=F64)
@@ -241,10 +224,10 @@ def test_batched_equals_loop(generator):
     torch.testing.assert_close(z2.reshape(10), z, rtol=1e-12, atol=1e-12)
 
 
-def test_batched_promp_equals_one_guide_per_task(generator):
-    batched = random_promp(batch_shape=(2,), seed=5)
-    guide = guide_for(batched, sigma_ref=0.05)
-    singles = [guide_for(batched.with_distribution(batched.mean[b], batched.cov[b]),
+def test_batched_promp_equals_one_guide_per_task(generator, smooth_promp, make_guide):
+    batched = smooth_promp(batch_shape=(2,), seed=5)
+    guide = make_guide(batched, sigma_ref=0.05)
+    singles = [make_guide(batched.with_distribution(batched.mean[b], batched.cov[b]),
                          sigma_ref=0.05) for b in range(2)]
     x = 0.5 * torch.randn(4, 2, 3, generator=generator, dtype=F64)  # (users, tasks, D)
     v = torch.randn(4, 2, 3, generator=generator, dtype=F64)
@@ -260,9 +243,9 @@ def test_batched_promp_equals_one_guide_per_task(generator):
     torch.testing.assert_close(f1[1], singles[1].force(x[0, 0], v[0, 0])[0])
 
 
-def test_float32_matches_float64(generator):
-    guide64 = guide_for(random_promp(), window=0.3)
-    guide32 = guide_for(random_promp(), window=0.3).float()
+def test_float32_matches_float64(generator, smooth_promp, make_guide):
+    guide64 = make_guide(smooth_promp(), window=0.3)
+    guide32 = make_guide(smooth_promp(), window=0.3).float()
     assert guide32.mean.dtype == torch.float32 and guide32.damping.dtype == torch.float32
     x = guide64.mean[::3] + 0.02 * torch.randn(20, 3, generator=generator, dtype=F64)
     v = torch.randn(20, 3, generator=generator, dtype=F64)
@@ -275,8 +258,8 @@ def test_float32_matches_float64(generator):
 
 
 @pytest.mark.parametrize("relative", [True, False])
-def test_gradcheck_in_float64(relative, generator):
-    guide = guide_for(random_promp(), relative_damping=relative, window=0.2)
+def test_gradcheck_in_float64(relative, generator, smooth_promp, make_guide):
+    guide = make_guide(smooth_promp(), relative_damping=relative, window=0.2)
     x = (guide.mean[5:50:9] + 0.03 * torch.randn(5, 3, generator=generator, dtype=F64))
     v = torch.randn(5, 3, generator=generator, dtype=F64)
     prev = guide.phases[5:50:9]
@@ -287,9 +270,9 @@ def test_gradcheck_in_float64(relative, generator):
 
 
 # ----------------------------------------------------------------------------- bad input
-def test_bad_inputs_name_the_argument():
-    promp = random_promp()
-    guide = guide_for(promp)
+def test_bad_inputs_name_the_argument(smooth_promp, make_guide):
+    promp = smooth_promp()
+    guide = make_guide(promp)
     x = torch.zeros(4, 3, dtype=F64)
     with pytest.raises(ValueError, match=r"x must have shape \(\*batch, D\) = \(\*batch, 3\)"
                        r".*\(4, 2\)"):
@@ -307,7 +290,7 @@ def test_bad_inputs_name_the_argument():
     with pytest.raises(TypeError, match="x must be a real floating tensor"):
         guide.force(torch.zeros(4, 3, dtype=torch.complex64), x)
     with pytest.raises(ValueError, match="batch shape of x"):
-        guide_for(random_promp(batch_shape=(2,))).force(torch.zeros(3, 3), torch.zeros(3, 3))
+        make_guide(smooth_promp(batch_shape=(2,))).force(torch.zeros(3, 3), torch.zeros(3, 3))
     with pytest.raises(TypeError, match="promp must be a ProMP"):
         HapticGuidance("promp", stiffness_max=1.0)
     with pytest.raises(ValueError, match="n_steps must be >= 2"):
@@ -331,107 +314,6 @@ def test_bad_inputs_name_the_argument():
         HapticGuidance(promp, stiffness_max=1.0, window=(0.1, 0.1, 0.1))
 
 
-def test_simulate_user_bad_inputs():
-    guide = guide_for(random_promp(), stiffness_max=5000.0)
-    path = torch.zeros(2, 10, 3, dtype=F64)
-    with pytest.raises(ValueError, match=r"intention must have shape \(\*batch, T, D\) = "
-                       r"\(\*batch, T, 3\)"):
-        simulate_user(torch.zeros(2, 10, 2), guidance=guide)
-    with pytest.raises(ValueError, match="T >= 2"):
-        simulate_user(torch.zeros(2, 1, 3), guidance=guide)
-    with pytest.raises(ValueError, match="dt = 0.1 s is too large"):
-        simulate_user(path, guidance=guide, dt=0.1)
-    with pytest.raises(ValueError, match="mass must be a finite number > 0"):
-        simulate_user(path, mass=0.0)
-    with pytest.raises(TypeError, match="guidance must be a HapticGuidance"):
-        simulate_user(path, guidance="guide")
-
-
-# ----------------------------------------------------------------------------- users
-def test_unguided_users_execute_their_target_exactly(generator):
-    t = torch.linspace(0, 1, 120, dtype=F64)[:, None]
-    intention = torch.cat([t, torch.sin(3 * t), t**2], -1).expand(4, 120, 3)
-    run = simulate_user(intention, noise=0.0)
-    torch.testing.assert_close(run.paths, intention, rtol=0, atol=1e-10)
-    assert (run.forces == 0).all() and run.phases.isnan().all()
-    noisy = simulate_user(intention, noise=0.03, generator=generator)
-    torch.testing.assert_close(noisy.paths, noisy.targets, rtol=0, atol=1e-9)
-    again = simulate_user(intention, noise=0.03, generator=torch.Generator().manual_seed(1234))
-    torch.testing.assert_close(again.paths, noisy.paths, rtol=0, atol=0)
-
-
-def test_smooth_noise_has_the_asked_std_and_is_smooth(generator):
-    n = smooth_noise((400, 50, 3), std=0.02, correlation_steps=5.0, generator=generator,
-                     dtype=F64)
-    assert abs(float(n.std()) - 0.02) < 0.02 * 0.03
-    # neighbouring steps are strongly correlated, distant ones are not
-    a, b, c = n[:, 25].flatten(), n[:, 26].flatten(), n[:, 45].flatten()
-    assert torch.corrcoef(torch.stack([a, b]))[0, 1] > 0.9
-    assert abs(torch.corrcoef(torch.stack([a, c]))[0, 1]) < 0.15
-
-
-def test_guided_user_comes_to_rest_where_the_forces_balance():
-    # a user holds a fixed target off the path; at rest k_u (y - x) + F_guide(x, 0) = 0
-    promp = random_promp()
-    guide = guide_for(promp, stiffness_max=400.0, stiffness_min=50.0, damping=20.0)
-    y = (guide.mean[30] + torch.tensor([0.05, -0.03, 0.04], dtype=F64))
-    run = simulate_user(y.expand(1, 800, 3), guidance=guide, stiffness=150.0, noise=0.0)
-    x = run.paths[0, -1]
-    assert float((run.paths[0, -1] - run.paths[0, -2]).norm()) < 1e-9  # at rest
-    f, _ = guide.force(x, torch.zeros(3, dtype=F64))
-    torch.testing.assert_close(150.0 * (y - x) + f, torch.zeros(3, dtype=F64), rtol=0,
-                               atol=1e-6)
-    assert float((x - y).norm()) > 0.01  # the guide pulled it off its target
-
-
-def test_batched_users_equal_one_at_a_time():
-    guide = guide_for(random_promp(), window=0.1)
-    t = torch.linspace(0, 1, 80, dtype=F64)[:, None]
-    intention = torch.stack([guide.mean[0] + 0.1 * (k + 1) * torch.cat([t, -t, t**2], -1)
-                             for k in range(3)])
-    run = simulate_user(intention, guidance=guide, noise=0.0)
-    assert run.paths.shape == (3, 80, 3) and run.phases.shape == (3, 80)
-    for k in range(3):
-        one = simulate_user(intention[k], guidance=guide, noise=0.0)
-        torch.testing.assert_close(one.paths, run.paths[k], rtol=1e-12, atol=1e-12)
-        torch.testing.assert_close(one.phases, run.phases[k], rtol=1e-12, atol=1e-12)
-
-
 # ----------------------------------------------------------------------------- example
-def test_example_guidance_reduces_the_via_point_error(tmp_path):
-    path = Path(__file__).resolve().parents[1] / "examples" / "haptic_guidance.py"
-    spec = importlib.util.spec_from_file_location("haptic_guidance", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    out = module.main(quick=True, out=tmp_path)
-    free = out["no guidance"]["via_error"]
-    guided = out["variable stiffness"]["via_error"]
-    assert free.mean() > 2.0 * guided.mean(), (free, guided)
-    assert (guided < free).all()
-    assert free[1] > 4.0 * guided[1]  # the middle via point, where the guide is stiffest
-    assert out["promp"].max() < 0.01
-    # compliant where the distribution is wide: less force and more freedom than a
-    # constant stiffness at K_max
-    const = out["constant stiffness"]
-    assert out["variable stiffness"]["force"] < const["force"]
-    assert out["variable stiffness"]["deviation"] < const["deviation"]
-    assert (tmp_path / "haptic_guidance.png").stat().st_size > 20_000
 
 
-@pytest.mark.parametrize(("kwargs", "error", "match"), [
-    ({"shape": (5,)}, ValueError, "shape must be \\(\\*batch, T, D\\)"),
-    ({"shape": (0, 3)}, ValueError, "shape\\[0\\] must be"),
-    ({"shape": "ab"}, TypeError, "shape must be a sequence"),
-    ({"std": -1.0}, ValueError, "std"),
-    ({"correlation_steps": -2.0}, ValueError, "correlation_steps"),
-    ({"generator": 3}, TypeError, "generator must be a torch.Generator"),
-])
-def test_smooth_noise_bad_input(kwargs, error, match):
-    args = {"shape": (10, 3), "std": 0.1, "correlation_steps": 2.0, **kwargs}
-    with pytest.raises(error, match=match):
-        smooth_noise(args.pop("shape"), **args)
-
-
-def test_simulate_user_bad_generator():
-    with pytest.raises(TypeError, match="generator must be a torch.Generator"):
-        simulate_user(torch.zeros(10, 3), generator="seed")
