@@ -5,10 +5,15 @@ Via points far from the demonstrations: plain and rescaled PCC (thesis 3.1.2, Fi
 Four via points 0.1-0.25 m off the demonstrations. As in the thesis, the PCC relevances
 come from 100,000 sampled trajectories (so their noise does not get rescaled into
 relevance), are computed once, and the policy optimisation runs 120 iterations x 240
-samples with length and jerk penalties beta_1 = 0.1, beta_2 = 1000. Plain PCCs rarely
-reach 1 and the samples "stick" to the demonstrations; rescaling them (divide by the
-maximum, or multiply by ``s = 2 n_viapoints`` and clip at 1) explores more and gets closer
-to the hardest via point.
+samples with length and jerk penalties. Plain PCCs rarely reach 1 and the samples "stick"
+to the demonstrations; rescaling them (divide by the maximum, or multiply by
+``s = 2 n_viapoints`` and clip at 1) explores more and gets closer to the hardest via
+point, the threshold rescaling (RWPO's default) all the way.
+
+The penalties are a twentieth of the thesis' beta_1 = 0.1, beta_2 = 1000: penalties trade
+via point distance for shorter, smoother paths, and at RWPO's relative temperature the
+thesis' weights leave the hardest via point centimetres short (the run's
+:class:`~torch_rwpo.diagnostics.UnreachedWarning` says so).
 
 Run::
 
@@ -28,6 +33,8 @@ from torch_rwpo.tables import format_table
 from torch_rwpo.tasks.scenarios import cartesian_scenario
 
 RESCALES = {"PCC": "none", "PCC / max": "max", "PCC, threshold": "threshold"}
+#: A twentieth of the thesis' 3D penalties (beta_1 = 0.1, beta_2 = 1000).
+PENALTIES = Penalties(length=0.005, jerk=50.0)
 
 
 def main(*, iterations: int = 120, samples: int = 240, relevance_samples: int = 100_000,
@@ -43,11 +50,10 @@ def main(*, iterations: int = 120, samples: int = 240, relevance_samples: int = 
         for seed in seeds:
             opt = RWPO(promp, scenario.objectives(), samples=samples, n_steps=80,
                        rescale=rescale, relevance_samples=relevance_samples,
-                       penalties=Penalties(length=0.1, jerk=1000.0),
+                       penalties=PENALTIES,
                        generator=torch.Generator().manual_seed(seed))
             result = opt.run(iterations)
-            per_seed.append(opt.sample_distances(
-                result.promp, 1000, generator=torch.Generator().manual_seed(seed)).mean(1))
+            per_seed.append(result.report.distance)  # 1,000 samples of the optimised ProMP
         d = torch.stack(per_seed).mean(0)
         distances[label] = d
         rows.append([label, *d.tolist(), result.relevance_seconds, result.seconds])

@@ -10,14 +10,14 @@ from torch_rwpo.app.cli import main
 
 
 def test_demo_writes_figures_and_table(tmp_path, capsys):
-    assert main(["demo", "--out", str(tmp_path), "--iterations", "20", "--samples", "96"]) == 0
+    assert main(["demo", "--out", str(tmp_path), "--iterations", "30", "--samples", "96"]) == 0
     out = capsys.readouterr().out
-    assert "optimised: mean distance mm" in out and "grasp" in out
+    assert "optimised (mm)" in out and "grasp" in out and "reached" in out
     assert "within the joint limits: True" in out
-    # the optimised distances (last column, mm) are all below 10 mm
+    # the optimised distances (third column, mm) are all below 10 mm, and marked reached
     rows = [line.split() for line in out.splitlines() if line.startswith(("start", "grasp",
                                                                           "place"))]
-    assert len(rows) == 3 and all(float(r[-1]) < 10.0 for r in rows), rows
+    assert len(rows) == 3 and all(float(r[2]) < 10.0 and r[-1] == "yes" for r in rows), rows
     for name in ("relevances.png", "trajectories.png", "learning_curves.png"):
         assert (tmp_path / name).stat().st_size > 10_000
     # the saved result checks in MuJoCo: reaches the via points, touches nothing
@@ -69,9 +69,10 @@ def test_run_a_joint_space_config_with_demos_from_a_file(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["run", str(tmp_path / "task.toml"), "--out", str(out), "--seed", "1"]) == 0
     text = capsys.readouterr().out
-    assert "task: RWPO, joint-space via points, 15 iterations x 120 samples" in text
+    assert ("task: RWPO, via points in the demonstrations' 3-D space, 15 iterations x 120 "
+            "samples") in text
     rows = [line.split() for line in text.splitlines()
-            if line.startswith("via point ") and "mean" not in line]
+            if line.startswith("via point ") and "fitted" not in line]
     # fitted -> optimised mean distances (last two columns): every via point got closer
     assert len(rows) == 3 and all(float(r[4]) < float(r[3]) for r in rows), rows
     for name in ("relevances.png", "trajectories.png", "learning_curves.png"):

@@ -33,8 +33,8 @@ def test_demo_config_parses_with_its_documented_values():
     assert config.name == "demo" and config.urdf == "iiwa14" and config.condition == "ik"
     assert [v.name for v in config.via_points] == ["start", "grasp", "place"]
     assert [v.phase for v in config.via_points] == [0.0, None, 1.0]
-    assert config.rwpo["samples"] == 256 and config.rwpo["beta"] == 200.0
-    assert config.penalties == {"length": 0.15, "jerk": 100.0}
+    assert config.rwpo["samples"] == 256 and config.rwpo["beta"] == 4.0
+    assert config.penalties == {"length": 0.03, "jerk": 20.0}
     assert str(config.out) == "out/demo"
 
 

@@ -245,17 +245,28 @@ CASES = [
      lambda _: W.weighted_moments(torch.zeros(0, 3), torch.zeros(0)), ValueError,
      r"samples must have shape \(S, \*batch, N\) with S >= 1"),  # zeros
     ("rwr_update-var-shape",
-     lambda _: W.rwr_update(torch.ones(4), torch.zeros(5, 3), torch.zeros(5), torch.ones(3),
-                            beta=1.0, var_floor=0.0), ValueError,
+     lambda _: W.rwr_update(torch.ones(3), torch.ones(4), torch.zeros(5, 3), torch.zeros(5),
+                            torch.ones(3), beta=1.0, var_floor=0.0), ValueError,
      r"var must have shape \(\*batch, N\) = \(3,\)"),  # RuntimeError
+    ("rwr_update-mean-shape",
+     lambda _: W.rwr_update(torch.ones(2), torch.ones(3), torch.zeros(5, 3), torch.zeros(5),
+                            torch.ones(3), beta=1.0, var_floor=0.0), ValueError,
+     r"mean must have shape \(\*batch, N\) = \(3,\)"),  # RuntimeError
     ("rwr_update-var_floor",
-     lambda _: W.rwr_update(torch.ones(3), torch.zeros(5, 3), torch.zeros(5), torch.ones(3),
-                            beta=1.0, var_floor=-1.0), ValueError,
+     lambda _: W.rwr_update(torch.ones(3), torch.ones(3), torch.zeros(5, 3), torch.zeros(5),
+                            torch.ones(3), beta=1.0, var_floor=-1.0), ValueError,
      r"var_floor must be a finite number >= 0"),
     ("rwr_update-relevance-shape",
-     lambda _: W.rwr_update(torch.ones(3), torch.zeros(5, 3), torch.zeros(5), torch.ones(2),
-                            beta=1.0, var_floor=0.0), ValueError,
+     lambda _: W.rwr_update(torch.ones(3), torch.ones(3), torch.zeros(5, 3), torch.zeros(5),
+                            torch.ones(2), beta=1.0, var_floor=0.0), ValueError,
      r"relevance must have shape \(\*batch, N\) = \(3,\) or \(N,\)"),
+    ("rwr_update-variance_update",
+     lambda _: W.rwr_update(torch.ones(3), torch.ones(3), torch.zeros(5, 3), torch.zeros(5),
+                            torch.ones(3), beta=1.0, var_floor=0.0, variance_update="new"),
+     ValueError, r"variance_update must be one of \('sampling_mean', 'weighted_mean'\)"),
+    ("reward_weights-temperature",
+     lambda _: W.reward_weights(torch.zeros(3), 1.0, temperature="hot"), ValueError,
+     r"temperature must be one of \('relative', 'absolute'\)"),
     # ------------------------------------------------------------------ relevance
     ("pcc_relevance-nan-mean", lambda _: R.pcc_relevance(torch.full((4,), NAN), _ev, samples=8),
      ValueError, r"mean must be finite"),  # silently relevance 0
@@ -357,7 +368,7 @@ CASES = [
                                                                   via_points=torch.zeros(4)),
      ValueError, r"via_points must have shape \(M, 3\) or \(3,\), got \(4,\)"),  # RuntimeError
     ("plot_learning_curves-history", lambda _: P.plot_learning_curves({}), TypeError,
-     r"history must be a History"),  # AttributeError
+     r"result must be an RWPOResult or a History"),  # AttributeError
     ("plot_learning_curves-names",
      lambda _: P.plot_learning_curves(fx().result.history, names=["a", "b"]), ValueError,
      r"names must have one entry per objective \(1\), got 2"),  # IndexError

@@ -102,8 +102,8 @@ def test_resume_refuses_other_settings_and_bad_arguments(tmp_path):
         RWPO(make().promp, make().objectives, samples=41, n_steps=40, relevance_samples=500,
              relevance_every=4, penalties=make().penalties).run(5, checkpoint=path,
                                                                 resume=True)
-    with pytest.raises(ValueError, match="beta = 200.0"):
-        make(beta=100.0).run(5, checkpoint=path, resume=True)
+    with pytest.raises(ValueError, match="beta = 4.0"):
+        make(beta=3.0).run(5, checkpoint=path, resume=True)
     with pytest.raises(FileNotFoundError, match="checkpoint not found"):
         make().run(5, checkpoint=tmp_path / "absent.ckpt", resume=True)
     with pytest.raises(ValueError, match="need a checkpoint file"):

@@ -18,6 +18,7 @@ import pytest
 import torch
 
 from torch_rwpo import Penalties, ProMP, SigmoidRelevance, ViaPoint
+from torch_rwpo.diagnostics import UnreachedWarning
 from torch_rwpo.kinematics.conditioning import condition_on_positions
 from torch_rwpo.relevance import pcc_relevance, rescale_relevance
 from torch_rwpo.rwpo import RWPO
@@ -67,13 +68,13 @@ def test_rwpo_towards_an_unreachable_via_point_stays_finite(dtype, relevance, cu
     opt = RWPO(promp, [far, near], samples=16, n_steps=30, relevance=rel,
                relevance_samples=64, penalties=Penalties(length=0.1, jerk=10.0),
                generator=torch.Generator().manual_seed(0))
-    result = opt.run(6)
+    with pytest.warns(UnreachedWarning, match="'100 m away' ended 9[0-9.]+ from its target"):
+        result = opt.run(6)
     assert_all_finite(result)
     far_distance = result.history.distance_mean[:, 0]
     assert bool((far_distance > 95.0).all())  # "not reached", and it says by how much
     assert float(result.history.distance_min[:, 0].min()) > 95.0
-    # the rewards exp(-beta * cost) underflow to 0 in float64, which is finite
-    assert float(result.history.reward_max[:, 0].max()) == 0.0
+    assert not bool(result.report.reached[0]) and float(result.report.distance[0]) > 95.0
 
 
 def test_task_space_via_point_outside_the_workspace(iiwa_kin):

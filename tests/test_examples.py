@@ -17,12 +17,12 @@ def load(name):
     return module
 
 
-def test_via_points_3d_rwpo_beats_plain_rwr(tmp_path):
+def test_via_points_3d_rwpo_keeps_the_variance_plain_rwr_collapses(tmp_path):
     # full size: 60 iterations x 120 samples, 5 seeds
     d = load("via_points_3d").main(out=tmp_path)
     rwpo, rwr = d["RWPO (PCC)"], d["plain RWR"]
-    assert (rwpo < 0.01).all(), rwpo
-    assert rwpo.mean() < rwr.mean() and rwpo.max() < rwr.max(), (rwpo, rwr)
+    assert (rwpo < 0.001).all() and (rwr < 0.001).all(), (rwpo, rwr)  # within 1 mm
+    assert d["std RWPO (PCC)"] > 30 * d["std plain RWR"], d
     for name in ("relevances.png", "samples.png", "learning_curves.png"):
         assert (tmp_path / name).stat().st_size > 10_000
 
@@ -44,8 +44,9 @@ def test_far_via_points_rescaling_gets_closer(tmp_path):
     d = load("far_via_points").main(iterations=60, samples=160, relevance_samples=100_000,
                                     seeds=(1, 2), out=tmp_path)
     hardest = 1  # the second via point lies farthest from the demonstrations
-    assert d["PCC, threshold"][hardest] < d["PCC"][hardest]
-    assert d["PCC / max"][hardest] < d["PCC"][hardest]
+    assert (d["PCC, threshold"] < 0.002).all(), d  # every via point within 2 mm
+    assert d["PCC, threshold"][hardest] < 0.5 * d["PCC"][hardest], d
+    assert d["PCC / max"][hardest] < d["PCC"][hardest], d
 
 
 @pytest.mark.parametrize("name", ["via_points_3d", "sigmoid_relevances", "far_via_points"])

@@ -38,8 +38,13 @@ def test_figures_render(run, tmp_path):
                                via_points=scenario.via_points)
     assert len(fig.axes[0].lines) == 5 + len(scenario.demos)
     assert saved(fig, tmp_path, "t.png") > 5000
-    fig = plot_learning_curves(result.history, names=result.objective_names)
-    assert len(fig.axes) == 2 and len(fig.axes[0].lines) == 3
+    fig = plot_learning_curves(result, unit="m")
+    # no penalties: the distance panel alone; per objective a curve and the report's marker
+    n_obj = len(result.objective_names)
+    assert len(fig.axes) == 1 and fig.axes[0].get_ylabel() == "distance (m)"
+    markers = [ln for ln in fig.axes[0].lines if ln.get_marker() == "D" and len(ln.get_xdata())]
+    assert len(markers) == n_obj
+    assert float(markers[0].get_ydata()[0]) == float(result.report.distance[0])
     assert saved(fig, tmp_path, "l.png") > 5000
     fig = plot_mean_std(promp, 40, demos=scenario.demos)
     assert len(fig.axes) == 3

@@ -47,12 +47,14 @@ def test_covariance_stays_psd_finite_and_above_the_floor_through_1000_iterations
     promp = ProMP(2, 4, dtype=dtype).fit(demos)
     target = torch.randn(2, generator=g, dtype=dtype)
     opt = RWPO(promp, [ViaPoint(target), ViaPoint(target + 1, phase=1.0)], samples=16,
-               n_steps=20, beta=1e4, relevance_samples=50, var_floor=1e-12, generator=g)
+               n_steps=20, beta=1e4, temperature="absolute", relevance_samples=50,
+               var_floor=1e-12, generator=g)
     result = opt.run(1000)
     cov = result.promp.cov
     var = cov.diagonal()
     assert torch.isfinite(result.promp.mean).all() and torch.isfinite(var).all()
-    assert (var >= 1e-12 * (1 - 1e-6)).all()
+    floor = 1e-12 * torch.diagonal(promp.cov).mean()  # relative to the initial variance
+    assert (var >= floor * (1 - 1e-6)).all()
     assert torch.equal(cov, cov.mT)
     assert torch.linalg.eigvalsh(cov.double()).min() >= 0
 

@@ -38,5 +38,5 @@ def test_load_errors(tmp_path):
     with pytest.raises(ValueError, match="is not a torch_rwpo result file"):
         load_result(tmp_path / "junk.pt")
     torch.save({"format": "other"}, tmp_path / "other.pt")
-    with pytest.raises(ValueError, match="expected 'torch_rwpo.result/1'"):
+    with pytest.raises(ValueError, match="expected 'torch_rwpo.result/2'"):
         load_result(tmp_path / "other.pt")

@@ -56,11 +56,13 @@ def test_result_and_history(promp):
     assert result.iterations == 7 and not result.converged and result.seconds > 0
     assert result.relevances.shape == (3, 27)
     assert ((result.relevances >= 0) & (result.relevances <= 1)).all()
-    for field in (h.reward_mean, h.reward_min, h.reward_max, h.distance_mean, h.distance_min,
+    for field in (h.cost_mean, h.cost_min, h.cost_max, h.distance_mean, h.distance_min,
                   h.distance_max):
         assert field.shape == (7, 3) and torch.isfinite(field).all()
     assert (h.distance_min <= h.distance_mean).all() and (h.distance_mean <= h.distance_max).all()
-    assert (h.reward_min <= h.reward_max).all() and (h.reward_max <= 1).all()
+    assert (h.cost_min <= h.cost_mean).all() and (h.cost_mean <= h.cost_max).all()
+    # no penalties: the cost is the distance
+    assert torch.equal(h.cost_mean, h.distance_mean)
     assert result.objective_names[0].startswith("via point")
     # the optimised ProMP is N(mean, diag(var)) with this ProMP's basis
     assert result.promp.n_basis == promp.n_basis
@@ -257,3 +259,87 @@ def test_result_holds_ordinary_tensors_that_autograd_can_use(promp):
     cond = result.promp.condition(0.5, target, 1e-6 * torch.eye(3))
     cond.mean_trajectory(20).sum().backward()
     assert target.grad is not None and torch.isfinite(target.grad).all()
+
+
+# ------------------------------------------------------------------ units, report, warning
+@pytest.mark.parametrize("factor", [1e-3, 1e3])
+def test_the_same_task_in_other_units_gets_the_same_result(promp, factor):
+    # the task in metres and in millimetres (or kilometres): at RWPO's defaults nothing
+    # depends on the units, so the results are the same up to rounding
+    p = promp.to(torch.float64)
+    results = []
+    for f in (1.0, factor):
+        scaled = p.with_distribution(f * p.mean, f * f * p.cov)
+        objectives = [ViaPoint(f * t.double(), phase=z) for t, z in
+                      zip(TARGETS, (0.0, None, 1.0), strict=True)]
+        results.append(make(scaled, objectives).run(20))
+    metres, other = results
+    torch.testing.assert_close(other.promp.mean, factor * metres.promp.mean, rtol=1e-6, atol=0)
+    torch.testing.assert_close(other.report.distance, factor * metres.report.distance,
+                               rtol=1e-6, atol=0)
+    torch.testing.assert_close(other.relevances, metres.relevances, rtol=1e-6, atol=1e-9)
+
+
+def test_a_task_fitted_in_millimetres_reaches_what_it_reaches_in_metres():
+    # fitted from the demonstrations at defaults (the ProMP's cov_floor is in squared
+    # trajectory units, so the two starting variances differ by 1e-5 of themselves): the
+    # same verdicts, and distances of the same size
+    demos = synthetic_demos(WAYPOINTS, n=10, noise=0.08, generator=torch.Generator().manual_seed(0))
+    reports = []
+    for f in (1.0, 1000.0):
+        fitted = ProMP(3, 9).fit([f * d for d in demos])
+        objectives = [ViaPoint(f * t, phase=z) for t, z in
+                      zip(TARGETS, (0.0, None, 1.0), strict=True)]
+        reports.append(make(fitted, objectives).run(30).report)
+    metres, mm = reports
+    assert bool(metres.reached.all()) and bool(mm.reached.all())
+    torch.testing.assert_close(mm.tolerance, 1000 * metres.tolerance, rtol=1e-5, atol=0)
+    ratio = mm.distance / (1000 * metres.distance)
+    assert bool(((ratio > 0.5) & (ratio < 2.0)).all()), ratio
+
+
+def test_the_report_judges_via_points_against_the_task_scale(promp):
+    opt = make(promp, reach_tolerance=0.02)
+    result = opt.run(30)
+    # the tolerance is 2% of the extent of the initial mean path and the target
+    mean = promp.mean_trajectory(50)
+    for i, target in enumerate(TARGETS):
+        points = torch.cat([mean, target[None]])
+        extent = torch.linalg.vector_norm(points.amax(0) - points.amin(0))
+        torch.testing.assert_close(result.report.tolerance[i], 0.02 * extent)
+    assert bool(result.report.reached.all()) and not bool(result.report.collapsed.any())
+    # the report's distances are those of 1,000 trajectories sampled from the result
+    d = opt.sample_distances(result.promp, 20_000, generator=torch.Generator().manual_seed(3))
+    torch.testing.assert_close(result.report.distance, d.mean(1), rtol=0.1, atol=0)
+
+
+def test_a_via_point_left_behind_is_named_in_one_warning(promp):
+    from torch_rwpo.diagnostics import UnreachedWarning
+
+    targets = TARGETS.clone()
+    targets[2] = torch.tensor([3.0, 2.0, 3.0])  # 3 m off the demonstrations
+    objectives = [ViaPoint(t, name=n) for t, n in zip(targets, ("a", "b", "far"), strict=True)]
+    with pytest.warns(UnreachedWarning) as caught:
+        result = make(promp, objectives).run(30)
+    assert len(caught) == 1
+    message = str(caught[0].message)
+    assert "'far' ended" in message and "'a'" not in message, message
+    assert "still explore" in message or "no longer explore" in message
+    assert result.report.reached.tolist()[0::2] == [True, False]
+    # a callable objective has no target: nothing to judge, never named
+    with pytest.warns(UnreachedWarning, match="'far'"):
+        result = make(promp, objectives[:2] + [lambda traj: traj[..., 0].mean(-1)]
+                      + objectives[2:]).run(3)
+    assert bool(result.report.tolerance[2].isnan()) and bool(result.report.reached[2])
+
+
+def test_a_collapsed_distribution_short_of_its_target_is_told_apart():
+    from torch_rwpo.diagnostics import ObjectiveReport
+
+    distances = torch.tensor([[1.0, 1.01, 0.99], [1.0, 2.0, 0.0], [0.01, 0.02, 0.0]])[:, :, None]
+    report = ObjectiveReport.from_distances(distances.squeeze(-1),
+                                            torch.tensor([0.1, 0.1, 0.1]))
+    assert report.reached.tolist() == [False, False, True]
+    assert report.collapsed.tolist() == [True, False, False]
+    lines = report.messages(["narrow", "wide", "close"])
+    assert len(lines) == 2 and "no longer explore" in lines[0] and "still explore" in lines[1]

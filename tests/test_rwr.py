@@ -36,25 +36,80 @@ def test_weighted_moments_against_numpy():
         np.testing.assert_allclose(var[b].numpy(), np.average((xs - m) ** 2, axis=0, weights=ws))
 
 
-def test_rwr_update_keeps_irrelevant_parameters():
+def _authors_update(mean, var, f, samples, costs, beta):
+    """The RWPO authors' update, transcribed from MATLAB main.m (Relevance_Weighted_Policy_
+    Optimization) in NumPy float64: reward exp(-beta c), the new mean the reward-weighted
+    mean, Sigma the reward-weighted outer products of ``samples - mu`` with mu the mean
+    BEFORE the update, then ``var <- (1 - f) var + f diag(Sigma)``."""
+    mean, var, f, samples, costs = (np.asarray(a, dtype=np.float64)
+                                    for a in (mean, var, f, samples, costs))
+    reward = np.exp(-beta * costs)
+    new_mean = samples.T @ reward / reward.sum()
+    centred = samples - mean  # W_minus_mu = bsxfun(@minus, samples, promp.mu')
+    sigma = sum(r * np.outer(c, c) for r, c in zip(reward, centred, strict=True)) / reward.sum()
+    return new_mean, (1 - f) * var + f * np.diag(sigma)
+
+
+def _fixed_update_problem():
     g = torch.Generator().manual_seed(1)
-    mean = torch.zeros(4, dtype=torch.float64)
-    var = torch.full((4,), 2.0, dtype=torch.float64)
-    f = torch.tensor([1.0, 0.5, 0.0, 0.0], dtype=torch.float64)
+    mean = torch.tensor([0.3, -0.2, 1.0, 0.5], dtype=torch.float64)
+    var = torch.tensor([2.0, 1.0, 0.5, 3.0], dtype=torch.float64)
+    f = torch.tensor([1.0, 0.5, 0.2, 0.0], dtype=torch.float64)
     samples = mean + (var * f).sqrt() * torch.randn(100, 4, generator=g, dtype=torch.float64)
-    costs = samples[:, 0] ** 2 + samples[:, 1] ** 2
-    new_mean, new_var = rwr_update(var, samples, costs, f, beta=1.0, var_floor=0.0)
+    costs = (samples[:, 0] - 1.0) ** 2 + samples[:, 1] ** 2
+    return mean, var, f, samples, costs
+
+
+def test_rwr_update_equals_the_authors_formula_on_fixed_samples():
+    mean, var, f, samples, costs = _fixed_update_problem()
+    new_mean, new_var = rwr_update(mean, var, samples, costs, f, beta=1.0, var_floor=0.0)
+    ref_mean, ref_var = _authors_update(mean, var, f, samples, costs, 1.0)
+    np.testing.assert_allclose(new_mean.numpy(), ref_mean, rtol=1e-12)
+    np.testing.assert_allclose(new_var.numpy(), ref_var, rtol=1e-12)
+    # irrelevant parameters keep mean and variance; the relevant ones moved
+    torch.testing.assert_close(new_mean[3], mean[3], rtol=1e-15, atol=0)
+    assert new_var[3] == var[3]
+    assert abs(float(new_mean[0] - mean[0])) > 0.1
+
+
+def test_weighted_mean_variance_update_is_smaller_by_the_squared_step():
+    mean, var, f, samples, costs = _fixed_update_problem()
+    new_mean, sampling = rwr_update(mean, var, samples, costs, f, beta=1.0, var_floor=0.0)
+    _, weighted = rwr_update(mean, var, samples, costs, f, beta=1.0, var_floor=0.0,
+                             variance_update="weighted_mean")
+    # E_w[(x - mu)^2] = Var_w[x] + (mean_w - mu)^2, blended with weight f
+    torch.testing.assert_close(sampling - weighted, f * (new_mean - mean) ** 2)
     w = reward_weights(costs, 1.0)
     _, wvar = weighted_moments(samples, w)
-    torch.testing.assert_close(new_var, (1 - f) * var + f * wvar)
-    assert torch.equal(new_mean[2:], mean[2:]) and torch.equal(new_var[2:], var[2:])
-    assert new_var[0] < var[0]
+    torch.testing.assert_close(weighted, (1 - f) * var + f * wvar)
+
+
+def test_weighted_moments_around_a_given_centre():
+    g = torch.Generator().manual_seed(2)
+    x = torch.randn(30, 2, 3, generator=g, dtype=torch.float64)
+    w = torch.softmax(torch.randn(30, 2, generator=g, dtype=torch.float64), 0)
+    centre = torch.randn(2, 3, generator=g, dtype=torch.float64)
+    mean, second = weighted_moments(x, w, centre)
+    torch.testing.assert_close(second, (w[..., None] * (x - centre) ** 2).sum(0))
+    torch.testing.assert_close(mean, (w[..., None] * x).sum(0))
+
+
+def test_relative_temperature_does_not_depend_on_the_units_of_the_costs():
+    costs = torch.tensor([[0.1, 3.0], [0.2, 1.0], [0.05, 2.0], [0.4, 2.5]], dtype=torch.float64)
+    w = reward_weights(costs, 3.0, temperature="relative")
+    torch.testing.assert_close(reward_weights(1000 * costs + 7.0, 3.0, temperature="relative"),
+                               w)
+    # the same as the absolute weights of the costs divided by their spread
+    torch.testing.assert_close(w, reward_weights(costs / costs.std(0), 3.0))
+    # equal costs: equal weights, not NaN
+    torch.testing.assert_close(reward_weights(torch.ones(5), 3.0, temperature="relative"),
+                               torch.full((5,), 0.2))
 
 
 def test_rwr_update_variance_floor():
     samples = torch.ones(10, 3)
-    _, var = rwr_update(torch.ones(3), samples, torch.zeros(10), torch.ones(3), beta=1.0,
-                        var_floor=1e-6)
+    _, var = rwr_update(torch.ones(3), torch.ones(3), samples, torch.zeros(10), torch.ones(3),
+                        beta=1.0, var_floor=1e-6)
     torch.testing.assert_close(var, torch.full((3,), 1e-6))
 
 

@@ -13,7 +13,7 @@ from matplotlib.figure import Figure
 
 from torch_rwpo._checks import as_float, check_int, check_phase_value
 from torch_rwpo.promp import ProMP
-from torch_rwpo.rwpo import History
+from torch_rwpo.rwpo import History, RWPOResult
 
 __all__ = [
     "plot_relevances",
@@ -115,28 +115,68 @@ def plot_trajectories_3d(trajectories: torch.Tensor, *, demos: Sequence[torch.Te
     return fig
 
 
-def plot_learning_curves(history: History, *, names: Sequence[str] | None = None,
-                         title: str = "RWPO") -> Figure:
-    """Mean reward and distance (with min-max band) per objective over the iterations
-    (thesis Fig. 2.3). Batched histories show batch entry 0; ``names``: one per objective."""
-    if not isinstance(history, History):
-        raise TypeError(f"history must be a History (RWPOResult.history), got "
-                        f"{type(history).__name__}")
-    names = _names(names, history.distance_mean.shape[1], "objective")
-    fig = Figure(figsize=(9, 3.5), layout="constrained")
-    axes = fig.subplots(1, 2)
-    fields = [("reward", history.reward_mean, history.reward_min, history.reward_max),
-              ("distance", history.distance_mean, history.distance_min, history.distance_max)]
-    for ax, (label, mean, lo, hi) in zip(axes, fields, strict=True):
-        mean, lo, hi = (x.reshape(x.shape[0], x.shape[1], -1)[..., 0].cpu() for x in
-                        (mean, lo, hi))
-        it = range(1, mean.shape[0] + 1)
-        for o, name in enumerate(_names(names, mean.shape[1], "objective")):
+def plot_learning_curves(result, *, names: Sequence[str] | None = None, unit: str = "",
+                         scale: float = 1.0, title: str = "RWPO") -> Figure:
+    """Distance per objective over the iterations (thesis Fig. 2.3), and the cost when
+    penalties add to it.
+
+    The curves are the mean (and the min-max band) over the samples of each objective's
+    update, drawn with the relevance-scaled variances. Given an
+    :class:`~torch_rwpo.rwpo.RWPOResult`, a marker after the last iteration shows the
+    distance of trajectories sampled from the optimised distribution (the report, and the
+    command line's table), and a dotted line each via point's tolerance. Batched results
+    show batch entry 0.
+
+    Parameters
+    ----------
+    result : RWPOResult or History
+    names : sequence of str, optional
+        One per objective; the result's objective names by default.
+    unit : str
+        Unit of the distances after ``scale``, e.g. ``"mm"``; shown on the axes.
+    scale : float
+        Factor applied to distances and costs (1000 for metres shown in millimetres).
+    """
+    report = None
+    if isinstance(result, RWPOResult):
+        history, report = result.history, result.report
+        names = result.objective_names if names is None else names
+    elif isinstance(result, History):
+        history = result
+    else:
+        raise TypeError(f"result must be an RWPOResult or a History, got "
+                        f"{type(result).__name__}")
+    n_obj = history.distance_mean.shape[1]
+    names = _names(names, n_obj, "objective")
+    first = [(x.reshape(x.shape[0], x.shape[1], -1)[..., 0].cpu() * scale) for x in
+             (history.distance_mean, history.distance_min, history.distance_max,
+              history.cost_mean, history.cost_min, history.cost_max)]
+    with_cost = not torch.equal(first[0], first[3])
+    fig = Figure(figsize=(9 if with_cost else 5.5, 3.8), layout="constrained")
+    axes = fig.subplots(1, 2 if with_cost else 1, squeeze=False)[0]
+    suffix = f" ({unit})" if unit else ""
+    panels = [("distance", first[:3])] + ([("cost = distance + penalties", first[3:])]
+                                          if with_cost else [])
+    it = range(1, first[0].shape[0] + 1)
+    for ax, (label, (mean, lo, hi)) in zip(axes, panels, strict=True):
+        for o, name in enumerate(names):
             line = ax.plot(it, mean[:, o], label=name)[0]
             ax.fill_between(it, lo[:, o], hi[:, o], color=line.get_color(), alpha=0.15)
-        ax.set(xlabel="iteration", ylabel=label, title=f"{title}: {label}")
-    axes[1].set_yscale("log")
-    axes[0].legend(fontsize="small")
+            if report is not None and label == "distance":
+                colour = line.get_color()
+                final = float(report.distance[o].reshape(-1)[0]) * scale
+                ax.plot([len(it) + 1], [final], "D", color=colour, markeredgecolor="k")
+                tolerance = float(report.tolerance[o].reshape(-1)[0]) * scale
+                if tolerance == tolerance:  # not NaN: a via point
+                    ax.axhline(tolerance, color=colour, linestyle=":", linewidth=1)
+        ax.set(xlabel="iteration", ylabel=label + suffix, yscale="log",
+               title=f"{title}: {label}")
+    axes[0].plot([], [], color="0.4", label="mean (band: min-max) of the update's samples")
+    if report is not None:
+        axes[0].plot([], [], "D", color="w", markeredgecolor="k",
+                     label="optimised distribution, 1,000 samples")
+        axes[0].plot([], [], ":", color="0.4", linewidth=1, label="tolerance (reached below)")
+    axes[0].legend(fontsize="x-small")
     return fig
 
 

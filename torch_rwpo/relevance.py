@@ -67,8 +67,9 @@ def pcc_relevance(mean: torch.Tensor, evaluate: Evaluate, *, samples: int = 1000
         ``(R, *batch, N) -> (O, R, *batch)`` distances, finite.
     samples : int
         R >= 3.
-    variance : float
-        Isotropic variance of the perturbation (thesis: 1e-7).
+    variance : float or torch.Tensor
+        Isotropic variance of the perturbation (thesis: 1e-7): a float, or a tensor
+        broadcasting to ``(*batch, 1)`` (one per batched task), > 0.
 
     Returns
     -------
@@ -82,7 +83,13 @@ def pcc_relevance(mean: torch.Tensor, evaluate: Evaluate, *, samples: int = 1000
         (naming the objective), or ``mean`` is not finite.
     """
     check_int(samples, "relevance_samples", minimum=3)
-    check_positive(variance, "relevance_variance")
+    if isinstance(variance, torch.Tensor):
+        variance = variance.to(mean.dtype) if isinstance(mean, torch.Tensor) else variance
+        if not (variance.is_floating_point() and bool(torch.isfinite(variance).all())
+                and bool((variance > 0).all())):
+            raise ValueError("relevance_variance must be finite and > 0")
+    else:
+        check_positive(variance, "relevance_variance")
     check_int(chunk, "chunk", minimum=1)
     mean = as_float(mean, "mean")
     check_ndim(mean, "mean", 1, "(*batch, N)")
@@ -91,14 +98,14 @@ def pcc_relevance(mean: torch.Tensor, evaluate: Evaluate, *, samples: int = 1000
     check_generator(generator)
     eps = torch.randn(samples, *mean.shape, dtype=mean.dtype, device=mean.device,
                       generator=generator)
-    scale = math.sqrt(variance)
+    scale = variance.sqrt() if isinstance(variance, torch.Tensor) else math.sqrt(variance)
     chunk = min(chunk, samples)
     moments = _CorrelationMoments()
     for e in eps.split(chunk):
         n = e.shape[0]
         if n < chunk:  # pad the last chunk: every call sees one shape (for compiled evaluators)
             e = torch.cat([e, e.new_zeros(chunk - n, *e.shape[1:])])
-        out = evaluate(torch.add(mean, e, alpha=scale))
+        out = evaluate(mean + scale * e)
         _check_evaluated(out, (chunk, *mean.shape[:-1]), moments.n_objectives)
         moments.add(out[:, :n], e[:n])
     finite = torch.isfinite(moments.d).reshape(moments.d.shape[0], -1).all(1)  # NaN/Inf reach it

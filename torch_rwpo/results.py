@@ -4,11 +4,12 @@ The file is a ``torch.save`` of a plain dictionary (tensors, numbers, strings, l
 dicts only, so :func:`load_result` reads it with ``weights_only=True``)::
 
     {
-      "format": "torch_rwpo.result/1",
+      "format": "torch_rwpo.result/2",
       "version": "<torch_rwpo version that wrote it>",
       "promp": {"n_dofs", "n_basis", "width", "ridge", "cov_floor", "mean", "cov"},
       "relevances": (O, *batch, N) tensor,
-      "history": {"reward_mean", ..., "distance_max"}: (iterations, O, *batch) tensors,
+      "history": {"cost_mean", ..., "distance_max"}: (iterations, O, *batch) tensors,
+      "report": {"distance", "spread", "tolerance", "reached", "collapsed"}: (O, *batch),
       "objective_names": [str], "iterations": int, "converged": bool,
       "seconds": float, "relevance_seconds": float,
       "config": {...}  # what the caller passed: scenario, hyperparameters, ...
@@ -24,12 +25,13 @@ from pathlib import Path
 import torch
 
 from torch_rwpo.checkpoint import atomic_save
+from torch_rwpo.diagnostics import ObjectiveReport
 from torch_rwpo.promp import ProMP
 from torch_rwpo.rwpo import History, RWPOResult
 
 __all__ = ["FORMAT", "LoadedResult", "save_result", "load_result"]
 
-FORMAT = "torch_rwpo.result/1"
+FORMAT = "torch_rwpo.result/2"
 
 
 @dataclass(frozen=True)
@@ -75,6 +77,7 @@ def save_result(result: RWPOResult, path, *, config: dict | None = None) -> Path
                   "cov": p.cov.detach().cpu()},
         "relevances": result.relevances.detach().cpu(),
         "history": {k: v.cpu() for k, v in dataclasses.asdict(result.history).items()},
+        "report": {k: v.cpu() for k, v in dataclasses.asdict(result.report).items()},
         "objective_names": list(result.objective_names),
         "iterations": result.iterations,
         "converged": result.converged,
@@ -116,7 +119,8 @@ def load_result(path, *, device=None) -> LoadedResult:
                             objective_names=list(data["objective_names"]),
                             iterations=data["iterations"], converged=data["converged"],
                             seconds=data["seconds"],
-                            relevance_seconds=data["relevance_seconds"])
+                            relevance_seconds=data["relevance_seconds"],
+                            report=ObjectiveReport(**data["report"]))
         return LoadedResult(result=result, config=data["config"], version=data["version"])
     except KeyError as err:
         raise ValueError(f"{path} is an incomplete torch_rwpo result file: it has no entry "

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -14,6 +16,13 @@ from torch_rwpo._checks import check_int, check_positive
 from torch_rwpo.basis import _weights_to_trajectory, weights_to_trajectory
 from torch_rwpo.checkpoint import Checkpoint, load_checkpoint, save_checkpoint
 from torch_rwpo.compiling import CompiledOrEager
+from torch_rwpo.diagnostics import (
+    REPORT_SAMPLES,
+    ObjectiveReport,
+    UnreachedWarning,
+    task_scale,
+    unreached_message,
+)
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.promp import ProMP
 from torch_rwpo.relevance import (
@@ -23,7 +32,7 @@ from torch_rwpo.relevance import (
     rescale_relevance,
     uniform_relevance,
 )
-from torch_rwpo.rwr import _rwr_update
+from torch_rwpo.rwr import TEMPERATURES, VARIANCE_UPDATES, _rwr_update
 
 __all__ = ["RWPO", "RWPOResult", "History", "IterationInfo"]
 
@@ -34,13 +43,15 @@ Objective = Callable[[torch.Tensor], torch.Tensor]
 class History:
     """Per iteration and objective statistics over the samples of that objective's update.
 
-    Each field is ``(iterations, O, *batch)``; rewards are ``exp(-beta cost)`` in float64
-    (they may underflow to 0 there; the updates themselves work in the log domain).
+    Each field is ``(iterations, O, *batch)``, float64. The samples of objective o's
+    update are drawn with the relevance-scaled variances ``var * f_o``, so they spread
+    less than samples of the whole distribution (:attr:`RWPOResult.report`). ``cost`` is
+    what the rewards are computed from: the distance plus the penalties.
     """
 
-    reward_mean: torch.Tensor
-    reward_min: torch.Tensor
-    reward_max: torch.Tensor
+    cost_mean: torch.Tensor
+    cost_min: torch.Tensor
+    cost_max: torch.Tensor
     distance_mean: torch.Tensor
     distance_min: torch.Tensor
     distance_max: torch.Tensor
@@ -77,6 +88,9 @@ class RWPOResult:
         Wall time of the run, relevances included.
     relevance_seconds : float
         The part of ``seconds`` spent computing relevances.
+    report : ObjectiveReport
+        How each objective ended: the distances of trajectories sampled from ``promp``,
+        and which via points were reached (:mod:`torch_rwpo.diagnostics`).
     """
 
     promp: ProMP
@@ -87,6 +101,7 @@ class RWPOResult:
     converged: bool
     seconds: float
     relevance_seconds: float
+    report: ObjectiveReport
 
 
 class RWPO:
@@ -94,8 +109,16 @@ class RWPO:
 
     Per iteration and per objective o in order: sample ``samples`` weight vectors from
     ``N(mean, diag(var * f_o))``, cost ``c = d_o + penalties``, normalised rewards
-    ``softmax(-beta c)``, RWR update of the mean, and ``var <- (1 - f_o) var + f_o var_w``
-    (irrelevant weights keep their variance). The ProMP's diagonal variances start the run.
+    ``softmax(-beta c / std(c))`` (``temperature="relative"``) or ``softmax(-beta c)``
+    (``"absolute"``, the thesis'), RWR update of the mean, and
+    ``var <- (1 - f_o) var + f_o v`` with ``v`` the reward-weighted second moment of the
+    samples around the mean they were drawn from (irrelevant weights keep their variance).
+    The ProMP's diagonal variances start the run.
+
+    At the defaults nothing depends on the units of the task: the temperature is relative
+    to the spread of the costs, and the PCC perturbation and the variance floor are
+    relative to the initial variance of the weights. A task in millimetres gives the result
+    of the same task in metres, times 1000.
 
     Parameters
     ----------
@@ -106,7 +129,13 @@ class RWPO:
     samples : int
         Weight samples per objective update (thesis: 120).
     beta : float
-        beta_policy (thesis: 200).
+        Inverse temperature of the rewards. With ``temperature="relative"`` (default) it
+        is dimensionless: the costs are divided by their standard deviation over the
+        samples of each update, so the selection pressure stays the same as the costs
+        shrink and whatever their units. With ``"absolute"`` it is the thesis'
+        beta_policy in 1 / cost units (thesis: 200 for 1 m tasks).
+    temperature : {"relative", "absolute"}
+        How ``beta`` applies to the costs (:func:`~torch_rwpo.rwr.reward_weights`).
     n_steps : int
         T of the trajectories the objectives see (thesis 3D tasks: 80).
     relevance : {"pcc", "sigmoid", "uniform"} or SigmoidRelevance or torch.Tensor
@@ -118,13 +147,27 @@ class RWPO:
         Samples of the PCC estimate. Its noise, about ``1/sqrt(R)``, is multiplied by the
         threshold rescaling; the thesis needed 100,000 for via points far from the demos.
     relevance_variance : float
-        Isotropic variance of the PCC samples (thesis: 1e-7).
+        Isotropic variance of the PCC samples, relative to the mean initial variance of
+        the weights (the thesis' absolute 1e-7 is about 5e-5 of its 1 m tasks' weight
+        variance).
     relevance_every : int, optional
         Recompute the relevances every k iterations; once at the start when None.
     penalties : Penalties, optional
         Length and jerk penalties added to every objective's cost.
     var_floor : float
-        Lower bound of the variances, so the distribution never collapses into NaN.
+        Lower bound of the variances, relative to the mean initial variance of the
+        weights, so that the distribution never collapses to a point.
+    reach_tolerance : float
+        A via point counts as reached when the trajectories sampled from the optimised
+        distribution end, on average, within this fraction of the task's scale (the extent
+        of the initial mean trajectory in the via point's space, its target included).
+        A run that leaves one short says so in :attr:`RWPOResult.report` and in one
+        :class:`~torch_rwpo.diagnostics.UnreachedWarning`.
+    variance_update : {"sampling_mean", "weighted_mean"}
+        Where ``v`` is centred (:func:`~torch_rwpo.rwr.rwr_update`): around the mean the
+        samples were drawn from, as both of the RWPO authors' implementations do (default),
+        or around the new weighted mean, which shrinks ``v`` by the squared step and
+        freezes the optimiser short of far via points.
     tol, window : float, int
         Convergence stop: after at least ``2 * window`` iterations, stop once the mean
         distance of every objective, averaged over the last ``window`` iterations, changed by
@@ -144,11 +187,13 @@ class RWPO:
     """
 
     def __init__(self, promp: ProMP, objectives: Sequence[Objective], *, samples: int = 120,
-                 beta: float = 200.0, n_steps: int = 100, relevance="pcc",
+                 beta: float = 4.0, n_steps: int = 100, relevance="pcc",
                  rescale: str = "threshold", relevance_samples: int = 10_000,
-                 relevance_variance: float = 1e-7, relevance_every: int | None = None,
+                 relevance_variance: float = 1e-4, relevance_every: int | None = None,
                  penalties: Penalties | None = None, var_floor: float = 1e-10,
-                 tol: float | None = None, window: int = 10, compile: bool = False,
+                 tol: float | None = None, window: int = 10, reach_tolerance: float = 0.01,
+                 variance_update: str = "sampling_mean", temperature: str = "relative",
+                 compile: bool = False,
                  generator: torch.Generator | None = None):
         if not isinstance(promp, ProMP):
             raise TypeError(f"promp must be a ProMP, got {type(promp).__name__}")
@@ -165,6 +210,14 @@ class RWPO:
                       for i, obj in enumerate(objectives)]
         self.samples = check_int(samples, "samples", minimum=2)
         self.beta = check_positive(beta, "beta")
+        if temperature not in TEMPERATURES:
+            raise ValueError(f"temperature must be one of {TEMPERATURES}, got {temperature!r}")
+        self.temperature = temperature
+        if temperature == "relative" and self.beta > 50:
+            warnings.warn(f"beta = {self.beta:g} with temperature='relative': beta is "
+                          f"relative to the spread of the costs, and values above ~10 keep "
+                          f"only the best few samples. The thesis' beta = 200 is absolute: "
+                          f"pass temperature='absolute' for it.", stacklevel=2)
         self.n_steps = check_int(n_steps, "n_steps", minimum=2)
         if rescale not in RESCALE_MODES:
             raise ValueError(f"rescale must be one of {RESCALE_MODES}, got {rescale!r}")
@@ -180,9 +233,20 @@ class RWPO:
         self.var_floor = check_positive(var_floor, "var_floor", allow_zero=True)
         self.tol = None if tol is None else check_positive(tol, "tol")
         self.window = check_int(window, "window", minimum=1)
+        self.reach_tolerance = check_positive(reach_tolerance, "reach_tolerance")
+        if variance_update not in VARIANCE_UPDATES:
+            raise ValueError(f"variance_update must be one of {VARIANCE_UPDATES}, got "
+                             f"{variance_update!r}")
+        self.variance_update = variance_update
         self.generator = generator
         self.basis = promp.basis(self.n_steps)
+        # the task's own variance scale (*batch, 1): what the PCC perturbation and the
+        # variance floor are relative to
+        variance = torch.diagonal(promp.cov, dim1=-2, dim2=-1).mean(-1, keepdim=True)
+        self._weight_variance = variance.clamp_min(torch.finfo(promp.dtype).tiny)
+        self._var_floor = self.var_floor * self._weight_variance
         self._check_objective_shapes()
+        self._tolerance = self._tolerances()
         # on CPU, inductor's cpp_wrapper calls a graph's kernels from C++ instead of Python:
         # 15-20% off the small per-iteration graphs (60 x 120 3D run: 41 -> 36 ms)
         options = {"cpp_wrapper": True} if promp.device.type == "cpu" else None
@@ -233,6 +297,34 @@ class RWPO:
                                  f" {tuple(traj.shape)} to costs (S, *batch) = "
                                  f"{(2, *p.batch_shape)}, got {shape}")
 
+    def _tolerances(self) -> torch.Tensor:
+        """``(O, *batch)``: ``reach_tolerance`` times each via point's task scale (NaN for
+        other objectives)."""
+        p = self.promp
+        mean = weights_to_trajectory(p.mean, self.basis)  # (*batch, T, D)
+        nan = torch.full(tuple(p.batch_shape), float("nan"), dtype=p.dtype, device=p.device)
+        out = []
+        for obj in self.objectives:
+            if isinstance(obj, ViaPoint):
+                mapped = mean if obj.map is None else obj.map(mean)
+                scale = task_scale(mapped, obj.target.to(device=p.device))
+                out.append(self.reach_tolerance * scale.expand_as(nan).to(p.dtype))
+            else:
+                out.append(nan)
+        return torch.stack(out)
+
+    def report(self, mean: torch.Tensor, var: torch.Tensor) -> ObjectiveReport:
+        """How each objective ends for ``N(mean, diag(var))`` (``(*batch, N)`` each):
+        distances of :data:`~torch_rwpo.diagnostics.REPORT_SAMPLES` trajectories sampled
+        with a fixed seed, against the via points' tolerances."""
+        generator = torch.Generator(device=mean.device).manual_seed(0)
+        distances = []
+        for _ in range(0, REPORT_SAMPLES, 125):  # chunks: large batches stay in memory
+            eps = torch.randn(125, *mean.shape, dtype=mean.dtype, device=mean.device,
+                              generator=generator)
+            distances.append(self.distances(torch.addcmul(mean, var.sqrt(), eps)))
+        return ObjectiveReport.from_distances(torch.cat(distances, 1), self._tolerance)
+
     # ------------------------------------------------------------------ evaluation
     def distances(self, w: torch.Tensor) -> torch.Tensor:
         """Distances ``(O, R, *batch)`` of the trajectories of weights ``(R, *batch, N)``.
@@ -268,7 +360,8 @@ class RWPO:
             return rel(mean, var, self._evaluate, n_objectives=len(self.objectives),
                        n_basis=self.promp.n_basis, generator=self.generator)
         pcc = pcc_relevance(mean, self._evaluate, samples=self.relevance_samples,
-                            variance=self.relevance_variance, generator=self.generator)
+                            variance=self.relevance_variance * self._weight_variance,
+                            generator=self.generator)
         return rescale_relevance(pcc, self.rescale)
 
     def _iteration(self, mean: torch.Tensor, var: torch.Tensor, eps: torch.Tensor,
@@ -289,8 +382,10 @@ class RWPO:
             traj = _weights_to_trajectory(w, self.basis)  # shapes checked at construction
             distance = objective(traj)
             cost = distance if self.penalties is None else distance + self.penalties(traj)
-            mean, var = _rwr_update(var, w, cost, relevance, beta=self.beta,
-                                    var_floor=self.var_floor)
+            mean, var = _rwr_update(mean, var, w, cost, relevance, beta=self.beta,
+                                    var_floor=self._var_floor,
+                                    variance_update=self.variance_update,
+                                    temperature=self.temperature)
             distances.append(distance)
             costs.append(cost)
         distances = torch.stack(distances)
@@ -363,7 +458,7 @@ class RWPO:
                 earlier, relevance_seconds = state.seconds, state.relevance_seconds
             else:
                 mean = p.mean.clone()
-                var = torch.diagonal(p.cov, dim1=-2, dim2=-1).clamp_min(self.var_floor)
+                var = torch.diagonal(p.cov, dim1=-2, dim2=-1).clamp_min(self._var_floor)
                 distances, costs = [], []  # per update (S, *batch), for the history
                 relevances = self.compute_relevances(mean, var)
                 done, converged, earlier = 0, False, 0.0
@@ -408,13 +503,18 @@ class RWPO:
                 sys.stderr.write("\n")
             if checkpoint is not None:
                 save()
-        history = _history(torch.stack(distances), torch.stack(costs), done, n_obj, self.beta)
+            report = self.report(mean, var)
+        report = ObjectiveReport(*(t.clone() for t in dataclasses.astuple(report)))
+        message = unreached_message(report, self.names)
+        if message is not None:
+            warnings.warn(message, UnreachedWarning, stacklevel=2)
+        history = _history(torch.stack(distances), torch.stack(costs), done, n_obj)
         return RWPOResult(promp=p.with_distribution(mean.clone(), torch.diag_embed(var)),
                           relevances=relevances.clone(), history=history,
                           objective_names=list(self.names), iterations=done,
                           converged=converged,
                           seconds=earlier + time.perf_counter() - start,
-                          relevance_seconds=relevance_seconds)
+                          relevance_seconds=relevance_seconds, report=report)
 
     # ------------------------------------------------------------------ checkpoints
     def _rng(self) -> torch.Generator:
@@ -432,12 +532,14 @@ class RWPO:
         p = self.promp
         rel = self.relevance
         return {"objectives": list(self.names), "samples": self.samples, "beta": self.beta,
+                "temperature": self.temperature,
                 "n_steps": self.n_steps, "n_weights": p.n_weights,
                 "batch_shape": list(p.batch_shape), "dtype": str(p.dtype),
                 "relevance": "tensor" if isinstance(rel, torch.Tensor) else repr(rel),
                 "rescale": self.rescale, "relevance_samples": self.relevance_samples,
                 "relevance_variance": self.relevance_variance,
                 "relevance_every": self.relevance_every, "var_floor": self.var_floor,
+                "variance_update": self.variance_update,
                 "penalties": None if self.penalties is None
                 else [self.penalties.length, self.penalties.jerk]}
 
@@ -460,13 +562,13 @@ class RWPO:
         return bool(((recent - before).abs() < self.tol).all())
 
 
-def _history(distances: torch.Tensor, costs: torch.Tensor, iterations: int, n_obj: int,
-             beta: float) -> History:
+def _history(distances: torch.Tensor, costs: torch.Tensor, iterations: int,
+             n_obj: int) -> History:
     """History from the stacked ``(iterations * O, S, *batch)`` distances and costs."""
     d = distances.double().unflatten(0, (iterations, n_obj)).movedim(2, 0)  # (S, it, O, ...)
-    reward = torch.exp(-beta * costs.double()).unflatten(0, (iterations, n_obj)).movedim(2, 0)
-    return History(reward_mean=reward.mean(0), reward_min=reward.amin(0),
-                   reward_max=reward.amax(0), distance_mean=d.mean(0),
+    c = costs.double().unflatten(0, (iterations, n_obj)).movedim(2, 0)
+    return History(cost_mean=c.mean(0), cost_min=c.amin(0), cost_max=c.amax(0),
+                   distance_mean=d.mean(0),
                    distance_min=d.amin(0), distance_max=d.amax(0))
 
 

@@ -13,14 +13,23 @@ import torch
 from torch_rwpo._checks import check_positive
 from torch_rwpo.numerics import flush_tiny
 
-__all__ = ["reward_weights", "weighted_moments", "rwr_update"]
+__all__ = ["reward_weights", "weighted_moments", "rwr_update", "TEMPERATURES",
+           "VARIANCE_UPDATES"]
 
 
-def reward_weights(costs: torch.Tensor, beta: float, dim: int = 0) -> torch.Tensor:
+#: How the inverse temperature beta applies to the costs (:func:`reward_weights`).
+TEMPERATURES = ("relative", "absolute")
+
+
+def reward_weights(costs: torch.Tensor, beta: float, dim: int = 0, *,
+                   temperature: str = "absolute") -> torch.Tensor:
     """Normalised rewards ``exp(-beta c_s) / sum_j exp(-beta c_j)`` along ``dim``.
 
     The softmax of ``-beta * costs``: the thesis' normalised weights (eq. 2.6), computed
     in the log domain so that they never underflow to 0/0, even for beta = 1e4 in float32.
+    With ``temperature="relative"`` the costs are first divided by their standard deviation
+    along ``dim``: beta is then dimensionless (a selection pressure), and the weights are
+    the same whatever the units of the costs (all equal costs give equal weights).
 
     Parameters
     ----------
@@ -28,7 +37,9 @@ def reward_weights(costs: torch.Tensor, beta: float, dim: int = 0) -> torch.Tens
         ``(S, *batch)`` costs, finite (not checked: a NaN cost makes its weights NaN), at
         least one along ``dim``. Integer costs become the default dtype.
     beta : float
-        Inverse temperature > 0, finite.
+        Inverse temperature > 0, finite: in 1 / cost units when ``temperature`` is
+        ``"absolute"``, dimensionless when it is ``"relative"``.
+    temperature : {"absolute", "relative"}
 
     Returns
     -------
@@ -48,21 +59,29 @@ def reward_weights(costs: torch.Tensor, beta: float, dim: int = 0) -> torch.Tens
     if costs.ndim and costs.shape[dim] == 0:
         raise ValueError(f"costs must hold at least one sample along dim {dim}, got shape "
                          f"{tuple(costs.shape)}")
-    return _reward_weights(costs, check_positive(beta, "beta"), dim)
+    if temperature not in TEMPERATURES:
+        raise ValueError(f"temperature must be one of {TEMPERATURES}, got {temperature!r}")
+    return _reward_weights(costs, check_positive(beta, "beta"), dim,
+                           temperature == "relative")
 
 
-def _reward_weights(costs: torch.Tensor, beta: float, dim: int = 0) -> torch.Tensor:
+def _reward_weights(costs: torch.Tensor, beta: float, dim: int = 0,
+                    relative: bool = False) -> torch.Tensor:
     """The kernel of :func:`reward_weights`, without checks."""
     if not costs.is_floating_point():
         costs = costs.to(torch.get_default_dtype())
     # shifted by the best cost: -beta * c alone overflows to -inf for every sample when
     # the costs are huge, and the softmax of all -inf is NaN
     shifted = costs - costs.amin(dim, keepdim=True)
+    if relative and costs.shape[dim] > 1:  # a spread of 0 (equal costs) gives equal weights
+        shifted = shifted.div_(costs.std(dim, keepdim=True).clamp_min(torch.finfo(
+            costs.dtype).tiny))
     return flush_tiny(torch.softmax(shifted.mul_(-beta), dim=dim))
 
 
-def weighted_moments(samples: torch.Tensor, weights: torch.Tensor):
-    """Weighted mean and per-coordinate variance over the sample dim 0.
+def weighted_moments(samples: torch.Tensor, weights: torch.Tensor,
+                     centre: torch.Tensor | None = None):
+    """Weighted mean and per-coordinate second moment over the sample dim 0.
 
     Parameters
     ----------
@@ -70,6 +89,10 @@ def weighted_moments(samples: torch.Tensor, weights: torch.Tensor):
         ``(S, *batch, N)``, floating, S >= 1.
     weights : torch.Tensor
         ``(S, *batch)``, summing to 1 over dim 0; cast to ``samples``' dtype.
+    centre : torch.Tensor, optional
+        ``(*batch, N)``: the second moment is taken around it, ``sum_s w_s (x_s - centre)^2``
+        (RWR around the mean the samples were drawn from, as the RWPO authors' code does).
+        By default around the weighted mean itself (the weighted variance).
 
     Returns
     -------
@@ -77,34 +100,55 @@ def weighted_moments(samples: torch.Tensor, weights: torch.Tensor):
         ``(*batch, N)`` each.
     """
     _check_samples(samples, weights, "weights")
-    return _weighted_moments(samples, weights)
+    if centre is not None and (not isinstance(centre, torch.Tensor)
+                               or centre.shape != samples.shape[1:]):
+        got = tuple(centre.shape) if isinstance(centre, torch.Tensor) else type(centre).__name__
+        raise ValueError(f"centre must have shape (*batch, N) = {tuple(samples.shape[1:])} "
+                         f"like samples (S, *batch, N) = {tuple(samples.shape)}, got {got}")
+    return _weighted_moments(samples, weights, centre)
 
 
-def _weighted_moments(samples: torch.Tensor, weights: torch.Tensor):
+def _weighted_moments(samples: torch.Tensor, weights: torch.Tensor,
+                      centre: torch.Tensor | None = None):
     """The kernel of :func:`weighted_moments`, without checks."""
     if weights.dtype != samples.dtype:
         weights = weights.to(samples.dtype)
     if samples.ndim == 2:  # unbatched: two matrix-vector products
         mean = weights @ samples
-        return mean, weights @ (samples - mean).square_()
+        return mean, weights @ (samples - (mean if centre is None else centre)).square_()
     w = weights.unsqueeze(-1)
     mean = (w * samples).sum(0)
-    return mean, (w * (samples - mean).square_()).sum(0)
+    return mean, (w * (samples - (mean if centre is None else centre)).square_()).sum(0)
 
 
-def rwr_update(var: torch.Tensor, samples: torch.Tensor,
+#: Where the RWR variance update centres the samples (:func:`rwr_update`).
+VARIANCE_UPDATES = ("sampling_mean", "weighted_mean")
+
+
+def rwr_update(mean: torch.Tensor, var: torch.Tensor, samples: torch.Tensor,
                costs: torch.Tensor, relevance: torch.Tensor, *, beta: float,
-               var_floor: float):
+               var_floor: float, variance_update: str = "sampling_mean",
+               temperature: str = "absolute"):
     """One relevance-weighted RWR update of ``N(mean, diag(var))``.
 
     The samples were drawn from ``N(mean, diag(var * relevance))``. The mean becomes the
     reward-weighted mean of the samples (coordinates with relevance 0 were not perturbed,
-    so they keep their mean), and ``var <- (1 - f) var + f var_w`` with the weighted variance
-    ``var_w``: irrelevant parameters keep their variance. ``var`` never drops below
-    ``var_floor``.
+    so they keep their mean), and ``var <- (1 - f) var + f v``: irrelevant parameters keep
+    their variance. ``var`` never drops below ``var_floor``. ``v`` is the reward-weighted
+    second moment of the samples around
+
+    - ``"sampling_mean"`` (default): the mean they were drawn from, ``sum_s w_s (x_s -
+      mean)^2``, as both of the RWPO authors' implementations compute it (the MATLAB
+      ``main.m`` and ``rwpo.py`` of avoid_moving_walls). While the mean travels, ``v``
+      includes the squared step, so exploration lasts until the mean has arrived;
+    - ``"weighted_mean"``: the new, reward-weighted mean (the weighted variance). It is
+      smaller by the squared step and collapses the variance before the mean has
+      travelled far: the optimiser stops short of distant via points.
 
     Parameters
     ----------
+    mean : torch.Tensor
+        ``(*batch, N)`` mean the samples were drawn from.
     var : torch.Tensor
         ``(*batch, N)`` variances before the update (>= 0; not checked).
     samples : torch.Tensor
@@ -114,9 +158,14 @@ def rwr_update(var: torch.Tensor, samples: torch.Tensor,
     relevance : torch.Tensor
         ``(*batch, N)`` or ``(N,)`` in [0, 1] (the range is not checked).
     beta : float
-        Inverse temperature > 0.
-    var_floor : float
-        Lower bound of the variances, >= 0.
+        Inverse temperature > 0 of the rewards :func:`reward_weights`.
+    var_floor : float or torch.Tensor
+        Lower bound of the variances, >= 0 (a tensor broadcasting with ``var``, e.g. one
+        per batched task, is not checked).
+    variance_update : {"sampling_mean", "weighted_mean"}
+        Where ``v`` is centred.
+    temperature : {"absolute", "relative"}
+        Of the rewards, :func:`reward_weights`.
 
     Returns
     -------
@@ -126,22 +175,35 @@ def rwr_update(var: torch.Tensor, samples: torch.Tensor,
     try:  # the common case in one expression; the messages only when it fails
         ok = (samples.is_floating_point() and samples.ndim >= 2 and samples.shape[0] >= 1
               and costs.shape == samples.shape[:-1] and var.shape == samples.shape[1:]
+              and mean.shape == var.shape
               and (relevance.shape == var.shape or relevance.shape == var.shape[-1:])
               and costs.dtype != torch.bool and not costs.dtype.is_complex)
     except AttributeError:
         ok = False
     if not ok:
-        _explain_update(var, samples, costs, relevance)
-    return _rwr_update(var, samples, costs, relevance, beta=check_positive(beta, "beta"),
-                       var_floor=check_positive(var_floor, "var_floor", allow_zero=True))
+        _explain_update(mean, var, samples, costs, relevance)
+    if variance_update not in VARIANCE_UPDATES:
+        raise ValueError(f"variance_update must be one of {VARIANCE_UPDATES}, got "
+                         f"{variance_update!r}")
+    if temperature not in TEMPERATURES:
+        raise ValueError(f"temperature must be one of {TEMPERATURES}, got {temperature!r}")
+    if not isinstance(var_floor, torch.Tensor):
+        var_floor = check_positive(var_floor, "var_floor", allow_zero=True)
+    return _rwr_update(mean, var, samples, costs, relevance, beta=check_positive(beta, "beta"),
+                       var_floor=var_floor, variance_update=variance_update,
+                       temperature=temperature)
 
 
-def _rwr_update(var: torch.Tensor, samples: torch.Tensor, costs: torch.Tensor,
-                relevance: torch.Tensor, *, beta: float, var_floor: float):
+def _rwr_update(mean: torch.Tensor, var: torch.Tensor, samples: torch.Tensor,
+                costs: torch.Tensor, relevance: torch.Tensor, *, beta: float,
+                var_floor, variance_update: str = "sampling_mean",
+                temperature: str = "absolute"):
     """The kernel of :func:`rwr_update`, without checks (for hot loops whose shapes were
     checked once)."""
-    new_mean, weighted_var = _weighted_moments(samples, _reward_weights(costs, beta))
-    new_var = torch.lerp(var, weighted_var, relevance)  # (1 - f) var + f var_w
+    centre = mean if variance_update == "sampling_mean" else None
+    weights = _reward_weights(costs, beta, 0, temperature == "relative")
+    new_mean, second_moment = _weighted_moments(samples, weights, centre)
+    new_var = torch.lerp(var, second_moment, relevance)  # (1 - f) var + f v
     return new_mean, new_var.clamp_min_(var_floor)
 
 
@@ -163,15 +225,16 @@ def _check_samples(samples, other, name: str) -> None:
                          f"{tuple(other.shape)}")
 
 
-def _explain_update(var, samples, costs, relevance) -> None:
+def _explain_update(mean, var, samples, costs, relevance) -> None:
     """Raise the error that says which argument of :func:`rwr_update` is wrong."""
     _check_samples(samples, costs, "costs")
-    for tensor, name in ((var, "var"), (relevance, "relevance")):
+    for tensor, name in ((mean, "mean"), (var, "var"), (relevance, "relevance")):
         if not isinstance(tensor, torch.Tensor):
             raise TypeError(f"{name} must be a tensor, got {type(tensor).__name__}")
-    if var.shape != samples.shape[1:]:
-        raise ValueError(f"var must have shape (*batch, N) = {tuple(samples.shape[1:])} like "
-                         f"samples (S, *batch, N) = {tuple(samples.shape)}, got "
-                         f"{tuple(var.shape)}")
+    for tensor, name in ((mean, "mean"), (var, "var")):
+        if tensor.shape != samples.shape[1:]:
+            raise ValueError(f"{name} must have shape (*batch, N) = {tuple(samples.shape[1:])}"
+                             f" like samples (S, *batch, N) = {tuple(samples.shape)}, got "
+                             f"{tuple(tensor.shape)}")
     raise ValueError(f"relevance must have shape (*batch, N) = {tuple(var.shape)} or "
                      f"(N,) = {tuple(var.shape[-1:])}, got {tuple(relevance.shape)}")

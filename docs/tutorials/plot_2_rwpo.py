@@ -66,8 +66,10 @@ for label, res in (("RWPO", result), ("plain RWR", plain)):
     print(f"{label:10s} mean distance per via point:", [f"{x:.4f}" for x in d.tolist()])
 
 # %%
-# The history holds reward and distance statistics per iteration and objective:
-fig_curves = plot_learning_curves(result.history, names=result.objective_names)
+# The history holds distance and cost statistics per iteration and objective, over the
+# samples of each update; the diamonds are the report's distances of trajectories sampled
+# from the optimised distribution, the dotted lines the via points' tolerances:
+fig_curves = plot_learning_curves(result, unit="m")
 fig_samples = plot_trajectories_3d(result.promp.sample(20, 80, generator=check),
                                    demos=scenario.demos, via_points=scenario.via_points,
                                    title="samples after RWPO")

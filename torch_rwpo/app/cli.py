@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
+import warnings
 from pathlib import Path
 
 import torch
@@ -22,6 +23,7 @@ import torch
 from torch_rwpo import ViaPoint, __version__
 from torch_rwpo.app.config import RunConfig, load_config
 from torch_rwpo.app.runner import DEMO_CONFIG, RunOutcome, run_config
+from torch_rwpo.diagnostics import REPORT_SAMPLES, UnreachedWarning, unreached_message
 from torch_rwpo.plotting import (
     plot_learning_curves,
     plot_mean_std,
@@ -34,7 +36,8 @@ from torch_rwpo.tables import format_table
 from torch_rwpo.tasks.iiwa import IIWA_N_STEPS
 
 
-def _figures(outcome: RunOutcome, n_steps: int, via_points: torch.Tensor, out: Path) -> list:
+def _figures(outcome: RunOutcome, n_steps: int, via_points: torch.Tensor, out: Path, *,
+             unit: str, scale: float) -> list:
     """The run's figures: trajectories, relevances and learning curves."""
     result, kin = outcome.result, outcome.kinematics
     samples = result.promp.sample(8, n_steps, generator=torch.Generator().manual_seed(0))
@@ -50,21 +53,30 @@ def _figures(outcome: RunOutcome, n_steps: int, via_points: torch.Tensor, out: P
     figures = {"trajectories.png": paths,
                "relevances.png": plot_relevances(result.relevances, n_dofs=result.promp.n_dofs,
                                                  names=result.objective_names),
-               "learning_curves.png": plot_learning_curves(result.history,
-                                                           names=result.objective_names)}
+               "learning_curves.png": plot_learning_curves(result, unit=unit, scale=scale)}
     for name, fig in figures.items():
         fig.savefig(out / name)
     return list(figures)
 
 
+def _reached_cell(report, i: int) -> str:
+    """The table's verdict on objective ``i`` of an unbatched run."""
+    if bool(report.reached[i]):
+        return "yes"
+    return "NO: collapsed" if bool(report.collapsed[i]) else "NO: still exploring"
+
+
 def run(config: RunConfig, *, checkpoint_every: int | None = None, resume: bool = False) -> int:
     """Run a configuration: print a table, write figures and ``result.pt`` to its folder."""
-    outcome = run_config(config, progress=True, checkpoint_every=checkpoint_every,
-                         resume=resume)
+    with warnings.catch_warnings():  # the table below says it, with the same suggestions
+        warnings.simplefilter("ignore", UnreachedWarning)
+        outcome = run_config(config, progress=True, checkpoint_every=checkpoint_every,
+                             resume=resume)
     result, kin = outcome.result, outcome.kinematics
     n_steps = config.rwpo["n_steps"]
     method = "IK conditioning + RWPO" if config.condition == "ik" else "RWPO"
-    space = "end-effector via points" if kin is not None else "joint-space via points"
+    space = ("end-effector via points" if kin is not None
+             else f"via points in the demonstrations' {outcome.demos[0].shape[-1]}-D space")
     line = (f"{config.name}: {method}, {space}, {result.iterations} iterations x "
             f"{config.rwpo['samples']} samples in {result.seconds:.2f} s")
     if kin is not None:
@@ -73,14 +85,24 @@ def run(config: RunConfig, *, checkpoint_every: int | None = None, resume: bool 
         line += (f"; mean trajectory within the joint limits: "
                  f"{bool(((mean >= lower) & (mean <= upper)).all())}")
     print(line)
-    unit, scale = ("mm", 1e3) if kin is not None else ("", 1.0)
-    rows = [[v.name, float(b) * scale, float(a) * scale] for v, b, a in
-            zip(config.via_points, outcome.before, outcome.after, strict=True)]
-    print(format_table(["via point", f"fitted ProMP: mean distance {unit}".rstrip(),
-                        f"optimised: mean distance {unit}".rstrip()], rows))
+    unit, scale = (" (mm)", 1e3) if kin is not None else (" (demonstration units)", 1.0)
+    report = result.report
+    rows = [[v.name, float(b) * scale, float(a) * scale, float(t) * scale,
+             _reached_cell(report, i)] for i, (v, b, a, t) in
+            enumerate(zip(config.via_points, outcome.before, outcome.after, report.tolerance,
+                          strict=True))]
+    print(format_table(["via point", f"fitted ProMP{unit}", f"optimised{unit}",
+                        f"tolerance{unit}", "reached"], rows))
+    print(f"distances: the mean over {REPORT_SAMPLES:,} trajectories sampled from each ProMP; "
+          f"tolerance: {config.rwpo['reach_tolerance']:.0%} of the task's scale (the extent "
+          f"of the initial mean path)")
+    message = unreached_message(report, result.objective_names)
+    if message is not None:
+        print(message)
     config.out.mkdir(parents=True, exist_ok=True)
     via_points = torch.tensor([v.target for v in config.via_points])
-    names = _figures(outcome, n_steps, via_points, config.out)
+    names = _figures(outcome, n_steps, via_points, config.out, unit="mm" if kin else "",
+                     scale=scale)
     path = save_result(result, config.out / "result.pt", config=config.to_dict())
     hint = f" (check it in MuJoCo: torch-rwpo check {path})" if config.urdf == "iiwa14" else ""
     print(f"{', '.join(names)} and {path.name} written to {config.out}/{hint}")

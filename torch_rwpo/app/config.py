@@ -31,7 +31,8 @@ end-effector positions), the via points and the hyperparameters::
     [rwpo]                             # optional; the defaults are RWPO's
     iterations = 100
     samples = 120
-    beta = 200.0
+    beta = 4.0                         # relative to the spread of the costs (RWPO's
+    # temperature = "relative"         #   default; "absolute": the thesis' beta = 200)
     n_steps = 100
     relevance = "pcc"                  # "pcc", "sigmoid" or "uniform"
     rescale = "threshold"              # "none", "max" or "threshold"
@@ -39,12 +40,13 @@ end-effector positions), the via points and the hyperparameters::
     # relevance_every = 10
     # tol = 1e-5                       # convergence stop (with window)
     # window = 10
+    # reach_tolerance = 0.01           # a via point is reached within 1% of the task's scale
     condition = "ik"                   # with a robot: "ik" (IK conditioning first, the
                                        #   default) or "none"
 
     [penalties]                        # optional: beta_1 * length + beta_2 * jerk
-    length = 0.15                      #   (on the end-effector path with a robot)
-    jerk = 100.0
+    length = 0.03                      #   (on the end-effector path with a robot)
+    jerk = 20.0
 
 Every key is checked: an unknown key, a value of the wrong type or out of range, or a
 missing one raises a :class:`ConfigError` that names the file, the table and the key.
@@ -131,7 +133,8 @@ class RunConfig:
 _RWPO_KEYS = {
     "iterations": (int, 100, "an integer >= 1"),
     "samples": (int, 120, "an integer >= 2"),
-    "beta": ((int, float), 200.0, "a number > 0"),
+    "beta": ((int, float), 4.0, "a number > 0"),
+    "temperature": (str, "relative", "one of 'relative', 'absolute'"),
     "n_steps": (int, 100, "an integer >= 2"),
     "relevance": (str, "pcc", "one of 'pcc', 'sigmoid', 'uniform'"),
     "rescale": (str, "threshold", "one of 'none', 'max', 'threshold'"),
@@ -139,14 +142,16 @@ _RWPO_KEYS = {
     "relevance_every": (int, None, "an integer >= 1"),
     "tol": ((int, float), None, "a number > 0"),
     "window": (int, 10, "an integer >= 1"),
+    "reach_tolerance": ((int, float), 0.01, "a number > 0"),
     "condition": (str, None, "'ik' or 'none'"),
 }
 _RANGES = {
     "iterations": lambda v: v >= 1, "samples": lambda v: v >= 2, "beta": lambda v: v > 0,
     "n_steps": lambda v: v >= 2, "relevance": lambda v: v in ("pcc", "sigmoid", "uniform"),
     "rescale": lambda v: v in ("none", "max", "threshold"),
+    "temperature": lambda v: v in ("relative", "absolute"),
     "relevance_samples": lambda v: v >= 3, "relevance_every": lambda v: v >= 1,
-    "tol": lambda v: v > 0, "window": lambda v: v >= 1,
+    "tol": lambda v: v > 0, "window": lambda v: v >= 1, "reach_tolerance": lambda v: v > 0,
     "condition": lambda v: v in ("ik", "none"), "n_basis": lambda v: v >= 1,
     "cov_floor": lambda v: v >= 0, "length": lambda v: v >= 0, "jerk": lambda v: v >= 0,
     "phase": lambda v: 0 <= v <= 1,

@@ -14,6 +14,7 @@ import torch
 
 from torch_rwpo.app.config import RunConfig
 from torch_rwpo.demos import load_demos
+from torch_rwpo.diagnostics import REPORT_SAMPLES
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.promp import ProMP
 from torch_rwpo.rwpo import RWPO, RWPOResult
@@ -40,7 +41,7 @@ class RunOutcome:
         The robot, when the configuration has one.
     before, after : torch.Tensor
         ``(O,)`` mean distances of 1,000 trajectories sampled from the fitted and from the
-        optimised ProMP to each via point.
+        optimised ProMP to each via point (``after`` is the result's report).
     """
 
     result: RWPOResult
@@ -124,7 +125,7 @@ def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: i
     result = opt.run(iterations, progress=progress, checkpoint=checkpoint,
                      checkpoint_every=checkpoint_every, resume=resume)
     gen = torch.Generator().manual_seed(config.seed)
-    before = opt.sample_distances(fitted, 1000, generator=gen).mean(1)
-    after = opt.sample_distances(result.promp, 1000, generator=gen).mean(1)
+    before = opt.sample_distances(fitted, REPORT_SAMPLES, generator=gen).mean(1)
+    after = result.report.distance  # REPORT_SAMPLES trajectories of the optimised ProMP
     return RunOutcome(result=result, fitted=fitted, demos=demos, kinematics=kin,
                       before=before, after=after)

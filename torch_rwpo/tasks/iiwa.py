@@ -7,8 +7,8 @@ points above a table.
 :func:`iiwa_ik_rwpo` is the library's default way through 3D via points with the iiwa:
 fit a joint-space ProMP, condition it on the inverse kinematics of the via points
 (:func:`~torch_rwpo.kinematics.conditioning.condition_on_positions`), then run RWPO on the
-task-space distances with the thesis' 7D length and jerk penalties. The examples, the
-benchmarks and ``torch-rwpo demo`` share it.
+task-space distances with length and jerk penalties on the end-effector path. The examples,
+the benchmarks and ``torch-rwpo demo`` share it.
 """
 
 from __future__ import annotations
@@ -46,8 +46,11 @@ IIWA_N_STEPS = 100  #: T of the optimised trajectories
 IIWA_COV_FLOOR = 1e-2
 IIWA_ITERATIONS = 100  #: RWPO iterations of the recipe
 IIWA_SAMPLES = 256  #: samples per RWPO update
-#: The thesis' 7-DoF penalties: beta_1 (length) and beta_2 (jerk), on the end-effector path
-IIWA_PENALTIES = {"length": 0.15, "jerk": 100.0}
+#: Length (beta_1) and jerk (beta_2) penalties on the end-effector path: a fifth of the
+#: thesis' 7-DoF weights (0.15, 100), the largest that let every via point be reached at
+#: RWPO's relative temperature (``benchmarks/bench_quality.py``, penalty table): the
+#: thesis' own pull the place via point up to centimetres off its target.
+IIWA_PENALTIES = {"length": 0.03, "jerk": 20.0}
 
 
 #: The iiwa task above a table (metres, robot base frame; the table top is z = 0): start
@@ -108,7 +111,7 @@ def iiwa_promp(scenario, *, device=None) -> ProMP:
 def optimise_task(kinematics, promp: ProMP, objectives, *, iterations: int = IIWA_ITERATIONS,
                   samples: int = IIWA_SAMPLES, seed: int = 0,
                   progress: bool = False) -> tuple[RWPOResult, torch.Tensor]:
-    """RWPO with the thesis' 7D penalties (beta_1 = 0.15, beta_2 = 100) on the
+    """RWPO with the recipe's length and jerk penalties (:data:`IIWA_PENALTIES`) on the
     end-effector path.
 
     Returns

@@ -56,13 +56,9 @@ class TwoStageSettings:
         Samples per objective update (200; with the thesis' 120, 1 of the example's 20
         windows failed, 2 with other seeds).
     beta : float
-        beta_policy of the position stage (and of the one-stage run), per metre of cost.
-        With the thesis' 200 the first updates are nearly greedy (the demonstrations start
-        0.1-0.3 m off the window's via points), the variances collapse around the path
-        they pick, and 7 of 20 windows failed; 50 converges.
+        RWPO's (relative) beta of the position stage and of the one-stage run.
     beta_orientation : float, optional
-        beta_policy of stage 2, per radian; ``beta`` when None. 20/rad is 100/m at the
-        bar's 0.2 m half-length.
+        RWPO's beta of stage 2; ``beta`` when None.
     relevance_samples : int
         Of the PCC relevances (thesis rescaling "threshold").
     n_steps : int
@@ -100,8 +96,8 @@ class TwoStageSettings:
     n_basis_orientation: int = 15
     iterations: tuple[int, int] = (150, 60)
     samples: int = 200
-    beta: float = 50.0
-    beta_orientation: float | None = 20.0
+    beta: float = 4.0
+    beta_orientation: float | None = None
     relevance_samples: int = 10_000
     n_steps: int = 100
     length: float = 0.05

@@ -1,0 +1,125 @@
+"""Did every via point arrive? How each objective of an RWPO run ended.
+
+:class:`~torch_rwpo.rwpo.RWPO` samples the optimised distribution once more at the end of
+a run and reports, per objective and task, the mean distance of those trajectories, their
+spread, and whether the via point was reached: within ``reach_tolerance`` (1% by default)
+of the task's scale, the extent of the initial mean trajectory in the via point's space
+(its target included) - 1 cm on a 1 m task, in any units. A via point that was not
+reached is named in one :class:`UnreachedWarning`, which says whether more iterations
+could help (the samples still explore) or not (they have collapsed around a trajectory
+short of the target).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import torch
+
+__all__ = ["ObjectiveReport", "UnreachedWarning", "REPORT_SAMPLES", "COLLAPSE_RATIO",
+           "task_scale", "unreached_message"]
+
+#: Trajectories sampled from the optimised distribution for the report.
+REPORT_SAMPLES = 1000
+#: A via point that was not reached has collapsed when the spread (std) of its distances
+#: is below this fraction of their mean: the samples no longer explore towards it.
+COLLAPSE_RATIO = 0.1
+
+
+class UnreachedWarning(UserWarning):
+    """An RWPO run ended with a via point farther from its target than its tolerance."""
+
+
+def task_scale(mapped: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """The extent of a trajectory in a via point's space, its target included.
+
+    Parameters
+    ----------
+    mapped : torch.Tensor
+        ``(*batch, T, P)`` trajectory in the via point's space (e.g. the initial mean
+        trajectory through the via point's map).
+    target : torch.Tensor
+        ``(*batch, P)`` or ``(P,)``.
+
+    Returns
+    -------
+    torch.Tensor
+        ``(*batch)``: the diagonal of the bounding box of the trajectory and the target.
+    """
+    target = target.to(mapped.dtype).expand(*mapped.shape[:-2], mapped.shape[-1])
+    points = torch.cat([mapped, target[..., None, :]], dim=-2)
+    return torch.linalg.vector_norm(points.amax(-2) - points.amin(-2), dim=-1)
+
+
+@dataclass(frozen=True)
+class ObjectiveReport:
+    """How each objective of a run ended; every field is ``(O, *batch)``.
+
+    Attributes
+    ----------
+    distance : torch.Tensor
+        Mean distance (cost, for objectives that are not via points) of
+        :data:`REPORT_SAMPLES` trajectories sampled from the optimised distribution.
+    spread : torch.Tensor
+        Their standard deviation.
+    tolerance : torch.Tensor
+        The distance that counts as reached: ``reach_tolerance`` times the task's scale
+        (:func:`task_scale`); NaN for objectives that are not via points.
+    reached : torch.Tensor
+        bool: ``distance <= tolerance``; True for objectives that are not via points.
+    collapsed : torch.Tensor
+        bool: not reached, and ``spread < COLLAPSE_RATIO * distance``: the distribution has
+        narrowed around trajectories short of the target, so more iterations will not help.
+    """
+
+    distance: torch.Tensor
+    spread: torch.Tensor
+    tolerance: torch.Tensor
+    reached: torch.Tensor
+    collapsed: torch.Tensor
+
+    @classmethod
+    def from_distances(cls, distances: torch.Tensor, tolerance: torch.Tensor) -> ObjectiveReport:
+        """The report of distances ``(O, S, *batch)`` against tolerances ``(O, *batch)``."""
+        distance, spread = distances.mean(1), distances.std(1)
+        reached = ~(distance > tolerance)  # NaN tolerance (no target): reached
+        collapsed = ~reached & (spread < COLLAPSE_RATIO * distance)
+        return cls(distance=distance, spread=spread, tolerance=tolerance, reached=reached,
+                   collapsed=collapsed)
+
+    def messages(self, names: Sequence[str]) -> list[str]:
+        """One sentence per objective that was not reached in some task: how far it ended,
+        in how many tasks, and whether more iterations could help."""
+        out = []
+        for i, name in enumerate(names):
+            missed = ~self.reached[i]
+            n_missed, n_tasks = int(missed.sum()), missed.numel()
+            if not n_missed:
+                continue
+            worst = int(torch.where(missed, self.distance[i], -1.0).reshape(-1).argmax())
+            distance = float(self.distance[i].reshape(-1)[worst])
+            tolerance = float(self.tolerance[i].reshape(-1)[worst])
+            spread = float(self.spread[i].reshape(-1)[worst])
+            where = "" if n_tasks == 1 else f" in {n_missed} of {n_tasks} tasks, at worst"
+            if bool(self.collapsed[i].reshape(-1)[worst]):
+                why = (f"its samples no longer explore (spread {spread:.3g}): more iterations "
+                       f"will not help")
+            else:
+                why = f"its samples still explore (spread {spread:.3g}): run more iterations"
+            out.append(f"{name!r} ended{where} {distance:.3g} from its target (tolerance "
+                       f"{tolerance:.3g}); {why}")
+        return out
+
+
+def unreached_message(report: ObjectiveReport, names: Sequence[str]) -> str | None:
+    """The text of the :class:`UnreachedWarning` of a run, or None when every via point
+    was reached."""
+    lines = report.messages(names)
+    if not lines:
+        return None
+    return ("RWPO left via points short of their targets: " + "; ".join(lines) + ". To get "
+            "closer: more iterations or samples, more exploration (a larger cov_floor of "
+            "the ProMP), a smaller beta, relevances recomputed every few iterations "
+            "(relevance_every) or rescale='max', weaker penalties; or check that the target "
+            "can be reached (e.g. inside the robot's workspace).")
