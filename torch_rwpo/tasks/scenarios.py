@@ -18,17 +18,17 @@ from torch_rwpo.demos import synthetic_demos
 from torch_rwpo.objectives import ViaPoint
 from torch_rwpo.promp import ProMP
 
-__all__ = ["Scenario", "cartesian_scenario"]
+__all__ = ["Scenario", "cartesian_scenario", "THESIS_PATH", "along_path"]
 
-# A path above a table: start, rise, cross, lower to the end (metres).
-_PATH = torch.tensor([[0.0, 0.0, 1.0], [0.3, 0.3, 1.4], [0.65, 0.15, 1.5], [1.0, -0.2, 1.1]])
+#: The thesis' 3D path above a table: start, rise, cross, lower to the end (metres).
+THESIS_PATH = torch.tensor([[0.0, 0.0, 1.0], [0.3, 0.3, 1.4], [0.65, 0.15, 1.5], [1.0, -0.2, 1.1]])
 # Offsets that move via points away from the demonstrations ("far", thesis 3.1.1): the
 # second via point is the hardest.
 _FAR = torch.tensor([[0.0, 0.1, 0.05], [0.0, 0.2, -0.15], [0.05, -0.1, -0.1],
                      [0.0, -0.08, 0.1], [0.0, 0.1, 0.05]])
 
 
-def _along(path: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
+def along_path(path: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
     """Points at arc-length fractions ``s`` (M,) of a polyline ``(P, 3)``."""
     seg = torch.linalg.vector_norm(torch.diff(path, dim=0), dim=-1)
     cum = torch.cat([seg.new_zeros(1), seg.cumsum(0)]) / seg.sum()
@@ -122,8 +122,8 @@ def cartesian_scenario(n_via_points: int = 3, *, far: bool = False, n_demos: int
     check_int(n_demos, "n_demos", minimum=1)
     check_int(seed, "seed", minimum=0)
     g = torch.Generator().manual_seed(seed)
-    demos = synthetic_demos(_PATH, n=n_demos, noise=noise, generator=g)
-    via = _along(_PATH, torch.linspace(0, 1, n_via_points))
+    demos = synthetic_demos(THESIS_PATH, n=n_demos, noise=noise, generator=g)
+    via = along_path(THESIS_PATH, torch.linspace(0, 1, n_via_points))
     if far:
         via = via + _FAR[:n_via_points]
     kind = "far" if far else "near"
