@@ -159,7 +159,7 @@ def rwpo_run_seconds(device: torch.device, repeats: int, *, backend: str = "fuse
     promp = iiwa_promp(scenario, device=device)
     objectives = [type(v)(v.target.to(device), phase=v.phase, map=kin.position, name=v.name)
                   for v in scenario.objectives()]
-    opt = RWPO(promp, objectives, samples=256, n_steps=100, relevance_samples=10_000,
+    opt = RWPO(promp, objectives, samples=256, n_steps=100,
                compile=compile_rwpo, generator=torch.Generator(device=device).manual_seed(0))
     return time_round_robin([lambda: opt.run(100)], [repeats], device)[0]
 

@@ -14,9 +14,11 @@ Variants:
 - ``authors``: the update of the RWPO authors' code (MATLAB ``main.m`` of
   Relevance_Weighted_Policy_Optimization and ``rwpo.py`` of avoid_moving_walls),
   re-implemented plainly below with their published settings (the thesis' for its tasks,
-  avoid_moving_walls' for the wall) and torch_rwpo's PCC relevances;
-- one row per alternative: ``variance_update="weighted_mean"``, ``rescale`` max / none,
-  relevances every 10 iterations and every iteration, ``temperature="absolute"``.
+  converted to millimetres for the task in mm, avoid_moving_walls' for the wall) and
+  torch_rwpo's PCC relevances;
+- one row per alternative: ``variance_update="weighted_mean"`` (torch_rwpo 0.1's
+  update), plain RWR (``relevance="uniform"``), ``rescale`` max / none, relevances every
+  10 iterations and every iteration, the thesis' absolute ``beta = 200``, and beta 2 and 6.
 
 Run::
 
@@ -33,7 +35,7 @@ import torch
 
 from torch_rwpo import RWPO
 from torch_rwpo.basis import weights_to_trajectory
-from torch_rwpo.relevance import pcc_relevance, rescale_relevance
+from torch_rwpo.relevance import PCCRelevance, pcc_relevance, rescale_relevance
 from torch_rwpo.tables import format_table
 from torch_rwpo.tasks.families import FAMILIES, Task, thesis_3d
 
@@ -48,14 +50,13 @@ VARIANTS = {
     "defaults": {},
     "authors": None,  # authors_rwpo below
     "weighted-mean variance": {"variance_update": "weighted_mean"},
-    "rescale max": {"rescale": "max"},
-    "rescale none": {"rescale": "none"},
+    "plain RWR": {"relevance": "uniform"},
+    "rescale max": {"relevance": PCCRelevance(rescale="max")},
+    "rescale none": {"relevance": PCCRelevance(rescale="none")},
     "relevances every 10": {"relevance_every": 10},
     "relevances every 1": {"relevance_every": 1},
-    "absolute beta 200": {"temperature": "absolute", "beta": 200.0,
-                          "relevance_variance": 5e-5},
+    "absolute beta 200": {"temperature": "absolute", "beta": 200.0},
     "beta 2": {"beta": 2.0},
-    "beta 3": {"beta": 3.0},
     "beta 6": {"beta": 6.0},
 }
 
@@ -122,9 +123,10 @@ def run_variant(task: Task, variant: str) -> tuple[bool, list[float], float]:
     generator = torch.Generator().manual_seed(task.seed)
     start = time.perf_counter()
     if VARIANTS[variant] is None:
-        settings = AUTHORS.get(task.family.split(" (")[0], THESIS)
-        if task.family.startswith("wall"):
-            settings = AUTHORS["wall gap"]
+        settings = AUTHORS["wall gap"] if task.family.startswith("wall") else THESIS
+        if task.family.endswith("in mm"):  # the thesis' settings are in metres: converted
+            settings = {**settings, "beta": settings["beta"] / 1000,
+                        "relevance_variance": settings["relevance_variance"] * 1e6}
         promp = authors_rwpo(task, settings, generator)
     else:
         opt = RWPO(task.promp, task.objectives, samples=task.samples, n_steps=task.n_steps,

@@ -33,7 +33,7 @@ from timing import median_seconds  # benchmarks/timing.py
 
 from torch_rwpo import RWPO, SigmoidRelevance
 from torch_rwpo.basis import weights_to_trajectory
-from torch_rwpo.relevance import pcc_relevance
+from torch_rwpo.relevance import PCCRelevance, pcc_relevance
 from torch_rwpo.tables import format_table
 from torch_rwpo.tasks.scenarios import cartesian_scenario
 
@@ -114,7 +114,8 @@ def main() -> None:
     g = torch.Generator().manual_seed(0)
     t_pcc = median_seconds(lambda: pcc_relevance(p4.mean, opt4.distances, samples=100_000,
                                                  generator=g), reps)
-    compiled = RWPO(p4, s4.objectives(), samples=120, n_steps=80, relevance_samples=100_000,
+    compiled = RWPO(p4, s4.objectives(), samples=120, n_steps=80,
+                    relevance=PCCRelevance(samples=100_000),
                     compile=True, generator=g)
     tic = time.perf_counter()
     compiled.compute_relevances(p4.mean, p4.cov.diagonal())  # includes the compilation

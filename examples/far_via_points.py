@@ -29,6 +29,7 @@ import torch
 
 from torch_rwpo import RWPO, Penalties
 from torch_rwpo.plotting import plot_relevances, plot_trajectories_3d
+from torch_rwpo.relevance import PCCRelevance
 from torch_rwpo.tables import format_table
 from torch_rwpo.tasks.scenarios import cartesian_scenario
 
@@ -49,7 +50,7 @@ def main(*, iterations: int = 120, samples: int = 240, relevance_samples: int = 
         per_seed = []
         for seed in seeds:
             opt = RWPO(promp, scenario.objectives(), samples=samples, n_steps=80,
-                       rescale=rescale, relevance_samples=relevance_samples,
+                       relevance=PCCRelevance(samples=relevance_samples, rescale=rescale),
                        penalties=PENALTIES,
                        generator=torch.Generator().manual_seed(seed))
             result = opt.run(iterations)

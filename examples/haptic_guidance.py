@@ -43,6 +43,7 @@ from matplotlib.figure import Figure
 from torch_rwpo import RWPO
 from torch_rwpo.guidance import HapticGuidance
 from torch_rwpo.plotting import plot_trajectories_3d
+from torch_rwpo.relevance import PCCRelevance
 from torch_rwpo.tables import format_table
 from torch_rwpo.tasks.scenarios import cartesian_scenario
 from torch_rwpo.user_simulation import simulate_user
@@ -91,7 +92,8 @@ def main(*, quick: bool = False, out: str | Path = Path("out/haptic_guidance"),
     promp_errors = []
     for s in seeds:
         opt = RWPO(scenario.promp(), scenario.objectives(), samples=samples, n_steps=80,
-                   rescale="none", generator=torch.Generator().manual_seed(s + 1))
+                   relevance=PCCRelevance(rescale="none"),
+                   generator=torch.Generator().manual_seed(s + 1))
         promp = opt.run(iterations).promp
         promp_errors.append(via_point_errors(promp.mean_trajectory(n_steps)[None], via))
         guides = {

@@ -28,12 +28,13 @@ def test_demo_writes_figures_and_table(tmp_path, capsys):
 
 def test_check_rejects_a_result_without_iiwa_config(tmp_path, capsys):
     from torch_rwpo import RWPO
+    from torch_rwpo.relevance import PCCRelevance
     from torch_rwpo.results import save_result
     from torch_rwpo.tasks.scenarios import cartesian_scenario
 
     scenario = cartesian_scenario(3)
     opt = RWPO(scenario.promp(), scenario.objectives(), samples=20, n_steps=30,
-               relevance_samples=100)
+               relevance=PCCRelevance(samples=100))
     save_result(opt.run(1), tmp_path / "r.pt")
     assert main(["check", str(tmp_path / "r.pt")]) == 1
     assert "holds no iiwa result" in capsys.readouterr().err

@@ -11,12 +11,14 @@ import pytest
 import torch
 
 from torch_rwpo.checkpoint import atomic_save, load_checkpoint
+from torch_rwpo.relevance import PCCRelevance
 from torch_rwpo.rwpo import RWPO
 
 # Shared by this process and the child that gets killed: the same optimiser in both.
 SETUP = """
 import torch
 from torch_rwpo import ProMP, RWPO, ViaPoint, Penalties, synthetic_demos
+from torch_rwpo.relevance import PCCRelevance
 
 def make(dtype=torch.float32, seed=3, relevance_every=4, generator=True, **kw):
     waypoints = torch.tensor([[0.0, 0.0, 1.0], [0.5, 0.3, 1.4], [1.0, -0.2, 1.1]])
@@ -26,7 +28,7 @@ def make(dtype=torch.float32, seed=3, relevance_every=4, generator=True, **kw):
     via = [ViaPoint(t.to(dtype), phase=z) for t, z in zip(targets, (0.0, None, 1.0))]
     gen = torch.Generator().manual_seed(seed) if generator else None
     kw.setdefault("penalties", Penalties(length=0.1, jerk=10.0))
-    return RWPO(promp, via, samples=40, n_steps=40, relevance_samples=500,
+    return RWPO(promp, via, samples=40, n_steps=40, relevance=PCCRelevance(samples=500),
                 relevance_every=relevance_every, generator=gen, **kw)
 """
 namespace: dict = {}
@@ -99,7 +101,8 @@ def test_resume_refuses_other_settings_and_bad_arguments(tmp_path):
     path = tmp_path / "run.ckpt"
     make().run(3, checkpoint=path)
     with pytest.raises(ValueError, match="written by an RWPO with samples = 40, this one has"):
-        RWPO(make().promp, make().objectives, samples=41, n_steps=40, relevance_samples=500,
+        RWPO(make().promp, make().objectives, samples=41, n_steps=40,
+             relevance=PCCRelevance(samples=500),
              relevance_every=4, penalties=make().penalties).run(5, checkpoint=path,
                                                                 resume=True)
     with pytest.raises(ValueError, match="beta = 4.0"):

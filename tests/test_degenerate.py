@@ -20,7 +20,7 @@ import torch
 from torch_rwpo import Penalties, ProMP, SigmoidRelevance, ViaPoint
 from torch_rwpo.diagnostics import UnreachedWarning
 from torch_rwpo.kinematics.conditioning import condition_on_positions
-from torch_rwpo.relevance import pcc_relevance, rescale_relevance
+from torch_rwpo.relevance import PCCRelevance, pcc_relevance, rescale_relevance
 from torch_rwpo.rwpo import RWPO
 from torch_rwpo.rwr import reward_weights
 
@@ -61,12 +61,12 @@ def test_rwpo_from_a_single_demonstration_explores_with_the_floor(curved_demos):
 @pytest.mark.parametrize("relevance", ["pcc", "uniform", "sigmoid"])
 def test_rwpo_towards_an_unreachable_via_point_stays_finite(dtype, relevance, curved_demos):
     promp = ProMP(2, 4, dtype=dtype).fit([d.to(dtype) for d in curved_demos()])
-    rel = (SigmoidRelevance(iterations=2, samples=6, inner_samples=4)
-           if relevance == "sigmoid" else relevance)
+    rel = {"sigmoid": SigmoidRelevance(iterations=2, samples=6, inner_samples=4),
+           "pcc": PCCRelevance(samples=64), "uniform": "uniform"}[relevance]
     far = ViaPoint(torch.tensor([100.0, 0.0], dtype=dtype), name="100 m away")
     near = ViaPoint(torch.tensor([0.5, 0.25], dtype=dtype), phase=0.5)
     opt = RWPO(promp, [far, near], samples=16, n_steps=30, relevance=rel,
-               relevance_samples=64, penalties=Penalties(length=0.1, jerk=10.0),
+               penalties=Penalties(length=0.1, jerk=10.0),
                generator=torch.Generator().manual_seed(0))
     with pytest.warns(UnreachedWarning, match="'100 m away' ended 9[0-9.]+ from its target"):
         result = opt.run(6)
@@ -91,7 +91,7 @@ def test_task_space_via_point_outside_the_workspace(iiwa_kin):
     assert bool(((q >= kin.lower) & (q <= kin.upper)).all())
     opt = RWPO(promp, [ViaPoint(target[0], map=kin.position),
                        ViaPoint(torch.tensor([5.0, 5.0, 5.0]), phase=1.0, map=kin.position)],
-               samples=16, n_steps=20, relevance_samples=64,
+               samples=16, n_steps=20, relevance=PCCRelevance(samples=64),
                penalties=Penalties(length=0.15, jerk=100.0, map=kin.position),
                generator=torch.Generator().manual_seed(0))
     result = opt.run(4)

@@ -5,6 +5,7 @@ import torch
 
 from torch_rwpo import RWPO, ProMP
 from torch_rwpo.objectives.orientation import OrientationViaPoint, PoseViaPoint
+from torch_rwpo.relevance import PCCRelevance
 from torch_rwpo.rotations import quaternion_from_axis_angle, quaternion_to_xyz
 
 F64 = torch.float64
@@ -93,8 +94,8 @@ def test_orientation_via_point_drives_rwpo(generator):
     target = quaternion_from_axis_angle(torch.tensor([1.0, 0.0, 0.0]), 1.0)  # qx = 0.479
     vp = OrientationViaPoint(target, phase=1.0, name="turned")
     before = float(vp(promp.mean_trajectory(50)))
-    result = RWPO(promp, [vp], samples=60, beta=20.0, n_steps=50, relevance_samples=500,
-                  generator=generator).run(30)
+    result = RWPO(promp, [vp], samples=60, beta=20.0, n_steps=50,
+                  relevance=PCCRelevance(samples=500), generator=generator).run(30)
     after = float(vp(result.promp.mean_trajectory(50)))
     assert result.objective_names == ["turned"]
     assert before > 0.3 and after < 0.05 * before, (before, after)

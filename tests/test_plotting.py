@@ -13,6 +13,7 @@ from torch_rwpo.plotting import (
     plot_robot_paths,
     plot_trajectories_3d,
 )
+from torch_rwpo.relevance import PCCRelevance
 from torch_rwpo.tasks.scenarios import cartesian_scenario
 
 
@@ -20,7 +21,8 @@ from torch_rwpo.tasks.scenarios import cartesian_scenario
 def run():
     scenario = cartesian_scenario(3)
     promp = scenario.promp()
-    opt = RWPO(promp, scenario.objectives(), samples=30, n_steps=40, relevance_samples=200,
+    opt = RWPO(promp, scenario.objectives(), samples=30, n_steps=40,
+               relevance=PCCRelevance(samples=200),
                generator=torch.Generator().manual_seed(0))
     return scenario, promp, opt.run(4)
 

@@ -6,7 +6,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from torch_rwpo import RWPO, ProMP, ViaPoint
-from torch_rwpo.relevance import pcc_relevance, rescale_relevance
+from torch_rwpo.relevance import PCCRelevance, pcc_relevance, rescale_relevance
 from torch_rwpo.rwr import reward_weights
 
 finite32 = st.floats(allow_nan=False, allow_infinity=False, width=32)
@@ -47,7 +47,8 @@ def test_covariance_stays_psd_finite_and_above_the_floor_through_1000_iterations
     promp = ProMP(2, 4, dtype=dtype).fit(demos)
     target = torch.randn(2, generator=g, dtype=dtype)
     opt = RWPO(promp, [ViaPoint(target), ViaPoint(target + 1, phase=1.0)], samples=16,
-               n_steps=20, beta=1e4, temperature="absolute", relevance_samples=50,
+               n_steps=20, beta=1e4, temperature="absolute",
+               relevance=PCCRelevance(samples=50),
                var_floor=1e-12, generator=g)
     result = opt.run(1000)
     cov = result.promp.cov

@@ -128,3 +128,56 @@ def test_sigmoid_relevance_bad_options():
         SigmoidRelevance(samples=1)
     with pytest.raises(ValueError, match="beta must be a finite number > 0"):
         SigmoidRelevance(beta=0.0)
+
+
+# ------------------------------------------------------------------ strategies
+def test_strategies_check_their_settings():
+    from torch_rwpo.relevance import FixedRelevance, PCCRelevance
+
+    with pytest.raises(ValueError, match="rescale must be one of"):
+        PCCRelevance(rescale="median")
+    with pytest.raises(ValueError, match="samples must be >= 3"):
+        PCCRelevance(samples=2)
+    with pytest.raises(ValueError, match="variance must be a finite number > 0"):
+        PCCRelevance(variance=0.0)
+    with pytest.raises(TypeError, match="relevance must be a real tensor"):
+        FixedRelevance(torch.ones(2, 3, dtype=torch.bool))
+    with pytest.raises(ValueError, match=r"relevance values must lie in \[0, 1\]"):
+        FixedRelevance(torch.full((2, 3), 1.5))
+
+
+def test_pcc_strategy_is_pcc_relevance_rescaled_with_a_relative_variance():
+    from torch_rwpo.relevance import PCCRelevance, pcc_relevance, rescale_relevance
+
+    a = torch.tensor([[1.0, 0.0, 0.5, 0.0], [0.0, 2.0, 0.0, 0.1]], dtype=torch.float64)
+
+    def evaluate(w):
+        return (w @ a.T).movedim(-1, 0)
+
+    mean = torch.zeros(4, dtype=torch.float64)
+    weight_variance = torch.tensor([0.5], dtype=torch.float64)
+    strategy = PCCRelevance(samples=500, variance=1e-2, rescale="max")
+    got = strategy(mean, torch.ones(4, dtype=torch.float64), evaluate, n_objectives=2,
+                   n_basis=4, weight_variance=weight_variance,
+                   generator=torch.Generator().manual_seed(0))
+    want = rescale_relevance(pcc_relevance(mean, evaluate, samples=500, variance=5e-3,
+                                           generator=torch.Generator().manual_seed(0)), "max")
+    torch.testing.assert_close(got, want)
+
+
+def test_fixed_and_uniform_strategies_in_rwpo():
+    from torch_rwpo import RWPO, ProMP, ViaPoint
+    from torch_rwpo.relevance import FixedRelevance, UniformRelevance
+
+    promp = ProMP(2, 3, batch_shape=(4,))
+    objectives = [ViaPoint(torch.zeros(2)), ViaPoint(torch.ones(2), phase=1.0)]
+    given = torch.rand(2, 6, generator=torch.Generator().manual_seed(0))
+    opt = RWPO(promp, objectives, n_steps=10, relevance=given)
+    assert isinstance(opt.relevance, FixedRelevance)
+    rel = opt.compute_relevances(promp.mean, torch.ones(4, 6))
+    assert rel.shape == (2, 4, 6) and torch.equal(rel[:, 2], given)
+    opt = RWPO(promp, objectives, n_steps=10, relevance=UniformRelevance())
+    assert torch.equal(opt.compute_relevances(promp.mean, torch.ones(4, 6)),
+                       torch.ones(2, 4, 6))
+    with pytest.raises(ValueError, match=r"relevance must have shape \(O, N\) = \(2, 6\)"):
+        RWPO(promp, objectives, n_steps=10, relevance=torch.ones(3, 6))

@@ -4,6 +4,7 @@ import pytest
 import torch
 
 from torch_rwpo import RWPO, __version__
+from torch_rwpo.relevance import PCCRelevance
 from torch_rwpo.results import load_result, save_result
 from torch_rwpo.tasks.scenarios import cartesian_scenario
 
@@ -12,7 +13,7 @@ from torch_rwpo.tasks.scenarios import cartesian_scenario
 def result():
     scenario = cartesian_scenario(3)
     opt = RWPO(scenario.promp(), scenario.objectives(), samples=30, n_steps=40,
-               relevance_samples=200, generator=torch.Generator().manual_seed(0))
+               relevance=PCCRelevance(samples=200), generator=torch.Generator().manual_seed(0))
     return opt.run(3)
 
 
@@ -29,6 +30,12 @@ def test_round_trip(result, tmp_path):
     assert torch.equal(r.history.distance_mean, result.history.distance_mean)
     assert r.objective_names == result.objective_names and r.iterations == 3
     torch.testing.assert_close(r.promp.mean_trajectory(20), result.promp.mean_trajectory(20))
+    # what a reader needs to rebuild the objectives, and how each one ended
+    assert r.n_steps == 40 and r.phases == [None, None, None]
+    assert all(torch.equal(a, b) for a, b in zip(r.targets, result.targets, strict=True))
+    assert torch.equal(r.targets[0], cartesian_scenario(3).via_points[0])
+    for field in ("distance", "spread", "tolerance", "reached", "collapsed"):
+        assert torch.equal(getattr(r.report, field), getattr(result.report, field))
 
 
 def test_load_errors(tmp_path):

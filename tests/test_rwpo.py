@@ -6,6 +6,7 @@ import torch
 from torch_rwpo import ProMP
 from torch_rwpo.demos import synthetic_demos
 from torch_rwpo.objectives import Penalties, ViaPoint, trajectory_jerk
+from torch_rwpo.relevance import PCCRelevance
 from torch_rwpo.rwpo import RWPO
 
 WAYPOINTS = torch.tensor([[0.0, 0.0, 1.0], [0.5, 0.3, 1.4], [1.0, -0.2, 1.1]])
@@ -26,7 +27,7 @@ def via_points(targets=TARGETS):
 def make(promp, objectives=None, seed=1, **kw):
     kw.setdefault("samples", 60)
     kw.setdefault("n_steps", 50)
-    kw.setdefault("relevance_samples", 300)
+    kw.setdefault("relevance", PCCRelevance(samples=300))
     return RWPO(promp, objectives or via_points(), generator=torch.Generator().manual_seed(seed),
                 **kw)
 
@@ -161,8 +162,7 @@ def test_non_finite_objective_is_named(promp):
     [
         ({"beta": 0.0}, "beta must be a finite number > 0"),
         ({"samples": 1}, "samples must be >= 2"),
-        ({"rescale": "median"}, "rescale must be one of"),
-        ({"relevance": "magic"}, "relevance must be 'pcc'"),
+        ({"relevance": "magic"}, r"relevance must be a Relevance \(e.g. PCCRelevance\(\)\)"),
         ({"relevance": torch.ones(2, 27)}, r"relevance must have shape \(O, N\) = \(3, 27\)"),
         ({"relevance": torch.full((3, 27), 2.0)}, r"relevance values must lie in \[0, 1\]"),
         ({"penalties": {"length": 1}}, "penalties must be a Penalties"),

@@ -17,11 +17,18 @@ if _sys.platform.startswith("linux") and not _os.environ.get("DISPLAY"):
 
 from torch_rwpo.basis import block_basis, gaussian_basis, phase  # noqa: E402
 from torch_rwpo.demos import load_demos, synthetic_demos  # noqa: E402
+from torch_rwpo.diagnostics import UnreachedWarning  # noqa: E402
 from torch_rwpo.guidance import HapticGuidance  # noqa: E402
 from torch_rwpo.kinematics import Kinematics  # noqa: E402
 from torch_rwpo.objectives import Penalties, ViaPoint  # noqa: E402
 from torch_rwpo.promp import ProMP  # noqa: E402
-from torch_rwpo.relevance import SigmoidRelevance  # noqa: E402
+from torch_rwpo.relevance import (  # noqa: E402
+    FixedRelevance,
+    PCCRelevance,
+    Relevance,
+    SigmoidRelevance,
+    UniformRelevance,
+)
 from torch_rwpo.results import load_result, save_result  # noqa: E402
 from torch_rwpo.rwpo import RWPO, RWPOResult  # noqa: E402
 from torch_rwpo.user_simulation import simulate_user  # noqa: E402
@@ -35,7 +42,12 @@ __all__ = [
     "Penalties",
     "ProMP",
     "RWPOResult",
+    "FixedRelevance",
+    "PCCRelevance",
+    "Relevance",
     "SigmoidRelevance",
+    "UniformRelevance",
+    "UnreachedWarning",
     "ViaPoint",
     "block_basis",
     "gaussian_basis",

@@ -1,18 +1,25 @@
 """Relevance coefficients ``f_o in [0, 1]^N`` of each weight for each objective.
 
-Every estimator gets ``evaluate``: a function from weight vectors ``(R, *batch, N)`` to the
-objectives' distances ``(O, R, *batch)``, and returns relevances ``(O, *batch, N)``.
+RWPO asks a relevance strategy (:class:`Relevance`) for them, with one interface: given the
+weight distribution ``N(mean, diag(var))`` and ``evaluate``, a function from weight vectors
+``(R, *batch, N)`` to the objectives' distances ``(O, R, *batch)``, it returns relevances
+``(O, *batch, N)``. The strategies:
 
-- :func:`pcc_relevance`: the absolute Pearson correlation between weights sampled with a tiny
-  isotropic variance and each objective (thesis 3.1), rescaled by :func:`rescale_relevance`.
+- :class:`PCCRelevance`: the absolute Pearson correlation between weights sampled with a
+  tiny isotropic variance and each objective (thesis 3.1, :func:`pcc_relevance`), rescaled
+  (:func:`rescale_relevance`, thesis 3.1.2);
 - :class:`SigmoidRelevance`: explicit relevance functions, clipped weighted sums of
-  sigmoids over the weight index, learned by RWR (Ewerton et al. 2018, thesis 2.2.1).
-- :func:`uniform_relevance`: all ones, i.e. plain RWR.
+  sigmoids over the weight index, learned by RWR (Ewerton et al. 2018, thesis 2.2.1);
+- :class:`UniformRelevance`: all ones (:func:`uniform_relevance`), i.e. plain RWR;
+- :class:`FixedRelevance`: a given tensor.
+
+Write your own by subclassing :class:`Relevance`.
 """
 
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -32,10 +39,14 @@ from torch_rwpo._checks import (
 from torch_rwpo.rwr import reward_weights, weighted_moments
 
 __all__ = [
+    "Relevance",
+    "PCCRelevance",
+    "SigmoidRelevance",
+    "UniformRelevance",
+    "FixedRelevance",
     "pcc_relevance",
     "rescale_relevance",
     "RESCALE_MODES",
-    "SigmoidRelevance",
     "sigmoid_features",
     "uniform_relevance",
 ]
@@ -44,6 +55,36 @@ Evaluate = Callable[[torch.Tensor], torch.Tensor]
 
 #: Rescaling modes of PCC relevances (thesis 3.1.2).
 RESCALE_MODES = ("none", "max", "threshold")
+
+
+class Relevance(ABC):
+    """A way to find relevances: RWPO calls it once, or every ``relevance_every``
+    iterations, with the current weight distribution."""
+
+    @abstractmethod
+    def __call__(self, mean: torch.Tensor, var: torch.Tensor, evaluate: Evaluate, *,
+                 n_objectives: int, n_basis: int, weight_variance: torch.Tensor,
+                 generator: torch.Generator | None = None) -> torch.Tensor:
+        """Relevances ``(O, *batch, N)`` in [0, 1].
+
+        Parameters
+        ----------
+        mean, var : torch.Tensor
+            ``(*batch, N)``: the weight distribution ``N(mean, diag(var))``.
+        evaluate : callable
+            ``(R, *batch, N) -> (O, R, *batch)`` distances of weight vectors.
+        n_objectives, n_basis : int
+            O, and K of the ``N = D*K`` DoF-major weights.
+        weight_variance : torch.Tensor
+            ``(*batch, 1)``: the mean initial variance of the weights, the task's own
+            scale (what unit-free settings are relative to).
+        generator : torch.Generator, optional
+        """
+
+    def check(self, n_objectives: int, mean: torch.Tensor) -> None:  # noqa: B027 - optional
+        """Raise a ValueError if this strategy cannot serve ``n_objectives`` objectives of
+        weights like ``mean`` ``(*batch, N)``; RWPO calls it when it is built. Accepts
+        anything by default."""
 
 
 def pcc_relevance(mean: torch.Tensor, evaluate: Evaluate, *, samples: int = 1000,
@@ -217,7 +258,99 @@ def sigmoid_features(n_basis: int, n_features: int, steepness: float, *,
 
 
 @dataclass(frozen=True)
-class SigmoidRelevance:
+class PCCRelevance(Relevance):
+    """Relevances from Pearson correlations (thesis 3.1, :func:`pcc_relevance`), rescaled
+    by :func:`rescale_relevance` (thesis 3.1.2).
+
+    Parameters
+    ----------
+    samples : int
+        Samples of the estimate, R >= 3. Its noise, about ``1/sqrt(R)``, is multiplied by
+        the threshold rescaling; the thesis needed 100,000 for via points far from the
+        demonstrations.
+    variance : float
+        Isotropic variance of the perturbation, relative to the mean initial variance of
+        the weights, so that the estimate does not depend on the task's units (the
+        thesis' absolute 1e-7 is about 5e-5 of its 1 m tasks' weight variance).
+    rescale : {"none", "max", "threshold"}
+        The rescaling.
+    chunk : int
+        Samples evaluated at once.
+    """
+
+    samples: int = 10_000
+    variance: float = 1e-4
+    rescale: str = "threshold"
+    chunk: int = 2048
+
+    def __post_init__(self):
+        check_int(self.samples, "samples", minimum=3)
+        check_positive(self.variance, "variance")
+        if self.rescale not in RESCALE_MODES:
+            raise ValueError(f"rescale must be one of {RESCALE_MODES}, got {self.rescale!r}")
+        check_int(self.chunk, "chunk", minimum=1)
+
+    def __call__(self, mean, var, evaluate, *, n_objectives, n_basis, weight_variance,
+                 generator=None):
+        pcc = pcc_relevance(mean, evaluate, samples=self.samples,
+                            variance=self.variance * weight_variance, chunk=self.chunk,
+                            generator=generator)
+        return rescale_relevance(pcc, self.rescale)
+
+
+@dataclass(frozen=True)
+class UniformRelevance(Relevance):
+    """All ones: every weight is relevant to every objective, i.e. plain RWR."""
+
+    def __call__(self, mean, var, evaluate, *, n_objectives, n_basis, weight_variance,
+                 generator=None):
+        return uniform_relevance(n_objectives, mean)
+
+
+class FixedRelevance(Relevance):
+    """Relevances given by the user: ``(O, N)`` (the same for every batched task) or
+    ``(O, *batch, N)``, real, in [0, 1].
+
+    Parameters
+    ----------
+    relevance : torch.Tensor
+    """
+
+    def __init__(self, relevance: torch.Tensor):
+        if not isinstance(relevance, torch.Tensor) or relevance.dtype == torch.bool \
+                or relevance.dtype.is_complex:
+            what = relevance.dtype if isinstance(relevance, torch.Tensor) else \
+                type(relevance).__name__
+            raise TypeError(f"relevance must be a real tensor (O, N) or (O, *batch, N), got "
+                            f"{what}")
+        check_finite(relevance, "relevance")
+        if not bool(((relevance >= 0) & (relevance <= 1)).all()):
+            raise ValueError("relevance values must lie in [0, 1]")
+        self.relevance = relevance
+
+    def __repr__(self) -> str:
+        return f"FixedRelevance(shape={tuple(self.relevance.shape)})"
+
+    def _expanded(self, n_objectives: int, mean: torch.Tensor) -> torch.Tensor:
+        rel = self.relevance.to(dtype=mean.dtype, device=mean.device)
+        o, batch, n = n_objectives, mean.shape[:-1], mean.shape[-1]
+        if rel.ndim == 2 and rel.shape[0] == o:
+            rel = rel.view(o, *([1] * len(batch)), -1).expand(o, *batch, -1)
+        if rel.shape != (o, *batch, n):
+            raise ValueError(f"relevance must have shape (O, N) = ({o}, {n}) or (O, *batch, N) "
+                             f"= {(o, *batch, n)}, got {tuple(self.relevance.shape)}")
+        return rel
+
+    def check(self, n_objectives, mean):
+        self._expanded(n_objectives, mean)
+
+    def __call__(self, mean, var, evaluate, *, n_objectives, n_basis, weight_variance,
+                 generator=None):
+        return self._expanded(n_objectives, mean)
+
+
+@dataclass(frozen=True)
+class SigmoidRelevance(Relevance):
     """Explicit relevance functions learned by RWR (Ewerton et al. 2018, thesis 2.2.1).
 
     Each objective o has a relevance function ``f_rho(n) = clip(sum_j rho_j sigmoid_j(n), 0,
@@ -262,9 +395,10 @@ class SigmoidRelevance:
         check_bool(self.normalise, "normalise")
 
     def __call__(self, mean: torch.Tensor, var: torch.Tensor, evaluate: Evaluate, *,
-                 n_objectives: int, n_basis: int,
+                 n_objectives: int, n_basis: int, weight_variance: torch.Tensor | None = None,
                  generator: torch.Generator | None = None) -> torch.Tensor:
-        """Learn the relevance functions around ``N(mean, diag(var))``.
+        """Learn the relevance functions around ``N(mean, diag(var))`` (``weight_variance``
+        is not used: the rewards are in the units of the distances).
 
         Parameters
         ----------

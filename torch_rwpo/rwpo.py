@@ -26,11 +26,11 @@ from torch_rwpo.diagnostics import (
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.promp import ProMP
 from torch_rwpo.relevance import (
-    RESCALE_MODES,
+    FixedRelevance,
+    PCCRelevance,
+    Relevance,
     SigmoidRelevance,
-    pcc_relevance,
-    rescale_relevance,
-    uniform_relevance,
+    UniformRelevance,
 )
 from torch_rwpo.rwr import TEMPERATURES, VARIANCE_UPDATES, _rwr_update
 
@@ -80,6 +80,13 @@ class RWPOResult:
     history : History
         Per iteration and objective statistics.
     objective_names : list of str
+    n_steps : int
+        T of the trajectories the objectives saw.
+    targets : list of torch.Tensor or None
+        Per objective, the via point's target ``(P,)`` or ``(*batch, P)``; None for
+        objectives that are not :class:`~torch_rwpo.objectives.ViaPoint`.
+    phases : list of float or None
+        Per objective, the via point's phase (None: the closest point, or not a via point).
     iterations : int
         Iterations run (fewer than asked when it converged or a callback stopped it).
     converged : bool
@@ -97,6 +104,9 @@ class RWPOResult:
     relevances: torch.Tensor
     history: History
     objective_names: list[str]
+    n_steps: int
+    targets: list[torch.Tensor | None]
+    phases: list[float | None]
     iterations: int
     converged: bool
     seconds: float
@@ -138,18 +148,12 @@ class RWPO:
         How ``beta`` applies to the costs (:func:`~torch_rwpo.rwr.reward_weights`).
     n_steps : int
         T of the trajectories the objectives see (thesis 3D tasks: 80).
-    relevance : {"pcc", "sigmoid", "uniform"} or SigmoidRelevance or torch.Tensor
-        How relevances are found: "pcc" (thesis 3.1), "sigmoid" (``SigmoidRelevance()``),
-        "uniform" (plain RWR), or a given ``(O, N)`` / ``(O, *batch, N)`` tensor in [0, 1].
-    rescale : {"none", "max", "threshold"}
-        Rescaling of PCC relevances (thesis 3.1.2).
-    relevance_samples : int
-        Samples of the PCC estimate. Its noise, about ``1/sqrt(R)``, is multiplied by the
-        threshold rescaling; the thesis needed 100,000 for via points far from the demos.
-    relevance_variance : float
-        Isotropic variance of the PCC samples, relative to the mean initial variance of
-        the weights (the thesis' absolute 1e-7 is about 5e-5 of its 1 m tasks' weight
-        variance).
+    relevance : Relevance, {"pcc", "sigmoid", "uniform"} or torch.Tensor
+        How relevances are found (:mod:`torch_rwpo.relevance`): a strategy such as
+        ``PCCRelevance(samples=100_000, rescale="max")``; "pcc", "sigmoid" and "uniform"
+        are ``PCCRelevance()`` (thesis 3.1, threshold-rescaled), ``SigmoidRelevance()`` and
+        ``UniformRelevance()`` (plain RWR); a ``(O, N)`` / ``(O, *batch, N)`` tensor in
+        [0, 1] is ``FixedRelevance(tensor)``.
     relevance_every : int, optional
         Recompute the relevances every k iterations; once at the start when None.
     penalties : Penalties, optional
@@ -176,20 +180,17 @@ class RWPO:
         ``torch.compile`` the relevance evaluation (:meth:`distances`) and the iteration
         (every objective's update, one graph): fused kernels instead of many small ops and
         passes over memory, after a one-off compilation of a few seconds (cached on disk
-        by inductor for later processes). On a 2-core CPU the 60 x 120 3D run of the thesis
-        takes 36 ms instead of 65 ms, PCC from 100,000 samples 93 ms instead of 160 ms;
-        batched tasks gain less (the random numbers, drawn outside the graph so that
-        ``generator`` keeps its meaning, take about a third of a B = 64 run). The random
-        numbers are the same as eagerly, the results equal to rounding. Falls back to
-        eager, with a warning, where compilation fails.
+        by inductor for later processes); docs/performance.md says when it pays off. The
+        random numbers are drawn outside the graph, so ``generator`` keeps its meaning
+        and the results equal eager ones to rounding. Falls back to eager, with a
+        warning, where compilation fails.
     generator : torch.Generator, optional
         Source of all randomness: the same seed gives the same run.
     """
 
     def __init__(self, promp: ProMP, objectives: Sequence[Objective], *, samples: int = 120,
                  beta: float = 4.0, n_steps: int = 100, relevance="pcc",
-                 rescale: str = "threshold", relevance_samples: int = 10_000,
-                 relevance_variance: float = 1e-4, relevance_every: int | None = None,
+                 relevance_every: int | None = None,
                  penalties: Penalties | None = None, var_floor: float = 1e-10,
                  tol: float | None = None, window: int = 10, reach_tolerance: float = 0.01,
                  variance_update: str = "sampling_mean", temperature: str = "relative",
@@ -219,12 +220,8 @@ class RWPO:
                           f"only the best few samples. The thesis' beta = 200 is absolute: "
                           f"pass temperature='absolute' for it.", stacklevel=2)
         self.n_steps = check_int(n_steps, "n_steps", minimum=2)
-        if rescale not in RESCALE_MODES:
-            raise ValueError(f"rescale must be one of {RESCALE_MODES}, got {rescale!r}")
-        self.rescale = rescale
-        self.relevance = self._check_relevance(relevance)
-        self.relevance_samples = check_int(relevance_samples, "relevance_samples", minimum=3)
-        self.relevance_variance = check_positive(relevance_variance, "relevance_variance")
+        self.relevance = _relevance_strategy(relevance)
+        self.relevance.check(len(self.objectives), promp.mean)
         self.relevance_every = (None if relevance_every is None
                                 else check_int(relevance_every, "relevance_every", minimum=1))
         if penalties is not None and not isinstance(penalties, Penalties):
@@ -247,8 +244,8 @@ class RWPO:
         self._var_floor = self.var_floor * self._weight_variance
         self._check_objective_shapes()
         self._tolerance = self._tolerances()
-        # on CPU, inductor's cpp_wrapper calls a graph's kernels from C++ instead of Python:
-        # 15-20% off the small per-iteration graphs (60 x 120 3D run: 41 -> 36 ms)
+        # on CPU, inductor's cpp_wrapper calls a graph's kernels from C++ instead of Python,
+        # which pays off for the small per-iteration graphs (docs/performance.md)
         options = {"cpp_wrapper": True} if promp.device.type == "cpu" else None
         # the warning of a failed compilation points at the caller of run/compute_relevances
         self._evaluate = (CompiledOrEager(self.distances, what="the RWPO distances",
@@ -260,25 +257,6 @@ class RWPO:
 
 
     # ------------------------------------------------------------------ validation
-    def _check_relevance(self, relevance):
-        if isinstance(relevance, torch.Tensor):
-            o, p = len(self.objectives), self.promp
-            rel = relevance.to(dtype=p.dtype, device=p.device)
-            if rel.ndim == 2 and rel.shape[0] == o:
-                rel = rel.view(o, *([1] * len(p.batch_shape)), -1).expand(o, *p.batch_shape, -1)
-            if rel.shape != (o, *p.batch_shape, p.n_weights):
-                raise ValueError(f"relevance must have shape (O, N) = ({o}, {p.n_weights}) or "
-                                 f"(O, *batch, N), got {tuple(relevance.shape)}")
-            if not bool(((rel >= 0) & (rel <= 1)).all()):
-                raise ValueError("relevance values must lie in [0, 1]")
-            return rel
-        if relevance == "sigmoid":
-            return SigmoidRelevance()
-        if isinstance(relevance, SigmoidRelevance) or relevance in ("pcc", "uniform"):
-            return relevance
-        raise ValueError(f"relevance must be 'pcc', 'sigmoid', 'uniform', a SigmoidRelevance "
-                         f"or an (O, N) tensor, got {relevance!r}")
-
     def _check_objective_shapes(self):
         p = self.promp
         traj = weights_to_trajectory(p.mean.expand(2, *p.mean.shape), self.basis)
@@ -350,19 +328,10 @@ class RWPO:
         return self.distances(promp.sample_weights(samples, generator=generator))
 
     def compute_relevances(self, mean: torch.Tensor, var: torch.Tensor) -> torch.Tensor:
-        """Relevances ``(O, *batch, N)`` around ``N(mean, diag(var))``."""
-        rel = self.relevance
-        if isinstance(rel, torch.Tensor):
-            return rel
-        if rel == "uniform":
-            return uniform_relevance(len(self.objectives), mean)
-        if isinstance(rel, SigmoidRelevance):
-            return rel(mean, var, self._evaluate, n_objectives=len(self.objectives),
-                       n_basis=self.promp.n_basis, generator=self.generator)
-        pcc = pcc_relevance(mean, self._evaluate, samples=self.relevance_samples,
-                            variance=self.relevance_variance * self._weight_variance,
-                            generator=self.generator)
-        return rescale_relevance(pcc, self.rescale)
+        """Relevances ``(O, *batch, N)`` around ``N(mean, diag(var))``, by the strategy."""
+        return self.relevance(mean, var, self._evaluate, n_objectives=len(self.objectives),
+                              n_basis=self.promp.n_basis,
+                              weight_variance=self._weight_variance, generator=self.generator)
 
     def _iteration(self, mean: torch.Tensor, var: torch.Tensor, eps: torch.Tensor,
                    sd_relevances: Sequence[torch.Tensor], relevances: Sequence[torch.Tensor]):
@@ -442,7 +411,7 @@ class RWPO:
                              "checkpoint=path")
         start = time.perf_counter()
         p = self.promp
-        # inference mode: no autograd bookkeeping per op (10-15% of a small run); the
+        # inference mode: no autograd bookkeeping per op (docs/performance.md); the
         # result is built outside it from copies, so it holds ordinary tensors
         with torch.inference_mode():
             n_obj = len(self.objectives)
@@ -511,7 +480,12 @@ class RWPO:
         history = _history(torch.stack(distances), torch.stack(costs), done, n_obj)
         return RWPOResult(promp=p.with_distribution(mean.clone(), torch.diag_embed(var)),
                           relevances=relevances.clone(), history=history,
-                          objective_names=list(self.names), iterations=done,
+                          objective_names=list(self.names), n_steps=self.n_steps,
+                          targets=[o.target.clone() if isinstance(o, ViaPoint) else None
+                                   for o in self.objectives],
+                          phases=[o.phase if isinstance(o, ViaPoint) else None
+                                  for o in self.objectives],
+                          iterations=done,
                           converged=converged,
                           seconds=earlier + time.perf_counter() - start,
                           relevance_seconds=relevance_seconds, report=report)
@@ -535,9 +509,7 @@ class RWPO:
                 "temperature": self.temperature,
                 "n_steps": self.n_steps, "n_weights": p.n_weights,
                 "batch_shape": list(p.batch_shape), "dtype": str(p.dtype),
-                "relevance": "tensor" if isinstance(rel, torch.Tensor) else repr(rel),
-                "rescale": self.rescale, "relevance_samples": self.relevance_samples,
-                "relevance_variance": self.relevance_variance,
+                "relevance": repr(rel),
                 "relevance_every": self.relevance_every, "var_floor": self.var_floor,
                 "variance_update": self.variance_update,
                 "penalties": None if self.penalties is None
@@ -560,6 +532,21 @@ class RWPO:
         per_iteration = per_iteration.unflatten(0, (2 * w, n_obj))
         before, recent = per_iteration[:w].mean(0), per_iteration[w:].mean(0)
         return bool(((recent - before).abs() < self.tol).all())
+
+
+_SHORTCUTS = {"pcc": PCCRelevance, "sigmoid": SigmoidRelevance, "uniform": UniformRelevance}
+
+
+def _relevance_strategy(relevance) -> Relevance:
+    """The strategy that ``RWPO(relevance=...)`` names."""
+    if isinstance(relevance, Relevance):
+        return relevance
+    if isinstance(relevance, torch.Tensor):
+        return FixedRelevance(relevance)
+    if isinstance(relevance, str) and relevance in _SHORTCUTS:
+        return _SHORTCUTS[relevance]()
+    raise ValueError(f"relevance must be a Relevance (e.g. PCCRelevance()), one of "
+                     f"{tuple(_SHORTCUTS)}, or an (O, N) tensor, got {relevance!r}")
 
 
 def _history(distances: torch.Tensor, costs: torch.Tensor, iterations: int,

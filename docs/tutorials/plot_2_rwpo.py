@@ -18,7 +18,7 @@ import torch
 
 from torch_rwpo import RWPO
 from torch_rwpo.plotting import plot_learning_curves, plot_relevances, plot_trajectories_3d
-from torch_rwpo.relevance import pcc_relevance, rescale_relevance
+from torch_rwpo.relevance import PCCRelevance, pcc_relevance, rescale_relevance
 from torch_rwpo.tasks.scenarios import cartesian_scenario
 
 scenario = cartesian_scenario(3, seed=0)
@@ -93,5 +93,6 @@ def clearance(traj):
 
 
 clearance.name = "obstacle"
-print(RWPO(promp, [*objectives, clearance], samples=60, n_steps=80, relevance_samples=2000,
+print(RWPO(promp, [*objectives, clearance], samples=60, n_steps=80,
+           relevance=PCCRelevance(samples=2000),
            generator=torch.Generator().manual_seed(0)).run(5).objective_names)

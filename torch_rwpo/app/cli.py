@@ -33,7 +33,6 @@ from torch_rwpo.plotting import (
 )
 from torch_rwpo.results import load_result, save_result
 from torch_rwpo.tables import format_table
-from torch_rwpo.tasks.iiwa import IIWA_N_STEPS
 
 
 def _figures(outcome: RunOutcome, n_steps: int, via_points: torch.Tensor, out: Path, *,
@@ -126,18 +125,17 @@ def check(path: Path, *, duration: float, samples: int, seed: int) -> int:
     from torch_rwpo.sim import execute, format_reports
 
     loaded = load_result(path)
-    config = loaded.config
-    if config.get("robot") != "iiwa14" or "via_points" not in config:
-        raise ValueError(f"{path} holds no iiwa result with via points (config keys: "
-                         f"{sorted(config)}); `torch-rwpo demo` writes one")
-    promp, n_steps = loaded.result.promp, int(config.get("n_steps", IIWA_N_STEPS))
+    result = loaded.result
+    if loaded.config.get("robot") != "iiwa14":
+        raise ValueError(f"{path} holds no iiwa result (its robot: "
+                         f"{loaded.config.get('robot')!r}); `torch-rwpo demo` writes one")
+    promp, n_steps = result.promp, result.n_steps
     trajectories = torch.cat([promp.mean_trajectory(n_steps)[None],
                               promp.sample(samples, n_steps,
                                            generator=torch.Generator().manual_seed(seed))])
-    names = config.get("via_names") or [f"via point {i + 1}"
-                                        for i in range(len(config["via_points"]))]
-    via = [ViaPoint(torch.tensor(v), phase=z, name=n)
-           for v, z, n in zip(config["via_points"], config["phases"], names, strict=True)]
+    via = [ViaPoint(t, phase=z, name=n) for t, z, n in
+           zip(result.targets, result.phases, result.objective_names, strict=True)
+           if t is not None]
     reports = execute(trajectories, duration=duration, scene="table", via_points=via)
     print(f"{path}: executed in MuJoCo on the table scene, {duration:g} s per trajectory")
     print(format_reports(reports, ["mean"] + [f"sample {i + 1}" for i in range(samples)]))

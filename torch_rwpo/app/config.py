@@ -125,7 +125,6 @@ class RunConfig:
             "via_names": [v.name for v in self.via_points],
             "rwpo": dict(self.rwpo), "condition": self.condition,
             "penalties": dict(self.penalties) if self.penalties else None,
-            "n_steps": self.rwpo["n_steps"],
         }
 
 

@@ -17,6 +17,7 @@ from torch_rwpo.demos import load_demos
 from torch_rwpo.diagnostics import REPORT_SAMPLES
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.promp import ProMP
+from torch_rwpo.relevance import PCCRelevance, SigmoidRelevance, UniformRelevance
 from torch_rwpo.rwpo import RWPO, RWPOResult
 from torch_rwpo.tasks.iiwa import ik_conditioned
 
@@ -67,6 +68,14 @@ def _demos(config: RunConfig, kinematics):
     return iiwa_table_scenario(kinematics, seed=config.seed).demos
 
 
+def _relevance(name: str, rescale: str, samples: int):
+    """The relevance strategy of the config's ``[rwpo] relevance``, ``rescale`` and
+    ``relevance_samples`` (the last two are PCC's)."""
+    if name == "pcc":
+        return PCCRelevance(samples=samples, rescale=rescale)
+    return SigmoidRelevance() if name == "sigmoid" else UniformRelevance()
+
+
 def _kinematics(config: RunConfig):
     if not config.has_robot:
         return None
@@ -109,6 +118,8 @@ def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: i
                   for v in config.via_points]
     options = dict(config.rwpo)
     iterations, n_steps = options.pop("iterations"), options["n_steps"]
+    options["relevance"] = _relevance(options.pop("relevance"), options.pop("rescale"),
+                                      options.pop("relevance_samples"))
     promp = fitted
     if config.condition == "ik":
         targets = torch.tensor([v.target for v in config.via_points])

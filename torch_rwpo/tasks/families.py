@@ -14,6 +14,7 @@ RWPO's defaults; they also make good test problems for your own settings.
 - :func:`joint_space_2dof`: via points in the joint space of a 2-DoF arm, the last at
   phase 1.
 - :func:`iiwa_task_space`: 3D end-effector via points of the KUKA iiwa 14 (7 DoF).
+- :func:`in_millimetres`: any of them in millimetres instead of metres.
 """
 
 from __future__ import annotations
@@ -30,8 +31,8 @@ from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.promp import ProMP
 from torch_rwpo.tasks.scenarios import THESIS_PATH, along_path
 
-__all__ = ["Task", "WallClearance", "human_demos", "thesis_3d", "window_2d", "wall_gap",
-           "joint_space_2dof", "iiwa_task_space", "FAMILIES"]
+__all__ = ["Task", "WallClearance", "human_demos", "thesis_3d", "in_millimetres", "window_2d",
+           "wall_gap", "joint_space_2dof", "iiwa_task_space", "FAMILIES"]
 
 
 @dataclass(frozen=True)
@@ -164,6 +165,21 @@ def thesis_3d(seed: int, *, n_via_points: int = 3, far: bool = False) -> Task:
                 iterations=60, samples=120, n_steps=80, demos=demos)
 
 
+def in_millimetres(task: Task) -> Task:
+    """``task`` with its demonstrations and targets in millimetres instead of metres: the
+    ProMP refitted (with the same settings) to the demonstrations times 1000."""
+    demos = [1000 * d for d in task.demos]
+    p = task.promp
+    promp = ProMP(p.n_dofs, p.n_basis, width=p.width, ridge=p.ridge,
+                  cov_floor=p.cov_floor).fit(demos)
+    objectives = [ViaPoint(1000 * o.target, phase=o.phase, map=o.map, name=o.name)
+                  if isinstance(o, ViaPoint) else o for o in task.objectives]
+    return Task(family=f"{task.family}, in mm", seed=task.seed, promp=promp,
+                objectives=objectives, scale=1000 * task.scale, iterations=task.iterations,
+                samples=task.samples, n_steps=task.n_steps, penalties=task.penalties,
+                demos=demos, clearance=task.clearance)
+
+
 def window_2d(seed: int) -> Task:
     """A window in a wall at x = 0.5 m of a 1 m x 1 m world: five human-like
     demonstrations through it (:func:`human_demos`, 60-160 steps), the start (phase 0) and
@@ -278,6 +294,8 @@ FAMILIES: dict[str, tuple[Callable[[int], Task], range]] = {
     "3D near, 3 via": (lambda s: thesis_3d(s, n_via_points=3), range(12)),
     "3D near, 4 via": (lambda s: thesis_3d(s, n_via_points=4), range(12)),
     "3D near, 5 via": (lambda s: thesis_3d(s, n_via_points=5), range(12)),
+    "3D near, 3 via, in mm": (lambda s: in_millimetres(thesis_3d(s, n_via_points=3)),
+                              range(12)),
     "3D far, 3 via": (lambda s: thesis_3d(s, n_via_points=3, far=True), range(12)),
     "3D far, 4 via": (lambda s: thesis_3d(s, n_via_points=4, far=True), range(12)),
     "3D far, 5 via": (lambda s: thesis_3d(s, n_via_points=5, far=True), range(12)),

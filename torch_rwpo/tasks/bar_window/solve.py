@@ -25,6 +25,7 @@ from torch_rwpo._checks import check_int
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.objectives.orientation import OrientationViaPoint, PoseViaPoint
 from torch_rwpo.promp import ProMP
+from torch_rwpo.relevance import PCCRelevance
 from torch_rwpo.rwpo import RWPO
 from torch_rwpo.tasks.bar_window.evaluation import (
     BarWindowOutcome,
@@ -228,7 +229,7 @@ def two_stage(task: BarWindowTask, demos: Sequence[torch.Tensor], *,
         [d[:, :3] for d in demos])
     objectives = position_objectives(task, passage=s.passage, dtype=dtype)
     opt = RWPO(promp3, objectives, samples=s.samples, beta=s.beta, n_steps=s.n_steps,
-               relevance_samples=s.relevance_samples,
+               relevance=PCCRelevance(samples=s.relevance_samples),
                penalties=Penalties(length=s.length, jerk=s.jerk, map=_position),
                generator=generator)
     first = opt.run(s.iterations[0])
@@ -259,7 +260,7 @@ def two_stage(task: BarWindowTask, demos: Sequence[torch.Tensor], *,
     mask = mask.flatten(1)
     if s.orientation_relevance == "pcc":
         probe = RWPO(promp6, objectives, n_steps=s.n_steps,
-                     relevance_samples=s.relevance_samples, generator=generator)
+                     relevance=PCCRelevance(samples=s.relevance_samples), generator=generator)
         var = torch.diagonal(promp6.cov, dim1=-2, dim2=-1)
         mask = mask * probe.compute_relevances(promp6.mean, var)
     opt = RWPO(promp6, objectives, samples=s.samples,
@@ -295,7 +296,7 @@ def one_stage(task: BarWindowTask, demos: Sequence[torch.Tensor], *,
     if s.passage:
         objectives.insert(2, WindowPassage(task))
     opt = RWPO(promp6, objectives, samples=s.samples, beta=s.beta, n_steps=s.n_steps,
-               relevance_samples=s.relevance_samples,
+               relevance=PCCRelevance(samples=s.relevance_samples),
                penalties=Penalties(length=s.length, jerk=s.jerk, map=_position),
                generator=generator)
     result = opt.run(sum(s.iterations))
