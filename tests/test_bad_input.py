@@ -201,7 +201,7 @@ CASES = [
     ("load_demos-ragged-csv", lambda t: D.load_demos(_file(t, "f.csv", "x,y\n1,2\n3\n")),
      ValueError, r"f.csv: row 3 has 1 values, the header has 2 columns"),
     ("load_demos-binary-csv", lambda t: D.load_demos(_file(t, "g.csv", b"\xff\xfe\x00x")),
-     ValueError, r"g.csv: not a text CSV file"),  # UnicodeDecodeError
+     ValueError, r"g.csv: not a text CSV file \(UnicodeDecodeError: 'utf-8' codec"),
     ("load_demos-one-row-csv", lambda t: D.load_demos(_file(t, "h.csv", "x,y\n1,2\n")),
      ValueError, r"h.csv: demo 0 must have shape \(T, D\) with T >= 2"),
     # ------------------------------------------------------------------ objectives

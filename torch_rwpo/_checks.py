@@ -154,3 +154,10 @@ def check_sequence_of_ints(value, name: str, *, minimum: int) -> tuple[int, ...]
         raise TypeError(f"{name} must be a sequence of ints (a shape), got "
                         f"{type(value).__name__} {value!r}")
     return tuple(check_int(v, f"{name}[{i}]", minimum=minimum) for i, v in enumerate(value))
+
+
+def one_line(err: BaseException) -> str:
+    """``err`` for a message that wraps it: its type and its text on one line (whitespace
+    collapsed, at most 300 characters)."""
+    text = " ".join(str(err).split())
+    return f"{type(err).__name__}: {text[:300]}" if text else type(err).__name__

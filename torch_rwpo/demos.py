@@ -18,6 +18,7 @@ from torch_rwpo._checks import (
     check_generator,
     check_int,
     check_positive,
+    one_line,
 )
 
 __all__ = ["minimum_jerk", "synthetic_demos", "cut_demos", "load_demos"]
@@ -198,7 +199,7 @@ def load_demos(path, *, dtype: torch.dtype | None = None) -> list[torch.Tensor]:
         if isinstance(err, ValueError) and str(err).startswith(path.name):
             raise
         raise ValueError(f"{path.name}: not a readable {suffix} demonstrations file "
-                         f"({_one_line(err)})") from err
+                         f"({one_line(err)})") from err
     demos = []
     for i, a in enumerate(arrays):
         name = f"{path.name}: demo {i}"
@@ -219,16 +220,12 @@ def load_demos(path, *, dtype: torch.dtype | None = None) -> list[torch.Tensor]:
     return demos
 
 
-def _one_line(err: BaseException) -> str:
-    return " ".join(str(err).split())[:200] or type(err).__name__
-
-
 def _read_csv(path: Path) -> list[np.ndarray]:
     try:
         with path.open(newline="") as fh:
             rows = list(csv.reader(fh))
     except (UnicodeDecodeError, csv.Error) as err:
-        raise ValueError(f"{path.name}: not a text CSV file ({_one_line(err)})") from err
+        raise ValueError(f"{path.name}: not a text CSV file ({one_line(err)})") from err
     if len(rows) < 2:
         raise ValueError(f"{path.name}: a CSV needs a header row and at least one data row")
     header, body = rows[0], rows[1:]

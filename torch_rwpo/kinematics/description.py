@@ -17,6 +17,8 @@ from typing import NamedTuple
 
 from lxml import etree
 
+from torch_rwpo._checks import one_line
+
 _SUPPORTED_JOINTS = ("revolute", "continuous", "prismatic", "fixed")
 
 #: Joint types of the URDF specification; Kinematics supports ``_SUPPORTED_JOINTS``.
@@ -126,11 +128,6 @@ def _short(text: str, limit: int = 40) -> str:
 def _names(names: Sequence[str]) -> str:
     shown = ", ".join(names[:_MAX_NAMES])
     return shown + (f", ... ({len(names)} in all)" if len(names) > _MAX_NAMES else "")
-
-
-def _one_line(err: BaseException) -> str:
-    text = " ".join(str(err).split())
-    return f"{type(err).__name__}: {text[:300]}" if text else type(err).__name__
 
 
 def _elements(elem, tag: str | None = None) -> list:
@@ -245,7 +242,7 @@ def _parse_urdf(data: bytes, name: str) -> _Urdf:
         raise ValueError(f"{name}: not a well-formed URDF (XML) file: error at line {line}, "
                          f"column {column}: {msg}{hint}") from err
     except (etree.LxmlError, ValueError) as err:
-        raise ValueError(f"{name}: not a well-formed URDF (XML) file: {_one_line(err)}") from err
+        raise ValueError(f"{name}: not a well-formed URDF (XML) file: {one_line(err)}") from err
     if root.tag != "robot":
         raise ValueError(f"{name}: not a URDF file: its root element is <{root.tag}>, "
                          f"expected <robot>")

@@ -23,9 +23,10 @@ from torch_rwpo._checks import (
     check_int,
     check_last_dims,
     check_positive,
+    one_line,
 )
 from torch_rwpo.compiling import CompiledOrEager
-from torch_rwpo.kinematics.description import _check_chain_ends, _one_line, _parse_urdf
+from torch_rwpo.kinematics.description import _check_chain_ends, _parse_urdf
 from torch_rwpo.kinematics.fused import _FusedKernel, _PkKernel
 from torch_rwpo.kinematics.ik import InverseResult, damped_least_squares
 
@@ -219,7 +220,7 @@ class Kinematics(nn.Module):
             chain = pk.build_serial_chain_from_urdf(urdf.document, end_link, root_link or "")
         except Exception as err:  # a problem the validation above does not know about
             raise ValueError(f"{name}: pytorch-kinematics could not build the chain: "
-                             f"{_one_line(err)}") from err
+                             f"{one_line(err)}") from err
         chain = chain.to(dtype=dtype, device=torch.device(device or "cpu"))
         _check_chain_values(chain, name)
         try:
@@ -228,7 +229,7 @@ class Kinematics(nn.Module):
             raise
         except Exception as err:
             raise ValueError(f"{name}: could not build the kinematics of the chain from "
-                             f"pytorch-kinematics: {_one_line(err)}") from err
+                             f"pytorch-kinematics: {one_line(err)}") from err
 
     @classmethod
     def iiwa14(cls, **kwargs) -> Kinematics:
