@@ -5,13 +5,17 @@
   chain; the built-in iiwa 14.
 - :mod:`~torch_rwpo.kinematics.description`: URDF reading and checks.
 - :mod:`~torch_rwpo.kinematics.fused`: the generated forward-kinematics kernels.
-- :mod:`~torch_rwpo.kinematics.ik`: damped least-squares inverse kinematics.
+- :mod:`~torch_rwpo.kinematics.ik`: damped least-squares inverse kinematics;
+- :mod:`~torch_rwpo.kinematics.protocol`: :class:`~torch_rwpo.kinematics.protocol.KinematicsLike`,
+  what task-space code needs of a robot.
 - :mod:`~torch_rwpo.kinematics.conditioning`: IK conditioning of joint-space ProMPs on
   end-effector positions.
 """
 
 from torch_rwpo.kinematics.conditioning import condition_on_positions
 from torch_rwpo.kinematics.ik import InverseResult
+from torch_rwpo.kinematics.protocol import KinematicsLike, check_kinematics
 from torch_rwpo.kinematics.robot import IIWA14_HOME, IIWA14_URDF, Kinematics
 
-__all__ = ["IIWA14_HOME", "IIWA14_URDF", "InverseResult", "Kinematics", "condition_on_positions"]
+__all__ = ["IIWA14_HOME", "IIWA14_URDF", "InverseResult", "Kinematics", "KinematicsLike",
+           "check_kinematics", "condition_on_positions"]

@@ -20,13 +20,14 @@ from torch_rwpo._checks import (
     check_phase_value,
     check_positive,
 )
+from torch_rwpo.kinematics.protocol import KinematicsLike, check_kinematics
 from torch_rwpo.objectives import at_phase
 from torch_rwpo.promp import ProMP
 
 __all__ = ["condition_on_positions"]
 
 
-def condition_on_positions(promp: ProMP, kinematics, targets,
+def condition_on_positions(promp: ProMP, kinematics: KinematicsLike, targets,
                            phases: Sequence[float | None] | None = None, *,
                            n_steps: int = 100, prior_var: float = 1e-3,
                            obs_var: float = 1e-6):
@@ -50,8 +51,9 @@ def condition_on_positions(promp: ProMP, kinematics, targets,
     ----------
     promp : ProMP
         Unbatched joint-space ProMP with ``kinematics.n_joints`` DoFs.
-    kinematics : Kinematics
-        Its ``position`` and ``inverse`` are used.
+    kinematics : KinematicsLike
+        The robot (a :class:`~torch_rwpo.kinematics.robot.Kinematics`); its ``position``
+        and ``inverse`` are used.
     targets : torch.Tensor
         ``(M, 3)`` end-effector positions, M >= 1, finite (``(3,)`` for one).
     phases : sequence of float or None, optional
@@ -73,9 +75,7 @@ def condition_on_positions(promp: ProMP, kinematics, targets,
     """
     if not isinstance(promp, ProMP):
         raise TypeError(f"promp must be a ProMP, got {type(promp).__name__}")
-    if not all(hasattr(kinematics, a) for a in ("n_joints", "position", "inverse")):
-        raise TypeError(f"kinematics must be a Kinematics (with n_joints, position and "
-                        f"inverse), got {type(kinematics).__name__}")
+    check_kinematics(kinematics)
     if promp.batch_shape:
         raise ValueError(f"condition_on_positions needs an unbatched ProMP, got batch_shape "
                          f"{tuple(promp.batch_shape)}")

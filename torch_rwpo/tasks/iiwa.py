@@ -18,6 +18,7 @@ import torch
 from torch_rwpo._checks import check_int
 from torch_rwpo.demos import synthetic_demos
 from torch_rwpo.kinematics.conditioning import condition_on_positions
+from torch_rwpo.kinematics.protocol import KinematicsLike, check_kinematics
 from torch_rwpo.objectives import Penalties
 from torch_rwpo.promp import ProMP
 from torch_rwpo.rwpo import RWPO, RWPOResult
@@ -59,7 +60,7 @@ IIWA_TASK_PHASES = (0.0, None, 1.0)
 _IIWA_DEMO_OFFSET = torch.tensor([[0.0, 0.0, 0.0], [-0.05, 0.06, 0.08], [0.04, -0.05, 0.05]])
 
 
-def iiwa_table_scenario(kinematics, *, n_demos: int = 10, noise: float = 0.05,
+def iiwa_table_scenario(kinematics: KinematicsLike, *, n_demos: int = 10, noise: float = 0.05,
                         lengths: tuple[int, int] = (90, 110), seed: int = 0) -> Scenario:
     """7-DoF demonstrations that move the iiwa's end effector above a table (thesis 4.4).
 
@@ -72,15 +73,13 @@ def iiwa_table_scenario(kinematics, *, n_demos: int = 10, noise: float = 0.05,
 
     Parameters
     ----------
-    kinematics : Kinematics
+    kinematics : KinematicsLike
         The robot, e.g. ``Kinematics.iiwa14()``.
     n_demos, noise, lengths, seed
         Number of demonstrations (>= 1), their joint noise (rad, >= 0), the range of
         their lengths, and the seed (>= 0).
     """
-    if not all(hasattr(kinematics, a) for a in ("inverse", "clamp", "position", "dtype")):
-        raise TypeError(f"kinematics must be a Kinematics (e.g. Kinematics.iiwa14()), got "
-                        f"{type(kinematics).__name__}")
+    check_kinematics(kinematics)
     check_int(n_demos, "n_demos", minimum=1)
     check_int(seed, "seed", minimum=0)
     demo_points = IIWA_TASK + _IIWA_DEMO_OFFSET
@@ -105,8 +104,8 @@ def iiwa_promp(scenario, *, device=None) -> ProMP:
                  device=device).fit(scenario.demos)
 
 
-def optimise_task(kinematics, promp: ProMP, objectives, *, iterations: int = IIWA_ITERATIONS,
-                  samples: int = IIWA_SAMPLES, seed: int = 0,
+def optimise_task(kinematics: KinematicsLike, promp: ProMP, objectives, *,
+                  iterations: int = IIWA_ITERATIONS, samples: int = IIWA_SAMPLES, seed: int = 0,
                   progress: bool = False) -> tuple[RWPOResult, torch.Tensor]:
     """RWPO with the thesis' 7D penalties (beta_1 = 0.15, beta_2 = 100) on the
     end-effector path.
@@ -118,7 +117,7 @@ def optimise_task(kinematics, promp: ProMP, objectives, *, iterations: int = IIW
         ``(O,)`` mean distance of 1,000 trajectories sampled from the result to each
         objective.
     """
-    _check_kinematics(kinematics)
+    check_kinematics(kinematics)
     check_int(seed, "seed", minimum=0)
     opt = RWPO(promp, objectives, samples=samples, n_steps=IIWA_N_STEPS,
                penalties=Penalties(**IIWA_PENALTIES, map=kinematics.position),
@@ -128,14 +127,14 @@ def optimise_task(kinematics, promp: ProMP, objectives, *, iterations: int = IIW
     return result, d.mean(1)
 
 
-def iiwa_ik_rwpo(kinematics, scenario, *, promp: ProMP | None = None,
+def iiwa_ik_rwpo(kinematics: KinematicsLike, scenario, *, promp: ProMP | None = None,
                  iterations: int = IIWA_ITERATIONS, samples: int = IIWA_SAMPLES, seed: int = 0,
                  progress: bool = False) -> tuple[RWPOResult, torch.Tensor]:
     """IK-condition a ProMP on the scenario's 3D via points, then :func:`optimise_task`.
 
     Parameters
     ----------
-    kinematics : Kinematics
+    kinematics : KinematicsLike
         The robot (``Kinematics.iiwa14()``).
     scenario : Scenario
         E.g. :func:`iiwa_table_scenario`.
@@ -154,7 +153,7 @@ def iiwa_ik_rwpo(kinematics, scenario, *, promp: ProMP | None = None,
         If IK cannot reach a via point within 1 mm (outside the robot's workspace): the
         message lists the IK errors (m). Nothing is optimised then.
     """
-    _check_kinematics(kinematics)
+    check_kinematics(kinematics)
     _check_scenario(scenario)
     if promp is not None and not isinstance(promp, ProMP):
         raise TypeError(f"promp must be a ProMP or None, got {type(promp).__name__}")
@@ -166,7 +165,8 @@ def iiwa_ik_rwpo(kinematics, scenario, *, promp: ProMP | None = None,
                          progress=progress)
 
 
-def ik_conditioned(promp: ProMP, kinematics, targets, phases, *, n_steps: int) -> ProMP:
+def ik_conditioned(promp: ProMP, kinematics: KinematicsLike, targets, phases, *,
+                   n_steps: int) -> ProMP:
     """:func:`~torch_rwpo.kinematics.conditioning.condition_on_positions`, refusing via
     points that IK cannot reach within 1 mm.
 
@@ -183,12 +183,6 @@ def ik_conditioned(promp: ProMP, kinematics, targets, phases, *, n_steps: int) -
                          f"{[round(e, 4) for e in ik_error.tolist()]} m (a via point outside "
                          f"the robot's workspace?)")
     return conditioned
-
-
-def _check_kinematics(kinematics) -> None:
-    if not all(hasattr(kinematics, a) for a in ("n_joints", "position", "inverse")):
-        raise TypeError(f"kinematics must be a Kinematics (e.g. Kinematics.iiwa14()), got "
-                        f"{type(kinematics).__name__}")
 
 
 def _check_scenario(scenario) -> None:
