@@ -28,7 +28,7 @@ from timing import median_seconds, seconds  # benchmarks/timing.py
 
 from torch_rwpo.kinematics import Kinematics
 from torch_rwpo.sim import execute, load_model
-from torch_rwpo.sim.execute import _control, _initial_states
+from torch_rwpo.sim.execute import initial_states, servo_setpoints
 from torch_rwpo.sim.resample import resample
 from torch_rwpo.tables import format_table
 from torch_rwpo.tasks.iiwa import IIWA_N_STEPS, iiwa_ik_rwpo, iiwa_table_scenario
@@ -61,7 +61,7 @@ def main() -> None:
 
     sim = load_model("table")
     q_ref, qd_ref = resample(trajectories.double().numpy(), DURATION, sim.timestep)
-    states, control = _initial_states(mujoco, sim, q_ref), _control(sim, q_ref, qd_ref)
+    states, control = initial_states(mujoco, sim, q_ref), servo_setpoints(sim, q_ref, qd_ref)
     n_steps = control.shape[0] * control.shape[1]
     rows = [["RWPO run (IK conditioning + RWPO, 100 it x 256), first", "-", t_first, "-",
              t_first / t_rwpo],

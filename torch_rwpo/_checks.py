@@ -161,3 +161,13 @@ def one_line(err: BaseException) -> str:
     collapsed, at most 300 characters)."""
     text = " ".join(str(err).split())
     return f"{type(err).__name__}: {text[:300]}" if text else type(err).__name__
+
+
+def check_trajectory(traj, name: str, *, min_steps: int) -> torch.Tensor:
+    """``traj`` as a floating ``(..., T, D)`` tensor with T >= ``min_steps``; shapes only."""
+    traj = as_float(traj, name)
+    if traj.ndim < 2 or traj.shape[-2] < min_steps:
+        steps = f" with T >= {min_steps}" if min_steps else ""
+        raise ValueError(f"{name} must have shape (..., T, D){steps}, got "
+                         f"{tuple(traj.shape)}")
+    return traj

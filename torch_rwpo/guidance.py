@@ -441,11 +441,16 @@ class HapticGuidance(nn.Module):
                              f"{tuple(v.shape)}")
         check_finite(v, "v")
         z = self._check_phase(phase, self._batch(x))
-        return self._force(x, v, z)
+        return self.unchecked_force(x, v, z)
 
     forward = force
 
-    def _force(self, x, v, phase):
+    def unchecked_force(self, x, v, phase):
+        """:meth:`force` without its argument checks, for loops that call it every step.
+
+        ``x``, ``v`` ``(*batch, D)`` must already have the guide's dtype, device and batch
+        shape, ``phase`` ``(*batch,)`` or None; returns the force and the phase.
+        """
         return guidance_force(x, v, self.mean, self.std, self.stiffness_max, self.stiffness_min,
                               self.sigma_ref, self.damping, phase=phase, window=self.window,
                               relative_damping=self.relative_damping)

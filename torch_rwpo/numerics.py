@@ -1,4 +1,4 @@
-"""Numerical guards shared by the kernels."""
+"""Numerical helpers shared by the kernels: denormal flushing and short vector norms."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import math
 
 import torch
 
-__all__ = ["flush_tiny"]
+__all__ = ["flush_tiny", "safe_norm", "squared_norm"]
 
 
 def flush_tiny(values: torch.Tensor) -> torch.Tensor:
@@ -20,3 +20,22 @@ def flush_tiny(values: torch.Tensor) -> torch.Tensor:
     """
     bound = math.sqrt(torch.finfo(values.dtype).tiny)
     return torch.threshold(values, bound, 0.0)  # keeps NaN
+
+
+def squared_norm(x: torch.Tensor, keepdim: bool = False) -> torch.Tensor:
+    """``sum(x * x)`` over the last dim: ``(..., P) -> (...)``.
+
+    An elementwise product and a sum, for the few coordinates (P = 3 or 4) of positions
+    and quaternions, also on the strided (DoF-major) views that trajectories are
+    (``torch.linalg.vector_norm`` is slower there; docs/performance.md).
+    """
+    return (x * x).sum(-1, keepdim=keepdim)
+
+
+def safe_norm(x: torch.Tensor, keepdim: bool = False) -> torch.Tensor:
+    """The Euclidean norm over the last dim with a zero gradient at 0: ``(..., P) -> (...)``.
+
+    :func:`squared_norm` clamped to ``finfo.tiny`` before the square root, so a zero
+    vector has norm ``sqrt(tiny)`` (not 0) and gradient 0 (not NaN).
+    """
+    return squared_norm(x, keepdim).clamp_min(torch.finfo(x.dtype).tiny).sqrt()

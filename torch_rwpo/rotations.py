@@ -26,6 +26,7 @@ from __future__ import annotations
 import torch
 
 from torch_rwpo._checks import as_tensor, check_finite, check_positive
+from torch_rwpo.numerics import safe_norm
 
 __all__ = [
     "QUATERNION_TOL",
@@ -50,13 +51,6 @@ QUATERNION_TOL = 1e-3
 
 #: Rotation distances of :func:`rotation_distance`.
 METRICS = ("geodesic", "chordal", "xyz")
-
-
-def _norm(x: torch.Tensor, keepdim: bool = False) -> torch.Tensor:
-    """Euclidean norm over the last dim, for the few coordinates here: ~10x faster than
-    ``vector_norm`` on the strided (DoF-major) views trajectories are, and with a zero
-    gradient at 0 (``clamp_min`` before the square root)."""
-    return (x * x).sum(-1, keepdim=keepdim).clamp_min(torch.finfo(x.dtype).tiny).sqrt()
 
 
 def normalize_quaternion(q, *, tol: float = QUATERNION_TOL,
@@ -127,7 +121,7 @@ def quaternion_from_xyz(xyz, *, check: bool = False, tol: float = QUATERNION_TOL
                              f"{float(norm.amax()):.6g}")
     w2 = (1.0 - (xyz * xyz).sum(-1, keepdim=True)).clamp_min(0.0)
     q = torch.cat([w2.sqrt(), xyz], -1)
-    return q / _norm(q, keepdim=True)
+    return q / safe_norm(q, keepdim=True)
 
 
 def quaternion_to_xyz(q: torch.Tensor) -> torch.Tensor:
@@ -191,13 +185,13 @@ def geodesic_angle(q1: torch.Tensor, q2: torch.Tensor) -> torch.Tensor:
     w2, v2 = q2[..., :1], q2[..., 1:]
     v1, v2 = torch.broadcast_tensors(v1, v2)
     v = w1 * v2 - w2 * v1 - torch.linalg.cross(v1, v2, dim=-1)
-    return 2.0 * torch.atan2(_norm(v), s.abs())
+    return 2.0 * torch.atan2(safe_norm(v), s.abs())
 
 
 def chordal_distance(q1: torch.Tensor, q2: torch.Tensor) -> torch.Tensor:
     """``min(|q1 - q2|, |q1 + q2|)`` of unit quaternions ``(..., 4)``: ``(...)``, in
     [0, sqrt(2)], equal to ``2 sin(angle / 4)``."""
-    return torch.minimum(_norm(q1 - q2), _norm(q1 + q2))
+    return torch.minimum(safe_norm(q1 - q2), safe_norm(q1 + q2))
 
 
 def rotation_distance(q1: torch.Tensor, q2: torch.Tensor, metric: str = "geodesic"
@@ -208,5 +202,5 @@ def rotation_distance(q1: torch.Tensor, q2: torch.Tensor, metric: str = "geodesi
     if metric == "chordal":
         return chordal_distance(q1, q2)
     if metric == "xyz":
-        return _norm(quaternion_to_xyz(q1) - quaternion_to_xyz(q2))
+        return safe_norm(quaternion_to_xyz(q1) - quaternion_to_xyz(q2))
     raise ValueError(f"metric must be one of {METRICS}, got {metric!r}")

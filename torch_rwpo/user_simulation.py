@@ -181,7 +181,7 @@ def simulate_user(intention, *, guidance: HapticGuidance | None = None, mass: fl
     z = None
     for t in range(n_steps):
         if guidance is not None:
-            f, z = guidance._force(x, v, z)
+            f, z = guidance.unchecked_force(x, v, z)
         else:
             f, z = torch.zeros_like(x), torch.full(x.shape[:-1], math.nan, dtype=x.dtype,
                                                     device=x.device)

@@ -19,6 +19,8 @@ from lxml import etree
 
 from torch_rwpo._checks import one_line
 
+__all__ = ["Urdf", "parse_urdf", "check_chain_ends"]
+
 _SUPPORTED_JOINTS = ("revolute", "continuous", "prismatic", "fixed")
 
 #: Joint types of the URDF specification; Kinematics supports ``_SUPPORTED_JOINTS``.
@@ -220,7 +222,7 @@ def _named(elems: Sequence, kind: str, problems: _Problems) -> dict[str, object]
     return named
 
 
-class _Urdf(NamedTuple):
+class Urdf(NamedTuple):
     """A validated URDF: its tree as far as a chain needs it, and the document pk builds."""
 
     links: list[str]  # in document order
@@ -230,7 +232,7 @@ class _Urdf(NamedTuple):
     document: bytes
 
 
-def _parse_urdf(data: bytes, name: str) -> _Urdf:
+def parse_urdf(data: bytes, name: str) -> Urdf:
     """Parse and validate URDF ``data``; ValueError naming ``name`` on any problem."""
     parser = etree.XMLParser(resolve_entities=False, no_network=True, huge_tree=False)
     try:
@@ -351,10 +353,10 @@ def _parse_urdf(data: bytes, name: str) -> _Urdf:
             for limit in _elements(elem, "limit"):
                 limit.set("lower", "-inf")
                 limit.set("upper", "inf")
-    return _Urdf(list(links), parent, joint_type, roots[0], etree.tostring(root))
+    return Urdf(list(links), parent, joint_type, roots[0], etree.tostring(root))
 
 
-def _check_chain_ends(urdf: _Urdf, end_link: str, root_link: str | None, name: str) -> None:
+def check_chain_ends(urdf: Urdf, end_link: str, root_link: str | None, name: str) -> None:
     """ValueError unless ``end_link`` and ``root_link`` (one of its ancestors) make a chain
     with at least one movable joint."""
     for arg, value in (("end_link", end_link), ("root_link", root_link)):

@@ -1,11 +1,15 @@
 """Forward kinematics kernels of a serial chain: generated (fused) and the pk reference.
 
-:class:`_FusedKernel` is generated from a pytorch-kinematics (``pk``) chain: its static
+The kernels are unchecked: they take joint-major ``(n_joints, M)`` configurations of the
+chain's dtype and device as they are; :class:`~torch_rwpo.kinematics.robot.Kinematics`
+is the checked way in (its ``backend`` chooses the kernel).
+
+:class:`FusedKernel` is generated from a pytorch-kinematics (``pk``) chain: its static
 joint offset transforms and its joint axes, read once as Python numbers. The kernel works
 on joint-major input ``(n_joints, M)`` (one row per joint, so every operation is
 elementwise over M contiguous values), folds every constant of the chain at build time (a
 zero offset or an axis-aligned joint costs nothing) and has no data-dependent branches, so
-``torch.compile`` turns it into one vectorised loop. :class:`_PkKernel` has the same
+``torch.compile`` turns it into one vectorised loop. :class:`PkKernel` has the same
 interface and evaluates pk's own forward kinematics and Jacobian: the reference.
 
 Precision: pytorch-kinematics rounds joint offsets to float32 even in a float64 chain.
@@ -21,6 +25,8 @@ from typing import NamedTuple
 
 import pytorch_kinematics as pk
 import torch
+
+__all__ = ["FusedKernel", "PkKernel"]
 
 # --------------------------------------------------------------------------------------
 # Constant folding. A kernel value is either a Python float (known when the kernel is
@@ -142,7 +148,7 @@ def _rows(qT: torch.Tensor) -> tuple[_Rows, _Rows, _Rows]:
     return qT.unbind(0), torch.cos(qT).unbind(0), torch.sin(qT).unbind(0)
 
 
-class _FusedKernel:
+class FusedKernel:
     """Forward kinematics of a serial chain on joint-major input, constants folded.
 
     The kernels ``position``, ``pose`` and ``position_jacobian`` take ``qT`` of shape
@@ -164,7 +170,7 @@ class _FusedKernel:
             lambda qT: self._position_jacobian(qT))
 
     @classmethod
-    def from_chain(cls, chain: pk.SerialChain) -> _FusedKernel:
+    def from_chain(cls, chain: pk.SerialChain) -> FusedKernel:
         """Read the static transforms and axes that pytorch-kinematics stored."""
         names = chain.get_joint_parameter_names()
         acc = torch.eye(4, dtype=torch.float64)
@@ -308,8 +314,8 @@ def _matrix_to_quaternion(m: Sequence[Sequence[torch.Tensor]]) -> torch.Tensor:
     return torch.stack([b * scale for b in best])
 
 
-class _PkKernel:
-    """The same interface as :class:`_FusedKernel`, evaluated by pytorch-kinematics."""
+class PkKernel:
+    """The same interface as :class:`FusedKernel`, evaluated by pytorch-kinematics."""
 
     def __init__(self, chain: pk.SerialChain):
         self.chain = chain

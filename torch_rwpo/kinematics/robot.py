@@ -26,8 +26,8 @@ from torch_rwpo._checks import (
     one_line,
 )
 from torch_rwpo.compiling import CompiledOrEager
-from torch_rwpo.kinematics.description import _check_chain_ends, _parse_urdf
-from torch_rwpo.kinematics.fused import _FusedKernel, _PkKernel
+from torch_rwpo.kinematics.description import check_chain_ends, parse_urdf
+from torch_rwpo.kinematics.fused import FusedKernel, PkKernel
 from torch_rwpo.kinematics.ik import InverseResult, damped_least_squares
 
 __all__ = ["IIWA14_HOME", "IIWA14_URDF", "Kinematics"]
@@ -152,7 +152,7 @@ class Kinematics(nn.Module):
                                  f"got {tuple(mid.shape)}")
             check_finite(mid, "home")
         self.register_buffer("home", torch.clamp(mid, lower, upper))
-        self._kernel = _FusedKernel.from_chain(chain) if backend == "fused" else _PkKernel(chain)
+        self._kernel = FusedKernel.from_chain(chain) if backend == "fused" else PkKernel(chain)
         self._compiled: dict[str, CompiledOrEager] = {}
         self.end_link = chain.get_frame_names(exclude_fixed=False)[-1]
         self.root_link = chain.get_frame_names(exclude_fixed=False)[0]
@@ -214,8 +214,8 @@ class Kinematics(nn.Module):
         if not (isinstance(dtype, torch.dtype) and dtype.is_floating_point):
             raise TypeError(f"dtype must be a floating torch.dtype, got {dtype!r}")
         name = str(path)
-        urdf = _parse_urdf(path.read_bytes(), name)
-        _check_chain_ends(urdf, end_link, root_link, name)
+        urdf = parse_urdf(path.read_bytes(), name)
+        check_chain_ends(urdf, end_link, root_link, name)
         try:
             chain = pk.build_serial_chain_from_urdf(urdf.document, end_link, root_link or "")
         except Exception as err:  # a problem the validation above does not know about

@@ -16,11 +16,11 @@ from collections.abc import Sequence
 import torch
 
 from torch_rwpo._checks import as_tensor, check_finite, check_phase, check_positive
+from torch_rwpo.numerics import safe_norm
 from torch_rwpo.objectives.via_point import at_phase
 from torch_rwpo.rotations import (
     METRICS,
     QUATERNION_TOL,
-    _norm,
     canonical_quaternion,
     normalize_quaternion,
     quaternion_from_xyz,
@@ -234,7 +234,7 @@ class PoseViaPoint:
                      (self.position, self.quaternion))
         if self.phase is None:
             pos, quat = pos[..., None, :], quat[..., None, :]
-        dp = _norm(p - pos)
+        dp = safe_norm(p - pos)
         return dp, rotation_distance(q, quat, self.metric)
 
     def __call__(self, traj: torch.Tensor) -> torch.Tensor:

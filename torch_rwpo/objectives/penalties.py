@@ -6,8 +6,9 @@ from dataclasses import dataclass
 
 import torch
 
-from torch_rwpo._checks import check_callable, check_positive
-from torch_rwpo.objectives.via_point import TrajectoryMap, _check_trajectory, _squared_norm
+from torch_rwpo._checks import check_callable, check_positive, check_trajectory
+from torch_rwpo.numerics import safe_norm, squared_norm
+from torch_rwpo.objectives.via_point import TrajectoryMap
 
 __all__ = ["Penalties", "trajectory_length", "trajectory_jerk"]
 
@@ -20,9 +21,8 @@ def trajectory_length(traj: torch.Tensor) -> torch.Tensor:
     NaN): ``vector_norm`` over D of the strided trajectory views that
     :func:`~torch_rwpo.basis.weights_to_trajectory` returns is about 30x slower.
     """
-    traj = _check_trajectory(traj, "traj", min_steps=0)
-    squared = _squared_norm(torch.diff(traj, dim=-2))
-    return squared.clamp_min(torch.finfo(squared.dtype).tiny).sqrt().sum(-1)
+    traj = check_trajectory(traj, "traj", min_steps=0)
+    return safe_norm(torch.diff(traj, dim=-2)).sum(-1)
 
 
 def trajectory_jerk(traj: torch.Tensor) -> torch.Tensor:
@@ -33,10 +33,10 @@ def trajectory_jerk(traj: torch.Tensor) -> torch.Tensor:
     beta_2 = 1000 puts the penalty in the domain of the distances, as the thesis asks.
     0 for trajectories with fewer than 4 steps.
     """
-    traj = _check_trajectory(traj, "traj", min_steps=0)
+    traj = check_trajectory(traj, "traj", min_steps=0)
     if traj.shape[-2] < 4:
         return traj.new_zeros(traj.shape[:-2])
-    return _squared_norm(torch.diff(traj, n=3, dim=-2)).sum(-1)
+    return squared_norm(torch.diff(traj, n=3, dim=-2)).sum(-1)
 
 
 @dataclass(frozen=True)
@@ -69,7 +69,7 @@ class Penalties:
 
     def __call__(self, traj: torch.Tensor) -> torch.Tensor:
         """Penalty ``(...)`` of trajectories ``(..., T, D)``."""
-        traj = _check_trajectory(traj, "traj", min_steps=0)
+        traj = check_trajectory(traj, "traj", min_steps=0)
         x = traj if self.map is None else self.map(traj)
         cost = traj.new_zeros(traj.shape[:-2])
         if self.length:

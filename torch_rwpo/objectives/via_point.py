@@ -19,12 +19,13 @@ from collections.abc import Callable
 import torch
 
 from torch_rwpo._checks import (
-    as_float,
     as_tensor,
     check_callable,
     check_finite,
     check_phase_value,
+    check_trajectory,
 )
+from torch_rwpo.numerics import squared_norm
 
 __all__ = ["ViaPoint", "at_phase"]
 
@@ -36,7 +37,7 @@ def at_phase(traj: torch.Tensor, z: float) -> torch.Tensor:
 
     ``traj`` needs T >= 2 steps (phases ``t / (T - 1)``) and ``z`` must lie in [0, 1].
     """
-    _check_trajectory(traj, "traj", min_steps=2)
+    check_trajectory(traj, "traj", min_steps=2)
     z = check_phase_value(z, "z")
     n_steps = traj.shape[-2]
     s = z * (n_steps - 1)
@@ -100,7 +101,7 @@ class ViaPoint:
 
     def mapped(self, traj: torch.Tensor) -> torch.Tensor:
         """The trajectory in the target's space: ``(..., T, P)``, or ``(..., P)`` at the phase."""
-        traj = _check_trajectory(traj, "traj", min_steps=1 if self.phase is None else 2)
+        traj = check_trajectory(traj, "traj", min_steps=1 if self.phase is None else 2)
         x = traj if self.phase is None else at_phase(traj, self.phase)
         return x if self.map is None else self.map(x)
 
@@ -126,22 +127,12 @@ class ViaPoint:
                                  f"trajectories' batch shape {tuple(batch)}") from err
         target = self.target.to(dtype=mapped.dtype, device=mapped.device)
         if self.phase is not None:
-            return _squared_norm(mapped - target).sqrt()
+            return squared_norm(mapped - target).sqrt()
         return _min_distance(mapped, target)
 
     def __call__(self, traj: torch.Tensor) -> torch.Tensor:
         """Distances ``(...)`` of trajectories ``(..., T, D)``."""
         return self.distance(self.mapped(traj))
-
-
-def _check_trajectory(traj, name: str, *, min_steps: int) -> torch.Tensor:
-    """``traj`` as a floating ``(..., T, D)`` tensor with T >= ``min_steps``; shapes only."""
-    traj = as_float(traj, name)
-    if traj.ndim < 2 or traj.shape[-2] < min_steps:
-        steps = f" with T >= {min_steps}" if min_steps else ""
-        raise ValueError(f"{name} must have shape (..., T, D){steps}, got "
-                         f"{tuple(traj.shape)}")
-    return traj
 
 
 def _min_distance(traj: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
@@ -155,9 +146,4 @@ def _min_distance(traj: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     joint_major = traj.transpose(-1, -2)
     if joint_major.is_contiguous():
         return (joint_major - target[..., None]).square().sum(-2).amin(-1).sqrt()
-    return _squared_norm(traj - target[..., None, :]).amin(-1).sqrt()
-
-
-def _squared_norm(x: torch.Tensor) -> torch.Tensor:
-    """``(..., P) -> (...)``; faster than ``vector_norm`` for the few coordinates here."""
-    return (x * x).sum(-1)
+    return squared_norm(traj - target[..., None, :]).amin(-1).sqrt()

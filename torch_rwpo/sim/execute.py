@@ -101,7 +101,7 @@ def execute(trajectories, *, duration: float, scene="table", via_points=None,
                                                                  minimum=1)
 
     q_ref, qd_ref = resample(traj, duration, sim.timestep)  # (S, N, 7) each
-    states, control = _initial_states(mujoco, sim, q_ref), _control(sim, q_ref, qd_ref)
+    states, control = initial_states(mujoco, sim, q_ref), servo_setpoints(sim, q_ref, qd_ref)
     datas = [mujoco.MjData(sim.model) for _ in range(threads)]
     with mujoco.rollout.Rollout(nthread=threads if threads > 1 else 0) as pool:
         sim_state, sensordata = pool.rollout(sim.model, datas, states, control)
@@ -163,8 +163,12 @@ def _as_via_points(via_points) -> list[ViaPoint]:
     return vias
 
 
-def _initial_states(mujoco, sim: SimModel, q_ref: np.ndarray) -> np.ndarray:
-    """``(S, nstate)`` full physics states: at rest at the clamped first reference sample."""
+def initial_states(mujoco, sim: SimModel, q_ref: np.ndarray) -> np.ndarray:
+    """``(S, nstate)`` full physics states: at rest at the clamped first reference sample.
+
+    A step of :func:`execute`, unchecked: ``q_ref`` ``(S, N, 7)`` as :func:`resample`
+    returns it (the benchmarks time ``mujoco.rollout`` on these states alone).
+    """
     kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
     data = mujoco.MjData(sim.model)
     states = np.empty((len(q_ref), mujoco.mj_stateSize(sim.model, kind)))
@@ -174,8 +178,12 @@ def _initial_states(mujoco, sim: SimModel, q_ref: np.ndarray) -> np.ndarray:
     return states
 
 
-def _control(sim: SimModel, q_ref: np.ndarray, qd_ref: np.ndarray) -> np.ndarray:
-    """``(S, N, nu)`` servo setpoints, clamped to the joint position and velocity limits."""
+def servo_setpoints(sim: SimModel, q_ref: np.ndarray, qd_ref: np.ndarray) -> np.ndarray:
+    """``(S, N, nu)`` servo setpoints, clamped to the joint position and velocity limits.
+
+    A step of :func:`execute`, unchecked: ``q_ref``, ``qd_ref`` ``(S, N, 7)`` as
+    :func:`resample` returns them.
+    """
     control = np.zeros((*q_ref.shape[:2], sim.model.nu))
     control[..., sim.ctrl_adr] = np.clip(q_ref, sim.lower, sim.upper)
     control[..., sim.ctrl_adr + 1] = np.clip(qd_ref, -sim.velocity_limit, sim.velocity_limit)

@@ -14,11 +14,12 @@ from dataclasses import dataclass
 import torch
 
 from torch_rwpo._checks import check_int
-from torch_rwpo.rotations import _norm, quaternion_from_xyz, rotate_vector
+from torch_rwpo.numerics import safe_norm
+from torch_rwpo.rotations import quaternion_from_xyz, rotate_vector
 from torch_rwpo.tasks.bar_window.geometry import BAR_AXIS, Bar, Wall, Window, check_window
 from torch_rwpo.tasks.bar_window.task import BarWindowTask
 
-__all__ = ["wall_boxes", "bar_segment", "bar_clearance", "densify", "BarCheck",
+__all__ = ["wall_boxes", "bar_segment", "bar_clearance", "densify", "BarCheck", "crossings",
            "check_bar_trajectories"]
 
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
@@ -52,7 +53,7 @@ def _point_box_distance(p: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor) -> 
     """Euclidean distance ``(...)`` of points ``(..., 3)`` to boxes ``[lo, hi]`` (broadcast);
     0 inside."""
     gap = torch.maximum(lo - p, p - hi).clamp_min(0.0)
-    return _norm(gap)
+    return safe_norm(gap)
 
 
 def _segment_box_distance(a: torch.Tensor, b: torch.Tensor, lo: torch.Tensor,
@@ -132,7 +133,7 @@ class BarCheck:
     success: torch.Tensor
 
 
-def _crossings(traj: torch.Tensor, wall_x: float):
+def crossings(traj: torch.Tensor, wall_x: float):
     """Where the centre crosses ``x = wall_x``: mask ``(..., T-1)`` and the interpolated
     steps ``(..., T-1, D)``."""
     s = traj[..., 0] - wall_x
@@ -163,7 +164,7 @@ def check_bar_trajectories(traj: torch.Tensor, task: BarWindowTask, *, substeps:
     hit = hit_steps.any(-1)
     first = torch.where(hit, hit_steps.to(torch.int8).argmax(-1), torch.full_like(
         hit, -1, dtype=torch.long))
-    cross, at = _crossings(dense, task.wall.x)
+    cross, at = crossings(dense, task.wall.x)
     w = task.window
     inside = (((at[..., 1] - w.y).abs() < w.width / 2)
               & ((at[..., 2] - w.z).abs() < w.height / 2))

@@ -10,11 +10,11 @@ import torch
 from torch_rwpo.promp import ProMP
 from torch_rwpo.rotations import geodesic_angle, quaternion_from_xyz
 from torch_rwpo.rwpo import RWPOResult
-from torch_rwpo.tasks.bar_window.collision import BarCheck, _crossings, check_bar_trajectories
+from torch_rwpo.tasks.bar_window.collision import BarCheck, check_bar_trajectories, crossings
 from torch_rwpo.tasks.bar_window.geometry import Feasibility
 from torch_rwpo.tasks.bar_window.task import BarWindowTask
 
-__all__ = ["BarWindowOutcome", "evaluate_trajectory"]
+__all__ = ["BarWindowOutcome", "closest_phases", "evaluate_trajectory"]
 
 
 @dataclass(frozen=True)
@@ -69,7 +69,7 @@ class BarWindowOutcome:
         return self.status == "success"
 
 
-def _closest_phases(traj: torch.Tensor, positions: torch.Tensor) -> list[float]:
+def closest_phases(traj: torch.Tensor, positions: torch.Tensor) -> list[float]:
     """Phase of the step of ``traj`` ``(T, >=3)`` closest to each position ``(M, 3)``."""
     d = torch.cdist(positions.to(traj.dtype), traj[:, :3])  # (M, T)
     return (d.argmin(-1).to(torch.float64) / (traj.shape[0] - 1)).tolist()
@@ -85,14 +85,14 @@ def evaluate_trajectory(traj: torch.Tensor, task: BarWindowTask, *,
     and ``status``.
     """
     pos, quat = task.via_points(dtype=traj.dtype)
-    phases = _closest_phases(traj, pos)
+    phases = closest_phases(traj, pos)
     phases[0], phases[-1] = 0.0, 1.0
     idx = [round(z * (traj.shape[0] - 1)) for z in phases]
     q_traj = quaternion_from_xyz(traj[..., 3:])
     position_errors = torch.linalg.vector_norm(traj[idx, :3] - pos, dim=-1)
     orientation_errors = torch.rad2deg(geodesic_angle(q_traj[idx], quat))
     check = check_bar_trajectories(traj, task, substeps=substeps)
-    cross, at = _crossings(traj, task.wall.x)
+    cross, at = crossings(traj, task.wall.x)
     if bool(cross.any()):
         first = int(cross.to(torch.int8).argmax())
         q_at = quaternion_from_xyz(at[first, 3:])

@@ -6,8 +6,8 @@ from collections.abc import Sequence
 
 import torch
 
+from torch_rwpo.numerics import safe_norm
 from torch_rwpo.objectives import ViaPoint
-from torch_rwpo.rotations import _norm
 from torch_rwpo.tasks.bar_window.task import BarWindowTask
 
 __all__ = ["WindowPassage", "position_objectives"]
@@ -53,7 +53,7 @@ class WindowPassage:
         """Costs ``(...)`` of trajectories ``(..., T, D)``."""
         p = self._position(traj)
         axis = p.new_tensor([self.task.window.y, self.task.window.z])
-        off = _norm(p[..., 1:] - axis)  # (..., T)
+        off = safe_norm(p[..., 1:] - axis)  # (..., T)
         zone = (p[..., 0] - self.task.wall.x).abs() <= self.task.approach
         d_zone = torch.where(zone, off, torch.zeros_like(off)).amax(-1)
         return torch.maximum(d_zone, self.centre(traj))

@@ -28,7 +28,7 @@ from torch_rwpo.promp import ProMP
 from torch_rwpo.rwpo import RWPO
 from torch_rwpo.tasks.bar_window.evaluation import (
     BarWindowOutcome,
-    _closest_phases,
+    closest_phases,
     evaluate_trajectory,
 )
 from torch_rwpo.tasks.bar_window.objectives import WindowPassage, position_objectives
@@ -239,7 +239,7 @@ def two_stage(task: BarWindowTask, demos: Sequence[torch.Tensor], *,
     rows = [i for i, o in enumerate(objectives) if isinstance(o, ViaPoint)]  # the 4 via points
     keep = kept_indices(first.relevances[rows], n_dofs=3, threshold=s.keep_threshold)
     mean3 = first.promp.mean_trajectory(2 * s.n_steps)
-    phases = _closest_phases(mean3, pos)
+    phases = closest_phases(mean3, pos)
     phases[0], phases[-1] = 0.0, 1.0
     # ---- the 6D ProMP: optimised positions, demonstrated orientations
     k2 = s.n_basis_orientation
