@@ -73,19 +73,28 @@ def test_xyz_outside_the_unit_ball():
 
 
 # ---------------------------------------------------------------- rotations vs references
-def test_matrix_product_and_rotation_against_pytorch_kinematics(generator,
-                                                                 random_quaternions):
+def test_matrix_product_and_rotation_against_scipy(generator, random_quaternions):
+    # several helpers call pytorch-kinematics' transforms: scipy is the independent
+    # reference (its quaternions are scalar-last)
+    rotation = pytest.importorskip("scipy.spatial.transform").Rotation
     q1, q2 = random_quaternions(200, generator), random_quaternions(200, generator)
-    torch.testing.assert_close(quaternion_to_matrix(q1), pkt.quaternion_to_matrix(q1))
-    torch.testing.assert_close(quaternion_multiply(q1, q2), pkt.quaternion_raw_multiply(q1, q2))
+    r1, r2 = (rotation.from_quat(q[:, [1, 2, 3, 0]].numpy()) for q in (q1, q2))
+    torch.testing.assert_close(quaternion_to_matrix(q1), torch.from_numpy(r1.as_matrix()))
+    product = torch.from_numpy((r1 * r2).as_quat()[:, [3, 0, 1, 2]])  # rotate by r2, then r1
+    ours = quaternion_multiply(q1, q2)
+    torch.testing.assert_close(canonical_quaternion(ours), canonical_quaternion(product))
+    # the product keeps its sign: no flip to w >= 0
+    flipped = (ours[:, 0] < 0).nonzero()
+    assert len(flipped) > 0 and bool((ours[flipped, 0] < 0).all())
     v = torch.randn(200, 3, dtype=F64, generator=generator)
-    expected = (pkt.quaternion_to_matrix(q1) @ v[..., None])[..., 0]
-    torch.testing.assert_close(rotate_vector(q1, v), expected)
+    torch.testing.assert_close(rotate_vector(q1, v), torch.from_numpy(r1.apply(v.numpy())))
     # broadcasting one vector against many rotations
-    torch.testing.assert_close(rotate_vector(q1, v[0]), (pkt.quaternion_to_matrix(q1) @ v[0]))
+    torch.testing.assert_close(rotate_vector(q1, v[0]), torch.from_numpy(r1.apply(v[0].numpy())))
     # conjugate is the inverse
     ident = quaternion_multiply(q1, quaternion_conjugate(q1))
     torch.testing.assert_close(ident, torch.tensor([1.0, 0, 0, 0], dtype=F64).expand(200, 4))
+    torch.testing.assert_close(torch.from_numpy(r1.inv().as_matrix()),
+                               quaternion_to_matrix(quaternion_conjugate(q1)))
 
 
 def test_axis_angle_closed_form():
@@ -147,6 +156,9 @@ def test_gradcheck(generator, random_quaternions):
     xyz = (0.5 * random_quaternions(5, generator)[:, 1:]).requires_grad_()  # |xyz| < 1
     assert torch.autograd.gradcheck(quaternion_from_xyz, (xyz,))
     assert torch.autograd.gradcheck(quaternion_to_matrix, (q1,))
+    assert torch.autograd.gradcheck(quaternion_multiply, (q1, q2))
+    v = torch.randn(5, 3, dtype=F64, generator=generator, requires_grad=True)
+    assert torch.autograd.gradcheck(rotate_vector, (q1, v))
     # the gradient of the angle is finite (zero) where the rotations coincide
     q = random_quaternions(1, generator)[0].requires_grad_()
     geodesic_angle(q, q.detach()).backward()

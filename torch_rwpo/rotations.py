@@ -1,12 +1,15 @@
 """Rotations as unit quaternions: conversions, products, the xyz encoding and distances.
 
 Quaternions are ``(w, x, y, z)`` (as in pytorch-kinematics and MuJoCo) and ``q`` and ``-q``
-are the same rotation. The xyz encoding of the thesis (5.2) keeps only the vector part
-``(x, y, z)`` of a unit quaternion and recovers the scalar part as
-``w = sqrt(1 - x^2 - y^2 - z^2)``: it fixes the sign to ``w >= 0`` and covers every
-rotation up to 180 degrees. Encoded values may leave the unit ball; there
-:func:`quaternion_from_xyz` clamps ``w`` to 0 and renormalises, so every encoded value is a
-valid rotation.
+are the same rotation. Where pytorch-kinematics' ``transforms`` compute the same thing
+(same convention, broadcasting, dtype and gradients), the functions here call them and
+add what this library documents and checks; where they do not, a comment says why.
+
+The xyz encoding of the thesis (5.2) keeps only the vector part ``(x, y, z)`` of a unit
+quaternion and recovers the scalar part as ``w = sqrt(1 - x^2 - y^2 - z^2)``: it fixes the
+sign to ``w >= 0`` and covers every rotation up to 180 degrees. Encoded values may leave
+the unit ball; there :func:`quaternion_from_xyz` clamps ``w`` to 0 and renormalises, so
+every encoded value is a valid rotation.
 
 Rotation distances (``metric=``):
 
@@ -23,6 +26,7 @@ are then normalised, and anything farther from unit raises a ValueError.
 
 from __future__ import annotations
 
+import pytorch_kinematics.transforms as pkt
 import torch
 
 from torch_rwpo._checks import as_tensor, check_finite, check_positive
@@ -95,7 +99,7 @@ def normalize_quaternion(q, *, tol: float = QUATERNION_TOL,
 
 def canonical_quaternion(q: torch.Tensor) -> torch.Tensor:
     """The sign of each quaternion ``(..., 4)`` that has ``w >= 0`` (the same rotation)."""
-    return torch.where(q[..., :1] < 0, -q, q)
+    return pkt.standardize_quaternion(q)
 
 
 def quaternion_from_xyz(xyz, *, check: bool = False, tol: float = QUATERNION_TOL,
@@ -131,16 +135,14 @@ def quaternion_to_xyz(q: torch.Tensor) -> torch.Tensor:
 
 def quaternion_conjugate(q: torch.Tensor) -> torch.Tensor:
     """``(w, -x, -y, -z)``: the inverse rotation of a unit quaternion ``(..., 4)``."""
-    return torch.cat([q[..., :1], -q[..., 1:]], -1)
+    return pkt.quaternion_invert(q)
 
 
 def quaternion_multiply(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """Hamilton product ``a b`` of quaternions ``(..., 4)`` (broadcast): rotate by b, then a."""
-    aw, av = a[..., :1], a[..., 1:]
-    bw, bv = b[..., :1], b[..., 1:]
-    w = aw * bw - (av * bv).sum(-1, keepdim=True)
-    v = aw * bv + bw * av + torch.linalg.cross(av, bv, dim=-1)
-    return torch.cat([w, v], -1)
+    # pk's quaternion_multiply also flips the product to w >= 0; the raw product keeps
+    # the sign, which is what the product of two quaternions is
+    return pkt.quaternion_raw_multiply(a, b)
 
 
 def quaternion_from_axis_angle(axis, angle) -> torch.Tensor:
@@ -152,25 +154,21 @@ def quaternion_from_axis_angle(axis, angle) -> torch.Tensor:
     norm = torch.linalg.vector_norm(axis, dim=-1, keepdim=True)
     if bool((norm == 0).any()):
         raise ValueError("axis must be non-zero (..., 3) vectors")
+    # not pk's axis_angle_to_quaternion: it takes the rotation vector axis * angle and
+    # recovers the angle as its norm (a norm, a division, and a series near 0 for what
+    # is given here); with the axis and the angle apart, cos and sin of angle / 2 are it
     half = 0.5 * angle[..., None]
     return torch.cat([torch.cos(half), torch.sin(half) * axis / norm], -1)
 
 
 def quaternion_to_matrix(q: torch.Tensor) -> torch.Tensor:
     """Rotation matrices ``(..., 3, 3)`` of unit quaternions ``(..., 4)``."""
-    w, x, y, z = q.unbind(-1)
-    rows = [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
-            2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
-            2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]
-    return torch.stack(rows, -1).unflatten(-1, (3, 3))
+    return pkt.quaternion_to_matrix(q)
 
 
 def rotate_vector(q: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
     """``R(q) v`` for unit quaternions ``(..., 4)`` and vectors ``(..., 3)`` (broadcast)."""
-    qw, qv = q[..., :1], q[..., 1:]
-    qv, v = torch.broadcast_tensors(qv, v)
-    t = 2.0 * torch.linalg.cross(qv, v, dim=-1)
-    return v + qw * t + torch.linalg.cross(qv, t, dim=-1)
+    return pkt.quaternion_apply(q, v)
 
 
 def geodesic_angle(q1: torch.Tensor, q2: torch.Tensor) -> torch.Tensor:
@@ -180,6 +178,9 @@ def geodesic_angle(q1: torch.Tensor, q2: torch.Tensor) -> torch.Tensor:
     same for ``q`` and ``-q``, and accurate near 0 and pi (where ``2 acos|<q1, q2>|`` loses
     digits and has an infinite gradient).
     """
+    # not pk's quaternion_angular_distance: its sin is sqrt(1 - <q1, q2>^2), which has the
+    # same loss of digits and infinite gradient at 0, and it zeroes close pairs by
+    # indexing (a data-dependent branch)
     s = (q1 * q2).sum(-1)
     w1, v1 = q1[..., :1], q1[..., 1:]
     w2, v2 = q2[..., :1], q2[..., 1:]
