@@ -66,6 +66,15 @@ def test_joint_space_defaults(tmp_path):
     assert config.to_dict()["via_points"] == [[0.0, 0.0, 1.0], [1.0, -0.2, 1.1]]
 
 
+
+def test_robot_defaults_to_the_joint_space_floor_and_ik(tmp_path):
+    from torch_rwpo.kinematics.conditioning import JOINT_COV_FLOOR
+
+    text = JOINT_SPACE.replace("[rwpo]", '[robot]\nurdf = "iiwa14"\n[rwpo]')
+    config = load_config(write(tmp_path, text))
+    assert config.urdf == "iiwa14" and config.condition == "ik"
+    assert config.cov_floor == JOINT_COV_FLOOR == 1e-2
+
 def test_demos_path_is_relative_to_the_config(tmp_path):
     (tmp_path / "d.npy").write_bytes(b"")
     text = JOINT_SPACE.replace('scenario = "cartesian"', 'path = "d.npy"')

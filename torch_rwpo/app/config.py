@@ -21,7 +21,8 @@ end-effector positions), the via points and the hyperparameters::
 
     [promp]                            # optional
     n_basis = 21                       # default: n_dofs * number of via points
-    cov_floor = 1e-2                   # default: 1e-2 rad^2 with a robot, else 1e-8
+    cov_floor = 1e-2                   # default: 1e-2 rad^2 with a robot (JOINT_COV_FLOOR of
+                                       #   torch_rwpo.kinematics.conditioning), else 1e-8
 
     [[via_points]]                     # one table per via point, at least one
     target = [0.6, 0.0, 0.6]           # D numbers (3 with a robot)
@@ -60,6 +61,8 @@ if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
+
+from torch_rwpo.kinematics.conditioning import JOINT_COV_FLOOR
 
 __all__ = ["ConfigError", "RunConfig", "ViaPointConfig", "load_config", "parse_config"]
 
@@ -260,8 +263,7 @@ def parse_config(data: dict, *, source) -> RunConfig:
     })
     cov_floor = promp["cov_floor"]
     if cov_floor is None:
-        from torch_rwpo.tasks.iiwa import IIWA_COV_FLOOR
-        cov_floor = IIWA_COV_FLOOR if urdf is not None else 1e-8
+        cov_floor = JOINT_COV_FLOOR if urdf is not None else 1e-8
 
     via_list = top["via_points"]
     if not via_list:

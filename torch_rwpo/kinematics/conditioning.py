@@ -24,7 +24,12 @@ from torch_rwpo.kinematics.protocol import KinematicsLike, check_kinematics
 from torch_rwpo.objectives import at_phase
 from torch_rwpo.promp import ProMP
 
-__all__ = ["condition_on_positions"]
+__all__ = ["JOINT_COV_FLOOR", "condition_on_positions"]
+
+#: Covariance floor (rad^2) of joint-space ProMPs for task-space via points: a ProMP from
+#: n demonstrations has a covariance of rank n - 1; a floor of std 0.1 rad lets RWPO
+#: explore every weight after the IK conditioning.
+JOINT_COV_FLOOR = 1e-2
 
 
 def condition_on_positions(promp: ProMP, kinematics: KinematicsLike, targets,

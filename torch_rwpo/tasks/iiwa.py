@@ -17,7 +17,7 @@ import torch
 
 from torch_rwpo._checks import check_int
 from torch_rwpo.demos import synthetic_demos
-from torch_rwpo.kinematics.conditioning import condition_on_positions
+from torch_rwpo.kinematics.conditioning import JOINT_COV_FLOOR, condition_on_positions
 from torch_rwpo.kinematics.protocol import KinematicsLike, check_kinematics
 from torch_rwpo.objectives import Penalties
 from torch_rwpo.promp import ProMP
@@ -42,9 +42,9 @@ __all__ = [
 
 IIWA_N_BASIS = 21  #: K = n_dofs * n_viapoints (thesis 3.2.1)
 IIWA_N_STEPS = 100  #: T of the optimised trajectories
-#: Exploration: a ProMP from 10 demonstrations has a rank-9 covariance; this floor
-#: (std 0.1 rad) lets RWPO explore every weight.
-IIWA_COV_FLOOR = 1e-2
+#: Exploration: a ProMP from 10 demonstrations has a rank-9 covariance; the joint-space
+#: floor (std 0.1 rad) lets RWPO explore every weight.
+IIWA_COV_FLOOR = JOINT_COV_FLOOR
 IIWA_ITERATIONS = 100  #: RWPO iterations of the recipe
 IIWA_SAMPLES = 256  #: samples per RWPO update
 #: The thesis' 7-DoF penalties: beta_1 (length) and beta_2 (jerk), on the end-effector path
