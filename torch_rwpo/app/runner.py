@@ -14,10 +14,12 @@ import torch
 
 from torch_rwpo.app.config import RunConfig
 from torch_rwpo.demos import load_demos
+from torch_rwpo.kinematics import Kinematics
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.promp import ProMP
 from torch_rwpo.rwpo import RWPO, RWPOResult
-from torch_rwpo.tasks.iiwa import ik_conditioned
+from torch_rwpo.tasks.iiwa import iiwa_table_scenario, ik_conditioned
+from torch_rwpo.tasks.scenarios import cartesian_scenario
 
 __all__ = ["RunOutcome", "run_config", "DEMO_CONFIG"]
 
@@ -54,14 +56,9 @@ class RunOutcome:
 def _demos(config: RunConfig, kinematics):
     if config.demos_path is not None:
         return load_demos(config.demos_path)
-    from torch_rwpo.tasks.iiwa import iiwa_table_scenario
-    from torch_rwpo.tasks.scenarios import cartesian_scenario
-
     if config.scenario == "cartesian":
         return cartesian_scenario(3, seed=config.seed).demos
     if kinematics is None or kinematics.n_joints != 7:
-        from torch_rwpo.kinematics import Kinematics
-
         kinematics = Kinematics.iiwa14()
     return iiwa_table_scenario(kinematics, seed=config.seed).demos
 
@@ -69,8 +66,6 @@ def _demos(config: RunConfig, kinematics):
 def _kinematics(config: RunConfig):
     if not config.has_robot:
         return None
-    from torch_rwpo.kinematics import Kinematics
-
     if config.urdf == "iiwa14":
         return Kinematics.iiwa14()
     return Kinematics.from_urdf(config.urdf, config.end_link, root_link=config.root_link)
