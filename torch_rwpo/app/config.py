@@ -10,7 +10,8 @@ end-effector positions), the via points and the hyperparameters::
 
     [demos]                            # exactly one of:
     path = "demos.npz"                 #   .npy / .npz / .csv, relative to the config file
-    # scenario = "iiwa_table"          #   or built-in synthetic demos: "iiwa_table" (7-DoF),
+    # scenario = "iiwa_table"          #   or built-in synthetic demos: "iiwa_table" (the
+                                       #   iiwa 14's 7 joints; a [robot] must have 7),
                                        #   "cartesian" (3D)
 
     [robot]                            # optional; without it, everything is in joint space

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import torch
 
-from torch_rwpo.app.config import RunConfig
+from torch_rwpo.app.config import ConfigError, RunConfig
 from torch_rwpo.demos import load_demos
 from torch_rwpo.kinematics import Kinematics
 from torch_rwpo.objectives import Penalties, ViaPoint
@@ -58,8 +58,15 @@ def _demos(config: RunConfig, kinematics):
         return load_demos(config.demos_path)
     if config.scenario == "cartesian":
         return cartesian_scenario(3, seed=config.seed).demos
-    if kinematics is None or kinematics.n_joints != 7:
+    # "iiwa_table": demonstrations of the iiwa 14's 7 joints, made with the configured
+    # robot's inverse kinematics, or without a [robot] (joint space) with the iiwa 14's
+    if kinematics is None:
         kinematics = Kinematics.iiwa14()
+    elif kinematics.n_joints != 7:
+        raise ConfigError(f"{config.source}: [demos] scenario = 'iiwa_table' demonstrates the "
+                          f"7 joints of the iiwa 14, but [robot] urdf = {config.urdf!r} has "
+                          f"{kinematics.n_joints} joints; use urdf = 'iiwa14' (or another "
+                          f"7-joint robot), or your own demonstrations ([demos] path)")
     return iiwa_table_scenario(kinematics, seed=config.seed).demos
 
 
@@ -81,6 +88,9 @@ def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: i
 
     Raises
     ------
+    ConfigError
+        If ``[demos] scenario = "iiwa_table"`` (the iiwa 14's 7 joints) meets a ``[robot]``
+        with another number of joints.
     ValueError
         If the demonstrations do not match the robot or the via points (the message says
         which file and which numbers), or IK cannot reach a via point.
