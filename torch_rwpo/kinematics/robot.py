@@ -89,8 +89,8 @@ class Kinematics(nn.Module):
     compile_mode : {"auto", "always", "never"}
         When the fused kernel runs under ``torch.compile``: ``"auto"`` for float32 batches
         of at least ``compile_min_batch`` configurations whose ``q`` needs no gradient (a
-        first compile costs seconds, so small and one-off batches run eagerly; in float64
-        the compiled position kernel was no faster than the eager one on a 2-core CPU),
+        first compile costs seconds, so small and one-off batches run eagerly; float64
+        batches too, where compiling does not pay: docs/performance.md),
         ``"always"`` for every batch that needs no gradient, ``"never"``. Calls that need
         gradients always run eagerly. If compiling fails, a warning is issued and the
         eager kernel is used from then on.

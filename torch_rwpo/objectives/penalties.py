@@ -16,10 +16,10 @@ __all__ = ["Penalties", "trajectory_length", "trajectory_jerk"]
 def trajectory_length(traj: torch.Tensor) -> torch.Tensor:
     """Path length ``sum_t |y_{t+1} - y_t|`` of trajectories ``(..., T, D) -> (...)``.
 
-    0 for a single step (T = 1), and for T = 0. The step lengths are square roots of
-    squared norms clamped to ``finfo.tiny`` (so a step of length 0 has gradient 0, not
-    NaN): ``vector_norm`` over D of the strided trajectory views that
-    :func:`~torch_rwpo.basis.weights_to_trajectory` returns is about 30x slower.
+    0 for a single step (T = 1), and for T = 0. Each step length is the
+    :func:`~torch_rwpo.numerics.safe_norm` of the step (a step of length 0 has gradient 0,
+    not NaN), not ``vector_norm`` over D, which is slow on the strided trajectory views
+    that :func:`~torch_rwpo.basis.weights_to_trajectory` returns (docs/performance.md).
     """
     traj = check_trajectory(traj, "traj", min_steps=0)
     return safe_norm(torch.diff(traj, dim=-2)).sum(-1)

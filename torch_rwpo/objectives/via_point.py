@@ -141,7 +141,8 @@ def _min_distance(traj: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     The minimum of the squared distances, then one square root per trajectory. On the
     joint-major trajectories of :func:`~torch_rwpo.basis.weights_to_trajectory` (a
     ``(..., T, P)`` view of contiguous ``(..., P, T)`` memory) it works in that layout,
-    where the sum over P adds contiguous rows: 1.5-3x faster than over the strided view.
+    where the sum over P adds contiguous rows instead of strided ones
+    (docs/performance.md).
     """
     joint_major = traj.transpose(-1, -2)
     if joint_major.is_contiguous():

@@ -84,7 +84,8 @@ def render_frames(report: ExecutionReport, times=None, *, width: int = 480, heig
     frames = []
     with mujoco.Renderer(model, height=check_int(height, "height", minimum=1),
                          width=check_int(width, "width", minimum=1)) as renderer:
-        # software OpenGL (EGL without a GPU) renders shadows 8x slower than the rest
+        # software OpenGL (EGL without a GPU) renders shadows far slower than the rest
+        # (docs/performance.md)
         renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
         for k in last_finite[steps]:
             data.qpos[sim.qpos_adr] = report.joint_path[k]

@@ -24,10 +24,9 @@ class WindowPassage:
 
     Why: the min-distance via points before and after the window (thesis eq. 2.6) leave
     the path between them free. On this task RWR settles on W-shaped paths that touch
-    both via points and cross the wall off the window's axis: without this objective the
-    optimised means of the example's 20 windows crossed 4.5 cm (mean) and up to 20 cm
-    off it, beyond the 3.6 cm the turned bar has on each side, and 9 of 20 failed
-    (with it: 1.4 cm, at most 4 cm, none). No min-distance cost can see it.
+    both via points and cross the wall off the window's axis, farther than the turned bar
+    has room on each side (docs/experiments.md has the numbers). No min-distance cost can
+    see it.
 
     Parameters
     ----------

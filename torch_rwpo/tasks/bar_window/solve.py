@@ -5,7 +5,7 @@
   optimised mean passes it; a 6D ProMP from the optimised positions and the demonstrated
   orientations; RWPO on the orientation at those phases, with relevances only on the
   orientation weights at the kept indices (the coupling of position and orientation).
-  Two additions, each measured to be needed (:class:`TwoStageSettings`): a
+  Two additions (:class:`TwoStageSettings`; docs/experiments.md says what each changes): a
   :class:`~torch_rwpo.tasks.bar_window.objectives.WindowPassage` objective keeps the path
   straight between the window's via points, and the window via points hold the turned
   orientation up to the wall.
@@ -39,8 +39,9 @@ __all__ = ["TwoStageSettings", "kept_indices", "two_stage", "one_stage"]
 
 @dataclass(frozen=True)
 class TwoStageSettings:
-    """Hyperparameters of :func:`two_stage` and :func:`one_stage` (tuned on this task,
-    measured in ``examples/bar_through_window.py``).
+    """Hyperparameters of :func:`two_stage` and :func:`one_stage`, tuned on this task with
+    ``examples/bar_through_window.py``: docs/experiments.md has what the thesis' values
+    gave there, setting by setting.
 
     Attributes
     ----------
@@ -53,13 +54,12 @@ class TwoStageSettings:
     iterations : (int, int)
         RWPO iterations of stage 1 and stage 2; the one-stage run gets their sum.
     samples : int
-        Samples per objective update (200; with the thesis' 120, 1 of the example's 20
-        windows failed, 2 with other seeds).
+        Samples per objective update (the thesis: 120).
     beta : float
-        beta_policy of the position stage (and of the one-stage run), per metre of cost.
-        With the thesis' 200 the first updates are nearly greedy (the demonstrations start
-        0.1-0.3 m off the window's via points), the variances collapse around the path
-        they pick, and 7 of 20 windows failed; 50 converges.
+        beta_policy of the position stage (and of the one-stage run), per metre of cost
+        (the thesis: 200). A large beta makes the first updates nearly greedy, since the
+        demonstrations start off the window's via points, and the variances collapse
+        around the path they pick.
     beta_orientation : float, optional
         beta_policy of stage 2, per radian; ``beta`` when None. 20/rad is 100/m at the
         bar's 0.2 m half-length.
@@ -69,9 +69,8 @@ class TwoStageSettings:
         T of the optimised trajectories.
     length, jerk : float
         beta_1, beta_2 of the length and jerk penalties on the position path (thesis eq.
-        4.1); the thesis' 0.1 and 1000 (for its T = 80) pulled the path up to 7 cm off the
-        window's via points here. (All of the thesis' settings together, without the two
-        additions below: 3 of 20 windows passed.)
+        4.1; the thesis: 0.1 and 1000 for its T = 80, which pull the path off the window's
+        via points here).
     passage : bool
         Add the :class:`~torch_rwpo.tasks.bar_window.objectives.WindowPassage` objective to
         the position stage (and to the one-stage run); False gives the thesis' 4 via
@@ -79,10 +78,9 @@ class TwoStageSettings:
     hold_orientation : bool
         In stage 2 the window via points hold the turned orientation from where the
         optimised path passes them to where it crosses the wall's mid-plane
-        (:class:`~torch_rwpo.objectives.orientation.OrientationViaPoint` over a phase interval);
-        False measures it at their phases only: RWR then leaves the orientation between
-        them free, 8.9 degrees (mean) and up to 23 degrees off at the wall, and 6 of the
-        example's 20 windows failed.
+        (:class:`~torch_rwpo.objectives.orientation.OrientationViaPoint` over a phase
+        interval); False measures it at their phases only, and RWR then leaves the
+        orientation between them, where the bar passes the wall, free.
     keep_threshold : float
         A basis index k is kept for a via point when its stage-1 relevance on some
         position DoF is at least this.
