@@ -15,6 +15,7 @@ import sys as _sys
 if _sys.platform.startswith("linux") and not _os.environ.get("DISPLAY"):
     _os.environ.setdefault("MUJOCO_GL", "egl")
 
+from torch_rwpo._version import __version__  # noqa: E402
 from torch_rwpo.basis import block_basis, gaussian_basis, phase  # noqa: E402
 from torch_rwpo.demos import load_demos, synthetic_demos  # noqa: E402
 from torch_rwpo.guidance import HapticGuidance  # noqa: E402
@@ -25,8 +26,6 @@ from torch_rwpo.relevance import SigmoidRelevance  # noqa: E402
 from torch_rwpo.results import load_result, save_result  # noqa: E402
 from torch_rwpo.rwpo import RWPO, RWPOResult  # noqa: E402
 from torch_rwpo.user_simulation import simulate_user  # noqa: E402
-
-__version__ = "0.1.0"
 
 __all__ = [
     "RWPO",

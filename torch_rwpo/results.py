@@ -23,6 +23,7 @@ from pathlib import Path
 
 import torch
 
+from torch_rwpo._version import __version__
 from torch_rwpo.checkpoint import atomic_save
 from torch_rwpo.promp import ProMP
 from torch_rwpo.rwpo import History, RWPOResult
@@ -55,8 +56,6 @@ def save_result(result: RWPOResult, path, *, config: dict | None = None) -> Path
         string keys of them) that :func:`load_result` could read back; the message names
         the offending key.
     """
-    from torch_rwpo import __version__
-
     if not isinstance(result, RWPOResult):
         raise TypeError(f"result must be an RWPOResult, got {type(result).__name__}")
     if config is not None and not isinstance(config, dict):
