@@ -12,14 +12,16 @@ from pathlib import Path
 
 import torch
 
-from torch_rwpo.app.config import RunConfig
+from torch_rwpo.app.config import ConfigError, RunConfig
 from torch_rwpo.demos import load_demos
 from torch_rwpo.diagnostics import REPORT_SAMPLES
+from torch_rwpo.kinematics import Kinematics
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.promp import ProMP
 from torch_rwpo.relevance import PCCRelevance, SigmoidRelevance, UniformRelevance
 from torch_rwpo.rwpo import RWPO, RWPOResult
-from torch_rwpo.tasks.iiwa import ik_conditioned
+from torch_rwpo.tasks.iiwa import iiwa_table_scenario, ik_conditioned
+from torch_rwpo.tasks.scenarios import cartesian_scenario
 
 __all__ = ["RunOutcome", "run_config", "DEMO_CONFIG"]
 
@@ -56,15 +58,17 @@ class RunOutcome:
 def _demos(config: RunConfig, kinematics):
     if config.demos_path is not None:
         return load_demos(config.demos_path)
-    from torch_rwpo.tasks.iiwa import iiwa_table_scenario
-    from torch_rwpo.tasks.scenarios import cartesian_scenario
-
     if config.scenario == "cartesian":
         return cartesian_scenario(3, seed=config.seed).demos
-    if kinematics is None or kinematics.n_joints != 7:
-        from torch_rwpo.kinematics import Kinematics
-
+    # "iiwa_table": demonstrations of the iiwa 14's 7 joints, made with the configured
+    # robot's inverse kinematics, or without a [robot] (joint space) with the iiwa 14's
+    if kinematics is None:
         kinematics = Kinematics.iiwa14()
+    elif kinematics.n_joints != 7:
+        raise ConfigError(f"{config.source}: [demos] scenario = 'iiwa_table' demonstrates the "
+                          f"7 joints of the iiwa 14, but [robot] urdf = {config.urdf!r} has "
+                          f"{kinematics.n_joints} joints; use urdf = 'iiwa14' (or another "
+                          f"7-joint robot), or your own demonstrations ([demos] path)")
     return iiwa_table_scenario(kinematics, seed=config.seed).demos
 
 
@@ -79,8 +83,6 @@ def _relevance(name: str, rescale: str, samples: int):
 def _kinematics(config: RunConfig):
     if not config.has_robot:
         return None
-    from torch_rwpo.kinematics import Kinematics
-
     if config.urdf == "iiwa14":
         return Kinematics.iiwa14()
     return Kinematics.from_urdf(config.urdf, config.end_link, root_link=config.root_link)
@@ -96,6 +98,9 @@ def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: i
 
     Raises
     ------
+    ConfigError
+        If ``[demos] scenario = "iiwa_table"`` (the iiwa 14's 7 joints) meets a ``[robot]``
+        with another number of joints.
     ValueError
         If the demonstrations do not match the robot or the via points (the message says
         which file and which numbers), or IK cannot reach a via point.

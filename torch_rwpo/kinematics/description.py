@@ -17,6 +17,10 @@ from typing import NamedTuple
 
 from lxml import etree
 
+from torch_rwpo._checks import one_line
+
+__all__ = ["Urdf", "parse_urdf", "check_chain_ends"]
+
 _SUPPORTED_JOINTS = ("revolute", "continuous", "prismatic", "fixed")
 
 #: Joint types of the URDF specification; Kinematics supports ``_SUPPORTED_JOINTS``.
@@ -128,11 +132,6 @@ def _names(names: Sequence[str]) -> str:
     return shown + (f", ... ({len(names)} in all)" if len(names) > _MAX_NAMES else "")
 
 
-def _one_line(err: BaseException) -> str:
-    text = " ".join(str(err).split())
-    return f"{type(err).__name__}: {text[:300]}" if text else type(err).__name__
-
-
 def _elements(elem, tag: str | None = None) -> list:
     """Child elements of ``elem`` (no comments or processing instructions), by ``tag``."""
     return [c for c in elem if isinstance(c.tag, str) and (tag is None or c.tag == tag)]
@@ -223,7 +222,7 @@ def _named(elems: Sequence, kind: str, problems: _Problems) -> dict[str, object]
     return named
 
 
-class _Urdf(NamedTuple):
+class Urdf(NamedTuple):
     """A validated URDF: its tree as far as a chain needs it, and the document pk builds."""
 
     links: list[str]  # in document order
@@ -233,7 +232,7 @@ class _Urdf(NamedTuple):
     document: bytes
 
 
-def _parse_urdf(data: bytes, name: str) -> _Urdf:
+def parse_urdf(data: bytes, name: str) -> Urdf:
     """Parse and validate URDF ``data``; ValueError naming ``name`` on any problem."""
     parser = etree.XMLParser(resolve_entities=False, no_network=True, huge_tree=False)
     try:
@@ -245,7 +244,7 @@ def _parse_urdf(data: bytes, name: str) -> _Urdf:
         raise ValueError(f"{name}: not a well-formed URDF (XML) file: error at line {line}, "
                          f"column {column}: {msg}{hint}") from err
     except (etree.LxmlError, ValueError) as err:
-        raise ValueError(f"{name}: not a well-formed URDF (XML) file: {_one_line(err)}") from err
+        raise ValueError(f"{name}: not a well-formed URDF (XML) file: {one_line(err)}") from err
     if root.tag != "robot":
         raise ValueError(f"{name}: not a URDF file: its root element is <{root.tag}>, "
                          f"expected <robot>")
@@ -354,10 +353,10 @@ def _parse_urdf(data: bytes, name: str) -> _Urdf:
             for limit in _elements(elem, "limit"):
                 limit.set("lower", "-inf")
                 limit.set("upper", "inf")
-    return _Urdf(list(links), parent, joint_type, roots[0], etree.tostring(root))
+    return Urdf(list(links), parent, joint_type, roots[0], etree.tostring(root))
 
 
-def _check_chain_ends(urdf: _Urdf, end_link: str, root_link: str | None, name: str) -> None:
+def check_chain_ends(urdf: Urdf, end_link: str, root_link: str | None, name: str) -> None:
     """ValueError unless ``end_link`` and ``root_link`` (one of its ancestors) make a chain
     with at least one movable joint."""
     for arg, value in (("end_link", end_link), ("root_link", root_link)):

@@ -23,10 +23,11 @@ from torch_rwpo._checks import (
     check_int,
     check_last_dims,
     check_positive,
+    one_line,
 )
 from torch_rwpo.compiling import CompiledOrEager
-from torch_rwpo.kinematics.description import _check_chain_ends, _one_line, _parse_urdf
-from torch_rwpo.kinematics.fused import _FusedKernel, _PkKernel
+from torch_rwpo.kinematics.description import check_chain_ends, parse_urdf
+from torch_rwpo.kinematics.fused import FusedKernel, PkKernel
 from torch_rwpo.kinematics.ik import InverseResult, damped_least_squares
 
 __all__ = ["IIWA14_HOME", "IIWA14_URDF", "Kinematics"]
@@ -88,8 +89,8 @@ class Kinematics(nn.Module):
     compile_mode : {"auto", "always", "never"}
         When the fused kernel runs under ``torch.compile``: ``"auto"`` for float32 batches
         of at least ``compile_min_batch`` configurations whose ``q`` needs no gradient (a
-        first compile costs seconds, so small and one-off batches run eagerly; in float64
-        the compiled position kernel was no faster than the eager one on a 2-core CPU),
+        first compile costs seconds, so small and one-off batches run eagerly; float64
+        batches too, where compiling does not pay: docs/performance.md),
         ``"always"`` for every batch that needs no gradient, ``"never"``. Calls that need
         gradients always run eagerly. If compiling fails, a warning is issued and the
         eager kernel is used from then on.
@@ -151,7 +152,7 @@ class Kinematics(nn.Module):
                                  f"got {tuple(mid.shape)}")
             check_finite(mid, "home")
         self.register_buffer("home", torch.clamp(mid, lower, upper))
-        self._kernel = _FusedKernel.from_chain(chain) if backend == "fused" else _PkKernel(chain)
+        self._kernel = FusedKernel.from_chain(chain) if backend == "fused" else PkKernel(chain)
         self._compiled: dict[str, CompiledOrEager] = {}
         self.end_link = chain.get_frame_names(exclude_fixed=False)[-1]
         self.root_link = chain.get_frame_names(exclude_fixed=False)[0]
@@ -213,13 +214,13 @@ class Kinematics(nn.Module):
         if not (isinstance(dtype, torch.dtype) and dtype.is_floating_point):
             raise TypeError(f"dtype must be a floating torch.dtype, got {dtype!r}")
         name = str(path)
-        urdf = _parse_urdf(path.read_bytes(), name)
-        _check_chain_ends(urdf, end_link, root_link, name)
+        urdf = parse_urdf(path.read_bytes(), name)
+        check_chain_ends(urdf, end_link, root_link, name)
         try:
             chain = pk.build_serial_chain_from_urdf(urdf.document, end_link, root_link or "")
         except Exception as err:  # a problem the validation above does not know about
             raise ValueError(f"{name}: pytorch-kinematics could not build the chain: "
-                             f"{_one_line(err)}") from err
+                             f"{one_line(err)}") from err
         chain = chain.to(dtype=dtype, device=torch.device(device or "cpu"))
         _check_chain_values(chain, name)
         try:
@@ -228,7 +229,7 @@ class Kinematics(nn.Module):
             raise
         except Exception as err:
             raise ValueError(f"{name}: could not build the kinematics of the chain from "
-                             f"pytorch-kinematics: {_one_line(err)}") from err
+                             f"pytorch-kinematics: {one_line(err)}") from err
 
     @classmethod
     def iiwa14(cls, **kwargs) -> Kinematics:

@@ -17,7 +17,8 @@ import torch
 
 from torch_rwpo._checks import check_int
 from torch_rwpo.demos import synthetic_demos
-from torch_rwpo.kinematics.conditioning import condition_on_positions
+from torch_rwpo.kinematics.conditioning import JOINT_COV_FLOOR, condition_on_positions
+from torch_rwpo.kinematics.protocol import KinematicsLike, check_kinematics
 from torch_rwpo.objectives import Penalties
 from torch_rwpo.promp import ProMP
 from torch_rwpo.rwpo import RWPO, RWPOResult
@@ -41,9 +42,9 @@ __all__ = [
 
 IIWA_N_BASIS = 21  #: K = n_dofs * n_viapoints (thesis 3.2.1)
 IIWA_N_STEPS = 100  #: T of the optimised trajectories
-#: Exploration: a ProMP from 10 demonstrations has a rank-9 covariance; this floor
-#: (std 0.1 rad) lets RWPO explore every weight.
-IIWA_COV_FLOOR = 1e-2
+#: Exploration: a ProMP from 10 demonstrations has a rank-9 covariance; the joint-space
+#: floor (std 0.1 rad) lets RWPO explore every weight.
+IIWA_COV_FLOOR = JOINT_COV_FLOOR
 IIWA_ITERATIONS = 100  #: RWPO iterations of the recipe
 IIWA_SAMPLES = 256  #: samples per RWPO update
 #: Length (beta_1) and jerk (beta_2) penalties on the end-effector path: a fifth of the
@@ -62,7 +63,7 @@ IIWA_TASK_PHASES = (0.0, None, 1.0)
 _IIWA_DEMO_OFFSET = torch.tensor([[0.0, 0.0, 0.0], [-0.05, 0.06, 0.08], [0.04, -0.05, 0.05]])
 
 
-def iiwa_table_scenario(kinematics, *, n_demos: int = 10, noise: float = 0.05,
+def iiwa_table_scenario(kinematics: KinematicsLike, *, n_demos: int = 10, noise: float = 0.05,
                         lengths: tuple[int, int] = (90, 110), seed: int = 0) -> Scenario:
     """7-DoF demonstrations that move the iiwa's end effector above a table (thesis 4.4).
 
@@ -75,15 +76,13 @@ def iiwa_table_scenario(kinematics, *, n_demos: int = 10, noise: float = 0.05,
 
     Parameters
     ----------
-    kinematics : Kinematics
+    kinematics : KinematicsLike
         The robot, e.g. ``Kinematics.iiwa14()``.
     n_demos, noise, lengths, seed
         Number of demonstrations (>= 1), their joint noise (rad, >= 0), the range of
         their lengths, and the seed (>= 0).
     """
-    if not all(hasattr(kinematics, a) for a in ("inverse", "clamp", "position", "dtype")):
-        raise TypeError(f"kinematics must be a Kinematics (e.g. Kinematics.iiwa14()), got "
-                        f"{type(kinematics).__name__}")
+    check_kinematics(kinematics)
     check_int(n_demos, "n_demos", minimum=1)
     check_int(seed, "seed", minimum=0)
     demo_points = IIWA_TASK + _IIWA_DEMO_OFFSET
@@ -108,8 +107,8 @@ def iiwa_promp(scenario, *, device=None) -> ProMP:
                  device=device).fit(scenario.demos)
 
 
-def optimise_task(kinematics, promp: ProMP, objectives, *, iterations: int = IIWA_ITERATIONS,
-                  samples: int = IIWA_SAMPLES, seed: int = 0,
+def optimise_task(kinematics: KinematicsLike, promp: ProMP, objectives, *,
+                  iterations: int = IIWA_ITERATIONS, samples: int = IIWA_SAMPLES, seed: int = 0,
                   progress: bool = False) -> tuple[RWPOResult, torch.Tensor]:
     """RWPO with the recipe's length and jerk penalties (:data:`IIWA_PENALTIES`) on the
     end-effector path.
@@ -121,7 +120,7 @@ def optimise_task(kinematics, promp: ProMP, objectives, *, iterations: int = IIW
         ``(O,)`` mean distance of 1,000 trajectories sampled from the result to each
         objective.
     """
-    _check_kinematics(kinematics)
+    check_kinematics(kinematics)
     check_int(seed, "seed", minimum=0)
     opt = RWPO(promp, objectives, samples=samples, n_steps=IIWA_N_STEPS,
                penalties=Penalties(**IIWA_PENALTIES, map=kinematics.position),
@@ -131,14 +130,14 @@ def optimise_task(kinematics, promp: ProMP, objectives, *, iterations: int = IIW
     return result, d.mean(1)
 
 
-def iiwa_ik_rwpo(kinematics, scenario, *, promp: ProMP | None = None,
+def iiwa_ik_rwpo(kinematics: KinematicsLike, scenario, *, promp: ProMP | None = None,
                  iterations: int = IIWA_ITERATIONS, samples: int = IIWA_SAMPLES, seed: int = 0,
                  progress: bool = False) -> tuple[RWPOResult, torch.Tensor]:
     """IK-condition a ProMP on the scenario's 3D via points, then :func:`optimise_task`.
 
     Parameters
     ----------
-    kinematics : Kinematics
+    kinematics : KinematicsLike
         The robot (``Kinematics.iiwa14()``).
     scenario : Scenario
         E.g. :func:`iiwa_table_scenario`.
@@ -157,7 +156,7 @@ def iiwa_ik_rwpo(kinematics, scenario, *, promp: ProMP | None = None,
         If IK cannot reach a via point within 1 mm (outside the robot's workspace): the
         message lists the IK errors (m). Nothing is optimised then.
     """
-    _check_kinematics(kinematics)
+    check_kinematics(kinematics)
     _check_scenario(scenario)
     if promp is not None and not isinstance(promp, ProMP):
         raise TypeError(f"promp must be a ProMP or None, got {type(promp).__name__}")
@@ -169,7 +168,8 @@ def iiwa_ik_rwpo(kinematics, scenario, *, promp: ProMP | None = None,
                          progress=progress)
 
 
-def ik_conditioned(promp: ProMP, kinematics, targets, phases, *, n_steps: int) -> ProMP:
+def ik_conditioned(promp: ProMP, kinematics: KinematicsLike, targets, phases, *,
+                   n_steps: int) -> ProMP:
     """:func:`~torch_rwpo.kinematics.conditioning.condition_on_positions`, refusing via
     points that IK cannot reach within 1 mm.
 
@@ -186,12 +186,6 @@ def ik_conditioned(promp: ProMP, kinematics, targets, phases, *, n_steps: int) -
                          f"{[round(e, 4) for e in ik_error.tolist()]} m (a via point outside "
                          f"the robot's workspace?)")
     return conditioned
-
-
-def _check_kinematics(kinematics) -> None:
-    if not all(hasattr(kinematics, a) for a in ("n_joints", "position", "inverse")):
-        raise TypeError(f"kinematics must be a Kinematics (e.g. Kinematics.iiwa14()), got "
-                        f"{type(kinematics).__name__}")
 
 
 def _check_scenario(scenario) -> None:
