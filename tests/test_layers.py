@@ -76,10 +76,7 @@ def test_no_module_imports_from_a_higher_layer():
 
 
 def test_no_private_names_are_imported_across_modules():
-    # rwpo.py's two are left to its rewrite (issue 14)
-    known = {("torch_rwpo.rwpo", "_weights_to_trajectory", "torch_rwpo.basis"),
-             ("torch_rwpo.rwpo", "_rwr_update", "torch_rwpo.rwr")}
-    assert set(private_imports(import_graph())) - known == set()
+    assert private_imports(import_graph()) == []
 
 
 if __name__ == "__main__":

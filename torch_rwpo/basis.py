@@ -21,6 +21,7 @@ __all__ = [
     "gaussian_basis",
     "block_basis",
     "weights_to_trajectory",
+    "unchecked_weights_to_trajectory",
 ]
 
 #: Overlap of neighbouring basis functions used for the default width (as in
@@ -149,12 +150,12 @@ def weights_to_trajectory(w: torch.Tensor, psi: torch.Tensor) -> torch.Tensor:
     if not w.is_floating_point() or w.dtype != psi.dtype:
         raise TypeError(f"w ({w.dtype}) and psi ({psi.dtype}) must have the same floating "
                         f"dtype")
-    return _weights_to_trajectory(w, psi)
+    return unchecked_weights_to_trajectory(w, psi)
 
 
-def _weights_to_trajectory(w: torch.Tensor, psi: torch.Tensor) -> torch.Tensor:
-    """The kernel of :func:`weights_to_trajectory`, without checks (for hot loops whose
-    shapes were checked once)."""
+def unchecked_weights_to_trajectory(w: torch.Tensor, psi: torch.Tensor) -> torch.Tensor:
+    """:func:`weights_to_trajectory` without its checks, for hot loops whose shapes were
+    checked once (RWPO checks them when it is built)."""
     n_basis = psi.shape[-1]
     n_dofs = w.shape[-1] // n_basis
     # one (M*D, K) @ (K, T) product, whose (..., D, T) result is the joint-major layout that

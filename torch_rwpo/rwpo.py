@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import torch
 
 from torch_rwpo._checks import check_int, check_positive
-from torch_rwpo.basis import _weights_to_trajectory, weights_to_trajectory
+from torch_rwpo.basis import unchecked_weights_to_trajectory, weights_to_trajectory
 from torch_rwpo.checkpoint import Checkpoint, load_checkpoint, save_checkpoint
 from torch_rwpo.compiling import CompiledOrEager
 from torch_rwpo.diagnostics import (
@@ -32,7 +32,7 @@ from torch_rwpo.relevance import (
     SigmoidRelevance,
     UniformRelevance,
 )
-from torch_rwpo.rwr import TEMPERATURES, VARIANCE_UPDATES, _rwr_update
+from torch_rwpo.rwr import TEMPERATURES, VARIANCE_UPDATES, unchecked_rwr_update
 
 __all__ = ["RWPO", "RWPOResult", "History", "IterationInfo"]
 
@@ -348,13 +348,13 @@ class RWPO:
                                                          strict=True):
             # w ~ N(mean, diag(var * f_o)): (S, *batch, N)
             w = torch.addcmul(mean, var.sqrt().mul_(sd_relevance), e)
-            traj = _weights_to_trajectory(w, self.basis)  # shapes checked at construction
+            traj = unchecked_weights_to_trajectory(w, self.basis)  # checked at construction
             distance = objective(traj)
             cost = distance if self.penalties is None else distance + self.penalties(traj)
-            mean, var = _rwr_update(mean, var, w, cost, relevance, beta=self.beta,
-                                    var_floor=self._var_floor,
-                                    variance_update=self.variance_update,
-                                    temperature=self.temperature)
+            mean, var = unchecked_rwr_update(mean, var, w, cost, relevance, beta=self.beta,
+                                             var_floor=self._var_floor,
+                                             variance_update=self.variance_update,
+                                             temperature=self.temperature)
             distances.append(distance)
             costs.append(cost)
         distances = torch.stack(distances)

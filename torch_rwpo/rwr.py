@@ -13,8 +13,8 @@ import torch
 from torch_rwpo._checks import check_positive
 from torch_rwpo.numerics import flush_tiny
 
-__all__ = ["reward_weights", "weighted_moments", "rwr_update", "TEMPERATURES",
-           "VARIANCE_UPDATES"]
+__all__ = ["reward_weights", "weighted_moments", "rwr_update", "unchecked_rwr_update",
+           "TEMPERATURES", "VARIANCE_UPDATES"]
 
 
 #: How the inverse temperature beta applies to the costs (:func:`reward_weights`).
@@ -189,17 +189,18 @@ def rwr_update(mean: torch.Tensor, var: torch.Tensor, samples: torch.Tensor,
         raise ValueError(f"temperature must be one of {TEMPERATURES}, got {temperature!r}")
     if not isinstance(var_floor, torch.Tensor):
         var_floor = check_positive(var_floor, "var_floor", allow_zero=True)
-    return _rwr_update(mean, var, samples, costs, relevance, beta=check_positive(beta, "beta"),
-                       var_floor=var_floor, variance_update=variance_update,
-                       temperature=temperature)
+    return unchecked_rwr_update(mean, var, samples, costs, relevance,
+                                beta=check_positive(beta, "beta"), var_floor=var_floor,
+                                variance_update=variance_update, temperature=temperature)
 
 
-def _rwr_update(mean: torch.Tensor, var: torch.Tensor, samples: torch.Tensor,
-                costs: torch.Tensor, relevance: torch.Tensor, *, beta: float,
-                var_floor, variance_update: str = "sampling_mean",
-                temperature: str = "absolute"):
-    """The kernel of :func:`rwr_update`, without checks (for hot loops whose shapes were
-    checked once)."""
+def unchecked_rwr_update(mean: torch.Tensor, var: torch.Tensor, samples: torch.Tensor,
+                         costs: torch.Tensor, relevance: torch.Tensor, *, beta: float,
+                         var_floor, variance_update: str = "sampling_mean",
+                         temperature: str = "absolute"):
+    """:func:`rwr_update` without its checks, for hot loops whose shapes were checked once
+    (RWPO checks them when it is built); ``var_floor`` may be a tensor broadcasting with
+    ``var``."""
     centre = mean if variance_update == "sampling_mean" else None
     weights = _reward_weights(costs, beta, 0, temperature == "relative")
     new_mean, second_moment = _weighted_moments(samples, weights, centre)
