@@ -34,9 +34,8 @@ def test_sigmoid_relevances_need_the_normalisation(tmp_path):
     assert worst[5, "sigmoid, normalised"] < 0.01
     assert worst[5, "sigmoid, sum"] > 2 * worst[5, "sigmoid, normalised"]
     assert worst[4, "PCC"] < 0.01 and worst[5, "PCC"] < 0.01
-    # the explicit relevances cost far more time than PCC
-    r = {key: v["result"].relevance_seconds for key, v in out.items()}
-    assert r[5, "sigmoid, normalised"] > r[5, "PCC"]
+    # (that the explicit relevances cost more time than PCC is benchmarks/bench_rwpo.py's
+    # row (c): a time is never asserted in a test)
     assert len(list(tmp_path.glob("relevances_*.png"))) == 6
 
 

@@ -2,7 +2,6 @@
 reduced size."""
 
 import importlib.util
-import time
 from pathlib import Path
 
 import pytest
@@ -20,13 +19,17 @@ from torch_rwpo.tasks.bar_window import (
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "bar_through_window.py"
 
 
-def test_infeasible_task_is_reported_without_optimising():
+def test_infeasible_task_is_reported_without_optimising(monkeypatch):
+    import torch_rwpo.tasks.bar_window.solve as solve
+
+    def no_optimiser(*args, **kwargs):
+        raise AssertionError("an infeasible task was optimised")
+
+    monkeypatch.setattr(solve, "RWPO", no_optimiser)
     demos = bar_demos(n=3, generator=torch.Generator().manual_seed(0))
     task = BarWindowTask(Window(0.0, 1.0), can_turn=False)
     for method in (two_stage, one_stage):
-        tic = time.perf_counter()
         out = method(task, demos)
-        assert time.perf_counter() - tic < 0.5
         assert out.status == "infeasible" and not out.success
         assert out.trajectory is None and out.results == {}
         assert "infeasible" in out.feasibility.reason
