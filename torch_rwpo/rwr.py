@@ -73,9 +73,12 @@ def _reward_weights(costs: torch.Tensor, beta: float, dim: int = 0,
     # shifted by the best cost: -beta * c alone overflows to -inf for every sample when
     # the costs are huge, and the softmax of all -inf is NaN
     shifted = costs - costs.amin(dim, keepdim=True)
-    if relative and costs.shape[dim] > 1:  # a spread of 0 (equal costs) gives equal weights
-        shifted = shifted.div_(costs.std(dim, keepdim=True).clamp_min(torch.finfo(
-            costs.dtype).tiny))
+    if relative and costs.shape[dim] > 1:
+        # -beta / std(c), as one factor: var_mean is the cheapest reduction for the short
+        # sample dims here; a spread of 0 (equal costs) gives equal weights
+        var = torch.var_mean(costs, dim, keepdim=True)[0]
+        factor = var.clamp_min_(torch.finfo(costs.dtype).tiny).rsqrt_().mul_(-beta)
+        return flush_tiny(torch.softmax(shifted.mul_(factor), dim=dim))
     return flush_tiny(torch.softmax(shifted.mul_(-beta), dim=dim))
 
 
