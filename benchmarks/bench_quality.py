@@ -30,10 +30,11 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+import warnings
 
 import torch
 
-from torch_rwpo import RWPO
+from torch_rwpo import RWPO, UnreachedWarning
 from torch_rwpo.basis import weights_to_trajectory
 from torch_rwpo.relevance import PCCRelevance, pcc_relevance, rescale_relevance
 from torch_rwpo.tables import format_table
@@ -213,6 +214,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
+    warnings.simplefilter("ignore", UnreachedWarning)  # the table reports the outcomes
     rows = []
     for family in args.families:
         build, seeds = FAMILIES[family]

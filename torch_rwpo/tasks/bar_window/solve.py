@@ -16,12 +16,14 @@
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import torch
 
 from torch_rwpo._checks import check_int
+from torch_rwpo.diagnostics import UnreachedWarning
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.objectives.orientation import OrientationViaPoint, PoseViaPoint
 from torch_rwpo.promp import ProMP
@@ -230,7 +232,7 @@ def two_stage(task: BarWindowTask, demos: Sequence[torch.Tensor], *,
                relevance=PCCRelevance(samples=s.relevance_samples),
                penalties=Penalties(length=s.length, jerk=s.jerk, map=_position),
                generator=generator)
-    first = opt.run(s.iterations[0])
+    first = _run(opt, s.iterations[0])
     rows = [i for i, o in enumerate(objectives) if isinstance(o, ViaPoint)]  # the 4 via points
     keep = kept_indices(first.relevances[rows], n_dofs=3, threshold=s.keep_threshold)
     mean3 = first.promp.mean_trajectory(2 * s.n_steps)
@@ -264,7 +266,7 @@ def two_stage(task: BarWindowTask, demos: Sequence[torch.Tensor], *,
     opt = RWPO(promp6, objectives, samples=s.samples,
                beta=s.beta if s.beta_orientation is None else s.beta_orientation,
                n_steps=s.n_steps, relevance=mask, generator=generator)
-    second = opt.run(s.iterations[1])
+    second = _run(opt, s.iterations[1])
     return _outcome(task, second.promp, s, {"position": first, "orientation": second},
                     time.perf_counter() - tic, phases)
 
@@ -297,8 +299,16 @@ def one_stage(task: BarWindowTask, demos: Sequence[torch.Tensor], *,
                relevance=PCCRelevance(samples=s.relevance_samples),
                penalties=Penalties(length=s.length, jerk=s.jerk, map=_position),
                generator=generator)
-    result = opt.run(sum(s.iterations))
+    result = _run(opt, sum(s.iterations))
     return _outcome(task, result.promp, s, {"6d": result}, time.perf_counter() - tic)
+
+
+def _run(opt: RWPO, iterations: int):
+    """``opt.run(iterations)`` without its UnreachedWarning: the outcome reports the via
+    points' distances (and each stage's report), and the collision check decides."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UnreachedWarning)
+        return opt.run(iterations)
 
 
 def _position(traj: torch.Tensor) -> torch.Tensor:
