@@ -29,7 +29,10 @@ print(promp.n_weights, "weights;", [o.name for o in objectives])
 # %%
 # Relevances from Pearson correlations
 # ------------------------------------
-# Sample weights around the mean with a tiny isotropic variance (1e-7), evaluate every
+# Sample weights around the mean with a tiny isotropic variance (the thesis' 1e-7 m^2
+# here, with the functional :func:`~torch_rwpo.relevance.pcc_relevance`; RWPO's
+# :class:`~torch_rwpo.relevance.PCCRelevance` takes it relative to the weights' variance,
+# so that it works in any units), evaluate every
 # objective on the sampled trajectories, and take ``f_o(n) = |corr(w_n, d_o)|``. A via
 # point at the start correlates with the first basis functions of each DoF, one at the
 # end with the last: the relevance plot has one bump per DoF and via point.
@@ -54,16 +57,48 @@ fig_threshold = plot_relevances(rescale_relevance(pcc, "threshold"), n_dofs=3,
 # Optimisation
 # ------------
 # Per iteration and objective: sample from ``N(mu, diag(sigma^2 f_o))``, cost = distance,
-# normalised rewards ``softmax(-beta c)`` (log domain: never underflows), RWR mean update,
-# and ``sigma^2 <- (1 - f_o) sigma^2 + f_o sigma_w^2`` so irrelevant weights keep their
-# variance. Plain RWR is ``relevance="uniform"``.
+# normalised rewards, the RWR mean update, and ``sigma^2 <- (1 - f_o) sigma^2 + f_o v`` so
+# irrelevant weights keep their variance. Two details decide whether RWPO arrives:
+#
+# - ``v`` is the reward-weighted second moment of the samples around the mean they were
+#   *drawn from*, as both of the RWPO authors' implementations compute it (the MATLAB
+#   ``main.m`` and avoid_moving_walls' ``rwpo.py``). While the mean travels towards a via
+#   point, ``v`` includes the squared step, so the distribution keeps exploring until it
+#   has arrived. Centring ``v`` on the *new* mean (``variance_update="weighted_mean"``)
+#   shrinks it by that step and freezes the optimiser short of far via points.
+# - The rewards are ``softmax(-beta c / std(c))``: the temperature is relative to the
+#   spread of the costs of each update (``temperature="relative"``, beta = 4). The
+#   selection pressure stays the same as the distances shrink from decimetres to
+#   micrometres, and does not depend on the task's units. The thesis' ``exp(-200 c)`` is
+#   ``temperature="absolute", beta=200``: its selection fades once the samples' distances
+#   differ by less than 1/200 m, and it means something else in millimetres.
+#
+# ``benchmarks/bench_quality.py`` measured both choices on 216 seeded tasks
+# (:doc:`/experiments`). Plain RWR is ``relevance="uniform"``.
 result = opt.run(60)
 plain = RWPO(promp, objectives, samples=120, n_steps=80, relevance="uniform",
              generator=torch.Generator().manual_seed(0)).run(60)
 check = torch.Generator().manual_seed(2)
 for label, res in (("RWPO", result), ("plain RWR", plain)):
-    d = opt.sample_distances(res.promp, 1000, generator=check).mean(1)
-    print(f"{label:10s} mean distance per via point:", [f"{x:.4f}" for x in d.tolist()])
+    d, kept = res.report.distance, res.promp.std_trajectory(80).mean()
+    print(f"{label:10s} mean distance per via point (mm):",
+          [f"{1e3 * x:.3f}" for x in d.tolist()], f"std kept: {1e3 * float(kept):.3f} mm")
+
+# %%
+# Both arrive here. The difference is the distribution they leave: plain RWR shrinks every
+# weight's variance until all samples are one trajectory; RWPO shrinks the relevant ones
+# and keeps the demonstrations' variability elsewhere. On harder tasks (5 via points far
+# from the demonstrations, the iiwa) plain RWR also stops short (:doc:`/experiments`).
+#
+# Did it arrive?
+# --------------
+# ``result.report`` samples 1,000 trajectories from the optimised ProMP and says, per via
+# point, how far they end on average, whether that is within the tolerance (1% of the
+# task's scale: the extent of the initial mean path and the target), and whether a via
+# point that was not reached has *collapsed* (its samples no longer explore, so more
+# iterations will not help). A run that leaves a via point short also emits one
+# :class:`~torch_rwpo.diagnostics.UnreachedWarning` naming it, with what to change.
+print(result.report.reached.tolist(), [f"{t:.4f}" for t in result.report.tolerance.tolist()])
 
 # %%
 # The history holds distance and cost statistics per iteration and objective, over the
@@ -77,8 +112,11 @@ fig_samples = plot_trajectories_3d(result.promp.sample(20, 80, generator=check),
 # %%
 # Penalties, sigmoid relevances, batches
 # --------------------------------------
-# ``penalties=Penalties(length=0.1, jerk=1000)`` adds the thesis' length and jerk terms
-# to every cost; ``relevance="sigmoid"`` learns explicit sigmoid relevance functions by
+# ``penalties=Penalties(length=..., jerk=...)`` adds length and jerk terms to every cost;
+# they trade via point distance for shorter, smoother paths, and at the relative
+# temperature the thesis' weights (0.1, 1000) leave far via points centimetres short (the
+# report says so): the examples use a fifth to a twentieth of them.
+# ``relevance="sigmoid"`` learns explicit sigmoid relevance functions by
 # RWR instead of correlations (see the gallery's sigmoid example); a ProMP with a batch
 # shape ``(B,)`` and via points with targets ``(B, 3)`` optimise B tasks in the same
 # tensor operations. Any callable ``(..., T, D) -> (...)`` is an objective, e.g. an
