@@ -45,6 +45,7 @@ def numpy_rwpo(promp, targets: np.ndarray, relevances: np.ndarray, *, iterations
     psi = promp.basis(n_steps).double().numpy()  # (T, K)
     mean = promp.mean.double().numpy().copy()
     var = np.diag(promp.cov.double().numpy()).copy()
+    var0 = var.mean()  # RWPO's variance floor is relative to it
     n_dofs, n_basis = promp.n_dofs, promp.n_basis
     for _ in range(iterations):
         for target, f in zip(targets, relevances, strict=True):
@@ -53,10 +54,11 @@ def numpy_rwpo(promp, targets: np.ndarray, relevances: np.ndarray, *, iterations
             for s in range(samples):
                 traj = psi @ w[s].reshape(n_dofs, n_basis).T  # (T, D)
                 cost[s] = np.linalg.norm(traj - target, axis=1).min()
-            r = np.exp(-beta * (cost - cost.min()))
+            r = np.exp(-beta * (cost - cost.min()) / cost.std(ddof=1))  # relative
             r /= r.sum()
+            # the variance around the mean the samples were drawn from, then the new mean
+            var = np.maximum((1 - f) * var + f * (r @ (w - mean) ** 2), 1e-10 * var0)
             mean = r @ w
-            var = np.maximum((1 - f) * var + f * (r @ (w - mean) ** 2), 1e-10)
     return mean
 
 
@@ -90,7 +92,7 @@ def main() -> None:
     t_full = median_seconds(lambda: opt.run(60), reps)
     t_numpy = median_seconds(lambda: numpy_rwpo(p3, s3.via_points.double().numpy(),
                                                 rel.double().numpy(), iterations=60,
-                                                samples=120, n_steps=80, beta=200.0, seed=0),
+                                                samples=120, n_steps=80, beta=4.0, seed=0),
                              max(1, reps // 2))
     compiled_given = RWPO(p3, s3.objectives(), samples=120, n_steps=80, relevance=rel,
                           compile=True, generator=torch.Generator().manual_seed(0))
