@@ -343,3 +343,34 @@ def test_a_collapsed_distribution_short_of_its_target_is_told_apart():
     assert report.collapsed.tolist() == [True, False, False]
     lines = report.messages(["narrow", "wide", "close"])
     assert len(lines) == 2 and "no longer explore" in lines[0] and "still explore" in lines[1]
+
+
+def test_a_via_point_and_the_penalties_with_one_map_map_each_configuration_once(promp):
+    class CountingMap:
+        """x -> 2 x + 1, counting the configurations it maps."""
+
+        def __init__(self):
+            self.configurations = 0
+
+        def __call__(self, traj):
+            self.configurations += traj[..., 0].numel()
+            return 2 * traj + 1
+
+    def run(via_map, penalty_map):
+        objectives = [ViaPoint(2 * TARGETS[0] + 1, phase=0.0, map=via_map),
+                      ViaPoint(2 * TARGETS[1] + 1, map=via_map)]
+        penalties = Penalties(length=0.01, jerk=1.0, map=penalty_map)
+        return make(promp, objectives, penalties=penalties,
+                    relevance=torch.ones(2, 27)).run(3)
+
+    shared = CountingMap()
+    a = run(shared, shared)
+    apart = CountingMap(), CountingMap()
+    b = run(*apart)
+    assert torch.equal(a.promp.mean, b.promp.mean) and torch.equal(a.promp.cov, b.promp.cov)
+    assert torch.equal(a.history.cost_mean, b.history.cost_mean)
+    # per iteration: 60 samples x 50 steps for the penalties of each update, and for the
+    # second via point's distances once more unless they share (the first is at a phase)
+    per_update = 60 * 50
+    separate = sum(m.configurations for m in apart)
+    assert separate - shared.configurations == 3 * per_update

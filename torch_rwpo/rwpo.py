@@ -244,6 +244,11 @@ class RWPO:
         self._var_floor = self.var_floor * self._weight_variance
         self._check_objective_shapes()
         self._tolerance = self._tolerances()
+        # via points without a phase that measure in the penalties' space (e.g. both
+        # through Kinematics.position) share the mapped trajectories in each update
+        self._shares_penalty_map = [
+            penalties is not None and penalties.map is not None and isinstance(o, ViaPoint)
+            and o.phase is None and _same_map(o.map, penalties.map) for o in objectives]
         # on CPU, inductor's cpp_wrapper calls a graph's kernels from C++ instead of Python,
         # which pays off for the small per-iteration graphs (docs/performance.md)
         options = {"cpp_wrapper": True} if promp.device.type == "cpu" else None
@@ -310,14 +315,15 @@ class RWPO:
         Via points that share a map and have no phase map the trajectories once.
         """
         traj = weights_to_trajectory(w, self.basis)
-        shared: dict[int, torch.Tensor] = {}
+        shared: list[tuple] = []  # (map, mapped trajectories)
         out = []
         for obj in self.objectives:
             if isinstance(obj, ViaPoint) and obj.phase is None:
-                key = id(obj.map)
-                if key not in shared:
-                    shared[key] = obj.mapped(traj)
-                out.append(obj.distance(shared[key]))
+                mapped = next((m for f, m in shared if _same_map(f, obj.map)), None)
+                if mapped is None:
+                    mapped = obj.mapped(traj)
+                    shared.append((obj.map, mapped))
+                out.append(obj.distance(mapped))
             else:
                 out.append(obj(traj))
         return torch.stack(out)
@@ -343,14 +349,19 @@ class RWPO:
         of the samples of each update.
         """
         distances, costs = [], []
-        for objective, e, sd_relevance, relevance in zip(self.objectives, eps.unbind(0),
-                                                         sd_relevances, relevances,
-                                                         strict=True):
+        for objective, shares_map, e, sd_relevance, relevance in zip(
+                self.objectives, self._shares_penalty_map, eps.unbind(0), sd_relevances,
+                relevances, strict=True):
             # w ~ N(mean, diag(var * f_o)): (S, *batch, N)
             w = torch.addcmul(mean, var.sqrt().mul_(sd_relevance), e)
             traj = unchecked_weights_to_trajectory(w, self.basis)  # checked at construction
-            distance = objective(traj)
-            cost = distance if self.penalties is None else distance + self.penalties(traj)
+            if shares_map:  # map every configuration once for the objective and the penalties
+                mapped = objective.mapped(traj)
+                distance = objective.distance(mapped)
+                cost = distance + self.penalties.of_mapped(mapped)
+            else:
+                distance = objective(traj)
+                cost = distance if self.penalties is None else distance + self.penalties(traj)
             mean, var = unchecked_rwr_update(mean, var, w, cost, relevance, beta=self.beta,
                                              var_floor=self._var_floor,
                                              variance_update=self.variance_update,
@@ -532,6 +543,12 @@ class RWPO:
         per_iteration = per_iteration.unflatten(0, (2 * w, n_obj))
         before, recent = per_iteration[:w].mean(0), per_iteration[w:].mean(0)
         return bool(((recent - before).abs() < self.tol).all())
+
+
+def _same_map(a, b) -> bool:
+    """Whether two trajectory maps are the same function (bound methods of one object, e.g.
+    ``kinematics.position`` taken twice, compare equal without being identical)."""
+    return a is b or (a is not None and a == b)
 
 
 _SHORTCUTS = {"pcc": PCCRelevance, "sigmoid": SigmoidRelevance, "uniform": UniformRelevance}

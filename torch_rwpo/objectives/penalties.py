@@ -44,7 +44,10 @@ class Penalties:
     """Length and jerk penalties ``beta_1 length + beta_2 jerkiness`` (thesis eq. 4.1).
 
     Added to the cost of every objective. The thesis used beta_1 = 0.1, beta_2 = 1000 for its
-    3D tasks and beta_1 = 0.15, beta_2 = 100 for the 7-DoF robot.
+    3D tasks and beta_1 = 0.15, beta_2 = 100 for the 7-DoF robot; penalties trade via point
+    distance for shorter, smoother paths, and at RWPO's relative temperature those weights
+    leave via points short of their targets (the iiwa recipe uses a fifth of them:
+    docs/experiments.md).
 
     Parameters
     ----------
@@ -70,8 +73,13 @@ class Penalties:
     def __call__(self, traj: torch.Tensor) -> torch.Tensor:
         """Penalty ``(...)`` of trajectories ``(..., T, D)``."""
         traj = check_trajectory(traj, "traj", min_steps=0)
-        x = traj if self.map is None else self.map(traj)
-        cost = traj.new_zeros(traj.shape[:-2])
+        return self.of_mapped(traj if self.map is None else self.map(traj))
+
+    def of_mapped(self, x: torch.Tensor) -> torch.Tensor:
+        """Penalty ``(...)`` of trajectories ``(..., T, P)`` already through ``map`` (e.g.
+        mapped once for a via point with the same map)."""
+        x = check_trajectory(x, "x", min_steps=0)
+        cost = x.new_zeros(x.shape[:-2])
         if self.length:
             cost = cost + self.length * trajectory_length(x)
         if self.jerk:
