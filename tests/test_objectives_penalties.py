@@ -38,3 +38,10 @@ def test_trajectory_length_equals_vector_norm_and_has_finite_gradients():
     still = torch.zeros(6, 3, dtype=torch.float64, requires_grad=True)  # zero-length steps
     trajectory_length(still).backward()
     assert torch.equal(still.grad, torch.zeros_like(still))
+
+
+def test_gradcheck_of_the_penalties_through_a_map(iiwa_kin64):
+    y = (0.3 * torch.randn(2, 9, 7, dtype=torch.float64,
+                           generator=torch.Generator().manual_seed(0))).requires_grad_()
+    penalties = Penalties(length=0.15, jerk=100.0, map=iiwa_kin64.position)
+    assert torch.autograd.gradcheck(penalties, (y,))

@@ -78,3 +78,22 @@ def test_gradcheck_of_the_minimum_distance_on_joint_major_trajectories():
                                     (w.requires_grad_(),))
 
 
+
+
+@pytest.mark.parametrize("phase_", [0.5, None])
+def test_an_exact_hit_has_a_zero_gradient_not_nan(line, phase_):
+    # the distance |x - target| has the subgradient 0 at its minimum; a plain sqrt of the
+    # squared distance would give 0 * inf = NaN there and poison a gradient step
+    traj = line().clone().requires_grad_()  # passes through (0.5, 0, 0) at phase 0.5
+    vp = ViaPoint(torch.tensor([0.5, 0.0, 0.0], dtype=torch.float64), phase=phase_)
+    d = vp(traj)
+    d.backward()
+    assert float(d.detach()) <= 1e-150  # sqrt(finfo.tiny): the clamp that keeps the gradient finite
+    assert torch.equal(traj.grad, torch.zeros_like(traj))
+
+
+def test_gradcheck_at_a_phase_and_of_the_target(line):
+    traj = (line() + 0.1).requires_grad_()
+    target = torch.tensor([0.3, -0.2, 0.4], dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(lambda y, t: ViaPoint(t, phase=0.37)(y), (traj, target))
+    assert torch.autograd.gradcheck(lambda y, t: ViaPoint(t)(y), (traj, target))

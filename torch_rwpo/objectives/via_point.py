@@ -54,6 +54,11 @@ class ViaPoint:
     ``Kinematics.position`` for a 3D via point of a joint-space trajectory. With a phase, only
     the interpolated configuration is mapped.
 
+    Differentiable with respect to the trajectory (and the target): the distance at a
+    phase is smooth except where it is 0, the minimum distance except where two steps tie
+    for the minimum (almost everywhere, as for any minimum); an exact hit has the
+    gradient 0, never NaN.
+
     Parameters
     ----------
     target : torch.Tensor
@@ -126,7 +131,7 @@ class ViaPoint:
                                  f"trajectories' batch shape {tuple(batch)}") from err
         target = self.target.to(dtype=mapped.dtype, device=mapped.device)
         if self.phase is not None:
-            return _squared_norm(mapped - target).sqrt()
+            return _sqrt0(_squared_norm(mapped - target))
         return _min_distance(mapped, target)
 
     def __call__(self, traj: torch.Tensor) -> torch.Tensor:
@@ -154,10 +159,20 @@ def _min_distance(traj: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """
     joint_major = traj.transpose(-1, -2)
     if joint_major.is_contiguous():
-        return (joint_major - target[..., None]).square().sum(-2).amin(-1).sqrt()
-    return _squared_norm(traj - target[..., None, :]).amin(-1).sqrt()
+        return _sqrt0((joint_major - target[..., None]).square().sum(-2).amin(-1))
+    return _sqrt0(_squared_norm(traj - target[..., None, :]).amin(-1))
 
 
 def _squared_norm(x: torch.Tensor) -> torch.Tensor:
     """``(..., P) -> (...)``; faster than ``vector_norm`` for the few coordinates here."""
     return (x * x).sum(-1)
+
+
+def _sqrt0(squared: torch.Tensor) -> torch.Tensor:
+    """``sqrt`` of squared distances, with a zero gradient (not NaN) at a distance of 0.
+
+    Clamped to ``finfo.tiny`` first: a distance that is exactly 0 (a via point hit to the
+    last bit) becomes ``sqrt(tiny)`` (1e-19 in float32, 1e-154 in float64) with the
+    subgradient 0, the minimum's; every distance above that is unchanged.
+    """
+    return squared.clamp_min(torch.finfo(squared.dtype).tiny).sqrt()
