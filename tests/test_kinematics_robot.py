@@ -277,6 +277,22 @@ def test_gradcheck_position(iiwa, generator):
     assert compiled._compiled == {}
 
 
+def test_gradcheck_pose(iiwa, generator):
+    kin = iiwa[torch.float64]
+    q = random_q(kin, 4, generator, scale=0.5)
+    _, quat = kin.pose(q)
+    assert bool((quat[:, 0] > 0.05).all())  # away from the w = 0 sign flip of the quaternion
+    assert torch.autograd.gradcheck(lambda q: kin.pose(q), (q.requires_grad_(True),))
+
+
+def test_position_and_pose_run_under_vmap(iiwa, generator):
+    kin = iiwa[torch.float64]
+    q = random_q(kin, 5, generator)
+    torch.testing.assert_close(torch.func.vmap(kin.position)(q), kin.position(q))
+    for a, b in zip(torch.func.vmap(kin.pose)(q), kin.pose(q), strict=True):
+        torch.testing.assert_close(a, b)
+
+
 def test_jacobian_matches_finite_differences(iiwa, generator):
     kin = iiwa[torch.float64]
     q = random_q(kin, 4, generator)

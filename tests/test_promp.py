@@ -721,3 +721,58 @@ def test_mp_pytorch_weights_and_std_equal_ours():
     assert_close(promp.std_trajectory(n_steps), std_ref.numpy(), RTOL64, "std vs mp_pytorch")
     mean_ref = mp.get_traj_pos()
     assert_close(promp.mean_trajectory(n_steps), mean_ref.numpy(), RTOL64, "mean vs mp_pytorch")
+
+
+# ----------------------------------------------------------------------------- as a layer
+@pytest.mark.parametrize("dtype", DTYPES)
+def test_from_distribution_keeps_the_graph_dtype_and_device(dtype):
+    n = 6
+    raw = torch.randn(3, n, dtype=dtype, generator=torch.Generator().manual_seed(0),
+                      requires_grad=True)
+    mean = 2.0 * raw  # a function of a leaf: must stay in the graph
+    cov = (0.1 * torch.eye(n, dtype=dtype)).expand(3, n, n)
+    p = ProMP.from_distribution(mean, cov, n_dofs=2, width=0.05)
+    assert (p.n_dofs, p.n_basis, p.width, p.batch_shape) == (2, 3, 0.05, (3,))
+    assert p.dtype == dtype and p.device == mean.device
+    assert p.mean.grad_fn is not None
+    p.mean_trajectory(9).sum().backward(retain_graph=True)
+    # d/d raw of sum_t sum_k psi_tk * 2 raw_k = 2 * sum_t psi_tk (per DoF)
+    expected = 2 * p.basis(9).sum(0).repeat(2).expand(3, n)
+    torch.testing.assert_close(raw.grad, expected)
+    # .to() is differentiable as well: the graph reaches the leaf through the conversion
+    other = torch.float64 if dtype == torch.float32 else torch.float32
+    raw.grad = None
+    p.to(other).mean.sum().backward()
+    torch.testing.assert_close(raw.grad, torch.full_like(raw, 2.0))
+
+
+def test_from_distribution_state_dict_round_trip():
+    mean = torch.randn(2, 6, dtype=torch.float64, requires_grad=True) * 1.0
+    cov = torch.eye(6, dtype=torch.float64).expand(2, 6, 6) * 0.2
+    p = ProMP.from_distribution(mean, cov, n_dofs=3)
+    state = p.state_dict()
+    assert not any(t.requires_grad for t in state.values())  # detached copies
+    fresh = ProMP(3, 2, batch_shape=(2,), dtype=torch.float64)
+    fresh.load_state_dict(state)
+    torch.testing.assert_close(fresh.mean, mean.detach())
+    torch.testing.assert_close(fresh.cov, cov)
+    torch.testing.assert_close(fresh.sample(4, 5, generator=torch.Generator().manual_seed(1)),
+                               p.sample(4, 5, generator=torch.Generator().manual_seed(1)))
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_from_distribution_follows_the_device():
+    mean = torch.zeros(4, device="cuda", requires_grad=True)
+    p = ProMP.from_distribution(mean, torch.eye(4, device="cuda"), n_dofs=2)
+    assert p.device.type == "cuda" and p.mean_trajectory(5).device.type == "cuda"
+
+
+def test_from_distribution_bad_input():
+    with pytest.raises(ValueError, match="multiple of n_dofs = 4"):
+        ProMP.from_distribution(torch.zeros(6), torch.eye(6), n_dofs=4)
+    with pytest.raises(TypeError, match="cov .* must have the dtype and device of mean"):
+        ProMP.from_distribution(torch.zeros(6), torch.eye(6, dtype=torch.float64), n_dofs=2)
+    with pytest.raises(ValueError, match="mean must be a floating tensor"):
+        ProMP.from_distribution(torch.zeros(6, dtype=torch.long), torch.eye(6), n_dofs=2)
+    with pytest.raises(ValueError, match=r"cov must have shape \(\*batch, N, N\)"):
+        ProMP.from_distribution(torch.zeros(6), torch.eye(5), n_dofs=2)

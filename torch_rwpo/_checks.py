@@ -21,6 +21,16 @@ def as_tensor(value, name: str, *, dtype: torch.dtype, device) -> torch.Tensor:
                         f"{type(value).__name__}") from err
 
 
+def in_functorch_transform() -> bool:
+    """Whether the caller runs under a ``torch.func`` transform (``vmap``, ``grad``, ...).
+
+    Value checks (``bool`` of a tensor) are data-dependent control flow, which ``vmap``
+    refuses: hot-path kernels skip them there, as they do under ``torch.compile``.
+    """
+    level = getattr(torch._C._functorch, "maybe_current_level", None)
+    return level is not None and level() is not None
+
+
 def check_finite(x: torch.Tensor, name: str) -> None:
     """ValueError if ``x`` holds NaN or Inf, saying how many and where the first is."""
     bad = ~torch.isfinite(x)

@@ -23,6 +23,7 @@ from torch_rwpo._checks import (
     check_sequence_of_ints,
 )
 from torch_rwpo.basis import block_basis, gaussian_basis, phase, weights_to_trajectory
+from torch_rwpo.reparam import weights_from_noise
 
 __all__ = ["ProMP", "cov_sqrt"]
 
@@ -175,6 +176,13 @@ class ProMP(nn.Module):
             symmetric (to ``1e-6`` of its largest entry) and to have a non-negative
             diagonal; an indefinite matrix that passes these is refused when sampled
             (:func:`cov_sqrt`).
+
+        Returns
+        -------
+        ProMP
+            In this ProMP's dtype and on its device; ``mean`` and ``cov`` are converted
+            (differentiably: tensors that require grad stay in their autograd graph).
+            :meth:`from_distribution` keeps the inputs' dtype and device instead.
         """
         mean = as_tensor(mean, "mean", dtype=self.dtype, device=self.device)
         cov = as_tensor(cov, "cov", dtype=self.dtype, device=self.device)
@@ -193,6 +201,67 @@ class ProMP(nn.Module):
         out.mean = mean.clone()
         out.cov = cov.clone()
         return out
+
+    @classmethod
+    def from_distribution(cls, mean: torch.Tensor, cov: torch.Tensor, *, n_dofs: int,
+                          width: float | None = None, ridge: float = 1e-11,
+                          cov_floor: float = 1e-8) -> ProMP:
+        """A ProMP ``N(mean, cov)`` whose dtype, device and autograd graph are the inputs'.
+
+        The ProMP as a layer: ``mean`` and ``cov`` may be functions of a network's output
+        (tensors that require grad); they become the ProMP's buffers without a detach, so
+        :meth:`mean_trajectory`, :meth:`sample` (reparameterised) and :meth:`log_prob`
+        back-propagate into the network. ``state_dict()`` holds detached copies (as for
+        every buffer), so a round trip through :meth:`load_state_dict` restores the
+        values. Values are checked as in :meth:`with_distribution` (a device
+        synchronisation): in a hot training loop, the check-free
+        :func:`~torch_rwpo.reparam.rsample_weights` and
+        :func:`~torch_rwpo.basis.weights_to_trajectory` give the same numbers.
+
+        Parameters
+        ----------
+        mean : torch.Tensor
+            ``(*batch, N)`` mean weights, DoF-major, ``N = n_dofs * K``; floating.
+        cov : torch.Tensor
+            ``(*batch, N, N)`` covariance of the mean's dtype and device, symmetric
+            positive semi-definite (e.g. ``scale @ scale.mT`` or ``torch.diag_embed(std**2)``).
+        n_dofs : int
+            D; the number of basis functions per DoF is ``K = N // D``.
+        width, ridge, cov_floor
+            As for :class:`ProMP`.
+
+        Returns
+        -------
+        ProMP
+            With ``batch_shape = mean.shape[:-1]``, ``mean.dtype`` and ``mean.device``.
+
+        Examples
+        --------
+        >>> import torch
+        >>> head = torch.nn.Linear(3, 2 * 5)
+        >>> mean = head(torch.ones(4, 3))  # (B, N): four tasks
+        >>> promp = ProMP.from_distribution(mean, 0.01 * torch.eye(10).expand(4, 10, 10),
+        ...                                 n_dofs=2)
+        >>> promp.mean_trajectory(20).square().sum().backward()
+        >>> bool(head.weight.grad.abs().sum() > 0)
+        True
+        """
+        if not isinstance(mean, torch.Tensor) or not mean.is_floating_point() or mean.ndim < 1:
+            what = tuple(mean.shape) if isinstance(mean, torch.Tensor) else type(mean).__name__
+            raise ValueError(f"mean must be a floating tensor of shape (*batch, N), got {what}")
+        n_dofs = check_int(n_dofs, "n_dofs", minimum=1)
+        n = mean.shape[-1]
+        if n < n_dofs or n % n_dofs:
+            raise ValueError(f"mean must have shape (*batch, N) with N = n_dofs * K, a "
+                             f"multiple of n_dofs = {n_dofs}, got {tuple(mean.shape)}")
+        if not isinstance(cov, torch.Tensor):
+            raise TypeError(f"cov must be a tensor (*batch, N, N), got {type(cov).__name__}")
+        if cov.dtype != mean.dtype or cov.device != mean.device:
+            raise TypeError(f"cov ({cov.dtype}, {cov.device}) must have the dtype and device "
+                            f"of mean ({mean.dtype}, {mean.device})")
+        template = cls(n_dofs, n // n_dofs, width=width, ridge=ridge, cov_floor=cov_floor,
+                       dtype=mean.dtype, device=mean.device)
+        return template.with_distribution(mean, cov)
 
     def expand(self, *batch_shape: int) -> ProMP:
         """This distribution repeated over a new leading ``batch_shape`` (e.g. B tasks)."""
@@ -353,14 +422,20 @@ class ProMP(nn.Module):
         A covariance that is only positive semi-definite (rank-deficient, e.g. fitted to
         fewer demonstrations than weights with ``cov_floor = 0``) is sampled through its
         symmetric square root (:func:`cov_sqrt`): the samples stay in its range.
+
+        The samples are reparameterised (``torch.distributions``' ``rsample``): ``mean +
+        L eps`` with ``L`` the Cholesky factor of ``cov``, differentiable with respect to
+        :attr:`mean` and :attr:`cov` when they carry gradients (a ProMP built by
+        :meth:`from_distribution` or :meth:`with_distribution` from a network's output).
+        The gradient of a semi-definite covariance's symmetric square root is not finite
+        where eigenvalues repeat: give a positive definite one, or sample with
+        :func:`~torch_rwpo.reparam.rsample_weights` from your own factor.
         """
         check_int(n_samples, "n_samples", minimum=1)
         check_generator(generator)
         eps = torch.randn(n_samples, *self.mean.shape, dtype=self.dtype, device=self.device,
                           generator=generator)
-        chol = cov_sqrt(self.cov)
-        # (S, *batch, N) x (*batch, N, N) -> (S, *batch, N): eps @ L^T
-        return self.mean + torch.einsum("...j,...ij->...i", eps, chol)
+        return weights_from_noise(self.mean, eps, scale=cov_sqrt(self.cov))
 
     def sample(self, n_samples: int, n_steps: int, *,
                generator: torch.Generator | None = None) -> torch.Tensor:
@@ -493,6 +568,7 @@ def _check_cov(cov: torch.Tensor, name: str) -> None:
     """ValueError unless ``cov`` is symmetric (to 1e-6 relative) with a non-negative diagonal."""
     if cov.numel() == 0:
         return
+    cov = cov.detach()  # values only: no autograd warning for a cov that requires grad
     scale = float(cov.abs().amax())
     tol = 1e-6 * scale + 1e-30
     asym = float((cov - cov.transpose(-1, -2)).abs().amax())

@@ -23,6 +23,7 @@ from torch_rwpo._checks import (
     check_int,
     check_last_dims,
     check_positive,
+    in_functorch_transform,
 )
 from torch_rwpo.compiling import CompiledOrEager
 from torch_rwpo.kinematics.description import _check_chain_ends, _one_line, _parse_urdf
@@ -74,9 +75,13 @@ class Kinematics(nn.Module):
 
     Inputs are converted to the module's dtype and device (those of its buffers, set at
     construction and changed with ``.to()``), and results are returned in them: a float64
-    ``q`` on a float32 chain is evaluated in float32. The public methods check their
-    inputs' values (finiteness), so ``torch.func.vmap`` cannot trace them; gradients flow
-    through :meth:`position`, :meth:`pose` and :meth:`jacobian` as usual.
+    ``q`` on a float32 chain is evaluated in float32. Gradients flow through
+    :meth:`position`, :meth:`pose` and :meth:`jacobian`, always through the eager kernel
+    (``compile_mode`` compiles only calls that need no gradient; a ``torch.compile``-d
+    caller traces the eager kernel into its own graph, backward included).
+    :meth:`position` and :meth:`pose` also run under ``torch.func`` transforms (``vmap``,
+    ``grad``, ``jacrev``), eagerly and without the finiteness check of their input
+    (``vmap`` refuses the data-dependent branch it needs); :meth:`inverse` does not.
 
     Parameters
     ----------
@@ -307,8 +312,10 @@ class Kinematics(nn.Module):
             check_last_dims(q, name, (n,), "(..., n_joints)")
         # one cheap reduction; the elementwise check (and its message) only if it fails,
         # which includes the harmless case of a sum that overflows. Skipped inside a
-        # torch.compile-d caller (RWPO(compile=True)), where it would break the graph.
-        if not torch.compiler.is_compiling() and not bool(torch.isfinite(q.detach().sum())):
+        # torch.compile-d caller (RWPO(compile=True)), where it would break the graph, and
+        # under torch.func transforms, where vmap refuses data-dependent control flow.
+        if (not torch.compiler.is_compiling() and not in_functorch_transform()
+                and not bool(torch.isfinite(q.detach().sum()))):
             check_finite(q, name)
         return q
 
@@ -336,7 +343,7 @@ class Kinematics(nn.Module):
     def _wants_compile(self, qT: torch.Tensor, auto: bool) -> bool:
         if self.compile_mode == "never" or self._compile_failed:
             return False
-        if qT.requires_grad and torch.is_grad_enabled():
+        if (qT.requires_grad and torch.is_grad_enabled()) or in_functorch_transform():
             return False
         if self.compile_mode == "always":
             return True
