@@ -55,8 +55,7 @@ def test_weak_penalties_do_not_bias_the_result(rwpo_3d):
 
 def test_adam_gets_close_too(rwpo_3d):
     result, objectives = rwpo_3d
-    out = refine_mean(result.promp, objectives, n_steps=80, optimizer="adam", steps=400,
-                      lr=1e-3)
+    out = refine_mean(result.promp, objectives, n_steps=80, optimizer="adam", steps=400)
     assert (out.after < 0.05 * out.before.clamp_min(1e-4)).all(), (out.before, out.after)
     assert out.steps == 400 and out.evaluations == 400
 
@@ -77,17 +76,21 @@ def test_limits_are_kept_when_a_via_point_lies_outside(rwpo_3d):
 
 
 def test_batched_refinement_equals_the_loop(rwpo_3d):
+    # batched ProMPs are refined by Adam ("auto"), whose per-weight updates keep the tasks
+    # independent: the batch gives the loop's results
     result, objectives = rwpo_3d
     p = result.promp
     shift = torch.tensor([[0.0], [0.01]], dtype=F64)  # two tasks, the second moved 1 cm
     batched = p.with_distribution(p.mean + shift, p.cov.expand(2, *p.cov.shape))
     out = refine_mean(batched, objectives, n_steps=80)
     assert out.after.shape == (3, 2) and out.loss_after.shape == (2,)
-    assert (out.after < 1e-5).all(), out.after
+    assert out.steps == 300 and (out.after < 1e-4).all(), out.after
     for b in range(2):
         single = refine_mean(p.with_distribution(p.mean + shift[b], p.cov), objectives,
-                             n_steps=80)
-        torch.testing.assert_close(out.after[:, b], single.after, atol=1e-5, rtol=0)
+                             n_steps=80, optimizer="adam")
+        # equal to the rounding that Adam's normalised steps amplify near the kink at d = 0
+        torch.testing.assert_close(out.after[:, b], single.after, atol=5e-6, rtol=0)
+        torch.testing.assert_close(out.promp.mean[b], single.promp.mean, atol=1e-4, rtol=0)
 
 
 def test_the_iiwa_mean_reaches_its_via_points_within_the_joint_limits(iiwa_kin,

@@ -25,12 +25,13 @@ import torch
 from torch_rwpo._checks import check_int, check_positive
 from torch_rwpo.basis import weights_to_trajectory
 from torch_rwpo.objectives import JointLimits, Penalties
+from torch_rwpo.objectives.via_point import check_objectives
 from torch_rwpo.promp import ProMP
 
 __all__ = ["Refinement", "refine_mean", "OPTIMIZERS"]
 
 #: The optimisers :func:`refine_mean` offers.
-OPTIMIZERS = ("lbfgs", "adam")
+OPTIMIZERS = ("auto", "lbfgs", "adam")
 
 Objective = Callable[[torch.Tensor], torch.Tensor]
 
@@ -103,7 +104,7 @@ def _as_limits(limits, margin: float, weight: float) -> JointLimits | None:
 
 
 def refine_mean(source, objectives: Sequence[Objective], *, n_steps: int = 100,
-                penalties: Penalties | None = None, limits=None, optimizer: str = "lbfgs",
+                penalties: Penalties | None = None, limits=None, optimizer: str = "auto",
                 steps: int | None = None, lr: float | None = None, margin: float = 1e-3,
                 limit_weight: float = 1e3) -> Refinement:
     """Polish the mean of a ProMP by gradient steps through differentiable objectives.
@@ -111,7 +112,7 @@ def refine_mean(source, objectives: Sequence[Objective], *, n_steps: int = 100,
     Minimises the sum over the objectives (and the batch) of the mean trajectory's costs,
     plus ``penalties`` and a :class:`~torch_rwpo.objectives.JointLimits` penalty, over the
     mean weights; the covariance is kept. The result is never worse than the start: the
-    best mean seen (by the loss) is returned.
+    best mean seen (by its loss, per task of a batch) is returned.
 
     Parameters
     ----------
@@ -128,11 +129,15 @@ def refine_mean(source, objectives: Sequence[Objective], *, n_steps: int = 100,
         Box limits of the trajectory's DoFs (a Kinematics' joint limits): a quadratic
         exterior penalty beyond the limits shrunk by ``margin``, with ``limit_weight``
         (ignored for a given JointLimits, which has its own).
-    optimizer : {"lbfgs", "adam"}
+    optimizer : {"auto", "lbfgs", "adam"}
         ``"lbfgs"``: ``torch.optim.LBFGS`` with a strong-Wolfe line search, ``steps`` outer
         steps of up to 20 evaluations each (default 10 steps). ``"adam"``: ``steps``
-        (default 300) Adam steps of learning rate ``lr`` (default 1e-4, in weight units),
-        decayed geometrically to a hundredth.
+        (default 300) Adam steps of learning rate ``lr`` (default 1e-3, in weight units),
+        decayed geometrically to a hundredth. ``"auto"``: L-BFGS for an unbatched ProMP,
+        Adam for a batched one. L-BFGS couples the tasks of a batch (one line search
+        along the gradient of their sum: a task far from its via points holds back the
+        others' steps, and they its); Adam's updates are per weight, so every task of a
+        batch is refined as if alone.
     steps : int, optional
         Optimiser steps; see ``optimizer``.
     lr : float, optional
@@ -163,22 +168,17 @@ def refine_mean(source, objectives: Sequence[Objective], *, n_steps: int = 100,
     True
     """
     promp = _as_promp(source)
-    objectives = list(objectives) if isinstance(objectives, Sequence) else [objectives]
-    if not objectives:
-        raise ValueError("objectives must hold at least one objective, got an empty list")
-    for i, obj in enumerate(objectives):
-        if not callable(obj):
-            raise TypeError(f"objectives[{i}] must be callable (..., T, D) -> (...), got "
-                            f"{type(obj).__name__}")
-    names = [getattr(obj, "name", None) or f"objective {i}" for i, obj in enumerate(objectives)]
+    objectives, names = check_objectives(objectives)
     check_int(n_steps, "n_steps", minimum=2)
     if penalties is not None and not isinstance(penalties, Penalties):
         raise TypeError(f"penalties must be a Penalties, got {type(penalties).__name__}")
     if optimizer not in OPTIMIZERS:
         raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {optimizer!r}")
+    if optimizer == "auto":
+        optimizer = "adam" if promp.batch_shape else "lbfgs"
     steps = (10 if optimizer == "lbfgs" else 300) if steps is None else \
         check_int(steps, "steps", minimum=0)
-    lr = (1.0 if optimizer == "lbfgs" else 1e-4) if lr is None else check_positive(lr, "lr")
+    lr = (1.0 if optimizer == "lbfgs" else 1e-3) if lr is None else check_positive(lr, "lr")
     limits = _as_limits(limits, check_positive(margin, "margin", allow_zero=True),
                         check_positive(limit_weight, "limit_weight"))
 
@@ -209,7 +209,7 @@ def refine_mean(source, objectives: Sequence[Objective], *, n_steps: int = 100,
     with torch.no_grad():
         before, loss_before, traj_before = evaluate(start)
     mean = start.clone().requires_grad_(True)
-    best = {"loss": loss_before.sum(), "mean": start.clone()}
+    best = {"loss": loss_before.clone(), "mean": start.clone()}  # per task
     evaluations = 0
 
     def closure() -> torch.Tensor:
@@ -225,8 +225,9 @@ def refine_mean(source, objectives: Sequence[Objective], *, n_steps: int = 100,
         if not bool(torch.isfinite(mean.grad).all()):
             raise ValueError(f"refine_mean: the gradient became NaN/Inf at evaluation "
                              f"{evaluations} (objectives {names})")
-        if total.detach() < best["loss"]:
-            best["loss"], best["mean"] = total.detach(), mean.detach().clone()
+        better = loss.detach() < best["loss"]  # (*batch)
+        best["loss"] = torch.where(better, loss.detach(), best["loss"])
+        best["mean"] = torch.where(better[..., None], mean.detach(), best["mean"])
         return total
 
     if optimizer == "lbfgs":

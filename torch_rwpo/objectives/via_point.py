@@ -14,7 +14,7 @@ but not values (a device synchronisation): NaN/Inf trajectories give NaN/Inf cos
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import torch
 
@@ -26,7 +26,7 @@ from torch_rwpo._checks import (
     check_phase_value,
 )
 
-__all__ = ["ViaPoint", "at_phase"]
+__all__ = ["ViaPoint", "at_phase", "check_objectives"]
 
 TrajectoryMap = Callable[[torch.Tensor], torch.Tensor]
 
@@ -137,6 +137,29 @@ class ViaPoint:
     def __call__(self, traj: torch.Tensor) -> torch.Tensor:
         """Distances ``(...)`` of trajectories ``(..., T, D)``."""
         return self.distance(self.mapped(traj))
+
+
+def check_objectives(objectives) -> tuple[list, list[str]]:
+    """Objectives (one callable or a sequence) as a non-empty list, and their names.
+
+    A name is the objective's ``name`` attribute, or ``"objective i"``.
+
+    Raises
+    ------
+    ValueError
+        If there is no objective.
+    TypeError
+        If one is not callable (the message gives its index).
+    """
+    objectives = list(objectives) if isinstance(objectives, Sequence) else [objectives]
+    if not objectives:
+        raise ValueError("objectives must hold at least one objective, got an empty list")
+    for i, obj in enumerate(objectives):
+        if not callable(obj):
+            raise TypeError(f"objectives[{i}] must be callable (..., T, D) -> (...), got "
+                            f"{type(obj).__name__}")
+    names = [getattr(obj, "name", None) or f"objective {i}" for i, obj in enumerate(objectives)]
+    return objectives, names
 
 
 def _check_trajectory(traj, name: str, *, min_steps: int) -> torch.Tensor:
