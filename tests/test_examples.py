@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import torch
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -56,3 +57,21 @@ def test_example_scripts_run_from_the_command_line(name, tmp_path):
                           env={"MPLBACKEND": "Agg", "PATH": "/usr/bin:/bin"})
     assert proc.returncode == 0, proc.stderr
     assert "via" in proc.stdout and any(tmp_path.glob("*.png"))
+
+
+def test_amortised_adaptation_network_and_refinement(tmp_path):
+    # the quick size (the docs' gallery runs it too); the full-size numbers are in
+    # docs/performance.md
+    r = load("amortised_adaptation").main(steps=150, batch_size=128, n_test=200, n_rwpo=1,
+                                          rwpo_iterations=20, rwpo_samples=64,
+                                          refine_steps=100, out=tmp_path)
+    network, refined = r["network"], r["network + refinement"]
+    assert float(network["distances"].median()) < 5e-3, network["distances"].median()
+    assert float(refined["distances"].max()) <= 1e-4, refined["distances"].max()
+    assert bool(network["within_limits"].all()) and bool(refined["within_limits"].all())
+    loss = r["training"].loss
+    assert float(loss[-10:].mean()) < 0.2 * float(loss[:10].mean())
+    assert r["RWPO"]["distances"].shape == (3, 1)
+    assert torch.equal(r["network (RWPO's tasks)"]["distances"], network["distances"][:, :1])
+    for name in ("training_loss.png", "distances.png"):
+        assert (tmp_path / name).stat().st_size > 5_000
