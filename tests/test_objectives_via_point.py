@@ -88,7 +88,7 @@ def test_an_exact_hit_has_a_zero_gradient_not_nan(line, phase_):
     vp = ViaPoint(torch.tensor([0.5, 0.0, 0.0], dtype=torch.float64), phase=phase_)
     d = vp(traj)
     d.backward()
-    assert float(d.detach()) <= 1e-150  # sqrt(finfo.tiny): the clamp that keeps the gradient finite
+    assert float(d.detach()) == 0.0
     assert torch.equal(traj.grad, torch.zeros_like(traj))
 
 

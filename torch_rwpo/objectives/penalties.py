@@ -7,12 +7,7 @@ from dataclasses import dataclass
 import torch
 
 from torch_rwpo._checks import check_callable, check_positive
-from torch_rwpo.objectives.via_point import (
-    TrajectoryMap,
-    _check_trajectory,
-    _sqrt0,
-    _squared_norm,
-)
+from torch_rwpo.objectives.via_point import TrajectoryMap, _check_trajectory, _squared_norm
 
 __all__ = ["Penalties", "trajectory_length", "trajectory_jerk"]
 
@@ -26,7 +21,8 @@ def trajectory_length(traj: torch.Tensor) -> torch.Tensor:
     :func:`~torch_rwpo.basis.weights_to_trajectory` returns is about 30x slower.
     """
     traj = _check_trajectory(traj, "traj", min_steps=0)
-    return _sqrt0(_squared_norm(torch.diff(traj, dim=-2))).sum(-1)
+    squared = _squared_norm(torch.diff(traj, dim=-2))
+    return squared.clamp_min(torch.finfo(squared.dtype).tiny).sqrt().sum(-1)
 
 
 def trajectory_jerk(traj: torch.Tensor) -> torch.Tensor:

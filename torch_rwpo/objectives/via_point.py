@@ -194,8 +194,9 @@ def _squared_norm(x: torch.Tensor) -> torch.Tensor:
 def _sqrt0(squared: torch.Tensor) -> torch.Tensor:
     """``sqrt`` of squared distances, with a zero gradient (not NaN) at a distance of 0.
 
-    Clamped to ``finfo.tiny`` first: a distance that is exactly 0 (a via point hit to the
-    last bit) becomes ``sqrt(tiny)`` (1e-19 in float32, 1e-154 in float64) with the
-    subgradient 0, the minimum's; every distance above that is unchanged.
+    Exactly ``sqrt`` in value (an exact hit stays 0); where the squared distance is 0 the
+    square root is taken of 1 instead and discarded, so its backward never divides by 0 and
+    the hit gets the subgradient 0, the minimum's.
     """
-    return squared.clamp_min(torch.finfo(squared.dtype).tiny).sqrt()
+    hit = squared <= 0
+    return torch.where(hit, 0.0, torch.where(hit, 1.0, squared).sqrt())
