@@ -172,3 +172,14 @@ def make_guide():
         kw = {"stiffness_max": 800.0, "stiffness_min": 10.0, "damping": 3.0, **kw}
         return HapticGuidance(promp, n_steps=kw.pop("n_steps", 60), **kw)
     return make
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    """In CI (``CI=true``) every optional dependency the project declares is installed, so
+    a skipped test is a failure: a missing dependency never hides behind a skip."""
+    outcome = yield
+    report = outcome.get_result()
+    if os.environ.get("CI") == "true" and report.skipped and not hasattr(report, "wasxfail"):
+        report.outcome = "failed"
+        report.longrepr = f"skipped in CI: {report.longrepr}"

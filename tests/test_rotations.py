@@ -76,7 +76,7 @@ def test_xyz_outside_the_unit_ball():
 def test_matrix_product_and_rotation_against_scipy(generator, random_quaternions):
     # several helpers call pytorch-kinematics' transforms: scipy is the independent
     # reference (its quaternions are scalar-last)
-    rotation = pytest.importorskip("scipy.spatial.transform").Rotation
+    from scipy.spatial.transform import Rotation as rotation
     q1, q2 = random_quaternions(200, generator), random_quaternions(200, generator)
     r1, r2 = (rotation.from_quat(q[:, [1, 2, 3, 0]].numpy()) for q in (q1, q2))
     torch.testing.assert_close(quaternion_to_matrix(q1), torch.from_numpy(r1.as_matrix()))

@@ -24,6 +24,7 @@ from torch_rwpo.diagnostics import (
     unreached_message,
 )
 from torch_rwpo.objectives import Penalties, ViaPoint
+from torch_rwpo.objectives.via_point import check_objectives
 from torch_rwpo.promp import ProMP
 from torch_rwpo.relevance import (
     FixedRelevance,
@@ -198,17 +199,9 @@ class RWPO:
                  generator: torch.Generator | None = None):
         if not isinstance(promp, ProMP):
             raise TypeError(f"promp must be a ProMP, got {type(promp).__name__}")
-        objectives = list(objectives) if isinstance(objectives, Sequence) else [objectives]
-        if not objectives:
-            raise ValueError("objectives must hold at least one objective, got an empty list")
-        for i, obj in enumerate(objectives):
-            if not callable(obj):
-                raise TypeError(f"objectives[{i}] must be callable (..., T, D) -> (...), got "
-                                f"{type(obj).__name__}")
+        objectives, self.names = check_objectives(objectives)
         self.promp = promp
         self.objectives = objectives
-        self.names = [getattr(obj, "name", None) or f"objective {i}"
-                      for i, obj in enumerate(objectives)]
         self.samples = check_int(samples, "samples", minimum=2)
         self.beta = check_positive(beta, "beta")
         if temperature not in TEMPERATURES:
@@ -353,7 +346,7 @@ class RWPO:
                 self.objectives, self._shares_penalty_map, eps.unbind(0), sd_relevances,
                 relevances, strict=True):
             # w ~ N(mean, diag(var * f_o)): (S, *batch, N)
-            w = torch.addcmul(mean, var.sqrt().mul_(sd_relevance), e)
+            w = torch.addcmul(mean, var.sqrt() * sd_relevance, e)
             traj = unchecked_weights_to_trajectory(w, self.basis)  # checked at construction
             if shares_map:  # map every configuration once for the objective and the penalties
                 mapped = objective.mapped(traj)

@@ -14,7 +14,7 @@ but not values (a device synchronisation): NaN/Inf trajectories give NaN/Inf cos
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import torch
 
@@ -27,7 +27,7 @@ from torch_rwpo._checks import (
 )
 from torch_rwpo.numerics import squared_norm
 
-__all__ = ["ViaPoint", "at_phase"]
+__all__ = ["ViaPoint", "at_phase", "check_objectives"]
 
 TrajectoryMap = Callable[[torch.Tensor], torch.Tensor]
 
@@ -54,6 +54,11 @@ class ViaPoint:
     (thesis eq. 2.6). ``map`` turns the trajectory into the target's space first, e.g.
     ``Kinematics.position`` for a 3D via point of a joint-space trajectory. With a phase, only
     the interpolated configuration is mapped.
+
+    Differentiable with respect to the trajectory (and the target): the distance at a
+    phase is smooth except where it is 0, the minimum distance except where two steps tie
+    for the minimum (almost everywhere, as for any minimum); an exact hit has the
+    gradient 0, never NaN.
 
     Parameters
     ----------
@@ -127,12 +132,35 @@ class ViaPoint:
                                  f"trajectories' batch shape {tuple(batch)}") from err
         target = self.target.to(dtype=mapped.dtype, device=mapped.device)
         if self.phase is not None:
-            return squared_norm(mapped - target).sqrt()
+            return _sqrt0(squared_norm(mapped - target))
         return _min_distance(mapped, target)
 
     def __call__(self, traj: torch.Tensor) -> torch.Tensor:
         """Distances ``(...)`` of trajectories ``(..., T, D)``."""
         return self.distance(self.mapped(traj))
+
+
+def check_objectives(objectives) -> tuple[list, list[str]]:
+    """Objectives (one callable or a sequence) as a non-empty list, and their names.
+
+    A name is the objective's ``name`` attribute, or ``"objective i"``.
+
+    Raises
+    ------
+    ValueError
+        If there is no objective.
+    TypeError
+        If one is not callable (the message gives its index).
+    """
+    objectives = list(objectives) if isinstance(objectives, Sequence) else [objectives]
+    if not objectives:
+        raise ValueError("objectives must hold at least one objective, got an empty list")
+    for i, obj in enumerate(objectives):
+        if not callable(obj):
+            raise TypeError(f"objectives[{i}] must be callable (..., T, D) -> (...), got "
+                            f"{type(obj).__name__}")
+    names = [getattr(obj, "name", None) or f"objective {i}" for i, obj in enumerate(objectives)]
+    return objectives, names
 
 
 def _min_distance(traj: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
@@ -146,5 +174,16 @@ def _min_distance(traj: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """
     joint_major = traj.transpose(-1, -2)
     if joint_major.is_contiguous():
-        return (joint_major - target[..., None]).square().sum(-2).amin(-1).sqrt()
-    return squared_norm(traj - target[..., None, :]).amin(-1).sqrt()
+        return _sqrt0((joint_major - target[..., None]).square().sum(-2).amin(-1))
+    return _sqrt0(squared_norm(traj - target[..., None, :]).amin(-1))
+
+
+def _sqrt0(squared: torch.Tensor) -> torch.Tensor:
+    """``sqrt`` of squared distances, with a zero gradient (not NaN) at a distance of 0.
+
+    Exactly ``sqrt`` in value (an exact hit stays 0); where the squared distance is 0 the
+    square root is taken of 1 instead and discarded, so its backward never divides by 0 and
+    the hit gets the subgradient 0, the minimum's.
+    """
+    hit = squared <= 0
+    return torch.where(hit, 0.0, torch.where(hit, 1.0, squared).sqrt())
