@@ -146,15 +146,10 @@ def test_unsupported_joint_type(tmp_path, kind):
     rejected(tmp_path, text, f"joint 'iiwa_joint_3' has type '{kind}'", "does not support")
 
 
-def test_missing_joint_type_and_mimic(tmp_path):
+def test_missing_joint_type(tmp_path):
     rejected(tmp_path, edit(' type="revolute">\n    <parent link="iiwa_link_2"/>',
                             '>\n    <parent link="iiwa_link_2"/>'),
              "joint 'iiwa_joint_3' has no 'type' attribute")
-    rejected(tmp_path, edit('<axis xyz="0 0 1"/>\n    <limit lower="-2.9670597" upper='
-                            '"2.9670597" effort="176"',
-                            '<axis xyz="0 0 1"/><mimic joint="iiwa_joint_2"/>\n    <limit '
-                            'lower="-2.9670597" upper="2.9670597" effort="176"'),
-             "joint 'iiwa_joint_3' is a mimic joint")
 
 
 def test_missing_parent_link(tmp_path):
@@ -324,11 +319,14 @@ def test_only_fixed_joints_between_root_and_end(tmp_path):
     rejected(tmp_path, text, f"the chain from 'iiwa_link_0' to '{END}' has no movable joints")
 
 
-def test_pytorch_kinematics_errors_are_wrapped(tmp_path):
-    """A part that only pk reads (here a <transmission>) and finds broken."""
-    text = edit("</robot>", '<transmission name="t"><foo/></transmission></robot>')
-    rejected(tmp_path, text, "pytorch-kinematics could not build the chain: ParseError",
-             "transmission")
+def test_pytorch_kinematics_errors_are_wrapped(tmp_path, monkeypatch):
+    """A problem that only pk finds (here one it is made to find) is one line too."""
+    def broken(*args):
+        raise KeyError("a chain pk cannot build")
+
+    monkeypatch.setattr(pk, "build_serial_chain_from_urdf", broken)
+    rejected(tmp_path, IIWA, "pytorch-kinematics could not build the chain: KeyError",
+             "a chain pk cannot build")
 
 
 # ------------------------------------------------------------------ URDF semantics
@@ -566,3 +564,139 @@ def test_invalid_urdf(generic_urdf, old, new, message):
     path.write_text(text.replace(old, new, 1))
     with pytest.raises(ValueError, match=message):
         Kinematics.from_urdf(path, "tool")
+
+
+# ---------------------------------------------------------------------- descriptions as they ship
+
+# the iiwa's joint 3 as a mimic of joint 2 (the <axis> line is unique to joint 3)
+J3_AXIS = ('<axis xyz="0 0 1"/>\n    <limit lower="-2.9670597" upper="2.9670597" effort="176"')
+
+
+def as_mimic(rule):
+    """The iiwa with joint 3 a mimic joint: ``rule`` is the <mimic> element."""
+    return edit(J3, edit(J3_AXIS, J3_AXIS.replace("/>\n", f"/>{rule}\n", 1), J3))
+
+
+def test_non_kinematic_elements_are_ignored_and_pk_stays_quiet(tmp_path, capfd):
+    """Transmissions (ROS 1 and 2 syntax, with words where pk's parser expects numbers),
+    gazebo and ros2_control blocks, unknown elements inside links and joints, and meshes
+    that are not there: the kinematics are the file's, and nothing is printed."""
+    extras = """
+  <transmission name="t1"><type>transmission_interface/SimpleTransmission</type>
+    <joint name="iiwa_joint_1"><hardwareInterface>PositionJointInterface</hardwareInterface>
+    </joint><actuator name="m1"><mechanicalReduction>reduction</mechanicalReduction></actuator>
+  </transmission>
+  <transmission name="t2" type="pr2_mechanism_model/SimpleTransmission"><joint name="x"/>
+    <mechanicalReduction>1</mechanicalReduction></transmission>
+  <gazebo reference="iiwa_link_1"><material>Gazebo/Orange</material></gazebo>
+  <gazebo><plugin name="p" filename="libgazebo_ros_control.so"/></gazebo>
+  <ros2_control name="r" type="system"><hardware><plugin>x/Y</plugin></hardware></ros2_control>
+</robot>"""
+    text = edit("</robot>", extras)
+    text = text.replace('<geometry><sphere radius="0.075"/></geometry>',
+                        '<geometry><mesh filename="package://nowhere/m.dae" scale="1 1 1"/>'
+                        '</geometry>', 1)
+    text = edit(J3, J3.replace("</joint>", "<foo bar='1'/><calibration rising='0.1'/></joint>"),
+                text)
+    capfd.readouterr()
+    kin = load(tmp_path, text, dtype=torch.float64)
+    assert capfd.readouterr() == ("", "")
+    plain = load(tmp_path, IIWA, dtype=torch.float64)
+    q = torch.tensor([0.3, -0.5, 0.7, -1.1, 0.2, 0.9, -0.4], dtype=torch.float64)
+    torch.testing.assert_close(kin.position(q), plain.position(q), rtol=0, atol=0)
+    # pk's own parser fails on such a transmission, which is why it never sees one
+    with pytest.raises(Exception, match="could not convert string to float"):
+        pk.build_serial_chain_from_urdf(text.encode(), END)
+
+
+def test_mimic_joint_on_the_chain_follows_its_leader(tmp_path):
+    kin = load(tmp_path, as_mimic('<mimic joint="iiwa_joint_2" multiplier="-0.5" '
+                                  'offset="0.2"/>'), dtype=torch.float64)
+    assert kin.n_joints == 6 and "iiwa_joint_3" not in kin.joint_names
+    assert kin.mimic == {"iiwa_joint_3": ("iiwa_joint_2", -0.5, 0.2)}
+    plain = load(tmp_path, IIWA, dtype=torch.float64)
+    q6 = torch.tensor([[0.3, -0.5, -1.1, 0.2, 0.9, -0.4], [0.0, 1.2, 0.4, -0.3, 0.1, 0.2]],
+                      dtype=torch.float64)
+    q7 = torch.cat([q6[:, :2], -0.5 * q6[:, 1:2] + 0.2, q6[:, 2:]], 1)
+    torch.testing.assert_close(kin.position(q6), plain.position(q7), rtol=0, atol=1e-15)
+    torch.testing.assert_close(kin.pose(q6)[1], plain.pose(q7)[1], rtol=0, atol=1e-15)
+    # the Jacobian is the derivative with the mimic rule (chain rule), for both backends
+    jac = torch.autograd.functional.jacobian(kin.position, q6[1])
+    torch.testing.assert_close(kin.jacobian(q6[1]), jac, rtol=0, atol=1e-12)
+    pk_kin = load(tmp_path, as_mimic('<mimic joint="iiwa_joint_2" multiplier="-0.5" '
+                                     'offset="0.2"/>'), dtype=torch.float64, backend="pk")
+    torch.testing.assert_close(pk_kin.position(q6), kin.position(q6), rtol=0, atol=1e-12)
+    torch.testing.assert_close(pk_kin.jacobian(q6), kin.jacobian(q6), rtol=0, atol=1e-10)
+    # joint 2's limits narrow so that joint 3 = -0.5 q2 + 0.2 stays within +-2.967 (it
+    # does for every q2 in +-2.094: nothing to narrow), IK reaches within them
+    torch.testing.assert_close(kin.lower[1], plain.lower[1])
+    target = kin.position(q6[1])
+    assert float(kin.inverse(target).error) < 1e-6
+
+
+def test_mimic_limits_narrow_the_leader(tmp_path):
+    kin = load(tmp_path, as_mimic('<mimic joint="iiwa_joint_2" multiplier="2"/>'))
+    # joint 3 (+-2.967) = 2 q2 -> q2 within +-1.4835, inside joint 2's own +-2.094
+    assert kin.lower[1].item() == pytest.approx(-2.9670597 / 2)
+    assert kin.upper[1].item() == pytest.approx(2.9670597 / 2)
+
+
+def test_mimic_of_a_mimic_composes(tmp_path):
+    text = as_mimic('<mimic joint="iiwa_joint_2" multiplier="2" offset="0.1"/>')
+    j4_axis = ('<axis xyz="0 -1 0"/>\n    <limit lower="-2.0943951" upper="2.0943951" '
+               'effort="176"')
+    j4 = text[text.index('<joint name="iiwa_joint_4"'):]
+    j4 = j4[:j4.index("</joint>")]
+    text = edit(j4, edit(j4_axis, j4_axis.replace(
+        "/>\n", '/><mimic joint="iiwa_joint_3" multiplier="-1" offset="0.3"/>\n', 1), j4),
+                text)
+    kin = load(tmp_path, text)
+    assert kin.mimic["iiwa_joint_4"] == pytest.approx(("iiwa_joint_2", -2.0, 0.2))  # -(2q+.1)+.3
+
+
+@pytest.mark.parametrize(("rule", "line", "words"), [
+    ('<mimic joint="nothing"/>', J3_LINE + 4,
+     ["joint 'iiwa_joint_3' <mimic> names joint 'nothing' that does not exist (joints: "]),
+    ('<mimic joint="iiwa_joint_2" multiplier="two"/>', J3_LINE + 4,
+     ["<mimic> multiplier='two': 'two' is not a number"]),
+    ('<mimic/>', J3_LINE + 4, ["joint 'iiwa_joint_3' <mimic> has no 'joint' attribute"]),
+    ('<mimic joint="iiwa_joint_3"/>', J3_LINE,
+     ["joint 'iiwa_joint_3' mimics itself through the mimic joints iiwa_joint_3 -> "
+      "iiwa_joint_3"]),
+    ('<mimic joint="iiwa_joint_ee"/>', J3_LINE + 4,
+     ["joint 'iiwa_joint_3' mimics joint 'iiwa_joint_ee', which is fixed, not movable"]),
+])
+def test_bad_mimic(tmp_path, rule, line, words):
+    rejected(tmp_path, as_mimic(rule), f"line {line}: ", *words)
+
+
+def test_mimic_off_the_chain_is_ignored_and_a_missing_leader_refused(tmp_path):
+    """A gripper finger that mimics another: off the chain to the flange it changes nothing;
+    a chain to the mimic finger alone would depend on a joint it does not have."""
+    fingers = """
+  <link name="finger_a"/><link name="finger_b"/>
+  <joint name="finger_joint_a" type="prismatic"><parent link="iiwa_link_ee"/>
+    <child link="finger_a"/><axis xyz="0 1 0"/>
+    <limit lower="0" upper="0.04" effort="10" velocity="0.2"/></joint>
+  <joint name="finger_joint_b" type="prismatic"><parent link="iiwa_link_ee"/>
+    <child link="finger_b"/><axis xyz="0 -1 0"/>
+    <limit lower="0" upper="0.04" effort="10" velocity="0.2"/>
+    <mimic joint="finger_joint_a"/></joint>
+</robot>"""
+    text = edit("</robot>", fingers)
+    kin = load(tmp_path, text)
+    assert kin.n_joints == 7 and kin.mimic == {}
+    line = text[:text.index('<joint name="finger_joint_b"')].count("\n") + 1
+    rejected(tmp_path, text, f"line {line}: joint 'finger_joint_b' on the chain from "
+             "'iiwa_link_0' to 'finger_b' is a mimic joint of 'finger_joint_a', which is not "
+             "on that chain", "remove the <mimic> element", end_link="finger_b")
+    assert load(tmp_path, text, "finger_a").n_joints == 8
+
+
+def test_continuous_joint_without_limit_and_prismatic_joint(generic_urdf):
+    """GENERIC_URDF's j3 is continuous with no <limit> at all, its j2 prismatic."""
+    kin = Kinematics.from_urdf(generic_urdf, "tool", dtype=torch.float64)
+    assert kin.joint_names == ["j1", "j2", "j3"]
+    assert kin.lower.tolist() == [-2.0, -0.3, -math.inf]
+    assert kin.upper.tolist() == [2.0, 0.3, math.inf]
+    assert kin.home.tolist() == [0.0, 0.0, 0.0]

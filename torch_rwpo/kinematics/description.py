@@ -1,15 +1,23 @@
-"""URDF descriptions: the schema of what pytorch-kinematics reads, parsing and graph checks.
+"""URDF descriptions: the schema of the kinematic and physical elements, parsing, graph checks.
 
-The file is parsed once with lxml (the parser pytorch-kinematics uses, with entity
-resolution and network access off), checked element by element against what pk reads
-(every number it parses, every element it requires), then as a graph (references, one
-parent per link, no cycles, one root). pk builds the chain from the checked tree,
+The file is parsed once with lxml (entity resolution and network access off), checked
+element by element (every number of ``<link>``, ``<joint>`` and ``<material>`` elements,
+every element they require), then as a graph (references, one parent per link, no
+cycles, one root) and for its mimic joints (which joint each one follows, no cycles).
+Everything else a URDF may carry - ``<transmission>``, ``<gazebo>``, ``<ros2_control>``
+and any other extension - is ignored, as are mesh files (``package://`` or relative
+paths are not resolved: kinematics needs none).
+
+pytorch-kinematics (pk) builds the chain from a *kinematic document* made of the checked
+tree: the links (names and origins) and joints (type, origin, axis, parent, child,
+limits) and nothing else, so pk's parser never meets an element it cannot read, and
 normalised to the URDF specification where pk departs from it. Every problem becomes a
 one-line ValueError that names the file and, where there is one, the line.
 """
 
 from __future__ import annotations
 
+import copy
 import math
 import re
 from collections.abc import Sequence
@@ -223,6 +231,14 @@ def _named(elems: Sequence, kind: str, problems: _Problems) -> dict[str, object]
     return named
 
 
+class Mimic(NamedTuple):
+    """A mimic joint's rule: ``q = multiplier * q[joint] + offset``, ``joint`` not a mimic."""
+
+    joint: str
+    multiplier: float
+    offset: float
+
+
 class _Urdf(NamedTuple):
     """A validated URDF: its tree as far as a chain needs it, and the document pk builds."""
 
@@ -230,7 +246,10 @@ class _Urdf(NamedTuple):
     parent: dict[str, tuple[str, str]]  # child link -> (joint, parent link)
     joint_type: dict[str, str]  # joint -> type
     root: str
-    document: bytes
+    document: bytes  # the kinematic document (links and joints only), normalised for pk
+    mimic: dict[str, Mimic]  # mimic joint -> its rule, resolved to a joint that is no mimic
+    joint_line: dict[str, int]  # joint -> line of its element
+    tree: object  # the whole validated document (lxml element), as the file has it
 
 
 def _parse_urdf(data: bytes, name: str) -> _Urdf:
@@ -265,6 +284,7 @@ def _parse_urdf(data: bytes, name: str) -> _Urdf:
         problems.add(root, "the URDF has no <joint> elements")
 
     joint_type: dict[str, str] = {}
+    mimics: dict[str, tuple[str, float, float]] = {}  # joint -> (joint, multiplier, offset)
     edges = []  # (joint, parent link, child link, element) with both links defined
     for joint_name, elem in joints.items():
         where = f"joint {joint_name!r}"
@@ -279,8 +299,23 @@ def _parse_urdf(data: bytes, name: str) -> _Urdf:
         elif kind not in _SUPPORTED_JOINTS:
             problems.add(elem, f"{where} has type {kind!r}, which Kinematics does not support "
                                f"(supported types: {supported})")
-        if _elements(elem, "mimic"):
-            problems.add(elem, f"{where} is a mimic joint, which is not supported")
+        for mimic in _elements(elem, "mimic")[:1]:
+            leader = mimic.get("joint")
+            factors = [_floats(mimic.get(a, default), 1) for a, default in
+                       (("multiplier", "1"), ("offset", "0"))]
+            if leader is None or not leader.strip() or None in factors:
+                continue  # reported by _check_element
+            if leader not in joints:
+                problems.add(mimic, f"{where} <mimic> names joint {_short(leader)} that does "
+                                    f"not exist (joints: {_names(list(joints))})")
+            elif kind not in _MOVABLE_JOINTS:
+                problems.add(mimic, f"{where} is {kind} but has a <mimic> (only revolute, "
+                                    f"continuous and prismatic joints can mimic another)")
+            elif joints[leader].get("type") not in _MOVABLE_JOINTS:
+                problems.add(mimic, f"{where} mimics joint {leader!r}, which is "
+                                    f"{joints[leader].get('type')}, not movable")
+            else:
+                mimics[joint_name] = (leader, factors[0][0], factors[1][0])
         if kind in ("revolute", "prismatic"):
             limit = _elements(elem, "limit")
             if not limit:
@@ -338,28 +373,70 @@ def _parse_urdf(data: bytes, name: str) -> _Urdf:
             state[visited] = 2
     for cycle in cycles:
         problems.add(None, f"kinematic cycle through links {cycle}")
+    mimic = _resolve_mimics(mimics, joints, problems)
     roots = [link for link in links if link not in parent]
     if links and (len(roots) > 1 or (not roots and not cycles)):
         problems.add(None, f"a URDF needs exactly one root link (one that is no joint's "
                            f"child), found {len(roots)}: {roots[:_MAX_NAMES]}")
     problems.raise_if_any(name)
+    return _Urdf(list(links), parent, joint_type, roots[0],
+                 _kinematic_document(root, links, joints, joint_type), mimic,
+                 {j: elem.sourceline for j, elem in joints.items()}, root)
 
-    # normalise what pk reads differently from the URDF specification: a missing <axis>
-    # is (1, 0, 0), not pk's (0, 0, 1); a continuous joint has no position limits, where
-    # pk would read the defaults lower = upper = 0 from its <limit>
+
+#: The children of a ``<joint>`` that pk's chain is built from.
+_KINEMATIC_JOINT_CHILDREN = ("origin", "axis", "parent", "child", "limit")
+
+
+def _kinematic_document(root, links: dict, joints: dict, joint_type: dict[str, str]) -> bytes:
+    """The links (name, origin) and joints (type, origin, axis, ends, limits) of the
+    validated ``root``, nothing else, normalised where pk departs from the URDF
+    specification: a missing ``<axis>`` is (1, 0, 0), not pk's (0, 0, 1); a continuous
+    joint has no position limits, where pk would read lower = upper = 0 from its
+    ``<limit>``."""
+    doc = etree.Element("robot", name=root.get("name") or "robot")
+    for link_name, elem in links.items():
+        link = etree.SubElement(doc, "link", name=link_name)
+        link.extend(copy.deepcopy(e) for e in _elements(elem, "origin"))
     for joint_name, elem in joints.items():
+        joint = etree.SubElement(doc, "joint", name=joint_name, type=joint_type[joint_name])
+        for tag in _KINEMATIC_JOINT_CHILDREN:
+            joint.extend(copy.deepcopy(e) for e in _elements(elem, tag))
         if joint_type[joint_name] in _MOVABLE_JOINTS and not _elements(elem, "axis"):
-            etree.SubElement(elem, "axis", xyz="1 0 0")
+            etree.SubElement(joint, "axis", xyz="1 0 0")
         if joint_type[joint_name] == "continuous":
-            for limit in _elements(elem, "limit"):
+            for limit in _elements(joint, "limit"):
                 limit.set("lower", "-inf")
                 limit.set("upper", "inf")
-    return _Urdf(list(links), parent, joint_type, roots[0], etree.tostring(root))
+    return etree.tostring(doc)
 
 
-def _check_chain_ends(urdf: _Urdf, end_link: str, root_link: str | None, name: str) -> None:
+def _resolve_mimics(mimics: dict[str, tuple[str, float, float]], joints: dict,
+                    problems: _Problems) -> dict[str, Mimic]:
+    """Each mimic joint's rule in terms of a joint that is no mimic (a mimic of a mimic
+    composes the two); a cycle of mimic joints is a problem."""
+    resolved: dict[str, Mimic] = {}
+    for joint in mimics:
+        multiplier, offset, walk, leader = 1.0, 0.0, [joint], joint
+        while leader in mimics:
+            leader, m, o = mimics[leader]
+            multiplier, offset = multiplier * m, offset + multiplier * o
+            if leader in walk:
+                loop = walk[walk.index(leader):] + [leader]
+                problems.add(joints[joint], f"joint {joint!r} mimics itself through the "
+                                            f"mimic joints {' -> '.join(loop)}")
+                break
+            walk.append(leader)
+        else:
+            resolved[joint] = Mimic(leader, multiplier, offset)
+    return resolved
+
+
+def _check_chain_ends(urdf: _Urdf, end_link: str, root_link: str | None,
+                      name: str) -> dict[str, Mimic]:
     """ValueError unless ``end_link`` and ``root_link`` (one of its ancestors) make a chain
-    with at least one movable joint."""
+    with at least one movable joint, and every mimic joint of the chain follows a joint of
+    the chain (so one of them is no mimic). Returns the chain's mimic joints."""
     for arg, value in (("end_link", end_link), ("root_link", root_link)):
         if value is not None and value not in urdf.links:
             raise ValueError(f"{name}: {arg} {value!r} is not a link of the URDF; available "
@@ -373,6 +450,19 @@ def _check_chain_ends(urdf: _Urdf, end_link: str, root_link: str | None, name: s
                          f"root_link {base!r} is not on the path from the URDF root to "
                          f"end_link; links on that path: {', '.join(reversed(path))}")
     chain = path[:path.index(base)]  # the links whose parent joint is in the chain
-    if not any(urdf.joint_type[urdf.parent[link][0]] in _MOVABLE_JOINTS for link in chain):
+    movable = [urdf.parent[link][0] for link in reversed(chain)
+               if urdf.joint_type[urdf.parent[link][0]] in _MOVABLE_JOINTS]
+    if not movable:
         raise ValueError(f"{name}: the chain from {base!r} to {end_link!r} has no movable "
                          f"joints")
+    mimic = {j: urdf.mimic[j] for j in movable if j in urdf.mimic}
+    for joint, rule in mimic.items():
+        if rule.joint not in movable:
+            raise ValueError(
+                f"{name}: line {urdf.joint_line[joint]}: joint {joint!r} on the chain from "
+                f"{base!r} to {end_link!r} is a mimic joint of {rule.joint!r}, which is not "
+                f"on that chain, so the chain's pose would depend on a joint it does not "
+                f"have; choose root_link and end_link so that the chain holds "
+                f"{rule.joint!r} too, or remove the <mimic> element to make {joint!r} a "
+                f"joint of its own")
+    return mimic

@@ -8,6 +8,11 @@ zero offset or an axis-aligned joint costs nothing) and has no data-dependent br
 ``torch.compile`` turns it into one vectorised loop. :class:`_PkKernel` has the same
 interface and evaluates pk's own forward kinematics and Jacobian: the reference.
 
+Mimic joints (a joint whose value is ``multiplier * q_j + offset`` of another joint j of
+the chain) are folded into the kernels: their motion is evaluated on that affine value,
+and their Jacobian column is added, times the multiplier, to joint j's. ``q`` holds the
+independent joints only.
+
 Precision: pytorch-kinematics rounds joint offsets to float32 even in a float64 chain.
 The fused kernel uses those stored values, so in float64 it reproduces pk's float64
 forward kinematics to ~1e-15 m, and both differ from an exact float64 evaluation of the
@@ -16,7 +21,8 @@ URDF numbers by the float32 rounding of the offsets (up to ~1e-7 m).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Mapping, Sequence
 from typing import NamedTuple
 
 import pytorch_kinematics as pk
@@ -88,7 +94,8 @@ def _materialize(v: Value, like: torch.Tensor) -> torch.Tensor:
 class _Joint(NamedTuple):
     """One movable joint: the static transform before it, and its motion.
 
-    ``rot``/``pos`` are the composed static transforms (link and joint offsets of every
+    Its value is ``scale * q[index] + shift`` (``1 * q[index] + 0`` unless it is a mimic
+    joint). ``rot``/``pos`` are the composed static transforms (link and joint offsets of every
     frame since the previous movable joint, including this joint's own offset).
     ``alpha``, ``beta``, ``gamma`` split its rotation about the unit axis ``k`` as
     ``Rot(q) = alpha + beta cos q + gamma sin q`` with ``alpha = k k^T``,
@@ -96,6 +103,8 @@ class _Joint(NamedTuple):
     """
 
     index: int
+    scale: float
+    shift: float
     prismatic: bool
     rot: _Mat3
     pos: tuple[float, float, float]
@@ -142,6 +151,20 @@ def _rows(qT: torch.Tensor) -> tuple[_Rows, _Rows, _Rows]:
     return qT.unbind(0), torch.cos(qT).unbind(0), torch.sin(qT).unbind(0)
 
 
+class _JointValue(NamedTuple):
+    """A joint's value ``q`` and, for a revolute joint, ``cos q`` and ``sin q``."""
+
+    q: Value
+    c: Value
+    s: Value
+
+
+def _cos_sin(x: Value) -> tuple[Value, Value]:
+    if isinstance(x, float):
+        return math.cos(x), math.sin(x)
+    return torch.cos(x), torch.sin(x)
+
+
 class _FusedKernel:
     """Forward kinematics of a serial chain on joint-major input, constants folded.
 
@@ -153,9 +176,9 @@ class _FusedKernel:
     """
 
     def __init__(self, joints: Sequence[_Joint], tail_rot: _Mat3,
-                 tail_pos: tuple[float, float, float]):
+                 tail_pos: tuple[float, float, float], n_joints: int | None = None):
         self.joints = tuple(joints)
-        self.n_joints = len(self.joints)
+        self.n_joints = len(self.joints) if n_joints is None else n_joints
         self.tail_rot = tail_rot
         self.tail_pos = tail_pos
         self.position = torch.fx.symbolic_trace(lambda qT: self._position(qT))
@@ -164,9 +187,15 @@ class _FusedKernel:
             lambda qT: self._position_jacobian(qT))
 
     @classmethod
-    def from_chain(cls, chain: pk.SerialChain) -> _FusedKernel:
-        """Read the static transforms and axes that pytorch-kinematics stored."""
-        names = chain.get_joint_parameter_names()
+    def from_chain(cls, chain: pk.SerialChain,
+                   mimic: Mapping[str, tuple[str, float, float]] | None = None) -> _FusedKernel:
+        """Read the static transforms and axes that pytorch-kinematics stored.
+
+        ``mimic`` maps each mimic joint of the chain to ``(joint, multiplier, offset)``:
+        its value is ``multiplier * q[joint] + offset``, and it is not a column of ``q``.
+        """
+        mimic = dict(mimic or {})
+        names = [n for n in chain.get_joint_parameter_names() if n not in mimic]
         acc = torch.eye(4, dtype=torch.float64)
         joints = []
         for frame_name in chain.get_frame_names(exclude_fixed=False):
@@ -178,14 +207,29 @@ class _FusedKernel:
                 continue
             axis = tuple(frame.joint.axis.to(device="cpu", dtype=torch.float64).tolist())
             rot = tuple(tuple(row) for row in acc[:3, :3].tolist())
-            joints.append(_Joint(names.index(frame.joint.name),
+            leader, scale, shift = mimic.get(frame.joint.name, (frame.joint.name, 1.0, 0.0))
+            joints.append(_Joint(names.index(leader), float(scale), float(shift),
                                  frame.joint.joint_type == "prismatic", rot,
                                  tuple(acc[:3, 3].tolist()), axis, *_rodrigues_terms(axis)))
             acc = torch.eye(4, dtype=torch.float64)
         return cls(joints, tuple(tuple(row) for row in acc[:3, :3].tolist()),
-                   tuple(acc[:3, 3].tolist()))
+                   tuple(acc[:3, 3].tolist()), len(names))
 
-    def _backward(self, q: _Rows, c: _Rows, s: _Rows,
+    def _values(self, qT: torch.Tensor) -> tuple[list[_JointValue], torch.Tensor]:
+        """Each joint's value, cosine and sine (in the order of :attr:`joints`), and a row
+        of ``qT`` (the shape of every output row)."""
+        q, c, s = _rows(qT)
+        values = []
+        for jt in self.joints:
+            if jt.scale == 1.0 and jt.shift == 0.0:
+                values.append(_JointValue(q[jt.index], c[jt.index], s[jt.index]))
+                continue
+            x = _lin([(jt.scale, q[jt.index]), (jt.shift, 1.0)])  # a mimic joint
+            values.append(_JointValue(x, 0.0, 0.0) if jt.prismatic
+                          else _JointValue(x, *_cos_sin(x)))
+        return values, q[0]
+
+    def _backward(self, values: Sequence[_JointValue],
                   record: bool) -> tuple[_Vec, list[_Vec]]:
         """End-to-root pass: end position, and (``record``) per joint its local end position.
 
@@ -194,18 +238,18 @@ class _FusedKernel:
         """
         v: _Vec = list(self.tail_pos)
         local = []
-        for jt in reversed(self.joints):
+        for jt, x in zip(reversed(self.joints), reversed(values), strict=True):
             if record:
                 local.append(v)
             if jt.prismatic:
-                v = [_lin([(1.0, v[i]), (jt.axis[i], q[jt.index])]) for i in range(3)]
+                v = [_lin([(1.0, v[i]), (jt.axis[i], x.q)]) for i in range(3)]
             else:
-                v = _rotate(jt.alpha, jt.beta, jt.gamma, c[jt.index], s[jt.index], v)
+                v = _rotate(jt.alpha, jt.beta, jt.gamma, x.c, x.s, v)
             v = [_lin([(1.0, vi), (1.0, pi)]) for vi, pi in zip(_matvec(jt.rot, v), jt.pos,
                                                                    strict=True)]
         return v, local[::-1]
 
-    def _forward(self, q: _Rows, c: _Rows, s: _Rows,
+    def _forward(self, values: Sequence[_JointValue],
                  record: bool) -> tuple[_Vec, list[_Vec], list[list[_Vec]]]:
         """Root-to-end pass: end position and rotation, and (``record``) joint frames.
 
@@ -223,35 +267,33 @@ class _FusedKernel:
                    for i in range(3)]
             rot = [_matvec(_transpose(static_rot), row) for row in rot]
 
-        for jt in self.joints:
+        for jt, x in zip(self.joints, values, strict=True):
             apply_static(jt.rot, jt.pos)
             if record:
                 frames.append(rot)
             if jt.prismatic:
                 world_axis = [_lin([(jt.axis[k], rot[i][k]) for k in range(3)])
                               for i in range(3)]
-                pos = [_lin([(1.0, pos[i]), (1.0, _prod(world_axis[i], q[jt.index]))])
+                pos = [_lin([(1.0, pos[i]), (1.0, _prod(world_axis[i], x.q))])
                        for i in range(3)]
             else:
                 # rot <- rot @ Rot(q): row i of the product is Rot(q)^T @ row i, and
                 # Rot(q)^T = alpha + beta cos q - gamma sin q.
                 neg_gamma = tuple(tuple(-g for g in row) for row in jt.gamma)
-                rot = [_rotate(jt.alpha, jt.beta, neg_gamma, c[jt.index], s[jt.index], row)
-                       for row in rot]
+                rot = [_rotate(jt.alpha, jt.beta, neg_gamma, x.c, x.s, row) for row in rot]
         apply_static(self.tail_rot, self.tail_pos)
         return pos, rot, frames
 
     def _position(self, qT: torch.Tensor) -> torch.Tensor:
         """End-link position ``(3, M)`` of ``qT`` ``(n_joints, M)``."""
-        q, c, s = _rows(qT)
-        v, _ = self._backward(q, c, s, record=False)
-        return torch.stack([_materialize(vi, q[0]) for vi in v])
+        values, like = self._values(qT)
+        v, _ = self._backward(values, record=False)
+        return torch.stack([_materialize(vi, like) for vi in v])
 
     def _pose(self, qT: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """End-link position ``(3, M)`` and unit quaternion ``(4, M)`` (w, x, y, z), w >= 0."""
-        q, c, s = _rows(qT)
-        pos, rot, _ = self._forward(q, c, s, record=False)
-        like = q[0]
+        values, like = self._values(qT)
+        pos, rot, _ = self._forward(values, record=False)
         m = [[_materialize(x, like) for x in row] for row in rot]
         return torch.stack([_materialize(p, like) for p in pos]), _matrix_to_quaternion(m)
 
@@ -261,22 +303,23 @@ class _FusedKernel:
         The exact derivative of :meth:`position`: column j is ``R_j dMotion_j/dq_j v_j``
         with ``R_j`` the world rotation of joint j's frame and ``v_j`` the end position
         in its moving frame; ``dRot/dq = beta (-sin q) + gamma cos q``. (For orthonormal
-        offsets and unit axes this is the geometric ``z_j x (p - o_j)``.)
+        offsets and unit axes this is the geometric ``z_j x (p - o_j)``.) A mimic joint's
+        column is added to its leader's, times its multiplier.
         """
-        q, c, s = _rows(qT)
-        _, _, frames = self._forward(q, c, s, record=True)
-        pos, local = self._backward(q, c, s, record=True)
+        values, like = self._values(qT)
+        _, _, frames = self._forward(values, record=True)
+        pos, local = self._backward(values, record=True)
         zeros = ((0.0,) * 3,) * 3
-        like = q[0]
-        cols: list[_Vec] = [[]] * self.n_joints
-        for jt, rot, v in zip(self.joints, frames, local, strict=True):
+        cols: list[_Vec] = [[0.0, 0.0, 0.0] for _ in range(self.n_joints)]
+        for jt, x, rot, v in zip(self.joints, values, frames, local, strict=True):
             if jt.prismatic:
                 w: _Vec = list(jt.axis)
             else:
                 neg_beta = tuple(tuple(-b for b in row) for row in jt.beta)
-                w = _rotate(zeros, jt.gamma, neg_beta, c[jt.index], s[jt.index], v)
-            cols[jt.index] = [_lin([(1.0, _prod(rot[i][k], w[k])) for k in range(3)])
-                              for i in range(3)]
+                w = _rotate(zeros, jt.gamma, neg_beta, x.c, x.s, v)
+            col = [_lin([(1.0, _prod(rot[i][k], w[k])) for k in range(3)]) for i in range(3)]
+            cols[jt.index] = [_lin([(1.0, a), (jt.scale, b)])
+                              for a, b in zip(cols[jt.index], col, strict=True)]
         jac = torch.stack([torch.stack([_materialize(col[i], like) for col in cols])
                            for i in range(3)])
         return torch.stack([_materialize(p, like) for p in pos]), jac
@@ -309,13 +352,37 @@ def _matrix_to_quaternion(m: Sequence[Sequence[torch.Tensor]]) -> torch.Tensor:
 
 
 class _PkKernel:
-    """The same interface as :class:`_FusedKernel`, evaluated by pytorch-kinematics."""
+    """The same interface as :class:`_FusedKernel`, evaluated by pytorch-kinematics.
 
-    def __init__(self, chain: pk.SerialChain):
+    ``mimic`` as in :meth:`_FusedKernel.from_chain`: pk's chain has a parameter per
+    movable joint, mimic joints included; ``q`` is expanded to them.
+    """
+
+    def __init__(self, chain: pk.SerialChain,
+                 mimic: Mapping[str, tuple[str, float, float]] | None = None):
         self.chain = chain
+        mimic = dict(mimic or {})
+        all_names = chain.get_joint_parameter_names()
+        names = [n for n in all_names if n not in mimic]
+        # pk's parameters = expand @ q + shift; expand (n_pk, n), shift (n_pk, 1)
+        expand = torch.zeros(len(all_names), len(names), dtype=torch.float64)
+        shift = torch.zeros(len(all_names), 1, dtype=torch.float64)
+        for i, name in enumerate(all_names):
+            leader, scale, offset = mimic.get(name, (name, 1.0, 0.0))
+            expand[i, names.index(leader)] = scale
+            shift[i] = offset
+        self.expand = None if not mimic else expand
+        self.shift = shift
+
+    def _params(self, qT: torch.Tensor) -> torch.Tensor:
+        """pk's ``(M, n_pk)`` joint parameters of ``qT`` ``(n_joints, M)``."""
+        if self.expand is None:
+            return qT.T
+        expand, shift = (x.to(qT) for x in (self.expand, self.shift))
+        return (expand @ qT + shift).T
 
     def _matrix(self, qT: torch.Tensor) -> torch.Tensor:
-        return self.chain.forward_kinematics(qT.T).get_matrix()  # (M, 4, 4)
+        return self.chain.forward_kinematics(self._params(qT)).get_matrix()  # (M, 4, 4)
 
     def position(self, qT: torch.Tensor) -> torch.Tensor:
         return self._matrix(qT)[:, :3, 3].T
@@ -327,5 +394,8 @@ class _PkKernel:
         return mat[:, :3, 3].T, quat.T
 
     def position_jacobian(self, qT: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        jac, mat = self.chain.jacobian(qT.T, ret_eef_pose=True)  # (M, 6, n), (M, 4, 4)
-        return mat[:, :3, 3].T, jac[:, :3].permute(1, 2, 0)
+        jac, mat = self.chain.jacobian(self._params(qT), ret_eef_pose=True)  # (M, 6, n_pk)
+        jac = jac[:, :3]
+        if self.expand is not None:
+            jac = jac @ self.expand.to(jac)  # (M, 3, n): d params / d q by the chain rule
+        return mat[:, :3, 3].T, jac.permute(1, 2, 0)

@@ -1,7 +1,9 @@
-"""Batched, differentiable kinematics of a serial robot chain loaded from URDF.
+"""Batched, differentiable kinematics of a serial robot chain loaded from URDF or MJCF.
 
 :class:`Kinematics` validates a URDF (:mod:`~torch_rwpo.kinematics.description`, see
-:meth:`Kinematics.from_urdf`), builds its chain with pytorch-kinematics (``pk``), and
+:meth:`Kinematics.from_urdf`) or an MJCF file (:mod:`~torch_rwpo.kinematics.mjcf`, see
+:meth:`Kinematics.from_mjcf`; :meth:`Kinematics.from_file` tells them apart), builds its
+chain with pytorch-kinematics (``pk``), and
 evaluates the chain with a *fused kernel* generated from that chain
 (:mod:`~torch_rwpo.kinematics.fused`, which also says how precise it is) or with pk's own
 functions. Its inverse kinematics is damped least squares (:mod:`~torch_rwpo.kinematics.ik`).
@@ -9,8 +11,10 @@ functions. Its inverse kinematics is damped least squares (:mod:`~torch_rwpo.kin
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import pytorch_kinematics as pk
@@ -25,9 +29,10 @@ from torch_rwpo._checks import (
     check_positive,
 )
 from torch_rwpo.compiling import CompiledOrEager
-from torch_rwpo.kinematics.description import _check_chain_ends, _one_line, _parse_urdf
+from torch_rwpo.kinematics.description import Mimic, _check_chain_ends, _one_line, _parse_urdf
 from torch_rwpo.kinematics.fused import _FusedKernel, _PkKernel
 from torch_rwpo.kinematics.ik import InverseResult, damped_least_squares
+from torch_rwpo.kinematics.source import RobotSource, description_format
 
 __all__ = ["IIWA14_HOME", "IIWA14_URDF", "Kinematics"]
 
@@ -41,6 +46,11 @@ IIWA14_HOME = (0.0, math.radians(30), 0.0, math.radians(-60), 0.0, math.radians(
 
 _BACKENDS = ("fused", "pk")
 _COMPILE_MODES = ("auto", "always", "never")
+
+
+def _check_dtype(dtype) -> None:
+    if not (isinstance(dtype, torch.dtype) and dtype.is_floating_point):
+        raise TypeError(f"dtype must be a floating torch.dtype, got {dtype!r}")
 
 
 def _check_chain_values(chain: pk.SerialChain, name: str) -> None:
@@ -66,11 +76,35 @@ def _check_chain_values(chain: pk.SerialChain, name: str) -> None:
                              f"finite in {chain.dtype}")
 
 
+def _quietly(build, *args):
+    """``build(*args)`` with pytorch-kinematics' parser chatter on stderr (e.g. "Unknown
+    tag ...") kept from the user."""
+    with contextlib.redirect_stderr(io.StringIO()):
+        return build(*args)
+
+
+def _mimic_limits(chain: pk.SerialChain, names: Sequence[str],
+                  mimic: Mapping[str, Mimic]) -> tuple[list[float], list[float]]:
+    """``(lower, upper)`` of the independent joints ``names``: their own limits, narrowed
+    so that every mimic joint stays within its own."""
+    all_names = chain.get_joint_parameter_names()
+    lo_all, hi_all = (dict(zip(all_names, v, strict=True)) for v in chain.get_joint_limits())
+    lower, upper = [lo_all[n] for n in names], [hi_all[n] for n in names]
+    for joint, (leader, scale, offset) in mimic.items():
+        if scale == 0.0:
+            continue
+        bounds = sorted(((lo_all[joint] - offset) / scale, (hi_all[joint] - offset) / scale))
+        i = list(names).index(leader)
+        lower[i], upper[i] = max(lower[i], bounds[0]), min(upper[i], bounds[1])
+    return lower, upper
+
+
 class Kinematics(nn.Module):
     """Batched forward and inverse kinematics of a serial chain.
 
-    Build it with :meth:`from_urdf` (or :meth:`iiwa14`); the constructor takes a chain
-    that pytorch-kinematics already built. Every method accepts any leading batch dims.
+    Build it with :meth:`from_file` (:meth:`from_urdf`, :meth:`from_mjcf`) or
+    :meth:`iiwa14`; the constructor takes a chain that pytorch-kinematics already built.
+    Every method accepts any leading batch dims.
 
     Inputs are converted to the module's dtype and device (those of its buffers, set at
     construction and changed with ``.to()``), and results are returned in them: a float64
@@ -98,6 +132,14 @@ class Kinematics(nn.Module):
     home : sequence of float, optional
         ``(n_joints,)`` default start of :meth:`inverse`; the middle of the joint limits
         (0 where a joint is unlimited) by default.
+    mimic : mapping, optional
+        Mimic joints of the chain: ``{joint: (leader, multiplier, offset)}``, the joint's
+        value is ``multiplier * q[leader] + offset`` with ``leader`` a chain joint that is
+        no mimic. Mimic joints are not coordinates of ``q``; the leader's limits are
+        narrowed to keep each mimic joint within its own.
+    source : RobotSource, optional
+        The description file the chain comes from (set by :meth:`from_file`); the MuJoCo
+        check (:mod:`torch_rwpo.sim`) builds its model from it.
 
     Attributes
     ----------
@@ -105,6 +147,8 @@ class Kinematics(nn.Module):
         ``(n_joints,)`` buffers, joint position limits (-inf/inf where unlimited).
     home : torch.Tensor
         ``(n_joints,)`` buffer, the default start of :meth:`inverse`.
+    source : RobotSource or None
+        The description file and chain ends it was loaded from.
 
     Examples
     --------
@@ -121,7 +165,9 @@ class Kinematics(nn.Module):
 
     def __init__(self, chain: pk.SerialChain, *, backend: str = "fused",
                  compile_mode: str = "auto", compile_min_batch: int = 4096,
-                 home: Sequence[float] | None = None):
+                 home: Sequence[float] | None = None,
+                 mimic: Mapping[str, tuple[str, float, float]] | None = None,
+                 source: RobotSource | None = None):
         super().__init__()
         if not isinstance(chain, pk.SerialChain):
             raise TypeError(f"chain must be a pytorch_kinematics SerialChain (or use "
@@ -134,12 +180,18 @@ class Kinematics(nn.Module):
         self.backend = backend
         self.compile_mode = compile_mode
         self.compile_min_batch = check_int(compile_min_batch, "compile_min_batch", minimum=1)
+        if source is not None and not isinstance(source, RobotSource):
+            raise TypeError(f"source must be a RobotSource or None, got "
+                            f"{type(source).__name__}")
+        self.source = source
         self._chain = chain
-        self._joint_names = tuple(chain.get_joint_parameter_names())
+        self._mimic = self._check_mimic(chain, mimic)
+        self._joint_names = tuple(n for n in chain.get_joint_parameter_names()
+                                  if n not in self._mimic)
         if not self._joint_names:
             raise ValueError("the chain has no movable joints")
         lower, upper = (torch.as_tensor(v, dtype=chain.dtype, device=chain.device)
-                        for v in chain.get_joint_limits())
+                        for v in _mimic_limits(chain, self._joint_names, self._mimic))
         self.register_buffer("lower", lower)
         self.register_buffer("upper", upper)
         if home is None:
@@ -151,12 +203,65 @@ class Kinematics(nn.Module):
                                  f"got {tuple(mid.shape)}")
             check_finite(mid, "home")
         self.register_buffer("home", torch.clamp(mid, lower, upper))
-        self._kernel = _FusedKernel.from_chain(chain) if backend == "fused" else _PkKernel(chain)
+        self._kernel = (_FusedKernel.from_chain(chain, self._mimic) if backend == "fused"
+                        else _PkKernel(chain, self._mimic))
         self._compiled: dict[str, CompiledOrEager] = {}
         self.end_link = chain.get_frame_names(exclude_fixed=False)[-1]
         self.root_link = chain.get_frame_names(exclude_fixed=False)[0]
 
+    @staticmethod
+    def _check_mimic(chain: pk.SerialChain, mimic) -> dict[str, Mimic]:
+        if mimic is None:
+            return {}
+        if not isinstance(mimic, Mapping):
+            raise TypeError(f"mimic must be a mapping {{joint: (leader, multiplier, offset)}}, "
+                            f"got {type(mimic).__name__}")
+        names = chain.get_joint_parameter_names()
+        checked = {}
+        for joint, rule in mimic.items():
+            try:
+                leader, scale, offset = rule
+                rule = Mimic(str(leader), float(scale), float(offset))
+            except (TypeError, ValueError) as err:
+                raise TypeError(f"mimic[{joint!r}] must be (leader, multiplier, offset), got "
+                                f"{rule!r}") from err
+            if joint not in names or rule.joint not in names or rule.joint in mimic:
+                raise ValueError(f"mimic[{joint!r}] = {tuple(rule)}: the joint and its leader "
+                                 f"must be movable joints of the chain, the leader no mimic "
+                                 f"(chain joints: {', '.join(names)})")
+            if not (math.isfinite(rule.multiplier) and math.isfinite(rule.offset)):
+                raise ValueError(f"mimic[{joint!r}] must have a finite multiplier and "
+                                 f"offset, got {tuple(rule)}")
+            checked[joint] = rule
+        return checked
+
     # ---------------------------------------------------------------- construction
+
+    @classmethod
+    def from_file(cls, path: str | Path, end_link: str, *, root_link: str | None = None,
+                  **kwargs) -> Kinematics:
+        """Load the serial chain from ``root_link`` to ``end_link`` of a URDF or MJCF file.
+
+        The format is the file's root element (``<robot>``: :meth:`from_urdf`,
+        ``<mujoco>``: :meth:`from_mjcf`; see
+        :func:`~torch_rwpo.kinematics.source.description_format`).
+
+        Parameters
+        ----------
+        path : str or Path
+            The description file.
+        end_link, root_link : str
+            See :meth:`from_urdf` and :meth:`from_mjcf`.
+        **kwargs
+            Their keyword arguments (``dtype``, ``device``, ``backend``, ...).
+
+        Returns
+        -------
+        Kinematics
+        """
+        fmt = description_format(path)
+        load = cls.from_urdf if fmt == "urdf" else cls.from_mjcf
+        return load(path, end_link, root_link=root_link, **kwargs)
 
     @classmethod
     def from_urdf(cls, path: str | Path, end_link: str, *, root_link: str | None = None,
@@ -164,16 +269,24 @@ class Kinematics(nn.Module):
                   backend: str = "fused", **kwargs) -> Kinematics:
         """Load the serial chain from ``root_link`` to ``end_link`` of a URDF file.
 
-        The file is validated first, against everything pytorch-kinematics reads:
-        well-formed XML; names (present, unique); joint types; every number it parses
-        (``<origin>``, ``<axis>``, ``<limit>``, inertial and geometry values: the right
-        count of finite numbers, sizes and masses not negative, ``lower <= upper``); the
-        elements it requires; and the tree (every joint names existing links, one parent
-        per link, no kinematic cycle, one root). pytorch-kinematics then builds the chain
-        from the validated tree, with two departures of pk from the URDF specification
-        corrected: a movable joint without ``<axis>`` turns about (1, 0, 0), not pk's
-        (0, 0, 1), and a continuous joint is unlimited even if it has a ``<limit>`` (pk
-        would read lower = upper = 0). Mesh files are not loaded.
+        The file is validated first: well-formed XML; names (present, unique); joint
+        types; every number of its links, joints and materials (``<origin>``, ``<axis>``,
+        ``<limit>``, ``<mimic>``, inertial and geometry values: the right count of finite
+        numbers, sizes and masses not negative, ``lower <= upper``); the elements they
+        require; the tree (every joint names existing links, one parent per link, no
+        kinematic cycle, one root); and the mimic joints (each follows an existing movable
+        joint, no cycles). Everything else a URDF may carry (``<transmission>``,
+        ``<gazebo>``, ``<ros2_control>``, other extensions) is ignored, and mesh files are
+        not loaded (``package://`` paths need no ROS). pytorch-kinematics then builds the
+        chain from the links and joints alone, with two departures of pk from the URDF
+        specification corrected: a movable joint without ``<axis>`` turns about
+        (1, 0, 0), not pk's (0, 0, 1), and a continuous joint is unlimited even if it
+        has a ``<limit>`` (pk would read lower = upper = 0).
+
+        Mimic joints off the chain are ignored. A mimic joint on the chain follows its
+        leader, ``q = multiplier * q_leader + offset`` (``mimic`` of :class:`Kinematics`),
+        if the leader is on the chain too; otherwise the chain is refused (its pose would
+        depend on a joint it does not have).
 
         Parameters
         ----------
@@ -203,27 +316,95 @@ class Kinematics(nn.Module):
         ValueError
             If the file is not a valid URDF, has unsupported joints, ``end_link`` or
             ``root_link`` is not one of its links (the message lists the links), or the
-            chain between them has no movable joint, or an offset is too large for
-            ``dtype``. The message is one line; it names the file, and the line and
-            element of each problem found (up to six).
+            chain between them has no movable joint or a mimic joint whose leader is off
+            the chain, or an offset is too large for ``dtype``. The message is one line;
+            it names the file, and the line and element of each problem found (up to
+            six).
         """
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"URDF file not found: {path}")
-        if not (isinstance(dtype, torch.dtype) and dtype.is_floating_point):
-            raise TypeError(f"dtype must be a floating torch.dtype, got {dtype!r}")
+        _check_dtype(dtype)
         name = str(path)
         urdf = _parse_urdf(path.read_bytes(), name)
-        _check_chain_ends(urdf, end_link, root_link, name)
+        mimic = _check_chain_ends(urdf, end_link, root_link, name)
         try:
-            chain = pk.build_serial_chain_from_urdf(urdf.document, end_link, root_link or "")
+            chain = _quietly(pk.build_serial_chain_from_urdf, urdf.document, end_link,
+                             root_link or "")
         except Exception as err:  # a problem the validation above does not know about
             raise ValueError(f"{name}: pytorch-kinematics could not build the chain: "
                              f"{_one_line(err)}") from err
+        source = RobotSource("urdf", path, end_link, root_link)
+        return cls._from_chain(chain, name, dtype=dtype, device=device, backend=backend,
+                               mimic=mimic, source=source, **kwargs)
+
+    @classmethod
+    def from_mjcf(cls, path: str | Path, end_link: str, *, root_link: str | None = None,
+                  dtype: torch.dtype = torch.float32, device: torch.device | str | None = None,
+                  backend: str = "fused", **kwargs) -> Kinematics:
+        """Load the serial chain from ``root_link`` to ``end_link`` of an MJCF file.
+
+        MuJoCo reads the file (includes, defaults, frames, compiler options as MuJoCo
+        resolves them); pytorch-kinematics' MJCF chain builder builds the chain from
+        MuJoCo's compiled kinematic tree, so the chain has the numbers MuJoCo simulates
+        (:mod:`~torch_rwpo.kinematics.mjcf` says what is checked and what is left out).
+        Mesh and texture files need not exist. Joints that MuJoCo leaves unlimited are
+        unlimited. Needs MuJoCo (the optional extra ``sim``).
+
+        Parameters
+        ----------
+        path : str or Path
+            The MJCF file.
+        end_link : str
+            The body, or site, whose pose the chain computes.
+        root_link : str, optional
+            The body at the base of the chain (results are in its frame); the world body by
+            default.
+        dtype, device, backend, **kwargs
+            As for :meth:`from_urdf`.
+
+        Returns
+        -------
+        Kinematics
+
+        Raises
+        ------
+        FileNotFoundError
+            If ``path`` does not exist.
+        ValueError
+            If MuJoCo cannot read the file, ``end_link`` or ``root_link`` is not one of its
+            bodies (or sites; the message lists them), the chain has no movable joint, or
+            a chain body has what pytorch-kinematics cannot represent (several joints, a
+            ball or free joint, a joint off the body's origin). The message is one line; it
+            names the file, the line and the element.
+        ImportError
+            If MuJoCo is not installed.
+        """
+        from torch_rwpo.kinematics.mjcf import _build_chain, _read_mjcf
+
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"MJCF file not found: {path}")
+        _check_dtype(dtype)
+        name = str(path)
+        read = _read_mjcf(path, end_link, root_link, name)
+        try:
+            chain = _build_chain(read)
+        except Exception as err:  # a problem the checks of _read_mjcf do not know about
+            raise ValueError(f"{name}: pytorch-kinematics could not build the chain: "
+                             f"{_one_line(err)}") from err
+        source = RobotSource("mjcf", path, end_link, root_link)
+        return cls._from_chain(chain, name, dtype=dtype, device=device, backend=backend,
+                               source=source, **kwargs)
+
+    @classmethod
+    def _from_chain(cls, chain: pk.SerialChain, name: str, *, dtype, device,
+                    **kwargs) -> Kinematics:
+        """The Kinematics of a chain read from the file ``name``."""
         chain = chain.to(dtype=dtype, device=torch.device(device or "cpu"))
         _check_chain_values(chain, name)
         try:
-            return cls(chain, backend=backend, **kwargs)
+            return cls(chain, **kwargs)
         except (TypeError, ValueError):  # the options' own errors
             raise
         except Exception as err:
@@ -270,13 +451,18 @@ class Kinematics(nn.Module):
 
     @property
     def n_joints(self) -> int:
-        """Number of movable joints."""
+        """Number of movable joints (mimic joints excluded): the last dim of ``q``."""
         return len(self._joint_names)
 
     @property
     def joint_names(self) -> list[str]:
         """Names of the movable joints, in the order of the last dim of ``q``."""
         return list(self._joint_names)
+
+    @property
+    def mimic(self) -> dict[str, Mimic]:
+        """The chain's mimic joints: ``{joint: Mimic(leader, multiplier, offset)}``."""
+        return dict(self._mimic)
 
     @property
     def joint_limits(self) -> tuple[torch.Tensor, torch.Tensor]:

@@ -1,14 +1,5 @@
-"""Lazy import of MuJoCo, the optional ``sim`` extra."""
+"""Lazy import of MuJoCo, the optional ``sim`` extra (:mod:`torch_rwpo._mujoco`)."""
 
-from __future__ import annotations
+from torch_rwpo._mujoco import require_mujoco
 
-
-def require_mujoco():
-    """The ``mujoco`` module (with ``mujoco.rollout``), or an ImportError saying how to get it."""
-    try:
-        import mujoco
-        import mujoco.rollout  # noqa: F401  (a submodule that ``import mujoco`` skips)
-    except ImportError as err:
-        raise ImportError("torch_rwpo.sim needs MuJoCo, the optional extra 'sim': "
-                          "pip install 'torch-rwpo[sim]'") from err
-    return mujoco
+__all__ = ["require_mujoco"]

@@ -1,0 +1,167 @@
+"""MJCF descriptions: a MuJoCo model's kinematic tree, read by MuJoCo, built by pk.
+
+The file is read by MuJoCo's own parser (``MjSpec.from_file``: includes, defaults,
+``<frame>`` elements, ``angle="degree"`` and the other compiler options, exactly as MuJoCo
+reads them). The serial chain from ``root_link`` to ``end_link`` (bodies, or a site for
+the end) is checked, then a *kinematic copy* of the model is compiled: without what
+kinematics does not need and a file as it ships may lack or that may refer to what is
+removed (mesh, height-field, texture and skin files, materials, actuators, sensors,
+tendons, equality constraints, contact pairs, keyframes, the joints off the chain), and
+with tiny mass bounds so that bodies left without geoms still compile.
+pytorch-kinematics' MJCF chain builder (``pytorch_kinematics.mjcf``) builds the chain from
+that compiled model, so the chain holds the numbers MuJoCo simulates; joints that MuJoCo
+leaves unlimited get no limits (pk would read their unused range, 0 to 0).
+
+What pk's builder cannot represent is refused with a one-line ValueError that names the
+file, the line and the element: a chain body with several joints, a ball or free joint
+on the chain, a joint off its body's origin (pk would place it at the origin), an
+unnamed body on the chain. Joints off the chain are not checked (they are not part of
+the kinematics); equality constraints between chain joints are not followed (each
+joint is a coordinate of ``q``).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from torch_rwpo._mujoco import require_mujoco
+from torch_rwpo.kinematics.description import _names, _one_line, _Problems
+
+__all__: list[str] = []
+
+_CHAIN_JOINTS = ("hinge", "slide")  # MuJoCo names; pk's revolute and prismatic
+_FILE_GEOMS = ("mesh", "hfield", "sdf")  # geom types that need an asset (file)
+
+
+class _Chain(NamedTuple):
+    """The checked chain of an MJCF file and the model pk builds it from."""
+
+    model: object  # the compiled kinematic copy (mujoco.MjModel)
+    root: str  # the root body ("world" for the file's root)
+    end: str  # the end body or site
+    unlimited: frozenset[str]  # chain joints without limits
+
+
+def _line(element) -> str:
+    """``"line N: "`` of a spec element (from MuJoCo's ``info``), or ``""``."""
+    info = getattr(element, "info", "") or ""
+    return f"{info}: " if info.startswith("line ") else ""
+
+
+def _read_mjcf(path, end_link: str, root_link: str | None, name: str) -> _Chain:
+    """Read, check and compile the kinematic copy of the MJCF file ``path``."""
+    mujoco = require_mujoco("reading an MJCF robot description")
+    try:
+        spec = mujoco.MjSpec.from_file(str(path))
+    except Exception as err:  # MuJoCo's parse errors (ValueError) name the line
+        raise ValueError(f"{name}: MuJoCo could not read it as MJCF: {_one_line(err)}") from err
+    bodies = {b.name: b for b in spec.bodies if b.name}
+    sites = {s.name: s for s in spec.sites if s.name}
+    world = spec.worldbody.name or "world"
+    for arg, value, allowed in (("end_link", end_link, {**bodies, **sites}),
+                                ("root_link", root_link, bodies)):
+        if value is not None and value not in allowed:
+            kinds = "bodies or sites" if arg == "end_link" else "bodies"
+            raise ValueError(f"{name}: {arg} {value!r} is not a named body"
+                             f"{' or site' if arg == 'end_link' else ''} of the MJCF; "
+                             f"available {kinds}: {_names(list(allowed))}")
+    end_body = sites[end_link].parent if end_link in sites and end_link not in bodies \
+        else bodies[end_link]
+    path_up = [end_body]  # from the end body up to the world body
+    while path_up[-1].name != world:
+        path_up.append(path_up[-1].parent)
+    names_up = [b.name for b in path_up]
+    base = world if root_link is None else root_link
+    if base not in names_up:
+        raise ValueError(f"{name}: no path from root_link {base!r} to end_link {end_link!r}: "
+                         f"root_link {base!r} is not on the path from the world body to "
+                         f"end_link; bodies on that path: "
+                         f"{', '.join(reversed([n or '(unnamed)' for n in names_up]))}")
+    chain_bodies = path_up[:names_up.index(base)]  # the bodies whose joints are in the chain
+    problems = _Problems()
+    chain_joints = []
+    for body in reversed(chain_bodies):
+        where = f"body {body.name!r}" if body.name else "a body"
+        if not body.name:
+            problems.add(None, f"{_line(body)}a body on the chain to {end_link!r} has no name "
+                               f"(pytorch-kinematics names frames by body names): name it")
+        joints = list(body.joints)
+        if len(joints) > 1:
+            problems.add(None, f"{_line(body)}{where} has {len(joints)} joints "
+                               f"({', '.join(repr(j.name) for j in joints)}); a chain body "
+                               f"needs one joint at most: nest a body per joint")
+        for joint in joints:
+            kind = mujoco.mjtJoint(joint.type).name.removeprefix("mjJNT_").lower()
+            jwhere = f"joint {joint.name!r}" if joint.name else f"the joint of {where}"
+            if kind not in _CHAIN_JOINTS:
+                problems.add(None, f"{_line(joint)}{jwhere} on the chain is a {kind} joint; "
+                                   f"Kinematics supports hinge and slide joints")
+            elif not joint.name:
+                problems.add(None, f"{_line(joint)}{jwhere} on the chain has no name: name it")
+            if np.any(np.asarray(joint.pos) != 0):
+                problems.add(None, f"{_line(joint)}{jwhere} sits at pos "
+                                   f"{' '.join(f'{x:g}' for x in joint.pos)} off its body's "
+                                   f"origin, which pytorch-kinematics' MJCF reader does not "
+                                   f"represent: move the body frame onto the joint (body pos) "
+                                   f"and give the joint pos=\"0 0 0\"")
+            chain_joints.append(joint)
+    problems.raise_if_any(name)
+    if not chain_joints:
+        raise ValueError(f"{name}: the chain from {base!r} to {end_link!r} has no movable "
+                         f"joints")
+    model = _compile_kinematic_copy(mujoco, spec, {j.name for j in chain_joints}, name)
+    unlimited = frozenset(j.name for j in chain_joints
+                          if not model.jnt_limited[model.joint(j.name).id])
+    return _Chain(model, base, end_link, unlimited)
+
+
+def _compile_kinematic_copy(mujoco, spec, chain_joints: set[str], name: str):
+    """``spec`` compiled without assets, physics extras and the joints off the chain."""
+    for geom in spec.geoms:
+        geom.material = ""
+    for site in spec.sites:
+        site.material = ""
+    for geom in list(spec.geoms):
+        if mujoco.mjtGeom(geom.type).name.removeprefix("mjGEOM_").lower() in _FILE_GEOMS:
+            spec.delete(geom)
+    for kind in ("actuators", "sensors", "tendons", "equalities", "pairs", "excludes", "keys",
+                 "meshes", "hfields", "skins", "textures", "materials"):
+        for element in list(getattr(spec, kind, ())):
+            spec.delete(element)
+    for joint in list(spec.joints):
+        if joint.name not in chain_joints:
+            spec.delete(joint)
+    spec.compiler.boundmass = 1e-9
+    spec.compiler.boundinertia = 1e-12
+    try:
+        return spec.compile()
+    except Exception as err:
+        raise ValueError(f"{name}: MuJoCo could not compile its kinematic tree: "
+                         f"{_one_line(err)}") from err
+
+
+def _build_chain(chain: _Chain):
+    """pytorch-kinematics' serial chain of ``chain`` (float32, CPU)."""
+    import pytorch_kinematics as pk
+    from pytorch_kinematics import mjcf as pk_mjcf
+
+    # pk keys its joint types by MuJoCo's enum members, and looks them up with a compiled
+    # model's numpy integers, which MuJoCo 4's enums do not compare equal to: key them by
+    # plain integers, which equal both
+    types = {int(kind): name for kind, name in pk_mjcf.JOINT_TYPE_MAP.items()}
+    pk_mjcf.JOINT_TYPE_MAP.clear()
+    pk_mjcf.JOINT_TYPE_MAP.update(types)
+    model = chain.model
+    world = model.body(0)
+    root = pk.Frame(world.name, link=pk.Link(world.name, offset=pk.Transform3d(
+        rot=world.quat, pos=world.pos)), joint=pk.Joint())
+    pk_mjcf._build_chain_recurse(model, root, world)  # pk's MJCF builder, on our model
+    serial = pk.SerialChain(pk.Chain(root), chain.end,
+                            "" if chain.root == world.name else chain.root)
+    for frame_name in serial.get_frame_names(exclude_fixed=True):
+        joint = serial.find_frame(frame_name).joint
+        if joint.name in chain.unlimited:
+            joint.limits = None
+    return serial
