@@ -4,6 +4,7 @@ import numpy as np
 import torch
 
 from torch_rwpo.sim import (
+    PREFIX,
     load_model,
 )
 
@@ -18,7 +19,7 @@ def test_mujoco_end_effector_is_kinematics_position(iiwa_kin64, generator):
     lo, hi = iiwa_kin64.joint_limits
     q = lo + (hi - lo) * torch.rand(500, 7, generator=generator, dtype=torch.float64)
     data = mujoco.MjData(sim.model)
-    site = sim.model.site("iiwa/ee").id
+    site = sim.model.site(PREFIX + "ee").id
     ee = []
     for qi in q.numpy():
         data.qpos[sim.qpos_adr] = qi

@@ -1,6 +1,7 @@
 """MuJoCo execution check for optimised trajectories (the optional extra ``sim``).
 
-Joint trajectories of the iiwa are tracked by position servos in MuJoCo, in a scene of
+Joint trajectories of a robot (the iiwa by default, or any Kinematics loaded from a URDF
+or MJCF file) are tracked by position servos in MuJoCo, in a scene of
 ``torch_rwpo/robots/scenes/``, and each execution is reported: tracking errors, distances to via
 points, contacts with scene objects, limit violations, stability, pass/fail.
 
@@ -19,6 +20,7 @@ from torch_rwpo.sim.execute import DIVERGENCE_FACTOR, execute
 from torch_rwpo.sim.model import (
     BANDWIDTH_HZ,
     DAMPING_RATIO,
+    PREFIX,
     SCENES_DIR,
     TIMESTEP,
     SimModel,
@@ -37,6 +39,7 @@ __all__ = [
     "BANDWIDTH_HZ",
     "DAMPING_RATIO",
     "DIVERGENCE_FACTOR",
+    "PREFIX",
     "SCENES_DIR",
     "TIMESTEP",
     "Contact",

@@ -1,4 +1,4 @@
-"""Execute joint trajectories on the simulated iiwa and check what happened.
+"""Execute joint trajectories on a simulated robot and check what happened.
 
 :func:`execute` resamples each trajectory at the model's time step, tracks it with the
 joint servos of :mod:`torch_rwpo.sim.model` (all trajectories at once, with
@@ -9,7 +9,6 @@ scene, limit violations and instabilities.
 
 from __future__ import annotations
 
-import functools
 import os
 from collections.abc import Sequence
 
@@ -17,10 +16,9 @@ import numpy as np
 import torch
 
 from torch_rwpo._checks import as_tensor, check_finite, check_int, check_positive
-from torch_rwpo.kinematics import Kinematics
 from torch_rwpo.objectives import ViaPoint, at_phase
 from torch_rwpo.sim._mujoco import require_mujoco
-from torch_rwpo.sim.model import SimModel, load_model
+from torch_rwpo.sim.model import SimModel, load_model, reference_kinematics
 from torch_rwpo.sim.report import Contact, ExecutionReport, LimitViolation, Thresholds
 from torch_rwpo.sim.resample import resample
 
@@ -32,7 +30,7 @@ __all__ = ["DIVERGENCE_FACTOR", "execute"]
 DIVERGENCE_FACTOR = 10.0
 
 
-def execute(trajectories, *, duration: float, scene="table", via_points=None,
+def execute(trajectories, *, duration: float, scene="table", robot=None, via_points=None,
             thresholds: Thresholds | None = None, threads: int | None = None):
     """Track joint trajectories in MuJoCo and report what the robot did.
 
@@ -58,11 +56,16 @@ def execute(trajectories, *, duration: float, scene="table", via_points=None,
     Parameters
     ----------
     trajectories : torch.Tensor or array_like
-        ``(T, 7)`` or ``(S, T, 7)`` joint positions (rad), S >= 1, T >= 2, finite.
+        ``(T, n)`` or ``(S, T, n)`` joint positions (rad, m for prismatic joints) of the
+        robot's n joints, S >= 1, T >= 2, finite.
     duration : float
         Seconds from the first sample to the last (> 0).
     scene : str or Path
-        "table" (:file:`torch_rwpo/robots/scenes/table.xml`), "empty", or an MJCF scene file.
+        "table" (:file:`torch_rwpo/robots/scenes/table.xml`, laid out for the iiwa's task),
+        "empty", or an MJCF scene file in the robot's root-link frame.
+    robot : Kinematics or RobotSource, optional
+        The robot (:func:`~torch_rwpo.sim.model.load_model`): a :class:`Kinematics` loaded
+        from a URDF or MJCF file, or its source; the built-in iiwa 14 by default.
     via_points : array_like or sequence of ViaPoint, optional
         ``(M, 3)`` end-effector positions (m, robot base frame), whose distance is the
         minimum over the executed path, or :class:`~torch_rwpo.objectives.via_point.ViaPoint`\\ s
@@ -76,7 +79,7 @@ def execute(trajectories, *, duration: float, scene="table", via_points=None,
     Returns
     -------
     ExecutionReport or list of ExecutionReport
-        One report for a ``(T, 7)`` input, a list of S for ``(S, T, 7)``.
+        One report for a ``(T, n)`` input, a list of S for ``(S, T, n)``.
 
     Raises
     ------
@@ -89,8 +92,8 @@ def execute(trajectories, *, duration: float, scene="table", via_points=None,
         If MuJoCo (the extra ``sim``) is not installed.
     """
     mujoco = require_mujoco()
-    sim = load_model(scene)
-    traj, single = _as_trajectories(trajectories, sim.n_joints)
+    sim = load_model(scene, robot)
+    traj, single = _as_trajectories(trajectories, sim.joint_names)
     duration = check_positive(duration, "duration")
     vias = _as_via_points(via_points)
     if thresholds is None:
@@ -100,13 +103,13 @@ def execute(trajectories, *, duration: float, scene="table", via_points=None,
     threads = _available_cpus() if threads is None else check_int(threads, "threads",
                                                                  minimum=1)
 
-    q_ref, qd_ref = resample(traj, duration, sim.timestep)  # (S, N, 7) each
+    q_ref, qd_ref = resample(traj, duration, sim.timestep)  # (S, N, n) each
     states, control = _initial_states(mujoco, sim, q_ref), _control(sim, q_ref, qd_ref)
     datas = [mujoco.MjData(sim.model) for _ in range(threads)]
     with mujoco.rollout.Rollout(nthread=threads if threads > 1 else 0) as pool:
         sim_state, sensordata = pool.rollout(sim.model, datas, states, control)
     with torch.no_grad():
-        ee_ref = _reference_kinematics().position(torch.from_numpy(q_ref)).numpy()
+        ee_ref = reference_kinematics(sim.robot).position(torch.from_numpy(q_ref)).numpy()
     time = np.arange(q_ref.shape[1]) * sim.timestep
     # the simulation time after each step: the first entry of a full-physics state
     reports = [_report(mujoco, sim, time, q_ref[i], ee_ref[i], sim_state[i, :, 0],
@@ -122,19 +125,16 @@ def _available_cpus() -> int:
         return os.cpu_count() or 1
 
 
-@functools.cache
-def _reference_kinematics() -> Kinematics:
-    return Kinematics.iiwa14(dtype=torch.float64)
-
-
-def _as_trajectories(trajectories, n_joints: int) -> tuple[np.ndarray, bool]:
+def _as_trajectories(trajectories, joint_names: Sequence[str]) -> tuple[np.ndarray, bool]:
     """``(S, T, n_joints)`` float64 array and whether the input was a single trajectory."""
     x = as_tensor(trajectories, "trajectories", dtype=torch.float64, device="cpu")
+    n_joints = len(joint_names)
     if (x.ndim not in (2, 3) or x.shape[-1] != n_joints or x.shape[-2] < 2
             or (x.ndim == 3 and x.shape[0] < 1)):
+        shown = ", ".join(joint_names[:3]) + (", ..." if n_joints > 3 else "")
         raise ValueError(f"trajectories must have shape (T, {n_joints}) or (S, T, {n_joints})"
-                         f" with S >= 1 trajectories of T >= 2 samples of the iiwa's "
-                         f"{n_joints} joints, got {tuple(x.shape)}")
+                         f" with S >= 1 trajectories of T >= 2 samples of the robot's "
+                         f"{n_joints} joints ({shown}), got {tuple(x.shape)}")
     check_finite(x, "trajectories")
     x = x.detach().numpy()
     return (x[None], True) if x.ndim == 2 else (x, False)
@@ -169,16 +169,21 @@ def _initial_states(mujoco, sim: SimModel, q_ref: np.ndarray) -> np.ndarray:
     data = mujoco.MjData(sim.model)
     states = np.empty((len(q_ref), mujoco.mj_stateSize(sim.model, kind)))
     for state, q in zip(states, np.clip(q_ref[:, 0], sim.lower, sim.upper), strict=True):
-        data.qpos[sim.qpos_adr] = q
+        data.qpos[:] = sim.qpos(q)
         mujoco.mj_getState(sim.model, data, state, kind)
     return states
 
 
 def _control(sim: SimModel, q_ref: np.ndarray, qd_ref: np.ndarray) -> np.ndarray:
-    """``(S, N, nu)`` servo setpoints, clamped to the joint position and velocity limits."""
+    """``(S, N, nu)`` servo setpoints, clamped to the joint position and velocity limits;
+    the driven joints' follow from them."""
     control = np.zeros((*q_ref.shape[:2], sim.model.nu))
-    control[..., sim.ctrl_adr] = np.clip(q_ref, sim.lower, sim.upper)
-    control[..., sim.ctrl_adr + 1] = np.clip(qd_ref, -sim.velocity_limit, sim.velocity_limit)
+    q = np.clip(q_ref, sim.lower, sim.upper)
+    qd = np.clip(qd_ref, -sim.velocity_limit, sim.velocity_limit)
+    control[..., sim.ctrl_adr] = q
+    control[..., sim.ctrl_adr + 1] = qd
+    control[..., sim.drive_ctrl_adr] = q @ sim.drive.T + sim.drive_offset
+    control[..., sim.drive_ctrl_adr + 1] = qd @ sim.drive.T
     return control
 
 
@@ -226,7 +231,7 @@ def _report(mujoco, sim: SimModel, time: np.ndarray, q_ref: np.ndarray, ee_ref: 
         via_points=np.array([v.target.tolist() for v in vias]).reshape(-1, 3),
         via_distances=via_distances, contacts=contacts, limit_violations=violations,
         stable=not instability, instability=instability, thresholds=thresholds,
-        failures=tuple(failures))
+        failures=tuple(failures), robot=sim.robot, notes=sim.notes)
 
 
 def _instability(mujoco, sim: SimModel, time: np.ndarray, sim_time: np.ndarray,
@@ -275,7 +280,7 @@ def _contacts(mujoco, sim: SimModel, time: np.ndarray, q: np.ndarray,
     data = mujoco.MjData(sim.model)
     hits: dict[tuple[str, str], list[tuple[int, float]]] = {}
     for k in steps:
-        data.qpos[sim.qpos_adr] = q[k]
+        data.qpos[:] = sim.qpos(q[k])
         mujoco.mj_kinematics(sim.model, data)
         mujoco.mj_collision(sim.model, data)
         for (g1, g2), dist in zip(data.contact.geom[:data.ncon], data.contact.dist[:data.ncon],
@@ -305,7 +310,7 @@ def _limit_violations(sim: SimModel, time: np.ndarray, q_ref: np.ndarray, q: np.
               ("reference", q_ref, sim.lower, sim.upper))
     for kind, x, lower, upper in limits:
         with np.errstate(invalid="ignore"):
-            excess = np.maximum(x - upper, lower - x)  # (N, 7), NaN where x is
+            excess = np.maximum(x - upper, lower - x)  # (N, n), NaN where x is
             beyond = excess > 0
         for j in np.flatnonzero(beyond.any(0)):
             violations.append(LimitViolation(sim.joint_names[j], kind,

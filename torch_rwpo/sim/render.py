@@ -71,7 +71,7 @@ def render_frames(report: ExecutionReport, times=None, *, width: int = 480, heig
     if unknown:
         raise ValueError(f"camera has unknown keys {unknown}; use "
                          f"{', '.join(sorted(_CAMERA_KEYS))}")
-    sim = load_model(report.scene)
+    sim = load_model(report.scene, report.robot)
     model = sim.model
     steps = np.clip(np.round(times / sim.timestep).astype(int), 0, len(report.time) - 1)
     finite = np.isfinite(report.joint_path).all(-1) & np.isfinite(report.ee_path).all(-1)
@@ -87,7 +87,7 @@ def render_frames(report: ExecutionReport, times=None, *, width: int = 480, heig
         # software OpenGL (EGL without a GPU) renders shadows 8x slower than the rest
         renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
         for k in last_finite[steps]:
-            data.qpos[sim.qpos_adr] = report.joint_path[k]
+            data.qpos[:] = sim.qpos(report.joint_path[k])
             mujoco.mj_forward(model, data)
             renderer.update_scene(data, camera=cam)
             _draw_overlays(mujoco, renderer.scene, report, int(k))

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from torch_rwpo._checks import check_bool, check_positive
+from torch_rwpo.kinematics.source import RobotSource
 from torch_rwpo.tables import format_table
 
 __all__ = ["Contact", "ExecutionReport", "LimitViolation", "Thresholds", "format_reports"]
@@ -108,11 +109,11 @@ class ExecutionReport:
     time : numpy.ndarray
         ``(N,)`` seconds.
     reference, joint_path, joint_velocity : numpy.ndarray
-        ``(N, 7)`` reference and executed joint positions (rad), executed velocities
-        (rad/s).
+        ``(N, n)`` reference and executed joint positions (rad), executed velocities
+        (rad/s), of the robot's n joints.
     ee_reference, ee_path : numpy.ndarray
         ``(N, 3)`` end-effector positions (m, robot base frame) of the reference
-        (:meth:`Kinematics.position`) and executed (MuJoCo's site on ``iiwa_link_ee``).
+        (:meth:`Kinematics.position`) and executed (MuJoCo's site on the end link).
     joint_rms, joint_max, ee_rms, ee_max : float
         Tracking errors.
     via_names : tuple of str
@@ -136,6 +137,10 @@ class ExecutionReport:
         The criteria of ``failures``.
     failures : tuple of str
         Every criterion the trajectory failed; empty if it passed.
+    robot : RobotSource or None
+        The robot that executed it (its description file and chain).
+    notes : tuple of str
+        What the check could not do for this robot (:attr:`SimModel.notes`).
     """
 
     scene: Path
@@ -158,6 +163,8 @@ class ExecutionReport:
     instability: str
     thresholds: Thresholds
     failures: tuple[str, ...]
+    robot: RobotSource | None = None
+    notes: tuple[str, ...] = ()
 
     @property
     def passed(self) -> bool:

@@ -53,7 +53,7 @@
   <link name="panda_hand">
     <visual><geometry><mesh filename="package://franka_description/meshes/visual/hand.dae"/></geometry><material name="dark"/></visual>
     <collision><geometry><mesh filename="package://franka_description/meshes/collision/hand.stl"/></geometry></collision>
-    <inertial><origin xyz="0 0 0.03"/><mass value="0.73"/><inertia ixx="0.0025" ixy="0" ixz="0" iyy="0.0005" iyz="0" izz="0.0017"/></inertial>
+    <inertial><origin xyz="0 0 0.03"/><mass value="0.73"/><inertia ixx="0.0025" ixy="0" ixz="0" iyy="0.0009" iyz="0" izz="0.0017"/></inertial>
   </link>
   <link name="panda_hand_tcp"/>
   <link name="panda_leftfinger">
