@@ -2,6 +2,7 @@
 
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import torch
@@ -26,7 +27,7 @@ def test_demo_writes_figures_and_table(tmp_path, capsys):
     assert "executed in MuJoCo" in out and "mean" in out and "True" in out
 
 
-def test_check_rejects_a_result_without_iiwa_config(tmp_path, capsys):
+def test_check_says_why_a_result_cannot_be_checked(tmp_path, capsys):
     from torch_rwpo import RWPO
     from torch_rwpo.results import save_result
     from torch_rwpo.tasks.scenarios import cartesian_scenario
@@ -34,11 +35,21 @@ def test_check_rejects_a_result_without_iiwa_config(tmp_path, capsys):
     scenario = cartesian_scenario(3)
     opt = RWPO(scenario.promp(), scenario.objectives(), samples=20, n_steps=30,
                relevance_samples=100)
-    save_result(opt.run(1), tmp_path / "r.pt")
+    result = opt.run(1)
+    save_result(result, tmp_path / "r.pt")
     assert main(["check", str(tmp_path / "r.pt")]) == 1
-    assert "holds no iiwa result" in capsys.readouterr().err
+    assert "was saved without a run configuration, so it names no robot to execute it on" \
+        in capsys.readouterr().err
     assert main(["check", str(tmp_path / "missing.pt")]) == 1
     assert "result file not found" in capsys.readouterr().err
+    # a robot file that moved away since the run
+    source = {"format": "urdf", "path": str(tmp_path / "gone.urdf"), "end_link": "tool",
+              "root_link": None}
+    save_result(result, tmp_path / "gone.pt", config={"robot": str(tmp_path / "gone.urdf"),
+                                                      "robot_source": source,
+                                                      "via_points": [[0.0, 0.0, 1.0]]})
+    assert main(["check", str(tmp_path / "gone.pt")]) == 1
+    assert "its robot's URDF file" in capsys.readouterr().err
 
 
 def test_user_error_is_one_line_without_traceback(tmp_path, capsys):
@@ -83,7 +94,7 @@ def test_run_a_joint_space_config_with_demos_from_a_file(tmp_path, capsys):
     assert loaded.result.promp.n_dofs == 3
     # a joint-space result has no robot to execute
     assert main(["check", str(out / "result.pt")]) == 1
-    assert "holds no iiwa result" in capsys.readouterr().err
+    assert "is a joint-space result (its run had no [robot])" in capsys.readouterr().err
 
 
 def test_run_checkpoints_and_resumes(tmp_path, capsys):
@@ -135,3 +146,44 @@ def test_bad_usage_exits_2(capsys):
     with pytest.raises(SystemExit) as exit_:
         main(["frobnicate"])
     assert exit_.value.code == 2
+
+
+def test_demo_on_an_mjcf_robot_and_its_check(tmp_path, capsys):
+    """``demo --robot``: the workspace task on the Gen3-like MJCF arm, its result file names
+    the robot, and ``check`` executes it on that robot, saying what it cannot do."""
+    from torch_rwpo.results import load_result
+
+    robot = Path(__file__).parent / "data" / "robots" / "gen3_like.xml"
+    assert main(["demo", "--robot", str(robot), "--end-link", "pinch", "--out", str(tmp_path),
+                 "--iterations", "40", "--samples", "128"]) == 0
+    out = capsys.readouterr().out
+    rows = [line.split() for line in out.splitlines()
+            if line.startswith(("start", "via point", "end ")) and "fitted" not in line]
+    assert [r[0] for r in rows] == ["start", "via", "end"], out
+    assert all(r[-1] == "yes" for r in rows), out
+    assert "check it in MuJoCo: torch-rwpo check" in out
+    config = load_result(tmp_path / "result.pt").config
+    assert config["robot_source"] == {"format": "mjcf", "path": str(robot.resolve()),
+                                      "end_link": "pinch", "root_link": None}
+    assert config["demos"] == "workspace" and len(config["via_points"]) == 3
+    assert config["n_basis"] is None  # 7 x 3 by the thesis' rule, not the iiwa demo's 21
+    assert main(["check", str(tmp_path / "result.pt"), "--samples", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "executed in MuJoCo by gen3_like.xml (7 joints, end link pinch) on the empty scene" \
+        in out
+    assert "the table scene is laid out for the iiwa's task" in out
+    assert "note: no velocity limits in the description (not enforced): joint_1" in out
+    assert "note: links drawn as capsules (no usable mesh or geometry): base_link" in out
+
+
+def test_demo_robot_options_are_checked(tmp_path, capsys):
+    robot = Path(__file__).parent / "data" / "robots" / "ur5e_like.urdf"
+    assert main(["demo", "--robot", str(robot), "--out", str(tmp_path)]) == 1
+    assert "needs --end-link (the link, or MJCF body or site" in capsys.readouterr().err
+    assert main(["demo", "--end-link", "tool0", "--out", str(tmp_path)]) == 1
+    assert "--end-link and --root-link need --robot" in capsys.readouterr().err
+    assert main(["demo", "--robot", str(robot), "--end-link", "flange0",
+                 "--out", str(tmp_path)]) == 1
+    err = capsys.readouterr().err
+    assert "ur5e_like.urdf: end_link 'flange0' is not a link of the URDF" in err
+    assert err.count("\n") == 1

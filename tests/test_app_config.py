@@ -113,3 +113,37 @@ def test_missing_tables_and_files(tmp_path):
     (tmp_path / "r.urdf").write_text("<robot/>")
     with pytest.raises(ConfigError, match="missing key 'end_link'"):
         load_config(write(tmp_path, text.replace("[0.0, 0.0, 1.0]", "[0.0, 0.0, 1.0]")))
+
+
+def test_robot_tables_for_urdf_and_mjcf_files(tmp_path):
+    """[robot] takes a URDF or an MJCF file; the result config names its source."""
+    (tmp_path / "arm.xml").write_text("<mujoco/>")
+    text = ('[demos]\nscenario = "workspace"\n[robot]\nmjcf = "arm.xml"\n'
+            'end_link = "pinch"\n')
+    config = load_config(write(tmp_path, text))
+    assert config.mjcf == str(tmp_path / "arm.xml") and config.urdf is None
+    assert config.has_robot and config.via_points == () and config.condition == "ik"
+    assert config.robot_source.format == "mjcf"
+    assert config.to_dict()["robot_source"]["path"] == str((tmp_path / "arm.xml").resolve())
+    iiwa = load_config(DEMO_CONFIG).to_dict()["robot_source"]
+    assert iiwa["format"] == "urdf" and iiwa["end_link"] == "iiwa_link_ee"
+    assert iiwa["path"].endswith("iiwa14.urdf")
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ('[demos]\nscenario = "workspace"\n[robot]\nurdf = "a.urdf"\nmjcf = "a.xml"\n'
+     'end_link = "t"\n', "give exactly one of 'urdf'"),
+    ('[demos]\nscenario = "workspace"\n[robot]\nend_link = "t"\n',
+     "give exactly one of 'urdf'"),
+    ('[demos]\nscenario = "workspace"\n[robot]\nmjcf = "none.xml"\nend_link = "t"\n',
+     "\\[robot\\] mjcf: file not found"),
+    ('[demos]\nscenario = "workspace"\n[robot]\nmjcf = "a.xml"\n',
+     "missing key 'end_link'"),
+    ('[demos]\nscenario = "workspace"\n', "scenario = 'workspace' needs a \\[robot\\]"),
+    ('[demos]\nscenario = "cartesian"\n', "missing key 'via_points'"),
+])
+def test_robot_table_mistakes(tmp_path, text, message):
+    (tmp_path / "a.xml").write_text("<mujoco/>")
+    (tmp_path / "a.urdf").write_text("<robot/>")
+    with pytest.raises(ConfigError, match=message):
+        load_config(write(tmp_path, text))

@@ -94,11 +94,12 @@ def test_package_paths_are_resolved_from_the_folders_above(tmp_path, monkeypatch
 def test_limits_notes_and_repairs(tmp_path):
     built = robot_spec(mujoco, arm(tmp_path, effort="0", velocity="0", izz="0.05"))
     assert built.velocity_limit == {"j1": math.inf} and built.effort_limit == {"j1": math.inf}
-    assert built.unknown_limits == ("velocity limits of j1", "effort limits of j1")
+    assert built.unknown_limits == ("no velocity limits in the description (not enforced): j1",
+                                    "no effort limits in the description (not enforced): j1")
     assert built.repairs == ("inertias that violate the triangle inequality were balanced",)
     sim = load_model("empty", arm(tmp_path, effort="0", velocity="0", izz="0.05"))
     assert not sim.model.jnt_actfrclimited[sim.model.joint(PREFIX + "j1").id]
-    assert "velocity limits of j1" in sim.notes
+    assert built.unknown_limits[0] in sim.notes
     assert "links drawn as capsules (no usable mesh or geometry): upper" in sim.notes
 
 
@@ -110,7 +111,8 @@ def test_test_robots_report_what_the_check_cannot_do():
         "package://xarm_like/meshes/link5.stl, meshes/link6.stl")
     assert sim.model.nmesh == 4  # base, link1, link2 (by package://) and link3
     gen3 = load_model("empty", Kinematics.from_file(DATA / "gen3_like.xml", "pinch"))
-    assert gen3.notes[0].startswith("velocity limits of joint_1, joint_2")
+    assert gen3.notes[0].startswith("no velocity limits in the description (not enforced): "
+                                    "joint_1, joint_2")
     assert "mesh files not found or not readable by MuJoCo: assets/base_link.stl" in gen3.notes
     # the file's own actuators and keyframe are replaced by the check's servos
     assert gen3.model.nkey == 0

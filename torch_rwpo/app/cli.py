@@ -3,9 +3,12 @@
 ``torch-rwpo demo`` runs the built-in iiwa task end to end on defaults - synthetic 7-DoF
 demonstrations, 3D via points, IK conditioning + RWPO
 (:data:`~torch_rwpo.app.runner.DEMO_CONFIG`) - prints a table and writes its figures and a
-result file (:mod:`torch_rwpo.results`) into an output folder; ``torch-rwpo run
-CONFIG.toml`` does the same for a user scenario (:mod:`torch_rwpo.app.config`);
-``torch-rwpo check RESULT`` executes a saved iiwa result in MuJoCo and prints the report.
+result file (:mod:`torch_rwpo.results`) into an output folder; ``torch-rwpo demo --robot
+FILE --end-link LINK`` runs the same recipe on any robot, with demonstrations and via
+points inside its workspace (:func:`~torch_rwpo.tasks.workspace.workspace_scenario`);
+``torch-rwpo run CONFIG.toml`` does the same for a user scenario
+(:mod:`torch_rwpo.app.config`); ``torch-rwpo check RESULT`` executes a saved result of a
+robot in MuJoCo and prints the report.
 Exit codes: 0 success, 1 a user error (one line, no traceback), 2 bad usage, 3 a checked
 trajectory failed.
 """
@@ -34,6 +37,9 @@ from torch_rwpo.plotting import (
 from torch_rwpo.results import load_result, save_result
 from torch_rwpo.tables import format_table
 from torch_rwpo.tasks.iiwa import IIWA_N_STEPS
+
+_NO_ROBOT_HINT = ("runs with a [robot] (torch-rwpo demo, or a config with a [robot] table) "
+                  "write results that can be checked")
 
 
 def _figures(outcome: RunOutcome, n_steps: int, via_points: torch.Tensor, out: Path, *,
@@ -73,6 +79,7 @@ def run(config: RunConfig, *, checkpoint_every: int | None = None, resume: bool 
         outcome = run_config(config, progress=True, checkpoint_every=checkpoint_every,
                              resume=resume)
     result, kin = outcome.result, outcome.kinematics
+    config = outcome.config or config  # with the workspace scenario's via points
     n_steps = config.rwpo["n_steps"]
     method = "IK conditioning + RWPO" if config.condition == "ik" else "RWPO"
     space = ("end-effector via points" if kin is not None
@@ -104,7 +111,7 @@ def run(config: RunConfig, *, checkpoint_every: int | None = None, resume: bool 
     names = _figures(outcome, n_steps, via_points, config.out, unit="mm" if kin else "",
                      scale=scale)
     path = save_result(result, config.out / "result.pt", config=config.to_dict())
-    hint = f" (check it in MuJoCo: torch-rwpo check {path})" if config.urdf == "iiwa14" else ""
+    hint = f" (check it in MuJoCo: torch-rwpo check {path})" if config.has_robot else ""
     print(f"{', '.join(names)} and {path.name} written to {config.out}/{hint}")
     return 0
 
@@ -120,17 +127,77 @@ def _with_options(config: RunConfig, args) -> RunConfig:
                                seed=config.seed if args.seed is None else args.seed)
 
 
-def check(path: Path, *, duration: float, samples: int, seed: int) -> int:
-    """Execute a saved iiwa result in MuJoCo: its mean and a few samples. Exit code 0 when
-    every trajectory passes, 3 when one fails."""
+def _with_robot(config: RunConfig, args) -> RunConfig:
+    """The demo ``config`` on the robot of --robot/--end-link/--root-link: the workspace
+    scenario's demonstrations and via points, ``n_basis`` by the thesis' rule."""
+    if args.robot is None:
+        if args.end_link is not None or args.root_link is not None:
+            raise ValueError("--end-link and --root-link need --robot (a URDF or MJCF file)")
+        return config
+    from torch_rwpo.kinematics import description_format
+
+    if args.end_link is None:
+        raise ValueError(f"--robot {args.robot} needs --end-link (the link, or MJCF body or "
+                         f"site, whose position the via points give)")
+    path = str(Path(args.robot).resolve())
+    fmt = description_format(path)
+    return dataclasses.replace(
+        config, urdf=path if fmt == "urdf" else None, mjcf=path if fmt == "mjcf" else None,
+        end_link=args.end_link, root_link=args.root_link, scenario="workspace",
+        demos_path=None, via_points=(), n_basis=None)
+
+
+def _robot_of(config: dict, path: Path):
+    """The :class:`Kinematics` a result's ``config`` was made with, or a ValueError that
+    says why the result cannot be checked."""
+    from torch_rwpo.kinematics import Kinematics, RobotSource
+
+    if not config:
+        raise ValueError(f"{path} was saved without a run configuration, so it names no "
+                         f"robot to execute it on; {_NO_ROBOT_HINT}")
+    if not config.get("robot"):
+        raise ValueError(f"{path} is a joint-space result (its run had no [robot]): there is "
+                         f"no robot to execute it on; {_NO_ROBOT_HINT}")
+    if not config.get("via_points"):
+        raise ValueError(f"{path} has no via points in its configuration (config keys: "
+                         f"{', '.join(sorted(config))}); {_NO_ROBOT_HINT}")
+    if config.get("robot_source"):
+        source = RobotSource.from_dict(config["robot_source"])
+    elif config["robot"] == "iiwa14":  # results written before robot_source
+        return Kinematics.iiwa14()
+    else:
+        source = RobotSource("urdf", Path(config["robot"]), config.get("end_link") or "",
+                             config.get("root_link"))
+    if not source.path.is_file():
+        raise ValueError(f"{path}: its robot's {source.format.upper()} file {source.path} is "
+                         f"not there any more (moved or deleted?)")
+    iiwa = Kinematics.iiwa14()
+    if source == iiwa.source:  # with its own home (where the servo gains are tuned)
+        return iiwa
+    return Kinematics.from_file(source.path, source.end_link, root_link=source.root_link)
+
+
+def check(path: Path, *, duration: float, samples: int, seed: int,
+          scene: str | None = None) -> int:
+    """Execute a saved result in MuJoCo, on the robot it was made with: its mean and a few
+    samples. Exit code 0 when every trajectory passes, 3 when one fails."""
+    from torch_rwpo.kinematics import IIWA14_URDF
     from torch_rwpo.sim import execute, format_reports
 
     loaded = load_result(path)
     config = loaded.config
-    if config.get("robot") != "iiwa14" or "via_points" not in config:
-        raise ValueError(f"{path} holds no iiwa result with via points (config keys: "
-                         f"{sorted(config)}); `torch-rwpo demo` writes one")
+    kin = _robot_of(config, path)
     promp, n_steps = loaded.result.promp, int(config.get("n_steps", IIWA_N_STEPS))
+    if promp.n_dofs != kin.n_joints:
+        raise ValueError(f"{path}: its ProMP has {promp.n_dofs} DoFs but its robot "
+                         f"({kin.source.path.name}) has {kin.n_joints} joints")
+    iiwa = kin.source.path == IIWA14_URDF
+    note = ""
+    if scene is None:
+        scene = "table" if iiwa else "empty"
+        if not iiwa:
+            note = (" (the table scene is laid out for the iiwa's task; other robots are "
+                    "checked without obstacles unless --scene names one)")
     trajectories = torch.cat([promp.mean_trajectory(n_steps)[None],
                               promp.sample(samples, n_steps,
                                            generator=torch.Generator().manual_seed(seed))])
@@ -138,9 +205,13 @@ def check(path: Path, *, duration: float, samples: int, seed: int) -> int:
                                         for i in range(len(config["via_points"]))]
     via = [ViaPoint(torch.tensor(v), phase=z, name=n)
            for v, z, n in zip(config["via_points"], config["phases"], names, strict=True)]
-    reports = execute(trajectories, duration=duration, scene="table", via_points=via)
-    print(f"{path}: executed in MuJoCo on the table scene, {duration:g} s per trajectory")
+    reports = execute(trajectories, duration=duration, scene=scene, robot=kin, via_points=via)
+    print(f"{path}: executed in MuJoCo by {kin.source.path.name} ({kin.n_joints} joints, end "
+          f"link {kin.source.end_link}) on the {Path(reports[0].scene).stem} scene{note}, "
+          f"{duration:g} s per trajectory")
     print(format_reports(reports, ["mean"] + [f"sample {i + 1}" for i in range(samples)]))
+    for line in reports[0].notes:
+        print(f"note: {line}")
     return 0 if all(r.passed for r in reports) else 3
 
 
@@ -161,22 +232,34 @@ def build_parser() -> argparse.ArgumentParser:
                                      "Weighted Policy Optimization.")
     parser.add_argument("--version", action="version", version=f"torch-rwpo {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("demo", help="optimise the built-in iiwa task and save its figures",
+    p = sub.add_parser("demo", help="optimise the built-in iiwa task (or one on your robot) "
+                       "and save its figures",
                        description="The iiwa table task (torch_rwpo/app/configs/demo.toml): "
-                       "IK conditioning + RWPO through 3 end-effector via points.")
+                       "IK conditioning + RWPO through 3 end-effector via points. With "
+                       "--robot, the same recipe on that robot, with demonstrations and via "
+                       "points inside its workspace.")
     _add_run_options(p, "default: out/demo")
+    p.add_argument("--robot", type=Path, default=None, metavar="FILE",
+                   help="a URDF or MJCF file (told apart by its root element)")
+    p.add_argument("--end-link", default=None, metavar="NAME",
+                   help="with --robot: the link (MJCF: body or site) the via points are for")
+    p.add_argument("--root-link", default=None, metavar="NAME",
+                   help="with --robot: the base of the chain (default: the file's root)")
     p = sub.add_parser("run", help="optimise the scenario of a TOML configuration file",
                        description="Run a user scenario: demonstrations, optional robot, "
                        "via points and hyperparameters in a TOML file (format: "
                        "torch_rwpo.app.config; template: torch_rwpo/app/configs/demo.toml).")
     p.add_argument("config", type=Path, help="the TOML configuration file")
     _add_run_options(p, "default: the config's out, or out/<name>")
-    p = sub.add_parser("check", help="execute a saved iiwa result in MuJoCo and report it")
+    p = sub.add_parser("check", help="execute a saved result in MuJoCo, on its robot, and "
+                       "report it")
     p.add_argument("result", type=Path, help="a result file written by `torch-rwpo demo` "
-                   "or `torch-rwpo run` with the iiwa14 robot")
+                   "or `torch-rwpo run` with a [robot]")
     p.add_argument("--duration", type=float, default=5.0, help="seconds per trajectory")
     p.add_argument("--samples", type=int, default=4, help="sampled trajectories besides the mean")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--scene", default=None, help="'table', 'empty' or an MJCF scene file "
+                   "(default: table for the iiwa, empty for other robots)")
     return parser
 
 
@@ -186,8 +269,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "check":
             return check(args.result, duration=args.duration, samples=args.samples,
-                         seed=args.seed)
+                         seed=args.seed, scene=args.scene)
         config = load_config(DEMO_CONFIG if args.command == "demo" else args.config)
+        if args.command == "demo":
+            config = _with_robot(config, args)
         return run(_with_options(config, args), checkpoint_every=args.checkpoint_every,
                    resume=args.resume)
     except (ValueError, TypeError, OSError, ImportError) as err:

@@ -11,19 +11,23 @@ end-effector positions), the via points and the hyperparameters::
     [demos]                            # exactly one of:
     path = "demos.npz"                 #   .npy / .npz / .csv, relative to the config file
     # scenario = "iiwa_table"          #   or built-in synthetic demos: "iiwa_table" (7-DoF),
-                                       #   "cartesian" (3D)
+                                       #   "cartesian" (3D), "workspace" (any [robot]: demos
+                                       #   and, if no [[via_points]] are given, via points
+                                       #   inside its workspace)
 
     [robot]                            # optional; without it, everything is in joint space
     urdf = "iiwa14"                    # "iiwa14" (built-in) or a URDF path (relative to the
                                        #   config file)
-    end_link = "iiwa_link_ee"          # required with a URDF path
+    # mjcf = "arm.xml"                 #   or an MJCF path instead of urdf
+    end_link = "iiwa_link_ee"          # required with a file: a link (MJCF: body or site)
     # root_link = "base"               # optional
 
     [promp]                            # optional
     n_basis = 21                       # default: n_dofs * number of via points
     cov_floor = 1e-2                   # default: 1e-2 rad^2 with a robot, else 1e-8
 
-    [[via_points]]                     # one table per via point, at least one
+    [[via_points]]                     # one table per via point, at least one (none with
+                                       #   scenario = "workspace": the scenario's)
     target = [0.6, 0.0, 0.6]           # D numbers (3 with a robot)
     phase = 0.0                        # optional, in [0, 1]; without: the closest point
     name = "start"                     # optional
@@ -65,7 +69,7 @@ else:  # pragma: no cover - Python 3.10
 
 __all__ = ["ConfigError", "RunConfig", "ViaPointConfig", "load_config", "parse_config"]
 
-BUILTIN_SCENARIOS = ("iiwa_table", "cartesian")
+BUILTIN_SCENARIOS = ("iiwa_table", "cartesian", "workspace")
 BUILTIN_ROBOTS = ("iiwa14",)
 
 _REQUIRED = object()
@@ -107,18 +111,36 @@ class RunConfig:
     rwpo: dict = field(default_factory=dict)
     condition: str = "none"
     penalties: dict | None = None
+    mjcf: str | None = None
 
     @property
     def has_robot(self) -> bool:
-        return self.urdf is not None
+        return self.urdf is not None or self.mjcf is not None
+
+    @property
+    def robot_source(self):
+        """The robot's :class:`~torch_rwpo.kinematics.source.RobotSource` (None without a
+        [robot]; the built-in iiwa's file for "iiwa14")."""
+        from torch_rwpo.kinematics import IIWA14_URDF, RobotSource
+
+        if not self.has_robot:
+            return None
+        if self.urdf == "iiwa14":
+            return RobotSource("urdf", IIWA14_URDF, "iiwa_link_ee")
+        fmt, path = ("urdf", self.urdf) if self.urdf is not None else ("mjcf", self.mjcf)
+        return RobotSource(fmt, Path(path), self.end_link, self.root_link)
 
     def to_dict(self) -> dict:
-        """Plain values (strings, numbers, lists, dicts) for a result file."""
+        """Plain values (strings, numbers, lists, dicts) for a result file; ``robot_source``
+        is what ``torch-rwpo check`` builds the robot from."""
+        source = self.robot_source
         return {
             "source": str(self.source), "name": self.name, "seed": self.seed,
             "out": str(self.out),
             "demos": str(self.demos_path) if self.demos_path else self.scenario,
-            "robot": self.urdf, "end_link": self.end_link, "root_link": self.root_link,
+            "robot": self.urdf if self.mjcf is None else self.mjcf,
+            "robot_source": None if source is None else source.to_dict(),
+            "end_link": self.end_link, "root_link": self.root_link,
             "n_basis": self.n_basis, "cov_floor": self.cov_floor,
             "via_points": [list(v.target) for v in self.via_points],
             "phases": [v.phase for v in self.via_points],
@@ -225,7 +247,7 @@ def parse_config(data: dict, *, source) -> RunConfig:
         "name": (str, source.stem, "a string"), "seed": (int, 0, "an integer"),
         "out": (str, None, "a folder path"), "demos": (dict, _REQUIRED, "a [demos] table"),
         "robot": (dict, None, "a [robot] table"), "promp": (dict, {}, "a [promp] table"),
-        "via_points": (list, _REQUIRED, "[[via_points]] tables"),
+        "via_points": (list, None, "[[via_points]] tables"),
         "rwpo": (dict, {}, "an [rwpo] table"), "penalties": (dict, None, "a [penalties] table"),
     }, where="")
     demos = read.table(top["demos"], "demos", {
@@ -243,21 +265,32 @@ def parse_config(data: dict, *, source) -> RunConfig:
     if demos_path is not None and not demos_path.is_file():
         raise read.error("[demos] ", f"path: demonstrations file not found: {demos_path}")
 
-    urdf = end_link = root_link = None
+    urdf = mjcf = end_link = root_link = None
     if top["robot"] is not None:
         robot = read.table(top["robot"], "robot", {
-            "urdf": (str, _REQUIRED, "'iiwa14' or a URDF file"),
+            "urdf": (str, None, "'iiwa14' or a URDF file"),
+            "mjcf": (str, None, "an MJCF file"),
             "end_link": (str, None, "a link name"), "root_link": (str, None, "a link name"),
         })
-        urdf, end_link, root_link = robot["urdf"], robot["end_link"], robot["root_link"]
-        if urdf not in BUILTIN_ROBOTS:
-            if not (base / urdf).is_file():
-                raise read.error("[robot] ", f"urdf: file not found: {base / urdf} (or use "
-                                 f"the built-in 'iiwa14')")
-            urdf = str(base / urdf)
+        urdf, mjcf = robot["urdf"], robot["mjcf"]
+        end_link, root_link = robot["end_link"], robot["root_link"]
+        if (urdf is None) == (mjcf is None):
+            raise read.error("[robot] ", "give exactly one of 'urdf' ('iiwa14' or a URDF "
+                             "file) and 'mjcf' (an MJCF file)")
+        key, file = ("urdf", urdf) if urdf is not None else ("mjcf", mjcf)
+        if file not in BUILTIN_ROBOTS or key == "mjcf":
+            if not (base / file).is_file():
+                raise read.error("[robot] ", f"{key}: file not found: {base / file} (or use "
+                                 f"the built-in urdf = 'iiwa14')")
+            file = str(base / file)
             if end_link is None:
                 raise read.error("[robot] ", "missing key 'end_link' (the link whose "
                                  "position the via points give)")
+            urdf, mjcf = (file, None) if key == "urdf" else (None, file)
+    has_robot = urdf is not None or mjcf is not None
+    if demos["scenario"] == "workspace" and not has_robot:
+        raise read.error("[demos] ", "scenario = 'workspace' needs a [robot] (its demos and "
+                         "via points are in that robot's joint space and workspace)")
 
     promp = read.table(top["promp"], "promp", {
         "n_basis": (int, None, "an integer >= 1"),
@@ -266,10 +299,14 @@ def parse_config(data: dict, *, source) -> RunConfig:
     cov_floor = promp["cov_floor"]
     if cov_floor is None:
         from torch_rwpo.tasks.iiwa import IIWA_COV_FLOOR
-        cov_floor = IIWA_COV_FLOOR if urdf is not None else 1e-8
+        cov_floor = IIWA_COV_FLOOR if has_robot else 1e-8
 
     via_list = top["via_points"]
-    if not via_list:
+    if via_list is None and demos["scenario"] != "workspace":
+        raise read.error("", "missing key 'via_points' ([[via_points]] tables; only "
+                         "scenario = 'workspace' brings its own)")
+    via_list = via_list or []
+    if not via_list and demos["scenario"] != "workspace":
         raise read.error("", "via_points: give at least one [[via_points]] table")
     via_points = []
     for i, table in enumerate(via_list):
@@ -283,7 +320,7 @@ def parse_config(data: dict, *, source) -> RunConfig:
                                  for x in target):
             raise read.error(f"[[via_points]] #{i + 1} ", f"target must be a non-empty list "
                              f"of numbers, got {target!r}")
-        if urdf is not None and len(target) != 3:
+        if has_robot and len(target) != 3:
             raise read.error(f"[[via_points]] #{i + 1} ", f"target must have 3 numbers (an "
                              f"end-effector position) with a [robot], got {len(target)}")
         via_points.append(ViaPointConfig(tuple(float(x) for x in target), v["phase"],
@@ -293,8 +330,8 @@ def parse_config(data: dict, *, source) -> RunConfig:
                          f"{[len(v.target) for v in via_points]}")
 
     rwpo = read.table(top["rwpo"], "rwpo", _RWPO_KEYS)
-    condition = rwpo.pop("condition") or ("ik" if urdf is not None else "none")
-    if condition == "ik" and urdf is None:
+    condition = rwpo.pop("condition") or ("ik" if has_robot else "none")
+    if condition == "ik" and not has_robot:
         raise read.error("[rwpo] ", "condition = 'ik' needs a [robot] (IK conditioning on "
                          "end-effector positions)")
     penalties = None
@@ -308,4 +345,4 @@ def parse_config(data: dict, *, source) -> RunConfig:
                      demos_path=demos_path, scenario=demos["scenario"], urdf=urdf,
                      end_link=end_link, root_link=root_link, n_basis=promp["n_basis"],
                      cov_floor=float(cov_floor), via_points=tuple(via_points), rwpo=rwpo,
-                     condition=condition, penalties=penalties)
+                     condition=condition, penalties=penalties, mjcf=mjcf)

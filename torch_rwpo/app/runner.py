@@ -1,18 +1,20 @@
 """Running a :class:`~torch_rwpo.app.config.RunConfig`: demonstrations -> ProMP -> RWPO.
 
 :func:`run_config` is what ``torch-rwpo run CONFIG.toml`` and ``torch-rwpo demo`` do
-before they print and plot: load or generate the demonstrations, load the robot, fit the
-ProMP, optionally IK-condition it on the end-effector via points, and optimise it.
+before they print and plot: load or generate the demonstrations (and, for the
+``workspace`` scenario, the via points), load the robot, fit the ProMP, optionally
+IK-condition it on the end-effector via points, and optimise it.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
 import torch
 
-from torch_rwpo.app.config import RunConfig
+from torch_rwpo.app.config import RunConfig, ViaPointConfig
 from torch_rwpo.demos import load_demos
 from torch_rwpo.diagnostics import REPORT_SAMPLES
 from torch_rwpo.objectives import Penalties, ViaPoint
@@ -42,6 +44,9 @@ class RunOutcome:
     before, after : torch.Tensor
         ``(O,)`` mean distances of 1,000 trajectories sampled from the fitted and from the
         optimised ProMP to each via point (``after`` is the result's report).
+    config : RunConfig
+        The configuration that ran: ``config`` with the via points of the ``workspace``
+        scenario filled in when it had none.
     """
 
     result: RWPOResult
@@ -50,21 +55,35 @@ class RunOutcome:
     kinematics: object
     before: torch.Tensor
     after: torch.Tensor
+    config: RunConfig | None = None
 
 
-def _demos(config: RunConfig, kinematics):
+def _demos(config: RunConfig, kinematics) -> tuple[list, RunConfig]:
+    """The demonstrations, and ``config`` with the workspace scenario's via points if it
+    has none."""
     if config.demos_path is not None:
-        return load_demos(config.demos_path)
+        return load_demos(config.demos_path), config
     from torch_rwpo.tasks.iiwa import iiwa_table_scenario
     from torch_rwpo.tasks.scenarios import cartesian_scenario
 
     if config.scenario == "cartesian":
-        return cartesian_scenario(3, seed=config.seed).demos
+        return cartesian_scenario(3, seed=config.seed).demos, config
+    if config.scenario == "workspace":
+        from torch_rwpo.tasks.workspace import workspace_scenario
+
+        scenario = workspace_scenario(kinematics, seed=config.seed)
+        if not config.via_points:
+            m = len(scenario.via_points)
+            names = ["start", *(f"via point {i + 1}" for i in range(1, m - 1)), "end"]
+            via = tuple(ViaPointConfig(tuple(v.tolist()), z, name) for v, z, name in
+                        zip(scenario.via_points, scenario.phases, names, strict=True))
+            config = dataclasses.replace(config, via_points=via)
+        return scenario.demos, config
     if kinematics is None or kinematics.n_joints != 7:
         from torch_rwpo.kinematics import Kinematics
 
         kinematics = Kinematics.iiwa14()
-    return iiwa_table_scenario(kinematics, seed=config.seed).demos
+    return iiwa_table_scenario(kinematics, seed=config.seed).demos, config
 
 
 def _kinematics(config: RunConfig):
@@ -74,7 +93,8 @@ def _kinematics(config: RunConfig):
 
     if config.urdf == "iiwa14":
         return Kinematics.iiwa14()
-    return Kinematics.from_urdf(config.urdf, config.end_link, root_link=config.root_link)
+    source = config.robot_source
+    return Kinematics.from_file(source.path, source.end_link, root_link=source.root_link)
 
 
 def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: int | None = None,
@@ -92,7 +112,7 @@ def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: i
         which file and which numbers), or IK cannot reach a via point.
     """
     kin = _kinematics(config)
-    demos = _demos(config, kin)
+    demos, config = _demos(config, kin)
     n_dofs = demos[0].shape[-1]
     where = config.demos_path or f"scenario {config.scenario!r}"
     if kin is not None and n_dofs != kin.n_joints:
@@ -128,4 +148,4 @@ def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: i
     before = opt.sample_distances(fitted, REPORT_SAMPLES, generator=gen).mean(1)
     after = result.report.distance  # REPORT_SAMPLES trajectories of the optimised ProMP
     return RunOutcome(result=result, fitted=fitted, demos=demos, kinematics=kin,
-                      before=before, after=after)
+                      before=before, after=after, config=config)

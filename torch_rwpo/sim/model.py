@@ -384,8 +384,10 @@ def _load_model(path: Path, mtime_ns: int, source: RobotSource, robot_mtime_ns: 
         notes.append(f"links drawn as capsules (no usable mesh or geometry): "
                      f"{', '.join(built.stand_ins)}")
     if built.missing_meshes:
-        notes.append(f"mesh files not found or not readable by MuJoCo: "
-                     f"{', '.join(dict.fromkeys(built.missing_meshes))}")
+        files = list(dict.fromkeys(built.missing_meshes))
+        shown = ", ".join(files[:3]) + (f", ... ({len(files)} in all)" if len(files) > 3
+                                        else "")
+        notes.append(f"mesh files not found or not readable by MuJoCo: {shown}")
     return SimModel(
         model=model, scene=path, robot=source, joint_names=joint_names,
         lower=kin.lower.numpy().copy(), upper=kin.upper.numpy().copy(),

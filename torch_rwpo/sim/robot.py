@@ -67,7 +67,8 @@ class RobotSpec:
     velocity_limit, effort_limit : dict of str to float
         Per movable joint; ``inf`` where the description has none.
     unknown_limits : tuple of str
-        ``"velocity limits of joint_1, ..."`` notes for limits the description lacks.
+        Notes on the limits the description lacks: ``"no velocity limits in the
+        description (not enforced): joint_1, ..."``.
     stand_ins : tuple of str
         Links drawn as capsules (no usable geometry).
     missing_meshes : tuple of str
@@ -111,7 +112,8 @@ def robot_spec(mujoco, source: RobotSource) -> RobotSpec:
     end_body, end_pos, end_quat = _end_frame(model, source.end_link)
     base = source.root_link or _top_body(spec, end_body)
     velocity, effort = ({j: v[i] for j, v in limits.items()} for i in (0, 1))
-    unknown = tuple(f"{kind} limits of {', '.join(joints)}" for kind, joints in
+    unknown = tuple(f"no {kind} limits in the description (not enforced): "
+                    f"{', '.join(joints)}" for kind, joints in
                     (("velocity", [j for j, v in velocity.items() if math.isinf(v)]),
                      ("effort", [j for j, v in effort.items() if math.isinf(v)])) if joints)
     return RobotSpec(spec, base, end_body, end_pos, end_quat, velocity, effort, unknown,
