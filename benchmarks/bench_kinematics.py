@@ -1,4 +1,5 @@
-"""Forward-kinematics throughput on the KUKA iiwa 14: pytorch-kinematics vs torch_rwpo.
+"""Forward-kinematics throughput on the KUKA iiwa 14 and the test robots: pytorch-kinematics
+vs torch_rwpo.
 
 What it measures
 ----------------
@@ -26,7 +27,12 @@ of the machine does not land on one row only. torch uses its default number of t
 A cell reads ``configurations/s (ratio)``, the ratio being the row's rate over
 pytorch-kinematics' rate at the same batch and dtype.
 
-A second table times one full iiwa RWPO run (7 DoF, K = 21, T = 100, 3 task-space via
+A second table gives the RWPO hot path, ``position_joint_major`` eager and compiled, for
+every robot of ``tests/data/robots/`` beside the iiwa (a Panda-like and a Gen3-like 7-DoF
+arm, the Gen3 from MJCF; a UR5e-like and an xArm-like 6-DoF arm), float32, at batch
+25,600 and 256,000, against pytorch-kinematics' FK of the same chain.
+
+A third table times one full iiwa RWPO run (7 DoF, K = 21, T = 100, 3 task-space via
 points of :func:`torch_rwpo.tasks.iiwa.iiwa_table_scenario`, 100 iterations x 256 samples
 per objective, PCC relevances from 10,000 samples) with the fused kinematics (compiled
 where it helps, ``compile_mode="auto"``; and compiled always, with
@@ -37,8 +43,9 @@ How to run
 ----------
 From the repository root::
 
-    python benchmarks/bench_kinematics.py                # about two minutes on 2 cores
+    python benchmarks/bench_kinematics.py                # a few minutes on 2 cores
     python benchmarks/bench_kinematics.py --repeats 3    # quicker
+    python benchmarks/bench_kinematics.py --robots       # the table per robot only
     python benchmarks/bench_kinematics.py --device cuda
 """
 
@@ -50,6 +57,7 @@ import statistics
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import torch
 
@@ -58,6 +66,14 @@ from torch_rwpo.tables import format_table
 from torch_rwpo.tasks.iiwa import iiwa_promp, iiwa_table_scenario
 
 BATCHES = (1, 100, 25_600, 256_000)
+ROBOT_BATCHES = (25_600, 256_000)
+ROBOTS_DIR = Path(__file__).resolve().parents[1] / "tests" / "data" / "robots"
+#: The test robots: (label, file, end link); the iiwa is the built-in one.
+ROBOTS = (("iiwa 14 (URDF)", None, "iiwa_link_ee"),
+          ("Panda-like (URDF, mimic fingers)", "panda_like.urdf", "panda_hand_tcp"),
+          ("UR5e-like (URDF)", "ur5e_like.urdf", "tool0"),
+          ("xArm-like (URDF, transmissions)", "xarm_like/xarm_like.urdf", "link_eef"),
+          ("Gen3-like (MJCF)", "gen3_like.xml", "pinch"))
 DTYPES = (torch.float32, torch.float64)
 BASELINE = "pk forward_kinematics"
 PK_MAX_REPEATS_LARGE = 3  # pytorch-kinematics takes about a second per call at 256,000
@@ -151,6 +167,43 @@ def print_table(rows: list[Row]) -> None:
         print(f"{name:<{width}}" + "".join(cells))
 
 
+def load_robot(file: str | None, end: str, **kwargs) -> Kinematics:
+    if file is None:
+        return Kinematics.iiwa14(**kwargs)
+    return Kinematics.from_file(ROBOTS_DIR / file, end, **kwargs)
+
+
+def print_robot_table(device: torch.device, repeats: int) -> None:
+    """position_joint_major, eager and compiled, per robot, against pk's FK (float32)."""
+    gen = torch.Generator().manual_seed(0)
+    rows = []
+    for label, file, end in ROBOTS:
+        eager = load_robot(file, end, device=device, compile_mode="never")
+        compiled = load_robot(file, end, device=device, compile_mode="always")
+        lower, upper = (torch.where(x.isfinite(), x, s * torch.pi)
+                        for x, s in zip(eager.joint_limits, (-1, 1), strict=True))
+        row = [label, eager.n_joints]
+        for batch in ROBOT_BATCHES:
+            u = torch.rand(batch, eager.n_joints, generator=gen).to(device)
+            q = (lower + (upper - lower) * u).contiguous()
+            qT = q.T.contiguous()
+            fns = [lambda q=q, kin=eager: kin.chain.forward_kinematics(q),
+                   lambda qT=qT, kin=eager: kin.position_joint_major(qT),
+                   lambda qT=qT, kin=compiled: kin.position_joint_major(qT)]
+            counts = [min(repeats, PK_MAX_REPEATS_LARGE) if batch > 25_600 else repeats,
+                      repeats, repeats]
+            pk_s, eager_s, compiled_s = time_round_robin(fns, counts, device)
+            row += [f"{batch / pk_s:.3g}", f"{batch / eager_s:.3g} ({pk_s / eager_s:.3g}x)",
+                    f"{batch / compiled_s:.3g} ({pk_s / compiled_s:.3g}x)"]
+        rows.append(row)
+    headers = ["robot", "joints"]
+    for batch in ROBOT_BATCHES:
+        headers += [f"pk @{batch:,}", f"eager @{batch:,}", f"compiled @{batch:,}"]
+    print("\nposition_joint_major per robot, float32, configurations/s (ratio over "
+          "pytorch-kinematics' FK of the same chain)")
+    print(format_table(headers, rows))
+
+
 def rwpo_run_seconds(device: torch.device, repeats: int, *, backend: str = "fused",
                      compile_mode: str = "auto", compile_rwpo: bool = False) -> float:
     """Median seconds of one full iiwa RWPO run (after a warm-up run, which compiles)."""
@@ -184,13 +237,19 @@ def main() -> None:
     parser.add_argument("--device", default="cpu", help="torch device (default: cpu)")
     parser.add_argument("--repeats", type=int, default=7,
                         help="timed calls per cell, the median is reported (default: 7)")
+    parser.add_argument("--robots", action="store_true",
+                        help="only the table per robot")
     args = parser.parse_args()
     device = torch.device(args.device)
-    print(f"iiwa 14 forward kinematics, configurations/s (ratio over pytorch-kinematics); "
+    print(f"forward kinematics, configurations/s (ratio over pytorch-kinematics); "
           f"torch {torch.__version__}, {torch.get_num_threads()} threads, device {device}, "
           f"{platform.processor() or platform.machine()}, median of {args.repeats}\n")
-    print_table(fk_rows(device, args.repeats))
-    print_rwpo_table(device, min(args.repeats, 3))
+    if not args.robots:
+        print("iiwa 14")
+        print_table(fk_rows(device, args.repeats))
+    print_robot_table(device, args.repeats)
+    if not args.robots:
+        print_rwpo_table(device, min(args.repeats, 3))
 
 
 if __name__ == "__main__":

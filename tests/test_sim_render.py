@@ -26,3 +26,21 @@ def test_rendering_writes_png_and_gif(tmp_path, blend):
     assert Image.open(png).size == (96, 72)
     with Image.open(gif) as im:
         assert im.n_frames == 4
+
+
+def test_rendering_another_robot_with_meshes_and_capsules(tmp_path):
+    """The xArm-like arm: OBJ meshes for its first links, capsules for the rest."""
+    from pathlib import Path
+
+    import torch
+
+    from torch_rwpo import Kinematics
+
+    kin = Kinematics.from_file(Path(__file__).parent / "data" / "robots" / "xarm_like" /
+                               "xarm_like.urdf", "link_eef", dtype=torch.float64)
+    home = kin.home.numpy()
+    report = execute(np.stack([home, home + 0.4]), duration=1.0, scene="empty", robot=kin)
+    assert report.robot == kin.source and report.notes
+    frames = render_frames(report, [0.0, 1.0], width=64, height=48)
+    assert frames.shape == (2, 48, 64, 3) and frames.std() > 0
+    assert np.abs(frames[0].astype(int) - frames[1]).sum() > 0  # the arm moved

@@ -116,8 +116,10 @@ def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: i
     n_dofs = demos[0].shape[-1]
     where = config.demos_path or f"scenario {config.scenario!r}"
     if kin is not None and n_dofs != kin.n_joints:
+        hint = ("; [demos] scenario = 'workspace' makes demonstrations for any robot"
+                if config.scenario == "iiwa_table" else "")
         raise ValueError(f"{config.source}: the demonstrations ({where}) have {n_dofs} DoFs "
-                         f"but the robot has {kin.n_joints} joints")
+                         f"but the robot has {kin.n_joints} joints{hint}")
     if kin is None and len(config.via_points[0].target) != n_dofs:
         raise ValueError(f"{config.source}: via point targets have "
                          f"{len(config.via_points[0].target)} numbers but the demonstrations "
