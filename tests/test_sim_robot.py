@@ -153,3 +153,26 @@ def test_a_kinematics_without_a_file_is_refused(iiwa_kin64):
         load_model("empty", kin)
     with pytest.raises(TypeError, match="robot must be a Kinematics, a RobotSource or None"):
         load_model("empty", "iiwa14")
+
+
+@pytest.mark.parametrize(("file", "end", "root"), [
+    ("gen3_like.xml", "pinch", None), ("gen3_like.xml", "pinch", "shoulder_link"),
+    ("panda_like.urdf", "panda_hand_tcp", "panda_link2"),
+    ("ur5e_like.urdf", "tool0", "base_link_inertia")])
+def test_the_scene_is_in_the_root_links_frame(file, end, root, generator):
+    """MuJoCo's end-effector site is where Kinematics puts the end link, in the frame of
+    the chain's root link (the robot is attached with its root link at the world origin)."""
+    kin = Kinematics.from_file(DATA / file, end, root_link=root, dtype=torch.float64)
+    sim = load_model("empty", kin)
+    lower, upper = (torch.where(x.isfinite(), x, s * torch.pi)
+                    for x, s in zip(kin.joint_limits, (-1, 1), strict=True))
+    q = lower + (upper - lower) * torch.rand(20, kin.n_joints, generator=generator,
+                                             dtype=torch.float64)
+    data = mujoco.MjData(sim.model)
+    site = sim.model.site(PREFIX + "ee").id
+    ee = []
+    for qi in q.numpy():
+        data.qpos[:] = sim.qpos(qi)
+        mujoco.mj_kinematics(sim.model, data)
+        ee.append(data.site_xpos[site].copy())
+    np.testing.assert_allclose(np.array(ee), kin.position(q).numpy(), rtol=0, atol=1e-6)

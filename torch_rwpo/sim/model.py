@@ -294,6 +294,14 @@ def _servo_gains(mujoco, model, qpos: np.ndarray,
     return m_ii * w * w, 2 * DAMPING_RATIO * m_ii * w
 
 
+def _reset_pose(mujoco, body) -> None:
+    """Put ``body`` at its parent's origin, unrotated (whichever way its file gave its
+    orientation)."""
+    body.pos = [0.0, 0.0, 0.0]
+    body.quat = [1.0, 0.0, 0.0, 0.0]
+    body.alt.type = mujoco.mjtOrientation.mjORIENTATION_QUAT
+
+
 def _copy_options(source, target) -> None:
     """Every physics option of ``source`` onto ``target`` (an MjSpec's ``option``)."""
     for name in dir(source):
@@ -357,7 +365,10 @@ def _load_model(path: Path, mtime_ns: int, source: RobotSource, robot_mtime_ns: 
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
     _copy_options(spec.option, robot.option)  # the scene's physics options govern
-    spec.worldbody.add_frame().attach_body(robot.body(built.base), PREFIX, "")
+    base = robot.body(built.base)
+    if source.root_link is not None:  # the scene is in the root link's frame
+        _reset_pose(mujoco, base)
+    spec.worldbody.add_frame().attach_body(base, PREFIX, "")
     servoed = joint_names + driven
     actuators = [spec.add_actuator(name=name, target=PREFIX + name,
                                    trntype=mujoco.mjtTrn.mjTRN_JOINT) for name in servoed]
