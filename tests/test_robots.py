@@ -34,7 +34,9 @@ ROBOTS = {  # name: (file, end link, joints)
 
 def pk_reference(path: Path, end: str) -> pk.SerialChain:
     """pytorch-kinematics' chain, built by its own parser from the file (for URDF, its
-    links and joints only; for MJCF, without the mesh that is not there)."""
+    links and joints only; for MJCF, without the mesh that is not there; its MJCF builder
+    needs the joint-type table that Kinematics.from_mjcf, called before, re-keys for
+    MuJoCo 4: see torch_rwpo.kinematics.mjcf)."""
     root = ET.parse(path).getroot()
     if root.tag == "robot":
         for elem in list(root):

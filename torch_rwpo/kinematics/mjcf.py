@@ -10,7 +10,11 @@ tendons, equality constraints, contact pairs, keyframes, the joints off the chai
 with tiny mass bounds so that bodies left without geoms still compile.
 pytorch-kinematics' MJCF chain builder (``pytorch_kinematics.mjcf``) builds the chain from
 that compiled model, so the chain holds the numbers MuJoCo simulates; joints that MuJoCo
-leaves unlimited get no limits (pk would read their unused range, 0 to 0).
+leaves unlimited get no limits (pk would read their unused range, 0 to 0). (pk 0.10's
+builder looks MuJoCo's joint types up in a table keyed by MuJoCo's enum members, which
+MuJoCo 4's compiled models no longer match; the table is re-keyed by plain integers,
+which match both, before the builder runs - pk's own ``build_chain_from_mjcf`` needs it
+too.)
 
 What pk's builder cannot represent is refused with a one-line ValueError that names the
 file, the line and the element: a chain body with several joints, a ball or free joint
