@@ -181,9 +181,12 @@ def _min_distance(traj: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
 def _sqrt0(squared: torch.Tensor) -> torch.Tensor:
     """``sqrt`` of squared distances, with a zero gradient (not NaN) at a distance of 0.
 
-    Exactly ``sqrt`` in value (an exact hit stays 0); where the squared distance is 0 the
-    square root is taken of 1 instead and discarded, so its backward never divides by 0 and
-    the hit gets the subgradient 0, the minimum's.
+    Exactly ``sqrt`` in value (an exact hit stays 0); where the squared distance is 0 and a
+    gradient is wanted, the square root is taken of 1 instead and discarded, so its
+    backward never divides by 0 and the hit gets the subgradient 0, the minimum's. Without
+    a gradient (RWPO's updates) it is the plain square root, one operation.
     """
+    if not squared.requires_grad:
+        return squared.sqrt()
     hit = squared <= 0
     return torch.where(hit, 0.0, torch.where(hit, 1.0, squared).sqrt())
