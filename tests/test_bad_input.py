@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import torch
 
-from torch_rwpo import ProMP, SigmoidRelevance, ViaPoint
+from torch_rwpo import RWPO, ProMP, SigmoidRelevance, ViaPoint
 from torch_rwpo import basis as B
 from torch_rwpo import demos as D
 from torch_rwpo import objectives as O
@@ -51,7 +51,8 @@ def fx() -> SimpleNamespace:
     kin = Kinematics.iiwa14(dtype=torch.float64)
     joint_promp = ProMP(7, 3, cov_floor=1e-2, dtype=torch.float64).fit(
         [torch.zeros(10, 7, dtype=torch.float64) + 0.01 * i for i in range(3)])
-    return SimpleNamespace(promp=promp, promp64=promp64, result=opt.run(2), kin=kin,
+    return SimpleNamespace(promp=promp, promp64=promp64, result=opt.run(2), kin=kin, opt=opt,
+                           vp64=ViaPoint(torch.tensor([0.5, 0.25], dtype=torch.float64)),
                            joint_promp=joint_promp,
                            psi=B.gaussian_basis(torch.linspace(0, 1, 10), 4),
                            vp=ViaPoint(torch.tensor([1.0, 0.0])),
@@ -63,6 +64,15 @@ def _far_iiwa_scenario():
     demos = [torch.zeros(20, 7) + 0.01 * i for i in range(3)]
     return SC.Scenario("far", demos, torch.tensor([[100.0, 0.0, 0.5]] * 3), (0.0, None, 1.0),
                        f.kin.position)
+
+
+def _tiny_axis_urdf(tmp_path):
+    from torch_rwpo.kinematics.robot import IIWA14_URDF
+
+    path = tmp_path / "tiny.urdf"
+    path.write_text(IIWA14_URDF.read_text().replace('<axis xyz="0 0 1"/>',
+                                                    '<axis xyz="1e-30 0 0"/>', 1))
+    return path
 
 
 def _ev(w):  # an evaluate of two objectives: (R, N) -> (2, R)
@@ -98,7 +108,9 @@ CASES = [
      lambda _: B.gaussian_basis(torch.zeros(3, dtype=torch.complex64), 3), TypeError,
      r"z must be a real floating tensor"),  # NotImplementedError
     ("gaussian_basis-width-str", lambda _: B.gaussian_basis(torch.zeros(3), 3, width="a"),
-     ValueError, r"width must be a finite float > 0, got 'a'"),
+     TypeError, r"width must be a number, got str 'a'"),
+    ("gaussian_basis-width-bool", lambda _: B.gaussian_basis(torch.zeros(3), 3, width=True),
+     TypeError, r"width must be a number, got bool True"),  # a width of 1
     ("block_basis-1d", lambda _: B.block_basis(torch.zeros(4), 2), ValueError,
      r"psi must have shape \(\.\.\., T, K\) \(at least 2 dims\), got \(4,\)"),  # IndexError
     ("block_basis-n_dofs", lambda _: B.block_basis(fx().psi, -1), ValueError,
@@ -163,6 +175,19 @@ CASES = [
      r"cov must be positive semi-definite, but its diagonal has the negative variance -1"),
     ("ProMP.expand-negative", lambda _: fx().promp.expand(-1), ValueError,
      r"batch_shape\[0\] must be >= 1, got -1"),  # RuntimeError
+    ("ProMP-device-name", lambda _: ProMP(2, 3, device="gpu"), ValueError,
+     r"device = 'gpu' is not a device name \(such as 'cpu', 'cuda'.*available: cpu"),
+    # RuntimeError: Expected one of cpu, cuda, ipu, xpu, ... (30 names)
+    ("ProMP-device-missing", lambda _: ProMP(2, 3, device="cuda:99"), ValueError,
+     r"device = 'cuda:99': cuda:99 is not available here .*available: cpu"),  # AssertionError
+    ("ProMP-device-index", lambda _: ProMP(2, 3, device=42), ValueError,
+     r"device = 42.* not available.*available: cpu"),  # RuntimeError
+    ("ProMP-device-type", lambda _: ProMP(2, 3, device=1.5), TypeError,
+     r"device must be a torch.device or a str such as 'cpu' or 'cuda:0', got float 1.5"),
+    ("ProMP.to-device", lambda _: ProMP(2, 3).to("tpu"), ValueError,
+     r"ProMP.to: device = 'tpu' is not a device name"),  # RuntimeError
+    ("ProMP.to-device-missing", lambda _: ProMP(2, 3).to(device="cuda:99"), ValueError,
+     r"ProMP.to: device = 'cuda:99': cuda:99 is not available"),  # AssertionError
     # ------------------------------------------------------------------ demos
     ("synthetic_demos-lengths-int", lambda _: D.synthetic_demos(torch.eye(2), lengths=5),
      TypeError, r"lengths must be a pair \(min, max\) of ints >= 2, got 5"),
@@ -215,6 +240,10 @@ CASES = [
      r"target must be a floating tensor of shape \(\*batch, P\) with P >= 1"),
     ("ViaPoint-phase-str", lambda _: ViaPoint([1.0], phase="a"), TypeError,
      r"phase must be a number, got str 'a'"),
+    ("ViaPoint-phase-numeric-str", lambda _: ViaPoint([1.0], phase="0.5"), TypeError,
+     r"phase must be a number, got str '0.5'"),  # accepted as 0.5
+    ("ViaPoint-phase-bool", lambda _: ViaPoint([1.0], phase=True), TypeError,
+     r"phase must be a number, got bool True"),
     ("ViaPoint-map-not-callable", lambda _: ViaPoint([1.0], map=3), TypeError,
      r"map must be callable"),
     ("ViaPoint-call-zero-steps", lambda _: fx().vp(torch.zeros(0, 2)), ValueError,
@@ -264,6 +293,22 @@ CASES = [
      lambda _: W.rwr_update(torch.ones(3), torch.ones(3), torch.zeros(5, 3), torch.zeros(5),
                             torch.ones(3), beta=1.0, var_floor=0.0, variance_update="new"),
      ValueError, r"variance_update must be one of \('sampling_mean', 'weighted_mean'\)"),
+    ("rwr_update-bool-relevance",
+     lambda _: W.rwr_update(torch.ones(3), torch.ones(3), torch.zeros(5, 3), torch.zeros(5),
+                            torch.ones(3, dtype=torch.bool), beta=1.0, var_floor=0.0),
+     TypeError, r"relevance must have the floating dtype of samples \(torch.float32\), got "
+     r"torch.bool"),  # RuntimeError: expected dtype float for `weight`
+    ("rwr_update-complex-relevance",
+     lambda _: W.rwr_update(torch.ones(3), torch.ones(3), torch.zeros(5, 3), torch.zeros(5),
+                            torch.ones(3, dtype=torch.complex64), beta=1.0, var_floor=0.0),
+     TypeError, r"relevance must have the floating dtype of samples"),  # RuntimeError
+    ("rwr_update-float64-var",
+     lambda _: W.rwr_update(torch.ones(3), torch.ones(3, dtype=torch.float64), torch.zeros(5, 3),
+                            torch.zeros(5), torch.ones(3), beta=1.0, var_floor=0.0),
+     TypeError, r"var must have the floating dtype of samples \(torch.float32\), got "
+     r"torch.float64"),  # RuntimeError
+    ("reward_weights-beta-str", lambda _: W.reward_weights(torch.zeros(3), "200"), TypeError,
+     r"beta must be a number, got str '200'"),  # accepted as 200
     ("reward_weights-temperature",
      lambda _: W.reward_weights(torch.zeros(3), 1.0, temperature="hot"), ValueError,
      r"temperature must be one of \('relative', 'absolute'\)"),
@@ -281,6 +326,16 @@ CASES = [
     ("pcc_relevance-variance",
      lambda _: R.pcc_relevance(torch.zeros(4), _ev, samples=8, variance=-1.0),
      ValueError, r"relevance_variance must be a finite number > 0"),
+    ("pcc_relevance-complex-variance",
+     lambda _: R.pcc_relevance(torch.zeros(4), _ev, samples=8,
+                               variance=torch.tensor(1e-4 + 1j)), TypeError,
+     r"relevance_variance must be a real tensor, got dtype torch.complex64"),  # imaginary
+    # part dropped
+    ("pcc_relevance-bool-variance",
+     lambda _: R.pcc_relevance(torch.zeros(4), _ev, samples=8, variance=torch.tensor(True)),
+     TypeError, r"relevance_variance must be a real tensor, got dtype torch.bool"),  # 1.0
+    ("PCCRelevance-variance-bool", lambda _: R.PCCRelevance(variance=True), TypeError,
+     r"variance must be a number, got bool True"),  # accepted as 1.0
     ("pcc_relevance-evaluate-not-callable",
      lambda _: R.pcc_relevance(torch.zeros(4), None, samples=8), TypeError,
      r"evaluate must be callable \(R, \*batch, N\) -> \(O, R, \*batch\)"),
@@ -305,6 +360,24 @@ CASES = [
      lambda _: SigmoidRelevance(iterations=1, samples=2, inner_samples=2)(
          torch.zeros(6), -torch.ones(6), _ev, n_objectives=2, n_basis=3), ValueError,
      r"var must be >= 0"),  # NaN relevances
+    # ------------------------------------------------------------------ RWPO
+    ("RWPO-beta-bool", lambda _: RWPO(fx().promp64, [fx().vp64], beta=True, n_steps=20),
+     TypeError, r"beta must be a number, got bool True"),  # accepted as beta = 1
+    ("RWPO-beta-str", lambda _: RWPO(fx().promp64, [fx().vp64], beta="200", n_steps=20),
+     TypeError, r"beta must be a number, got str '200'"),  # accepted as beta = 200
+    ("RWPO-beta-complex", lambda _: RWPO(fx().promp64, [fx().vp64], beta=2j, n_steps=20),
+     TypeError, r"beta must be a number, got complex 2j"),
+    ("RWPO-generator", lambda _: RWPO(fx().promp64, [fx().vp64], generator="x", n_steps=20),
+     TypeError, r"generator must be a torch.Generator or None, got str"),  # at iteration 1
+    ("RWPO-compile-str", lambda _: RWPO(fx().promp64, [fx().vp64], compile="no", n_steps=20),
+     TypeError, r"compile must be True or False, got str 'no'"),  # compiled
+    ("RWPO.run-callback", lambda _: fx().opt.run(2, callback=3), TypeError,
+     r"callback must be callable \(IterationInfo\) -> bool \| None, got int"),  # after an
+    # iteration: 'int' object is not callable
+    ("RWPO.run-checkpoint-type", lambda _: fx().opt.run(2, checkpoint=3), TypeError,
+     r"checkpoint must be a file path \(str or Path\), got int"),  # after the whole run
+    ("RWPO.run-resume-str", lambda t: fx().opt.run(2, checkpoint=t / "c.pt", resume="yes"),
+     TypeError, r"resume must be True or False, got str 'yes'"),
     # ------------------------------------------------------------------ task space, recipes
     ("condition_on_positions-kinematics",
      lambda _: TS.condition_on_positions(fx().joint_promp, None, torch.zeros(1, 3)), TypeError,
@@ -338,6 +411,15 @@ CASES = [
      r"chain must be a pytorch_kinematics SerialChain"),  # AttributeError
     ("Kinematics.clamp-nan", lambda _: fx().kin.clamp(torch.full((7,), NAN)), ValueError,
      r"q must be finite"),  # NaN result
+    ("Kinematics.iiwa14-device", lambda _: __import__("torch_rwpo").Kinematics.iiwa14(
+        device="cuda:99"), ValueError, r"device = 'cuda:99': cuda:99 is not available here"),
+    # AssertionError: Torch not compiled with CUDA enabled
+    ("Kinematics.to-device", lambda _: fx().kin.to("gpu"), ValueError,
+     r"Kinematics.to: device = 'gpu' is not a device name"),  # RuntimeError
+    ("Kinematics.from_urdf-tiny-axis",
+     lambda t: __import__("torch_rwpo").Kinematics.from_urdf(_tiny_axis_urdf(t), "iiwa_link_ee"),
+     ValueError, r"tiny.urdf: joint 'iiwa_joint_1' has an <axis> too small to normalise"),
+     # "has an <axis> that is not finite"
     ("Kinematics.iiwa14-home-nan",
      lambda _: __import__("torch_rwpo").Kinematics.iiwa14(home=[NAN] * 7), ValueError,
      r"home must be finite"),
@@ -353,6 +435,8 @@ CASES = [
     ("load_result-incomplete",
      lambda t: (torch.save({"format": RS.FORMAT}, t / "p.pt"), RS.load_result(t / "p.pt")),
      ValueError, r"p.pt is an incomplete torch_rwpo result file: it has no entry 'promp'"),
+    ("load_result-device", lambda t: RS.load_result(t / "r.pt", device="gpu"), ValueError,
+     r"device = 'gpu' is not a device name"),  # RuntimeError after loading
     ("format_table-short-row", lambda _: TB.format_table(["a", "b"], [[1]]), ValueError,
      r"rows\[0\] has 1 cells, but there are 2 headers"),  # IndexError
     ("format_table-str-headers", lambda _: TB.format_table("ab", [[1, 2]]), TypeError,
@@ -408,6 +492,8 @@ def _report():
 SIM_CASES = [
     ("execute-no-trajectories", lambda: sim.execute(torch.zeros(0, 10, 7), duration=1.0),
      ValueError, r"trajectories must have shape \(T, 7\) or \(S, T, 7\) with S >= 1"),  # SIGSEGV
+    ("execute-duration-str", lambda: sim.execute(torch.zeros(5, 7), duration="2"), TypeError,
+     r"duration must be a number, got str '2'"),  # accepted as 2 s
     ("Thresholds-bool", lambda: sim.Thresholds(allow_contacts="x"), TypeError,
      r"allow_contacts must be True or False"),
     ("format_reports-none", lambda: sim.format_reports(None), TypeError,

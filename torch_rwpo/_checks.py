@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 
+import numpy as np
 import torch
 
 
@@ -47,12 +49,27 @@ def check_int(value, name: str, *, minimum: int) -> int:
     return value
 
 
+def real_number(value, name: str) -> float:
+    """``value`` as a float if it is one real number, else a TypeError naming it.
+
+    Python and numpy ints and floats, and one-element real tensors and 0-d arrays, are
+    numbers; bools, strings (``"200"``), complex numbers and anything else are not: a
+    string or a bool where a number belongs is a mistake, not a value to convert.
+    """
+    if isinstance(value, numbers.Real) and not isinstance(value, bool):
+        return float(value)
+    if (isinstance(value, torch.Tensor) and value.numel() == 1 and value.dtype != torch.bool
+            and not value.dtype.is_complex):
+        return float(value)
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf":
+        return float(value)
+    raise TypeError(f"{name} must be a number, got {type(value).__name__} {value!r}")
+
+
 def check_positive(value, name: str, *, allow_zero: bool = False) -> float:
-    """``value`` as a finite float > 0 (or >= 0), or a ValueError naming it."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as err:
-        raise TypeError(f"{name} must be a number, got {type(value).__name__}") from err
+    """``value`` as a finite float > 0 (or >= 0): a TypeError if it is not a real number
+    (:func:`real_number`), a ValueError naming it if it is out of range."""
+    v = real_number(value, name)
     ok = v >= 0 if allow_zero else v > 0
     if not ok or not math.isfinite(v):
         bound = ">= 0" if allow_zero else "> 0"
@@ -132,12 +149,7 @@ def check_callable(value, name: str, signature: str) -> None:
 
 def check_fraction(value, name: str, *, closed: bool = False) -> float:
     """``value`` as a float in [0, 1) (or [0, 1] with ``closed``), else an error naming it."""
-    if isinstance(value, bool):
-        raise TypeError(f"{name} must be a number, got bool")
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as err:
-        raise TypeError(f"{name} must be a number, got {type(value).__name__} {value!r}") from err
+    v = real_number(value, name)
     if not (0.0 <= v <= 1.0 if closed else 0.0 <= v < 1.0):
         raise ValueError(f"{name} must lie in [0, 1{']' if closed else ')'}, got {value!r}")
     return v
@@ -154,3 +166,60 @@ def check_sequence_of_ints(value, name: str, *, minimum: int) -> tuple[int, ...]
         raise TypeError(f"{name} must be a sequence of ints (a shape), got "
                         f"{type(value).__name__} {value!r}")
     return tuple(check_int(v, f"{name}[{i}]", minimum=minimum) for i, v in enumerate(value))
+
+
+def available_devices() -> list[str]:
+    """The devices this torch can allocate on: ``cpu``, each ``cuda:i``, ``mps``."""
+    out = ["cpu"] + [f"cuda:{i}" for i in range(torch.cuda.device_count())]
+    mps = getattr(torch.backends, "mps", None)
+    if mps is not None and mps.is_available():
+        out.append("mps")
+    return out
+
+
+def check_device(device, name: str = "device") -> torch.device | None:
+    """``device`` as a ``torch.device`` this torch can allocate on (None stays None).
+
+    A ValueError naming ``name`` and listing the available devices when ``device`` is not
+    a device name (``"gpu"``, ``"tpu"``) or names one this machine or this build of torch
+    does not have (``"cuda"`` on a CPU-only torch, ``"cuda:7"`` on a machine with one
+    GPU, ``42``); a TypeError when it is neither a str, an int nor a ``torch.device``.
+    """
+    if device is None:
+        return None
+    if isinstance(device, bool) or not isinstance(device, (str, int, torch.device)):
+        raise TypeError(f"{name} must be a torch.device or a str such as 'cpu' or 'cuda:0', "
+                        f"got {type(device).__name__} {device!r}")
+    available = ", ".join(available_devices())
+    try:
+        dev = torch.device(device)
+    except (RuntimeError, ValueError) as err:
+        if isinstance(device, int):  # an accelerator index, on a machine without one
+            raise ValueError(f"{name} = {device} (an accelerator index) is not available "
+                             f"here; available: {available}") from err
+        raise ValueError(f"{name} = {device!r} is not a device name (such as 'cpu', "
+                         f"'cuda', 'cuda:0' or 'mps'); available: {available}") from err
+    if dev.type in ("cpu", "meta"):
+        return dev
+    try:
+        torch.empty(0, device=dev)  # a 0-byte probe: raises where the device is missing
+    except (RuntimeError, AssertionError, ValueError) as err:
+        raise ValueError(f"{name} = {device!r}: {dev} is not available here "
+                         f"({first_line(err)}); available: {available}") from err
+    return dev
+
+
+def check_to_arguments(args: tuple, kwargs: dict, name: str) -> None:
+    """Check the device an ``nn.Module.to(*args, **kwargs)`` call names (a str, int or
+    ``torch.device`` as its first argument or ``device=``) with :func:`check_device`."""
+    device = kwargs.get("device", args[0] if args else None)
+    if isinstance(device, (str, int, torch.device)) and not isinstance(device, bool):
+        check_device(device, f"{name}.to: device")
+
+
+def first_line(err: BaseException, limit: int = 200) -> str:
+    """The first line of an exception's message, at most ``limit`` characters: torch's
+    messages run over many lines, and errors here are one line."""
+    lines = str(err).strip().splitlines() or [type(err).__name__]
+    line = lines[0].strip()
+    return line if len(line) <= limit else line[:limit - 3] + "..."

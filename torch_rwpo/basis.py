@@ -12,7 +12,14 @@ import math
 
 import torch
 
-from torch_rwpo._checks import as_float, check_dtype, check_finite, check_int, check_ndim
+from torch_rwpo._checks import (
+    as_float,
+    check_dtype,
+    check_finite,
+    check_int,
+    check_ndim,
+    real_number,
+)
 from torch_rwpo.numerics import flush_tiny
 
 __all__ = [
@@ -81,10 +88,7 @@ def gaussian_basis(z: torch.Tensor, n_basis: int, *, width: float | None = None)
     z = as_float(z, "z")
     if not torch.compiler.is_compiling():
         check_finite(z, "z")
-    try:
-        h = default_width(n_basis) if width is None else float(width)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"width must be a finite float > 0, got {width!r}") from err
+    h = default_width(n_basis) if width is None else real_number(width, "width")
     if not h > 0 or not math.isfinite(h):
         raise ValueError(f"width must be a finite float > 0, got {width!r}")
     centres = torch.linspace(0.0, 1.0, n_basis, dtype=z.dtype, device=z.device)

@@ -12,6 +12,7 @@ from torch import nn
 from torch_rwpo._checks import (
     as_float,
     as_tensor,
+    check_device,
     check_dtype,
     check_finite,
     check_generator,
@@ -21,6 +22,7 @@ from torch_rwpo._checks import (
     check_positive,
     check_psd,
     check_sequence_of_ints,
+    check_to_arguments,
 )
 from torch_rwpo.basis import block_basis, gaussian_basis, phase, weights_to_trajectory
 
@@ -90,7 +92,9 @@ class ProMP(nn.Module):
         Batch shape of the distribution (e.g. ``(B,)`` tasks optimised at once), sizes >= 1.
     dtype, device
         Of the buffers; ``torch.get_default_dtype()`` and CPU by default. ``dtype`` must
-        be a floating dtype.
+        be a floating dtype; a device that this machine or this build of torch does not
+        have (``"cuda"`` on a CPU-only torch, ``"gpu"``) is a ValueError listing the
+        available ones, here and in :meth:`to`.
 
     Attributes
     ----------
@@ -125,6 +129,7 @@ class ProMP(nn.Module):
         self.cov_floor = check_positive(cov_floor, "cov_floor", allow_zero=True)
         batch_shape = check_sequence_of_ints(batch_shape, "batch_shape", minimum=1)
         dtype = check_dtype(dtype) or torch.get_default_dtype()
+        device = check_device(device)
         n = self.n_weights
         self.register_buffer("mean", torch.zeros(*batch_shape, n, dtype=dtype, device=device))
         self.register_buffer("cov", torch.eye(n, dtype=dtype, device=device)
@@ -151,6 +156,11 @@ class ProMP(nn.Module):
     def extra_repr(self) -> str:
         return (f"n_dofs={self.n_dofs}, n_basis={self.n_basis}, width={self.width}, "
                 f"batch_shape={tuple(self.batch_shape)}")
+
+    def to(self, *args, **kwargs) -> ProMP:
+        """``nn.Module.to``, with the device checked first (:func:`check_device`)."""
+        check_to_arguments(args, kwargs, "ProMP")
+        return super().to(*args, **kwargs)
 
     def basis(self, n_steps: int) -> torch.Tensor:
         """``(T, K)`` basis on the phase grid of ``T = n_steps`` steps."""

@@ -125,6 +125,9 @@ def pcc_relevance(mean: torch.Tensor, evaluate: Evaluate, *, samples: int = 1000
     """
     check_int(samples, "relevance_samples", minimum=3)
     if isinstance(variance, torch.Tensor):
+        if variance.dtype == torch.bool or variance.dtype.is_complex:
+            raise TypeError(f"relevance_variance must be a real tensor, got dtype "
+                            f"{variance.dtype}")
         variance = variance.to(mean.dtype) if isinstance(mean, torch.Tensor) else variance
         if not (variance.is_floating_point() and bool(torch.isfinite(variance).all())
                 and bool((variance > 0).all())):

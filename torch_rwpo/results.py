@@ -26,6 +26,7 @@ from pathlib import Path
 
 import torch
 
+from torch_rwpo._checks import check_device
 from torch_rwpo.checkpoint import atomic_save
 from torch_rwpo.diagnostics import ObjectiveReport
 from torch_rwpo.promp import ProMP
@@ -104,6 +105,7 @@ def load_result(path, *, device=None) -> LoadedResult:
         If it is not a torch_rwpo result file, or one with missing or malformed entries.
     """
     path = Path(path)
+    device = check_device(device)
     if not path.is_file():
         raise FileNotFoundError(f"result file not found: {path}")
     try:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import sys
 import time
 import warnings
@@ -12,7 +13,13 @@ from dataclasses import dataclass
 
 import torch
 
-from torch_rwpo._checks import check_int, check_positive
+from torch_rwpo._checks import (
+    check_bool,
+    check_callable,
+    check_generator,
+    check_int,
+    check_positive,
+)
 from torch_rwpo.basis import _weights_to_trajectory, weights_to_trajectory
 from torch_rwpo.checkpoint import Checkpoint, load_checkpoint, save_checkpoint
 from torch_rwpo.compiling import CompiledOrEager
@@ -185,7 +192,8 @@ class RWPO:
         and the results equal eager ones to rounding. Falls back to eager, with a
         warning, where compilation fails.
     generator : torch.Generator, optional
-        Source of all randomness: the same seed gives the same run.
+        Source of all randomness: the same seed gives the same run. Checked here (a
+        ``torch.Generator`` on the ProMP's device type), not at the first iteration.
     """
 
     def __init__(self, promp: ProMP, objectives: Sequence[Objective], *, samples: int = 120,
@@ -235,6 +243,12 @@ class RWPO:
             raise ValueError(f"variance_update must be one of {VARIANCE_UPDATES}, got "
                              f"{variance_update!r}")
         self.variance_update = variance_update
+        check_generator(generator)
+        if generator is not None and generator.device.type != promp.device.type:
+            raise ValueError(f"generator is on {generator.device} but the ProMP on "
+                             f"{promp.device}: pass torch.Generator(device="
+                             f"{str(promp.device)!r})")
+        self.compile = check_bool(compile, "compile")
         self.generator = generator
         self.basis = promp.basis(self.n_steps)
         # the task's own variance scale (*batch, 1): what the PCC perturbation and the
@@ -404,6 +418,13 @@ class RWPO:
         RWPOResult
         """
         check_int(iterations, "iterations", minimum=1)
+        if callback is not None:
+            check_callable(callback, "callback", "(IterationInfo) -> bool | None")
+        check_bool(progress, "progress")
+        check_bool(resume, "resume")
+        if checkpoint is not None and not isinstance(checkpoint, (str, os.PathLike)):
+            raise TypeError(f"checkpoint must be a file path (str or Path), got "
+                            f"{type(checkpoint).__name__}")
         if checkpoint_every is not None:
             check_int(checkpoint_every, "checkpoint_every", minimum=1)
         if checkpoint is None and (checkpoint_every is not None or resume):

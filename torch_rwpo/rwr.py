@@ -177,6 +177,7 @@ def rwr_update(mean: torch.Tensor, var: torch.Tensor, samples: torch.Tensor,
               and costs.shape == samples.shape[:-1] and var.shape == samples.shape[1:]
               and mean.shape == var.shape
               and (relevance.shape == var.shape or relevance.shape == var.shape[-1:])
+              and mean.dtype == var.dtype == relevance.dtype == samples.dtype
               and costs.dtype != torch.bool and not costs.dtype.is_complex)
     except AttributeError:
         ok = False
@@ -231,6 +232,9 @@ def _explain_update(mean, var, samples, costs, relevance) -> None:
     for tensor, name in ((mean, "mean"), (var, "var"), (relevance, "relevance")):
         if not isinstance(tensor, torch.Tensor):
             raise TypeError(f"{name} must be a tensor, got {type(tensor).__name__}")
+        if tensor.dtype != samples.dtype:
+            raise TypeError(f"{name} must have the floating dtype of samples "
+                            f"({samples.dtype}), got {tensor.dtype}")
     for tensor, name in ((mean, "mean"), (var, "var")):
         if tensor.shape != samples.shape[1:]:
             raise ValueError(f"{name} must have shape (*batch, N) = {tuple(samples.shape[1:])}"

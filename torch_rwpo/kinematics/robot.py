@@ -19,10 +19,12 @@ from torch import nn
 
 from torch_rwpo._checks import (
     as_tensor,
+    check_device,
     check_finite,
     check_int,
     check_last_dims,
     check_positive,
+    check_to_arguments,
 )
 from torch_rwpo.compiling import CompiledOrEager
 from torch_rwpo.kinematics.description import _check_chain_ends, _one_line, _parse_urdf
@@ -62,8 +64,10 @@ def _check_chain_values(chain: pk.SerialChain, name: str) -> None:
                 raise ValueError(f"{name}: {kind} {owner!r} has an <origin> xyz of {size:.3g} "
                                  f"m, too large for {chain.dtype} (at most {bound:.3g})")
         if frame.joint.joint_type != "fixed" and not bool(torch.isfinite(frame.joint.axis).all()):
-            raise ValueError(f"{name}: joint {frame.joint.name!r} has an <axis> that is not "
-                             f"finite in {chain.dtype}")
+            raise ValueError(f"{name}: joint {frame.joint.name!r} has an <axis> too small to "
+                             f"normalise: pytorch-kinematics normalises it in float32, where "
+                             f"a length below ~1e-19 squares to 0 (and one beyond float32 is "
+                             f"inf); give a unit vector, e.g. xyz='1 0 0'")
 
 
 class Kinematics(nn.Module):
@@ -186,7 +190,9 @@ class Kinematics(nn.Module):
         dtype : torch.dtype
             Floating dtype of the chain and of every result.
         device : torch.device or str, optional
-            Device of the chain and of every result (CPU by default).
+            Device of the chain and of every result (CPU by default); one this machine or
+            this torch does not have is a ValueError listing the available devices (also
+            in :meth:`to`).
         backend : {"fused", "pk"}
             See :class:`Kinematics`.
         **kwargs
@@ -212,6 +218,7 @@ class Kinematics(nn.Module):
             raise FileNotFoundError(f"URDF file not found: {path}")
         if not (isinstance(dtype, torch.dtype) and dtype.is_floating_point):
             raise TypeError(f"dtype must be a floating torch.dtype, got {dtype!r}")
+        device = check_device(device)
         name = str(path)
         urdf = _parse_urdf(path.read_bytes(), name)
         _check_chain_ends(urdf, end_link, root_link, name)
@@ -249,6 +256,11 @@ class Kinematics(nn.Module):
         """
         kwargs.setdefault("home", IIWA14_HOME)
         return cls.from_urdf(IIWA14_URDF, "iiwa_link_ee", **kwargs)
+
+    def to(self, *args, **kwargs) -> Kinematics:
+        """``nn.Module.to``, with the device checked first (``check_device``)."""
+        check_to_arguments(args, kwargs, "Kinematics")
+        return super().to(*args, **kwargs)
 
     def _apply(self, fn, recurse=True):
         # keep the pytorch-kinematics chain on the buffers' dtype and device
