@@ -2,8 +2,10 @@
 
 import math
 
+import pytest
 import torch
 
+from torch_rwpo import ProMP
 from torch_rwpo.basis import block_basis, default_width, gaussian_basis, phase
 
 
@@ -27,6 +29,32 @@ def test_basis_has_no_denormals_and_no_nan_when_narrow():
     psi = gaussian_basis(z, 5, width=1e-6)
     assert torch.isfinite(psi).all()
     torch.testing.assert_close(psi.sum(-1), torch.ones(500))
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("width", [1e-300, 5e-324, 1e-40])
+def test_basis_narrower_than_the_dtype_is_one_hot_not_nan(dtype, width):
+    # 2 * width is 0 in float32 (and 5e-324 is a float64 denormal): every log-activation
+    # was -inf or -0/0 and the basis all-NaN; now each row goes to its nearest centre
+    z = phase(41, dtype=dtype)
+    psi = gaussian_basis(z, 5, width=width)
+    assert torch.isfinite(psi).all()
+    torch.testing.assert_close(psi.sum(-1), torch.ones(41, dtype=dtype))
+    nearest = (z[:, None] - torch.linspace(0, 1, 5, dtype=dtype)).abs().argmin(-1)
+    unique = ((z * 4).frac() - 0.5).abs() > 1e-3  # away from midpoints between centres
+    assert torch.equal(psi[unique].argmax(-1), nearest[unique])
+    assert torch.equal(psi[unique].amax(-1), torch.ones(int(unique.sum()), dtype=dtype))
+
+
+def test_promp_with_a_basis_narrower_than_float32_has_a_finite_mean():
+    t = torch.linspace(0, 1, 30)[:, None]
+    demos = [torch.cat([t, t**2], -1) + 0.01 * i for i in range(4)]
+    promp = ProMP(2, 5, width=1e-300, dtype=torch.float32).fit(demos)
+    mean = promp.mean_trajectory(30)
+    assert torch.isfinite(mean).all() and torch.isfinite(promp.cov).all()
+    # a one-hot basis: each step is the weight of its nearest centre, the mean of the demo
+    # samples nearest to it
+    assert float((mean - torch.stack(demos).mean(0)).abs().max()) < 0.2
 
 
 def test_block_basis_matches_kron():

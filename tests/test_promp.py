@@ -721,3 +721,36 @@ def test_mp_pytorch_weights_and_std_equal_ours():
     assert_close(promp.std_trajectory(n_steps), std_ref.numpy(), RTOL64, "std vs mp_pytorch")
     mean_ref = mp.get_traj_pos()
     assert_close(promp.mean_trajectory(n_steps), mean_ref.numpy(), RTOL64, "mean vs mp_pytorch")
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("n_basis", [50, 200])
+def test_more_basis_functions_than_steps_gives_the_minimum_norm_fit(n_basis, dtype):
+    # 10 steps and K = 50 (or 200) weights per DoF without a ridge: the normal equations are
+    # singular in exact arithmetic but not to round-off, and the solve returned weights of
+    # 3e13 (K = 50) or NaN blamed on float32 (K = 200). The reference is numpy's
+    # pseudo-inverse, the minimum-norm least-squares solution.
+    t = torch.linspace(0, 1, 10, dtype=torch.float64)[:, None]
+    demos = [torch.cat([t, t**2, torch.sin(3 * t)], -1) + 0.01 * i for i in range(4)]
+    promp = ProMP(3, n_basis, ridge=0.0, dtype=dtype)
+    w = promp.demo_weights(demos).double()
+    psi = promp.basis(10).double().numpy()
+    expected = np.stack([(np.linalg.pinv(psi) @ d.numpy()).T.reshape(-1) for d in demos])
+    tol = 1e-6 if dtype == torch.float64 else 1e-5
+    np.testing.assert_allclose(w.numpy(), expected, atol=tol * np.abs(expected).max())
+    assert float(w.abs().max()) < 10  # the trajectories are of size ~1
+    promp.fit(demos)
+    mean = promp.mean_trajectory(10).double()
+    torch.testing.assert_close(mean, torch.stack(demos).mean(0), atol=50 * tol, rtol=0)
+
+
+def test_ridge_fit_is_unchanged_where_it_is_well_posed():
+    # the minimum-norm fallback does not touch the thesis' ridge fit: with lambda = 1e-11
+    # the normal equations are far from singular, and the weights are the ridge solution
+    t = torch.linspace(0, 1, 60, dtype=torch.float64)[:, None]
+    demo = torch.cat([t, torch.cos(2 * t)], -1)
+    promp = ProMP(2, 12, dtype=torch.float64)
+    psi = promp.basis(60)
+    gram = psi.T @ psi + 1e-11 * torch.eye(12, dtype=torch.float64)
+    expected = torch.linalg.solve(gram, psi.T @ demo).T.reshape(-1)
+    assert torch.equal(promp.demo_weights([demo])[0], expected)

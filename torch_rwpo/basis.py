@@ -65,7 +65,11 @@ def gaussian_basis(z: torch.Tensor, n_basis: int, *, width: float | None = None)
 
     ``b_k(z) = exp(-(z - c_k)^2 / (2 h))`` with ``K = n_basis`` centres ``c_k`` evenly spaced
     on [0, 1]. The normalisation is a softmax of the log-activations, so it never divides
-    0 by 0 however narrow the basis; denormal tails are flushed to zero.
+    0 by 0 however narrow the basis; denormal tails are flushed to zero. Where ``2 h`` is
+    too small for the dtype (``width=1e-300`` in float32 is 0, and every log-activation of
+    a row would be -inf or NaN), the row is computed relative to its nearest centre instead,
+    with ``1 / (2 h)`` clamped to the dtype's largest number: the nearest centre then gets
+    the whole weight (half each between two), never NaN.
 
     Parameters
     ----------
@@ -92,8 +96,12 @@ def gaussian_basis(z: torch.Tensor, n_basis: int, *, width: float | None = None)
     if not h > 0 or not math.isfinite(h):
         raise ValueError(f"width must be a finite float > 0, got {width!r}")
     centres = torch.linspace(0.0, 1.0, n_basis, dtype=z.dtype, device=z.device)
-    logits = -((z[..., None] - centres) ** 2) / (2.0 * h)  # (..., T, K)
-    return flush_tiny(torch.softmax(logits, dim=-1))
+    squared = (z[..., None] - centres) ** 2  # (..., T, K)
+    psi = torch.softmax(-squared / (2.0 * h), dim=-1)
+    # rows where 2h underflowed the dtype: relative to the nearest centre, whose logit is 0
+    scale = min(1.0 / (2.0 * h), torch.finfo(z.dtype).max)
+    narrow = torch.softmax(-(squared - squared.amin(-1, keepdim=True)) * scale, dim=-1)
+    return flush_tiny(torch.where(torch.isfinite(psi).all(-1, keepdim=True), psi, narrow))
 
 
 def block_basis(psi: torch.Tensor, n_dofs: int) -> torch.Tensor:

@@ -245,7 +245,12 @@ class ProMP(nn.Module):
         """Ridge-regression weights of each demonstration on its own phase grid.
 
         ``w_i = (Psi_i^T Psi_i + lambda I)^-1 Psi_i^T y_i`` per DoF (Algorithm 1), solved in
-        float64.
+        float64. Where ``Psi_i^T Psi_i + lambda I`` is singular to round-off (its smallest
+        eigenvalue at most ``K * eps`` of its largest: more basis functions than time steps
+        with a ridge too small to matter, e.g. ``ridge=0``), the solve would amplify
+        round-off into huge weights; the minimum-norm least-squares weights of
+        ``Psi_i w = y_i`` are returned instead (the limit of the ridge solution as
+        ``lambda -> 0``), which reproduce the demonstration wherever it can be.
 
         Parameters
         ----------
@@ -271,11 +276,10 @@ class ProMP(nn.Module):
             psi = gaussian_basis(z, self.n_basis, width=self.width)  # (T, K)
             gram = psi.T @ psi + self.ridge * eye
             y = torch.stack([ys[i] for i in idx])  # (n_T, T, D)
-            rhs = psi.T @ y  # (n_T, K, D)
-            w, info = torch.linalg.solve_ex(gram, rhs)
-            if bool(info.any()):  # singular (e.g. fewer steps than basis functions, no ridge):
-                w = torch.linalg.lstsq(gram.expand(len(idx), -1, -1), rhs,  # minimum norm
-                                       driver="gelsd").solution
+            w, info = torch.linalg.solve_ex(gram, psi.T @ y)  # (n_T, K, D)
+            if bool(info.any()) or _singular_to_round_off(gram):
+                # e.g. fewer steps than basis functions and no ridge: minimum norm
+                w = torch.linalg.lstsq(psi.expand(len(idx), -1, -1), y, driver="gelsd").solution
             weights[idx] = w.transpose(-1, -2).reshape(len(idx), -1)
         return weights.to(self.dtype)
 
@@ -335,9 +339,10 @@ class ProMP(nn.Module):
                           f"to the exploration variance you want.", UserWarning, stacklevel=2)
         mean_out, cov_out = mean.to(self.dtype), cov.to(self.dtype)
         if not (bool(torch.isfinite(mean_out).all()) and bool(torch.isfinite(cov_out).all())):
+            remedy = ("rescale the demonstrations" if self.dtype == torch.float64
+                      else "fit a float64 ProMP or rescale the demonstrations")
             raise ValueError(f"demos: their weights (largest {float(w.abs().amax()):.3g}) or "
-                             f"covariance overflow {self.dtype}; fit a float64 ProMP or rescale "
-                             f"the demonstrations")
+                             f"covariance overflow {self.dtype}; {remedy}")
         mean, cov = mean_out, cov_out
         shape = self.batch_shape
         self.mean = mean.to(self.dtype).expand(*shape, -1).clone()
@@ -483,6 +488,13 @@ class ProMP(nn.Module):
         cov_new = 0.5 * (cov_new + cov_new.transpose(-1, -2))
         cov_new = cov_new.expand(*mean.shape, mean.shape[-1])
         return self.with_distribution(mean, cov_new)
+
+
+def _singular_to_round_off(gram: torch.Tensor) -> bool:
+    """Whether the symmetric PSD ``(K, K)`` ``gram`` has an eigenvalue at most ``K * eps``
+    of its largest: a solve with it then returns round-off amplified by ``1 / eps``."""
+    eig = torch.linalg.eigvalsh(gram)
+    return bool(eig[0] <= gram.shape[-1] * torch.finfo(gram.dtype).eps * eig[-1].clamp_min(0))
 
 
 def _check_demo_rows(y: torch.Tensor, name: str, argument: str | None = None) -> None:
