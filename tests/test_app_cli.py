@@ -136,3 +136,21 @@ def test_bad_usage_exits_2(capsys):
     with pytest.raises(SystemExit) as exit_:
         main(["frobnicate"])
     assert exit_.value.code == 2
+
+
+def test_check_reports_a_file_that_is_not_a_result_in_one_line(tmp_path, capsys):
+    # a text file, a zip that is not a torch file, and a torch file of another kind each
+    # gave torch's own multi-line text
+    (tmp_path / "notes.txt").write_text("not a result\n")
+    import zipfile
+
+    with zipfile.ZipFile(tmp_path / "archive.zip", "w") as z:
+        z.writestr("a.txt", "hello")
+    torch.save({"weights": torch.zeros(3)}, tmp_path / "model.pt")
+    for name, what in (("notes.txt", "torch.load cannot read it"),
+                       ("archive.zip", "torch.load cannot read it"),
+                       ("model.pt", "format None, expected 'torch_rwpo.result/3'")):
+        assert main(["check", str(tmp_path / name)]) == 1
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "Traceback" not in err, err
+        assert f"{tmp_path / name} is not a torch_rwpo result file" in err and what in err

@@ -18,6 +18,7 @@ import torch
 from torch_rwpo import RWPO, ProMP, SigmoidRelevance, ViaPoint
 from torch_rwpo import basis as B
 from torch_rwpo import demos as D
+from torch_rwpo import files as F
 from torch_rwpo import objectives as O
 from torch_rwpo import plotting as P
 from torch_rwpo import relevance as R
@@ -431,10 +432,15 @@ CASES = [
      r"config\['a'\]\[1\] must be a plain value"),  # saved, then unloadable
     ("save_result-missing-directory",
      lambda t: RS.save_result(fx().result, t / "nodir" / "r.pt"), FileNotFoundError,
-     r"its directory .*nodir does not exist"),
+     r"cannot write the result to .*r.pt: its folder .*nodir does not exist"),
+    ("save_result-to-a-folder", lambda t: RS.save_result(fx().result, t), ValueError,
+     r"cannot write the result to .*: it is a folder"),  # IsADirectoryError after pickling
     ("load_result-incomplete",
-     lambda t: (torch.save({"format": RS.FORMAT}, t / "p.pt"), RS.load_result(t / "p.pt")),
+     lambda t: (F.save_checked({"format": RS.FORMAT}, t / "p.pt"), RS.load_result(t / "p.pt")),
      ValueError, r"p.pt is an incomplete torch_rwpo result file: it has no entry 'promp'"),
+    ("load_result-no-checksum",
+     lambda t: (torch.save({"format": RS.FORMAT}, t / "q.pt"), RS.load_result(t / "q.pt")),
+     ValueError, r"q.pt: this torch_rwpo result file has no checksum"),
     ("load_result-device", lambda t: RS.load_result(t / "r.pt", device="gpu"), ValueError,
      r"device = 'gpu' is not a device name"),  # RuntimeError after loading
     ("format_table-short-row", lambda _: TB.format_table(["a", "b"], [[1]]), ValueError,

@@ -13,35 +13,16 @@ a process killed while writing leaves the previous checkpoint, never a half-writ
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import torch
 
+from torch_rwpo.files import atomic_save
+
 __all__ = ["FORMAT", "Checkpoint", "atomic_save", "save_checkpoint", "load_checkpoint"]
 
 FORMAT = "torch_rwpo.checkpoint/1"
-
-
-def atomic_save(obj, path) -> Path:
-    """``torch.save(obj)`` to ``path`` through a temporary file and an atomic rename.
-
-    The data is flushed to disk (``fsync``) before the rename, so after a crash ``path``
-    holds either the previous file or the complete new one.
-    """
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as f:
-            torch.save(obj, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ The file is a ``torch.save`` of a plain dictionary (tensors, numbers, strings, l
 dicts only, so :func:`load_result` reads it with ``weights_only=True``)::
 
     {
-      "format": "torch_rwpo.result/2",
+      "format": "torch_rwpo.result/3",
       "version": "<torch_rwpo version that wrote it>",
       "promp": {"n_dofs", "n_basis", "width", "ridge", "cov_floor", "mean", "cov"},
       "relevances": (O, *batch, N) tensor,
@@ -14,8 +14,13 @@ dicts only, so :func:`load_result` reads it with ``weights_only=True``)::
       "targets": [(P,) or (*batch, P) tensor, or None], "phases": [float or None],
       "iterations": int, "converged": bool,
       "seconds": float, "relevance_seconds": float,
-      "config": {...}  # what the caller passed: scenario, hyperparameters, ...
+      "config": {...},  # what the caller passed: scenario, hyperparameters, ...
+      "sha256": "<hex SHA-256 of everything else>"
     }
+
+The checksum (:mod:`torch_rwpo.files`) is verified on load: torch does not check the CRCs
+of its zip files, and a flipped bit in a tensor would load as a wrong number. Files of
+format ``torch_rwpo.result/2`` (no checksum) are refused: write them again.
 """
 
 from __future__ import annotations
@@ -27,14 +32,25 @@ from pathlib import Path
 import torch
 
 from torch_rwpo._checks import check_device
-from torch_rwpo.checkpoint import atomic_save
+from torch_rwpo._schema import (
+    SchemaError,
+    entry,
+    expect_bool,
+    expect_dict,
+    expect_float,
+    expect_int,
+    expect_list,
+    expect_str,
+    expect_tensor,
+)
 from torch_rwpo.diagnostics import ObjectiveReport
+from torch_rwpo.files import check_destination, load_checked, save_checked
 from torch_rwpo.promp import ProMP
 from torch_rwpo.rwpo import History, RWPOResult
 
 __all__ = ["FORMAT", "LoadedResult", "save_result", "load_result"]
 
-FORMAT = "torch_rwpo.result/2"
+FORMAT = "torch_rwpo.result/3"
 
 
 @dataclass(frozen=True)
@@ -59,6 +75,9 @@ def save_result(result: RWPOResult, path, *, config: dict | None = None) -> Path
         dict of plain values (None, bool, int, float, str, and lists/tuples/dicts with
         string keys of them) that :func:`load_result` could read back; the message names
         the offending key.
+    FileNotFoundError, ValueError
+        If ``path``'s folder does not exist, ``path`` is a folder, or the folder cannot be
+        written (:func:`~torch_rwpo.files.check_destination`), before anything is written.
     """
     from torch_rwpo import __version__
 
@@ -67,9 +86,7 @@ def save_result(result: RWPOResult, path, *, config: dict | None = None) -> Path
     if config is not None and not isinstance(config, dict):
         raise TypeError(f"config must be a dict of plain values, got {type(config).__name__}")
     _check_plain(config or {}, "config")
-    if not Path(path).parent.is_dir():
-        raise FileNotFoundError(f"cannot save the result to {path}: its directory "
-                                f"{Path(path).parent} does not exist")
+    check_destination(path, "result")
 
     p = result.promp
     data = {
@@ -91,52 +108,96 @@ def save_result(result: RWPOResult, path, *, config: dict | None = None) -> Path
         "relevance_seconds": result.relevance_seconds,
         "config": dict(config or {}),
     }
-    return atomic_save(data, path)
+    return save_checked(data, path)
 
 
 def load_result(path, *, device=None) -> LoadedResult:
-    """Read a file written by :func:`save_result`.
+    """Read a file written by :func:`save_result`, its tensors on ``device`` (CPU by default).
+
+    The checksum is verified and every entry checked against the format above (types,
+    shapes that agree with each other, finite values, relevances in [0, 1], ``iterations``
+    rows of history) before anything is built from it.
 
     Raises
     ------
     FileNotFoundError
         If ``path`` does not exist.
     ValueError
-        If it is not a torch_rwpo result file, or one with missing or malformed entries.
+        In one line naming the file: if it is not a torch_rwpo result file (another torch
+        file, a checkpoint, junk), its content does not match its checksum (corrupted or
+        edited), or it has missing or malformed entries (the message names the entry).
     """
-    path = Path(path)
     device = check_device(device)
-    if not path.is_file():
-        raise FileNotFoundError(f"result file not found: {path}")
+    data = load_checked(path, FORMAT, "result file", device=device)
     try:
-        data = torch.load(path, map_location=device or "cpu", weights_only=True)
-    except Exception as err:  # noqa: BLE001 - any unreadable file gets the same message
-        raise ValueError(f"{path} is not a torch_rwpo result file ({err})") from err
-    if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise ValueError(f"{path} is not a torch_rwpo result file (format "
-                         f"{data.get('format') if isinstance(data, dict) else None!r}, "
-                         f"expected {FORMAT!r})")
-    try:
-        q = data["promp"]
-        promp = ProMP(q["n_dofs"], q["n_basis"], width=q["width"], ridge=q["ridge"],
-                      cov_floor=q["cov_floor"], dtype=q["mean"].dtype,
-                      device=device).with_distribution(q["mean"], q["cov"])
-        result = RWPOResult(promp=promp, relevances=data["relevances"],
-                            history=History(**data["history"]),
-                            objective_names=list(data["objective_names"]),
-                            n_steps=data["n_steps"], targets=list(data["targets"]),
-                            phases=list(data["phases"]),
-                            iterations=data["iterations"], converged=data["converged"],
-                            seconds=data["seconds"],
-                            relevance_seconds=data["relevance_seconds"],
-                            report=ObjectiveReport(**data["report"]))
-        return LoadedResult(result=result, config=data["config"], version=data["version"])
-    except KeyError as err:
-        raise ValueError(f"{path} is an incomplete torch_rwpo result file: it has no entry "
-                         f"{err.args[0]!r}") from err
-    except (TypeError, ValueError, AttributeError) as err:
-        raise ValueError(f"{path} is a malformed torch_rwpo result file: "
-                         f"{type(err).__name__}: {err}") from err
+        return _from_dict(data, device)
+    except SchemaError as err:
+        kind = "an incomplete" if str(err).startswith("it has no entry") else "a malformed"
+        raise ValueError(f"{path} is {kind} torch_rwpo result file: {err}") from err
+    except (TypeError, ValueError) as err:  # what ProMP and the dataclasses still refuse
+        raise ValueError(f"{path} is a malformed torch_rwpo result file: {err}") from err
+
+
+def _from_dict(data: dict, device) -> LoadedResult:
+    """The result of a checksum-verified file's dict, every entry checked first."""
+    q = expect_dict(entry(data, "promp"), "promp", _PROMP_KEYS)
+    n_dofs = expect_int(q["n_dofs"], "promp.n_dofs", minimum=1)
+    n_basis = expect_int(q["n_basis"], "promp.n_basis", minimum=1)
+    n = n_dofs * n_basis
+    width = expect_float(q["width"], "promp.width", minimum=0.0, optional=True)
+    if width == 0.0:
+        raise SchemaError("entry 'promp.width' must be > 0 or None, got 0")
+    mean = q["mean"]
+    batch = tuple(mean.shape[:-1]) if isinstance(mean, torch.Tensor) else ()
+    expect_tensor(mean, "promp.mean", shape=(*batch, n), layout="(*batch, N)", finite=True)
+    cov = expect_tensor(q["cov"], "promp.cov", shape=(*batch, n, n),
+                        layout="(*batch, N, N)", dtype=mean.dtype, finite=True)
+    relevances = entry(data, "relevances")
+    n_obj = relevances.shape[0] if isinstance(relevances, torch.Tensor) and relevances.ndim else 0
+    expect_tensor(relevances, "relevances", shape=(max(n_obj, 1), *batch, n),
+                  layout="(O, *batch, N)", finite=True)
+    if not bool(((relevances >= 0) & (relevances <= 1)).all()):
+        raise SchemaError("entry 'relevances' must lie in [0, 1]")
+    iterations = expect_int(entry(data, "iterations"), "iterations", minimum=0)
+    history = expect_dict(entry(data, "history"), "history",
+                          [f.name for f in dataclasses.fields(History)])
+    for key, value in history.items():
+        expect_tensor(value, f"history.{key}", shape=(iterations, n_obj, *batch),
+                      layout="(iterations, O, *batch)", dtype=torch.float64)
+    report = expect_dict(entry(data, "report"), "report",
+                         [f.name for f in dataclasses.fields(ObjectiveReport)])
+    for key, value in report.items():
+        expect_tensor(value, f"report.{key}", shape=(n_obj, *batch), layout="(O, *batch)",
+                      dtype=torch.bool if key in ("reached", "collapsed") else "floating")
+    names = expect_list(entry(data, "objective_names"), "objective_names", length=n_obj)
+    for i, name in enumerate(names):
+        expect_str(name, f"objective_names[{i}]")
+    targets = expect_list(entry(data, "targets"), "targets", length=n_obj)
+    for i, target in enumerate(targets):
+        if target is not None:
+            expect_tensor(target, f"targets[{i}]", finite=True)
+    phases = expect_list(entry(data, "phases"), "phases", length=n_obj)
+    for i, z in enumerate(phases):
+        expect_float(z, f"phases[{i}]", minimum=0.0, maximum=1.0, optional=True)
+    config = expect_dict(entry(data, "config"), "config")
+    version = expect_str(entry(data, "version"), "version")
+    promp = ProMP(n_dofs, n_basis, width=width,
+                  ridge=expect_float(q["ridge"], "promp.ridge", minimum=0.0),
+                  cov_floor=expect_float(q["cov_floor"], "promp.cov_floor", minimum=0.0),
+                  dtype=mean.dtype, device=device).with_distribution(mean, cov)
+    result = RWPOResult(
+        promp=promp, relevances=relevances, history=History(**history),
+        objective_names=names, n_steps=expect_int(entry(data, "n_steps"), "n_steps", minimum=2),
+        targets=targets, phases=phases, iterations=iterations,
+        converged=expect_bool(entry(data, "converged"), "converged"),
+        seconds=expect_float(entry(data, "seconds"), "seconds", minimum=0.0),
+        relevance_seconds=expect_float(entry(data, "relevance_seconds"), "relevance_seconds",
+                                       minimum=0.0),
+        report=ObjectiveReport(**report))
+    return LoadedResult(result=result, config=config, version=version)
+
+
+_PROMP_KEYS = ("n_dofs", "n_basis", "width", "ridge", "cov_floor", "mean", "cov")
 
 
 _PLAIN = (type(None), bool, int, float, str)
