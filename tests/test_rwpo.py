@@ -157,6 +157,18 @@ def test_non_finite_objective_is_named(promp):
         opt.run(5)
 
 
+def test_an_overflowing_update_is_blamed_on_its_objective_and_beta(promp):
+    # with beta = 1e300 the first objective's update overflows and the second objective then
+    # sees NaN trajectories: the error blamed the second objective for returning NaN
+    opt = make(promp, [ViaPoint(TARGETS[0], name="first"), ViaPoint(TARGETS[2], name="second")],
+               relevance="uniform", beta=1e300, temperature="absolute")
+    with pytest.raises(ValueError, match=r"the update of objective 'first' at iteration 0 made "
+                                         r"the weight distribution NaN/Inf: its reward weights "
+                                         r"overflow torch.float32 with beta = 1e\+300 \(times "
+                                         r"costs up to [\d.e+-]+\); use a smaller beta"):
+        opt.run(3)
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [

@@ -19,6 +19,7 @@ from torch_rwpo.basis import block_basis, gaussian_basis, phase  # noqa: E402
 from torch_rwpo.demos import load_demos, synthetic_demos  # noqa: E402
 from torch_rwpo.diagnostics import UnreachedWarning  # noqa: E402
 from torch_rwpo.guidance import HapticGuidance  # noqa: E402
+from torch_rwpo.interrupt import RunInterrupted  # noqa: E402
 from torch_rwpo.kinematics import Kinematics  # noqa: E402
 from torch_rwpo.objectives import Penalties, ViaPoint  # noqa: E402
 from torch_rwpo.promp import ProMP  # noqa: E402
@@ -42,6 +43,7 @@ __all__ = [
     "Penalties",
     "ProMP",
     "RWPOResult",
+    "RunInterrupted",
     "FixedRelevance",
     "PCCRelevance",
     "Relevance",

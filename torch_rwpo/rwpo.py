@@ -19,9 +19,10 @@ from torch_rwpo._checks import (
     check_generator,
     check_int,
     check_positive,
+    first_line,
 )
 from torch_rwpo.basis import _weights_to_trajectory, weights_to_trajectory
-from torch_rwpo.checkpoint import Checkpoint, load_checkpoint, save_checkpoint
+from torch_rwpo.checkpoint import Checkpoint, CheckpointWriter, read_checkpoint
 from torch_rwpo.compiling import CompiledOrEager
 from torch_rwpo.diagnostics import (
     REPORT_SAMPLES,
@@ -30,6 +31,10 @@ from torch_rwpo.diagnostics import (
     task_scale,
     unreached_message,
 )
+from torch_rwpo.files import check_destination
+from torch_rwpo.fingerprint import differences, fingerprint, seed_fingerprint
+from torch_rwpo.history import HistoryRecorder
+from torch_rwpo.interrupt import RunInterrupted, StopRequest
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.promp import ProMP
 from torch_rwpo.relevance import (
@@ -250,6 +255,7 @@ class RWPO:
                              f"{str(promp.device)!r})")
         self.compile = check_bool(compile, "compile")
         self.generator = generator
+        self._seed_fingerprint = seed_fingerprint(self._rng())  # before anything draws
         self.basis = promp.basis(self.n_steps)
         # the task's own variance scale (*batch, 1): what the PCC perturbation and the
         # variance floor are relative to
@@ -360,28 +366,52 @@ class RWPO:
         for objective, e, sd_relevance, relevance in zip(self.objectives, eps.unbind(0),
                                                          sd_relevances, relevances,
                                                          strict=True):
-            # w ~ N(mean, diag(var * f_o)): (S, *batch, N)
-            w = torch.addcmul(mean, var.sqrt().mul_(sd_relevance), e)
-            traj = _weights_to_trajectory(w, self.basis)  # shapes checked at construction
-            distance = objective(traj)
-            cost = distance if self.penalties is None else distance + self.penalties(traj)
-            mean, var = _rwr_update(mean, var, w, cost, relevance, beta=self.beta,
-                                    var_floor=self._var_floor,
-                                    variance_update=self.variance_update,
-                                    temperature=self.temperature)
+            mean, var, distance, cost = self._objective_update(objective, mean, var, e,
+                                                               sd_relevance, relevance)
             distances.append(distance)
             costs.append(cost)
         distances = torch.stack(distances)
         return mean, var, distances, distances if self.penalties is None else torch.stack(costs)
 
-    def _raise_non_finite(self, iteration: int, distances, costs) -> None:
-        for name, distance, cost in zip(self.names, distances, costs, strict=True):
-            if not bool(torch.isfinite(distance).all()):
+    def _objective_update(self, objective, mean, var, eps, sd_relevance, relevance):
+        """The update of one objective: samples ``w ~ N(mean, diag(var * f_o))`` from
+        ``eps`` ``(S, *batch, N)``, their distances and costs ``(S, *batch)``, and the RWR
+        update. Returns the new mean and var, the distances and the costs."""
+        w = torch.addcmul(mean, var.sqrt().mul_(sd_relevance), eps)  # (S, *batch, N)
+        traj = _weights_to_trajectory(w, self.basis)  # shapes checked at construction
+        distance = objective(traj)
+        cost = distance if self.penalties is None else distance + self.penalties(traj)
+        mean, var = _rwr_update(mean, var, w, cost, relevance, beta=self.beta,
+                                var_floor=self._var_floor, variance_update=self.variance_update,
+                                temperature=self.temperature)
+        return mean, var, distance, cost
+
+    def _raise_non_finite(self, iteration: int, mean, var, eps, sd_relevances,
+                          relevances) -> None:
+        """Replay the iteration that made the distribution NaN/Inf from the ``mean`` and
+        ``var`` it started with, objective by objective, and name the first objective whose
+        distances, penalties or update went non-finite."""
+        def finite(t: torch.Tensor) -> bool:
+            return bool(torch.isfinite(t).all())
+
+        for name, objective, e, sd_relevance, relevance in zip(
+                self.names, self.objectives, eps.unbind(0), sd_relevances, relevances,
+                strict=True):
+            mean, var, distance, cost = self._objective_update(objective, mean, var, e,
+                                                               sd_relevance, relevance)
+            if not finite(distance):
                 raise ValueError(f"objective {name!r} returned NaN/Inf at iteration "
                                  f"{iteration}: objectives must give finite costs")
-            if not bool(torch.isfinite(cost).all()):
+            if not finite(cost):
                 raise ValueError(f"the penalties of objective {name!r} are NaN/Inf at "
                                  f"iteration {iteration}")
+            if not (finite(mean) and finite(var)):
+                scale = ("relative to the spread of the costs" if self.temperature == "relative"
+                         else f"times costs up to {float(cost.abs().max()):.3g}")
+                raise ValueError(f"the update of objective {name!r} at iteration {iteration} "
+                                 f"made the weight distribution NaN/Inf: its reward weights "
+                                 f"overflow {mean.dtype} with beta = {self.beta:g} ({scale}); "
+                                 f"use a smaller beta")
         raise ValueError(f"the weight distribution became NaN/Inf at iteration {iteration}")
 
     # ------------------------------------------------------------------ optimisation
@@ -403,19 +433,40 @@ class RWPO:
         progress : bool
             Draw a progress bar on stderr.
         checkpoint : str or Path, optional
-            File for checkpoints (:mod:`torch_rwpo.checkpoint`), written atomically every
-            ``checkpoint_every`` iterations and when the run ends.
+            File for checkpoints (:mod:`torch_rwpo.checkpoint`; the history goes to
+            ``checkpoint.history`` next to it), written atomically every
+            ``checkpoint_every`` iterations, when the run ends and when Ctrl-C stops it.
+            Its folder is checked to be writable before anything runs, and temporary files
+            that killed writers left there are removed. A checkpoint's cost does not grow
+            with the run's length.
         checkpoint_every : int, optional
             Checkpoint interval; only at the end when None.
         resume : bool
             Continue from ``checkpoint`` instead of starting afresh: the result is
-            bit-identical to an uninterrupted run with the same seed. The optimiser's
-            settings must be those that wrote it. Without a ``generator``, the default
-            generator's state is restored.
+            bit-identical to an uninterrupted run of ``iterations`` iterations. The
+            checkpoint must have been written by a run with the same settings
+            (:mod:`torch_rwpo.fingerprint`: objectives and their targets, phases and
+            maps, basis, initial distribution, penalties, relevance strategy, seed, ...);
+            otherwise, or if it holds no fingerprint, a ValueError names each differing
+            setting. ``iterations`` counts from the start of the run: a checkpoint that
+            holds as many is returned as it is (a finished run), fewer are continued, and
+            more are refused (a run cannot go back). Without a ``generator``, the default
+            generator's state is restored (its seed must be the one the run started with).
 
         Returns
         -------
         RWPOResult
+
+        Raises
+        ------
+        RunInterrupted
+            When Ctrl-C (SIGINT, in the main thread) stopped the run: after the iteration
+            it was in, with the checkpoint written; the exception carries the result so far
+            (:mod:`torch_rwpo.interrupt`). A second Ctrl-C stops at once, without saving.
+        ValueError
+            If an objective, its penalties or an update gives NaN/Inf (naming the objective
+            whose update did, and beta when its rewards overflow), the checkpoint cannot be
+            written (before the first iteration), or it cannot be resumed (see ``resume``).
         """
         check_int(iterations, "iterations", minimum=1)
         if callback is not None:
@@ -430,41 +481,46 @@ class RWPO:
         if checkpoint is None and (checkpoint_every is not None or resume):
             raise ValueError("checkpoint_every and resume need a checkpoint file: pass "
                              "checkpoint=path")
+        if checkpoint is not None:  # before any work: a run must not end unable to save
+            check_destination(checkpoint, "checkpoint")
         start = time.perf_counter()
         p = self.promp
+        n_obj = len(self.objectives)
+        rng = self._rng()
+        fingerprint = None if checkpoint is None else self._fingerprint()
         # inference mode: no autograd bookkeeping per op (docs/performance.md); the
         # result is built outside it from copies, so it holds ordinary tensors
-        with torch.inference_mode():
-            n_obj = len(self.objectives)
-            rng = self._rng()
+        with torch.inference_mode(), StopRequest() as stop:
             if resume:
-                state = self._load(checkpoint)
+                state, log = self._load(checkpoint, fingerprint, iterations, rng)
                 mean, var = state.mean.to(p.device), state.var.to(p.device)
                 relevances = state.relevances.to(p.device)
-                distances = list(state.distances.to(p.device).unbind(0))
-                costs = list(state.costs.to(p.device).unbind(0))
-                rng.set_state(state.rng_state)
+                history = state.history.to(p.device)
                 done, converged = state.iteration, state.converged
                 earlier, relevance_seconds = state.seconds, state.relevance_seconds
             else:
                 mean = p.mean.clone()
                 var = torch.diagonal(p.cov, dim1=-2, dim2=-1).clamp_min(self._var_floor)
-                distances, costs = [], []  # per update (S, *batch), for the history
+                history = HistoryRecorder(n_obj, p.batch_shape)
+                log = None
                 relevances = self.compute_relevances(mean, var)
                 done, converged, earlier = 0, False, 0.0
                 relevance_seconds = time.perf_counter() - start
+            writer = None if checkpoint is None else CheckpointWriter(checkpoint, log)
 
             def save() -> None:
-                save_checkpoint(Checkpoint(
+                writer.save(Checkpoint(
                     iteration=done, mean=mean, var=var, relevances=relevances,
-                    distances=torch.stack(distances), costs=torch.stack(costs),
-                    rng_state=rng.get_state(),
-                    converged=converged, seconds=earlier + time.perf_counter() - start,
-                    relevance_seconds=relevance_seconds, fingerprint=self._fingerprint()),
-                    checkpoint)
+                    history=history, rng_state=rng.get_state(), converged=converged,
+                    seconds=earlier + time.perf_counter() - start,
+                    relevance_seconds=relevance_seconds, fingerprint=fingerprint))
 
+            interrupted = False
             rel, sd_rel = relevances.unbind(0), relevances.sqrt().unbind(0)
             for it in range(done, done if converged else iterations):
+                if stop.requested:  # Ctrl-C: stop between iterations, with a checkpoint
+                    interrupted = True
+                    break
                 if self.relevance_every and it and it % self.relevance_every == 0:
                     tic = time.perf_counter()
                     relevances = self.compute_relevances(mean, var)
@@ -472,44 +528,48 @@ class RWPO:
                     relevance_seconds += time.perf_counter() - tic
                 eps = torch.randn(n_obj, self.samples, *mean.shape, dtype=mean.dtype,
                                   device=mean.device, generator=self.generator)
-                mean, var, distance, cost = self._update(mean, var, eps, sd_rel, rel)
-                distances.extend(distance.unbind(0))
-                costs.extend(cost.unbind(0))
-                if not bool(torch.isfinite(mean).all()):
-                    self._raise_non_finite(it, distances[-n_obj:], costs[-n_obj:])
+                new_mean, var_new, distance, cost = self._update(mean, var, eps, sd_rel, rel)
+                if not bool(torch.isfinite(new_mean).all()):
+                    self._raise_non_finite(it, mean, var, eps, sd_rel, rel)
+                mean, var = new_mean, var_new
+                history.add(distance, cost)
                 done = it + 1
                 if progress:
                     _progress_bar(done, iterations)
                 if checkpoint_every and done % checkpoint_every == 0 and done < iterations:
                     save()
                 if callback is not None or self.tol is not None:
-                    recent = torch.stack(distances[-n_obj:]).mean(1)  # (O, *batch)
+                    recent = distance.mean(1)  # (O, *batch)
                     if callback is not None and callback(IterationInfo(it, mean, var, recent)):
                         break
-                    if self.tol is not None and self._converged(distances, n_obj):
-                        converged = True
-                        break
+                    if self.tol is not None:
+                        history.remember(recent, 2 * self.window)
+                        if self._converged(history):
+                            converged = True
+                            break
             if progress:
                 sys.stderr.write("\n")
-            if checkpoint is not None:
+            if writer is not None:
                 save()
             report = self.report(mean, var)
         report = ObjectiveReport(*(t.clone() for t in dataclasses.astuple(report)))
-        message = unreached_message(report, self.names)
+        message = None if interrupted else unreached_message(report, self.names)
         if message is not None:
             warnings.warn(message, UnreachedWarning, stacklevel=2)
-        history = _history(torch.stack(distances), torch.stack(costs), done, n_obj)
-        return RWPOResult(promp=p.with_distribution(mean.clone(), torch.diag_embed(var)),
-                          relevances=relevances.clone(), history=history,
-                          objective_names=list(self.names), n_steps=self.n_steps,
-                          targets=[o.target.clone() if isinstance(o, ViaPoint) else None
-                                   for o in self.objectives],
-                          phases=[o.phase if isinstance(o, ViaPoint) else None
-                                  for o in self.objectives],
-                          iterations=done,
-                          converged=converged,
-                          seconds=earlier + time.perf_counter() - start,
-                          relevance_seconds=relevance_seconds, report=report)
+        result = RWPOResult(promp=p.with_distribution(mean.clone(), torch.diag_embed(var)),
+                            relevances=relevances.clone(), history=History(**history.fields()),
+                            objective_names=list(self.names), n_steps=self.n_steps,
+                            targets=[o.target.clone() if isinstance(o, ViaPoint) else None
+                                     for o in self.objectives],
+                            phases=[o.phase if isinstance(o, ViaPoint) else None
+                                    for o in self.objectives],
+                            iterations=done,
+                            converged=converged,
+                            seconds=earlier + time.perf_counter() - start,
+                            relevance_seconds=relevance_seconds, report=report)
+        if interrupted:
+            raise RunInterrupted(result, checkpoint, iterations)
+        return result
 
     # ------------------------------------------------------------------ checkpoints
     def _rng(self) -> torch.Generator:
@@ -523,34 +583,43 @@ class RWPO:
         return torch.default_generator
 
     def _fingerprint(self) -> dict:
-        """The settings a resumed run must share with the run that wrote the checkpoint."""
-        p = self.promp
-        rel = self.relevance
-        return {"objectives": list(self.names), "samples": self.samples, "beta": self.beta,
-                "temperature": self.temperature,
-                "n_steps": self.n_steps, "n_weights": p.n_weights,
-                "batch_shape": list(p.batch_shape), "dtype": str(p.dtype),
-                "relevance": repr(rel),
-                "relevance_every": self.relevance_every, "var_floor": self.var_floor,
-                "variance_update": self.variance_update,
-                "penalties": None if self.penalties is None
-                else [self.penalties.length, self.penalties.jerk]}
+        """What determines this run (:func:`~torch_rwpo.fingerprint.fingerprint`): a
+        resumed run must share it with the run that wrote the checkpoint."""
+        return fingerprint(self)
 
-    def _load(self, path) -> Checkpoint:
-        state = load_checkpoint(path)
-        mine = self._fingerprint()
-        for key, value in state.fingerprint.items():
-            if mine.get(key) != value:
-                raise ValueError(f"checkpoint {path} was written by an RWPO with {key} = "
-                                 f"{value!r}, this one has {mine.get(key)!r}")
-        return state
+    def _load(self, path, mine: dict, iterations: int, rng: torch.Generator):
+        """The checkpoint at ``path`` and its history log, after checking that it belongs to
+        this run (fingerprint ``mine``) and holds at most ``iterations`` iterations; puts
+        its generator state into ``rng``."""
+        state, log = read_checkpoint(path)
+        lines = differences(state.fingerprint, mine)
+        if lines:
+            shown = "; ".join(lines[:4]) + (f"; and {len(lines) - 4} more" if len(lines) > 4
+                                            else "")
+            raise ValueError(f"checkpoint {path} was written by another run: {shown}. Resume "
+                             f"with the settings that wrote it, or start afresh (without "
+                             f"resume)")
+        if state.iteration > iterations:
+            raise ValueError(f"checkpoint {path} holds {state.iteration} iterations, more than "
+                             f"the {iterations} asked for (iterations counts from the start of "
+                             f"the run): ask for at least {state.iteration}, or start afresh")
+        size = rng.get_state().numel()
+        if state.rng_state.numel() != size:
+            raise ValueError(f"checkpoint {path} is malformed: its rng_state has "
+                             f"{state.rng_state.numel()} bytes, the state of a {rng.device} "
+                             f"generator has {size}")
+        try:
+            rng.set_state(state.rng_state)
+        except (RuntimeError, ValueError) as err:
+            raise ValueError(f"checkpoint {path} is malformed: its rng_state is not a state "
+                             f"of a {rng.device} generator ({first_line(err)})") from err
+        return state, log
 
-    def _converged(self, distances: list[torch.Tensor], n_obj: int) -> bool:
+    def _converged(self, history: HistoryRecorder) -> bool:
         w = self.window
-        if len(distances) < 2 * w * n_obj:
+        if len(history.recent) < 2 * w:
             return False
-        per_iteration = torch.stack(distances[-2 * w * n_obj:]).mean(1)  # (2w*O, *batch)
-        per_iteration = per_iteration.unflatten(0, (2 * w, n_obj))
+        per_iteration = torch.stack(list(history.recent))  # (2w, O, *batch)
         before, recent = per_iteration[:w].mean(0), per_iteration[w:].mean(0)
         return bool(((recent - before).abs() < self.tol).all())
 
@@ -568,16 +637,6 @@ def _relevance_strategy(relevance) -> Relevance:
         return _SHORTCUTS[relevance]()
     raise ValueError(f"relevance must be a Relevance (e.g. PCCRelevance()), one of "
                      f"{tuple(_SHORTCUTS)}, or an (O, N) tensor, got {relevance!r}")
-
-
-def _history(distances: torch.Tensor, costs: torch.Tensor, iterations: int,
-             n_obj: int) -> History:
-    """History from the stacked ``(iterations * O, S, *batch)`` distances and costs."""
-    d = distances.double().unflatten(0, (iterations, n_obj)).movedim(2, 0)  # (S, it, O, ...)
-    c = costs.double().unflatten(0, (iterations, n_obj)).movedim(2, 0)
-    return History(cost_mean=c.mean(0), cost_min=c.amin(0), cost_max=c.amax(0),
-                   distance_mean=d.mean(0),
-                   distance_min=d.amin(0), distance_max=d.amax(0))
 
 
 def _progress_bar(done: int, total: int, width: int = 30) -> None:
