@@ -154,3 +154,107 @@ def test_check_reports_a_file_that_is_not_a_result_in_one_line(tmp_path, capsys)
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and "Traceback" not in err, err
         assert f"{tmp_path / name} is not a torch_rwpo result file" in err and what in err
+
+
+CONFIG = ('[demos]\nscenario = "cartesian"\n[[via_points]]\ntarget = [0.0, 0.0, 1.0]\n'
+          '[[via_points]]\ntarget = [1.0, -0.2, 1.1]\n[rwpo]\niterations = 6\nsamples = 30\n'
+          'n_steps = 30\nrelevance_samples = 200\n')
+
+
+def test_resume_after_editing_a_target_or_the_seed_is_refused(tmp_path, capsys):
+    # the settings check compared names, sizes and dtype: this resumed the old run and
+    # wrote its ProMP with the new config, exit code 0
+    from torch_rwpo.results import load_result
+
+    config = tmp_path / "c.toml"
+    config.write_text(CONFIG)
+    out = tmp_path / "out"
+    assert main(["run", str(config), "--out", str(out), "--iterations", "4"]) == 0
+    written = (out / "result.pt").read_bytes()
+    config.write_text(CONFIG.replace("[1.0, -0.2, 1.1]", "[1.0, -0.3, 1.1]"))
+    capsys.readouterr()
+    assert main(["run", str(config), "--out", str(out), "--resume"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert "was written by another run: objectives[1] ('via point 2').target: [1.0, " in err
+    assert (out / "result.pt").read_bytes() == written  # the old result is untouched
+    config.write_text(CONFIG)
+    assert main(["run", str(config), "--out", str(out), "--resume", "--seed", "1"]) == 1
+    assert "seed: 0 in the checkpoint, 1 here" in capsys.readouterr().err
+    assert load_result(out / "result.pt").result.iterations == 4
+
+
+def test_resume_with_fewer_iterations_is_refused_and_more_continue(tmp_path, capsys):
+    from torch_rwpo.results import load_result
+
+    config = tmp_path / "c.toml"
+    config.write_text(CONFIG)
+    part, whole = tmp_path / "part", tmp_path / "whole"
+    assert main(["run", str(config), "--out", str(part)]) == 0  # 6 iterations
+    capsys.readouterr()
+    assert main(["run", str(config), "--out", str(part), "--resume", "--iterations", "4"]) == 1
+    assert "holds 6 iterations, more than the 4 asked for" in capsys.readouterr().err
+    assert main(["run", str(config), "--out", str(part), "--resume", "--iterations", "9"]) == 0
+    assert main(["run", str(config), "--out", str(whole), "--iterations", "9"]) == 0
+    a, b = load_result(part / "result.pt"), load_result(whole / "result.pt")
+    # the config of a resumed run agrees with its history, and the run with an
+    # uninterrupted one
+    assert a.result.iterations == a.config["rwpo"]["iterations"] == 9
+    assert torch.equal(a.result.promp.mean, b.result.promp.mean)
+    assert torch.equal(a.result.history.distance_mean, b.result.history.distance_mean)
+
+
+def test_an_output_folder_that_cannot_be_written_fails_before_the_run(tmp_path, capsys):
+    config = tmp_path / "c.toml"
+    config.write_text(CONFIG.replace("iterations = 6", "iterations = 100000"))
+    (tmp_path / "a_file").write_text("x")
+    for out, message in ((tmp_path / "a_file", "is a file, not a folder"),
+                         (tmp_path / "a_file" / "sub", "cannot create the output folder")):
+        assert main(["run", str(config), "--out", str(out)]) == 1  # at once, not after 1e5
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and message in err and str(out) in err, err
+
+
+def test_ctrl_c_saves_the_result_and_says_how_to_resume(tmp_path):
+    import os
+    import shlex
+    import signal
+    import time
+
+    from torch_rwpo.checkpoint import load_checkpoint
+    from torch_rwpo.results import load_result
+
+    config = tmp_path / "c.toml"
+    config.write_text(CONFIG)
+    out = tmp_path / "out"
+    argv = ["run", str(config), "--out", str(out), "--iterations", "100000",
+            "--checkpoint-every", "25"]
+    proc = subprocess.Popen([sys.executable, "-m", "torch_rwpo", *argv], text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env=dict(os.environ, MPLBACKEND="Agg"))
+    deadline = time.monotonic() + 180
+    while not (out / "checkpoint.pt").exists() and time.monotonic() < deadline:
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=180)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr
+    line = stderr.strip().splitlines()[-1]
+    done = load_checkpoint(out / "checkpoint.pt").iteration
+    assert line.startswith(f"torch-rwpo: interrupted after {done} of 100000 iterations; the "
+                           f"result so far is in {out / 'result.pt'}"), line
+    assert line.endswith("continue with: " + shlex.join(["torch-rwpo", *argv, "--resume"]))
+    saved = load_result(out / "result.pt")
+    assert 25 <= saved.result.iterations == done < 100000
+    # the result so far is an uninterrupted run of as many iterations, and the checkpoint
+    # continues it
+    again = tmp_path / "again"
+    assert main(["run", str(config), "--out", str(again), "--iterations", str(done)]) == 0
+    assert torch.equal(load_result(again / "result.pt").result.promp.mean,
+                       saved.result.promp.mean)
+    assert main(["run", str(config), "--out", str(out), "--iterations", str(done + 3),
+                 "--resume"]) == 0
+    assert main(["run", str(config), "--out", str(again), "--iterations", str(done + 3)]) == 0
+    a, b = (load_result(d / "result.pt").result for d in (out, again))
+    assert a.iterations == done + 3 and torch.equal(a.promp.mean, b.promp.mean)

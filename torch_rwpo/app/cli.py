@@ -7,13 +7,15 @@ result file (:mod:`torch_rwpo.results`) into an output folder; ``torch-rwpo run
 CONFIG.toml`` does the same for a user scenario (:mod:`torch_rwpo.app.config`);
 ``torch-rwpo check RESULT`` executes a saved iiwa result in MuJoCo and prints the report.
 Exit codes: 0 success, 1 a user error (one line, no traceback), 2 bad usage, 3 a checked
-trajectory failed.
+trajectory failed, 130 Ctrl-C (the result so far and a checkpoint are saved, and one line
+says how to continue with ``--resume``).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import shlex
 import sys
 import warnings
 from pathlib import Path
@@ -24,6 +26,7 @@ from torch_rwpo import ViaPoint, __version__
 from torch_rwpo.app.config import RunConfig, load_config
 from torch_rwpo.app.runner import DEMO_CONFIG, RunOutcome, run_config
 from torch_rwpo.diagnostics import REPORT_SAMPLES, UnreachedWarning, unreached_message
+from torch_rwpo.interrupt import RunInterrupted
 from torch_rwpo.plotting import (
     plot_learning_curves,
     plot_mean_std,
@@ -65,12 +68,27 @@ def _reached_cell(report, i: int) -> str:
     return "NO: collapsed" if bool(report.collapsed[i]) else "NO: still exploring"
 
 
-def run(config: RunConfig, *, checkpoint_every: int | None = None, resume: bool = False) -> int:
-    """Run a configuration: print a table, write figures and ``result.pt`` to its folder."""
+def run(config: RunConfig, *, checkpoint_every: int | None = None, resume: bool = False,
+        command: str | None = None) -> int:
+    """Run a configuration: print a table, write figures and ``result.pt`` to its folder.
+
+    On Ctrl-C, the result so far goes to ``result.pt`` (the checkpoint is written by RWPO)
+    and one line on stderr says how to continue (``command`` with ``--resume``); the exit
+    code is 130, as for any program that SIGINT stopped.
+    """
     with warnings.catch_warnings():  # the table below says it, with the same suggestions
         warnings.simplefilter("ignore", UnreachedWarning)
-        outcome = run_config(config, progress=True, checkpoint_every=checkpoint_every,
-                             resume=resume)
+        try:
+            outcome = run_config(config, progress=True, checkpoint_every=checkpoint_every,
+                                 resume=resume)
+        except RunInterrupted as stop:
+            path = save_result(stop.result, config.out / "result.pt", config=config.to_dict())
+            again = (command or f"torch-rwpo run {config.source} --out {config.out}")
+            again += "" if "--resume" in again.split() else " --resume"
+            print(f"torch-rwpo: interrupted after {stop.result.iterations} of "
+                  f"{stop.iterations} iterations; the result so far is in {path}, the "
+                  f"checkpoint in {stop.checkpoint}; continue with: {again}", file=sys.stderr)
+            return 130
     result, kin = outcome.result, outcome.kinematics
     n_steps = config.rwpo["n_steps"]
     method = "IK conditioning + RWPO" if config.condition == "ik" else "RWPO"
@@ -98,7 +116,6 @@ def run(config: RunConfig, *, checkpoint_every: int | None = None, resume: bool 
     message = unreached_message(report, result.objective_names)
     if message is not None:
         print(message)
-    config.out.mkdir(parents=True, exist_ok=True)
     via_points = torch.tensor([v.target for v in config.via_points])
     names = _figures(outcome, n_steps, via_points, config.out, unit="mm" if kin else "",
                      scale=scale)
@@ -149,9 +166,11 @@ def _add_run_options(p: argparse.ArgumentParser, default_out: str) -> None:
                    help="override [rwpo] samples (per objective update)")
     p.add_argument("--seed", type=int, default=None, help="override the seed")
     p.add_argument("--checkpoint-every", type=int, default=None, metavar="K",
-                   help="checkpoint the optimisation into OUT/checkpoint.pt every K iterations")
+                   help="checkpoint the optimisation into OUT/checkpoint.pt every K iterations "
+                   "(it is always written at the end and on Ctrl-C)")
     p.add_argument("--resume", action="store_true",
-                   help="continue an interrupted run from OUT/checkpoint.pt (same options)")
+                   help="continue a run from OUT/checkpoint.pt: the same config and options, "
+                   "and --iterations at least what it holds (more continues it)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -179,7 +198,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point; returns the exit code (2 for usage errors, as argparse does)."""
+    """Entry point; returns the exit code (2 for usage errors, as argparse does, 130 when
+    Ctrl-C stopped it)."""
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
     try:
         if args.command == "check":
@@ -187,10 +208,13 @@ def main(argv: list[str] | None = None) -> int:
                          seed=args.seed)
         config = load_config(DEMO_CONFIG if args.command == "demo" else args.config)
         return run(_with_options(config, args), checkpoint_every=args.checkpoint_every,
-                   resume=args.resume)
+                   resume=args.resume, command=shlex.join(["torch-rwpo", *argv]))
     except (ValueError, TypeError, OSError, ImportError) as err:
         print(f"torch-rwpo: error: {err}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:  # outside the optimisation: nothing to keep
+        print("\ntorch-rwpo: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -12,16 +12,18 @@ from pathlib import Path
 
 import torch
 
+from torch_rwpo._checks import first_line
 from torch_rwpo.app.config import RunConfig
 from torch_rwpo.demos import load_demos
 from torch_rwpo.diagnostics import REPORT_SAMPLES
+from torch_rwpo.files import check_destination
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.promp import ProMP
 from torch_rwpo.relevance import PCCRelevance, SigmoidRelevance, UniformRelevance
 from torch_rwpo.rwpo import RWPO, RWPOResult
 from torch_rwpo.tasks.iiwa import ik_conditioned
 
-__all__ = ["RunOutcome", "run_config", "DEMO_CONFIG"]
+__all__ = ["RunOutcome", "run_config", "prepare_output", "DEMO_CONFIG"]
 
 #: The configuration of ``torch-rwpo demo`` (the iiwa table task); a template for your own.
 DEMO_CONFIG = Path(__file__).parent / "configs" / "demo.toml"
@@ -86,20 +88,48 @@ def _kinematics(config: RunConfig):
     return Kinematics.from_urdf(config.urdf, config.end_link, root_link=config.root_link)
 
 
-def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: int | None = None,
-               resume: bool = False) -> RunOutcome:
-    """Run the scenario of ``config``.
-
-    With ``checkpoint_every`` (or ``resume``), RWPO checkpoints into
-    ``config.out / "checkpoint.pt"`` every k iterations and at the end; ``resume``
-    continues from that file (:meth:`~torch_rwpo.rwpo.RWPO.run`).
+def prepare_output(out: Path) -> Path:
+    """Create the output folder ``out`` (and its parents) and check that files can be
+    written there, before a run starts: a run must not end unable to save its result.
 
     Raises
     ------
     ValueError
-        If the demonstrations do not match the robot or the via points (the message says
-        which file and which numbers), or IK cannot reach a via point.
+        If ``out`` is a file, cannot be created, or is not writable; the message names it.
     """
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"the output folder {out} is a file, not a folder (choose another "
+                         f"--out)")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise ValueError(f"cannot create the output folder {out}: "
+                         f"{err.strerror or first_line(err)}") from err
+    check_destination(out / "result.pt", "result")
+    return out
+
+
+def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: int | None = None,
+               resume: bool = False) -> RunOutcome:
+    """Run the scenario of ``config``.
+
+    The output folder ``config.out`` is created and checked to be writable first
+    (:func:`prepare_output`), before any work. RWPO checkpoints into
+    ``config.out / "checkpoint.pt"`` at the end, when Ctrl-C stops it
+    (:class:`~torch_rwpo.interrupt.RunInterrupted`, which this function lets through), and
+    every ``checkpoint_every`` iterations when given; ``resume`` continues from that file
+    (:meth:`~torch_rwpo.rwpo.RWPO.run`: the same settings and seed, and at least as many
+    iterations as it holds).
+
+    Raises
+    ------
+    ValueError
+        If the output folder cannot be written, the demonstrations do not match the robot
+        or the via points (the message says which file and which numbers), IK cannot reach
+        a via point, or a checkpoint to resume from belongs to another run.
+    """
+    prepare_output(config.out)
     kin = _kinematics(config)
     demos = _demos(config, kin)
     n_dofs = demos[0].shape[-1]
@@ -129,11 +159,7 @@ def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: i
                  else Penalties(**config.penalties, map=position))
     opt = RWPO(promp, objectives, penalties=penalties,
                generator=torch.Generator().manual_seed(config.seed), **options)
-    checkpoint = None
-    if checkpoint_every is not None or resume:
-        config.out.mkdir(parents=True, exist_ok=True)
-        checkpoint = config.out / "checkpoint.pt"
-    result = opt.run(iterations, progress=progress, checkpoint=checkpoint,
+    result = opt.run(iterations, progress=progress, checkpoint=config.out / "checkpoint.pt",
                      checkpoint_every=checkpoint_every, resume=resume)
     gen = torch.Generator().manual_seed(config.seed)
     before = opt.sample_distances(fitted, REPORT_SAMPLES, generator=gen).mean(1)
