@@ -47,6 +47,9 @@ def test_user_error_is_one_line_without_traceback(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith("torch-rwpo: error: iterations must be >= 1")
     assert "Traceback" not in err
+    # a seed torch cannot take gave "RuntimeError: Overflow when unpacking long"
+    assert main(["demo", "--out", str(tmp_path), "--seed", str(2**70)]) == 1
+    assert "--seed must be an integer in [0, 2**64)" in capsys.readouterr().err
 
 
 def test_module_entry_point_help():

@@ -90,6 +90,25 @@ def test_demos_path_is_relative_to_the_config(tmp_path):
      "#1 target must have 3 numbers"),
     (('relevance = "uniform"', 'condition = "ik"'), "condition = 'ik' needs a [robot]"),
     (('name = "line"', 'name = "line"\nwhat = 1'), "unknown key 'what'"),
+    # TOML reads inf, nan and 1e300: they passed, and failed later without the file
+    (('iterations = 3', 'beta = inf'), "[rwpo] beta must be a number > 0, finite and at most "
+                                       "1e+09 in magnitude, got inf"),
+    (('iterations = 3', 'beta = nan'), "[rwpo] beta must be a number > 0, finite"),
+    (('iterations = 3', 'beta = 1e300'), "[rwpo] beta must be a number > 0, finite"),
+    (('iterations = 3', 'tol = inf'), "[rwpo] tol must be a number > 0, finite"),
+    (('iterations = 3', 'reach_tolerance = nan'), "[rwpo] reach_tolerance must be a number"),
+    (('name = "line"', 'name = "line"\n[promp]\ncov_floor = 1e300'),
+     "[promp] cov_floor must be a number >= 0, finite and at most 1e+09 in magnitude"),
+    (('name = "line"', 'name = "line"\n[promp]\ncov_floor = inf'), "[promp] cov_floor must be"),
+    (('relevance = "uniform"', 'relevance = "uniform"\n[penalties]\njerk = inf'),
+     "[penalties] jerk must be a number >= 0, finite"),
+    (('target = [0.0, 0.0, 1.0]', 'target = [0.0, nan, 1.0]'),
+     "[[via_points]] #1 target must hold finite numbers of magnitude at most 1e+09"),
+    (('target = [0.0, 0.0, 1.0]', 'target = [0.0, 1e300, 1.0]'),
+     "[[via_points]] #1 target must hold finite numbers"),
+    (('target = [1.0, -0.2, 1.1]', 'target = [1.0, -inf, 1.1]'),
+     "[[via_points]] #2 target must hold finite numbers"),
+    (('name = "line"', 'name = "line"\nseed = -1'), "seed must be an integer in [0, 2**64)"),
 ])
 def test_mistakes_name_the_file_table_and_key(tmp_path, edit, message):
     text = JOINT_SPACE.replace(*edit)
@@ -113,3 +132,33 @@ def test_missing_tables_and_files(tmp_path):
     (tmp_path / "r.urdf").write_text("<robot/>")
     with pytest.raises(ConfigError, match="missing key 'end_link'"):
         load_config(write(tmp_path, text.replace("[0.0, 0.0, 1.0]", "[0.0, 0.0, 1.0]")))
+
+
+@pytest.mark.parametrize("edit, message", [
+    # beyond any machine (the issue's n_basis = 100,000 needs 360 GB)
+    (('name = "line"', 'name = "line"\n[promp]\nn_basis = 1000000'),
+     r"\[promp\] n_basis = 1000000: ProMP\(n_dofs=3, n_basis=1000000\)'s covariance of N = "
+     r"3000000 weights \(3000000 x 3000000, torch.float32\) would need 36 TB, more than the "
+     r".* of memory of this machine"),
+    (('iterations = 3', 'iterations = 3\nsamples = 1000000000'),
+     r"\[rwpo\] samples = 1000000000: an RWPO iteration .* would need [\d.]+ TB"),
+    (('iterations = 3', 'iterations = 3\nn_steps = 10000000000'),
+     r"\[rwpo\] n_steps = 10000000000: .* would need"),
+    (('relevance = "uniform"', 'relevance_samples = 100000000000'),
+     r"\[rwpo\] relevance_samples = 100000000000: .* would need"),
+    (('iterations = 3', 'iterations = 10000000000000'),
+     r"\[rwpo\] iterations = 10000000000000: the history of the run would need 1.92 PB"),
+])
+def test_sizes_that_cannot_fit_are_refused_before_allocating(tmp_path, edit, message):
+    # they allocated until the machine ran out of memory, with torch's message
+    import dataclasses
+    import re
+
+    from torch_rwpo.app.runner import run_config
+
+    path = write(tmp_path, JOINT_SPACE.replace(*edit))
+    config = dataclasses.replace(load_config(path), out=tmp_path / "out")
+    with pytest.raises(ConfigError) as err:
+        run_config(config)
+    assert re.search(message, str(err.value)), str(err.value)
+    assert str(err.value).startswith(f"{path}: ")

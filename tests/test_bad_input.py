@@ -176,6 +176,14 @@ CASES = [
      r"cov must be positive semi-definite, but its diagonal has the negative variance -1"),
     ("ProMP.expand-negative", lambda _: fx().promp.expand(-1), ValueError,
      r"batch_shape\[0\] must be >= 1, got -1"),  # RuntimeError
+    # sizes beyond any machine's memory (the issue's n_basis = 100,000 needs 360 GB)
+    ("ProMP-too-large", lambda _: ProMP(3, 1_000_000), ValueError,
+     r"n_basis = 1000000: ProMP\(n_dofs=3, n_basis=1000000\)'s covariance of N = 3000000 "
+     r"weights \(3000000 x 3000000, torch.float32\) would need 36 TB, more than the"),
+    # RuntimeError: DefaultCPUAllocator: can't allocate memory
+    ("ProMP-batch-too-large", lambda _: ProMP(3, 10, batch_shape=(10**10,)), ValueError,
+     r"n_basis = 10: ProMP\(n_dofs=3, n_basis=10, batch_shape=\(10000000000,\)\)'s "
+     r"covariance .* would need 37.2 TB"),
     ("ProMP-device-name", lambda _: ProMP(2, 3, device="gpu"), ValueError,
      r"device = 'gpu' is not a device name \(such as 'cpu', 'cuda'.*available: cpu"),
     # RuntimeError: Expected one of cpu, cuda, ipu, xpu, ... (30 names)
@@ -372,6 +380,15 @@ CASES = [
      TypeError, r"generator must be a torch.Generator or None, got str"),  # at iteration 1
     ("RWPO-compile-str", lambda _: RWPO(fx().promp64, [fx().vp64], compile="no", n_steps=20),
      TypeError, r"compile must be True or False, got str 'no'"),  # compiled
+    ("RWPO-samples-too-large",
+     lambda _: RWPO(fx().promp64, [fx().vp64], samples=10**9, n_steps=20), ValueError,
+     r"samples = 1000000000: an RWPO iteration and its relevances \(S = 1000000000, O = 1, "
+     r"N = 6, T = 20, batch \(\), torch.float64\) would need [\d.]+ TB"),  # out of memory
+    ("RWPO-relevance-samples-too-large",
+     lambda _: RWPO(fx().promp64, [fx().vp64], relevance=R.PCCRelevance(samples=10**11),
+                    n_steps=20), ValueError, r"relevance_samples = 100000000000: .* would need"),
+    ("RWPO.run-iterations-too-large", lambda _: fx().opt.run(10**14), ValueError,
+     r"iterations = 100000000000000: the history of the run would need 9.6 PB"),
     ("RWPO.run-callback", lambda _: fx().opt.run(2, callback=3), TypeError,
      r"callback must be callable \(IterationInfo\) -> bool \| None, got int"),  # after an
     # iteration: 'int' object is not callable
@@ -500,6 +517,12 @@ SIM_CASES = [
      ValueError, r"trajectories must have shape \(T, 7\) or \(S, T, 7\) with S >= 1"),  # SIGSEGV
     ("execute-duration-str", lambda: sim.execute(torch.zeros(5, 7), duration="2"), TypeError,
      r"duration must be a number, got str '2'"),  # accepted as 2 s
+    ("execute-duration-too-large", lambda: sim.execute(torch.zeros(5, 7), duration=1e6),
+     ValueError, r"duration = 1e\+06 s: 1 trajectories of 500,000,001 MuJoCo steps of 0.002 s "
+     r"would need [\d.]+ GB, more than the"),  # allocated until out of memory
+    ("execute-threads-too-large",
+     lambda: sim.execute(torch.zeros(5, 7), duration=0.1, threads=10**6), ValueError,
+     r"threads = 1,000,000: one MjData of [\d.]+ MB per thread would need [\d.]+ TB"),
     ("Thresholds-bool", lambda: sim.Thresholds(allow_contacts="x"), TypeError,
      r"allow_contacts must be True or False"),
     ("format_reports-none", lambda: sim.format_reports(None), TypeError,

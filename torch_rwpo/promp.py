@@ -24,6 +24,7 @@ from torch_rwpo._checks import (
     check_sequence_of_ints,
     check_to_arguments,
 )
+from torch_rwpo._memory import check_memory
 from torch_rwpo.basis import block_basis, gaussian_basis, phase, weights_to_trajectory
 
 __all__ = ["ProMP", "cov_sqrt"]
@@ -90,6 +91,8 @@ class ProMP(nn.Module):
         it sets RWPO's whole exploration (:meth:`fit` warns).
     batch_shape : tuple of int
         Batch shape of the distribution (e.g. ``(B,)`` tasks optimised at once), sizes >= 1.
+        Sizes whose covariance ``(*batch, N, N)`` cannot fit in the machine's memory are
+        refused before allocating, with the size they would need.
     dtype, device
         Of the buffers; ``torch.get_default_dtype()`` and CPU by default. ``dtype`` must
         be a floating dtype; a device that this machine or this build of torch does not
@@ -131,6 +134,10 @@ class ProMP(nn.Module):
         dtype = check_dtype(dtype) or torch.get_default_dtype()
         device = check_device(device)
         n = self.n_weights
+        batch = f", batch_shape={batch_shape}" if batch_shape else ""
+        check_memory(math.prod(batch_shape) * n * (n + 1) * dtype.itemsize, "n_basis",
+                     f"n_basis = {n_basis}: ProMP(n_dofs={n_dofs}, n_basis={n_basis}{batch})'s "
+                     f"covariance of N = {n} weights ({n} x {n}, {dtype})", device)
         self.register_buffer("mean", torch.zeros(*batch_shape, n, dtype=dtype, device=device))
         self.register_buffer("cov", torch.eye(n, dtype=dtype, device=device)
                              .expand(*batch_shape, n, n).clone())

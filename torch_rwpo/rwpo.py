@@ -21,6 +21,7 @@ from torch_rwpo._checks import (
     check_positive,
     first_line,
 )
+from torch_rwpo._memory import check_history_size, check_rwpo_sizes
 from torch_rwpo.basis import _weights_to_trajectory, weights_to_trajectory
 from torch_rwpo.checkpoint import Checkpoint, CheckpointWriter, read_checkpoint
 from torch_rwpo.compiling import CompiledOrEager
@@ -256,6 +257,7 @@ class RWPO:
         self.compile = check_bool(compile, "compile")
         self.generator = generator
         self._seed_fingerprint = seed_fingerprint(self._rng())  # before anything draws
+        check_rwpo_sizes(self)  # before allocating: sizes that cannot fit are refused
         self.basis = promp.basis(self.n_steps)
         # the task's own variance scale (*batch, 1): what the PCC perturbation and the
         # variance floor are relative to
@@ -481,6 +483,7 @@ class RWPO:
         if checkpoint is None and (checkpoint_every is not None or resume):
             raise ValueError("checkpoint_every and resume need a checkpoint file: pass "
                              "checkpoint=path")
+        check_history_size(iterations, len(self.objectives), self.promp.batch_shape)
         if checkpoint is not None:  # before any work: a run must not end unable to save
             check_destination(checkpoint, "checkpoint")
         start = time.perf_counter()

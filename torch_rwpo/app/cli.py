@@ -127,6 +127,8 @@ def run(config: RunConfig, *, checkpoint_every: int | None = None, resume: bool 
 
 def _with_options(config: RunConfig, args) -> RunConfig:
     """``config`` with the command line's --out, --seed, --iterations, --samples."""
+    if args.seed is not None and not 0 <= args.seed < 2**64:
+        raise ValueError(f"--seed must be an integer in [0, 2**64), got {args.seed}")
     rwpo = dict(config.rwpo)
     for key in ("iterations", "samples"):
         if getattr(args, key) is not None:

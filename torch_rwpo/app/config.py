@@ -48,12 +48,18 @@ end-effector positions), the via points and the hyperparameters::
     length = 0.03                      #   (on the end-effector path with a robot)
     jerk = 20.0
 
-Every key is checked: an unknown key, a value of the wrong type or out of range, or a
-missing one raises a :class:`ConfigError` that names the file, the table and the key.
+Every key is checked: an unknown key, a value of the wrong type or out of range (numbers
+must be finite and at most :data:`MAX_MAGNITUDE` in magnitude: TOML reads ``inf``,
+``nan`` and ``1e300``), or a missing one raises a :class:`ConfigError` that names the file,
+the table and the key. Sizes that cannot fit in memory (``n_basis``, ``samples``,
+``n_steps``, ``relevance_samples``, ``iterations``) are refused by
+:func:`~torch_rwpo.app.runner.run_config` before anything is allocated, with the size they
+would need, naming the file, the table and the key too.
 """
 
 from __future__ import annotations
 
+import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -153,8 +159,18 @@ _RANGES = {
     "tol": lambda v: v > 0, "window": lambda v: v >= 1, "reach_tolerance": lambda v: v > 0,
     "condition": lambda v: v in ("ik", "none"), "n_basis": lambda v: v >= 1,
     "cov_floor": lambda v: v >= 0, "length": lambda v: v >= 0, "jerk": lambda v: v >= 0,
-    "phase": lambda v: 0 <= v <= 1,
+    "phase": lambda v: 0 <= v <= 1, "seed": lambda v: 0 <= v < 2**64,
 }
+
+
+#: The largest magnitude of a number in a configuration file: TOML reads inf, nan and 1e300,
+#: and products of the task's numbers (squared distances, beta times a cost) must stay
+#: finite in float32.
+MAX_MAGNITUDE = 1e9
+
+
+def _plausible(x) -> bool:
+    return math.isfinite(x) and abs(x) <= MAX_MAGNITUDE
 
 
 class _Reader:
@@ -189,6 +205,9 @@ class _Reader:
         types = types if isinstance(types, tuple) else (types,)
         if isinstance(value, bool) or not isinstance(value, types):
             raise self.error(where, f"{key} must be {expected}, got {value!r}")
+        if float in types and not _plausible(value):
+            raise self.error(where, f"{key} must be {expected}, finite and at most "
+                             f"{MAX_MAGNITUDE:g} in magnitude, got {value!r}")
         if key in _RANGES and not _RANGES[key](value):
             raise self.error(where, f"{key} must be {expected}, got {value!r}")
         return float(value) if float in types and int in types else value
@@ -221,7 +240,7 @@ def parse_config(data: dict, *, source) -> RunConfig:
     read = _Reader(source)
     base = source.parent
     top = read.table(data, "config", {
-        "name": (str, source.stem, "a string"), "seed": (int, 0, "an integer"),
+        "name": (str, source.stem, "a string"), "seed": (int, 0, "an integer in [0, 2**64)"),
         "out": (str, None, "a folder path"), "demos": (dict, _REQUIRED, "a [demos] table"),
         "robot": (dict, None, "a [robot] table"), "promp": (dict, {}, "a [promp] table"),
         "via_points": (list, _REQUIRED, "[[via_points]] tables"),
@@ -282,6 +301,9 @@ def parse_config(data: dict, *, source) -> RunConfig:
                                  for x in target):
             raise read.error(f"[[via_points]] #{i + 1} ", f"target must be a non-empty list "
                              f"of numbers, got {target!r}")
+        if not all(_plausible(x) for x in target):
+            raise read.error(f"[[via_points]] #{i + 1} ", f"target must hold finite numbers "
+                             f"of magnitude at most {MAX_MAGNITUDE:g}, got {target!r}")
         if urdf is not None and len(target) != 3:
             raise read.error(f"[[via_points]] #{i + 1} ", f"target must have 3 numbers (an "
                              f"end-effector position) with a [robot], got {len(target)}")

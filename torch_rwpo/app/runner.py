@@ -7,13 +7,15 @@ ProMP, optionally IK-condition it on the end-effector via points, and optimise i
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 import torch
 
 from torch_rwpo._checks import first_line
-from torch_rwpo.app.config import RunConfig
+from torch_rwpo._memory import TooLarge, check_history_size
+from torch_rwpo.app.config import ConfigError, RunConfig
 from torch_rwpo.demos import load_demos
 from torch_rwpo.diagnostics import REPORT_SAMPLES
 from torch_rwpo.files import check_destination
@@ -110,6 +112,16 @@ def prepare_output(out: Path) -> Path:
     return out
 
 
+@contextmanager
+def _named_in(config: RunConfig, table: str):
+    """Sizes that cannot fit (:class:`~torch_rwpo._memory.TooLarge`) become a ConfigError
+    naming the file and the table; their message names the key and the size."""
+    try:
+        yield
+    except TooLarge as err:
+        raise ConfigError(f"{config.source}: {table}{err}") from err
+
+
 def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: int | None = None,
                resume: bool = False) -> RunOutcome:
     """Run the scenario of ``config``.
@@ -142,7 +154,8 @@ def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: i
                          f"{len(config.via_points[0].target)} numbers but the demonstrations "
                          f"({where}) have {n_dofs} DoFs (joint space, no [robot])")
     n_basis = config.n_basis or n_dofs * len(config.via_points)
-    fitted = ProMP(n_dofs, n_basis, cov_floor=config.cov_floor).fit(demos)
+    with _named_in(config, "[promp] "):
+        fitted = ProMP(n_dofs, n_basis, cov_floor=config.cov_floor).fit(demos)
     position = None if kin is None else kin.position
     objectives = [ViaPoint(torch.tensor(v.target), phase=v.phase, map=position, name=v.name)
                   for v in config.via_points]
@@ -157,8 +170,10 @@ def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: i
                                n_steps=n_steps)
     penalties = (None if config.penalties is None
                  else Penalties(**config.penalties, map=position))
-    opt = RWPO(promp, objectives, penalties=penalties,
-               generator=torch.Generator().manual_seed(config.seed), **options)
+    with _named_in(config, "[rwpo] "):
+        opt = RWPO(promp, objectives, penalties=penalties,
+                   generator=torch.Generator().manual_seed(config.seed), **options)
+        check_history_size(iterations, len(objectives), promp.batch_shape)
     result = opt.run(iterations, progress=progress, checkpoint=config.out / "checkpoint.pt",
                      checkpoint_every=checkpoint_every, resume=resume)
     gen = torch.Generator().manual_seed(config.seed)

@@ -17,6 +17,7 @@ import numpy as np
 import torch
 
 from torch_rwpo._checks import as_tensor, check_finite, check_int, check_positive
+from torch_rwpo._memory import check_memory, format_bytes
 from torch_rwpo.kinematics import Kinematics
 from torch_rwpo.objectives import ViaPoint, at_phase
 from torch_rwpo.sim._mujoco import require_mujoco
@@ -99,6 +100,7 @@ def execute(trajectories, *, duration: float, scene="table", via_points=None,
         raise TypeError(f"thresholds must be a Thresholds, got {type(thresholds).__name__}")
     threads = _available_cpus() if threads is None else check_int(threads, "threads",
                                                                  minimum=1)
+    _check_sizes(mujoco, sim, len(traj), duration, threads)
 
     q_ref, qd_ref = resample(traj, duration, sim.timestep)  # (S, N, 7) each
     states, control = _initial_states(mujoco, sim, q_ref), _control(sim, q_ref, qd_ref)
@@ -113,6 +115,21 @@ def execute(trajectories, *, duration: float, scene="table", via_points=None,
                        sensordata[i], states[i], control[i], vias, thresholds)
                for i in range(len(traj))]
     return reports[0] if single else reports
+
+
+def _check_sizes(mujoco, sim, n_trajectories: int, duration: float, threads: int) -> None:
+    """Refuse, before allocating, a duration or a thread count whose buffers cannot fit:
+    per trajectory and MuJoCo step the reference, controls, states and sensor data; per
+    thread an ``MjData`` with its arena."""
+    steps = max(1, round(duration / sim.timestep)) + 1
+    state = mujoco.mj_stateSize(sim.model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    per_step = 8 * (2 * sim.n_joints + 3 + sim.model.nu + state + sim.model.nsensordata)
+    check_memory(2 * n_trajectories * steps * per_step, "duration",
+                 f"duration = {duration:g} s: {n_trajectories} trajectories of {steps:,} MuJoCo "
+                 f"steps of {sim.timestep:g} s")
+    check_memory(threads * sim.model.narena, "threads",
+                 f"threads = {threads:,}: one MjData of {format_bytes(sim.model.narena)} per "
+                 f"thread")
 
 
 def _available_cpus() -> int:
