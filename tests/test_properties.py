@@ -39,7 +39,7 @@ def test_relevances_lie_in_unit_interval(n_dofs, n_basis, seed, rescale):
     assert ((rel >= 0) & (rel <= 1)).all()
 
 
-@settings(max_examples=5, deadline=None)
+@settings(max_examples=25, deadline=None)
 @given(st.integers(0, 2**31 - 1), st.sampled_from([torch.float32, torch.float64]))
 def test_covariance_stays_psd_finite_and_above_the_floor_through_1000_iterations(seed, dtype):
     g = torch.Generator().manual_seed(seed)
