@@ -10,9 +10,10 @@ The task of issue 16: 2 objectives x 120 samples, 3D via points, float32, CPU. R
     which re-wrote every sample's distance and cost of the whole run, written the same way
     (``atomic_save``, with ``fsync``). Sizes: the state file and the history file, against
     the single file of the old format.
-(b) ``RWPO.run`` resumed at iteration L for 200 more iterations with
-    ``checkpoint_every=20``: milliseconds per iteration, against the same 200 iterations
-    without checkpoints (the baseline, measured in the same run), and the overhead.
+(b) ``RWPO.run`` resumed at iteration L for 1,000 more iterations with
+    ``checkpoint_every=20``: milliseconds per iteration, against the same 1,000
+    iterations checkpointed only at the end (the baseline, measured in the same run,
+    alternating with it), and the overhead.
 
 Run::
 
@@ -24,11 +25,12 @@ from __future__ import annotations
 import argparse
 import hashlib
 import shutil
+import statistics
 import tempfile
 from pathlib import Path
 
 import torch
-from timing import median_seconds  # benchmarks/timing.py
+from timing import median_seconds, seconds  # benchmarks/timing.py
 
 from torch_rwpo import RWPO
 from torch_rwpo.checkpoint import Checkpoint, CheckpointWriter
@@ -39,7 +41,7 @@ from torch_rwpo.tables import format_table
 from torch_rwpo.tasks.scenarios import cartesian_scenario
 
 LENGTHS = (100, 1_000, 10_000)
-SAMPLES, EVERY = 120, 20
+SAMPLES, EVERY, MORE = 120, 20, 1_000
 
 
 def optimiser() -> RWPO:
@@ -101,22 +103,17 @@ def resumed_runs(folder: Path, iterations: int, repeats: int) -> list:
     opt.run(iterations, checkpoint=source)  # a real run to L, its checkpoint at the end
     copy = folder / "copy.pt"
 
-    def prepare():
+    def resumed(every: int) -> float:
         for suffix in ("", ".history"):
             shutil.copy(f"{source}{suffix}", f"{copy}{suffix}")
+        return seconds(lambda: optimiser().run(iterations + MORE, checkpoint=copy,
+                                               checkpoint_every=every, resume=True)) / MORE
 
-    def with_checkpoints():
-        prepare()
-        optimiser().run(iterations + 200, checkpoint=copy, checkpoint_every=EVERY,
-                        resume=True)
-
-    def without():
-        prepare()
-        optimiser().run(iterations + 200, checkpoint=copy, checkpoint_every=10 ** 9,
-                        resume=True)
-
-    t_with = median_seconds(with_checkpoints, repeats) / 200
-    t_without = median_seconds(without, repeats) / 200
+    resumed(EVERY)  # warm-up
+    # the two alternate, so that both see the same load of the machine
+    pairs = [(resumed(EVERY), resumed(10**9)) for _ in range(repeats)]
+    t_with = statistics.median(p[0] for p in pairs)
+    t_without = statistics.median(p[1] for p in pairs)
     return [f"(b) run(checkpoint_every={EVERY}) from L = {iterations:,}", t_with * 1e3,
             t_without * 1e3, (t_with - t_without) * 1e3, t_with / t_without]
 
