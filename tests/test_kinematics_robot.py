@@ -404,3 +404,13 @@ def test_urdf_path_is_relative_to_the_package():
 
     assert IIWA14_URDF == Path(torch_rwpo.__file__).resolve().parent / "robots" / \
         "iiwa14" / "iiwa14.urdf"
+
+
+def test_an_unknown_device_is_named_for_urdf_and_mjcf_robots():
+    from pathlib import Path
+
+    robots = Path(__file__).parent / "data" / "robots"
+    with pytest.raises(ValueError, match=r"device = 'gpu' is not a device name .* available: cpu"):
+        Kinematics.from_urdf(robots / "ur5e_like.urdf", "tool0", device="gpu")
+    with pytest.raises(ValueError, match=r"device = 'gpu' is not a device name .* available: cpu"):
+        Kinematics.from_mjcf(robots / "gen3_like.xml", "pinch", device="gpu")

@@ -12,7 +12,14 @@ import math
 
 import torch
 
-from torch_rwpo._checks import as_float, check_dtype, check_finite, check_int, check_ndim
+from torch_rwpo._checks import (
+    as_float,
+    check_dtype,
+    check_finite,
+    check_int,
+    check_ndim,
+    real_number,
+)
 from torch_rwpo.numerics import flush_tiny
 
 __all__ = [
@@ -59,7 +66,11 @@ def gaussian_basis(z: torch.Tensor, n_basis: int, *, width: float | None = None)
 
     ``b_k(z) = exp(-(z - c_k)^2 / (2 h))`` with ``K = n_basis`` centres ``c_k`` evenly spaced
     on [0, 1]. The normalisation is a softmax of the log-activations, so it never divides
-    0 by 0 however narrow the basis; denormal tails are flushed to zero.
+    0 by 0 however narrow the basis; denormal tails are flushed to zero. Where ``2 h`` is
+    too small for the dtype (``width=1e-300`` in float32 is 0, and every log-activation of
+    a row would be -inf or NaN), the row is computed relative to its nearest centre instead,
+    with ``1 / (2 h)`` clamped to the dtype's largest number: the nearest centre then gets
+    the whole weight (half each between two), never NaN.
 
     Parameters
     ----------
@@ -82,15 +93,16 @@ def gaussian_basis(z: torch.Tensor, n_basis: int, *, width: float | None = None)
     z = as_float(z, "z")
     if not torch.compiler.is_compiling():
         check_finite(z, "z")
-    try:
-        h = default_width(n_basis) if width is None else float(width)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"width must be a finite float > 0, got {width!r}") from err
+    h = default_width(n_basis) if width is None else real_number(width, "width")
     if not h > 0 or not math.isfinite(h):
         raise ValueError(f"width must be a finite float > 0, got {width!r}")
     centres = torch.linspace(0.0, 1.0, n_basis, dtype=z.dtype, device=z.device)
-    logits = -((z[..., None] - centres) ** 2) / (2.0 * h)  # (..., T, K)
-    return flush_tiny(torch.softmax(logits, dim=-1))
+    squared = (z[..., None] - centres) ** 2  # (..., T, K)
+    psi = torch.softmax(-squared / (2.0 * h), dim=-1)
+    # rows where 2h underflowed the dtype: relative to the nearest centre, whose logit is 0
+    scale = min(1.0 / (2.0 * h), torch.finfo(z.dtype).max)
+    narrow = torch.softmax(-(squared - squared.amin(-1, keepdim=True)) * scale, dim=-1)
+    return flush_tiny(torch.where(torch.isfinite(psi).all(-1, keepdim=True), psi, narrow))
 
 
 def block_basis(psi: torch.Tensor, n_dofs: int) -> torch.Tensor:

@@ -12,6 +12,7 @@ from torch import nn
 from torch_rwpo._checks import (
     as_float,
     as_tensor,
+    check_device,
     check_dtype,
     check_finite,
     check_generator,
@@ -21,7 +22,9 @@ from torch_rwpo._checks import (
     check_positive,
     check_psd,
     check_sequence_of_ints,
+    check_to_arguments,
 )
+from torch_rwpo._memory import check_memory
 from torch_rwpo.basis import block_basis, gaussian_basis, phase, weights_to_trajectory
 from torch_rwpo.reparam import weights_from_noise
 
@@ -89,9 +92,13 @@ class ProMP(nn.Module):
         it sets RWPO's whole exploration (:meth:`fit` warns).
     batch_shape : tuple of int
         Batch shape of the distribution (e.g. ``(B,)`` tasks optimised at once), sizes >= 1.
+        Sizes whose covariance ``(*batch, N, N)`` cannot fit in the machine's memory are
+        refused before allocating, with the size they would need.
     dtype, device
         Of the buffers; ``torch.get_default_dtype()`` and CPU by default. ``dtype`` must
-        be a floating dtype.
+        be a floating dtype; a device that this machine or this build of torch does not
+        have (``"cuda"`` on a CPU-only torch, ``"gpu"``) is a ValueError listing the
+        available ones, here and in :meth:`to`.
 
     Attributes
     ----------
@@ -126,7 +133,12 @@ class ProMP(nn.Module):
         self.cov_floor = check_positive(cov_floor, "cov_floor", allow_zero=True)
         batch_shape = check_sequence_of_ints(batch_shape, "batch_shape", minimum=1)
         dtype = check_dtype(dtype) or torch.get_default_dtype()
+        device = check_device(device)
         n = self.n_weights
+        batch = f", batch_shape={batch_shape}" if batch_shape else ""
+        check_memory(math.prod(batch_shape) * n * (n + 1) * dtype.itemsize, "n_basis",
+                     f"n_basis = {n_basis}: ProMP(n_dofs={n_dofs}, n_basis={n_basis}{batch})'s "
+                     f"covariance of N = {n} weights ({n} x {n}, {dtype})", device)
         self.register_buffer("mean", torch.zeros(*batch_shape, n, dtype=dtype, device=device))
         self.register_buffer("cov", torch.eye(n, dtype=dtype, device=device)
                              .expand(*batch_shape, n, n).clone())
@@ -152,6 +164,11 @@ class ProMP(nn.Module):
     def extra_repr(self) -> str:
         return (f"n_dofs={self.n_dofs}, n_basis={self.n_basis}, width={self.width}, "
                 f"batch_shape={tuple(self.batch_shape)}")
+
+    def to(self, *args, **kwargs) -> ProMP:
+        """``nn.Module.to``, with the device checked first (:func:`check_device`)."""
+        check_to_arguments(args, kwargs, "ProMP")
+        return super().to(*args, **kwargs)
 
     def basis(self, n_steps: int) -> torch.Tensor:
         """``(T, K)`` basis on the phase grid of ``T = n_steps`` steps."""
@@ -304,7 +321,12 @@ class ProMP(nn.Module):
         """Ridge-regression weights of each demonstration on its own phase grid.
 
         ``w_i = (Psi_i^T Psi_i + lambda I)^-1 Psi_i^T y_i`` per DoF (Algorithm 1), solved in
-        float64.
+        float64. Where ``Psi_i^T Psi_i + lambda I`` is singular to round-off (its smallest
+        eigenvalue at most ``K * eps`` of its largest: more basis functions than time steps
+        with a ridge too small to matter, e.g. ``ridge=0``), the solve would amplify
+        round-off into huge weights; the minimum-norm least-squares weights of
+        ``Psi_i w = y_i`` are returned instead (the limit of the ridge solution as
+        ``lambda -> 0``), which reproduce the demonstration wherever it can be.
 
         Parameters
         ----------
@@ -330,11 +352,10 @@ class ProMP(nn.Module):
             psi = gaussian_basis(z, self.n_basis, width=self.width)  # (T, K)
             gram = psi.T @ psi + self.ridge * eye
             y = torch.stack([ys[i] for i in idx])  # (n_T, T, D)
-            rhs = psi.T @ y  # (n_T, K, D)
-            w, info = torch.linalg.solve_ex(gram, rhs)
-            if bool(info.any()):  # singular (e.g. fewer steps than basis functions, no ridge):
-                w = torch.linalg.lstsq(gram.expand(len(idx), -1, -1), rhs,  # minimum norm
-                                       driver="gelsd").solution
+            w, info = torch.linalg.solve_ex(gram, psi.T @ y)  # (n_T, K, D)
+            if bool(info.any()) or _singular_to_round_off(gram):
+                # e.g. fewer steps than basis functions and no ridge: minimum norm
+                w = torch.linalg.lstsq(psi.expand(len(idx), -1, -1), y, driver="gelsd").solution
             weights[idx] = w.transpose(-1, -2).reshape(len(idx), -1)
         return weights.to(self.dtype)
 
@@ -394,9 +415,10 @@ class ProMP(nn.Module):
                           f"to the exploration variance you want.", UserWarning, stacklevel=2)
         mean_out, cov_out = mean.to(self.dtype), cov.to(self.dtype)
         if not (bool(torch.isfinite(mean_out).all()) and bool(torch.isfinite(cov_out).all())):
+            remedy = ("rescale the demonstrations" if self.dtype == torch.float64
+                      else "fit a float64 ProMP or rescale the demonstrations")
             raise ValueError(f"demos: their weights (largest {float(w.abs().amax()):.3g}) or "
-                             f"covariance overflow {self.dtype}; fit a float64 ProMP or rescale "
-                             f"the demonstrations")
+                             f"covariance overflow {self.dtype}; {remedy}")
         mean, cov = mean_out, cov_out
         shape = self.batch_shape
         self.mean = mean.to(self.dtype).expand(*shape, -1).clone()
@@ -548,6 +570,13 @@ class ProMP(nn.Module):
         cov_new = 0.5 * (cov_new + cov_new.transpose(-1, -2))
         cov_new = cov_new.expand(*mean.shape, mean.shape[-1])
         return self.with_distribution(mean, cov_new)
+
+
+def _singular_to_round_off(gram: torch.Tensor) -> bool:
+    """Whether the symmetric PSD ``(K, K)`` ``gram`` has an eigenvalue at most ``K * eps``
+    of its largest: a solve with it then returns round-off amplified by ``1 / eps``."""
+    eig = torch.linalg.eigvalsh(gram)
+    return bool(eig[0] <= gram.shape[-1] * torch.finfo(gram.dtype).eps * eig[-1].clamp_min(0))
 
 
 def _check_demo_rows(y: torch.Tensor, name: str, argument: str | None = None) -> None:

@@ -23,10 +23,12 @@ from torch import nn
 
 from torch_rwpo._checks import (
     as_tensor,
+    check_device,
     check_finite,
     check_int,
     check_last_dims,
     check_positive,
+    check_to_arguments,
     in_functorch_transform,
     one_line,
 )
@@ -74,8 +76,10 @@ def _check_chain_values(chain: pk.SerialChain, name: str) -> None:
                 raise ValueError(f"{name}: {kind} {owner!r} has an <origin> xyz of {size:.3g} "
                                  f"m, too large for {chain.dtype} (at most {bound:.3g})")
         if frame.joint.joint_type != "fixed" and not bool(torch.isfinite(frame.joint.axis).all()):
-            raise ValueError(f"{name}: joint {frame.joint.name!r} has an <axis> that is not "
-                             f"finite in {chain.dtype}")
+            raise ValueError(f"{name}: joint {frame.joint.name!r} has an <axis> too small to "
+                             f"normalise: pytorch-kinematics normalises it in float32, where "
+                             f"a length below ~1e-19 squares to 0 (and one beyond float32 is "
+                             f"inf); give a unit vector, e.g. xyz='1 0 0'")
 
 
 def _quietly(build, *args):
@@ -305,7 +309,9 @@ class Kinematics(nn.Module):
         dtype : torch.dtype
             Floating dtype of the chain and of every result.
         device : torch.device or str, optional
-            Device of the chain and of every result (CPU by default).
+            Device of the chain and of every result (CPU by default); one this machine or
+            this torch does not have is a ValueError listing the available devices (also
+            in :meth:`to`).
         backend : {"fused", "pk"}
             See :class:`Kinematics`.
         **kwargs
@@ -331,6 +337,7 @@ class Kinematics(nn.Module):
         if not path.is_file():
             raise FileNotFoundError(f"URDF file not found: {path}")
         _check_dtype(dtype)
+        device = check_device(device)
         name = str(path)
         urdf = parse_urdf(path.read_bytes(), name)
         mimic = check_chain_ends(urdf, end_link, root_link, name)
@@ -392,6 +399,7 @@ class Kinematics(nn.Module):
         if not path.is_file():
             raise FileNotFoundError(f"MJCF file not found: {path}")
         _check_dtype(dtype)
+        device = check_device(device)
         name = str(path)
         read = read_mjcf(path, end_link, root_link, name)
         try:
@@ -436,6 +444,11 @@ class Kinematics(nn.Module):
         """
         kwargs.setdefault("home", IIWA14_HOME)
         return cls.from_urdf(IIWA14_URDF, "iiwa_link_ee", **kwargs)
+
+    def to(self, *args, **kwargs) -> Kinematics:
+        """``nn.Module.to``, with the device checked first (``check_device``)."""
+        check_to_arguments(args, kwargs, "Kinematics")
+        return super().to(*args, **kwargs)
 
     def _apply(self, fn, recurse=True):
         # keep the pytorch-kinematics chain on the buffers' dtype and device
