@@ -26,7 +26,6 @@ are then normalised, and anything farther from unit raises a ValueError.
 
 from __future__ import annotations
 
-import pytorch_kinematics.transforms as pkt
 import torch
 
 from torch_rwpo._checks import as_tensor, check_finite, check_positive
@@ -55,6 +54,15 @@ QUATERNION_TOL = 1e-3
 
 #: Rotation distances of :func:`rotation_distance`.
 METRICS = ("geodesic", "chordal", "xyz")
+
+
+def _transforms():
+    """pytorch-kinematics' ``transforms``, imported on first use: importing
+    pytorch_kinematics imports its whole package (matplotlib and MuJoCo included), which
+    ``import torch_rwpo`` and the algorithm layer do not need."""
+    import pytorch_kinematics.transforms as transforms
+
+    return transforms
 
 
 def normalize_quaternion(q, *, tol: float = QUATERNION_TOL,
@@ -99,7 +107,7 @@ def normalize_quaternion(q, *, tol: float = QUATERNION_TOL,
 
 def canonical_quaternion(q: torch.Tensor) -> torch.Tensor:
     """The sign of each quaternion ``(..., 4)`` that has ``w >= 0`` (the same rotation)."""
-    return pkt.standardize_quaternion(q)
+    return _transforms().standardize_quaternion(q)
 
 
 def quaternion_from_xyz(xyz, *, check: bool = False, tol: float = QUATERNION_TOL,
@@ -135,14 +143,14 @@ def quaternion_to_xyz(q: torch.Tensor) -> torch.Tensor:
 
 def quaternion_conjugate(q: torch.Tensor) -> torch.Tensor:
     """``(w, -x, -y, -z)``: the inverse rotation of a unit quaternion ``(..., 4)``."""
-    return pkt.quaternion_invert(q)
+    return _transforms().quaternion_invert(q)
 
 
 def quaternion_multiply(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """Hamilton product ``a b`` of quaternions ``(..., 4)`` (broadcast): rotate by b, then a."""
     # pk's quaternion_multiply also flips the product to w >= 0; the raw product keeps
     # the sign, which is what the product of two quaternions is
-    return pkt.quaternion_raw_multiply(a, b)
+    return _transforms().quaternion_raw_multiply(a, b)
 
 
 def quaternion_from_axis_angle(axis, angle) -> torch.Tensor:
@@ -163,12 +171,12 @@ def quaternion_from_axis_angle(axis, angle) -> torch.Tensor:
 
 def quaternion_to_matrix(q: torch.Tensor) -> torch.Tensor:
     """Rotation matrices ``(..., 3, 3)`` of unit quaternions ``(..., 4)``."""
-    return pkt.quaternion_to_matrix(q)
+    return _transforms().quaternion_to_matrix(q)
 
 
 def rotate_vector(q: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
     """``R(q) v`` for unit quaternions ``(..., 4)`` and vectors ``(..., 3)`` (broadcast)."""
-    return pkt.quaternion_apply(q, v)
+    return _transforms().quaternion_apply(q, v)
 
 
 def geodesic_angle(q1: torch.Tensor, q2: torch.Tensor) -> torch.Tensor:
