@@ -139,7 +139,28 @@ def test_penalties_make_smoother_trajectories(promp):
 def test_progress_bar_goes_to_stderr(promp, capsys):
     make(promp).run(2, progress=True)
     err = capsys.readouterr().err
-    assert "2/2" in err
+    # stderr is captured, not a terminal: whole lines, no carriage returns
+    assert "RWPO: 2/2 iterations (100%)" in err and "\r" not in err
+
+
+def test_result_and_promp_print_as_short_summaries(promp):
+    result = make(promp).run(3)
+    text = repr(result)
+    assert len(text) < 1000 and "tensor(" not in text
+    assert text.startswith("RWPOResult(3 iterations, not converged, ")
+    lines = text.splitlines()
+    assert len(lines) == 1 + 3  # the run, then one line per via point
+    for line, name, d in zip(lines[1:], result.objective_names, result.report.distance,
+                             strict=True):
+        assert line.startswith(f"  {name}: distance {float(d):.3g} (tolerance ")
+        assert line.rstrip(")").endswith(("reached", "NOT reached, still exploring",
+                                          "NOT reached, collapsed"))
+    assert repr(promp) == ("ProMP(n_dofs=3, n_basis=9, width=None, batch_shape=(), "
+                           "dtype=torch.float32, device=cpu)")
+    assert "ProMP(n_dofs=3" in lines[0] and str(result) == text
+    # batched: the mean and the worst distance, reached in how many tasks
+    batched = make(promp.expand(2), via_points(TARGETS[:, None].expand(3, 2, 3))).run(2)
+    assert "distance mean" in repr(batched) and "tasks" in repr(batched)
 
 
 def test_non_finite_objective_is_named(promp):

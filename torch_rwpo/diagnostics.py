@@ -88,6 +88,31 @@ class ObjectiveReport:
         return cls(distance=distance, spread=spread, tolerance=tolerance, reached=reached,
                    collapsed=collapsed)
 
+    def summary(self, names: Sequence[str]) -> list[str]:
+        """One line per objective: its final distance, the tolerance and whether it was
+        reached (over a batch: the mean and the worst distance, and in how many tasks)."""
+        out = []
+        for i, name in enumerate(names):
+            distance, reached = self.distance[i].reshape(-1), self.reached[i].reshape(-1)
+            tolerance = float(self.tolerance[i].reshape(-1).amax())
+            if distance.numel() == 1:
+                line = f"{name}: distance {float(distance[0]):.3g}"
+            else:
+                line = (f"{name}: distance mean {float(distance.mean()):.3g}, worst "
+                        f"{float(distance.amax()):.3g}")
+            if tolerance != tolerance:  # NaN: not a via point
+                out.append(line)
+                continue
+            line += f" (tolerance {tolerance:.3g}), "
+            if reached.numel() == 1:
+                verdict = "reached" if bool(reached[0]) else (
+                    "NOT reached, collapsed" if bool(self.collapsed[i].reshape(-1)[0])
+                    else "NOT reached, still exploring")
+            else:
+                verdict = f"reached in {int(reached.sum())}/{reached.numel()} tasks"
+            out.append(line + verdict)
+        return out
+
     def messages(self, names: Sequence[str]) -> list[str]:
         """One sentence per objective that was not reached in some task: how far it ended,
         in how many tasks, and whether more iterations could help."""

@@ -150,7 +150,8 @@ class ProMP(nn.Module):
 
     def extra_repr(self) -> str:
         return (f"n_dofs={self.n_dofs}, n_basis={self.n_basis}, width={self.width}, "
-                f"batch_shape={tuple(self.batch_shape)}")
+                f"batch_shape={tuple(self.batch_shape)}, dtype={self.dtype}, "
+                f"device={self.device}")
 
     def basis(self, n_steps: int) -> torch.Tensor:
         """``(T, K)`` basis on the phase grid of ``T = n_steps`` steps."""

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import math
-import sys
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -24,6 +22,7 @@ from torch_rwpo.diagnostics import (
     unreached_message,
 )
 from torch_rwpo.objectives import Penalties, ViaPoint
+from torch_rwpo.progress import Progress
 from torch_rwpo.promp import ProMP
 from torch_rwpo.relevance import (
     FixedRelevance,
@@ -112,6 +111,15 @@ class RWPOResult:
     seconds: float
     relevance_seconds: float
     report: ObjectiveReport
+
+    def __repr__(self) -> str:
+        """A summary: the run, the ProMP and how each objective ended (the tensors are
+        the attributes)."""
+        state = "converged" if self.converged else "not converged"
+        lines = [f"RWPOResult({self.iterations} iterations, {state}, {self.seconds:.2f} s "
+                 f"(relevances {self.relevance_seconds:.2f} s), {self.promp!r}"]
+        lines += [f"  {line}" for line in self.report.summary(self.objective_names)]
+        return "\n".join(lines) + ")"
 
 
 class RWPO:
@@ -387,7 +395,8 @@ class RWPO:
             ``torch.inference_mode()``: clone what the callback keeps before using it with
             autograd. The result holds ordinary tensors.
         progress : bool
-            Draw a progress bar on stderr.
+            Show the progress on stderr (:class:`~torch_rwpo.progress.Progress`: a bar
+            with the rate and the ETA on a terminal, a line every 10 s in a log).
         checkpoint : str or Path, optional
             File for checkpoints (:mod:`torch_rwpo.checkpoint`), written atomically every
             ``checkpoint_every`` iterations and when the run ends.
@@ -443,6 +452,7 @@ class RWPO:
                     checkpoint)
 
             rel, sd_rel = relevances.unbind(0), relevances.sqrt().unbind(0)
+            bar = Progress(iterations, initial=done) if progress else None
             for it in range(done, done if converged else iterations):
                 if self.relevance_every and it and it % self.relevance_every == 0:
                     tic = time.perf_counter()
@@ -457,8 +467,8 @@ class RWPO:
                 if not bool(torch.isfinite(mean).all()):
                     self._raise_non_finite(it, distances[-n_obj:], costs[-n_obj:])
                 done = it + 1
-                if progress:
-                    _progress_bar(done, iterations)
+                if bar is not None:
+                    bar.update(done)
                 if checkpoint_every and done % checkpoint_every == 0 and done < iterations:
                     save()
                 if callback is not None or self.tol is not None:
@@ -468,8 +478,8 @@ class RWPO:
                     if self.tol is not None and self._converged(distances, n_obj):
                         converged = True
                         break
-            if progress:
-                sys.stderr.write("\n")
+            if bar is not None:
+                bar.close()
             if checkpoint is not None:
                 save()
             report = self.report(mean, var)
@@ -558,8 +568,3 @@ def _history(distances: torch.Tensor, costs: torch.Tensor, iterations: int,
                    distance_mean=d.mean(0),
                    distance_min=d.amin(0), distance_max=d.amax(0))
 
-
-def _progress_bar(done: int, total: int, width: int = 30) -> None:
-    filled = math.floor(width * done / total)
-    sys.stderr.write(f"\rRWPO [{'#' * filled}{'.' * (width - filled)}] {done}/{total}")
-    sys.stderr.flush()
