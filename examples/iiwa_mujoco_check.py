@@ -74,9 +74,7 @@ def main(*, iterations: int = IIWA_ITERATIONS, samples: int = IIWA_SAMPLES,
           + ", ".join(f"{n} {1e3 * d:.2f}" for n, d in zip(VIA_NAMES, distances.tolist(),
                                                           strict=True)))
     print(f"Executed in MuJoCo on the table scene, {DURATION:g} s per trajectory "
-          f"(pass: via points within {1e3 * reports[0].thresholds.via_distance:g} mm, "
-          f"EE tracking rms <= {1e3 * reports[0].thresholds.ee_rms:g} mm, no contacts, "
-          f"within limits, stable)")
+          f"(passed: {reports[0].thresholds.describe()})")
     print(format_reports(reports, ["mean"] + [f"sample {i + 1}"
                                               for i in range(n_executed_samples)]))
     for name, report in zip(["mean"] + [f"sample {i + 1}" for i in range(n_executed_samples)],

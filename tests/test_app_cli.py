@@ -18,12 +18,22 @@ def test_demo_writes_figures_and_table(tmp_path, capsys):
     rows = [line.split() for line in out.splitlines() if line.startswith(("start", "grasp",
                                                                           "place"))]
     assert len(rows) == 3 and all(float(r[2]) < 10.0 and r[-1] == "yes" for r in rows), rows
+    # what ran: one thread (the default) and eagerly (the demo's config)
+    assert "in the demonstrations'" not in out and "(1 thread, eager)" in out
     for name in ("relevances.png", "trajectories.png", "learning_curves.png"):
         assert (tmp_path / name).stat().st_size > 10_000
     # the saved result checks in MuJoCo: reaches the via points, touches nothing
-    assert main(["check", str(tmp_path / "result.pt"), "--samples", "1"]) == 0
+    pictures = tmp_path / "pictures"
+    assert main(["check", str(tmp_path / "result.pt"), "--samples", "1", "--duration", "2",
+                 "--render", str(pictures)]) == 0
     out = capsys.readouterr().out
     assert "executed in MuJoCo" in out and "mean" in out and "True" in out
+    from torch_rwpo.sim import Thresholds
+
+    assert f"passed: {Thresholds().describe()}" in out
+    assert sorted(p.name for p in pictures.iterdir()) == ["mean.gif", "mean.png",
+                                                          "sample_1.png"]
+    assert all(p.stat().st_size > 5_000 for p in pictures.iterdir())
 
 
 def test_check_rejects_a_result_without_iiwa_config(tmp_path, capsys):
@@ -72,6 +82,8 @@ def test_run_a_joint_space_config_with_demos_from_a_file(tmp_path, capsys):
     text = capsys.readouterr().out
     assert ("task: RWPO, via points in the demonstrations' 3-D space, 15 iterations x 120 "
             "samples") in text
+    assert "joint" not in text.splitlines()[0]  # a Cartesian run says nothing of joints
+    assert "distances, in the demonstrations' units:" in text
     rows = [line.split() for line in text.splitlines()
             if line.startswith("via point ") and "fitted" not in line]
     # fitted -> optimised mean distances (last two columns): every via point got closer
@@ -136,3 +148,61 @@ def test_bad_usage_exits_2(capsys):
     with pytest.raises(SystemExit) as exit_:
         main(["frobnicate"])
     assert exit_.value.code == 2
+
+
+def _options(parser) -> set[str]:
+    return {o for a in parser._actions for o in a.option_strings if o.startswith("--")}
+
+
+def test_the_docs_list_every_option_of_every_command():
+    from pathlib import Path
+
+    from torch_rwpo.app.cli import build_parser
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "cli.md").read_text()
+    usage = page.split("```text")[1].split("```")[0]
+    parser = build_parser()
+    commands = parser._subparsers._group_actions[0].choices
+    for name, sub in commands.items():
+        line = next(ln for ln in usage.split("torch-rwpo ")[1:] if ln.startswith(name))
+        for option in _options(sub) - {"--help"}:
+            shown = option.replace("--no-", "--") if option.startswith("--no-") else option
+            assert shown in line, (name, option)
+    for option in ("--checkpoint-every", "--resume", "--compile", "--threads", "--render"):
+        assert f"`{option}" in page, option
+
+
+def test_check_help_describes_passing_and_shows_the_defaults(capsys):
+    from torch_rwpo.sim import Thresholds
+
+    with pytest.raises(SystemExit):
+        main(["check", "--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    assert "A trajectory passes when" in out and "Exit code 0" in out
+    t = Thresholds()
+    assert f"within {1e3 * t.via_distance:g} mm" in out and f"most {1e3 * t.ee_rms:g} mm" in out
+    for default in ("(default: 5.0)", "(default: 4)", "(default: 0)"):
+        assert default in out
+
+
+def test_threads_and_compile_options_reach_the_run(tmp_path, capsys):
+    config = tmp_path / "c.toml"
+    config.write_text('threads = 2\n[demos]\nscenario = "cartesian"\n[[via_points]]\n'
+                      'target = [0.0, 0.0, 1.0]\n[rwpo]\niterations = 2\nsamples = 20\n'
+                      'n_steps = 20\nrelevance_samples = 100\ncompile = false\n')
+    before = torch.get_num_threads()
+    assert main(["run", str(config), "--out", str(tmp_path / "a")]) == 0
+    assert "(2 threads, eager)" in capsys.readouterr().out
+    assert torch.get_num_threads() == before  # restored
+    assert main(["run", str(config), "--out", str(tmp_path / "b"), "--threads", "1"]) == 0
+    assert "(1 thread, eager)" in capsys.readouterr().out
+    assert main(["run", str(config), "--out", str(tmp_path / "c"), "--threads", "0"]) == 1
+    assert "threads must be an integer >= 1, got 0" in capsys.readouterr().err
+    from torch_rwpo.app.cli import _with_options, build_parser
+    from torch_rwpo.app.config import load_config
+
+    args = build_parser().parse_args(["run", str(config), "--compile", "--threads", "3"])
+    options = _with_options(load_config(config), args)
+    assert options.rwpo["compile"] is True and options.threads == 3
+    args = build_parser().parse_args(["run", str(config), "--no-compile"])
+    assert _with_options(load_config(config), args).rwpo["compile"] is False

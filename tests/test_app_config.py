@@ -64,6 +64,15 @@ def test_joint_space_defaults(tmp_path):
     assert config.rwpo["iterations"] == 3 and config.rwpo["n_steps"] == 100
     assert config.penalties is None and str(config.out) == "out/line"
     assert config.to_dict()["via_points"] == [[0.0, 0.0, 1.0], [1.0, -0.2, 1.1]]
+    # threads: the command line's default (None: torch_rwpo.threads.AUTO); eager
+    assert config.threads is None and config.rwpo["compile"] is False
+
+
+def test_threads_and_compile(tmp_path):
+    text = JOINT_SPACE.replace('name = "line"', 'name = "line"\nthreads = 2')
+    config = load_config(write(tmp_path, text + "compile = true\n"))
+    assert config.threads == 2 and config.rwpo["compile"] is True
+    assert config.to_dict()["threads"] == 2
 
 
 
@@ -99,6 +108,9 @@ def test_demos_path_is_relative_to_the_config(tmp_path):
      "#1 target must have 3 numbers"),
     (('relevance = "uniform"', 'condition = "ik"'), "condition = 'ik' needs a [robot]"),
     (('name = "line"', 'name = "line"\nwhat = 1'), "unknown key 'what'"),
+    (('name = "line"', 'name = "line"\nthreads = 0'), "threads must be an integer >= 1"),
+    (('name = "line"', 'name = "line"\nthreads = true'), "threads must be an integer"),
+    (('iterations = 3', 'compile = 1'), "[rwpo] compile must be true or false, got 1"),
 ])
 def test_mistakes_name_the_file_table_and_key(tmp_path, edit, message):
     text = JOINT_SPACE.replace(*edit)

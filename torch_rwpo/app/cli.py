@@ -18,40 +18,44 @@ import sys
 import warnings
 from pathlib import Path
 
-import torch
+from torch_rwpo._version import __version__
 
-from torch_rwpo import ViaPoint, __version__
-from torch_rwpo.app.config import RunConfig, load_config
-from torch_rwpo.app.runner import DEMO_CONFIG, RunOutcome, run_config
-from torch_rwpo.diagnostics import REPORT_SAMPLES, UnreachedWarning, unreached_message
-from torch_rwpo.plotting import (
-    plot_learning_curves,
-    plot_mean_std,
-    plot_relevances,
-    plot_robot_paths,
-    plot_trajectories_3d,
-)
-from torch_rwpo.results import load_result, save_result
-from torch_rwpo.tables import format_table
+# torch, matplotlib, pytorch-kinematics and MuJoCo are imported by the commands that need
+# them, not here: `torch-rwpo --help` answers without loading them (docs/performance.md)
 
 
-def _figures(outcome: RunOutcome, n_steps: int, via_points: torch.Tensor, out: Path, *,
-             unit: str, scale: float) -> list:
+def _figures(outcome, n_steps: int, via_points, out: Path, *, unit: str,
+             scale: float) -> list:
     """The run's figures: trajectories, relevances and learning curves."""
+    import torch
+
+    from torch_rwpo.plotting import (
+        plot_learning_curves,
+        plot_mean_std,
+        plot_relevances,
+        plot_robot_paths,
+        plot_trajectories_3d,
+    )
+
     result, kin = outcome.result, outcome.kinematics
     samples = result.promp.sample(8, n_steps, generator=torch.Generator().manual_seed(0))
     if kin is not None:
         paths = plot_robot_paths(kin, samples, demos=outcome.demos, via_points=via_points,
-                                 title="Optimised end-effector paths")
+                                 title="Optimised end-effector paths", unit="m")
+        dof_names = kin.joint_names
     elif samples.shape[-1] == 3:
         paths = plot_trajectories_3d(samples, demos=outcome.demos, via_points=via_points,
                                      title="Optimised trajectories")
+        dof_names = ["x", "y", "z"]
     else:
         paths = plot_mean_std(result.promp, n_steps, demos=outcome.demos,
-                              title="Optimised ProMP")
+                              via_points=via_points, phases=result.phases,
+                              title="Optimised ProMP (joint space)")
+        dof_names = None
     figures = {"trajectories.png": paths,
                "relevances.png": plot_relevances(result.relevances, n_dofs=result.promp.n_dofs,
-                                                 names=result.objective_names),
+                                                 names=result.objective_names,
+                                                 dof_names=dof_names),
                "learning_curves.png": plot_learning_curves(result, unit=unit, scale=scale)}
     for name, fig in figures.items():
         fig.savefig(out / name)
@@ -65,8 +69,15 @@ def _reached_cell(report, i: int) -> str:
     return "NO: collapsed" if bool(report.collapsed[i]) else "NO: still exploring"
 
 
-def run(config: RunConfig, *, checkpoint_every: int | None = None, resume: bool = False) -> int:
+def run(config, *, checkpoint_every: int | None = None, resume: bool = False) -> int:
     """Run a configuration: print a table, write figures and ``result.pt`` to its folder."""
+    import torch
+
+    from torch_rwpo.app.runner import run_config
+    from torch_rwpo.diagnostics import REPORT_SAMPLES, UnreachedWarning, unreached_message
+    from torch_rwpo.results import save_result
+    from torch_rwpo.tables import format_table
+
     with warnings.catch_warnings():  # the table below says it, with the same suggestions
         warnings.simplefilter("ignore", UnreachedWarning)
         outcome = run_config(config, progress=True, checkpoint_every=checkpoint_every,
@@ -76,15 +87,17 @@ def run(config: RunConfig, *, checkpoint_every: int | None = None, resume: bool 
     method = "IK conditioning + RWPO" if config.condition == "ik" else "RWPO"
     space = ("end-effector via points" if kin is not None
              else f"via points in the demonstrations' {outcome.demos[0].shape[-1]}-D space")
+    threads = "thread" if outcome.threads == 1 else "threads"
     line = (f"{config.name}: {method}, {space}, {result.iterations} iterations x "
-            f"{config.rwpo['samples']} samples in {result.seconds:.2f} s")
+            f"{config.rwpo['samples']} samples in {result.seconds:.2f} s "
+            f"({outcome.threads} {threads}, {'compiled' if config.rwpo['compile'] else 'eager'})")
     if kin is not None:
         mean = result.promp.mean_trajectory(n_steps)
         lower, upper = kin.joint_limits
         line += (f"; mean trajectory within the joint limits: "
                  f"{bool(((mean >= lower) & (mean <= upper)).all())}")
     print(line)
-    unit, scale = (" (mm)", 1e3) if kin is not None else (" (demonstration units)", 1.0)
+    unit, scale = (" (mm)", 1e3) if kin is not None else ("", 1.0)
     report = result.report
     rows = [[v.name, float(b) * scale, float(a) * scale, float(t) * scale,
              _reached_cell(report, i)] for i, (v, b, a, t) in
@@ -92,9 +105,10 @@ def run(config: RunConfig, *, checkpoint_every: int | None = None, resume: bool 
                           strict=True))]
     print(format_table(["via point", f"fitted ProMP{unit}", f"optimised{unit}",
                         f"tolerance{unit}", "reached"], rows))
-    print(f"distances: the mean over {REPORT_SAMPLES:,} trajectories sampled from each ProMP; "
-          f"tolerance: {config.rwpo['reach_tolerance']:.0%} of the task's scale (the extent "
-          f"of the initial mean path)")
+    units = "" if kin is not None else ", in the demonstrations' units"
+    print(f"distances{units}: the mean over {REPORT_SAMPLES:,} trajectories sampled from each "
+          f"ProMP; tolerance: {config.rwpo['reach_tolerance']:.0%} of the task's scale (the "
+          f"extent of the initial mean path)")
     message = unreached_message(report, result.objective_names)
     if message is not None:
         print(message)
@@ -108,21 +122,30 @@ def run(config: RunConfig, *, checkpoint_every: int | None = None, resume: bool 
     return 0
 
 
-def _with_options(config: RunConfig, args) -> RunConfig:
-    """``config`` with the command line's --out, --seed, --iterations, --samples."""
+def _with_options(config, args):
+    """``config`` with the command line's --out, --seed, --iterations, --samples,
+    --compile and --threads."""
     rwpo = dict(config.rwpo)
-    for key in ("iterations", "samples"):
+    for key in ("iterations", "samples", "compile"):
         if getattr(args, key) is not None:
             rwpo[key] = getattr(args, key)
     return dataclasses.replace(config, rwpo=rwpo,
                                out=config.out if args.out is None else args.out,
-                               seed=config.seed if args.seed is None else args.seed)
+                               seed=config.seed if args.seed is None else args.seed,
+                               threads=config.threads if args.threads is None
+                               else args.threads)
 
 
-def check(path: Path, *, duration: float, samples: int, seed: int) -> int:
+def check(path: Path, *, duration: float, samples: int, seed: int,
+          render: Path | None = None) -> int:
     """Execute a saved iiwa result in MuJoCo: its mean and a few samples. Exit code 0 when
-    every trajectory passes, 3 when one fails."""
-    from torch_rwpo.sim import execute, format_reports
+    every trajectory passes, 3 when one fails; with ``render``, write a PNG of each
+    execution and a GIF of the mean's into that folder."""
+    import torch
+
+    from torch_rwpo.objectives import ViaPoint
+    from torch_rwpo.results import load_result
+    from torch_rwpo.sim import execute, format_reports, save_gif, save_png
 
     loaded = load_result(path)
     result = loaded.result
@@ -137,8 +160,22 @@ def check(path: Path, *, duration: float, samples: int, seed: int) -> int:
            zip(result.targets, result.phases, result.objective_names, strict=True)
            if t is not None]
     reports = execute(trajectories, duration=duration, scene="table", via_points=via)
+    names = ["mean"] + [f"sample {i + 1}" for i in range(samples)]
     print(f"{path}: executed in MuJoCo on the table scene, {duration:g} s per trajectory")
-    print(format_reports(reports, ["mean"] + [f"sample {i + 1}" for i in range(samples)]))
+    print(format_reports(reports, names))
+    print(f"passed: {reports[0].thresholds.describe()}")
+    for name, report in zip(names, reports, strict=True):
+        for failure in report.failures:
+            print(f"  {name}: {failure}")
+    if render is not None:
+        render.mkdir(parents=True, exist_ok=True)
+        written = [save_png(r, render / f"{n.replace(' ', '_')}.png", width=640, height=480)
+                   for n, r in zip(names, reports, strict=True)]
+        written.append(save_gif(reports[0], render / "mean.gif", n_frames=40, width=400,
+                                height=300))
+        print(f"{', '.join(p.name for p in written)} written to {render}/ (the robot at the "
+              f"end; red spheres: the via points and their pass radius; grey: the planned "
+              f"end-effector path, blue: the executed one)")
     return 0 if all(r.passed for r in reports) else 3
 
 
@@ -148,6 +185,13 @@ def _add_run_options(p: argparse.ArgumentParser, default_out: str) -> None:
     p.add_argument("--samples", type=int, default=None,
                    help="override [rwpo] samples (per objective update)")
     p.add_argument("--seed", type=int, default=None, help="override the seed")
+    p.add_argument("--compile", action=argparse.BooleanOptionalAction, default=None,
+                   help="torch.compile the RWPO iteration (override [rwpo] compile; default: "
+                   "the config's, off in the demo): seconds of compilation on the first "
+                   "run, cached on disk, then faster iterations (docs/performance.md)")
+    p.add_argument("--threads", type=int, default=None, metavar="N",
+                   help="torch's CPU threads for the run (override the config's threads; "
+                   "default 1, the fastest for RWPO's small tensors, docs/devices.md)")
     p.add_argument("--checkpoint-every", type=int, default=None, metavar="K",
                    help="checkpoint the optimisation into OUT/checkpoint.pt every K iterations")
     p.add_argument("--resume", action="store_true",
@@ -169,12 +213,24 @@ def build_parser() -> argparse.ArgumentParser:
                        "torch_rwpo.app.config; template: torch_rwpo/app/configs/demo.toml).")
     p.add_argument("config", type=Path, help="the TOML configuration file")
     _add_run_options(p, "default: the config's out, or out/<name>")
-    p = sub.add_parser("check", help="execute a saved iiwa result in MuJoCo and report it")
+    p = sub.add_parser(
+        "check", help="execute a saved iiwa result in MuJoCo and report it",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        description="Execute a result of the built-in iiwa14 robot in MuJoCo on the table "
+        "scene: its mean trajectory and SAMPLES trajectories sampled from the optimised "
+        "ProMP, each tracked by the robot's position servos for DURATION seconds, and print "
+        "one row per trajectory. A trajectory passes when the executed end effector comes "
+        "within 15 mm of every via point, tracks the planned path with an rms error of at "
+        "most 5 mm, touches nothing, stays within the joint position and velocity limits "
+        "and the simulation stays stable (torch_rwpo.sim.Thresholds). Exit code 0 when "
+        "every trajectory passes, 3 when one fails.")
     p.add_argument("result", type=Path, help="a result file written by `torch-rwpo demo` "
                    "or `torch-rwpo run` with the iiwa14 robot")
     p.add_argument("--duration", type=float, default=5.0, help="seconds per trajectory")
     p.add_argument("--samples", type=int, default=4, help="sampled trajectories besides the mean")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the sampled trajectories")
+    p.add_argument("--render", type=Path, default=None, metavar="DIR",
+                   help="also write a PNG of each execution and a GIF of the mean's to DIR")
     return parser
 
 
@@ -184,7 +240,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "check":
             return check(args.result, duration=args.duration, samples=args.samples,
-                         seed=args.seed)
+                         seed=args.seed, render=args.render)
+        from torch_rwpo.app.config import load_config
+        from torch_rwpo.app.runner import DEMO_CONFIG
+
         config = load_config(DEMO_CONFIG if args.command == "demo" else args.config)
         return run(_with_options(config, args), checkpoint_every=args.checkpoint_every,
                    resume=args.resume)

@@ -5,6 +5,8 @@ end-effector positions), the via points and the hyperparameters::
 
     name = "pick"                      # optional: the run's name (default: the file's stem)
     seed = 0                           # optional: seeds every random number of the run
+    threads = 1                        # optional: torch's CPU threads for the run (default
+                                       #   1, torch_rwpo.threads; docs/devices.md)
     out = "out/pick"                   # optional: output folder (default out/<name>),
                                        #   relative to the current directory
 
@@ -43,6 +45,7 @@ end-effector positions), the via points and the hyperparameters::
     # tol = 1e-5                       # convergence stop (with window)
     # window = 10
     # reach_tolerance = 0.01           # a via point is reached within 1% of the task's scale
+    compile = false                    # torch.compile the iteration (docs/performance.md)
     condition = "ik"                   # with a robot: "ik" (IK conditioning first, the
                                        #   default) or "none"
 
@@ -64,8 +67,6 @@ if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
-
-from torch_rwpo.kinematics.conditioning import JOINT_COV_FLOOR
 
 __all__ = ["ConfigError", "RunConfig", "ViaPointConfig", "load_config", "parse_config"]
 
@@ -111,6 +112,7 @@ class RunConfig:
     rwpo: dict = field(default_factory=dict)
     condition: str = "none"
     penalties: dict | None = None
+    threads: int | None = None
 
     @property
     def has_robot(self) -> bool:
@@ -129,6 +131,7 @@ class RunConfig:
             "via_names": [v.name for v in self.via_points],
             "rwpo": dict(self.rwpo), "condition": self.condition,
             "penalties": dict(self.penalties) if self.penalties else None,
+            "threads": self.threads,
         }
 
 
@@ -147,6 +150,7 @@ _RWPO_KEYS = {
     "window": (int, 10, "an integer >= 1"),
     "reach_tolerance": ((int, float), 0.01, "a number > 0"),
     "condition": (str, None, "'ik' or 'none'"),
+    "compile": (bool, False, "true or false"),
 }
 _RANGES = {
     "iterations": lambda v: v >= 1, "samples": lambda v: v >= 2, "beta": lambda v: v > 0,
@@ -157,7 +161,7 @@ _RANGES = {
     "tol": lambda v: v > 0, "window": lambda v: v >= 1, "reach_tolerance": lambda v: v > 0,
     "condition": lambda v: v in ("ik", "none"), "n_basis": lambda v: v >= 1,
     "cov_floor": lambda v: v >= 0, "length": lambda v: v >= 0, "jerk": lambda v: v >= 0,
-    "phase": lambda v: 0 <= v <= 1,
+    "phase": lambda v: 0 <= v <= 1, "threads": lambda v: v >= 1,
 }
 
 
@@ -191,7 +195,7 @@ class _Reader:
 
     def value(self, value, key: str, types, expected: str, where: str):
         types = types if isinstance(types, tuple) else (types,)
-        if isinstance(value, bool) or not isinstance(value, types):
+        if (isinstance(value, bool) and bool not in types) or not isinstance(value, types):
             raise self.error(where, f"{key} must be {expected}, got {value!r}")
         if key in _RANGES and not _RANGES[key](value):
             raise self.error(where, f"{key} must be {expected}, got {value!r}")
@@ -226,6 +230,7 @@ def parse_config(data: dict, *, source) -> RunConfig:
     base = source.parent
     top = read.table(data, "config", {
         "name": (str, source.stem, "a string"), "seed": (int, 0, "an integer"),
+        "threads": (int, None, "an integer >= 1"),
         "out": (str, None, "a folder path"), "demos": (dict, _REQUIRED, "a [demos] table"),
         "robot": (dict, None, "a [robot] table"), "promp": (dict, {}, "a [promp] table"),
         "via_points": (list, _REQUIRED, "[[via_points]] tables"),
@@ -267,8 +272,12 @@ def parse_config(data: dict, *, source) -> RunConfig:
         "cov_floor": ((int, float), None, "a number >= 0"),
     })
     cov_floor = promp["cov_floor"]
-    if cov_floor is None:
-        cov_floor = JOINT_COV_FLOOR if urdf is not None else 1e-8
+    if cov_floor is None and urdf is not None:
+        from torch_rwpo.kinematics.conditioning import JOINT_COV_FLOOR  # imports torch
+
+        cov_floor = JOINT_COV_FLOOR
+    elif cov_floor is None:
+        cov_floor = 1e-8
 
     via_list = top["via_points"]
     if not via_list:
@@ -310,4 +319,4 @@ def parse_config(data: dict, *, source) -> RunConfig:
                      demos_path=demos_path, scenario=demos["scenario"], urdf=urdf,
                      end_link=end_link, root_link=root_link, n_basis=promp["n_basis"],
                      cov_floor=float(cov_floor), via_points=tuple(via_points), rwpo=rwpo,
-                     condition=condition, penalties=penalties)
+                     condition=condition, penalties=penalties, threads=top["threads"])

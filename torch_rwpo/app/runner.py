@@ -15,13 +15,15 @@ import torch
 from torch_rwpo.app.config import ConfigError, RunConfig
 from torch_rwpo.demos import load_demos
 from torch_rwpo.diagnostics import REPORT_SAMPLES
-from torch_rwpo.kinematics import Kinematics
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.promp import ProMP
 from torch_rwpo.relevance import PCCRelevance, SigmoidRelevance, UniformRelevance
 from torch_rwpo.rwpo import RWPO, RWPOResult
-from torch_rwpo.tasks.iiwa import iiwa_table_scenario, ik_conditioned
 from torch_rwpo.tasks.scenarios import cartesian_scenario
+from torch_rwpo.threads import num_threads
+
+# the robot's modules (pytorch-kinematics) are imported by the runs that have a robot or
+# the iiwa scenario
 
 __all__ = ["RunOutcome", "run_config", "DEMO_CONFIG"]
 
@@ -45,6 +47,9 @@ class RunOutcome:
     before, after : torch.Tensor
         ``(O,)`` mean distances of 1,000 trajectories sampled from the fitted and from the
         optimised ProMP to each via point (``after`` is the result's report).
+    threads : int
+        torch's CPU threads during the run (the config's ``threads``,
+        :mod:`torch_rwpo.threads`).
     """
 
     result: RWPOResult
@@ -53,6 +58,7 @@ class RunOutcome:
     kinematics: object
     before: torch.Tensor
     after: torch.Tensor
+    threads: int = 1
 
 
 def _demos(config: RunConfig, kinematics):
@@ -62,6 +68,9 @@ def _demos(config: RunConfig, kinematics):
         return cartesian_scenario(3, seed=config.seed).demos
     # "iiwa_table": demonstrations of the iiwa 14's 7 joints, made with the configured
     # robot's inverse kinematics, or without a [robot] (joint space) with the iiwa 14's
+    from torch_rwpo.kinematics import Kinematics
+    from torch_rwpo.tasks.iiwa import iiwa_table_scenario
+
     if kinematics is None:
         kinematics = Kinematics.iiwa14()
     elif kinematics.n_joints != 7:
@@ -83,6 +92,8 @@ def _relevance(name: str, rescale: str, samples: int):
 def _kinematics(config: RunConfig):
     if not config.has_robot:
         return None
+    from torch_rwpo.kinematics import Kinematics
+
     if config.urdf == "iiwa14":
         return Kinematics.iiwa14()
     return Kinematics.from_urdf(config.urdf, config.end_link, root_link=config.root_link)
@@ -104,7 +115,17 @@ def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: i
     ValueError
         If the demonstrations do not match the robot or the via points (the message says
         which file and which numbers), or IK cannot reach a via point.
+
+    The run uses ``config.threads`` CPU threads (:func:`torch_rwpo.threads.num_threads`:
+    one by default), and restores torch's setting afterwards.
     """
+    with num_threads(config.threads):
+        return _run(config, progress=progress, checkpoint_every=checkpoint_every,
+                    resume=resume)
+
+
+def _run(config: RunConfig, *, progress: bool, checkpoint_every: int | None,
+         resume: bool) -> RunOutcome:
     kin = _kinematics(config)
     demos = _demos(config, kin)
     n_dofs = demos[0].shape[-1]
@@ -128,6 +149,8 @@ def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: i
     promp = fitted
     if config.condition == "ik":
         targets = torch.tensor([v.target for v in config.via_points])
+        from torch_rwpo.tasks.iiwa import ik_conditioned
+
         promp = ik_conditioned(fitted, kin, targets, [v.phase for v in config.via_points],
                                n_steps=n_steps)
     penalties = (None if config.penalties is None
@@ -144,4 +167,4 @@ def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: i
     before = opt.sample_distances(fitted, REPORT_SAMPLES, generator=gen).mean(1)
     after = result.report.distance  # REPORT_SAMPLES trajectories of the optimised ProMP
     return RunOutcome(result=result, fitted=fitted, demos=demos, kinematics=kin,
-                      before=before, after=after)
+                      before=before, after=after, threads=torch.get_num_threads())

@@ -45,6 +45,23 @@ class Thresholds:
         check_bool(self.allow_contacts, "allow_contacts")
         check_bool(self.allow_limit_violations, "allow_limit_violations")
 
+    def describe(self) -> str:
+        """What passing means, in one sentence (distances in mm).
+
+        Examples
+        --------
+        >>> Thresholds().describe()  # doctest: +NORMALIZE_WHITESPACE
+        'every via point within 15 mm of the executed end-effector path, end-effector
+        tracking rms <= 5 mm, no contacts with the scene, within the joint position and
+        velocity limits, and a stable simulation'
+        """
+        contacts = "contacts allowed" if self.allow_contacts else "no contacts with the scene"
+        limits = ("limit violations allowed" if self.allow_limit_violations
+                  else "within the joint position and velocity limits")
+        return (f"every via point within {1e3 * self.via_distance:g} mm of the executed "
+                f"end-effector path, end-effector tracking rms <= {1e3 * self.ee_rms:g} mm, "
+                f"{contacts}, {limits}, and a stable simulation")
+
 
 @dataclass(frozen=True)
 class Contact:
