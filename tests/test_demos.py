@@ -65,6 +65,18 @@ def test_loaders_round_trip(tmp_path):
             np.testing.assert_allclose(got.numpy(), want)
 
 
+def test_csv_demonstration_ids_are_any_text(tmp_path):
+    (tmp_path / "d.csv").write_text("demo,x,y\nleft,0,1\nright,5,5\nleft,1,2\nright,6,6\n"
+                                    "run-3,9,9\nrun-3,8,8\n")
+    left, right, run3 = load_demos(tmp_path / "d.csv", dtype=torch.float64)
+    assert left.tolist() == [[0.0, 1.0], [1.0, 2.0]]  # grouped, in order of first appearance
+    assert right.tolist() == [[5.0, 5.0], [6.0, 6.0]] and run3.tolist() == [[9, 9], [8, 8]]
+    (tmp_path / "bad.csv").write_text("demo,x\na,1\na,two\n")
+    with pytest.raises(ValueError, match="after the header and the demo column must be a "
+                                         "number"):
+        load_demos(tmp_path / "bad.csv")
+
+
 def test_loader_errors(tmp_path):
     with pytest.raises(FileNotFoundError, match="not found"):
         load_demos(tmp_path / "missing.npy")

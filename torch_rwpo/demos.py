@@ -165,8 +165,9 @@ def load_demos(path, *, dtype: torch.dtype | None = None) -> list[torch.Tensor]:
     - ``.npy``: an ``(n, T, D)`` array, or a ``(T, D)`` array for one demonstration;
     - ``.npz``: one ``(T_i, D)`` array per demonstration (in the archive's order);
     - ``.csv``: a header row; with a first column named ``demo``, rows are grouped by its
-      value (in order of first appearance), the other columns are the DoFs; without it the
-      whole file is one demonstration.
+      value, any text (``1``, ``a``, ``run-3``; in order of first appearance), and the
+      other columns are the DoFs, numbers; without it every column is a DoF and the whole
+      file is one demonstration.
 
     Every demonstration must be real, finite, ``(T_i, D)`` with ``T_i >= 2`` and the same
     ``D >= 1`` as the others; anything else, and files that numpy or the CSV reader cannot
@@ -233,15 +234,17 @@ def _read_csv(path: Path) -> list[np.ndarray]:
         if len(row) != len(header):
             raise ValueError(f"{path.name}: row {r + 2} has {len(row)} values, the header has "
                              f"{len(header)} columns")
+    grouped = header[0].strip().lower() == "demo"
+    first = 1 if grouped else 0  # the demo column holds ids of any kind: "a", "1", "run-3"
     try:
-        values = [[float(v) for v in row] for row in body]
+        values = [[float(v) for v in row[first:]] for row in body]
     except ValueError as err:
-        raise ValueError(f"{path.name}: every value after the header must be a number "
-                         f"({err})") from err
-    data = np.asarray(values)
-    if header[0].strip().lower() != "demo":
+        where = "after the header and the demo column" if grouped else "after the header"
+        raise ValueError(f"{path.name}: every value {where} must be a number ({err})") from err
+    data = np.asarray(values, dtype=float).reshape(len(body), len(header) - first)
+    if not grouped:
         return [data]
-    groups: dict[float, list[np.ndarray]] = {}
-    for row in data:
-        groups.setdefault(row[0], []).append(row[1:])
+    groups: dict[str, list[np.ndarray]] = {}
+    for row, values_ in zip(body, data, strict=True):
+        groups.setdefault(row[0].strip(), []).append(values_)
     return [np.stack(g) for g in groups.values()]
