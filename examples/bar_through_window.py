@@ -57,6 +57,8 @@ from torch_rwpo.tasks.bar_window import (
 
 METHODS = {"two-stage": two_stage, "one-stage 6D": one_stage}
 QUICK = TwoStageSettings(iterations=(80, 30), samples=150, relevance_samples=3_000)
+#: The 6 DoFs of a bar trajectory: its centre and the xyz part of its orientation.
+POSE_DOFS = ("x", "y", "z", "qx", "qy", "qz")
 
 
 def _mujoco_check():
@@ -148,11 +150,13 @@ def _run(*, quick: bool, out: Path, seed: int) -> dict:
     print(format_table(["method", "no contact", "and < 5 deg", "window err mean (deg)",
                         "window err max (deg)",
                         "worst window via point (cm)", "s/window"], rows))
-    per_window = [[f"({w.y:+.2f}, {w.z:.2f})",
-                   *(f"{r[i].status} {r[i].window_error_deg:.1f} deg "
+    per_window = [[i + 1, f"({w.y:+.2f}, {w.z:.2f})",
+                   *(f"{_verdict(r[i])}, {r[i].window_error_deg:.1f} deg, "
                      f"{1000 * float(r[i].check.clearance):+.0f} mm"
                      for r in outcomes.values())] for i, w in enumerate(windows)]
-    print(format_table(["window (y, z)", *METHODS], per_window))
+    print("per window: passed (no contact and within 5 deg of the turned bar at the wall) "
+          "or why not, the angle to the turned bar at the wall, the smallest clearance")
+    print(format_table(["window", "(y, z) m", *METHODS], per_window))
     if mujoco_check is not None:
         print(f"MuJoCo contact check agrees with the torch check on {sum(agree)}/"
               f"{len(agree)} mean trajectories")
@@ -164,8 +168,15 @@ def _run(*, quick: bool, out: Path, seed: int) -> dict:
     k = differ[0] if differ else 0
     _figures(out, demos, windows[k], {n: r[k] for n, r in outcomes.items()}, outcomes)
     summary["seconds"] = time.perf_counter() - start
-    print(f"total {summary['seconds']:.0f} s (figures of window {k})")
+    print(f"total {summary['seconds']:.0f} s (figures of window {k + 1})")
     return summary
+
+
+def _verdict(result) -> str:
+    """``passed`` (no contact, within 5 degrees at the wall), or why not."""
+    if not result.success:
+        return result.status
+    return "passed" if result.window_error_deg < 5.0 else "no contact, orientation > 5 deg"
 
 
 def _draw_wall(ax, task: BarWindowTask) -> None:
@@ -174,7 +185,7 @@ def _draw_wall(ax, task: BarWindowTask) -> None:
     faces = [[(x, a[1], a[2]), (x, b[1], a[2]), (x, b[1], b[2]), (x, a[1], b[2])]
              for a, b in zip(lo.tolist(), hi.tolist(), strict=True)]
     ax.add_collection3d(Poly3DCollection(faces, facecolor="0.75", edgecolor="0.5",
-                                         alpha=0.35))
+                                         alpha=0.35, label="wall"))
 
 
 def _figures(out: Path, demos, window: Window, first: dict, outcomes: dict) -> None:
@@ -183,17 +194,22 @@ def _figures(out: Path, demos, window: Window, first: dict, outcomes: dict) -> N
     for i, (name, result) in enumerate(first.items()):
         ax = fig.add_subplot(2, 2, i + 1, projection="3d")
         _draw_wall(ax, task)
-        for demo in demos:
-            ax.plot(demo[:, 0], demo[:, 1], demo[:, 2], color="0.6", alpha=0.3, lw=0.8)
+        for j, demo in enumerate(demos):
+            ax.plot(demo[:, 0], demo[:, 1], demo[:, 2], color="0.6", alpha=0.3, lw=0.8,
+                    label=None if j else "demonstrations (centre)")
         traj = result.trajectory
-        ax.plot(traj[:, 0], traj[:, 1], traj[:, 2], color="C0", lw=1.5)
+        ax.plot(traj[:, 0], traj[:, 1], traj[:, 2], color="C0", lw=1.5,
+                label="optimised mean (centre)")
         a, b = bar_segment(traj[:, :3], quaternion_from_xyz(traj[:, 3:]), task.bar)
         for t in range(0, traj.shape[0], 8):
             ax.plot([a[t, 0], b[t, 0]], [a[t, 1], b[t, 1]], [a[t, 2], b[t, 2]], color="C3",
-                    lw=2)
+                    lw=2, label=None if t else "the bar, every 8th step")
         pos, _ = task.via_points()
-        ax.scatter(pos[:, 0], pos[:, 1], pos[:, 2], color="k", s=30, depthshade=False)
-        ax.set(xlabel="x", ylabel="y", zlabel="z", title=f"{name}: {result.status}")
+        ax.scatter(pos[:, 0], pos[:, 1], pos[:, 2], color="k", s=30, depthshade=False,
+                   label="via points")
+        ax.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)",
+               title=f"{name}: {_verdict(result)}")
+        ax.legend(fontsize="small", loc="upper left")
         ax.view_init(elev=20, azim=-60)
         # seen along the wall normal: the bar wherever it is within 5 cm of the wall
         ax = fig.add_subplot(2, 2, i + 3)
@@ -209,7 +225,7 @@ def _figures(out: Path, demos, window: Window, first: dict, outcomes: dict) -> N
             corners = torch.stack([a[t, 1:] + n, b[t, 1:] + n, b[t, 1:] - n, a[t, 1:] - n])
             ax.add_patch(Polygon(corners.tolist(), closed=True, color="C3", alpha=0.25,
                                  lw=0))
-        ax.set(xlabel="y", ylabel="z", aspect="equal",
+        ax.set(xlabel="y (m)", ylabel="z (m)", aspect="equal",
                xlim=(w.y - 0.3, w.y + 0.3), ylim=(w.z - 0.35, w.z + 0.35),
                title=f"{name}: the bar near the wall, seen along x (window in black)")
     fig.savefig(out / "scene.png")
@@ -217,13 +233,13 @@ def _figures(out: Path, demos, window: Window, first: dict, outcomes: dict) -> N
     two, one = first["two-stage"], first["one-stage 6D"]
     position = two.results["position"]
     plot_relevances(position.relevances, n_dofs=3, names=position.objective_names,
-                    title="Stage 1: relevances for the position (3D)"
+                    dof_names=["x", "y", "z"], title="Stage 1: relevances for the position (3D)"
                     ).savefig(out / "relevances_position.png")
     orientation = two.results["orientation"]
     plot_relevances(orientation.relevances, n_dofs=6, names=orientation.objective_names,
-                    title="Stage 2: relevances for the orientation (6D)"
+                    dof_names=POSE_DOFS, title="Stage 2: relevances for the orientation (6D)"
                     ).savefig(out / "relevances_orientation.png")
-    plot_relevances(one.results["6d"].relevances, n_dofs=6,
+    plot_relevances(one.results["6d"].relevances, n_dofs=6, dof_names=POSE_DOFS,
                     names=one.results["6d"].objective_names,
                     title="One stage: relevances of the 6D via points"
                     ).savefig(out / "relevances_one_stage.png")
@@ -249,10 +265,12 @@ def _figures(out: Path, demos, window: Window, first: dict, outcomes: dict) -> N
     ax = fig.add_subplot()
     n = len(next(iter(outcomes.values())))
     for k, (name, results) in enumerate(outcomes.items()):
-        ax.bar([i + 0.4 * k for i in range(n)],
+        ax.bar([i + 1 + 0.4 * (k - 0.5) for i in range(n)],
                [1000 * float(r.check.clearance) for r in results], width=0.4, label=name)
     ax.axhline(0, color="k", lw=0.8)
-    ax.set(xlabel="window", ylabel="smallest clearance (mm)",
+    ax.set_xticks(range(1, n + 1))  # the windows of the per-window table, numbered from 1
+    ax.set(xlabel="window (as numbered in the per-window table)",
+           ylabel="smallest clearance (mm)",
            title="Bar vs wall along the mean trajectory (< 0: contact)")
     ax.legend(fontsize="small")
     fig.savefig(out / "clearance.png")

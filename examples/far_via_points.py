@@ -60,16 +60,17 @@ def main(*, iterations: int = 120, samples: int = 240, relevance_samples: int = 
         rows.append([label, *d.tolist(), result.relevance_seconds, result.seconds])
         name = rescale
         plot_relevances(result.relevances, n_dofs=3, names=result.objective_names,
-                        title=f"far via points: {label}").savefig(out / f"relevances_{name}.png")
+                        dof_names=["x", "y", "z"], title=f"far via points: {label}").savefig(
+            out / f"relevances_{name}.png")
         plot_trajectories_3d(result.promp.sample(10, 80,
                                                  generator=torch.Generator().manual_seed(0)),
                              demos=scenario.demos, via_points=scenario.via_points,
-                             title=f"far via points: {label}").savefig(
+                             title=f"far via points: {label}", unit="m").savefig(
             out / f"samples_{name}.png")
     print(f"{scenario.name} - {iterations} it x {samples} samples, PCC from "
           f"{relevance_samples} samples, mean over {len(seeds)} seeds")
-    print(format_table(["relevance", "via 1", "via 2", "via 3", "via 4", "relevance s",
-                        "total s"], rows))
+    print(format_table(["relevance", "via 1 (m)", "via 2 (m)", "via 3 (m)", "via 4 (m)",
+                        "relevance s", "total s"], rows))
     return distances
 
 

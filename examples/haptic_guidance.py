@@ -34,7 +34,6 @@ deviation along the phase).
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
 import torch
@@ -128,8 +127,9 @@ def main(*, quick: bool = False, out: str | Path = Path("out/haptic_guidance"),
     rows = [[label, *(1e3 * r["via_error"]).tolist(), 1e3 * float(r["via_error"].mean()),
              float(base.mean() / r["via_error"].mean()), r["force"], 1e3 * r["deviation"]]
             for label, r in result.items() if label != "promp"]
+    # the mean trajectory itself: no user, so no reduction, force or deviation
     rows.append(["(optimised mean)", *(1e3 * result["promp"]).tolist(),
-                 1e3 * float(result["promp"].mean()), math.nan, math.nan, math.nan])
+                 1e3 * float(result["promp"].mean()), "-", "-", "-"])
     print(f"{scenario.name} - {n_users} users x {n_steps} steps of {DT} s, "
           f"RWPO {iterations} it x {samples} samples, mean over {len(seeds)} seeds")
     print(format_table(["users", "via 1 mm", "via 2 mm", "via 3 mm", "mean mm", "reduction",
@@ -141,12 +141,13 @@ def main(*, quick: bool = False, out: str | Path = Path("out/haptic_guidance"),
 
 
 def _figure(guide: HapticGuidance, runs: dict, via: torch.Tensor) -> Figure:
-    fig = Figure(figsize=(15, 4.8), layout="constrained")
+    fig = Figure(figsize=(16.5, 4.8), layout="constrained")
+    fig.get_layout_engine().set(wspace=0.06)  # room for the 3D panels' z labels
     mean = guide.mean
     for i, label in enumerate(["no guidance", "variable stiffness"]):
         ax = fig.add_subplot(1, 3, i + 1, projection="3d")
         plot_trajectories_3d(runs[label].paths, via_points=via, title=f"users, {label}",
-                             ax=ax)
+                             label="users' paths", unit="m", ax=ax)
         ax.plot(mean[:, 0], mean[:, 1], mean[:, 2], color="k", lw=2.5, label="ProMP mean")
         ax.legend(fontsize="small")
     ax = fig.add_subplot(1, 3, 3)
@@ -154,14 +155,17 @@ def _figure(guide: HapticGuidance, runs: dict, via: torch.Tensor) -> Figure:
     stiffness = guide.stiffness_profile()
     twin = ax.twinx()
     for d, name in enumerate("xyz"):
-        ax.plot(z, stiffness[:, d], color=f"C{d}", label=f"K {name}")
-        twin.semilogy(z, guide.std[:, d], color=f"C{d}", ls=":", label=f"std {name}")
-    for zv in guide.closest_phase(via)[0]:
-        ax.axvline(float(zv), color="crimson", lw=0.8, ls="--")
-    ax.set(xlabel="phase z (dashed: via points)", ylabel="stiffness (N/m)",
-           title="stiffness along the phase")
-    twin.set_ylabel("ProMP std (m), dotted")
-    ax.legend(fontsize="small", loc="center left")
+        ax.plot(z, stiffness[:, d], color=f"C{d}", label=f"stiffness {name} (solid)")
+        twin.semilogy(z, guide.std[:, d], color=f"C{d}", ls=":", label=f"std {name} (dotted)")
+    for i, zv in enumerate(guide.closest_phase(via)[0]):
+        ax.axvline(float(zv), color="crimson", lw=0.8, ls="--",
+                   label=None if i else "via points")
+    ax.set(xlabel="phase z", ylabel="stiffness (N/m)",
+           title="stiffness and ProMP std along the phase")
+    twin.set_ylabel("ProMP std (m)")
+    handles = [h for a in (ax, twin) for h in a.get_legend_handles_labels()[0]]
+    labels = [lab for a in (ax, twin) for lab in a.get_legend_handles_labels()[1]]
+    ax.legend(handles, labels, fontsize="x-small", loc="center left", ncols=2)
     return fig
 
 

@@ -125,6 +125,7 @@ def main(*, iterations: int = IIWA_ITERATIONS, samples: int = IIWA_SAMPLES, seed
                      title="iiwa: IK conditioning + RWPO").savefig(
         out / "end_effector_paths.png")
     plot_relevances(after_ik.relevances, n_dofs=7, names=after_ik.objective_names,
+                    dof_names=kin.joint_names,
                     title="iiwa: PCC relevances").savefig(out / "relevances.png")
     return report
 

@@ -55,16 +55,17 @@ def main(*, iterations: int = 60, samples: int = 120, sigmoid_iterations: int = 
                          result.relevance_seconds, result.seconds])
             name = label.replace(", ", "_").replace(" ", "_").lower()
             plot_relevances(result.relevances, n_dofs=3, names=result.objective_names,
+                            dof_names=["x", "y", "z"],
                             title=f"{n_via} via points: {label}").savefig(
                 out / f"relevances_{n_via}_{name}.png")
             plot_trajectories_3d(result.promp.sample(10, 80,
                                                      generator=torch.Generator().manual_seed(0)),
                                  demos=scenario.demos, via_points=scenario.via_points,
-                                 title=f"{n_via} via points: {label}").savefig(
+                                 title=f"{n_via} via points: {label}", unit="m").savefig(
                 out / f"samples_{n_via}_{name}.png")
     print(f"3D via points - {iterations} it x {samples} samples; sigmoid relevances "
           f"{sigmoid_iterations} it x {sigmoid_samples} samples")
-    print(format_table(["via points", "relevance", "worst distance", "mean distance",
+    print(format_table(["via points", "relevance", "worst distance (m)", "mean distance (m)",
                         "relevance s", "total s"], rows))
     return outcome
 

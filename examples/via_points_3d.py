@@ -68,15 +68,17 @@ def main(*, iterations: int = 60, samples: int = 120, seeds=(1, 2, 3, 4, 5),
 
     rwpo = last["RWPO (PCC)"]
     plot_relevances(rwpo.relevances, n_dofs=3, names=rwpo.objective_names,
+                    dof_names=["x", "y", "z"],
                     title="PCC relevances (threshold-rescaled)").savefig(out / "relevances.png")
     fig = Figure(figsize=(11, 5), layout="constrained")
     gen = torch.Generator().manual_seed(0)
     for i, (label, result) in enumerate(last.items()):
         ax = fig.add_subplot(1, 2, i + 1, projection="3d")
         plot_trajectories_3d(result.promp.sample(10, 80, generator=gen), demos=scenario.demos,
-                             via_points=scenario.via_points, title=label, ax=ax)
+                             via_points=scenario.via_points, title=label, unit="m", ax=ax)
     fig.savefig(out / "samples.png")
-    plot_learning_curves(rwpo, unit="m", title="RWPO").savefig(out / "learning_curves.png")
+    plot_learning_curves(rwpo, unit="mm", scale=1e3, title="RWPO").savefig(
+        out / "learning_curves.png")
     return distances
 
 

@@ -68,3 +68,39 @@ def test_bad_shapes(run):
         plot_relevances(result.relevances[None], n_dofs=3)
     with pytest.raises(ValueError, match="needs an unbatched ProMP"):
         plot_mean_std(promp.expand(2), 10)
+
+
+def legend_texts(fig) -> list[str]:
+    """The labels of every legend of ``fig`` (axes' and figure's)."""
+    legends = [ax.get_legend() for ax in fig.axes] + list(fig.legends)
+    return [t.get_text() for lg in legends if lg is not None for t in lg.get_texts()]
+
+
+def test_figures_say_what_they_draw(run):
+    scenario, promp, result = run
+    fig = plot_trajectories_3d(result.promp.sample(5, 40), demos=scenario.demos,
+                               via_points=scenario.via_points, unit="m")
+    assert legend_texts(fig) == ["demonstrations", "samples of the ProMP", "via points"]
+    assert fig.axes[0].get_xlabel() == "x (m)" and fig.axes[0].get_zlabel() == "z (m)"
+    fig = plot_relevances(result.relevances, n_dofs=3, dof_names=["x", "y", "z"])
+    (top,) = fig.axes[0].child_axes  # the DoF axis
+    assert [t.get_text() for t in top.get_xticklabels()] == ["x", "y", "z"]
+    assert "DoF boundaries" in fig.axes[0].get_xlabel()
+    fig = plot_relevances(result.relevances, n_dofs=3)
+    (top,) = fig.axes[0].child_axes
+    assert [t.get_text() for t in top.get_xticklabels()] == ["DoF 1", "DoF 2", "DoF 3"]
+    fig = plot_learning_curves(result, unit="mm", scale=1e3)
+    assert fig.axes[0].get_ylabel() == "distance (mm)"
+    assert "tolerance (reached below)" in legend_texts(fig)
+    # the joint-space figure: via points at their phase (a dot) or without one (a line)
+    via = scenario.via_points
+    fig = plot_mean_std(promp, 40, demos=scenario.demos, via_points=via,
+                        phases=[0.0, None, 1.0], dof_names=["x", "y", "z"], unit="m")
+    assert legend_texts(fig) == ["demonstrations", "mean", "mean +- 2 std", "via point",
+                                 "via point (no phase)"]
+    assert [ax.get_ylabel() for ax in fig.axes] == ["x (m)", "y (m)", "z (m)"]
+    dots = [ln for ln in fig.axes[1].lines if ln.get_marker() == "o"]
+    assert [(float(d.get_xdata()[0]), float(d.get_ydata()[0])) for d in dots] == [
+        (0.0, float(via[0, 1])), (1.0, float(via[2, 1]))]
+    with pytest.raises(ValueError, match="phases must have one entry per via point"):
+        plot_mean_std(promp, 40, via_points=via, phases=[0.0])

@@ -1,7 +1,9 @@
 """Matplotlib figures of the thesis' kinds; each function returns a ``Figure``.
 
 The figures are built with ``matplotlib.figure.Figure`` (no pyplot state), so they work
-headless; save them with ``fig.savefig(path)``.
+headless; save them with ``fig.savefig(path)``. Every figure labels what it draws (a
+legend for demonstrations, samples and via points) and takes the unit of its axes
+(``unit="m"`` with a robot; the demonstrations' units, unlabelled, by default).
 """
 
 from __future__ import annotations
@@ -9,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import torch
+from matplotlib import ticker
 from matplotlib.figure import Figure
 
 from torch_rwpo._checks import as_float, check_int, check_phase_value
@@ -34,6 +37,10 @@ def _names(names: Sequence[str] | None, n: int, prefix: str, arg: str = "names")
     return list(names)
 
 
+def _with_unit(label: str, unit: str) -> str:
+    return f"{label} ({unit})" if unit else label
+
+
 def _points(x, name: str, layout: str, ndim: int, last: int | None = 3) -> torch.Tensor:
     """``x`` as a CPU float64 tensor of ``ndim`` dims (last dim ``last``), or a ValueError."""
     x = as_float(x, name).detach().cpu().double()
@@ -43,8 +50,13 @@ def _points(x, name: str, layout: str, ndim: int, last: int | None = 3) -> torch
 
 
 def plot_relevances(relevances: torch.Tensor, *, n_dofs: int,
-                    names: Sequence[str] | None = None, title: str = "Relevances") -> Figure:
+                    names: Sequence[str] | None = None,
+                    dof_names: Sequence[str] | None = None,
+                    title: str = "Relevances") -> Figure:
     """Relevance of each weight index per objective (thesis Fig. 2.1, 3.8).
+
+    The weights are DoF-major: dashed lines separate the DoFs' blocks of K weights, and
+    the top axis names the DoF of each block.
 
     Parameters
     ----------
@@ -54,6 +66,9 @@ def plot_relevances(relevances: torch.Tensor, *, n_dofs: int,
         D >= 1 dividing N, to mark where each DoF's block of weights starts.
     names : sequence of str, optional
         One per objective.
+    dof_names : sequence of str, optional
+        One per DoF (e.g. ``["x", "y", "z"]`` or a robot's joint names); "DoF 1", ... by
+        default.
     """
     rel = as_float(relevances, "relevances").detach().cpu().double()
     if rel.ndim != 2:
@@ -63,31 +78,43 @@ def plot_relevances(relevances: torch.Tensor, *, n_dofs: int,
     if rel.shape[1] % n_dofs:
         raise ValueError(f"relevances (O, N) = {tuple(rel.shape)}: N must be a multiple of "
                          f"n_dofs = {n_dofs} (N = D*K)")
-    fig = Figure(figsize=(7, 3.5), layout="constrained")
+    dof_names = _names(dof_names, n_dofs, "DoF", "dof_names")
+    fig = Figure(figsize=(7, 3.8), layout="constrained")
     ax = fig.add_subplot()
     for name, r in zip(_names(names, rel.shape[0], "objective"), rel, strict=True):
         ax.plot(range(rel.shape[1]), r.numpy(), marker=".", label=name)
     n_basis = rel.shape[1] // n_dofs
     for d in range(1, n_dofs):
         ax.axvline(d * n_basis - 0.5, color="0.7", lw=0.8, ls="--")
-    ax.set(xlabel="weight index", ylabel="relevance", ylim=(-0.02, 1.05), title=title)
+    top = ax.secondary_xaxis("top")
+    top.set_xticks([(d + 0.5) * n_basis - 0.5 for d in range(n_dofs)], labels=dof_names,
+                   fontsize="small" if n_dofs <= 6 else "x-small")
+    top.tick_params(length=0)
+    ax.set(xlabel=f"weight index (DoF-major: {n_basis} per DoF, dashed: DoF boundaries)",
+           ylabel="relevance", ylim=(-0.02, 1.05), xlim=(-1, rel.shape[1]))
+    ax.set_title(title)
     ax.legend(fontsize="small")
     return fig
 
 
 def plot_trajectories_3d(trajectories: torch.Tensor, *, demos: Sequence[torch.Tensor] = (),
                          via_points: torch.Tensor | None = None, title: str = "Trajectories",
+                         label: str = "samples of the ProMP", unit: str = "",
                          ax=None) -> Figure:
     """Sampled 3D trajectories with demonstrations and via points (thesis Fig. 2.2).
 
     Parameters
     ----------
     trajectories : torch.Tensor
-        ``(S, T, 3)`` trajectories, drawn solid.
+        ``(S, T, 3)`` trajectories, drawn solid in one colour.
     demos : sequence of torch.Tensor
-        ``(T_i, 3)`` demonstrations, drawn transparent.
+        ``(T_i, 3)`` demonstrations, drawn transparent grey.
     via_points : torch.Tensor, optional
-        ``(M, 3)`` via points (or ``(3,)`` for one), drawn as spheres.
+        ``(M, 3)`` via points (or ``(3,)`` for one), drawn as red dots.
+    label : str
+        The legend's name of ``trajectories``.
+    unit : str
+        Unit of the coordinates, for the axes (e.g. ``"m"``).
     ax : Axes3D, optional
         Draw into this axes (of another figure) instead of a new figure.
     """
@@ -102,16 +129,19 @@ def plot_trajectories_3d(trajectories: torch.Tensor, *, demos: Sequence[torch.Te
         fig = Figure(figsize=(5.5, 5), layout="constrained")
         ax = fig.add_subplot(projection="3d")
     fig = ax.figure
-    for y in demos:
-        ax.plot(y[:, 0], y[:, 1], y[:, 2], color="0.5", alpha=0.35, lw=1)
-    for y in trajectories:
-        ax.plot(y[:, 0], y[:, 1], y[:, 2], lw=1.2)
+    for i, y in enumerate(demos):
+        ax.plot(y[:, 0], y[:, 1], y[:, 2], color="0.5", alpha=0.35, lw=1,
+                label=None if i else "demonstrations")
+    for i, y in enumerate(trajectories):
+        ax.plot(y[:, 0], y[:, 1], y[:, 2], color="C0", alpha=0.8, lw=1.2,
+                label=None if i else label)
     if via_points is not None:
         v = via_points
         ax.scatter(v[:, 0], v[:, 1], v[:, 2], s=60, color="crimson", depthshade=False,
                    label="via points")
-        ax.legend(fontsize="small")
-    ax.set(xlabel="x", ylabel="y", zlabel="z", title=title)
+    ax.legend(fontsize="small")
+    ax.set(xlabel=_with_unit("x", unit), ylabel=_with_unit("y", unit),
+           zlabel=_with_unit("z", unit), title=title)
     return fig
 
 
@@ -171,19 +201,47 @@ def plot_learning_curves(result, *, names: Sequence[str] | None = None, unit: st
                     ax.axhline(tolerance, color=colour, linestyle=":", linewidth=1)
         ax.set(xlabel="iteration", ylabel=label + suffix, yscale="log",
                title=f"{title}: {label}")
+        # plain numbers (0.1, 1, 10; 40, 50 within a decade) instead of powers of ten
+        ax.yaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.yaxis.set_minor_formatter(ticker.LogFormatter(labelOnlyBase=False,
+                                                         minor_thresholds=(1, 0.4)))
+        ax.xaxis.set_major_locator(ticker.MaxNLocator(integer=True))  # whole iterations
     axes[0].plot([], [], color="0.4", label="mean (band: min-max) of the update's samples")
     if report is not None:
         axes[0].plot([], [], "D", color="w", markeredgecolor="k",
                      label="optimised distribution, 1,000 samples")
         axes[0].plot([], [], ":", color="0.4", linewidth=1, label="tolerance (reached below)")
-    axes[0].legend(fontsize="x-small")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=3 if with_cost else 2,
+               fontsize="small" if with_cost else "x-small")
     return fig
 
 
 def plot_mean_std(promp: ProMP, n_steps: int, *, demos: Sequence[torch.Tensor] = (),
-                  dof_names: Sequence[str] | None = None, title: str = "ProMP") -> Figure:
-    """Mean +- 2 std of each DoF over the phase, with the demonstrations ``(T_i, D)``;
-    ``dof_names``: one per DoF."""
+                  via_points: torch.Tensor | None = None,
+                  phases: Sequence[float | None] | None = None,
+                  dof_names: Sequence[str] | None = None, unit: str = "",
+                  title: str = "ProMP") -> Figure:
+    """Mean +- 2 std of each DoF over the phase, with the demonstrations and via points.
+
+    Parameters
+    ----------
+    promp : ProMP
+        Unbatched.
+    n_steps : int
+        T of the drawn trajectories.
+    demos : sequence of torch.Tensor
+        ``(T_i, D)`` demonstrations, drawn grey over their phase.
+    via_points : torch.Tensor, optional
+        ``(M, D)`` via points in the ProMP's space: a dot at its phase, or, for a via
+        point without one (the closest point of the trajectory), a dotted line.
+    phases : sequence of float or None, optional
+        One per via point (None: no phase); all None by default.
+    dof_names : sequence of str, optional
+        One per DoF; "DoF 1", ... by default.
+    unit : str
+        Unit of the trajectories, for the y axes.
+    """
     if not isinstance(promp, ProMP):
         raise TypeError(f"promp must be a ProMP, got {type(promp).__name__}")
     if promp.batch_shape:
@@ -192,19 +250,42 @@ def plot_mean_std(promp: ProMP, n_steps: int, *, demos: Sequence[torch.Tensor] =
     demos = [_points(d, f"demos[{i}]", f"(T_i, D) = (T_i, {promp.n_dofs})", 2, promp.n_dofs)
              for i, d in enumerate(demos)]
     dof_names = _names(dof_names, promp.n_dofs, "DoF", "dof_names")
+    if via_points is not None:
+        via_points = _points(via_points, "via_points", f"(M, D) = (M, {promp.n_dofs})", 2,
+                             promp.n_dofs)
+        phases = [None] * len(via_points) if phases is None else list(phases)
+        if len(phases) != len(via_points):
+            raise ValueError(f"phases must have one entry per via point ({len(via_points)}), "
+                             f"got {len(phases)}")
+        phases = [None if z is None else check_phase_value(z, f"phases[{i}]")
+                  for i, z in enumerate(phases)]
     mean = promp.mean_trajectory(n_steps).detach().cpu()
     std = promp.std_trajectory(n_steps).detach().cpu()
     z = torch.linspace(0, 1, n_steps)
     fig = Figure(figsize=(3 * promp.n_dofs, 2.8), layout="constrained")
     axes = fig.subplots(1, promp.n_dofs, squeeze=False)[0]
-    for d, (ax, name) in enumerate(zip(axes, _names(dof_names, promp.n_dofs, "DoF"),
-                                       strict=True)):
-        for demo in demos:
-            ax.plot(torch.linspace(0, 1, demo.shape[0]), demo[:, d].cpu(), color="0.6", lw=0.8)
-        ax.plot(z, mean[:, d], color="C0")
+    for d, (ax, name) in enumerate(zip(axes, dof_names, strict=True)):
+        for i, demo in enumerate(demos):
+            ax.plot(torch.linspace(0, 1, demo.shape[0]), demo[:, d].cpu(), color="0.6", lw=0.8,
+                    label=None if i else "demonstrations")
+        ax.plot(z, mean[:, d], color="C0", label="mean")
         ax.fill_between(z, mean[:, d] - 2 * std[:, d], mean[:, d] + 2 * std[:, d], color="C0",
-                        alpha=0.25)
-        ax.set(xlabel="phase", title=name)
+                        alpha=0.25, label="mean +- 2 std")
+        for target, zv in zip(via_points if via_points is not None else [], phases or [],
+                              strict=True):
+            if zv is None:
+                ax.axhline(float(target[d]), color="crimson", ls=":", lw=1,
+                           label="via point (no phase)")
+            else:
+                ax.plot([zv], [float(target[d])], "o", color="crimson", label="via point")
+        ax.set(xlabel="phase", ylabel=_with_unit(name, unit), title=name)
+    handles = {}
+    for ax in axes:  # one legend entry per kind, from whichever panel has it
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            handles.setdefault(lab, h)
+    labels = list(handles)
+    fig.legend([handles[lab] for lab in labels], labels, loc="outside lower center",
+               ncols=len(labels), fontsize="small")
     fig.suptitle(title)
     return fig
 
@@ -212,7 +293,7 @@ def plot_mean_std(promp: ProMP, n_steps: int, *, demos: Sequence[torch.Tensor] =
 def plot_robot_paths(kinematics, trajectories: torch.Tensor, *,
                      demos: Sequence[torch.Tensor] = (), via_points: torch.Tensor | None = None,
                      phases: Sequence[float] = (0.0, 0.5, 1.0),
-                     title: str = "End-effector paths") -> Figure:
+                     title: str = "End-effector paths", unit: str = "m") -> Figure:
     """End-effector paths of joint-space trajectories, with the robot drawn.
 
     The end-effector paths of ``trajectories`` (solid) and ``demos`` (transparent), the
@@ -231,6 +312,8 @@ def plot_robot_paths(kinematics, trajectories: torch.Tensor, *,
         ``(M, 3)`` task-space via points.
     phases : sequence of float
         In [0, 1], where the robot is drawn.
+    unit : str
+        Unit of the robot's lengths, for the axes (metres for a URDF).
     """
     n = kinematics.n_joints
     trajectories = as_float(trajectories, "trajectories")
@@ -241,7 +324,8 @@ def plot_robot_paths(kinematics, trajectories: torch.Tensor, *,
     with torch.no_grad():
         ee = kinematics.position(trajectories)
         fig = plot_trajectories_3d(ee, demos=[kinematics.position(d) for d in demos],
-                                   via_points=via_points, title=title)
+                                   via_points=via_points, title=title, unit=unit,
+                                   label="samples of the ProMP (end effector)")
         ax = fig.axes[0]
         first = trajectories[0]
         steps = [round(z * (first.shape[0] - 1)) for z in phases]
@@ -252,5 +336,7 @@ def plot_robot_paths(kinematics, trajectories: torch.Tensor, *,
         for c in range(len(steps)):
             p = points[:, c].cpu()
             ax.plot(p[:, 0], p[:, 1], p[:, 2], color="0.15", marker="o", ms=3, lw=2.5,
-                    alpha=0.8)
+                    alpha=0.8, label=None if c else "robot at phase " + ", ".join(
+                        f"{z:g}" for z in phases) + " (first sample)")
+        ax.legend(fontsize="small")
     return fig

@@ -9,23 +9,25 @@ __all__ = ["format_table"]
 
 def _cell(value) -> str:
     if isinstance(value, float):
-        return f"{value:.4g}"
+        return "-" if value != value else f"{value:.4g}"  # NaN: no value
     return str(value)
 
 
 def format_table(headers: Sequence[str], rows: Sequence[Sequence]) -> str:
-    """Align ``rows`` under ``headers``; floats get 4 significant digits.
+    """Align ``rows`` under ``headers``; floats get 4 significant digits, NaN is "-".
 
     ``headers`` is a sequence of strings (not one string) and every row has one cell per
     header; otherwise a TypeError/ValueError names the row.
 
     Examples
     --------
-    >>> print(format_table(["method", "ms"], [["pcc", 12.345], ["rwr", 3.0]]))
+    >>> rows = [["pcc", 12.345], ["rwr", 3.0], ["n/a", float("nan")]]
+    >>> print(format_table(["method", "ms"], rows))
     method  ms
     ------  -----
     pcc     12.35
     rwr     3
+    n/a     -
     """
     if isinstance(headers, (str, bytes)) or not isinstance(headers, Sequence):
         raise TypeError(f"headers must be a sequence of strings, got {type(headers).__name__}")
