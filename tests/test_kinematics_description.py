@@ -492,7 +492,7 @@ def test_fuzz_mutated_iiwa(tmp_path, generator):
         path.write_bytes(data)
         t0 = time.perf_counter()
         try:
-            with time_limit(10.0):
+            with time_limit(120.0):  # a hang guard, not a timing: a loaded machine took 7.6 s
                 kin = Kinematics.from_urdf(path, END, compile_mode="never")
                 _check_loaded(kin, generator)
             outcome = "loaded"
