@@ -262,8 +262,13 @@ def plot_mean_std(promp: ProMP, n_steps: int, *, demos: Sequence[torch.Tensor] =
     mean = promp.mean_trajectory(n_steps).detach().cpu()
     std = promp.std_trajectory(n_steps).detach().cpu()
     z = torch.linspace(0, 1, n_steps)
-    fig = Figure(figsize=(3 * promp.n_dofs, 2.8), layout="constrained")
-    axes = fig.subplots(1, promp.n_dofs, squeeze=False)[0]
+    cols = min(promp.n_dofs, 4)  # rows of at most 4 DoFs
+    rows = -(-promp.n_dofs // cols)
+    fig = Figure(figsize=(3.2 * cols, 2.5 * rows + 0.7), layout="constrained")
+    grid = fig.subplots(rows, cols, squeeze=False).reshape(-1)
+    for ax in grid[promp.n_dofs:]:
+        ax.set_visible(False)
+    axes = grid[:promp.n_dofs]
     for d, (ax, name) in enumerate(zip(axes, dof_names, strict=True)):
         for i, demo in enumerate(demos):
             ax.plot(torch.linspace(0, 1, demo.shape[0]), demo[:, d].cpu(), color="0.6", lw=0.8,
@@ -278,14 +283,14 @@ def plot_mean_std(promp: ProMP, n_steps: int, *, demos: Sequence[torch.Tensor] =
                            label="via point (no phase)")
             else:
                 ax.plot([zv], [float(target[d])], "o", color="crimson", label="via point")
-        ax.set(xlabel="phase", ylabel=_with_unit(name, unit), title=name)
+        ax.set(xlabel="phase", ylabel=_with_unit(name, unit))
     handles = {}
     for ax in axes:  # one legend entry per kind, from whichever panel has it
         for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
             handles.setdefault(lab, h)
     labels = list(handles)
     fig.legend([handles[lab] for lab in labels], labels, loc="outside lower center",
-               ncols=len(labels), fontsize="small")
+               ncols=min(len(labels), 3), fontsize="small")
     fig.suptitle(title)
     return fig
 
