@@ -24,7 +24,7 @@ def test_demo_writes_figures_and_table(tmp_path, capsys):
         assert (tmp_path / name).stat().st_size > 10_000
     # the saved result checks in MuJoCo: reaches the via points, touches nothing
     pictures = tmp_path / "pictures"
-    assert main(["check", str(tmp_path / "result.pt"), "--samples", "1", "--duration", "2",
+    assert main(["check", str(tmp_path / "result.pt"), "--samples", "1",
                  "--render", str(pictures)]) == 0
     out = capsys.readouterr().out
     assert "executed in MuJoCo" in out and "mean" in out and "True" in out
