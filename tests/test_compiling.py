@@ -58,3 +58,12 @@ def test_inductor_cache_dir_follows_the_environment(monkeypatch, tmp_path):
     from torch._inductor.runtime.cache_dir_utils import default_cache_dir
 
     assert inductor_cache_dir() == os.path.abspath(default_cache_dir())  # torch's own rule
+
+
+def test_inside_another_compiled_function_it_is_traced_silently(capsys):
+    inner = CompiledOrEager(lambda x: torch.sin(x) * 3, what="the inner kernel")
+    outer = torch.compile(lambda x: inner(x) + 1, fullgraph=True)  # a graph break raises
+    x = torch.linspace(-1, 1, 9)
+    torch.testing.assert_close(outer(x), torch.sin(x) * 3 + 1)
+    assert "the inner kernel" not in capsys.readouterr().err
+    assert inner.calls == 0  # its own compiled function never ran

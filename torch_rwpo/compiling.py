@@ -81,6 +81,10 @@ class CompiledOrEager:
         return self.compiled is None
 
     def __call__(self, *args):
+        if torch.compiler.is_compiling():
+            # called from inside another compiled function (the kinematics kernel in a
+            # compiled RWPO iteration): that one is being traced, say nothing, time nothing
+            return self.fn(*args)
         if self.compiled is not None:
             first = self.calls == 0
             self.calls += 1
