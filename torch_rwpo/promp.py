@@ -163,7 +163,8 @@ class ProMP(nn.Module):
 
     def extra_repr(self) -> str:
         return (f"n_dofs={self.n_dofs}, n_basis={self.n_basis}, width={self.width}, "
-                f"batch_shape={tuple(self.batch_shape)}")
+                f"batch_shape={tuple(self.batch_shape)}, dtype={self.dtype}, "
+                f"device={self.device}")
 
     def to(self, *args, **kwargs) -> ProMP:
         """``nn.Module.to``, with the device checked first (:func:`check_device`)."""

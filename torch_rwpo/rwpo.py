@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
-import sys
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -38,6 +36,7 @@ from torch_rwpo.history import HistoryRecorder
 from torch_rwpo.interrupt import RunInterrupted, StopRequest
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.objectives.via_point import check_objectives
+from torch_rwpo.progress import Progress
 from torch_rwpo.promp import ProMP
 from torch_rwpo.relevance import (
     FixedRelevance,
@@ -126,6 +125,15 @@ class RWPOResult:
     seconds: float
     relevance_seconds: float
     report: ObjectiveReport
+
+    def __repr__(self) -> str:
+        """A summary: the run, the ProMP and how each objective ended (the tensors are
+        the attributes)."""
+        state = "converged" if self.converged else "not converged"
+        lines = [f"RWPOResult({self.iterations} iterations, {state}, {self.seconds:.2f} s "
+                 f"(relevances {self.relevance_seconds:.2f} s), {self.promp!r}"]
+        lines += [f"  {line}" for line in self.report.summary(self.objective_names)]
+        return "\n".join(lines) + ")"
 
 
 class RWPO:
@@ -441,7 +449,8 @@ class RWPO:
             ``torch.inference_mode()``: clone what the callback keeps before using it with
             autograd. The result holds ordinary tensors.
         progress : bool
-            Draw a progress bar on stderr.
+            Show the progress on stderr (:class:`~torch_rwpo.progress.Progress`: a bar
+            with the rate and the ETA on a terminal, a line every 10 s in a log).
         checkpoint : str or Path, optional
             File for checkpoints (:mod:`torch_rwpo.checkpoint`; the history goes to
             ``checkpoint.history`` next to it), written atomically every
@@ -528,6 +537,7 @@ class RWPO:
 
             interrupted = False
             rel, sd_rel = relevances.unbind(0), relevances.sqrt().unbind(0)
+            bar = Progress(iterations, initial=done) if progress else None
             for it in range(done, done if converged else iterations):
                 if stop.requested:  # Ctrl-C: stop between iterations, with a checkpoint
                     interrupted = True
@@ -545,8 +555,8 @@ class RWPO:
                 mean, var = new_mean, var_new
                 history.add(distance, cost)
                 done = it + 1
-                if progress:
-                    _progress_bar(done, iterations)
+                if bar is not None:
+                    bar.update(done)
                 if checkpoint_every and done % checkpoint_every == 0 and done < iterations:
                     save()
                 if callback is not None or self.tol is not None:
@@ -558,8 +568,8 @@ class RWPO:
                         if self._converged(history):
                             converged = True
                             break
-            if progress:
-                sys.stderr.write("\n")
+            if bar is not None:
+                bar.close()
             if writer is not None:
                 save()
             report = self.report(mean, var)
@@ -656,7 +666,3 @@ def _relevance_strategy(relevance) -> Relevance:
                      f"{tuple(_SHORTCUTS)}, or an (O, N) tensor, got {relevance!r}")
 
 
-def _progress_bar(done: int, total: int, width: int = 30) -> None:
-    filled = math.floor(width * done / total)
-    sys.stderr.write(f"\rRWPO [{'#' * filled}{'.' * (width - filled)}] {done}/{total}")
-    sys.stderr.flush()

@@ -23,44 +23,47 @@ import sys
 import warnings
 from pathlib import Path
 
-import torch
+from torch_rwpo._version import __version__
 
-from torch_rwpo import ViaPoint, __version__
-from torch_rwpo.app.config import RunConfig, load_config
-from torch_rwpo.app.runner import DEMO_CONFIG, RunOutcome, run_config
-from torch_rwpo.diagnostics import REPORT_SAMPLES, UnreachedWarning, unreached_message
-from torch_rwpo.interrupt import RunInterrupted
-from torch_rwpo.plotting import (
-    plot_learning_curves,
-    plot_mean_std,
-    plot_relevances,
-    plot_robot_paths,
-    plot_trajectories_3d,
-)
-from torch_rwpo.results import load_result, save_result
-from torch_rwpo.tables import format_table
+# torch, matplotlib, pytorch-kinematics and MuJoCo are imported by the commands that need
+# them, not here: `torch-rwpo --help` answers without loading them (docs/performance.md)
 
 _NO_ROBOT_HINT = ("runs with a [robot] (torch-rwpo demo, or a config with a [robot] table) "
                   "write results that can be checked")
 
 
-def _figures(outcome: RunOutcome, n_steps: int, via_points: torch.Tensor, out: Path, *,
-             unit: str, scale: float) -> list:
+def _figures(outcome, n_steps: int, via_points, out: Path, *, unit: str,
+             scale: float) -> list:
     """The run's figures: trajectories, relevances and learning curves."""
+    import torch
+
+    from torch_rwpo.plotting import (
+        plot_learning_curves,
+        plot_mean_std,
+        plot_relevances,
+        plot_robot_paths,
+        plot_trajectories_3d,
+    )
+
     result, kin = outcome.result, outcome.kinematics
     samples = result.promp.sample(8, n_steps, generator=torch.Generator().manual_seed(0))
     if kin is not None:
         paths = plot_robot_paths(kin, samples, demos=outcome.demos, via_points=via_points,
-                                 title="Optimised end-effector paths")
+                                 title="Optimised end-effector paths", unit="m")
+        dof_names = kin.joint_names
     elif samples.shape[-1] == 3:
         paths = plot_trajectories_3d(samples, demos=outcome.demos, via_points=via_points,
                                      title="Optimised trajectories")
+        dof_names = ["x", "y", "z"]
     else:
         paths = plot_mean_std(result.promp, n_steps, demos=outcome.demos,
-                              title="Optimised ProMP")
+                              via_points=via_points, phases=result.phases,
+                              title="Optimised ProMP (joint space)")
+        dof_names = None
     figures = {"trajectories.png": paths,
                "relevances.png": plot_relevances(result.relevances, n_dofs=result.promp.n_dofs,
-                                                 names=result.objective_names),
+                                                 names=result.objective_names,
+                                                 dof_names=dof_names),
                "learning_curves.png": plot_learning_curves(result, unit=unit, scale=scale)}
     for name, fig in figures.items():
         fig.savefig(out / name)
@@ -74,7 +77,7 @@ def _reached_cell(report, i: int) -> str:
     return "NO: collapsed" if bool(report.collapsed[i]) else "NO: still exploring"
 
 
-def run(config: RunConfig, *, checkpoint_every: int | None = None, resume: bool = False,
+def run(config, *, checkpoint_every: int | None = None, resume: bool = False,
         command: str | None = None) -> int:
     """Run a configuration: print a table, write figures and ``result.pt`` to its folder.
 
@@ -82,6 +85,14 @@ def run(config: RunConfig, *, checkpoint_every: int | None = None, resume: bool 
     and one line on stderr says how to continue (``command`` with ``--resume``); the exit
     code is 130, as for any program that SIGINT stopped.
     """
+    import torch
+
+    from torch_rwpo.app.runner import run_config
+    from torch_rwpo.diagnostics import REPORT_SAMPLES, UnreachedWarning, unreached_message
+    from torch_rwpo.interrupt import RunInterrupted
+    from torch_rwpo.results import save_result
+    from torch_rwpo.tables import format_table
+
     with warnings.catch_warnings():  # the table below says it, with the same suggestions
         warnings.simplefilter("ignore", UnreachedWarning)
         try:
@@ -101,15 +112,17 @@ def run(config: RunConfig, *, checkpoint_every: int | None = None, resume: bool 
     method = "IK conditioning + RWPO" if config.condition == "ik" else "RWPO"
     space = ("end-effector via points" if kin is not None
              else f"via points in the demonstrations' {outcome.demos[0].shape[-1]}-D space")
+    threads = "thread" if outcome.threads == 1 else "threads"
     line = (f"{config.name}: {method}, {space}, {result.iterations} iterations x "
-            f"{config.rwpo['samples']} samples in {result.seconds:.2f} s")
+            f"{config.rwpo['samples']} samples in {result.seconds:.2f} s "
+            f"({outcome.threads} {threads}, {'compiled' if config.rwpo['compile'] else 'eager'})")
     if kin is not None:
         mean = result.promp.mean_trajectory(n_steps)
         lower, upper = kin.joint_limits
         line += (f"; mean trajectory within the joint limits: "
                  f"{bool(((mean >= lower) & (mean <= upper)).all())}")
     print(line)
-    unit, scale = (" (mm)", 1e3) if kin is not None else (" (demonstration units)", 1.0)
+    unit, scale = (" (mm)", 1e3) if kin is not None else ("", 1.0)
     report = result.report
     rows = [[v.name, float(b) * scale, float(a) * scale, float(t) * scale,
              _reached_cell(report, i)] for i, (v, b, a, t) in
@@ -117,9 +130,10 @@ def run(config: RunConfig, *, checkpoint_every: int | None = None, resume: bool 
                           strict=True))]
     print(format_table(["via point", f"fitted ProMP{unit}", f"optimised{unit}",
                         f"tolerance{unit}", "reached"], rows))
-    print(f"distances: the mean over {REPORT_SAMPLES:,} trajectories sampled from each ProMP; "
-          f"tolerance: {config.rwpo['reach_tolerance']:.0%} of the task's scale (the extent "
-          f"of the initial mean path)")
+    units = "" if kin is not None else ", in the demonstrations' units"
+    print(f"distances{units}: the mean over {REPORT_SAMPLES:,} trajectories sampled from each "
+          f"ProMP; tolerance: {config.rwpo['reach_tolerance']:.0%} of the task's scale (the "
+          f"extent of the initial mean path)")
     message = unreached_message(report, result.objective_names)
     if message is not None:
         print(message)
@@ -132,20 +146,23 @@ def run(config: RunConfig, *, checkpoint_every: int | None = None, resume: bool 
     return 0
 
 
-def _with_options(config: RunConfig, args) -> RunConfig:
-    """``config`` with the command line's --out, --seed, --iterations, --samples."""
+def _with_options(config, args):
+    """``config`` with the command line's --out, --seed, --iterations, --samples,
+    --compile and --threads."""
     if args.seed is not None and not 0 <= args.seed < 2**64:
         raise ValueError(f"--seed must be an integer in [0, 2**64), got {args.seed}")
     rwpo = dict(config.rwpo)
-    for key in ("iterations", "samples"):
+    for key in ("iterations", "samples", "compile"):
         if getattr(args, key) is not None:
             rwpo[key] = getattr(args, key)
     return dataclasses.replace(config, rwpo=rwpo,
                                out=config.out if args.out is None else args.out,
-                               seed=config.seed if args.seed is None else args.seed)
+                               seed=config.seed if args.seed is None else args.seed,
+                               threads=config.threads if args.threads is None
+                               else args.threads)
 
 
-def _with_robot(config: RunConfig, args) -> RunConfig:
+def _with_robot(config, args):
     """The demo ``config`` on the robot of --robot/--end-link/--root-link: the workspace
     scenario's demonstrations and via points, ``n_basis`` by the thesis' rule."""
     if args.robot is None:
@@ -196,11 +213,16 @@ def _robot_of(config: dict, path: Path):
 
 
 def check(path: Path, *, duration: float, samples: int, seed: int,
-          scene: str | None = None) -> int:
+          scene: str | None = None, render: Path | None = None) -> int:
     """Execute a saved result in MuJoCo, on the robot it was made with: its mean and a few
-    samples. Exit code 0 when every trajectory passes, 3 when one fails."""
+    samples. Exit code 0 when every trajectory passes, 3 when one fails; with ``render``,
+    write a PNG of each execution and a GIF of the mean's into that folder."""
+    import torch
+
     from torch_rwpo.kinematics import IIWA14_URDF
-    from torch_rwpo.sim import execute, format_reports
+    from torch_rwpo.objectives import ViaPoint
+    from torch_rwpo.results import load_result
+    from torch_rwpo.sim import execute, format_reports, save_gif, save_png
 
     loaded = load_result(path)
     config, result = loaded.config, loaded.result
@@ -223,12 +245,26 @@ def check(path: Path, *, duration: float, samples: int, seed: int,
            zip(result.targets, result.phases, result.objective_names, strict=True)
            if t is not None]
     reports = execute(trajectories, duration=duration, scene=scene, robot=kin, via_points=via)
+    names = ["mean"] + [f"sample {i + 1}" for i in range(samples)]
     print(f"{path}: executed in MuJoCo by {kin.source.path.name} ({kin.n_joints} joints, end "
           f"link {kin.source.end_link}) on the {Path(reports[0].scene).stem} scene{note}, "
           f"{duration:g} s per trajectory")
-    print(format_reports(reports, ["mean"] + [f"sample {i + 1}" for i in range(samples)]))
+    print(format_reports(reports, names))
+    print(f"passed: {reports[0].thresholds.describe()}")
+    for name, report in zip(names, reports, strict=True):
+        for failure in report.failures:
+            print(f"  {name}: {failure}")
     for line in reports[0].notes:
         print(f"note: {line}")
+    if render is not None:
+        render.mkdir(parents=True, exist_ok=True)
+        written = [save_png(r, render / f"{n.replace(' ', '_')}.png", width=640, height=480)
+                   for n, r in zip(names, reports, strict=True)]
+        written.append(save_gif(reports[0], render / "mean.gif", n_frames=40, width=400,
+                                height=300))
+        print(f"{', '.join(p.name for p in written)} written to {render}/ (the robot at the "
+              f"end; red spheres: the via points and their pass radius; grey: the planned "
+              f"end-effector path, blue: the executed one)")
     return 0 if all(r.passed for r in reports) else 3
 
 
@@ -238,6 +274,13 @@ def _add_run_options(p: argparse.ArgumentParser, default_out: str) -> None:
     p.add_argument("--samples", type=int, default=None,
                    help="override [rwpo] samples (per objective update)")
     p.add_argument("--seed", type=int, default=None, help="override the seed")
+    p.add_argument("--compile", action=argparse.BooleanOptionalAction, default=None,
+                   help="torch.compile the RWPO iteration (override [rwpo] compile; default: "
+                   "the config's, off in the demo): seconds of compilation on the first "
+                   "run, cached on disk, then faster iterations (docs/performance.md)")
+    p.add_argument("--threads", type=int, default=None, metavar="N",
+                   help="torch's CPU threads for the run (override the config's threads; "
+                   "default 1, the fastest for RWPO's small tensors, docs/devices.md)")
     p.add_argument("--checkpoint-every", type=int, default=None, metavar="K",
                    help="checkpoint the optimisation into OUT/checkpoint.pt every K iterations "
                    "(it is always written at the end and on Ctrl-C)")
@@ -270,15 +313,27 @@ def build_parser() -> argparse.ArgumentParser:
                        "torch_rwpo.app.config; template: torch_rwpo/app/configs/demo.toml).")
     p.add_argument("config", type=Path, help="the TOML configuration file")
     _add_run_options(p, "default: the config's out, or out/<name>")
-    p = sub.add_parser("check", help="execute a saved result in MuJoCo, on its robot, and "
-                       "report it")
+    p = sub.add_parser(
+        "check", help="execute a saved result in MuJoCo, on its robot, and report it",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        description="Execute a result in MuJoCo on the robot it was made with (the table "
+        "scene for the built-in iiwa14, an empty one for other robots unless --scene names "
+        "one): its mean trajectory and SAMPLES trajectories sampled from the optimised "
+        "ProMP, each tracked by the robot's position servos for DURATION seconds, and print "
+        "one row per trajectory. A trajectory passes when the executed end effector comes "
+        "within 15 mm of every via point, tracks the planned path with an rms error of at "
+        "most 5 mm, touches nothing, stays within the joint position and velocity limits "
+        "and the simulation stays stable (torch_rwpo.sim.Thresholds). Exit code 0 when "
+        "every trajectory passes, 3 when one fails.")
     p.add_argument("result", type=Path, help="a result file written by `torch-rwpo demo` "
                    "or `torch-rwpo run` with a [robot]")
     p.add_argument("--duration", type=float, default=5.0, help="seconds per trajectory")
     p.add_argument("--samples", type=int, default=4, help="sampled trajectories besides the mean")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the sampled trajectories")
     p.add_argument("--scene", default=None, help="'table', 'empty' or an MJCF scene file "
                    "(default: table for the iiwa, empty for other robots)")
+    p.add_argument("--render", type=Path, default=None, metavar="DIR",
+                   help="also write a PNG of each execution and a GIF of the mean's to DIR")
     return parser
 
 
@@ -290,7 +345,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "check":
             return check(args.result, duration=args.duration, samples=args.samples,
-                         seed=args.seed, scene=args.scene)
+                         seed=args.seed, scene=args.scene, render=args.render)
+        from torch_rwpo.app.config import load_config
+        from torch_rwpo.app.runner import DEMO_CONFIG
+
         config = load_config(DEMO_CONFIG if args.command == "demo" else args.config)
         if args.command == "demo":
             config = _with_robot(config, args)

@@ -5,6 +5,8 @@ end-effector positions), the via points and the hyperparameters::
 
     name = "pick"                      # optional: the run's name (default: the file's stem)
     seed = 0                           # optional: seeds every random number of the run
+    threads = 1                        # optional: torch's CPU threads for the run (default
+                                       #   1, torch_rwpo.threads; docs/devices.md)
     out = "out/pick"                   # optional: output folder (default out/<name>),
                                        #   relative to the current directory
 
@@ -47,6 +49,7 @@ end-effector positions), the via points and the hyperparameters::
     # tol = 1e-5                       # convergence stop (with window)
     # window = 10
     # reach_tolerance = 0.01           # a via point is reached within 1% of the task's scale
+    compile = false                    # torch.compile the iteration (docs/performance.md)
     condition = "ik"                   # with a robot: "ik" (IK conditioning first, the
                                        #   default) or "none"
 
@@ -74,8 +77,6 @@ if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
-
-from torch_rwpo.kinematics.conditioning import JOINT_COV_FLOOR
 
 __all__ = ["ConfigError", "RunConfig", "ViaPointConfig", "load_config", "parse_config"]
 
@@ -122,6 +123,7 @@ class RunConfig:
     condition: str = "none"
     penalties: dict | None = None
     mjcf: str | None = None
+    threads: int | None = None
 
     @property
     def has_robot(self) -> bool:
@@ -157,6 +159,7 @@ class RunConfig:
             "via_names": [v.name for v in self.via_points],
             "rwpo": dict(self.rwpo), "condition": self.condition,
             "penalties": dict(self.penalties) if self.penalties else None,
+            "threads": self.threads,
         }
 
 
@@ -175,6 +178,7 @@ _RWPO_KEYS = {
     "window": (int, 10, "an integer >= 1"),
     "reach_tolerance": ((int, float), 0.01, "a number > 0"),
     "condition": (str, None, "'ik' or 'none'"),
+    "compile": (bool, False, "true or false"),
 }
 _RANGES = {
     "iterations": lambda v: v >= 1, "samples": lambda v: v >= 2, "beta": lambda v: v > 0,
@@ -186,6 +190,7 @@ _RANGES = {
     "condition": lambda v: v in ("ik", "none"), "n_basis": lambda v: v >= 1,
     "cov_floor": lambda v: v >= 0, "length": lambda v: v >= 0, "jerk": lambda v: v >= 0,
     "phase": lambda v: 0 <= v <= 1, "seed": lambda v: 0 <= v < 2**64,
+    "threads": lambda v: v >= 1,
 }
 
 
@@ -229,7 +234,7 @@ class _Reader:
 
     def value(self, value, key: str, types, expected: str, where: str):
         types = types if isinstance(types, tuple) else (types,)
-        if isinstance(value, bool) or not isinstance(value, types):
+        if (isinstance(value, bool) and bool not in types) or not isinstance(value, types):
             raise self.error(where, f"{key} must be {expected}, got {value!r}")
         if float in types and not _plausible(value):
             raise self.error(where, f"{key} must be {expected}, finite and at most "
@@ -267,6 +272,7 @@ def parse_config(data: dict, *, source) -> RunConfig:
     base = source.parent
     top = read.table(data, "config", {
         "name": (str, source.stem, "a string"), "seed": (int, 0, "an integer in [0, 2**64)"),
+        "threads": (int, None, "an integer >= 1"),
         "out": (str, None, "a folder path"), "demos": (dict, _REQUIRED, "a [demos] table"),
         "robot": (dict, None, "a [robot] table"), "promp": (dict, {}, "a [promp] table"),
         "via_points": (list, None, "[[via_points]] tables"),
@@ -319,8 +325,12 @@ def parse_config(data: dict, *, source) -> RunConfig:
         "cov_floor": ((int, float), None, "a number >= 0"),
     })
     cov_floor = promp["cov_floor"]
-    if cov_floor is None:
-        cov_floor = JOINT_COV_FLOOR if has_robot else 1e-8
+    if cov_floor is None and has_robot:
+        from torch_rwpo.kinematics.conditioning import JOINT_COV_FLOOR  # imports torch
+
+        cov_floor = JOINT_COV_FLOOR
+    elif cov_floor is None:
+        cov_floor = 1e-8
 
     via_list = top["via_points"]
     if via_list is None and demos["scenario"] != "workspace":
@@ -369,4 +379,5 @@ def parse_config(data: dict, *, source) -> RunConfig:
                      demos_path=demos_path, scenario=demos["scenario"], urdf=urdf,
                      end_link=end_link, root_link=root_link, n_basis=promp["n_basis"],
                      cov_floor=float(cov_floor), via_points=tuple(via_points), rwpo=rwpo,
-                     condition=condition, penalties=penalties, mjcf=mjcf)
+                     condition=condition, penalties=penalties, mjcf=mjcf,
+                     threads=top["threads"])

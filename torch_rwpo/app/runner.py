@@ -21,14 +21,15 @@ from torch_rwpo.app.config import ConfigError, RunConfig, ViaPointConfig
 from torch_rwpo.demos import load_demos
 from torch_rwpo.diagnostics import REPORT_SAMPLES
 from torch_rwpo.files import check_destination
-from torch_rwpo.kinematics import Kinematics
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.promp import ProMP
 from torch_rwpo.relevance import PCCRelevance, SigmoidRelevance, UniformRelevance
 from torch_rwpo.rwpo import RWPO, RWPOResult
-from torch_rwpo.tasks.iiwa import iiwa_table_scenario, ik_conditioned
 from torch_rwpo.tasks.scenarios import cartesian_scenario
-from torch_rwpo.tasks.workspace import workspace_scenario
+from torch_rwpo.threads import num_threads
+
+# the robot's modules (pytorch-kinematics) are imported by the runs that have a robot or
+# the iiwa scenario
 
 __all__ = ["RunOutcome", "run_config", "prepare_output", "DEMO_CONFIG"]
 
@@ -55,6 +56,9 @@ class RunOutcome:
     config : RunConfig
         The configuration that ran: ``config`` with the via points of the ``workspace``
         scenario filled in when it had none.
+    threads : int
+        torch's CPU threads during the run (the config's ``threads``,
+        :mod:`torch_rwpo.threads`).
     """
 
     result: RWPOResult
@@ -64,6 +68,7 @@ class RunOutcome:
     before: torch.Tensor
     after: torch.Tensor
     config: RunConfig | None = None
+    threads: int = 1
 
 
 def _demos(config: RunConfig, kinematics) -> tuple[list, RunConfig]:
@@ -74,6 +79,8 @@ def _demos(config: RunConfig, kinematics) -> tuple[list, RunConfig]:
     if config.scenario == "cartesian":
         return cartesian_scenario(3, seed=config.seed).demos, config
     if config.scenario == "workspace":
+        from torch_rwpo.tasks.workspace import workspace_scenario
+
         scenario = workspace_scenario(kinematics, seed=config.seed)
         if not config.via_points:
             m = len(scenario.via_points)
@@ -84,6 +91,9 @@ def _demos(config: RunConfig, kinematics) -> tuple[list, RunConfig]:
         return scenario.demos, config
     # "iiwa_table": demonstrations of the iiwa 14's 7 joints, made with the configured
     # robot's inverse kinematics, or without a [robot] (joint space) with the iiwa 14's
+    from torch_rwpo.kinematics import Kinematics
+    from torch_rwpo.tasks.iiwa import iiwa_table_scenario
+
     if kinematics is None:
         kinematics = Kinematics.iiwa14()
     elif kinematics.n_joints != 7:
@@ -106,6 +116,8 @@ def _relevance(name: str, rescale: str, samples: int):
 def _kinematics(config: RunConfig):
     if not config.has_robot:
         return None
+    from torch_rwpo.kinematics import Kinematics
+
     if config.urdf == "iiwa14":
         return Kinematics.iiwa14()
     source = config.robot_source
@@ -118,9 +130,6 @@ def prepare_output(out: Path) -> Path:
 
     Raises
     ------
-    ConfigError
-        If ``[demos] scenario = "iiwa_table"`` (the iiwa 14's 7 joints) meets a ``[robot]``
-        with another number of joints.
     ValueError
         If ``out`` is a file, cannot be created, or is not writable; the message names it.
     """
@@ -165,8 +174,18 @@ def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: i
         If the output folder cannot be written, the demonstrations do not match the robot
         or the via points (the message says which file and which numbers), IK cannot reach
         a via point, or a checkpoint to resume from belongs to another run.
+
+    The run uses ``config.threads`` CPU threads (:func:`torch_rwpo.threads.num_threads`:
+    one by default), and restores torch's setting afterwards.
     """
     prepare_output(config.out)
+    with num_threads(config.threads):
+        return _run(config, progress=progress, checkpoint_every=checkpoint_every,
+                    resume=resume)
+
+
+def _run(config: RunConfig, *, progress: bool, checkpoint_every: int | None,
+         resume: bool) -> RunOutcome:
     kin = _kinematics(config)
     demos, config = _demos(config, kin)
     n_dofs = demos[0].shape[-1]
@@ -193,6 +212,8 @@ def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: i
     promp = fitted
     if config.condition == "ik":
         targets = torch.tensor([v.target for v in config.via_points])
+        from torch_rwpo.tasks.iiwa import ik_conditioned
+
         promp = ik_conditioned(fitted, kin, targets, [v.phase for v in config.via_points],
                                n_steps=n_steps)
     penalties = (None if config.penalties is None
@@ -207,4 +228,5 @@ def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: i
     before = opt.sample_distances(fitted, REPORT_SAMPLES, generator=gen).mean(1)
     after = result.report.distance  # REPORT_SAMPLES trajectories of the optimised ProMP
     return RunOutcome(result=result, fitted=fitted, demos=demos, kinematics=kin,
-                      before=before, after=after, config=config)
+                      before=before, after=after, config=config,
+                      threads=torch.get_num_threads())
