@@ -32,69 +32,17 @@ from typing import NamedTuple
 import pytorch_kinematics as pk
 import torch
 
+from torch_rwpo.kinematics.folding import Mat3, Value, lin, materialize, matvec, prod, rotate
+
 __all__ = ["FusedKernel", "PkKernel"]
 
-# --------------------------------------------------------------------------------------
-# Constant folding. A kernel value is either a Python float (known when the kernel is
-# traced: a constant of the chain) or a tensor. The helpers drop terms with a zero
-# coefficient, fold constants, and use subtraction for coefficients of -1, so the traced
-# graph holds only the operations the chain actually needs.
-# --------------------------------------------------------------------------------------
-
-Value = float | torch.Tensor
-_Mat3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
+_Mat3 = Mat3
 _Vec = list[Value]  # a 3-vector of kernel values
 _Rows = Sequence[torch.Tensor]  # the rows of a joint-major (n_joints, M) tensor
 
 
-def _lin(terms: Sequence[tuple[float, Value]]) -> Value:
-    """``sum(coef * x for coef, x in terms)`` with constant folding."""
-    const = 0.0
-    parts = []
-    for coef, x in terms:
-        if coef == 0.0:
-            continue
-        if isinstance(x, float):
-            const += coef * x
-        else:
-            parts.append((coef, x))
-    if not parts:
-        return const
-    # start from a term with coefficient 1 where there is one: no negation needed
-    coef, acc = parts.pop(next((i for i, (c, _) in enumerate(parts) if c == 1.0), 0))
-    if coef != 1.0:
-        acc = -acc if coef == -1.0 else coef * acc
-    for coef, x in parts:
-        if coef == 1.0:
-            acc = acc + x
-        elif coef == -1.0:
-            acc = acc - x
-        else:
-            acc = torch.add(acc, x, alpha=coef)
-    return acc + const if const != 0.0 else acc
-
-
-def _prod(a: Value, b: Value) -> Value:
-    """``a * b`` with constant folding."""
-    if isinstance(a, float):
-        return _lin([(a, b)])
-    if isinstance(b, float):
-        return _lin([(b, a)])
-    return a * b
-
-
-def _matvec(m: _Mat3, v: Sequence[Value]) -> _Vec:
-    """``m @ v`` for a constant 3x3 matrix ``m``."""
-    return [_lin([(m[i][j], v[j]) for j in range(3)]) for i in range(3)]
-
-
 def _transpose(m: _Mat3) -> _Mat3:
     return tuple(tuple(m[j][i] for j in range(3)) for i in range(3))
-
-
-def _materialize(v: Value, like: torch.Tensor) -> torch.Tensor:
-    """``v`` as a tensor of the shape of ``like`` (a constant becomes a filled tensor)."""
-    return torch.full_like(like, v) if isinstance(v, float) else v
 
 
 class _Joint(NamedTuple):
@@ -127,29 +75,6 @@ def _rodrigues_terms(k: Sequence[float]) -> tuple[_Mat3, _Mat3, _Mat3]:
     kx, ky, kz = k
     gamma = ((0.0, -kz, ky), (kz, 0.0, -kx), (-ky, kx, 0.0))
     return alpha, beta, gamma
-
-
-def _rotate(alpha: _Mat3, beta: _Mat3, gamma: _Mat3, c: torch.Tensor, s: torch.Tensor,
-            v: Sequence[Value]) -> _Vec:
-    """``(alpha + beta c + gamma s) @ v`` with the products ``c v_j``, ``s v_j`` shared."""
-    cv: dict[int, Value] = {}
-    sv: dict[int, Value] = {}
-    out = []
-    for i in range(3):
-        terms: list[tuple[float, Value]] = []
-        for j in range(3):
-            terms.append((alpha[i][j], v[j]))
-            for coef, trig, cache in ((beta[i][j], c, cv), (gamma[i][j], s, sv)):
-                if coef == 0.0:
-                    continue
-                if isinstance(v[j], float):
-                    terms.append((coef * v[j], trig))
-                else:
-                    if j not in cache:
-                        cache[j] = trig * v[j]
-                    terms.append((coef, cache[j]))
-        out.append(_lin(terms))
-    return out
 
 
 def _rows(qT: torch.Tensor) -> tuple[_Rows, _Rows, _Rows]:
@@ -230,7 +155,7 @@ class FusedKernel:
             if jt.scale == 1.0 and jt.shift == 0.0:
                 values.append(_JointValue(q[jt.index], c[jt.index], s[jt.index]))
                 continue
-            x = _lin([(jt.scale, q[jt.index]), (jt.shift, 1.0)])  # a mimic joint
+            x = lin([(jt.scale, q[jt.index]), (jt.shift, 1.0)])  # a mimic joint
             values.append(_JointValue(x, 0.0, 0.0) if jt.prismatic
                           else _JointValue(x, *_cos_sin(x)))
         return values, q[0]
@@ -248,10 +173,10 @@ class FusedKernel:
             if record:
                 local.append(v)
             if jt.prismatic:
-                v = [_lin([(1.0, v[i]), (jt.axis[i], x.q)]) for i in range(3)]
+                v = [lin([(1.0, v[i]), (jt.axis[i], x.q)]) for i in range(3)]
             else:
-                v = _rotate(jt.alpha, jt.beta, jt.gamma, x.c, x.s, v)
-            v = [_lin([(1.0, vi), (1.0, pi)]) for vi, pi in zip(_matvec(jt.rot, v), jt.pos,
+                v = rotate(jt.alpha, jt.beta, jt.gamma, x.c, x.s, v)
+            v = [lin([(1.0, vi), (1.0, pi)]) for vi, pi in zip(matvec(jt.rot, v), jt.pos,
                                                                    strict=True)]
         return v, local[::-1]
 
@@ -269,24 +194,24 @@ class FusedKernel:
         def apply_static(static_rot, static_pos):
             nonlocal rot, pos
             # pos <- pos + rot @ static_pos; rot <- rot @ static_rot (row-wise)
-            pos = [_lin([(1.0, pos[i])] + [(static_pos[k], rot[i][k]) for k in range(3)])
+            pos = [lin([(1.0, pos[i])] + [(static_pos[k], rot[i][k]) for k in range(3)])
                    for i in range(3)]
-            rot = [_matvec(_transpose(static_rot), row) for row in rot]
+            rot = [matvec(_transpose(static_rot), row) for row in rot]
 
         for jt, x in zip(self.joints, values, strict=True):
             apply_static(jt.rot, jt.pos)
             if record:
                 frames.append(rot)
             if jt.prismatic:
-                world_axis = [_lin([(jt.axis[k], rot[i][k]) for k in range(3)])
+                world_axis = [lin([(jt.axis[k], rot[i][k]) for k in range(3)])
                               for i in range(3)]
-                pos = [_lin([(1.0, pos[i]), (1.0, _prod(world_axis[i], x.q))])
+                pos = [lin([(1.0, pos[i]), (1.0, prod(world_axis[i], x.q))])
                        for i in range(3)]
             else:
                 # rot <- rot @ Rot(q): row i of the product is Rot(q)^T @ row i, and
                 # Rot(q)^T = alpha + beta cos q - gamma sin q.
                 neg_gamma = tuple(tuple(-g for g in row) for row in jt.gamma)
-                rot = [_rotate(jt.alpha, jt.beta, neg_gamma, x.c, x.s, row) for row in rot]
+                rot = [rotate(jt.alpha, jt.beta, neg_gamma, x.c, x.s, row) for row in rot]
         apply_static(self.tail_rot, self.tail_pos)
         return pos, rot, frames
 
@@ -294,14 +219,14 @@ class FusedKernel:
         """End-link position ``(3, M)`` of ``qT`` ``(n_joints, M)``."""
         values, like = self._values(qT)
         v, _ = self._backward(values, record=False)
-        return torch.stack([_materialize(vi, like) for vi in v])
+        return torch.stack([materialize(vi, like) for vi in v])
 
     def _pose(self, qT: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """End-link position ``(3, M)`` and unit quaternion ``(4, M)`` (w, x, y, z), w >= 0."""
         values, like = self._values(qT)
         pos, rot, _ = self._forward(values, record=False)
-        m = [[_materialize(x, like) for x in row] for row in rot]
-        return torch.stack([_materialize(p, like) for p in pos]), _matrix_to_quaternion(m)
+        m = [[materialize(x, like) for x in row] for row in rot]
+        return torch.stack([materialize(p, like) for p in pos]), _matrix_to_quaternion(m)
 
     def _position_jacobian(self, qT: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """End-link position ``(3, M)`` and position Jacobian ``(3, n_joints, M)``.
@@ -322,13 +247,13 @@ class FusedKernel:
                 w: _Vec = list(jt.axis)
             else:
                 neg_beta = tuple(tuple(-b for b in row) for row in jt.beta)
-                w = _rotate(zeros, jt.gamma, neg_beta, x.c, x.s, v)
-            col = [_lin([(1.0, _prod(rot[i][k], w[k])) for k in range(3)]) for i in range(3)]
-            cols[jt.index] = [_lin([(1.0, a), (jt.scale, b)])
+                w = rotate(zeros, jt.gamma, neg_beta, x.c, x.s, v)
+            col = [lin([(1.0, prod(rot[i][k], w[k])) for k in range(3)]) for i in range(3)]
+            cols[jt.index] = [lin([(1.0, a), (jt.scale, b)])
                               for a, b in zip(cols[jt.index], col, strict=True)]
-        jac = torch.stack([torch.stack([_materialize(col[i], like) for col in cols])
+        jac = torch.stack([torch.stack([materialize(col[i], like) for col in cols])
                            for i in range(3)])
-        return torch.stack([_materialize(p, like) for p in pos]), jac
+        return torch.stack([materialize(p, like) for p in pos]), jac
 
 
 def _matrix_to_quaternion(m: Sequence[Sequence[torch.Tensor]]) -> torch.Tensor:
