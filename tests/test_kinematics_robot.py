@@ -293,6 +293,43 @@ def test_position_and_pose_run_under_vmap(iiwa, generator):
         torch.testing.assert_close(a, b)
 
 
+@pytest.mark.parametrize("kind", ["position", "pose", "position_jacobian"])
+def test_kernel_variants_equal_the_eager_kernel(iiwa, generator, kind):
+    for dtype in DTYPES:
+        kernel = iiwa[dtype]._kernel
+        qT = random_q(iiwa[dtype], 64, generator).T.contiguous()
+        want = getattr(kernel, kind)(qT)
+        # out of place (for torch.func): the same operations
+        for a, b in zip(kernel.variant(kind, "functional")(qT), want, strict=True):
+            torch.testing.assert_close(a, b, rtol=0, atol=1e-14 if dtype == torch.float64
+                                       else 1e-6)
+    # for torch.compile: sincos in place of torch.sin and torch.cos, float32-accurate
+    qT = random_q(iiwa[torch.float32], 64, generator).T.contiguous()
+    kernel = iiwa[torch.float32]._kernel
+    for a, b in zip(kernel.variant(kind, "compile")(qT), getattr(kernel, kind)(qT), strict=True):
+        torch.testing.assert_close(a, b, rtol=0, atol=2e-6)
+
+
+def test_compiled_float64_keeps_float64_trigonometry(monkeypatch, iiwa, generator):
+    monkeypatch.setattr(torch, "compile", lambda fn, **kwargs: fn)  # the traced kernel as is
+    kin = Kinematics.iiwa14(dtype=torch.float64, compile_mode="always")
+    q = random_q(kin, 20, generator)
+    assert torch.allclose(kin.position(q), iiwa[torch.float64].position(q), rtol=0, atol=1e-14)
+    assert kin._compiled  # it went the compiled way
+
+
+def test_position_kernel_computes_no_trigonometry_of_joints_it_does_not_use(iiwa, generator):
+    # the iiwa's end position does not depend on its last joint (the flange's axis)
+    kin = iiwa[torch.float64]
+    qT = random_q(kin, 8, generator).T.contiguous()
+    want = kin._kernel.position(qT)
+    qT[6] = math.nan
+    for variant in ("eager", "functional", "compile"):
+        got = kin._kernel.variant("position", variant)(qT)
+        assert torch.allclose(got, want, rtol=0, atol=1e-6)
+    assert kin._kernel.pose(qT)[1].isnan().all()  # the orientation does
+
+
 def test_jacobian_matches_finite_differences(iiwa, generator):
     kin = iiwa[torch.float64]
     q = random_q(kin, 4, generator)

@@ -1,88 +1,224 @@
-"""Constant folding for the fused kinematics kernels (:mod:`~torch_rwpo.kinematics.fused`).
+"""Straight-line tensor arithmetic with the constants of a chain folded at trace time.
 
-A kernel value is either a Python float (known when the kernel is traced: a constant of
-the chain) or a tensor. The helpers drop terms with a zero coefficient, fold constants,
-and use subtraction for coefficients of -1, so the traced graph holds only the operations
-the chain actually needs.
+The fused kernels (:mod:`~torch_rwpo.kinematics.fused`) are written as Python arithmetic
+on *values*: a value is a Python float (a constant of the chain, known when the kernel is
+traced), a tensor, or a :class:`Lin`, a linear combination of tensors and of products of
+two tensors that is not computed yet. Combining values costs nothing; a :class:`Lin` is
+computed (:func:`materialize`) only where a kernel needs its tensor, with one elementwise
+pass per term: the first term allocates the result, every later one is added in place
+(``add_``, ``addcmul_``, which fuses a product with its sum), and constants are folded
+into one addition. Terms with a zero coefficient are dropped, repeated terms merged.
+
+So a kernel traced with ``torch.fx`` holds only the passes over memory the chain needs and
+allocates one tensor per computed value; ``torch.compile`` fuses the same graph into one
+loop. Every operation is differentiable (the in-place ones act on tensors that nothing
+else holds). ``torch.func.vmap`` has no batching rule for ``addcmul_``: under
+:func:`out_of_place` the same values are computed without in-place operations.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import contextlib
+import contextvars
+from collections.abc import Callable, Iterator, Sequence
 
 import torch
 
-__all__ = ["Mat3", "Value", "lin", "prod", "matvec", "rotate", "materialize"]
+__all__ = ["Lin", "Value", "lin", "prod", "matvec", "rotate", "materialize", "out_of_place"]
 
-Value = float | torch.Tensor
-Mat3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
-_Vec = list[Value]  # a 3-vector of kernel values
+_IN_PLACE = contextvars.ContextVar("in_place", default=True)
+
+
+@contextlib.contextmanager
+def out_of_place() -> Iterator[None]:
+    """Within it, :func:`materialize` allocates a tensor per operation (for kernels traced
+    for ``torch.func`` transforms)."""
+    token = _IN_PLACE.set(False)
+    try:
+        yield
+    finally:
+        _IN_PLACE.reset(token)
+
+Mat3 = tuple[tuple[float, float, float], tuple[float, float, float],
+             tuple[float, float, float]]
+_Term = tuple[float, torch.Tensor, torch.Tensor | None]  # coef * a (* b)
+
+
+class Lin:
+    """``const + sum(coef * a * b)`` over its terms (``b`` None: ``coef * a``), lazily.
+
+    :func:`materialize` computes it once and keeps the tensor, so a value used several
+    times is computed once.
+    """
+
+    __slots__ = ("const", "terms", "tensor", "unit")
+
+    def __init__(self, const: float, terms: tuple[_Term, ...]):
+        self.const = const
+        self.terms = terms
+        self.tensor: torch.Tensor | None = None
+        self.unit: torch.Tensor | None = None  # a * b of a single term coef * a * b
+
+
+Value = float | torch.Tensor | Lin
+
+
+def _expand(coef: float, x: Value, inline: bool = False) -> tuple[float, list[_Term]]:
+    """``coef * x`` as a constant and terms. A :class:`Lin` of one term is inlined (its term
+    costs one pass wherever it is used, as its tensor would); a longer one is computed
+    once and used as a tensor, unless ``inline`` (a value used once)."""
+    if isinstance(x, float):
+        return coef * x, []
+    if isinstance(x, Lin):
+        if x.tensor is None and (inline or len(x.terms) <= 1):
+            return coef * x.const, [(coef * c, a, b) for c, a, b in x.terms]
+        x = materialize(x)
+    return 0.0, [(coef, x, None)]
+
+
+def _factor(x: Value) -> tuple[float, torch.Tensor, float]:
+    """``x = coef * t + const`` with one tensor ``t``: a :class:`Lin` of one term keeps its
+    coefficient outside ``t`` (for a product term, ``t = a * b`` is computed once), a
+    longer one is computed."""
+    if isinstance(x, Lin) and x.tensor is None and len(x.terms) == 1:
+        coef, a, b = x.terms[0]
+        if b is not None:
+            if x.unit is None:
+                x.unit = a * b
+            a = x.unit
+        return coef, a, x.const
+    return 1.0, materialize(x), 0.0
+
+
+def _combine(const: float, terms: Sequence[_Term]) -> Value:
+    """The value ``const + sum(terms)``: repeated terms merged, zero terms dropped."""
+    merged: dict[tuple[int, int], list] = {}
+    for coef, a, b in terms:
+        if coef == 0.0:
+            continue
+        key = (id(a), 0) if b is None else tuple(sorted((id(a), id(b))))
+        if key in merged:
+            merged[key][0] += coef
+        else:
+            merged[key] = [coef, a, b]
+    kept = tuple((c, a, b) for c, a, b in merged.values() if c != 0.0)
+    if not kept:
+        return const
+    if const == 0.0 and len(kept) == 1 and kept[0][0] == 1.0 and kept[0][2] is None:
+        return kept[0][1]
+    return Lin(const, kept)
 
 
 def lin(terms: Sequence[tuple[float, Value]]) -> Value:
-    """``sum(coef * x for coef, x in terms)`` with constant folding."""
-    const = 0.0
-    parts = []
+    """``sum(coef * x for coef, x in terms)``, not computed yet."""
+    const, out = 0.0, []
     for coef, x in terms:
         if coef == 0.0:
             continue
-        if isinstance(x, float):
-            const += coef * x
-        else:
-            parts.append((coef, x))
-    if not parts:
-        return const
-    # start from a term with coefficient 1 where there is one: no negation needed
-    coef, acc = parts.pop(next((i for i, (c, _) in enumerate(parts) if c == 1.0), 0))
-    if coef != 1.0:
-        acc = -acc if coef == -1.0 else coef * acc
-    for coef, x in parts:
-        if coef == 1.0:
-            acc = acc + x
-        elif coef == -1.0:
-            acc = acc - x
-        else:
-            acc = torch.add(acc, x, alpha=coef)
-    return acc + const if const != 0.0 else acc
+        c, t = _expand(coef, x)
+        const += c
+        out += t
+    return _combine(const, out)
 
 
 def prod(a: Value, b: Value) -> Value:
-    """``a * b`` with constant folding."""
+    """``a * b``, not computed yet: ``(ca x + ka)(cb y + kb)`` expands to a product term,
+    two scaled terms and a constant."""
     if isinstance(a, float):
         return lin([(a, b)])
     if isinstance(b, float):
         return lin([(b, a)])
-    return a * b
+    ca, x, ka = _factor(a)
+    cb, y, kb = _factor(b)
+    return _combine(ka * kb, [(ca * cb, x, y), (ca * kb, x, None), (ka * cb, y, None)])
 
 
-def matvec(m: Mat3, v: Sequence[Value]) -> _Vec:
+def matvec(m: Mat3, v: Sequence[Value]) -> list[Value]:
     """``m @ v`` for a constant 3x3 matrix ``m``."""
     return [lin([(m[i][j], v[j]) for j in range(3)]) for i in range(3)]
 
 
-def materialize(v: Value, like: torch.Tensor) -> torch.Tensor:
-    """``v`` as a tensor of the shape of ``like`` (a constant becomes a filled tensor)."""
-    return torch.full_like(like, v) if isinstance(v, float) else v
+def rotate(alpha: Mat3, beta: Mat3, gamma: Mat3, cos_sin: Callable[[], tuple[Value, Value]],
+           v: Sequence[Value]) -> list[Value]:
+    """``(alpha + beta c + gamma s) @ v`` for constant ``alpha``, ``beta``, ``gamma``: each
+    product of ``c`` or ``s`` with a coordinate of ``v`` becomes one fused term.
 
-
-def rotate(alpha: Mat3, beta: Mat3, gamma: Mat3, c: torch.Tensor, s: torch.Tensor,
-            v: Sequence[Value]) -> _Vec:
-    """``(alpha + beta c + gamma s) @ v`` with the products ``c v_j``, ``s v_j`` shared."""
-    cv: dict[int, Value] = {}
-    sv: dict[int, Value] = {}
+    ``cos_sin()`` gives ``(c, s)``; it is called only if a product is not zero (a
+    constant ``v`` on the rotation axis needs neither), so that a kernel computes only the
+    cosines and sines it uses.
+    """
+    trig: tuple[Value, Value] | None = None
     out = []
     for i in range(3):
-        terms: list[tuple[float, Value]] = []
+        const, terms = 0.0, []
         for j in range(3):
-            terms.append((alpha[i][j], v[j]))
-            for coef, trig, cache in ((beta[i][j], c, cv), (gamma[i][j], s, sv)):
-                if coef == 0.0:
+            const_j, terms_j = _expand(alpha[i][j], v[j])
+            const, terms = const + const_j, terms + terms_j
+            for coef, which in ((beta[i][j], 0), (gamma[i][j], 1)):
+                if coef == 0.0 or (isinstance(v[j], float) and v[j] == 0.0):
                     continue
-                if isinstance(v[j], float):
-                    terms.append((coef * v[j], trig))
-                else:
-                    if j not in cache:
-                        cache[j] = trig * v[j]
-                    terms.append((coef, cache[j]))
-        out.append(lin(terms))
+                if trig is None:
+                    trig = cos_sin()
+                const_j, terms_j = _expand(coef, prod(trig[which], v[j]), inline=True)
+                const, terms = const + const_j, terms + terms_j
+        out.append(_combine(const, terms))
     return out
+
+
+def _priority(term: _Term) -> int:
+    """Which term starts the computation: ``+x`` (no pass of its own), then ``-x``, then a
+    product, then a scaled one."""
+    coef, _, b = term
+    if b is None:
+        return 0 if coef == 1.0 else 1 if coef == -1.0 else 4
+    return 2 if coef == 1.0 else 3
+
+
+def materialize(x: Value, like: torch.Tensor | None = None) -> torch.Tensor:
+    """The tensor of value ``x``; a constant needs ``like``, a tensor of the output's shape.
+
+    A :class:`Lin` is computed once: its first term (and its constant, where that term is
+    ``+-x``) allocates the result, the others are added to it in place.
+    """
+    if isinstance(x, float):
+        if like is None:
+            raise ValueError("a constant needs `like` to become a tensor")
+        return torch.full_like(like, x)
+    if not isinstance(x, Lin):  # a tensor (or, while tracing, its torch.fx proxy)
+        return x
+    if x.tensor is not None:
+        return x.tensor
+    terms = sorted(x.terms, key=_priority)
+    const = x.const
+    coef, a, b = terms[0]
+    in_place = _IN_PLACE.get()
+    owned = in_place  # whether acc is a tensor of our own, which may be updated in place
+    if b is not None:
+        acc = a * b
+        if coef != 1.0:
+            acc = acc.mul_(coef) if owned else acc * coef
+    elif coef == 1.0:
+        if const != 0.0:
+            acc, const = a + const, 0.0
+        else:
+            acc, owned = a, False
+    elif coef == -1.0:
+        acc, const = const - a, 0.0
+    else:
+        acc = a * coef
+    for coef, a, b in terms[1:]:
+        if b is None:
+            if coef == 1.0:
+                acc = acc.add_(a) if owned else acc + a
+            elif coef == -1.0:
+                acc = acc.sub_(a) if owned else acc - a
+            else:
+                acc = acc.add_(a, alpha=coef) if owned else torch.add(acc, a, alpha=coef)
+        else:
+            acc = (acc.addcmul_(a, b, value=coef) if owned
+                   else torch.addcmul(acc, a, b, value=coef))
+        owned = in_place
+    if const != 0.0:
+        acc = acc.add_(const) if owned else acc + const
+    x.tensor = acc
+    return acc

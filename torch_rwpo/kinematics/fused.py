@@ -25,20 +25,30 @@ URDF numbers by the float32 rounding of the offsets (up to ~1e-7 m).
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import NamedTuple
 
 import pytorch_kinematics as pk
 import torch
 
-from torch_rwpo.kinematics.folding import Mat3, Value, lin, materialize, matvec, prod, rotate
+from torch_rwpo.kinematics.folding import (
+    Mat3,
+    Value,
+    lin,
+    materialize,
+    matvec,
+    out_of_place,
+    prod,
+    rotate,
+)
+from torch_rwpo.kinematics.sincos import sincos as _sincos
 
 __all__ = ["FusedKernel", "PkKernel"]
 
 _Mat3 = Mat3
 _Vec = list[Value]  # a 3-vector of kernel values
-_Rows = Sequence[torch.Tensor]  # the rows of a joint-major (n_joints, M) tensor
 
 
 def _transpose(m: _Mat3) -> _Mat3:
@@ -77,22 +87,51 @@ def _rodrigues_terms(k: Sequence[float]) -> tuple[_Mat3, _Mat3, _Mat3]:
     return alpha, beta, gamma
 
 
-def _rows(qT: torch.Tensor) -> tuple[_Rows, _Rows, _Rows]:
-    """Rows of ``qT``, ``cos(qT)`` and ``sin(qT)`` (one unbind each, not one view per use)."""
-    return qT.unbind(0), torch.cos(qT).unbind(0), torch.sin(qT).unbind(0)
+class _JointValue:
+    """A joint's value ``q`` and, for a revolute joint, ``cos_sin()``: ``(cos q, sin q)``,
+    computed when a kernel first asks for them."""
+
+    def __init__(self, q: Value, cos_sin: Callable[[], tuple[Value, Value]] | None = None):
+        self.q = q
+        self._cos_sin = cos_sin
+        self._trig: tuple[Value, Value] | None = None
+
+    def cos_sin(self) -> tuple[Value, Value]:
+        if self._trig is None:
+            self._trig = self._cos_sin()
+        return self._trig
 
 
-class _JointValue(NamedTuple):
-    """A joint's value ``q`` and, for a revolute joint, ``cos q`` and ``sin q``."""
+class _Trig:
+    """Cosines and sines of rows of ``qT``, computed by one call each for a block of rows.
 
-    q: Value
-    c: Value
-    s: Value
+    ``rows`` is the block (every row by default); :attr:`used` records the rows asked for,
+    so that a first trace of a kernel tells which block a second one needs.
+    ``sincos``: compute them with :func:`~torch_rwpo.kinematics.sincos.sincos` (for
+    compiled kernels) instead of ``torch.cos`` and ``torch.sin``.
+    """
+
+    def __init__(self, qT: torch.Tensor, rows: range | None, sincos: bool):
+        self.used: set[int] = set()
+        self.start = 0 if rows is None else rows.start
+        block = qT if rows is None else qT[rows.start:rows.stop]
+        if rows is not None and not len(rows):
+            self.c = self.s = ()
+        elif sincos:
+            s, c = _sincos(block)
+            self.c, self.s = c.unbind(0), s.unbind(0)
+        else:
+            self.c, self.s = torch.cos(block).unbind(0), torch.sin(block).unbind(0)
+
+    def __call__(self, j: int) -> tuple[torch.Tensor, torch.Tensor]:
+        self.used.add(j)
+        return self.c[j - self.start], self.s[j - self.start]
 
 
 def _cos_sin(x: Value) -> tuple[Value, Value]:
     if isinstance(x, float):
         return math.cos(x), math.sin(x)
+    x = materialize(x)
     return torch.cos(x), torch.sin(x)
 
 
@@ -100,11 +139,21 @@ class FusedKernel:
     """Forward kinematics of a serial chain on joint-major input, constants folded.
 
     The kernels ``position``, ``pose`` and ``position_jacobian`` take ``qT`` of shape
-    ``(n_joints, M)``. They are written with Python-side constant folding (the branches
-    depend only on the chain's constants, never on data) and traced once with
-    ``torch.fx`` into straight-line code, so an eager call pays for the tensor operations
-    only, and ``torch.compile`` sees the same short graph.
+    ``(n_joints, M)``. They are written with Python-side constant folding
+    (:mod:`~torch_rwpo.kinematics.folding`: the branches depend only on the chain's
+    constants, never on data) and traced once with ``torch.fx`` into straight-line code,
+    so an eager call pays for the tensor operations only, and ``torch.compile`` sees the
+    same short graph. A kernel computes the cosines and sines of the block of joints it
+    uses (the iiwa's position does not depend on its last joint), with one call each.
+
+    :meth:`variant` gives the same kernels for ``torch.func`` transforms (no in-place
+    operations, which ``vmap`` cannot batch) and for ``torch.compile``
+    (:func:`~torch_rwpo.kinematics.sincos.sincos` in place of ``torch.cos`` and
+    ``torch.sin``, which the compiler fuses into the kernel's loop).
     """
+
+    KINDS = ("position", "pose", "position_jacobian")
+    VARIANTS = ("eager", "functional", "compile")
 
     def __init__(self, joints: Sequence[_Joint], tail_rot: _Mat3,
                  tail_pos: tuple[float, float, float], n_joints: int | None = None):
@@ -112,10 +161,40 @@ class FusedKernel:
         self.n_joints = len(self.joints) if n_joints is None else n_joints
         self.tail_rot = tail_rot
         self.tail_pos = tail_pos
-        self.position = torch.fx.symbolic_trace(lambda qT: self._position(qT))
-        self.pose = torch.fx.symbolic_trace(lambda qT: self._pose(qT))
-        self.position_jacobian = torch.fx.symbolic_trace(
-            lambda qT: self._position_jacobian(qT))
+        self._variants: dict[tuple[str, str], torch.fx.GraphModule] = {}
+        self.position = self.variant("position")
+        self.pose = self.variant("pose")
+        self.position_jacobian = self.variant("position_jacobian")
+
+    def variant(self, kind: str, variant: str = "eager") -> torch.fx.GraphModule:
+        """Kernel ``kind`` (one of :attr:`KINDS`), traced for ``variant``: ``"eager"`` (the
+        attributes ``position``, ``pose``, ``position_jacobian``), ``"functional"`` (for
+        ``torch.func`` transforms) or ``"compile"`` (for ``torch.compile``; equal to the
+        others to float32 rounding). Traced on first use."""
+        key = (kind, variant)
+        if key not in self._variants:
+            method = {"position": self._position, "pose": self._pose,
+                      "position_jacobian": self._position_jacobian}[kind]
+            with out_of_place() if variant == "functional" else contextlib.nullcontext():
+                self._variants[key] = self._trace(method, sincos=variant == "compile")
+        return self._variants[key]
+
+    def _trace(self, method: Callable, sincos: bool) -> torch.fx.GraphModule:
+        """``method(qT, trig)`` traced with ``torch.fx``; traced again with the trigonometry
+        of just the block of joints it used if that is not all of them."""
+        rows: range | None = None
+        trig: list[_Trig] = []
+
+        def kernel(qT):
+            trig.append(_Trig(qT, rows, sincos))
+            return method(qT, trig[-1])
+
+        graph = torch.fx.symbolic_trace(kernel)
+        used = trig[-1].used
+        if used != set(range(self.n_joints)):
+            rows = range(min(used), max(used) + 1) if used else range(0)
+            graph = torch.fx.symbolic_trace(kernel)
+        return graph
 
     @classmethod
     def from_chain(cls, chain: pk.SerialChain,
@@ -146,18 +225,18 @@ class FusedKernel:
         return cls(joints, tuple(tuple(row) for row in acc[:3, :3].tolist()),
                    tuple(acc[:3, 3].tolist()), len(names))
 
-    def _values(self, qT: torch.Tensor) -> tuple[list[_JointValue], torch.Tensor]:
+    def _values(self, qT: torch.Tensor, trig: _Trig) -> tuple[list[_JointValue], torch.Tensor]:
         """Each joint's value, cosine and sine (in the order of :attr:`joints`), and a row
         of ``qT`` (the shape of every output row)."""
-        q, c, s = _rows(qT)
+        q = qT.unbind(0)
         values = []
         for jt in self.joints:
             if jt.scale == 1.0 and jt.shift == 0.0:
-                values.append(_JointValue(q[jt.index], c[jt.index], s[jt.index]))
+                values.append(_JointValue(q[jt.index], lambda j=jt.index: trig(j)))
                 continue
             x = lin([(jt.scale, q[jt.index]), (jt.shift, 1.0)])  # a mimic joint
-            values.append(_JointValue(x, 0.0, 0.0) if jt.prismatic
-                          else _JointValue(x, *_cos_sin(x)))
+            values.append(_JointValue(x) if jt.prismatic
+                          else _JointValue(x, lambda x=x: _cos_sin(x)))
         return values, q[0]
 
     def _backward(self, values: Sequence[_JointValue],
@@ -175,9 +254,9 @@ class FusedKernel:
             if jt.prismatic:
                 v = [lin([(1.0, v[i]), (jt.axis[i], x.q)]) for i in range(3)]
             else:
-                v = rotate(jt.alpha, jt.beta, jt.gamma, x.c, x.s, v)
+                v = rotate(jt.alpha, jt.beta, jt.gamma, x.cos_sin, v)
             v = [lin([(1.0, vi), (1.0, pi)]) for vi, pi in zip(matvec(jt.rot, v), jt.pos,
-                                                                   strict=True)]
+                                                                 strict=True)]
         return v, local[::-1]
 
     def _forward(self, values: Sequence[_JointValue],
@@ -211,24 +290,25 @@ class FusedKernel:
                 # rot <- rot @ Rot(q): row i of the product is Rot(q)^T @ row i, and
                 # Rot(q)^T = alpha + beta cos q - gamma sin q.
                 neg_gamma = tuple(tuple(-g for g in row) for row in jt.gamma)
-                rot = [rotate(jt.alpha, jt.beta, neg_gamma, x.c, x.s, row) for row in rot]
+                rot = [rotate(jt.alpha, jt.beta, neg_gamma, x.cos_sin, row) for row in rot]
         apply_static(self.tail_rot, self.tail_pos)
         return pos, rot, frames
 
-    def _position(self, qT: torch.Tensor) -> torch.Tensor:
+    def _position(self, qT: torch.Tensor, trig: _Trig) -> torch.Tensor:
         """End-link position ``(3, M)`` of ``qT`` ``(n_joints, M)``."""
-        values, like = self._values(qT)
+        values, like = self._values(qT, trig)
         v, _ = self._backward(values, record=False)
         return torch.stack([materialize(vi, like) for vi in v])
 
-    def _pose(self, qT: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def _pose(self, qT: torch.Tensor, trig: _Trig) -> tuple[torch.Tensor, torch.Tensor]:
         """End-link position ``(3, M)`` and unit quaternion ``(4, M)`` (w, x, y, z), w >= 0."""
-        values, like = self._values(qT)
+        values, like = self._values(qT, trig)
         pos, rot, _ = self._forward(values, record=False)
         m = [[materialize(x, like) for x in row] for row in rot]
         return torch.stack([materialize(p, like) for p in pos]), _matrix_to_quaternion(m)
 
-    def _position_jacobian(self, qT: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def _position_jacobian(self, qT: torch.Tensor,
+                           trig: _Trig) -> tuple[torch.Tensor, torch.Tensor]:
         """End-link position ``(3, M)`` and position Jacobian ``(3, n_joints, M)``.
 
         The exact derivative of :meth:`position`: column j is ``R_j dMotion_j/dq_j v_j``
@@ -237,7 +317,7 @@ class FusedKernel:
         offsets and unit axes this is the geometric ``z_j x (p - o_j)``.) A mimic joint's
         column is added to its leader's, times its multiplier.
         """
-        values, like = self._values(qT)
+        values, like = self._values(qT, trig)
         _, _, frames = self._forward(values, record=True)
         pos, local = self._backward(values, record=True)
         zeros = ((0.0,) * 3,) * 3
@@ -247,7 +327,7 @@ class FusedKernel:
                 w: _Vec = list(jt.axis)
             else:
                 neg_beta = tuple(tuple(-b for b in row) for row in jt.beta)
-                w = rotate(zeros, jt.gamma, neg_beta, x.c, x.s, v)
+                w = rotate(zeros, jt.gamma, neg_beta, x.cos_sin, v)
             col = [lin([(1.0, prod(rot[i][k], w[k])) for k in range(3)]) for i in range(3)]
             cols[jt.index] = [lin([(1.0, a), (jt.scale, b)])
                               for a, b in zip(cols[jt.index], col, strict=True)]

@@ -524,16 +524,23 @@ class Kinematics(nn.Module):
 
         ``auto=False`` marks a one-off computation: ``compile_mode="auto"`` runs it eagerly.
         """
-        fn = getattr(self._kernel, kind)
-        if self.backend == "fused" and self._wants_compile(qT, auto):
-            compiled = self._compiled.get(kind)
-            if compiled is None:
-                # the warning points at the user of the public method that called _run
-                compiled = self._compiled[kind] = CompiledOrEager(
-                    fn, what="the kinematics kernel", fullgraph=True, dynamic=True,
-                    stacklevel=3)
-            return compiled(qT)
-        return fn(qT)
+        if self.backend == "fused":
+            if in_functorch_transform():  # vmap cannot batch the eager kernel's in-place ops
+                return self._kernel.variant(kind, "functional")(qT)
+            # the compile variant's sin and cos are float32-accurate (kinematics.sincos)
+            variant = "compile" if qT.dtype == torch.float32 else "eager"
+            if torch.compiler.is_compiling():  # traced into a caller's graph
+                return self._kernel.variant(kind, variant)(qT)
+            if self._wants_compile(qT, auto):
+                key = kind if variant == "compile" else f"{kind} ({qT.dtype})"
+                compiled = self._compiled.get(key)
+                if compiled is None:
+                    # the warning points at the user of the public method that called _run
+                    compiled = self._compiled[key] = CompiledOrEager(
+                        self._kernel.variant(kind, variant), what="the kinematics kernel",
+                        fullgraph=True, dynamic=True, stacklevel=3)
+                return compiled(qT)
+        return getattr(self._kernel, kind)(qT)
 
     @property
     def _compile_failed(self) -> bool:
@@ -543,15 +550,17 @@ class Kinematics(nn.Module):
     def _wants_compile(self, qT: torch.Tensor, auto: bool) -> bool:
         if self.compile_mode == "never" or self._compile_failed:
             return False
-        if (qT.requires_grad and torch.is_grad_enabled()) or in_functorch_transform():
+        if qT.requires_grad and torch.is_grad_enabled():
             return False
         if self.compile_mode == "always":
             return True
         return auto and qT.dtype != torch.float64 and qT.shape[1] >= self.compile_min_batch
 
     def _joint_major(self, q: torch.Tensor) -> torch.Tensor:
-        """``(..., n_joints)`` -> contiguous ``(n_joints, M)``."""
-        return q.reshape(-1, self.n_joints).T.contiguous()
+        """``(..., n_joints)`` -> contiguous ``(n_joints, M)``: a view where ``q`` is one
+        already (the trajectories of :func:`~torch_rwpo.basis.weights_to_trajectory`),
+        otherwise one copy."""
+        return q.movedim(-1, 0).reshape(self.n_joints, -1).contiguous()
 
     # ---------------------------------------------------------------- public API
 
@@ -588,9 +597,11 @@ class Kinematics(nn.Module):
         Returns
         -------
         torch.Tensor
-            ``(..., 3)`` positions (m); differentiable with respect to ``q``. A
-            transposed view of the kernel's ``(3, M)`` output (not contiguous; copying it
-            would cost about as much as the kernel).
+            ``(..., 3)`` positions (m); differentiable with respect to ``q``. A view of
+            the kernel's ``(3, M)`` output, coordinate-major (``.movedim(-1, 0)`` is
+            contiguous; copying it would cost about as much as the kernel). ``q`` costs no
+            copy on the way in if it is joint-major (``q.movedim(-1, 0)`` contiguous), as
+            the trajectories of :func:`~torch_rwpo.basis.weights_to_trajectory` are.
 
         Raises
         ------
@@ -598,7 +609,8 @@ class Kinematics(nn.Module):
             If the last dim of ``q`` is not ``n_joints`` or ``q`` is not finite.
         """
         q = self._as_q(q, "q", joint_major=False)
-        return self._run("position", self._joint_major(q)).T.reshape(*q.shape[:-1], 3)
+        out = self._run("position", self._joint_major(q))  # (3, M)
+        return out.reshape(3, *q.shape[:-1]).movedim(0, -1)
 
     def forward(self, q) -> torch.Tensor:
         """Same as :meth:`position`: ``(..., n_joints) -> (..., 3)``.
@@ -653,7 +665,7 @@ class Kinematics(nn.Module):
         q = self._as_q(q, "q", joint_major=False)
         pos, quat = self._run("pose", self._joint_major(q))
         batch = q.shape[:-1]
-        return pos.T.reshape(*batch, 3), quat.T.reshape(*batch, 4)
+        return pos.reshape(3, *batch).movedim(0, -1), quat.reshape(4, *batch).movedim(0, -1)
 
     def pose_joint_major(self, qT) -> tuple[torch.Tensor, torch.Tensor]:
         """:meth:`pose` on joint-major input.
