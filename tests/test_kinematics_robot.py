@@ -236,7 +236,7 @@ def test_auto_compiles_only_large_batches_without_grad(monkeypatch, generator):
         return fn
 
     monkeypatch.setattr(torch, "compile", fake_compile)
-    kin = Kinematics.iiwa14(compile_mode="auto", compile_min_batch=100)
+    kin = Kinematics.iiwa14(compile_mode="auto", compile_min_batch=100, compile_after=0)
     kin.position(torch.zeros(99, 7))
     assert calls == []
     kin.position(torch.zeros(10, 10, 7, requires_grad=True))
@@ -247,6 +247,29 @@ def test_auto_compiles_only_large_batches_without_grad(monkeypatch, generator):
     kin64.position(torch.zeros(100, 7))  # float64: eager under "auto"
     assert calls == []
     kin.position(torch.zeros(10, 10, 7))
+    assert len(calls) == 1
+
+
+def test_auto_compiles_after_compile_after_configurations_ran_eagerly(monkeypatch, generator):
+    calls = []
+
+    def fake_compile(fn, **kwargs):
+        calls.append(kwargs)
+        return fn
+
+    monkeypatch.setattr(torch, "compile", fake_compile)
+    kin = Kinematics.iiwa14(compile_mode="auto", compile_min_batch=100, compile_after=250)
+    eager = Kinematics.iiwa14(compile_mode="never")
+    q = random_q(kin, 100, generator)
+    kin.position(q[:50])  # below compile_min_batch: not counted
+    for _ in range(3):  # 100, 200, 300 configurations of compilable batches run eagerly
+        assert torch.equal(kin.position(q), eager.position(q))
+        assert calls == []
+    kin.pose(q)  # counted per kernel
+    assert calls == []
+    assert torch.allclose(kin.position(q), eager.position(q), rtol=0, atol=1e-6)
+    assert len(calls) == 1
+    kin.position(q[:50])  # a compiled kernel serves every batch from then on
     assert len(calls) == 1
 
 

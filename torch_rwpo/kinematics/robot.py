@@ -130,15 +130,22 @@ class Kinematics(nn.Module):
         ``"fused"``: the fused kernel of this module (the fast path). ``"pk"``:
         pytorch-kinematics' own ``forward_kinematics`` and ``jacobian`` (a reference).
     compile_mode : {"auto", "always", "never"}
-        When the fused kernel runs under ``torch.compile``: ``"auto"`` for float32 batches
-        of at least ``compile_min_batch`` configurations whose ``q`` needs no gradient (a
-        first compile costs seconds, so small and one-off batches run eagerly; float64
-        batches too, where compiling does not pay: docs/performance.md),
-        ``"always"`` for every batch that needs no gradient, ``"never"``. Calls that need
-        gradients always run eagerly. If compiling fails, a warning is issued and the
-        eager kernel is used from then on.
+        When the fused kernel runs under ``torch.compile``: ``"auto"`` once it pays off,
+        ``"always"`` for every batch that needs no gradient, ``"never"``. ``"auto"``
+        compiles a kernel for float32 batches of at least ``compile_min_batch``
+        configurations whose ``q`` needs no gradient, after that kernel has evaluated
+        ``compile_after`` configurations of such batches eagerly: a compilation costs
+        seconds, about what the eager kernel spends on that many configurations, so a
+        single run (the iiwa recipe maps about 10^7) never waits for one, and a long
+        process spends at most twice what compiling from the start would have. Float64
+        batches run eagerly, where compiling does not pay (docs/performance.md). Calls
+        that need gradients always run eagerly. If compiling fails, a warning is issued
+        and the eager kernel is used from then on.
     compile_min_batch : int
         Smallest batch that ``"auto"`` compiles.
+    compile_after : int
+        Configurations that ``"auto"`` evaluates eagerly (per kernel, in batches it would
+        compile) before it compiles; 0 compiles the first such batch.
     home : sequence of float, optional
         ``(n_joints,)`` default start of :meth:`inverse`; the middle of the joint limits
         (0 where a joint is unlimited) by default.
@@ -175,7 +182,7 @@ class Kinematics(nn.Module):
 
     def __init__(self, chain: pk.SerialChain, *, backend: str = "fused",
                  compile_mode: str = "auto", compile_min_batch: int = 4096,
-                 home: Sequence[float] | None = None,
+                 compile_after: int = 200_000_000, home: Sequence[float] | None = None,
                  mimic: Mapping[str, tuple[str, float, float]] | None = None,
                  source: RobotSource | None = None):
         super().__init__()
@@ -190,6 +197,8 @@ class Kinematics(nn.Module):
         self.backend = backend
         self.compile_mode = compile_mode
         self.compile_min_batch = check_int(compile_min_batch, "compile_min_batch", minimum=1)
+        self.compile_after = check_int(compile_after, "compile_after", minimum=0)
+        self._eager_work: dict[str, int] = {}  # configurations "auto" ran eagerly, per kernel
         if source is not None and not isinstance(source, RobotSource):
             raise TypeError(f"source must be a RobotSource or None, got "
                             f"{type(source).__name__}")
@@ -531,7 +540,7 @@ class Kinematics(nn.Module):
             variant = "compile" if qT.dtype == torch.float32 else "eager"
             if torch.compiler.is_compiling():  # traced into a caller's graph
                 return self._kernel.variant(kind, variant)(qT)
-            if self._wants_compile(qT, auto):
+            if self._wants_compile(kind, qT, auto):
                 key = kind if variant == "compile" else f"{kind} ({qT.dtype})"
                 compiled = self._compiled.get(key)
                 if compiled is None:
@@ -547,14 +556,20 @@ class Kinematics(nn.Module):
         """Whether a kernel failed to compile: then every kernel runs eagerly."""
         return any(compiled.failed for compiled in self._compiled.values())
 
-    def _wants_compile(self, qT: torch.Tensor, auto: bool) -> bool:
+    def _wants_compile(self, kind: str, qT: torch.Tensor, auto: bool) -> bool:
         if self.compile_mode == "never" or self._compile_failed:
             return False
         if qT.requires_grad and torch.is_grad_enabled():
             return False
-        if self.compile_mode == "always":
+        if self.compile_mode == "always" or kind in self._compiled:
             return True
-        return auto and qT.dtype != torch.float64 and qT.shape[1] >= self.compile_min_batch
+        if not (auto and qT.dtype != torch.float64 and qT.shape[1] >= self.compile_min_batch):
+            return False
+        done = self._eager_work.get(kind, 0)
+        if done >= self.compile_after:
+            return True
+        self._eager_work[kind] = done + qT.shape[1]
+        return False
 
     def _joint_major(self, q: torch.Tensor) -> torch.Tensor:
         """``(..., n_joints)`` -> contiguous ``(n_joints, M)``: a view where ``q`` is one
