@@ -71,3 +71,20 @@ def test_default_width_overlap():
     # neighbouring Gaussians meet at exp(-(dc/2)^2 / (2h)) of their peak
     dc = 1 / (k - 1)
     assert 0.5 < math.exp(-((dc / 2) ** 2) / (2 * h)) < 1.0
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("lead", [(), (5,), (4, 3)])
+def test_weights_to_trajectory_is_a_view_of_joint_major_memory(dtype, lead):
+    from torch_rwpo.basis import weights_to_trajectory
+
+    psi = gaussian_basis(phase(11, dtype=dtype), 4)  # (T, K)
+    w = torch.randn(*lead, 3 * 4, dtype=dtype, generator=torch.Generator().manual_seed(0))
+    traj = weights_to_trajectory(w, psi)
+    assert traj.shape == (*lead, 11, 3) and traj.movedim(-1, 0).is_contiguous()
+    # y[..., t, d] = sum_k psi[t, k] w[..., d*K + k]
+    expected = torch.einsum("tk,...dk->...td", psi, w.reshape(*lead, 3, 4))
+    torch.testing.assert_close(traj, expected)
+    if lead:  # a batch equals the loop over its items
+        for i in range(lead[0]):
+            torch.testing.assert_close(traj[i], weights_to_trajectory(w[i], psi))

@@ -316,6 +316,19 @@ def test_position_and_pose_run_under_vmap(iiwa, generator):
         torch.testing.assert_close(a, b)
 
 
+def test_position_runs_under_vmap_on_joint_major_trajectories(iiwa, generator):
+    # the (T, D) views of joint-major (D, ..., T) memory that weights_to_trajectory returns
+    from torch_rwpo.basis import gaussian_basis, phase, weights_to_trajectory
+
+    kin = iiwa[torch.float64]
+    psi = gaussian_basis(phase(6, dtype=torch.float64), 4)
+    w = torch.randn(3, 5, 7 * 4, generator=generator, dtype=torch.float64)
+    traj = weights_to_trajectory(w, psi)  # (3, 5, 6, 7)
+    assert traj.movedim(-1, 0).is_contiguous()
+    torch.testing.assert_close(torch.func.vmap(kin.position)(traj), kin.position(traj))
+    torch.testing.assert_close(kin.position(traj), kin.position(traj.contiguous()))
+
+
 @pytest.mark.parametrize("kind", ["position", "pose", "position_jacobian"])
 def test_kernel_variants_equal_the_eager_kernel(iiwa, generator, kind):
     for dtype in DTYPES:

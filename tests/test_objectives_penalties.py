@@ -45,3 +45,19 @@ def test_gradcheck_of_the_penalties_through_a_map(iiwa_kin64):
                            generator=torch.Generator().manual_seed(0))).requires_grad_()
     penalties = Penalties(length=0.15, jerk=100.0, map=iiwa_kin64.position)
     assert torch.autograd.gradcheck(penalties, (y,))
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_penalties_are_the_same_in_either_layout(dtype):
+    from torch_rwpo.basis import gaussian_basis, phase, weights_to_trajectory
+
+    psi = gaussian_basis(phase(30, dtype=dtype), 6)
+    w = torch.randn(5, 2, 7 * 6, dtype=dtype, generator=torch.Generator().manual_seed(2))
+    traj = weights_to_trajectory(w, psi)  # a (..., T, D) view of joint-major memory
+    tol = 1e-5 if dtype == torch.float32 else 1e-12
+    for penalty in (trajectory_length, trajectory_jerk):
+        got = penalty(traj)
+        assert got.shape == (5, 2)
+        torch.testing.assert_close(got, penalty(traj.contiguous()), rtol=tol, atol=0)
+    reference = torch.linalg.vector_norm(torch.diff(traj.double(), dim=-2), dim=-1).sum(-1)
+    torch.testing.assert_close(trajectory_length(traj).double(), reference, rtol=tol, atol=0)

@@ -68,12 +68,12 @@ def test_gradient_flows_through_via_point(line):
 
 
 def test_gradcheck_of_the_minimum_distance_on_joint_major_trajectories():
-    # weights_to_trajectory returns (..., T, D) views of (..., D, T) memory, which the
-    # minimum distance works on directly: its gradient must survive that path
+    # weights_to_trajectory returns (..., T, D) views of joint-major (D, ..., T) memory,
+    # which the minimum distance works on directly: its gradient must survive that path
     psi = gaussian_basis(phase(12, dtype=torch.float64), 4)
     w = torch.randn(5, 2, 12, dtype=torch.float64, generator=torch.Generator().manual_seed(0))
     vp = ViaPoint(torch.tensor([0.2, -0.1, 0.3], dtype=torch.float64))
-    assert weights_to_trajectory(w, psi).transpose(-1, -2).is_contiguous()
+    assert weights_to_trajectory(w, psi).movedim(-1, 0).is_contiguous()
     assert torch.autograd.gradcheck(lambda w: vp(weights_to_trajectory(w, psi)),
                                     (w.requires_grad_(),))
 
@@ -97,3 +97,26 @@ def test_gradcheck_at_a_phase_and_of_the_target(line):
     target = torch.tensor([0.3, -0.2, 0.4], dtype=torch.float64, requires_grad=True)
     assert torch.autograd.gradcheck(lambda y, t: ViaPoint(t, phase=0.37)(y), (traj, target))
     assert torch.autograd.gradcheck(lambda y, t: ViaPoint(t)(y), (traj, target))
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_minimum_distance_is_the_same_in_either_layout_and_for_batched_tasks(dtype):
+    # (S, B, T, D) trajectories of B tasks, each with its own via point (B, D)
+    g = torch.Generator().manual_seed(1)
+    psi = gaussian_basis(phase(20, dtype=dtype), 5)
+    w = torch.randn(6, 4, 3 * 5, dtype=dtype, generator=g)
+    traj = weights_to_trajectory(w, psi)  # joint-major memory
+    targets = torch.randn(4, 3, dtype=dtype, generator=g)
+    vp = ViaPoint(targets)
+    got = vp(traj)
+    assert got.shape == (6, 4)
+    tol = 1e-6 if dtype == torch.float32 else 1e-12
+    torch.testing.assert_close(got, vp(traj.contiguous()), rtol=tol, atol=tol)
+    reference = (traj - targets[:, None, :]).norm(dim=-1).amin(-1)
+    torch.testing.assert_close(got, reference, rtol=tol, atol=tol)
+    for b in range(4):  # batch == loop over the tasks
+        torch.testing.assert_close(got[:, b], ViaPoint(targets[b])(traj[:, b]))
+    # a target of more batch dims than the trajectories broadcasts as in (..., T, P)
+    torch.testing.assert_close(ViaPoint(targets[:, None, :])(traj[0]),
+                               ViaPoint(targets[:, None, :])(traj[0].contiguous()),
+                               rtol=tol, atol=tol)

@@ -148,7 +148,9 @@ def weights_to_trajectory(w: torch.Tensor, psi: torch.Tensor) -> torch.Tensor:
     -------
     torch.Tensor
         ``(..., T, D)`` with ``y[..., t, d] = sum_k psi[t, k] w[..., d*K + k]``, a view of a
-        contiguous ``(..., D, T)`` tensor (``.transpose(-1, -2)`` gives it back for free).
+        contiguous joint-major ``(D, ..., T)`` tensor (``.movedim(-1, 0)`` gives it back
+        for free): :meth:`~torch_rwpo.kinematics.Kinematics.position` takes it without a
+        copy, and the objectives reduce over D and T in that layout.
     """
     if not isinstance(psi, torch.Tensor) or psi.ndim != 2 or psi.shape[-1] < 1:
         shape = tuple(psi.shape) if isinstance(psi, torch.Tensor) else type(psi).__name__
@@ -170,7 +172,11 @@ def unchecked_weights_to_trajectory(w: torch.Tensor, psi: torch.Tensor) -> torch
     checked once (RWPO checks them when it is built)."""
     n_basis = psi.shape[-1]
     n_dofs = w.shape[-1] // n_basis
-    # one (M*D, K) @ (K, T) product, whose (..., D, T) result is the joint-major layout that
-    # reductions over D and compiled kernels prefer; returned as its (..., T, D) view
-    joint_major = (w.reshape(-1, n_basis) @ psi.T).reshape(*w.shape[:-1], n_dofs, -1)
-    return joint_major.transpose(-1, -2)
+    lead = w.shape[:-1]
+    # the (M, D, K) weights DoF-first (a copy T/K times smaller than the result), then one
+    # (D*M, K) @ (K, T) product: its (D, *lead, T) result is joint-major over every
+    # trajectory at once, the layout that forward kinematics takes without a copy and in
+    # which reductions over D add contiguous rows; returned as its (*lead, T, D) view
+    w_dof_major = w.reshape(-1, n_dofs, n_basis).transpose(0, 1).reshape(-1, n_basis)
+    joint_major = (w_dof_major @ psi.T).reshape(n_dofs, *lead, psi.shape[0])
+    return joint_major.movedim(0, -1)

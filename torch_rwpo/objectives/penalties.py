@@ -7,7 +7,6 @@ from dataclasses import dataclass
 import torch
 
 from torch_rwpo._checks import check_callable, check_positive, check_trajectory
-from torch_rwpo.numerics import safe_norm, squared_norm
 from torch_rwpo.objectives.via_point import TrajectoryMap
 
 __all__ = ["Penalties", "trajectory_length", "trajectory_jerk"]
@@ -16,13 +15,18 @@ __all__ = ["Penalties", "trajectory_length", "trajectory_jerk"]
 def trajectory_length(traj: torch.Tensor) -> torch.Tensor:
     """Path length ``sum_t |y_{t+1} - y_t|`` of trajectories ``(..., T, D) -> (...)``.
 
-    0 for a single step (T = 1), and for T = 0. Each step length is the
-    :func:`~torch_rwpo.numerics.safe_norm` of the step (a step of length 0 has gradient 0,
-    not NaN), not ``vector_norm`` over D, which is slow on the strided trajectory views
-    that :func:`~torch_rwpo.basis.weights_to_trajectory` returns (docs/performance.md).
+    0 for a single step (T = 1), and for T = 0. Each step length is the norm of the step
+    clamped to ``sqrt(finfo.tiny)`` like :func:`~torch_rwpo.numerics.safe_norm` (a step of
+    length 0 has gradient 0, not NaN). It is computed in the coordinate-major layout
+    ``(D, ..., T)``, a view of the joint-major trajectories of
+    :func:`~torch_rwpo.basis.weights_to_trajectory` and of the positions
+    :meth:`~torch_rwpo.kinematics.Kinematics.position` maps them to: the differences run
+    along contiguous steps and the sum over D adds contiguous rows (``vector_norm`` over
+    the strided D was slow: docs/performance.md).
     """
     traj = check_trajectory(traj, "traj", min_steps=0)
-    return safe_norm(torch.diff(traj, dim=-2)).sum(-1)
+    steps = torch.diff(traj.movedim(-1, 0), dim=-1)  # (D, ..., T - 1)
+    return _squared_sum(steps).clamp_min(torch.finfo(traj.dtype).tiny).sqrt().sum(-1)
 
 
 def trajectory_jerk(traj: torch.Tensor) -> torch.Tensor:
@@ -31,12 +35,18 @@ def trajectory_jerk(traj: torch.Tensor) -> torch.Tensor:
     The sum of squared jerk, in squared trajectory units per step^6 (no division by a time
     step). On the thesis' 3D tasks (~1 m, T = 80) a demonstration has about 1e-4, so its
     beta_2 = 1000 puts the penalty in the domain of the distances, as the thesis asks.
-    0 for trajectories with fewer than 4 steps.
+    0 for trajectories with fewer than 4 steps. Computed in the layout of
+    :func:`trajectory_length`.
     """
     traj = check_trajectory(traj, "traj", min_steps=0)
     if traj.shape[-2] < 4:
         return traj.new_zeros(traj.shape[:-2])
-    return squared_norm(torch.diff(traj, n=3, dim=-2)).sum(-1)
+    return _squared_sum(torch.diff(traj.movedim(-1, 0), n=3, dim=-1)).sum(-1)
+
+
+def _squared_sum(x: torch.Tensor) -> torch.Tensor:
+    """``sum(x * x)`` over dim 0: ``(D, ...) -> (...)``."""
+    return (x * x).sum(0)
 
 
 @dataclass(frozen=True)
@@ -79,9 +89,8 @@ class Penalties:
         """Penalty ``(...)`` of trajectories ``(..., T, P)`` already through ``map`` (e.g.
         mapped once for a via point with the same map)."""
         x = check_trajectory(x, "x", min_steps=0)
-        cost = x.new_zeros(x.shape[:-2])
-        if self.length:
-            cost = cost + self.length * trajectory_length(x)
-        if self.jerk:
-            cost = cost + self.jerk * trajectory_jerk(x)
-        return cost
+        terms = [weight * penalty(x) for weight, penalty in
+                 ((self.length, trajectory_length), (self.jerk, trajectory_jerk)) if weight]
+        if not terms:
+            return x.new_zeros(x.shape[:-2])
+        return terms[0] if len(terms) == 1 else terms[0] + terms[1]

@@ -166,16 +166,26 @@ def check_objectives(objectives) -> tuple[list, list[str]]:
 def _min_distance(traj: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """``min_t |traj_t - target|``: ``(..., T, P)`` and ``(..., P)`` -> ``(...)``.
 
-    The minimum of the squared distances, then one square root per trajectory. On the
-    joint-major trajectories of :func:`~torch_rwpo.basis.weights_to_trajectory` (a
-    ``(..., T, P)`` view of contiguous ``(..., P, T)`` memory) it works in that layout,
-    where the sum over P adds contiguous rows instead of strided ones
-    (docs/performance.md).
+    The minimum of the squared distances, then one square root per trajectory. Where the
+    steps are contiguous (``traj.stride(-2) == 1``: the joint-major trajectories of
+    :func:`~torch_rwpo.basis.weights_to_trajectory` and the positions that
+    :meth:`~torch_rwpo.kinematics.Kinematics.position` maps them to) it works in the
+    coordinate-major layout ``(P, ..., T)``, where the sum over P adds contiguous rows
+    instead of strided ones (docs/performance.md).
     """
-    joint_major = traj.transpose(-1, -2)
-    if joint_major.is_contiguous():
-        return _sqrt0((joint_major - target[..., None]).square().sum(-2).amin(-1))
+    if traj.stride(-2) == 1:
+        # (P, ..., T) and (P, ..., 1) views, batch dims right-aligned as in (..., T, P)
+        n = max(traj.ndim - 2, target.ndim - 1)
+        coords = _coordinates_first(traj, n)
+        t = _coordinates_first(target[..., None, :], n)
+        return _sqrt0((coords - t).square().sum(0).amin(-1))
     return _sqrt0(squared_norm(traj - target[..., None, :]).amin(-1))
+
+
+def _coordinates_first(x: torch.Tensor, n_batch: int) -> torch.Tensor:
+    """``(*batch, T, P)`` as a ``(P, 1, ..., 1, *batch, T)`` view with ``n_batch`` batch dims."""
+    x = x.movedim(-1, 0)
+    return x.reshape(x.shape[0], *(1,) * (n_batch + 2 - x.ndim), *x.shape[1:])
 
 
 def _sqrt0(squared: torch.Tensor) -> torch.Tensor:
