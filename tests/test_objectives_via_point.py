@@ -120,3 +120,34 @@ def test_minimum_distance_is_the_same_in_either_layout_and_for_batched_tasks(dty
     torch.testing.assert_close(ViaPoint(targets[:, None, :])(traj[0]),
                                ViaPoint(targets[:, None, :])(traj[0].contiguous()),
                                rtol=tol, atol=tol)
+
+
+def test_step_is_the_step_a_phase_falls_on():
+    target = torch.zeros(3)
+    assert ViaPoint(target).step(50) is None
+    assert ViaPoint(target, phase=0.0).step(50) == 0
+    assert ViaPoint(target, phase=1.0).step(50) == 49
+    assert ViaPoint(target, phase=0.5).step(51) == 25
+    assert ViaPoint(target, phase=0.5).step(50) is None  # between steps 24 and 25
+    assert ViaPoint(target, phase=0.37).step(50) is None
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_a_phase_on_a_step_read_off_the_mapped_trajectory_equals_the_interpolation(
+        iiwa_kin64, dtype):
+    from torch_rwpo import Kinematics
+
+    kin = iiwa_kin64 if dtype == torch.float64 else Kinematics.iiwa14(compile_mode="never")
+    n_steps = 21
+    g = torch.Generator().manual_seed(3)
+    psi = gaussian_basis(phase(n_steps, dtype=dtype), 5)
+    traj = weights_to_trajectory(0.5 * torch.randn(8, 3, 7 * 5, dtype=dtype, generator=g), psi)
+    targets = torch.randn(3, 3, dtype=dtype, generator=g)  # B = 3 tasks
+    mapped = kin.position(traj)  # (8, 3, T, 3), every configuration
+    tol = 1e-6 if dtype == torch.float32 else 1e-12
+    for z in (0.0, 0.25, 0.5, 1.0):
+        vp = ViaPoint(targets, phase=z, map=kin.position)
+        step = vp.step(n_steps)
+        assert step is not None
+        torch.testing.assert_close(vp.distance(mapped[..., step, :]), vp(traj),
+                                   rtol=tol, atol=tol)

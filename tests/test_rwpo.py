@@ -390,11 +390,13 @@ def test_a_via_point_and_the_penalties_with_one_map_map_each_configuration_once(
             return 2 * traj + 1
 
     def run(via_map, penalty_map):
+        # phase 0 falls on a step, 0.37 between steps 18 and 19 of 50
         objectives = [ViaPoint(2 * TARGETS[0] + 1, phase=0.0, map=via_map),
-                      ViaPoint(2 * TARGETS[1] + 1, map=via_map)]
+                      ViaPoint(2 * TARGETS[1] + 1, map=via_map),
+                      ViaPoint(2 * TARGETS[2] + 1, phase=0.37, map=via_map)]
         penalties = Penalties(length=0.01, jerk=1.0, map=penalty_map)
         return make(promp, objectives, penalties=penalties,
-                    relevance=torch.ones(2, 27)).run(3)
+                    relevance=torch.ones(3, 27)).run(3)
 
     shared = CountingMap()
     a = run(shared, shared)
@@ -402,8 +404,44 @@ def test_a_via_point_and_the_penalties_with_one_map_map_each_configuration_once(
     b = run(*apart)
     assert torch.equal(a.promp.mean, b.promp.mean) and torch.equal(a.promp.cov, b.promp.cov)
     assert torch.equal(a.history.cost_mean, b.history.cost_mean)
-    # per iteration: 60 samples x 50 steps for the penalties of each update, and for the
-    # second via point's distances once more unless they share (the first is at a phase)
-    per_update = 60 * 50
+    # per iteration, apart: the penalties map 60 samples x 50 steps in each update, the
+    # via point without a phase 60 x 50 once more, the via point at phase 0 (on a step)
+    # its 60 configurations at the phase; shared, both read the penalties' mapping. The
+    # via point at phase 0.37 interpolates and maps its 60 configurations either way.
     separate = sum(m.configurations for m in apart)
-    assert separate - shared.configurations == 3 * per_update
+    assert separate - shared.configurations == 3 * (60 * 50 + 60)
+
+
+@pytest.mark.parametrize("batch", [(), (2,)])
+def test_via_points_on_steps_share_the_kinematics_and_equal_the_interpolated_run(
+        iiwa_kin64, iiwa_scenario, batch):
+    # the iiwa recipe's objectives in float64: start (phase 0) and place (phase 1) fall on
+    # steps, the grasp has no phase; with one map they all read the penalties' mapping
+    promp = ProMP(7, 5, cov_floor=1e-3, dtype=torch.float64).fit(
+        [d.double() for d in iiwa_scenario.demos])
+    targets = iiwa_scenario.via_points.double()
+    if batch:  # B tasks: the second one's targets 3 cm off
+        promp = promp.expand(*batch)
+        targets = torch.stack([targets, targets + 0.03], dim=1)  # (3, B, 3)
+
+    def run(maps, penalty_map):
+        objectives = [ViaPoint(t, phase=z, map=m) for t, z, m in
+                      zip(targets, iiwa_scenario.phases, maps, strict=True)]
+        opt = RWPO(promp, objectives, samples=40, n_steps=30, relevance=PCCRelevance(samples=200),
+                   penalties=Penalties(length=0.15, map=penalty_map),
+                   generator=torch.Generator().manual_seed(5))
+        return opt, opt.run(4)
+
+    shared_opt, shared = run([iiwa_kin64.position] * 3, iiwa_kin64.position)
+    assert shared_opt._shares_penalty_map == [True, True, True]
+    # distinct functions of the same value: nothing is shared, phases are interpolated
+    maps = [lambda t: iiwa_kin64.position(t) for _ in range(3)]
+    apart_opt, apart = run(maps, lambda t: iiwa_kin64.position(t))
+    assert apart_opt._shares_penalty_map == [False, False, False]
+    torch.testing.assert_close(shared.promp.mean, apart.promp.mean, rtol=1e-9, atol=1e-12)
+    torch.testing.assert_close(shared.promp.cov, apart.promp.cov, rtol=1e-9, atol=1e-15)
+    torch.testing.assert_close(shared.history.cost_mean, apart.history.cost_mean,
+                               rtol=1e-9, atol=1e-12)
+    w = promp.sample_weights(16, generator=torch.Generator().manual_seed(6))
+    torch.testing.assert_close(shared_opt.distances(w), apart_opt.distances(w),
+                               rtol=1e-12, atol=1e-14)

@@ -267,11 +267,20 @@ class RWPO:
         self._var_floor = self.var_floor * self._weight_variance
         self._check_objective_shapes()
         self._tolerance = self._tolerances()
-        # via points without a phase that measure in the penalties' space (e.g. both
-        # through Kinematics.position) share the mapped trajectories in each update
+        # each configuration is mapped once: via points that read their distance off
+        # trajectories mapped whole (no phase, or a phase on a step) share them with the
+        # penalties in each update if they measure in the penalties' space (e.g. both
+        # through Kinematics.position), and with each other in `distances`
+        reads = [_reads_whole(o, self.n_steps) for o in objectives]
+        self._steps = [o.step(self.n_steps) if r else None for o, r in zip(objectives, reads,
+                                                                              strict=True)]
         self._shares_penalty_map = [
-            penalties is not None and penalties.map is not None and isinstance(o, ViaPoint)
-            and o.phase is None and _same_map(o.map, penalties.map) for o in objectives]
+            r and penalties is not None and penalties.map is not None
+            and _same_map(o.map, penalties.map) for o, r in zip(objectives, reads, strict=True)]
+        whole = [o.map for o in objectives if isinstance(o, ViaPoint) and o.phase is None]
+        self._whole_map = [  # index into `whole` of the map a via point reads, or None
+            next((k for k, m in enumerate(whole) if _same_map(m, o.map)), None) if r else None
+            for o, r in zip(objectives, reads, strict=True)]
         # on CPU, inductor's cpp_wrapper calls a graph's kernels from C++ instead of Python,
         # which pays off for the small per-iteration graphs (docs/performance.md)
         options = {"cpp_wrapper": True} if promp.device.type == "cpu" else None
@@ -335,20 +344,19 @@ class RWPO:
     def distances(self, w: torch.Tensor) -> torch.Tensor:
         """Distances ``(O, R, *batch)`` of the trajectories of weights ``(R, *batch, N)``.
 
-        Via points that share a map and have no phase map the trajectories once.
+        Via points without a phase map the trajectories once per map, and via points with
+        a phase on a step read their distance off those mapped trajectories.
         """
         traj = weights_to_trajectory(w, self.basis)
-        shared: list[tuple] = []  # (map, mapped trajectories)
+        mapped: dict[int, torch.Tensor] = {}  # index of a shared map: mapped trajectories
         out = []
-        for obj in self.objectives:
-            if isinstance(obj, ViaPoint) and obj.phase is None:
-                mapped = next((m for f, m in shared if _same_map(f, obj.map)), None)
-                if mapped is None:
-                    mapped = obj.mapped(traj)
-                    shared.append((obj.map, mapped))
-                out.append(obj.distance(mapped))
-            else:
+        for obj, step, k in zip(self.objectives, self._steps, self._whole_map, strict=True):
+            if k is None:
                 out.append(obj(traj))
+                continue
+            if k not in mapped:
+                mapped[k] = traj if obj.map is None else obj.map(traj)
+            out.append(_read_distance(obj, step, mapped[k]))
         return torch.stack(out)
 
     def sample_distances(self, promp: ProMP, samples: int, *,
@@ -372,28 +380,28 @@ class RWPO:
         of the samples of each update.
         """
         distances, costs = [], []
-        for objective, shares_map, e, sd_relevance, relevance in zip(
-                self.objectives, self._shares_penalty_map, eps.unbind(0), sd_relevances,
-                relevances, strict=True):
-            mean, var, distance, cost = self._objective_update(objective, shares_map, mean, var,
-                                                               e, sd_relevance, relevance)
+        for objective, step, shares_map, e, sd_relevance, relevance in zip(
+                self.objectives, self._steps, self._shares_penalty_map, eps.unbind(0),
+                sd_relevances, relevances, strict=True):
+            mean, var, distance, cost = self._objective_update(objective, step, shares_map, mean,
+                                                               var, e, sd_relevance, relevance)
             distances.append(distance)
             costs.append(cost)
         distances = torch.stack(distances)
         return mean, var, distances, distances if self.penalties is None else torch.stack(costs)
 
-    def _objective_update(self, objective, shares_map: bool, mean, var, eps, sd_relevance,
-                          relevance):
+    def _objective_update(self, objective, step: int | None, shares_map: bool, mean, var, eps,
+                          sd_relevance, relevance):
         """The update of one objective: samples ``w ~ N(mean, diag(var * f_o))`` from
         ``eps`` ``(S, *batch, N)``, their distances and costs ``(S, *batch)``, and the RWR
         update. ``shares_map``: the objective and the penalties map each configuration once
-        (``_shares_penalty_map``). Returns the new mean and var, the distances and the
-        costs."""
+        (``_shares_penalty_map``), and ``step`` is the step the objective reads (``_steps``).
+        Returns the new mean and var, the distances and the costs."""
         w = torch.addcmul(mean, var.sqrt() * sd_relevance, eps)  # (S, *batch, N)
         traj = unchecked_weights_to_trajectory(w, self.basis)  # checked at construction
         if shares_map:
-            mapped = objective.mapped(traj)
-            distance = objective.distance(mapped)
+            mapped = self.penalties.map(traj)
+            distance = _read_distance(objective, step, mapped)
             cost = distance + self.penalties.of_mapped(mapped)
         else:
             distance = objective(traj)
@@ -412,10 +420,10 @@ class RWPO:
         def finite(t: torch.Tensor) -> bool:
             return bool(torch.isfinite(t).all())
 
-        for name, objective, shares_map, e, sd_relevance, relevance in zip(
-                self.names, self.objectives, self._shares_penalty_map, eps.unbind(0),
-                sd_relevances, relevances, strict=True):
-            mean, var, distance, cost = self._objective_update(objective, shares_map, mean,
+        for name, objective, step, shares_map, e, sd_relevance, relevance in zip(
+                self.names, self.objectives, self._steps, self._shares_penalty_map,
+                eps.unbind(0), sd_relevances, relevances, strict=True):
+            mean, var, distance, cost = self._objective_update(objective, step, shares_map, mean,
                                                                var, e, sd_relevance, relevance)
             if not finite(distance):
                 raise ValueError(f"objective {name!r} returned NaN/Inf at iteration "
@@ -643,6 +651,19 @@ class RWPO:
         per_iteration = torch.stack(list(history.recent))  # (2w, O, *batch)
         before, recent = per_iteration[:w].mean(0), per_iteration[w:].mean(0)
         return bool(((recent - before).abs() < self.tol).all())
+
+
+def _reads_whole(objective, n_steps: int) -> bool:
+    """Whether an objective is a via point that reads its distance off trajectories mapped
+    whole: without a phase (the closest step), or with a phase on a step."""
+    return isinstance(objective, ViaPoint) and (objective.phase is None
+                                                or objective.step(n_steps) is not None)
+
+
+def _read_distance(objective: ViaPoint, step: int | None,
+                   mapped: torch.Tensor) -> torch.Tensor:
+    """The distance of ``objective`` from trajectories ``(..., T, P)`` mapped whole."""
+    return objective.distance(mapped if step is None else mapped[..., step, :])
 
 
 def _same_map(a, b) -> bool:

@@ -104,6 +104,16 @@ class ViaPoint:
     def __repr__(self) -> str:
         return f"ViaPoint(name={self.name!r}, phase={self.phase})"
 
+    def step(self, n_steps: int) -> int | None:
+        """The step of a ``n_steps`` trajectory that the phase falls on exactly, or None (no
+        phase, or one between two steps). There, the interpolation of :func:`at_phase` is
+        that step's value, so the distance can be read off a trajectory mapped whole
+        (``distance(mapped_whole[..., step, :])`` equals ``self(traj)``)."""
+        if self.phase is None or n_steps < 2:
+            return None
+        s = self.phase * (n_steps - 1)
+        return int(s) if s == int(s) else None
+
     def mapped(self, traj: torch.Tensor) -> torch.Tensor:
         """The trajectory in the target's space: ``(..., T, P)``, or ``(..., P)`` at the phase."""
         traj = check_trajectory(traj, "traj", min_steps=1 if self.phase is None else 2)
