@@ -32,8 +32,8 @@ def quadrant_edges(n_max: int) -> torch.Tensor:
     zeros of sin and cos and the ties of the quadrant rounding."""
     k = torch.arange(-n_max, n_max + 1, dtype=torch.float64)
     x = torch.cat([k, k + 0.5]).mul(math.pi / 2).float()
-    up, down = torch.nextafter(x, torch.tensor(math.inf)), torch.nextafter(x, torch.tensor(-math.inf))
-    return torch.cat([x, up, down])
+    inf = torch.tensor(math.inf)
+    return torch.cat([x, torch.nextafter(x, inf), torch.nextafter(x, -inf)])
 
 
 def test_relative_error_within_two_ulp_on_a_turn():
