@@ -76,3 +76,28 @@ def test_every_public_name_resolves_and_the_type_checking_imports_agree():
                  and getattr(n.test, "id", None) == "TYPE_CHECKING")
     static = {a.name: node.module for node in block.body for a in node.names}
     assert static == torch_rwpo._PUBLIC
+
+
+def test_sampling_and_measuring_a_via_point_load_no_sympy():
+    # torch.broadcast_shapes imports sympy (most of a second) on its first call
+    probe = ("import sys, torch\nfrom torch_rwpo import ProMP, ViaPoint\n"
+             "promp = ProMP(3, 5).fit([torch.randn(20, 3), torch.randn(25, 3)])\n"
+             "w = promp.sample_weights(4)\n"
+             "ViaPoint(torch.zeros(2, 3))(torch.randn(4, 2, 10, 3))\n"
+             "print('sympy' in sys.modules)")
+    proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          cwd=ROOT, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip().splitlines()[-1] == "False"
+
+
+@pytest.mark.parametrize("shapes", [((2, 3), (3,)), ((1,), (4, 1)), ((), (2,)),
+                                    ((5, 1, 3), (4, 1)), ((2, 1), (1, 3), (1,))])
+def test_broadcast_shapes_is_torch_s(shapes):
+    import torch
+
+    from torch_rwpo._checks import broadcast_shapes
+
+    assert broadcast_shapes(*shapes) == torch.broadcast_shapes(*shapes)
+    with pytest.raises(RuntimeError):
+        broadcast_shapes(*shapes, (7, 7, 7, 7))

@@ -33,6 +33,28 @@ def in_functorch_transform() -> bool:
     return level is not None and level() is not None
 
 
+def broadcast_shapes(*shapes: Sequence[int]) -> torch.Size:
+    """The broadcast of ``shapes`` (as :func:`torch.broadcast_shapes`; a RuntimeError if
+    they do not broadcast).
+
+    Pure Python: torch's own builds the result through ``torch._refs``, whose first use in
+    a process costs most of a second of imports.
+    """
+    out: list[int] = []
+    for shape in shapes:
+        shape = (shape,) if isinstance(shape, int) else tuple(shape)
+        if len(shape) > len(out):
+            out = [1] * (len(shape) - len(out)) + out
+        for i, size in enumerate(shape, start=len(out) - len(shape)):
+            if size == out[i] or size == 1:
+                continue
+            if out[i] != 1:
+                raise RuntimeError(f"shapes {shapes} do not broadcast: "
+                                   f"{size} against {out[i]} at dim {i - len(out)}")
+            out[i] = size
+    return torch.Size(out)
+
+
 def check_finite(x: torch.Tensor, name: str) -> None:
     """ValueError if ``x`` holds NaN or Inf, saying how many and where the first is."""
     bad = ~torch.isfinite(x)

@@ -40,6 +40,7 @@ from torch import nn
 
 from torch_rwpo._checks import (
     as_tensor,
+    broadcast_shapes,
     check_finite,
     check_int,
     check_phase,
@@ -373,7 +374,7 @@ class HapticGuidance(nn.Module):
     def _batch(self, x: torch.Tensor) -> torch.Size:
         """``*S``: the batch shape of ``x (*batch, D)`` broadcast with the ProMP's."""
         try:
-            return torch.broadcast_shapes(x.shape[:-1], self.batch_shape)
+            return broadcast_shapes(x.shape[:-1], self.batch_shape)
         except RuntimeError:
             raise ValueError(f"the batch shape of x {tuple(x.shape[:-1])} must broadcast with "
                              f"the ProMP's batch shape {tuple(self.batch_shape)}") from None
@@ -383,7 +384,7 @@ class HapticGuidance(nn.Module):
             return None
         z = as_tensor(phase, "phase", dtype=self.dtype, device=self.device)
         try:
-            out = torch.broadcast_shapes(z.shape, batch)
+            out = broadcast_shapes(z.shape, batch)
         except RuntimeError:
             out = None
         if out != batch:

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import torch
 
-from torch_rwpo._checks import check_generator, check_int
+from torch_rwpo._checks import broadcast_shapes, check_generator, check_int
 
 __all__ = ["rsample_weights", "weights_from_noise"]
 
@@ -48,7 +48,7 @@ def _check_parameters(mean, scale, std) -> tuple[torch.Tensor, torch.Tensor, boo
         raise TypeError(f"{name} ({value.dtype}, {value.device}) must have the dtype and "
                         f"device of mean ({mean.dtype}, {mean.device})")
     try:
-        torch.broadcast_shapes(mean.shape[:-1], value.shape[:value.ndim - len(event)])
+        broadcast_shapes(mean.shape[:-1], value.shape[:value.ndim - len(event)])
     except RuntimeError as err:
         raise ValueError(f"the batch shapes of mean {tuple(mean.shape)} and {name} "
                          f"{tuple(value.shape)} do not broadcast") from err
@@ -131,7 +131,7 @@ def rsample_weights(mean: torch.Tensor, n_samples: int, *, scale: torch.Tensor |
     check_int(n_samples, "n_samples", minimum=1)
     check_generator(generator)
     mean, value, diagonal = _check_parameters(mean, scale, std)
-    batch = torch.broadcast_shapes(mean.shape[:-1],
+    batch = broadcast_shapes(mean.shape[:-1],
                                    value.shape[:value.ndim - (1 if diagonal else 2)])
     eps = torch.randn(n_samples, *batch, mean.shape[-1], dtype=mean.dtype,
                       device=mean.device, generator=generator)

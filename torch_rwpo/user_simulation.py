@@ -14,6 +14,7 @@ import torch
 
 from torch_rwpo._checks import (
     as_tensor,
+    broadcast_shapes,
     check_finite,
     check_generator,
     check_positive,
@@ -149,7 +150,7 @@ def simulate_user(intention, *, guidance: HapticGuidance | None = None, mass: fl
     check_finite(y, "intention")
     if guidance is not None:
         try:
-            batch = torch.broadcast_shapes(y.shape[:-2], guidance.batch_shape)
+            batch = broadcast_shapes(y.shape[:-2], guidance.batch_shape)
         except RuntimeError:
             raise ValueError(f"the batch shape of intention {tuple(y.shape[:-2])} must "
                              f"broadcast with the guidance's {tuple(guidance.batch_shape)}"

@@ -20,6 +20,7 @@ import torch
 
 from torch_rwpo._checks import (
     as_tensor,
+    broadcast_shapes,
     check_callable,
     check_finite,
     check_phase_value,
@@ -135,7 +136,7 @@ class ViaPoint:
         if self.target.ndim > 1:  # a batched target must broadcast with the trajectories
             batch = mapped.shape[:-1] if self.phase is not None else mapped.shape[:-2]
             try:
-                torch.broadcast_shapes(self.target.shape[:-1], batch)
+                broadcast_shapes(self.target.shape[:-1], batch)
             except RuntimeError as err:
                 raise ValueError(f"{self.name}: the target's batch shape "
                                  f"{tuple(self.target.shape[:-1])} does not broadcast with the "

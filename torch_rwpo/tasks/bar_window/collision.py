@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import torch
 
-from torch_rwpo._checks import check_int
+from torch_rwpo._checks import broadcast_shapes, check_int
 from torch_rwpo.numerics import safe_norm
 from torch_rwpo.rotations import quaternion_from_xyz, rotate_vector
 from torch_rwpo.tasks.bar_window.geometry import BAR_AXIS, Bar, Wall, Window, check_window
@@ -69,7 +69,7 @@ def _segment_box_distance(a: torch.Tensor, b: torch.Tensor, lo: torch.Tensor,
     def f(t):
         return _point_box_distance(a + t[..., None] * d, lo, hi)
 
-    shape = torch.broadcast_shapes(a.shape[:-1], lo.shape[:-1])
+    shape = broadcast_shapes(a.shape[:-1], lo.shape[:-1])
     t0 = a.new_zeros(shape)
     t1 = a.new_ones(shape)
     for _ in range(iterations):
