@@ -228,7 +228,9 @@ def test_compiled_matches_eager(generator):
     assert torch.allclose(pos, eager.position_joint_major(qT), rtol=0, atol=1e-6)
 
 
-def test_auto_compiles_only_large_batches_without_grad(monkeypatch, generator):
+@pytest.fixture
+def compile_calls(monkeypatch):
+    """torch.compile replaced by the identity; the list of the options of its calls."""
     calls = []
 
     def fake_compile(fn, **kwargs):
@@ -236,6 +238,11 @@ def test_auto_compiles_only_large_batches_without_grad(monkeypatch, generator):
         return fn
 
     monkeypatch.setattr(torch, "compile", fake_compile)
+    return calls
+
+
+def test_auto_compiles_only_large_batches_without_grad(compile_calls):
+    calls = compile_calls
     kin = Kinematics.iiwa14(compile_mode="auto", compile_min_batch=100, compile_after=0)
     kin.position(torch.zeros(99, 7))
     assert calls == []
@@ -250,14 +257,9 @@ def test_auto_compiles_only_large_batches_without_grad(monkeypatch, generator):
     assert len(calls) == 1
 
 
-def test_auto_compiles_after_compile_after_configurations_ran_eagerly(monkeypatch, generator):
-    calls = []
-
-    def fake_compile(fn, **kwargs):
-        calls.append(kwargs)
-        return fn
-
-    monkeypatch.setattr(torch, "compile", fake_compile)
+def test_auto_compiles_after_compile_after_configurations_ran_eagerly(compile_calls,
+                                                                      generator):
+    calls = compile_calls
     kin = Kinematics.iiwa14(compile_mode="auto", compile_min_batch=100, compile_after=250)
     eager = Kinematics.iiwa14(compile_mode="never")
     q = random_q(kin, 100, generator)
@@ -346,12 +348,11 @@ def test_kernel_variants_equal_the_eager_kernel(iiwa, generator, kind):
         torch.testing.assert_close(a, b, rtol=0, atol=2e-6)
 
 
-def test_compiled_float64_keeps_float64_trigonometry(monkeypatch, iiwa, generator):
-    monkeypatch.setattr(torch, "compile", lambda fn, **kwargs: fn)  # the traced kernel as is
+def test_compiled_float64_keeps_float64_trigonometry(compile_calls, iiwa, generator):
     kin = Kinematics.iiwa14(dtype=torch.float64, compile_mode="always")
     q = random_q(kin, 20, generator)
     assert torch.allclose(kin.position(q), iiwa[torch.float64].position(q), rtol=0, atol=1e-14)
-    assert kin._compiled  # it went the compiled way
+    assert len(compile_calls) == 1  # it went the compiled way
 
 
 def test_position_kernel_computes_no_trigonometry_of_joints_it_does_not_use(iiwa, generator):
