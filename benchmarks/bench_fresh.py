@@ -61,17 +61,19 @@ def timed():
 
 first = timed()
 second = sorted(timed() for _ in range(3))[1]
-print(json.dumps({"setup": t1 - t0, "first": first[:2], "second": second[:2],
-                  "distances": second[2]}))
+print(json.dumps({"file": __import__("torch_rwpo").__file__, "setup": t1 - t0,
+                  "first": first[:2], "second": second[:2], "distances": second[2]}))
 """
 REPORTED = re.compile(r" in ([0-9.]+) s")
 
 
-def run(command: list[str], env: dict[str, str]) -> tuple[float, float, str]:
-    """Wall and CPU time (user + system) of one child process, and its stdout."""
+def run(command: list[str], env: dict[str, str], cwd: str) -> tuple[float, float, str]:
+    """Wall and CPU time (user + system) of one child process, and its stdout. ``cwd``
+    outside both checkouts: ``python -m`` and ``-c`` put it first on ``sys.path``."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     wall = time.perf_counter()
-    done = subprocess.run(command, env=env, check=True, capture_output=True, text=True)
+    done = subprocess.run(command, env=env, cwd=cwd, check=True, capture_output=True,
+                          text=True)
     wall = time.perf_counter() - wall
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -89,7 +91,7 @@ def demo(path: Path, cache: str | None) -> tuple[float, float, float]:
     with tempfile.TemporaryDirectory() as tmp:
         env = environment(path, cache or os.path.join(tmp, "inductor"))
         wall, cpu, out = run([sys.executable, "-m", "torch_rwpo.app.cli", "demo", "--out",
-                              os.path.join(tmp, "out"), "--threads", "1"], env)
+                              os.path.join(tmp, "out"), "--threads", "1"], env, tmp)
     match = REPORTED.search(out.splitlines()[0])
     return wall, cpu, float(match.group(1)) if match else float("nan")
 
@@ -98,7 +100,7 @@ def recipe(path: Path) -> dict:
     """The recipe's first and second calls in one fresh process (empty inductor cache)."""
     with tempfile.TemporaryDirectory() as tmp:
         wall, cpu, out = run([sys.executable, "-c", RECIPE],
-                             environment(path, os.path.join(tmp, "inductor")))
+                             environment(path, os.path.join(tmp, "inductor")), tmp)
     result = json.loads(out.splitlines()[-1])
     result["process"] = (wall, cpu)
     return result
@@ -185,6 +187,7 @@ def main() -> None:
                  for v in versions}
     print(f"recipe mean distances (mm): baseline {distances['baseline']}, "
           f"now {distances['now']}")
+    print("code: " + ", ".join(f"{v} {raw[v]['recipe'][-1]['file']}" for v in versions))
     if args.json is not None:
         args.json.write_text(json.dumps(raw, indent=1))
 

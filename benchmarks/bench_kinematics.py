@@ -32,6 +32,11 @@ every robot of ``tests/data/robots/`` beside the iiwa (a Panda-like and a Gen3-l
 arm, the Gen3 from MJCF; a UR5e-like and an xArm-like 6-DoF arm), float32, at batch
 25,600 and 256,000, against pytorch-kinematics' FK of the same chain.
 
+``--hot-path`` prints only the rows of issue 18: the iiwa's ``position_joint_major`` in
+float32 at batch 25,600, eager and compiled, against pytorch-kinematics, with
+``--repeats`` calls of each interleaved (run it with ``--threads 1`` on a shared machine;
+``PYTHONPATH=<another checkout>`` measures that checkout with this script).
+
 A third table times one full iiwa RWPO run (7 DoF, K = 21, T = 100, 3 task-space via
 points of :func:`torch_rwpo.tasks.iiwa.iiwa_table_scenario`, 100 iterations x 256 samples
 per objective, PCC relevances from 10,000 samples) with the fused kinematics (compiled
@@ -47,6 +52,7 @@ From the repository root::
     python benchmarks/bench_kinematics.py --repeats 3    # quicker
     python benchmarks/bench_kinematics.py --robots       # the table per robot only
     python benchmarks/bench_kinematics.py --device cuda
+    python benchmarks/bench_kinematics.py --hot-path --threads 1 --repeats 30
 """
 
 from __future__ import annotations
@@ -204,6 +210,27 @@ def print_robot_table(device: torch.device, repeats: int) -> None:
     print(format_table(headers, rows))
 
 
+def print_hot_path(device: torch.device, repeats: int) -> None:
+    """The iiwa's position_joint_major, float32, batch 25,600: eager, compiled, pk."""
+    batch = 25_600
+    eager = Kinematics.iiwa14(device=device, compile_mode="never")
+    compiled = Kinematics.iiwa14(device=device, compile_mode="always")
+    lower, upper = eager.joint_limits
+    u = torch.rand(batch, eager.n_joints, generator=torch.Generator().manual_seed(0)).to(device)
+    q = lower + (upper - lower) * u
+    qT = q.T.contiguous()
+    # pk on its own: its large temporaries, freed between the calls of a round robin,
+    # would hand the kernels' small allocations fresh pages (page faults) every call
+    (pk,) = time_round_robin([lambda: eager.chain.forward_kinematics(q)], [repeats], device)
+    fns = [lambda: eager.position_joint_major(qT), lambda: compiled.position_joint_major(qT)]
+    t_eager, t_compiled = time_round_robin(fns, [repeats] * 2, device)
+    rows = [[BASELINE, batch / pk, 1.0, "-"],
+            ["position_joint_major, eager", batch / t_eager, pk / t_eager, ">= 4e7"],
+            ["position_joint_major, compiled", batch / t_compiled, pk / t_compiled, ">= 1e8"]]
+    print(f"iiwa 14 position FK, float32, batch {batch:,}, joint-major input")
+    print(format_table(["kernel", "configurations/s", "over pk", "target"], rows))
+
+
 def rwpo_run_seconds(device: torch.device, repeats: int, *, backend: str = "fused",
                      compile_mode: str = "auto", compile_rwpo: bool = False) -> float:
     """Median seconds of one full iiwa RWPO run (after a warm-up run, which compiles)."""
@@ -239,11 +266,20 @@ def main() -> None:
                         help="timed calls per cell, the median is reported (default: 7)")
     parser.add_argument("--robots", action="store_true",
                         help="only the table per robot")
+    parser.add_argument("--hot-path", action="store_true",
+                        help="only the iiwa's position_joint_major, float32, batch 25,600")
+    parser.add_argument("--threads", type=int, default=None,
+                        help="torch threads (default: torch's)")
     args = parser.parse_args()
+    if args.threads is not None:
+        torch.set_num_threads(args.threads)
     device = torch.device(args.device)
     print(f"forward kinematics, configurations/s (ratio over pytorch-kinematics); "
           f"torch {torch.__version__}, {torch.get_num_threads()} threads, device {device}, "
           f"{platform.processor() or platform.machine()}, median of {args.repeats}\n")
+    if args.hot_path:
+        print_hot_path(device, args.repeats)
+        return
     if not args.robots:
         print("iiwa 14")
         print_table(fk_rows(device, args.repeats))

@@ -147,9 +147,10 @@ class FusedKernel:
     uses (the iiwa's position does not depend on its last joint), with one call each.
 
     :meth:`variant` gives the same kernels for ``torch.func`` transforms (no in-place
-    operations, which ``vmap`` cannot batch) and for ``torch.compile``
-    (:func:`~torch_rwpo.kinematics.sincos.sincos` in place of ``torch.cos`` and
-    ``torch.sin``, which the compiler fuses into the kernel's loop).
+    operations, which ``vmap`` cannot batch) and a ``"compile"`` variant with
+    :func:`~torch_rwpo.kinematics.sincos.sincos` in place of ``torch.cos`` and
+    ``torch.sin`` (float32-accurate). :class:`~torch_rwpo.kinematics.Kinematics` compiles
+    the eager variant, which compiled faster on the CPU measured (docs/performance.md).
     """
 
     KINDS = ("position", "pose", "position_jacobian")

@@ -536,17 +536,14 @@ class Kinematics(nn.Module):
         if self.backend == "fused":
             if in_functorch_transform():  # vmap cannot batch the eager kernel's in-place ops
                 return self._kernel.variant(kind, "functional")(qT)
-            # the compile variant's sin and cos are float32-accurate (kinematics.sincos)
-            variant = "compile" if qT.dtype == torch.float32 else "eager"
-            if torch.compiler.is_compiling():  # traced into a caller's graph
-                return self._kernel.variant(kind, variant)(qT)
+            # compiled, the eager variant (torch.sin and torch.cos) ran faster than the
+            # "compile" one (kinematics.sincos) on the 2-core CPU: docs/performance.md
             if self._wants_compile(kind, qT, auto):
-                key = kind if variant == "compile" else f"{kind} ({qT.dtype})"
-                compiled = self._compiled.get(key)
+                compiled = self._compiled.get(kind)
                 if compiled is None:
                     # the warning points at the user of the public method that called _run
-                    compiled = self._compiled[key] = CompiledOrEager(
-                        self._kernel.variant(kind, variant), what="the kinematics kernel",
+                    compiled = self._compiled[kind] = CompiledOrEager(
+                        getattr(self._kernel, kind), what="the kinematics kernel",
                         fullgraph=True, dynamic=True, stacklevel=3)
                 return compiled(qT)
         return getattr(self._kernel, kind)(qT)
