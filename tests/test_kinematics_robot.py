@@ -341,11 +341,6 @@ def test_kernel_variants_equal_the_eager_kernel(iiwa, generator, kind):
         for a, b in zip(kernel.variant(kind, "functional")(qT), want, strict=True):
             torch.testing.assert_close(a, b, rtol=0, atol=1e-14 if dtype == torch.float64
                                        else 1e-6)
-    # for torch.compile: sincos in place of torch.sin and torch.cos, float32-accurate
-    qT = random_q(iiwa[torch.float32], 64, generator).T.contiguous()
-    kernel = iiwa[torch.float32]._kernel
-    for a, b in zip(kernel.variant(kind, "compile")(qT), getattr(kernel, kind)(qT), strict=True):
-        torch.testing.assert_close(a, b, rtol=0, atol=2e-6)
 
 
 def test_compiled_float64_keeps_float64_trigonometry(compile_calls, iiwa, generator):
@@ -361,7 +356,7 @@ def test_position_kernel_computes_no_trigonometry_of_joints_it_does_not_use(iiwa
     qT = random_q(kin, 8, generator).T.contiguous()
     want = kin._kernel.position(qT)
     qT[6] = math.nan
-    for variant in ("eager", "functional", "compile"):
+    for variant in ("eager", "functional"):
         got = kin._kernel.variant("position", variant)(qT)
         assert torch.allclose(got, want, rtol=0, atol=1e-6)
     assert kin._kernel.pose(qT)[1].isnan().all()  # the orientation does

@@ -43,7 +43,6 @@ from torch_rwpo.kinematics.folding import (
     prod,
     rotate,
 )
-from torch_rwpo.kinematics.sincos import sincos as _sincos
 
 __all__ = ["FusedKernel", "PkKernel"]
 
@@ -107,19 +106,14 @@ class _Trig:
 
     ``rows`` is the block (every row by default); :attr:`used` records the rows asked for,
     so that a first trace of a kernel tells which block a second one needs.
-    ``sincos``: compute them with :func:`~torch_rwpo.kinematics.sincos.sincos` (for
-    compiled kernels) instead of ``torch.cos`` and ``torch.sin``.
     """
 
-    def __init__(self, qT: torch.Tensor, rows: range | None, sincos: bool):
+    def __init__(self, qT: torch.Tensor, rows: range | None):
         self.used: set[int] = set()
         self.start = 0 if rows is None else rows.start
         block = qT if rows is None else qT[rows.start:rows.stop]
         if rows is not None and not len(rows):
             self.c = self.s = ()
-        elif sincos:
-            s, c = _sincos(block)
-            self.c, self.s = c.unbind(0), s.unbind(0)
         else:
             self.c, self.s = torch.cos(block).unbind(0), torch.sin(block).unbind(0)
 
@@ -147,14 +141,11 @@ class FusedKernel:
     uses (the iiwa's position does not depend on its last joint), with one call each.
 
     :meth:`variant` gives the same kernels for ``torch.func`` transforms (no in-place
-    operations, which ``vmap`` cannot batch) and a ``"compile"`` variant with
-    :func:`~torch_rwpo.kinematics.sincos.sincos` in place of ``torch.cos`` and
-    ``torch.sin`` (float32-accurate). :class:`~torch_rwpo.kinematics.Kinematics` compiles
-    the eager variant, which compiled faster on the CPU measured (docs/performance.md).
+    operations, which ``vmap`` cannot batch).
     """
 
     KINDS = ("position", "pose", "position_jacobian")
-    VARIANTS = ("eager", "functional", "compile")
+    VARIANTS = ("eager", "functional")
 
     def __init__(self, joints: Sequence[_Joint], tail_rot: _Mat3,
                  tail_pos: tuple[float, float, float], n_joints: int | None = None):
@@ -169,25 +160,25 @@ class FusedKernel:
 
     def variant(self, kind: str, variant: str = "eager") -> torch.fx.GraphModule:
         """Kernel ``kind`` (one of :attr:`KINDS`), traced for ``variant``: ``"eager"`` (the
-        attributes ``position``, ``pose``, ``position_jacobian``), ``"functional"`` (for
-        ``torch.func`` transforms) or ``"compile"`` (for ``torch.compile``; equal to the
-        others to float32 rounding). Traced on first use."""
+        attributes ``position``, ``pose``, ``position_jacobian``; also what
+        ``torch.compile`` compiles) or ``"functional"`` (for ``torch.func`` transforms).
+        Traced on first use."""
         key = (kind, variant)
         if key not in self._variants:
             method = {"position": self._position, "pose": self._pose,
                       "position_jacobian": self._position_jacobian}[kind]
             with out_of_place() if variant == "functional" else contextlib.nullcontext():
-                self._variants[key] = self._trace(method, sincos=variant == "compile")
+                self._variants[key] = self._trace(method)
         return self._variants[key]
 
-    def _trace(self, method: Callable, sincos: bool) -> torch.fx.GraphModule:
+    def _trace(self, method: Callable) -> torch.fx.GraphModule:
         """``method(qT, trig)`` traced with ``torch.fx``; traced again with the trigonometry
         of just the block of joints it used if that is not all of them."""
         rows: range | None = None
         trig: list[_Trig] = []
 
         def kernel(qT):
-            trig.append(_Trig(qT, rows, sincos))
+            trig.append(_Trig(qT, rows))
             return method(qT, trig[-1])
 
         graph = torch.fx.symbolic_trace(kernel)

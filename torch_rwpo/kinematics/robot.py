@@ -536,8 +536,6 @@ class Kinematics(nn.Module):
         if self.backend == "fused":
             if in_functorch_transform():  # vmap cannot batch the eager kernel's in-place ops
                 return self._kernel.variant(kind, "functional")(qT)
-            # compiled, the eager variant (torch.sin and torch.cos) ran faster than the
-            # "compile" one (kinematics.sincos) on the 2-core CPU: docs/performance.md
             if self._wants_compile(kind, qT, auto):
                 compiled = self._compiled.get(kind)
                 if compiled is None:
