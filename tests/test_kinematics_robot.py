@@ -228,7 +228,9 @@ def test_compiled_matches_eager(generator):
     assert torch.allclose(pos, eager.position_joint_major(qT), rtol=0, atol=1e-6)
 
 
-def test_auto_compiles_only_large_batches_without_grad(monkeypatch, generator):
+@pytest.fixture
+def compile_calls(monkeypatch):
+    """torch.compile replaced by the identity; the list of the options of its calls."""
     calls = []
 
     def fake_compile(fn, **kwargs):
@@ -236,7 +238,12 @@ def test_auto_compiles_only_large_batches_without_grad(monkeypatch, generator):
         return fn
 
     monkeypatch.setattr(torch, "compile", fake_compile)
-    kin = Kinematics.iiwa14(compile_mode="auto", compile_min_batch=100)
+    return calls
+
+
+def test_auto_compiles_only_large_batches_without_grad(compile_calls):
+    calls = compile_calls
+    kin = Kinematics.iiwa14(compile_mode="auto", compile_min_batch=100, compile_after=0)
     kin.position(torch.zeros(99, 7))
     assert calls == []
     kin.position(torch.zeros(10, 10, 7, requires_grad=True))
@@ -247,6 +254,24 @@ def test_auto_compiles_only_large_batches_without_grad(monkeypatch, generator):
     kin64.position(torch.zeros(100, 7))  # float64: eager under "auto"
     assert calls == []
     kin.position(torch.zeros(10, 10, 7))
+    assert len(calls) == 1
+
+
+def test_auto_compiles_after_compile_after_configurations_ran_eagerly(compile_calls,
+                                                                      generator):
+    calls = compile_calls
+    kin = Kinematics.iiwa14(compile_mode="auto", compile_min_batch=100, compile_after=250)
+    eager = Kinematics.iiwa14(compile_mode="never")
+    q = random_q(kin, 100, generator)
+    kin.position(q[:50])  # below compile_min_batch: not counted
+    for _ in range(3):  # 100, 200, 300 configurations of compilable batches run eagerly
+        assert torch.equal(kin.position(q), eager.position(q))
+        assert calls == []
+    kin.pose(q)  # counted per kernel
+    assert calls == []
+    assert torch.allclose(kin.position(q), eager.position(q), rtol=0, atol=1e-6)
+    assert len(calls) == 1
+    kin.position(q[:50])  # a compiled kernel serves every batch from then on
     assert len(calls) == 1
 
 
@@ -291,6 +316,50 @@ def test_position_and_pose_run_under_vmap(iiwa, generator):
     torch.testing.assert_close(torch.func.vmap(kin.position)(q), kin.position(q))
     for a, b in zip(torch.func.vmap(kin.pose)(q), kin.pose(q), strict=True):
         torch.testing.assert_close(a, b)
+
+
+def test_position_runs_under_vmap_on_joint_major_trajectories(iiwa, generator):
+    # the (T, D) views of joint-major (D, ..., T) memory that weights_to_trajectory returns
+    from torch_rwpo.basis import gaussian_basis, phase, weights_to_trajectory
+
+    kin = iiwa[torch.float64]
+    psi = gaussian_basis(phase(6, dtype=torch.float64), 4)
+    w = torch.randn(3, 5, 7 * 4, generator=generator, dtype=torch.float64)
+    traj = weights_to_trajectory(w, psi)  # (3, 5, 6, 7)
+    assert traj.movedim(-1, 0).is_contiguous()
+    torch.testing.assert_close(torch.func.vmap(kin.position)(traj), kin.position(traj))
+    torch.testing.assert_close(kin.position(traj), kin.position(traj.contiguous()))
+
+
+@pytest.mark.parametrize("kind", ["position", "pose", "position_jacobian"])
+def test_kernel_variants_equal_the_eager_kernel(iiwa, generator, kind):
+    for dtype in DTYPES:
+        kernel = iiwa[dtype]._kernel
+        qT = random_q(iiwa[dtype], 64, generator).T.contiguous()
+        want = getattr(kernel, kind)(qT)
+        # out of place (for torch.func): the same operations
+        for a, b in zip(kernel.variant(kind, "functional")(qT), want, strict=True):
+            torch.testing.assert_close(a, b, rtol=0, atol=1e-14 if dtype == torch.float64
+                                       else 1e-6)
+
+
+def test_compiled_float64_keeps_float64_trigonometry(compile_calls, iiwa, generator):
+    kin = Kinematics.iiwa14(dtype=torch.float64, compile_mode="always")
+    q = random_q(kin, 20, generator)
+    assert torch.allclose(kin.position(q), iiwa[torch.float64].position(q), rtol=0, atol=1e-14)
+    assert len(compile_calls) == 1  # it went the compiled way
+
+
+def test_position_kernel_computes_no_trigonometry_of_joints_it_does_not_use(iiwa, generator):
+    # the iiwa's end position does not depend on its last joint (the flange's axis)
+    kin = iiwa[torch.float64]
+    qT = random_q(kin, 8, generator).T.contiguous()
+    want = kin._kernel.position(qT)
+    qT[6] = math.nan
+    for variant in ("eager", "functional"):
+        got = kin._kernel.variant("position", variant)(qT)
+        assert torch.allclose(got, want, rtol=0, atol=1e-6)
+    assert kin._kernel.pose(qT)[1].isnan().all()  # the orientation does
 
 
 def test_jacobian_matches_finite_differences(iiwa, generator):

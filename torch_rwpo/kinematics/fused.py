@@ -25,76 +25,33 @@ URDF numbers by the float32 rounding of the offsets (up to ~1e-7 m).
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import NamedTuple
 
 import pytorch_kinematics as pk
 import torch
 
+from torch_rwpo.kinematics.folding import (
+    Mat3,
+    Value,
+    lin,
+    materialize,
+    matvec,
+    out_of_place,
+    prod,
+    rotate,
+)
+
 __all__ = ["FusedKernel", "PkKernel"]
 
-# --------------------------------------------------------------------------------------
-# Constant folding. A kernel value is either a Python float (known when the kernel is
-# traced: a constant of the chain) or a tensor. The helpers drop terms with a zero
-# coefficient, fold constants, and use subtraction for coefficients of -1, so the traced
-# graph holds only the operations the chain actually needs.
-# --------------------------------------------------------------------------------------
-
-Value = float | torch.Tensor
-_Mat3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
+_Mat3 = Mat3
 _Vec = list[Value]  # a 3-vector of kernel values
-_Rows = Sequence[torch.Tensor]  # the rows of a joint-major (n_joints, M) tensor
-
-
-def _lin(terms: Sequence[tuple[float, Value]]) -> Value:
-    """``sum(coef * x for coef, x in terms)`` with constant folding."""
-    const = 0.0
-    parts = []
-    for coef, x in terms:
-        if coef == 0.0:
-            continue
-        if isinstance(x, float):
-            const += coef * x
-        else:
-            parts.append((coef, x))
-    if not parts:
-        return const
-    # start from a term with coefficient 1 where there is one: no negation needed
-    coef, acc = parts.pop(next((i for i, (c, _) in enumerate(parts) if c == 1.0), 0))
-    if coef != 1.0:
-        acc = -acc if coef == -1.0 else coef * acc
-    for coef, x in parts:
-        if coef == 1.0:
-            acc = acc + x
-        elif coef == -1.0:
-            acc = acc - x
-        else:
-            acc = torch.add(acc, x, alpha=coef)
-    return acc + const if const != 0.0 else acc
-
-
-def _prod(a: Value, b: Value) -> Value:
-    """``a * b`` with constant folding."""
-    if isinstance(a, float):
-        return _lin([(a, b)])
-    if isinstance(b, float):
-        return _lin([(b, a)])
-    return a * b
-
-
-def _matvec(m: _Mat3, v: Sequence[Value]) -> _Vec:
-    """``m @ v`` for a constant 3x3 matrix ``m``."""
-    return [_lin([(m[i][j], v[j]) for j in range(3)]) for i in range(3)]
 
 
 def _transpose(m: _Mat3) -> _Mat3:
     return tuple(tuple(m[j][i] for j in range(3)) for i in range(3))
-
-
-def _materialize(v: Value, like: torch.Tensor) -> torch.Tensor:
-    """``v`` as a tensor of the shape of ``like`` (a constant becomes a filled tensor)."""
-    return torch.full_like(like, v) if isinstance(v, float) else v
 
 
 class _Joint(NamedTuple):
@@ -129,45 +86,46 @@ def _rodrigues_terms(k: Sequence[float]) -> tuple[_Mat3, _Mat3, _Mat3]:
     return alpha, beta, gamma
 
 
-def _rotate(alpha: _Mat3, beta: _Mat3, gamma: _Mat3, c: torch.Tensor, s: torch.Tensor,
-            v: Sequence[Value]) -> _Vec:
-    """``(alpha + beta c + gamma s) @ v`` with the products ``c v_j``, ``s v_j`` shared."""
-    cv: dict[int, Value] = {}
-    sv: dict[int, Value] = {}
-    out = []
-    for i in range(3):
-        terms: list[tuple[float, Value]] = []
-        for j in range(3):
-            terms.append((alpha[i][j], v[j]))
-            for coef, trig, cache in ((beta[i][j], c, cv), (gamma[i][j], s, sv)):
-                if coef == 0.0:
-                    continue
-                if isinstance(v[j], float):
-                    terms.append((coef * v[j], trig))
-                else:
-                    if j not in cache:
-                        cache[j] = trig * v[j]
-                    terms.append((coef, cache[j]))
-        out.append(_lin(terms))
-    return out
+class _JointValue:
+    """A joint's value ``q`` and, for a revolute joint, ``cos_sin()``: ``(cos q, sin q)``,
+    computed when a kernel first asks for them."""
+
+    def __init__(self, q: Value, cos_sin: Callable[[], tuple[Value, Value]] | None = None):
+        self.q = q
+        self._cos_sin = cos_sin
+        self._trig: tuple[Value, Value] | None = None
+
+    def cos_sin(self) -> tuple[Value, Value]:
+        if self._trig is None:
+            self._trig = self._cos_sin()
+        return self._trig
 
 
-def _rows(qT: torch.Tensor) -> tuple[_Rows, _Rows, _Rows]:
-    """Rows of ``qT``, ``cos(qT)`` and ``sin(qT)`` (one unbind each, not one view per use)."""
-    return qT.unbind(0), torch.cos(qT).unbind(0), torch.sin(qT).unbind(0)
+class _Trig:
+    """Cosines and sines of rows of ``qT``, computed by one call each for a block of rows.
 
+    ``rows`` is the block (every row by default); :attr:`used` records the rows asked for,
+    so that a first trace of a kernel tells which block a second one needs.
+    """
 
-class _JointValue(NamedTuple):
-    """A joint's value ``q`` and, for a revolute joint, ``cos q`` and ``sin q``."""
+    def __init__(self, qT: torch.Tensor, rows: range | None):
+        self.used: set[int] = set()
+        self.start = 0 if rows is None else rows.start
+        block = qT if rows is None else qT[rows.start:rows.stop]
+        if rows is not None and not len(rows):
+            self.c = self.s = ()
+        else:
+            self.c, self.s = torch.cos(block).unbind(0), torch.sin(block).unbind(0)
 
-    q: Value
-    c: Value
-    s: Value
+    def __call__(self, j: int) -> tuple[torch.Tensor, torch.Tensor]:
+        self.used.add(j)
+        return self.c[j - self.start], self.s[j - self.start]
 
 
 def _cos_sin(x: Value) -> tuple[Value, Value]:
     if isinstance(x, float):
         return math.cos(x), math.sin(x)
+    x = materialize(x)
     return torch.cos(x), torch.sin(x)
 
 
@@ -175,11 +133,19 @@ class FusedKernel:
     """Forward kinematics of a serial chain on joint-major input, constants folded.
 
     The kernels ``position``, ``pose`` and ``position_jacobian`` take ``qT`` of shape
-    ``(n_joints, M)``. They are written with Python-side constant folding (the branches
-    depend only on the chain's constants, never on data) and traced once with
-    ``torch.fx`` into straight-line code, so an eager call pays for the tensor operations
-    only, and ``torch.compile`` sees the same short graph.
+    ``(n_joints, M)``. They are written with Python-side constant folding
+    (:mod:`~torch_rwpo.kinematics.folding`: the branches depend only on the chain's
+    constants, never on data) and traced once with ``torch.fx`` into straight-line code,
+    so an eager call pays for the tensor operations only, and ``torch.compile`` sees the
+    same short graph. A kernel computes the cosines and sines of the block of joints it
+    uses (the iiwa's position does not depend on its last joint), with one call each.
+
+    :meth:`variant` gives the same kernels for ``torch.func`` transforms (no in-place
+    operations, which ``vmap`` cannot batch).
     """
+
+    KINDS = ("position", "pose", "position_jacobian")
+    VARIANTS = ("eager", "functional")
 
     def __init__(self, joints: Sequence[_Joint], tail_rot: _Mat3,
                  tail_pos: tuple[float, float, float], n_joints: int | None = None):
@@ -187,10 +153,40 @@ class FusedKernel:
         self.n_joints = len(self.joints) if n_joints is None else n_joints
         self.tail_rot = tail_rot
         self.tail_pos = tail_pos
-        self.position = torch.fx.symbolic_trace(lambda qT: self._position(qT))
-        self.pose = torch.fx.symbolic_trace(lambda qT: self._pose(qT))
-        self.position_jacobian = torch.fx.symbolic_trace(
-            lambda qT: self._position_jacobian(qT))
+        self._variants: dict[tuple[str, str], torch.fx.GraphModule] = {}
+        self.position = self.variant("position")
+        self.pose = self.variant("pose")
+        self.position_jacobian = self.variant("position_jacobian")
+
+    def variant(self, kind: str, variant: str = "eager") -> torch.fx.GraphModule:
+        """Kernel ``kind`` (one of :attr:`KINDS`), traced for ``variant``: ``"eager"`` (the
+        attributes ``position``, ``pose``, ``position_jacobian``; also what
+        ``torch.compile`` compiles) or ``"functional"`` (for ``torch.func`` transforms).
+        Traced on first use."""
+        key = (kind, variant)
+        if key not in self._variants:
+            method = {"position": self._position, "pose": self._pose,
+                      "position_jacobian": self._position_jacobian}[kind]
+            with out_of_place() if variant == "functional" else contextlib.nullcontext():
+                self._variants[key] = self._trace(method)
+        return self._variants[key]
+
+    def _trace(self, method: Callable) -> torch.fx.GraphModule:
+        """``method(qT, trig)`` traced with ``torch.fx``; traced again with the trigonometry
+        of just the block of joints it used if that is not all of them."""
+        rows: range | None = None
+        trig: list[_Trig] = []
+
+        def kernel(qT):
+            trig.append(_Trig(qT, rows))
+            return method(qT, trig[-1])
+
+        graph = torch.fx.symbolic_trace(kernel)
+        used = trig[-1].used
+        if used != set(range(self.n_joints)):
+            rows = range(min(used), max(used) + 1) if used else range(0)
+            graph = torch.fx.symbolic_trace(kernel)
+        return graph
 
     @classmethod
     def from_chain(cls, chain: pk.SerialChain,
@@ -221,18 +217,18 @@ class FusedKernel:
         return cls(joints, tuple(tuple(row) for row in acc[:3, :3].tolist()),
                    tuple(acc[:3, 3].tolist()), len(names))
 
-    def _values(self, qT: torch.Tensor) -> tuple[list[_JointValue], torch.Tensor]:
+    def _values(self, qT: torch.Tensor, trig: _Trig) -> tuple[list[_JointValue], torch.Tensor]:
         """Each joint's value, cosine and sine (in the order of :attr:`joints`), and a row
         of ``qT`` (the shape of every output row)."""
-        q, c, s = _rows(qT)
+        q = qT.unbind(0)
         values = []
         for jt in self.joints:
             if jt.scale == 1.0 and jt.shift == 0.0:
-                values.append(_JointValue(q[jt.index], c[jt.index], s[jt.index]))
+                values.append(_JointValue(q[jt.index], lambda j=jt.index: trig(j)))
                 continue
-            x = _lin([(jt.scale, q[jt.index]), (jt.shift, 1.0)])  # a mimic joint
-            values.append(_JointValue(x, 0.0, 0.0) if jt.prismatic
-                          else _JointValue(x, *_cos_sin(x)))
+            x = lin([(jt.scale, q[jt.index]), (jt.shift, 1.0)])  # a mimic joint
+            values.append(_JointValue(x) if jt.prismatic
+                          else _JointValue(x, lambda x=x: _cos_sin(x)))
         return values, q[0]
 
     def _backward(self, values: Sequence[_JointValue],
@@ -248,11 +244,11 @@ class FusedKernel:
             if record:
                 local.append(v)
             if jt.prismatic:
-                v = [_lin([(1.0, v[i]), (jt.axis[i], x.q)]) for i in range(3)]
+                v = [lin([(1.0, v[i]), (jt.axis[i], x.q)]) for i in range(3)]
             else:
-                v = _rotate(jt.alpha, jt.beta, jt.gamma, x.c, x.s, v)
-            v = [_lin([(1.0, vi), (1.0, pi)]) for vi, pi in zip(_matvec(jt.rot, v), jt.pos,
-                                                                   strict=True)]
+                v = rotate(jt.alpha, jt.beta, jt.gamma, x.cos_sin, v)
+            v = [lin([(1.0, vi), (1.0, pi)]) for vi, pi in zip(matvec(jt.rot, v), jt.pos,
+                                                                 strict=True)]
         return v, local[::-1]
 
     def _forward(self, values: Sequence[_JointValue],
@@ -269,41 +265,42 @@ class FusedKernel:
         def apply_static(static_rot, static_pos):
             nonlocal rot, pos
             # pos <- pos + rot @ static_pos; rot <- rot @ static_rot (row-wise)
-            pos = [_lin([(1.0, pos[i])] + [(static_pos[k], rot[i][k]) for k in range(3)])
+            pos = [lin([(1.0, pos[i])] + [(static_pos[k], rot[i][k]) for k in range(3)])
                    for i in range(3)]
-            rot = [_matvec(_transpose(static_rot), row) for row in rot]
+            rot = [matvec(_transpose(static_rot), row) for row in rot]
 
         for jt, x in zip(self.joints, values, strict=True):
             apply_static(jt.rot, jt.pos)
             if record:
                 frames.append(rot)
             if jt.prismatic:
-                world_axis = [_lin([(jt.axis[k], rot[i][k]) for k in range(3)])
+                world_axis = [lin([(jt.axis[k], rot[i][k]) for k in range(3)])
                               for i in range(3)]
-                pos = [_lin([(1.0, pos[i]), (1.0, _prod(world_axis[i], x.q))])
+                pos = [lin([(1.0, pos[i]), (1.0, prod(world_axis[i], x.q))])
                        for i in range(3)]
             else:
                 # rot <- rot @ Rot(q): row i of the product is Rot(q)^T @ row i, and
                 # Rot(q)^T = alpha + beta cos q - gamma sin q.
                 neg_gamma = tuple(tuple(-g for g in row) for row in jt.gamma)
-                rot = [_rotate(jt.alpha, jt.beta, neg_gamma, x.c, x.s, row) for row in rot]
+                rot = [rotate(jt.alpha, jt.beta, neg_gamma, x.cos_sin, row) for row in rot]
         apply_static(self.tail_rot, self.tail_pos)
         return pos, rot, frames
 
-    def _position(self, qT: torch.Tensor) -> torch.Tensor:
+    def _position(self, qT: torch.Tensor, trig: _Trig) -> torch.Tensor:
         """End-link position ``(3, M)`` of ``qT`` ``(n_joints, M)``."""
-        values, like = self._values(qT)
+        values, like = self._values(qT, trig)
         v, _ = self._backward(values, record=False)
-        return torch.stack([_materialize(vi, like) for vi in v])
+        return torch.stack([materialize(vi, like) for vi in v])
 
-    def _pose(self, qT: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def _pose(self, qT: torch.Tensor, trig: _Trig) -> tuple[torch.Tensor, torch.Tensor]:
         """End-link position ``(3, M)`` and unit quaternion ``(4, M)`` (w, x, y, z), w >= 0."""
-        values, like = self._values(qT)
+        values, like = self._values(qT, trig)
         pos, rot, _ = self._forward(values, record=False)
-        m = [[_materialize(x, like) for x in row] for row in rot]
-        return torch.stack([_materialize(p, like) for p in pos]), _matrix_to_quaternion(m)
+        m = [[materialize(x, like) for x in row] for row in rot]
+        return torch.stack([materialize(p, like) for p in pos]), _matrix_to_quaternion(m)
 
-    def _position_jacobian(self, qT: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def _position_jacobian(self, qT: torch.Tensor,
+                           trig: _Trig) -> tuple[torch.Tensor, torch.Tensor]:
         """End-link position ``(3, M)`` and position Jacobian ``(3, n_joints, M)``.
 
         The exact derivative of :meth:`position`: column j is ``R_j dMotion_j/dq_j v_j``
@@ -312,7 +309,7 @@ class FusedKernel:
         offsets and unit axes this is the geometric ``z_j x (p - o_j)``.) A mimic joint's
         column is added to its leader's, times its multiplier.
         """
-        values, like = self._values(qT)
+        values, like = self._values(qT, trig)
         _, _, frames = self._forward(values, record=True)
         pos, local = self._backward(values, record=True)
         zeros = ((0.0,) * 3,) * 3
@@ -322,13 +319,13 @@ class FusedKernel:
                 w: _Vec = list(jt.axis)
             else:
                 neg_beta = tuple(tuple(-b for b in row) for row in jt.beta)
-                w = _rotate(zeros, jt.gamma, neg_beta, x.c, x.s, v)
-            col = [_lin([(1.0, _prod(rot[i][k], w[k])) for k in range(3)]) for i in range(3)]
-            cols[jt.index] = [_lin([(1.0, a), (jt.scale, b)])
+                w = rotate(zeros, jt.gamma, neg_beta, x.cos_sin, v)
+            col = [lin([(1.0, prod(rot[i][k], w[k])) for k in range(3)]) for i in range(3)]
+            cols[jt.index] = [lin([(1.0, a), (jt.scale, b)])
                               for a, b in zip(cols[jt.index], col, strict=True)]
-        jac = torch.stack([torch.stack([_materialize(col[i], like) for col in cols])
+        jac = torch.stack([torch.stack([materialize(col[i], like) for col in cols])
                            for i in range(3)])
-        return torch.stack([_materialize(p, like) for p in pos]), jac
+        return torch.stack([materialize(p, like) for p in pos]), jac
 
 
 def _matrix_to_quaternion(m: Sequence[Sequence[torch.Tensor]]) -> torch.Tensor:

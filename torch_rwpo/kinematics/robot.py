@@ -130,15 +130,22 @@ class Kinematics(nn.Module):
         ``"fused"``: the fused kernel of this module (the fast path). ``"pk"``:
         pytorch-kinematics' own ``forward_kinematics`` and ``jacobian`` (a reference).
     compile_mode : {"auto", "always", "never"}
-        When the fused kernel runs under ``torch.compile``: ``"auto"`` for float32 batches
-        of at least ``compile_min_batch`` configurations whose ``q`` needs no gradient (a
-        first compile costs seconds, so small and one-off batches run eagerly; float64
-        batches too, where compiling does not pay: docs/performance.md),
-        ``"always"`` for every batch that needs no gradient, ``"never"``. Calls that need
-        gradients always run eagerly. If compiling fails, a warning is issued and the
-        eager kernel is used from then on.
+        When the fused kernel runs under ``torch.compile``: ``"auto"`` once it pays off,
+        ``"always"`` for every batch that needs no gradient, ``"never"``. ``"auto"``
+        compiles a kernel for float32 batches of at least ``compile_min_batch``
+        configurations whose ``q`` needs no gradient, after that kernel has evaluated
+        ``compile_after`` configurations of such batches eagerly: a compilation costs
+        seconds, about what the eager kernel spends on that many configurations, so a
+        single run (the iiwa recipe maps about 10^7) never waits for one, and a long
+        process spends at most twice what compiling from the start would have. Float64
+        batches run eagerly, where compiling does not pay (docs/performance.md). Calls
+        that need gradients always run eagerly. If compiling fails, a warning is issued
+        and the eager kernel is used from then on.
     compile_min_batch : int
         Smallest batch that ``"auto"`` compiles.
+    compile_after : int
+        Configurations that ``"auto"`` evaluates eagerly (per kernel, in batches it would
+        compile) before it compiles; 0 compiles the first such batch.
     home : sequence of float, optional
         ``(n_joints,)`` default start of :meth:`inverse`; the middle of the joint limits
         (0 where a joint is unlimited) by default.
@@ -175,7 +182,7 @@ class Kinematics(nn.Module):
 
     def __init__(self, chain: pk.SerialChain, *, backend: str = "fused",
                  compile_mode: str = "auto", compile_min_batch: int = 4096,
-                 home: Sequence[float] | None = None,
+                 compile_after: int = 200_000_000, home: Sequence[float] | None = None,
                  mimic: Mapping[str, tuple[str, float, float]] | None = None,
                  source: RobotSource | None = None):
         super().__init__()
@@ -190,6 +197,8 @@ class Kinematics(nn.Module):
         self.backend = backend
         self.compile_mode = compile_mode
         self.compile_min_batch = check_int(compile_min_batch, "compile_min_batch", minimum=1)
+        self.compile_after = check_int(compile_after, "compile_after", minimum=0)
+        self._eager_work: dict[str, int] = {}  # configurations "auto" ran eagerly, per kernel
         if source is not None and not isinstance(source, RobotSource):
             raise TypeError(f"source must be a RobotSource or None, got "
                             f"{type(source).__name__}")
@@ -524,34 +533,44 @@ class Kinematics(nn.Module):
 
         ``auto=False`` marks a one-off computation: ``compile_mode="auto"`` runs it eagerly.
         """
-        fn = getattr(self._kernel, kind)
-        if self.backend == "fused" and self._wants_compile(qT, auto):
-            compiled = self._compiled.get(kind)
-            if compiled is None:
-                # the warning points at the user of the public method that called _run
-                compiled = self._compiled[kind] = CompiledOrEager(
-                    fn, what="the kinematics kernel", fullgraph=True, dynamic=True,
-                    stacklevel=3)
-            return compiled(qT)
-        return fn(qT)
+        if self.backend == "fused":
+            if in_functorch_transform():  # vmap cannot batch the eager kernel's in-place ops
+                return self._kernel.variant(kind, "functional")(qT)
+            if self._wants_compile(kind, qT, auto):
+                compiled = self._compiled.get(kind)
+                if compiled is None:
+                    # the warning points at the user of the public method that called _run
+                    compiled = self._compiled[kind] = CompiledOrEager(
+                        getattr(self._kernel, kind), what="the kinematics kernel",
+                        fullgraph=True, dynamic=True, stacklevel=3)
+                return compiled(qT)
+        return getattr(self._kernel, kind)(qT)
 
     @property
     def _compile_failed(self) -> bool:
         """Whether a kernel failed to compile: then every kernel runs eagerly."""
         return any(compiled.failed for compiled in self._compiled.values())
 
-    def _wants_compile(self, qT: torch.Tensor, auto: bool) -> bool:
+    def _wants_compile(self, kind: str, qT: torch.Tensor, auto: bool) -> bool:
         if self.compile_mode == "never" or self._compile_failed:
             return False
-        if (qT.requires_grad and torch.is_grad_enabled()) or in_functorch_transform():
+        if qT.requires_grad and torch.is_grad_enabled():
             return False
-        if self.compile_mode == "always":
+        if self.compile_mode == "always" or kind in self._compiled:
             return True
-        return auto and qT.dtype != torch.float64 and qT.shape[1] >= self.compile_min_batch
+        if not (auto and qT.dtype != torch.float64 and qT.shape[1] >= self.compile_min_batch):
+            return False
+        done = self._eager_work.get(kind, 0)
+        if done >= self.compile_after:
+            return True
+        self._eager_work[kind] = done + qT.shape[1]
+        return False
 
     def _joint_major(self, q: torch.Tensor) -> torch.Tensor:
-        """``(..., n_joints)`` -> contiguous ``(n_joints, M)``."""
-        return q.reshape(-1, self.n_joints).T.contiguous()
+        """``(..., n_joints)`` -> contiguous ``(n_joints, M)``: a view where ``q`` is one
+        already (the trajectories of :func:`~torch_rwpo.basis.weights_to_trajectory`),
+        otherwise one copy."""
+        return q.movedim(-1, 0).reshape(self.n_joints, -1).contiguous()
 
     # ---------------------------------------------------------------- public API
 
@@ -588,9 +607,11 @@ class Kinematics(nn.Module):
         Returns
         -------
         torch.Tensor
-            ``(..., 3)`` positions (m); differentiable with respect to ``q``. A
-            transposed view of the kernel's ``(3, M)`` output (not contiguous; copying it
-            would cost about as much as the kernel).
+            ``(..., 3)`` positions (m); differentiable with respect to ``q``. A view of
+            the kernel's ``(3, M)`` output, coordinate-major (``.movedim(-1, 0)`` is
+            contiguous; copying it would cost about as much as the kernel). ``q`` costs no
+            copy on the way in if it is joint-major (``q.movedim(-1, 0)`` contiguous), as
+            the trajectories of :func:`~torch_rwpo.basis.weights_to_trajectory` are.
 
         Raises
         ------
@@ -598,7 +619,8 @@ class Kinematics(nn.Module):
             If the last dim of ``q`` is not ``n_joints`` or ``q`` is not finite.
         """
         q = self._as_q(q, "q", joint_major=False)
-        return self._run("position", self._joint_major(q)).T.reshape(*q.shape[:-1], 3)
+        out = self._run("position", self._joint_major(q))  # (3, M)
+        return out.reshape(3, *q.shape[:-1]).movedim(0, -1)
 
     def forward(self, q) -> torch.Tensor:
         """Same as :meth:`position`: ``(..., n_joints) -> (..., 3)``.
@@ -653,7 +675,7 @@ class Kinematics(nn.Module):
         q = self._as_q(q, "q", joint_major=False)
         pos, quat = self._run("pose", self._joint_major(q))
         batch = q.shape[:-1]
-        return pos.T.reshape(*batch, 3), quat.T.reshape(*batch, 4)
+        return pos.reshape(3, *batch).movedim(0, -1), quat.reshape(4, *batch).movedim(0, -1)
 
     def pose_joint_major(self, qT) -> tuple[torch.Tensor, torch.Tensor]:
         """:meth:`pose` on joint-major input.

@@ -20,6 +20,7 @@ import torch
 
 from torch_rwpo._checks import (
     as_tensor,
+    broadcast_shapes,
     check_callable,
     check_finite,
     check_phase_value,
@@ -104,6 +105,16 @@ class ViaPoint:
     def __repr__(self) -> str:
         return f"ViaPoint(name={self.name!r}, phase={self.phase})"
 
+    def step(self, n_steps: int) -> int | None:
+        """The step of a ``n_steps`` trajectory that the phase falls on exactly, or None (no
+        phase, or one between two steps). There, the interpolation of :func:`at_phase` is
+        that step's value, so the distance can be read off a trajectory mapped whole
+        (``distance(mapped_whole[..., step, :])`` equals ``self(traj)``)."""
+        if self.phase is None or n_steps < 2:
+            return None
+        s = self.phase * (n_steps - 1)
+        return int(s) if s == int(s) else None
+
     def mapped(self, traj: torch.Tensor) -> torch.Tensor:
         """The trajectory in the target's space: ``(..., T, P)``, or ``(..., P)`` at the phase."""
         traj = check_trajectory(traj, "traj", min_steps=1 if self.phase is None else 2)
@@ -125,7 +136,7 @@ class ViaPoint:
         if self.target.ndim > 1:  # a batched target must broadcast with the trajectories
             batch = mapped.shape[:-1] if self.phase is not None else mapped.shape[:-2]
             try:
-                torch.broadcast_shapes(self.target.shape[:-1], batch)
+                broadcast_shapes(self.target.shape[:-1], batch)
             except RuntimeError as err:
                 raise ValueError(f"{self.name}: the target's batch shape "
                                  f"{tuple(self.target.shape[:-1])} does not broadcast with the "
@@ -166,16 +177,26 @@ def check_objectives(objectives) -> tuple[list, list[str]]:
 def _min_distance(traj: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """``min_t |traj_t - target|``: ``(..., T, P)`` and ``(..., P)`` -> ``(...)``.
 
-    The minimum of the squared distances, then one square root per trajectory. On the
-    joint-major trajectories of :func:`~torch_rwpo.basis.weights_to_trajectory` (a
-    ``(..., T, P)`` view of contiguous ``(..., P, T)`` memory) it works in that layout,
-    where the sum over P adds contiguous rows instead of strided ones
-    (docs/performance.md).
+    The minimum of the squared distances, then one square root per trajectory. Where the
+    steps are contiguous (``traj.stride(-2) == 1``: the joint-major trajectories of
+    :func:`~torch_rwpo.basis.weights_to_trajectory` and the positions that
+    :meth:`~torch_rwpo.kinematics.Kinematics.position` maps them to) it works in the
+    coordinate-major layout ``(P, ..., T)``, where the sum over P adds contiguous rows
+    instead of strided ones (docs/performance.md).
     """
-    joint_major = traj.transpose(-1, -2)
-    if joint_major.is_contiguous():
-        return _sqrt0((joint_major - target[..., None]).square().sum(-2).amin(-1))
+    if traj.stride(-2) == 1:
+        # (P, ..., T) and (P, ..., 1) views, batch dims right-aligned as in (..., T, P)
+        n = max(traj.ndim - 2, target.ndim - 1)
+        coords = _coordinates_first(traj, n)
+        t = _coordinates_first(target[..., None, :], n)
+        return _sqrt0((coords - t).square().sum(0).amin(-1))
     return _sqrt0(squared_norm(traj - target[..., None, :]).amin(-1))
+
+
+def _coordinates_first(x: torch.Tensor, n_batch: int) -> torch.Tensor:
+    """``(*batch, T, P)`` as a ``(P, 1, ..., 1, *batch, T)`` view with ``n_batch`` batch dims."""
+    x = x.movedim(-1, 0)
+    return x.reshape(x.shape[0], *(1,) * (n_batch + 2 - x.ndim), *x.shape[1:])
 
 
 def _sqrt0(squared: torch.Tensor) -> torch.Tensor:
