@@ -158,13 +158,16 @@ def _checkpoint_written_since(path, before, proc, deadline):
 def test_killed_process_never_leaves_a_half_written_checkpoint(tmp_path):
     """SIGKILL a run that checkpoints every iteration at random moments, four times, each
     time resuming the killed run in a new process: the checkpoint always loads with its
-    history, and the run finished from it is bit-identical to an uninterrupted one."""
-    iterations = 400
-    full = make(relevance_every=None).run(iterations)
+    history, and the run finished from it is bit-identical to an uninterrupted one.
+
+    The killed processes have far more iterations to do than they can in the test's time
+    (a kill that came after the end, on a fast machine, proved nothing and failed); the
+    run is finished a few iterations past the last kill, which resuming allows."""
+    budget = 100_000
     path = tmp_path / "run.ckpt"
     seen = []
     for attempt, delay in enumerate((0.05, 0.3, 0.12, 0.45)):
-        code = SETUP + f"\nmake(relevance_every=None).run({iterations}, " \
+        code = SETUP + f"\nmake(relevance_every=None).run({budget}, " \
                        f"checkpoint={str(path)!r}, checkpoint_every=1, resume={attempt > 0})\n"
         before = path.stat().st_mtime_ns if path.exists() else None
         proc = subprocess.Popen([sys.executable, "-c", code], env=dict(os.environ))
@@ -176,13 +179,13 @@ def test_killed_process_never_leaves_a_half_written_checkpoint(tmp_path):
             proc.send_signal(signal.SIGKILL)
             proc.wait()
         state = load_checkpoint(path)  # never half-written, its history consistent
-        assert 1 <= state.iteration <= iterations
+        assert 1 <= state.iteration < budget
         assert state.history.iterations == state.iteration
         seen.append(state.iteration)
     assert seen == sorted(seen) and len(set(seen)) == len(seen), seen  # each resume advanced
-    assert seen[-1] < iterations, seen  # every kill came mid-run
+    iterations = seen[-1] + 5
     resumed = make(relevance_every=None).run(iterations, checkpoint=path, resume=True)
-    assert_identical(resumed, full)
+    assert_identical(resumed, make(relevance_every=None).run(iterations))
 
 
 # ------------------------------------------------------------------ the fingerprint
