@@ -24,7 +24,7 @@ from collections.abc import Callable, Iterator, Sequence
 
 import torch
 
-__all__ = ["Lin", "Value", "lin", "prod", "matvec", "rotate", "materialize", "out_of_place"]
+__all__ = ["Lin", "Mat3", "Value", "lin", "prod", "matvec", "rotate", "materialize", "out_of_place"]
 
 _IN_PLACE = contextvars.ContextVar("in_place", default=True)
 

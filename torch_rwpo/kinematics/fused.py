@@ -46,11 +46,10 @@ from torch_rwpo.kinematics.folding import (
 
 __all__ = ["FusedKernel", "PkKernel"]
 
-_Mat3 = Mat3
 _Vec = list[Value]  # a 3-vector of kernel values
 
 
-def _transpose(m: _Mat3) -> _Mat3:
+def _transpose(m: Mat3) -> Mat3:
     return tuple(tuple(m[j][i] for j in range(3)) for i in range(3))
 
 
@@ -69,15 +68,15 @@ class _Joint(NamedTuple):
     scale: float
     shift: float
     prismatic: bool
-    rot: _Mat3
+    rot: Mat3
     pos: tuple[float, float, float]
     axis: tuple[float, float, float]
-    alpha: _Mat3
-    beta: _Mat3
-    gamma: _Mat3
+    alpha: Mat3
+    beta: Mat3
+    gamma: Mat3
 
 
-def _rodrigues_terms(k: Sequence[float]) -> tuple[_Mat3, _Mat3, _Mat3]:
+def _rodrigues_terms(k: Sequence[float]) -> tuple[Mat3, Mat3, Mat3]:
     alpha = tuple(tuple(k[i] * k[j] for j in range(3)) for i in range(3))
     beta = tuple(tuple((1.0 if i == j else 0.0) - k[i] * k[j] for j in range(3))
                  for i in range(3))
@@ -147,7 +146,7 @@ class FusedKernel:
     KINDS = ("position", "pose", "position_jacobian")
     VARIANTS = ("eager", "functional")
 
-    def __init__(self, joints: Sequence[_Joint], tail_rot: _Mat3,
+    def __init__(self, joints: Sequence[_Joint], tail_rot: Mat3,
                  tail_pos: tuple[float, float, float], n_joints: int | None = None):
         self.joints = tuple(joints)
         self.n_joints = len(self.joints) if n_joints is None else n_joints
