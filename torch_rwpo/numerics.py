@@ -22,20 +22,23 @@ def flush_tiny(values: torch.Tensor) -> torch.Tensor:
     return torch.threshold(values, bound, 0.0)  # keeps NaN
 
 
-def squared_norm(x: torch.Tensor, keepdim: bool = False) -> torch.Tensor:
-    """``sum(x * x)`` over the last dim: ``(..., P) -> (...)``.
+def squared_norm(x: torch.Tensor, keepdim: bool = False, *, dim: int = -1) -> torch.Tensor:
+    """``sum(x * x)`` over ``dim``, the last by default: ``(..., P) -> (...)``.
 
     An elementwise product and a sum, for the few coordinates (P = 3 or 4) of positions
     and quaternions, also on the strided (DoF-major) views that trajectories are
-    (``torch.linalg.vector_norm`` is slower there; docs/performance.md).
+    (``torch.linalg.vector_norm`` is slower there; docs/performance.md). ``dim=0`` sums
+    the coordinate-major ``(P, ...)`` layout of the trajectories' memory, where the sum
+    adds contiguous rows.
     """
-    return (x * x).sum(-1, keepdim=keepdim)
+    return (x * x).sum(dim, keepdim=keepdim)
 
 
-def safe_norm(x: torch.Tensor, keepdim: bool = False) -> torch.Tensor:
-    """The Euclidean norm over the last dim with a zero gradient at 0: ``(..., P) -> (...)``.
+def safe_norm(x: torch.Tensor, keepdim: bool = False, *, dim: int = -1) -> torch.Tensor:
+    """The Euclidean norm over ``dim`` (the last by default) with a zero gradient at 0:
+    ``(..., P) -> (...)``.
 
     :func:`squared_norm` clamped to ``finfo.tiny`` before the square root, so a zero
     vector has norm ``sqrt(tiny)`` (not 0) and gradient 0 (not NaN).
     """
-    return squared_norm(x, keepdim).clamp_min(torch.finfo(x.dtype).tiny).sqrt()
+    return squared_norm(x, keepdim, dim=dim).clamp_min(torch.finfo(x.dtype).tiny).sqrt()

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import torch
 
 from torch_rwpo._checks import check_callable, check_positive, check_trajectory
+from torch_rwpo.numerics import safe_norm, squared_norm
 from torch_rwpo.objectives.via_point import TrajectoryMap
 
 __all__ = ["Penalties", "trajectory_length", "trajectory_jerk"]
@@ -15,9 +16,9 @@ __all__ = ["Penalties", "trajectory_length", "trajectory_jerk"]
 def trajectory_length(traj: torch.Tensor) -> torch.Tensor:
     """Path length ``sum_t |y_{t+1} - y_t|`` of trajectories ``(..., T, D) -> (...)``.
 
-    0 for a single step (T = 1), and for T = 0. Each step length is the norm of the step
-    clamped to ``sqrt(finfo.tiny)`` like :func:`~torch_rwpo.numerics.safe_norm` (a step of
-    length 0 has gradient 0, not NaN). It is computed in the coordinate-major layout
+    0 for a single step (T = 1), and for T = 0. Each step length is the
+    :func:`~torch_rwpo.numerics.safe_norm` of the step (a step of length 0 has gradient 0,
+    not NaN). It is computed in the coordinate-major layout
     ``(D, ..., T)``, a view of the joint-major trajectories of
     :func:`~torch_rwpo.basis.weights_to_trajectory` and of the positions
     :meth:`~torch_rwpo.kinematics.Kinematics.position` maps them to: the differences run
@@ -26,7 +27,7 @@ def trajectory_length(traj: torch.Tensor) -> torch.Tensor:
     """
     traj = check_trajectory(traj, "traj", min_steps=0)
     steps = torch.diff(traj.movedim(-1, 0), dim=-1)  # (D, ..., T - 1)
-    return _squared_sum(steps).clamp_min(torch.finfo(traj.dtype).tiny).sqrt().sum(-1)
+    return safe_norm(steps, dim=0).sum(-1)
 
 
 def trajectory_jerk(traj: torch.Tensor) -> torch.Tensor:
@@ -41,12 +42,7 @@ def trajectory_jerk(traj: torch.Tensor) -> torch.Tensor:
     traj = check_trajectory(traj, "traj", min_steps=0)
     if traj.shape[-2] < 4:
         return traj.new_zeros(traj.shape[:-2])
-    return _squared_sum(torch.diff(traj.movedim(-1, 0), n=3, dim=-1)).sum(-1)
-
-
-def _squared_sum(x: torch.Tensor) -> torch.Tensor:
-    """``sum(x * x)`` over dim 0: ``(D, ...) -> (...)``."""
-    return (x * x).sum(0)
+    return squared_norm(torch.diff(traj.movedim(-1, 0), n=3, dim=-1), dim=0).sum(-1)
 
 
 @dataclass(frozen=True)

@@ -189,7 +189,7 @@ def _min_distance(traj: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
         n = max(traj.ndim - 2, target.ndim - 1)
         coords = _coordinates_first(traj, n)
         t = _coordinates_first(target[..., None, :], n)
-        return _sqrt0((coords - t).square().sum(0).amin(-1))
+        return _sqrt0(squared_norm(coords - t, dim=0).amin(-1))
     return _sqrt0(squared_norm(traj - target[..., None, :]).amin(-1))
 
 

@@ -1,0 +1,31 @@
+"""Short vector norms and denormal flushing against torch's own."""
+
+import pytest
+import torch
+
+from torch_rwpo.numerics import flush_tiny, safe_norm, squared_norm
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("dim", [-1, 0, 1])
+def test_norms_equal_vector_norm_over_any_dim(dtype, dim):
+    x = torch.randn(3, 4, 5, dtype=dtype, generator=torch.Generator().manual_seed(0))
+    want = torch.linalg.vector_norm(x, dim=dim)
+    torch.testing.assert_close(squared_norm(x, dim=dim), want**2)
+    torch.testing.assert_close(safe_norm(x, dim=dim), want)
+    assert safe_norm(x, keepdim=True, dim=dim).shape == torch.linalg.vector_norm(
+        x, dim=dim, keepdim=True).shape
+
+
+def test_safe_norm_of_zero_has_zero_gradient_on_any_dim():
+    for dim in (-1, 0):
+        x = torch.zeros(3, 2, dtype=torch.float64, requires_grad=True)
+        safe_norm(x, dim=dim).sum().backward()
+        assert torch.equal(x.grad, torch.zeros_like(x))
+
+
+def test_flush_tiny_zeroes_denormal_sized_entries_and_keeps_nan():
+    tiny = torch.finfo(torch.float32).tiny
+    x = torch.tensor([tiny, -tiny, 1e-3, float("nan")])
+    out = flush_tiny(x)
+    assert out[:2].eq(0).all() and out[2] == x[2] and out[3].isnan()
