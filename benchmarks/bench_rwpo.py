@@ -16,6 +16,9 @@ Rows (median of ``--repeats`` runs after a warm-up, float32, CPU):
     with ``RWPO(compile=True)`` (compilation in the warm-up); and the floor every implementation
     shares, timed alone: drawing the run's standard normal noise (torch.randn), and that
     plus the 180 weights -> trajectory products.
+(e) PCC relevances from the default 10,000 samples in chunks of
+    :func:`~torch_rwpo.relevance.default_chunk` samples, against the 2,048 of earlier
+    versions: the iiwa recipe (task space, T = 100), (a)'s 3D task, and 32 of them batched.
 
 Run::
 
@@ -25,16 +28,26 @@ Run::
 from __future__ import annotations
 
 import argparse
+import statistics
 import time
 
 import numpy as np
+import timing  # benchmarks/timing.py
 import torch
-from timing import median_seconds  # benchmarks/timing.py
+from timing import median_seconds
 
-from torch_rwpo import RWPO, SigmoidRelevance
+from torch_rwpo import RWPO, Kinematics, SigmoidRelevance
 from torch_rwpo.basis import weights_to_trajectory
-from torch_rwpo.relevance import PCCRelevance, pcc_relevance
+from torch_rwpo.objectives import Penalties
+from torch_rwpo.relevance import PCCRelevance, default_chunk, pcc_relevance
 from torch_rwpo.tables import format_table
+from torch_rwpo.tasks.iiwa import (
+    IIWA_N_STEPS,
+    IIWA_PENALTIES,
+    iiwa_promp,
+    iiwa_table_scenario,
+    ik_conditioned,
+)
 from torch_rwpo.tasks.scenarios import cartesian_scenario
 
 
@@ -70,6 +83,40 @@ def naive_pcc(promp, targets: torch.Tensor, samples: int, n_steps: int) -> torch
     dist = torch.stack([torch.linalg.vector_norm(traj - t, dim=-1).amin(-1) for t in targets])
     return torch.stack([torch.stack([torch.corrcoef(torch.stack([eps[:, n], d]))[0, 1]
                                      for n in range(promp.n_weights)]) for d in dist]).abs()
+
+
+def chunk_rows(reps: int) -> list[list]:
+    """(e): the default PCC relevances with the default chunk and with 2,048 samples."""
+    kin = Kinematics.iiwa14(compile_mode="never")
+    scenario = iiwa_table_scenario(kin)
+    iiwa = ik_conditioned(iiwa_promp(scenario), kin, scenario.via_points, scenario.phases,
+                          n_steps=IIWA_N_STEPS)
+    s3 = cartesian_scenario(3)
+    p3 = s3.promp()
+    b = 32
+    shift = torch.linspace(-0.05, 0.05, b)[:, None]
+    cases = [("iiwa recipe, T = 100", iiwa, scenario.objectives(), IIWA_N_STEPS,
+              Penalties(**IIWA_PENALTIES, map=kin.position)),
+             ("3D of (a), T = 80", p3, s3.objectives(), 80, None),
+             (f"3D of (a), B = {b} batched", p3.expand(b),
+              [type(v)(v.target + shift) for v in s3.objectives()], 80, None)]
+    rows = []
+    for what, promp, objectives, n_steps, penalties in cases:
+        var = promp.cov.diagonal(dim1=-2, dim2=-1)
+        runs = {chunk: RWPO(promp, objectives, samples=120, n_steps=n_steps,
+                            penalties=penalties, relevance=PCCRelevance(chunk=chunk),
+                            generator=torch.Generator().manual_seed(0))
+                for chunk in (None, 2048)}
+        times = {chunk: [] for chunk in runs}
+        for _ in range(reps + 1):  # in turns, so that the machine's load hits both alike
+            for chunk, opt in runs.items():
+                times[chunk].append(timing.seconds(
+                    lambda opt=opt, mean=promp.mean, var=var: opt.compute_relevances(mean, var)))
+        ours, old = (statistics.median(times[chunk][1:]) for chunk in (None, 2048))
+        n = default_chunk(int(torch.Size(promp.batch_shape).numel()))
+        rows.append([f"(e) PCC 10k, {what}, chunk {n}", ours, "", "chunk 2048", old,
+                     old / ours])
+    return rows
 
 
 def main() -> None:
@@ -166,6 +213,8 @@ def main() -> None:
         t_floor = median_seconds(lambda products=products: noise_and_trajectories(products),
                                  max(1, reps // 2)) / b
         rows.append([f"(d) {what} alone, per task at B = {b}", t_floor, "", "", "", ""])
+
+    rows.extend(chunk_rows(reps))
 
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, float32, CPU")
     rows = [[case, ms * 1e3, target, baseline, base * 1e3 if base else "", ratio]

@@ -4,7 +4,9 @@ import pytest
 import torch
 
 from torch_rwpo.relevance import (
+    PCCRelevance,
     SigmoidRelevance,
+    default_chunk,
     pcc_relevance,
     rescale_relevance,
     sigmoid_features,
@@ -52,6 +54,27 @@ def test_pcc_chunks_give_the_same_result():
     chunked = pcc_relevance(torch.zeros(3, dtype=torch.float64), linear_objectives(a),
                             samples=1000, chunk=64, generator=torch.Generator().manual_seed(3))
     torch.testing.assert_close(whole, chunked)
+
+
+def test_default_chunk_is_512_samples_for_one_task_and_at_least_128():
+    assert [default_chunk(b) for b in (1, 2, 4, 8, 32)] == [512, 256, 128, 128, 128]
+    with pytest.raises(ValueError, match="n_tasks"):
+        default_chunk(0)
+
+
+def test_pcc_without_chunk_evaluates_default_chunks():
+    shapes = []
+
+    def evaluate(w):  # records the chunks it is asked for
+        shapes.append(tuple(w.shape))
+        return w.sum(-1, keepdim=True).movedim(-1, 0)
+
+    pcc_relevance(torch.zeros(4, 3), evaluate, samples=300)  # 4 tasks: 128 per call
+    assert shapes == [(128, 4, 3)] * 3  # the last one padded
+    assert PCCRelevance().chunk_for(4) == 128
+    assert PCCRelevance(chunk=7).chunk_for(4) == 7
+    with pytest.raises(ValueError, match="chunk"):
+        PCCRelevance(chunk=0)
 
 
 def test_pcc_batched_equals_loop():

@@ -98,8 +98,8 @@ def check_rwpo_sizes(opt) -> None:
     total = item * (s * batch * (o * n + 3 * n + 4 * t * d) + t * p.n_basis)
     sizes = {"samples": (s, 120), "n_steps": (t, 100)}  # (value, default)
     rel = opt.relevance
-    if hasattr(rel, "chunk") and hasattr(rel, "samples"):  # PCC
-        total += item * batch * (rel.samples * n + rel.chunk * (2 * n + 4 * t * d))
+    if hasattr(rel, "chunk_for") and hasattr(rel, "samples"):  # PCC
+        total += item * batch * (rel.samples * n + rel.chunk_for(batch) * (2 * n + 4 * t * d))
         sizes["relevance_samples"] = (rel.samples, 10_000)
     elif hasattr(rel, "inner_samples"):  # sigmoid
         total += 3 * item * rel.inner_samples * rel.samples * o * batch * (n + t * d)

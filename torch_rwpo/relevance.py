@@ -47,6 +47,7 @@ __all__ = [
     "pcc_relevance",
     "rescale_relevance",
     "RESCALE_MODES",
+    "default_chunk",
     "sigmoid_features",
     "uniform_relevance",
 ]
@@ -55,6 +56,19 @@ Evaluate = Callable[[torch.Tensor], torch.Tensor]
 
 #: Rescaling modes of PCC relevances (thesis 3.1.2).
 RESCALE_MODES = ("none", "max", "threshold")
+
+
+def default_chunk(n_tasks: int) -> int:
+    """Samples per call of ``evaluate`` in :func:`pcc_relevance` when ``chunk`` is None:
+    512 for one task, ``512 // n_tasks`` for a batch of ``n_tasks`` (>= 1) tasks, at least
+    128.
+
+    A chunk's trajectories and their intermediate results then stay in the CPU's cache,
+    while a call is still long enough that the fixed cost of each operation does not
+    dominate (docs/performance.md measures both sides).
+    """
+    check_int(n_tasks, "n_tasks", minimum=1)
+    return max(128, 512 // n_tasks)
 
 
 class Relevance(ABC):
@@ -88,7 +102,7 @@ class Relevance(ABC):
 
 
 def pcc_relevance(mean: torch.Tensor, evaluate: Evaluate, *, samples: int = 1000,
-                  variance: float = 1e-7, chunk: int = 2048,
+                  variance: float = 1e-7, chunk: int | None = None,
                   generator: torch.Generator | None = None) -> torch.Tensor:
     """Relevances as the absolute Pearson correlation of weights and distances (thesis 3.1).
 
@@ -98,7 +112,7 @@ def pcc_relevance(mean: torch.Tensor, evaluate: Evaluate, *, samples: int = 1000
     ``w - mean`` would lose digits in float32) and float64 moments; an objective whose
     distance does not vary gets relevance 0, never NaN. The samples are evaluated in chunks
     of ``chunk`` (the last one padded, so that ``evaluate`` always sees the same shape),
-    which keeps large evaluations in cache.
+    which keeps large evaluations in cache; the chunks change the result by rounding only.
 
     Parameters
     ----------
@@ -111,6 +125,9 @@ def pcc_relevance(mean: torch.Tensor, evaluate: Evaluate, *, samples: int = 1000
     variance : float or torch.Tensor
         Isotropic variance of the perturbation (thesis: 1e-7): a float, or a tensor
         broadcasting to ``(*batch, 1)`` (one per batched task), > 0.
+    chunk : int, optional
+        Samples per call of ``evaluate``, >= 1; :func:`default_chunk` of the number of
+        batched tasks by default.
 
     Returns
     -------
@@ -134,9 +151,10 @@ def pcc_relevance(mean: torch.Tensor, evaluate: Evaluate, *, samples: int = 1000
             raise ValueError("relevance_variance must be finite and > 0")
     else:
         check_positive(variance, "relevance_variance")
-    check_int(chunk, "chunk", minimum=1)
     mean = as_float(mean, "mean")
     check_ndim(mean, "mean", 1, "(*batch, N)")
+    chunk = (default_chunk(math.prod(mean.shape[:-1])) if chunk is None
+             else check_int(chunk, "chunk", minimum=1))
     check_finite(mean, "mean")
     check_callable(evaluate, "evaluate", "(R, *batch, N) -> (O, R, *batch)")
     check_generator(generator)
@@ -277,21 +295,23 @@ class PCCRelevance(Relevance):
         thesis' absolute 1e-7 is about 5e-5 of its 1 m tasks' weight variance).
     rescale : {"none", "max", "threshold"}
         The rescaling.
-    chunk : int
-        Samples evaluated at once.
+    chunk : int, optional
+        Samples evaluated at once; :func:`default_chunk` of the number of batched tasks by
+        default.
     """
 
     samples: int = 10_000
     variance: float = 1e-4
     rescale: str = "threshold"
-    chunk: int = 2048
+    chunk: int | None = None
 
     def __post_init__(self):
         check_int(self.samples, "samples", minimum=3)
         check_positive(self.variance, "variance")
         if self.rescale not in RESCALE_MODES:
             raise ValueError(f"rescale must be one of {RESCALE_MODES}, got {self.rescale!r}")
-        check_int(self.chunk, "chunk", minimum=1)
+        if self.chunk is not None:
+            check_int(self.chunk, "chunk", minimum=1)
 
     def __call__(self, mean, var, evaluate, *, n_objectives, n_basis, weight_variance,
                  generator=None):
@@ -299,6 +319,10 @@ class PCCRelevance(Relevance):
                             variance=self.variance * weight_variance, chunk=self.chunk,
                             generator=generator)
         return rescale_relevance(pcc, self.rescale)
+
+    def chunk_for(self, n_tasks: int) -> int:
+        """The samples evaluated at once for a batch of ``n_tasks`` tasks."""
+        return default_chunk(n_tasks) if self.chunk is None else self.chunk
 
 
 @dataclass(frozen=True)
