@@ -143,6 +143,21 @@ def test_progress_bar_goes_to_stderr(promp, capsys):
     assert "RWPO: 2/2 iterations (100%)" in err and "\r" not in err
 
 
+def test_progress_bar_ends_its_line_when_an_iteration_raises(promp, capsys):
+    calls = {"n": 0}
+
+    def flaky(traj):  # NaN from iteration 2 on (call 1 checks shapes in the constructor)
+        calls["n"] += 1
+        d = traj[..., 0].amin(-1)
+        return d if calls["n"] < 4 else d * float("nan")
+
+    opt = make(promp, [ViaPoint(TARGETS[0]), flaky], relevance="uniform")
+    with pytest.raises(ValueError, match="NaN/Inf at iteration 2"):
+        opt.run(50, progress=True)
+    # the bar was closed before the error propagated: its last line says where it stopped
+    assert capsys.readouterr().err.splitlines()[-1].startswith("RWPO: 2/50 iterations (4%)")
+
+
 def test_result_and_promp_print_as_short_summaries(promp):
     result = make(promp).run(3)
     text = repr(result)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import time
@@ -546,38 +547,38 @@ class RWPO:
             interrupted = False
             rel, sd_rel = relevances.unbind(0), relevances.sqrt().unbind(0)
             bar = Progress(iterations, initial=done) if progress else None
-            for it in range(done, done if converged else iterations):
-                if stop.requested:  # Ctrl-C: stop between iterations, with a checkpoint
-                    interrupted = True
-                    break
-                if self.relevance_every and it and it % self.relevance_every == 0:
-                    tic = time.perf_counter()
-                    relevances = self.compute_relevances(mean, var)
-                    rel, sd_rel = relevances.unbind(0), relevances.sqrt().unbind(0)
-                    relevance_seconds += time.perf_counter() - tic
-                eps = torch.randn(n_obj, self.samples, *mean.shape, dtype=mean.dtype,
-                                  device=mean.device, generator=self.generator)
-                new_mean, var_new, distance, cost = self._update(mean, var, eps, sd_rel, rel)
-                if not bool(torch.isfinite(new_mean).all()):
-                    self._raise_non_finite(it, mean, var, eps, sd_rel, rel)
-                mean, var = new_mean, var_new
-                history.add(distance, cost)
-                done = it + 1
-                if bar is not None:
-                    bar.update(done)
-                if checkpoint_every and done % checkpoint_every == 0 and done < iterations:
-                    save()
-                if callback is not None or self.tol is not None:
-                    recent = distance.mean(1)  # (O, *batch)
-                    if callback is not None and callback(IterationInfo(it, mean, var, recent)):
+            # closed also when an iteration raises: the bar ends on its own line
+            with bar if bar is not None else contextlib.nullcontext():
+                for it in range(done, done if converged else iterations):
+                    if stop.requested:  # Ctrl-C: stop between iterations, with a checkpoint
+                        interrupted = True
                         break
-                    if self.tol is not None:
-                        history.remember(recent, 2 * self.window)
-                        if self._converged(history):
-                            converged = True
+                    if self.relevance_every and it and it % self.relevance_every == 0:
+                        tic = time.perf_counter()
+                        relevances = self.compute_relevances(mean, var)
+                        rel, sd_rel = relevances.unbind(0), relevances.sqrt().unbind(0)
+                        relevance_seconds += time.perf_counter() - tic
+                    eps = torch.randn(n_obj, self.samples, *mean.shape, dtype=mean.dtype,
+                                      device=mean.device, generator=self.generator)
+                    new_mean, var_new, distance, cost = self._update(mean, var, eps, sd_rel, rel)
+                    if not bool(torch.isfinite(new_mean).all()):
+                        self._raise_non_finite(it, mean, var, eps, sd_rel, rel)
+                    mean, var = new_mean, var_new
+                    history.add(distance, cost)
+                    done = it + 1
+                    if bar is not None:
+                        bar.update(done)
+                    if checkpoint_every and done % checkpoint_every == 0 and done < iterations:
+                        save()
+                    if callback is not None or self.tol is not None:
+                        recent = distance.mean(1)  # (O, *batch)
+                        if callback is not None and callback(IterationInfo(it, mean, var, recent)):
                             break
-            if bar is not None:
-                bar.close()
+                        if self.tol is not None:
+                            history.remember(recent, 2 * self.window)
+                            if self._converged(history):
+                                converged = True
+                                break
             if writer is not None:
                 save()
             report = self.report(mean, var)
