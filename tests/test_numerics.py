@@ -17,6 +17,28 @@ def test_norms_equal_vector_norm_over_any_dim(dtype, dim):
         x, dim=dim, keepdim=True).shape
 
 
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("size", [1, 2, 3, 4, 5])
+def test_squared_norm_adds_short_dims_in_order_bit_for_bit(dtype, size):
+    # short dims are added slice by slice: the same bits as torch's reduction, on
+    # contiguous tensors, the coordinate-major layout and strided views of it
+    g = torch.Generator().manual_seed(size)
+    base = torch.randn(size, 64, 37, dtype=dtype, generator=g) * 100
+    for x, dim in ((base, 0), (base.movedim(0, -1), -1), (base.movedim(0, 1), 1),
+                   (base.movedim(0, -1).contiguous(), -1), (base.movedim(0, -1)[::2], 2)):
+        for keepdim in (False, True):
+            assert torch.equal(squared_norm(x, keepdim, dim=dim),
+                               (x * x).sum(dim, keepdim=keepdim))
+    assert torch.equal(squared_norm(torch.tensor(3.0, dtype=dtype)), torch.tensor(9.0, dtype=dtype))
+
+
+def test_squared_norm_gradient():
+    x = torch.randn(3, 5, 2, dtype=torch.float64, generator=torch.Generator().manual_seed(0),
+                    requires_grad=True)
+    for dim in (0, -1, 1):
+        assert torch.autograd.gradcheck(lambda x, dim=dim: squared_norm(x, dim=dim), (x,))
+
+
 def test_safe_norm_of_zero_has_zero_gradient_on_any_dim():
     for dim in (-1, 0):
         x = torch.zeros(3, 2, dtype=torch.float64, requires_grad=True)

@@ -25,13 +25,21 @@ def flush_tiny(values: torch.Tensor) -> torch.Tensor:
 def squared_norm(x: torch.Tensor, keepdim: bool = False, *, dim: int = -1) -> torch.Tensor:
     """``sum(x * x)`` over ``dim``, the last by default: ``(..., P) -> (...)``.
 
-    An elementwise product and a sum, for the few coordinates (P = 3 or 4) of positions
-    and quaternions, also on the strided (DoF-major) views that trajectories are
-    (``torch.linalg.vector_norm`` is slower there; docs/performance.md). ``dim=0`` sums
-    the coordinate-major ``(P, ...)`` layout of the trajectories' memory, where the sum
-    adds contiguous rows.
+    For the few coordinates (P <= 4) of positions and quaternions the squares are added
+    slice by slice (``x_0^2 + x_1^2 + ...``, in order, so the result equals
+    ``(x * x).sum(dim)`` bit for bit): torch's reduction over a short dim costs several
+    times the additions, on the strided (DoF-major) views that trajectories are and on the
+    coordinate-major ``(P, ...)`` layout of their memory (``dim=0``, where the slices are
+    contiguous rows) alike (docs/performance.md).
     """
-    return (x * x).sum(dim, keepdim=keepdim)
+    squares = x * x
+    if squares.ndim == 0 or not 2 <= squares.shape[dim] <= 4:
+        return squares.sum(dim, keepdim=keepdim)
+    parts = squares.unbind(dim)
+    out = parts[0] + parts[1]
+    for part in parts[2:]:
+        out += part
+    return out.unsqueeze(dim) if keepdim else out
 
 
 def safe_norm(x: torch.Tensor, keepdim: bool = False, *, dim: int = -1) -> torch.Tensor:
