@@ -275,6 +275,24 @@ def test_auto_compiles_after_compile_after_configurations_ran_eagerly(compile_ca
     assert len(calls) == 1
 
 
+def test_a_compiled_caller_traces_the_kernel_once(generator):
+    # RWPO(compile=True) traces Kinematics.position into its own graph: the eager-work
+    # count of compile_mode="auto" must stay out of it (dynamo guarded on the count and
+    # compiled the caller again on every call, up to its recompile limit, then ran eagerly)
+    from torch._dynamo.utils import counters
+
+    kin = Kinematics.iiwa14(compile_mode="auto", compile_min_batch=1, compile_after=10**9)
+    eager = Kinematics.iiwa14(compile_mode="never")
+    caller = torch.compile(lambda q: kin.position(q) * 2.0, fullgraph=True)
+    q = random_q(kin, 8, generator)
+    caller(q)
+    compiled_before = counters["stats"]["unique_graphs"]
+    for _ in range(3):
+        assert torch.allclose(caller(q), 2.0 * eager.position(q), rtol=0, atol=1e-6)
+    assert counters["stats"]["unique_graphs"] == compiled_before  # no recompilation
+    assert kin._eager_work.get("position", 0) == 0 and not kin._compiled
+
+
 def test_compile_failure_falls_back_to_eager(monkeypatch, generator):
     def broken(*args):
         raise RuntimeError("no compiler here")

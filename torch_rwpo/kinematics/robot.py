@@ -536,6 +536,11 @@ class Kinematics(nn.Module):
         if self.backend == "fused":
             if in_functorch_transform():  # vmap cannot batch the eager kernel's in-place ops
                 return self._kernel.variant(kind, "functional")(qT)
+            if torch.compiler.is_compiling():
+                # traced into a compiled caller (RWPO(compile=True)): the kernel becomes
+                # part of that graph, and the eager-work counter stays untouched (dynamo
+                # would guard on its value and recompile the caller on every call)
+                return getattr(self._kernel, kind)(qT)
             if self._wants_compile(kind, qT, auto):
                 compiled = self._compiled.get(kind)
                 if compiled is None:
