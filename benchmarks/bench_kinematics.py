@@ -35,7 +35,9 @@ arm, the Gen3 from MJCF; a UR5e-like and an xArm-like 6-DoF arm), float32, at ba
 ``--hot-path`` prints only the rows of issue 18: the iiwa's ``position_joint_major`` in
 float32 at batch 25,600, eager and compiled, against pytorch-kinematics, with
 ``--repeats`` calls of each interleaved (run it with ``--threads 1`` on a shared machine;
-``PYTHONPATH=<another checkout>`` measures that checkout with this script).
+``PYTHONPATH=<another checkout>`` measures that checkout with this script): on one fixed
+input, and on the trajectories of an RWPO update (256 samples x 100 steps) made by the
+weights -> trajectory product just before each call, as RWPO hands them over.
 
 A third table times one full iiwa RWPO run (7 DoF, K = 21, T = 100, 3 task-space via
 points of :func:`torch_rwpo.tasks.iiwa.iiwa_table_scenario`, 100 iterations x 256 samples
@@ -68,6 +70,7 @@ from pathlib import Path
 import torch
 
 from torch_rwpo import RWPO, Kinematics
+from torch_rwpo.basis import unchecked_weights_to_trajectory
 from torch_rwpo.tables import format_table
 from torch_rwpo.tasks.iiwa import iiwa_promp, iiwa_table_scenario
 
@@ -94,17 +97,20 @@ class Row:
     rates: dict[int, float] = field(default_factory=dict)
 
 
-def time_round_robin(fns: list[Callable[[], object]], repeats: list[int],
-                     device: torch.device) -> list[float]:
+def time_round_robin(fns: list[Callable[..., object]], repeats: list[int],
+                     device: torch.device,
+                     prepare: Callable[[], tuple] | None = None) -> list[float]:
     """Median wall time (s) of every ``fn``, ``repeats[i]`` calls each, after a warm-up call.
 
     The calls are interleaved (one call of every function per pass), so a slow spell of
     the machine lands in one or two samples of each function rather than in all the
-    samples of one, and the medians stay comparable.
+    samples of one, and the medians stay comparable. ``prepare``, if given, makes the
+    arguments of each call, untimed, just before it.
     """
-    def call(fn: Callable[[], object]) -> float:
+    def call(fn: Callable[..., object]) -> float:
+        args = () if prepare is None else prepare()
         start = time.perf_counter()
-        fn()
+        fn(*args)
         if device.type == "cuda":
             torch.cuda.synchronize(device)
         return time.perf_counter() - start
@@ -211,7 +217,8 @@ def print_robot_table(device: torch.device, repeats: int) -> None:
 
 
 def print_hot_path(device: torch.device, repeats: int) -> None:
-    """The iiwa's position_joint_major, float32, batch 25,600: eager, compiled, pk."""
+    """The iiwa's position_joint_major, float32, batch 25,600: eager, compiled, pk; on one
+    fixed input, and on trajectories made just before each call, as in RWPO."""
     batch = 25_600
     eager = Kinematics.iiwa14(device=device, compile_mode="never")
     compiled = Kinematics.iiwa14(device=device, compile_mode="always")
@@ -224,9 +231,25 @@ def print_hot_path(device: torch.device, repeats: int) -> None:
     (pk,) = time_round_robin([lambda: eager.chain.forward_kinematics(q)], [repeats], device)
     fns = [lambda: eager.position_joint_major(qT), lambda: compiled.position_joint_major(qT)]
     t_eager, t_compiled = time_round_robin(fns, [repeats] * 2, device)
+    # RWPO's hot path: the (7, 256 x 100) trajectories of one update, made by the weights
+    # -> trajectory product just before the call (in cache, as RWPO hands them over); the
+    # fixed input above comes out of the cache after the other kernel's call
+    promp = iiwa_promp(iiwa_table_scenario(eager), device=device)
+    psi, g = promp.basis(100), torch.Generator(device=device).manual_seed(0)
+
+    def trajectories() -> tuple[torch.Tensor]:
+        w = promp.sample_weights(batch // 100, generator=g)
+        return (unchecked_weights_to_trajectory(w, psi).movedim(-1, 0).reshape(7, batch),)
+
+    fresh = [eager.position_joint_major, compiled.position_joint_major]
+    f_eager, f_compiled = time_round_robin(fresh, [repeats] * 2, device, trajectories)
     rows = [[BASELINE, batch / pk, 1.0, "-"],
             ["position_joint_major, eager", batch / t_eager, pk / t_eager, ">= 4e7"],
-            ["position_joint_major, compiled", batch / t_compiled, pk / t_compiled, ">= 1e8"]]
+            ["position_joint_major, compiled", batch / t_compiled, pk / t_compiled, ">= 1e8"],
+            ["  the same on fresh trajectories, eager", batch / f_eager, pk / f_eager,
+             ">= 4e7"],
+            ["  the same on fresh trajectories, compiled", batch / f_compiled,
+             pk / f_compiled, ">= 1e8"]]
     print(f"iiwa 14 position FK, float32, batch {batch:,}, joint-major input")
     print(format_table(["kernel", "configurations/s", "over pk", "target"], rows))
 
