@@ -109,9 +109,13 @@ def iiwa_promp(scenario, *, device=None) -> ProMP:
 
 def optimise_task(kinematics: KinematicsLike, promp: ProMP, objectives, *,
                   iterations: int = IIWA_ITERATIONS, samples: int = IIWA_SAMPLES, seed: int = 0,
-                  progress: bool = False) -> tuple[RWPOResult, torch.Tensor]:
+                  progress: bool = False, compile: bool = False
+                  ) -> tuple[RWPOResult, torch.Tensor]:
     """RWPO with the recipe's length and jerk penalties (:data:`IIWA_PENALTIES`) on the
     end-effector path.
+
+    ``compile`` is :class:`~torch_rwpo.rwpo.RWPO`'s: fused kernels for every later call
+    after a one-off compilation (docs/performance.md measures both for this recipe).
 
     Returns
     -------
@@ -124,6 +128,7 @@ def optimise_task(kinematics: KinematicsLike, promp: ProMP, objectives, *,
     check_int(seed, "seed", minimum=0)
     opt = RWPO(promp, objectives, samples=samples, n_steps=IIWA_N_STEPS,
                penalties=Penalties(**IIWA_PENALTIES, map=kinematics.position),
+               compile=compile,
                generator=torch.Generator().manual_seed(seed))
     result = opt.run(iterations, progress=progress)
     d = opt.sample_distances(result.promp, 1000, generator=torch.Generator().manual_seed(seed))
@@ -132,8 +137,10 @@ def optimise_task(kinematics: KinematicsLike, promp: ProMP, objectives, *,
 
 def iiwa_ik_rwpo(kinematics: KinematicsLike, scenario, *, promp: ProMP | None = None,
                  iterations: int = IIWA_ITERATIONS, samples: int = IIWA_SAMPLES, seed: int = 0,
-                 progress: bool = False) -> tuple[RWPOResult, torch.Tensor]:
-    """IK-condition a ProMP on the scenario's 3D via points, then :func:`optimise_task`.
+                 progress: bool = False, compile: bool = False
+                 ) -> tuple[RWPOResult, torch.Tensor]:
+    """IK-condition a ProMP on the scenario's 3D via points, then :func:`optimise_task`
+    (``iterations``, ``samples``, ``seed``, ``progress`` and ``compile`` are its).
 
     Parameters
     ----------
@@ -165,7 +172,7 @@ def iiwa_ik_rwpo(kinematics: KinematicsLike, scenario, *, promp: ProMP | None = 
                                  n_steps=IIWA_N_STEPS)
     return optimise_task(kinematics, conditioned, scenario.objectives(),
                          iterations=iterations, samples=samples, seed=seed,
-                         progress=progress)
+                         progress=progress, compile=compile)
 
 
 def ik_conditioned(promp: ProMP, kinematics: KinematicsLike, targets, phases, *,
