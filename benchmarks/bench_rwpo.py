@@ -19,6 +19,10 @@ Rows (median of ``--repeats`` runs after a warm-up, float32, CPU):
 (e) PCC relevances from the default 10,000 samples in chunks of
     :func:`~torch_rwpo.relevance.default_chunk` samples, against the 2,048 of earlier
     versions: the iiwa recipe (task space, T = 100), (a)'s 3D task, and 32 of them batched.
+(f) The iiwa recipe (:func:`~torch_rwpo.tasks.iiwa.iiwa_ik_rwpo`: IK conditioning, 100
+    iterations x 256 samples, the 1,000-sample evaluation) with ``compile=True`` against
+    eager, the calls in turns; its first call (the compilation, with whatever inductor
+    has cached on disk) is reported apart.
 
 Run::
 
@@ -44,6 +48,7 @@ from torch_rwpo.tables import format_table
 from torch_rwpo.tasks.iiwa import (
     IIWA_N_STEPS,
     IIWA_PENALTIES,
+    iiwa_ik_rwpo,
     iiwa_promp,
     iiwa_table_scenario,
     ik_conditioned,
@@ -117,6 +122,21 @@ def chunk_rows(reps: int) -> list[list]:
         rows.append([f"(e) PCC 10k, {what}, chunk {n}", ours, "", "chunk 2048", old,
                      old / ours])
     return rows
+
+
+def recipe_rows(reps: int) -> list[list]:
+    """(f): the iiwa recipe with compile=True against eager, in turns."""
+    kin = Kinematics.iiwa14()
+    scenario = iiwa_table_scenario(kin)
+    first = timing.seconds(lambda: iiwa_ik_rwpo(kin, scenario, compile=True))
+    times = {False: [], True: []}
+    for _ in range(reps + 1):  # the first eager call warms up
+        for compile_ in times:
+            times[compile_].append(timing.seconds(
+                lambda compile_=compile_: iiwa_ik_rwpo(kin, scenario, compile=compile_)))
+    eager, compiled = (statistics.median(times[c][1:]) for c in (False, True))
+    return [[f"(f) iiwa recipe, compile=True (first call {first:.1f} s)", compiled, "",
+             "eager", eager, eager / compiled]]
 
 
 def main() -> None:
@@ -215,6 +235,7 @@ def main() -> None:
         rows.append([f"(d) {what} alone, per task at B = {b}", t_floor, "", "", "", ""])
 
     rows.extend(chunk_rows(reps))
+    rows.extend(recipe_rows(reps))
 
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, float32, CPU")
     rows = [[case, ms * 1e3, target, baseline, base * 1e3 if base else "", ratio]
