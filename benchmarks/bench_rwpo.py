@@ -32,13 +32,11 @@ Run::
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
 
 import numpy as np
-import timing  # benchmarks/timing.py
 import torch
-from timing import median_seconds
+from timing import median_seconds, medians_in_turns, seconds  # benchmarks/timing.py
 
 from torch_rwpo import RWPO, Kinematics, SigmoidRelevance
 from torch_rwpo.basis import weights_to_trajectory
@@ -108,16 +106,12 @@ def chunk_rows(reps: int) -> list[list]:
     rows = []
     for what, promp, objectives, n_steps, penalties in cases:
         var = promp.cov.diagonal(dim1=-2, dim2=-1)
-        runs = {chunk: RWPO(promp, objectives, samples=120, n_steps=n_steps,
-                            penalties=penalties, relevance=PCCRelevance(chunk=chunk),
-                            generator=torch.Generator().manual_seed(0))
-                for chunk in (None, 2048)}
-        times = {chunk: [] for chunk in runs}
-        for _ in range(reps + 1):  # in turns, so that the machine's load hits both alike
-            for chunk, opt in runs.items():
-                times[chunk].append(timing.seconds(
-                    lambda opt=opt, mean=promp.mean, var=var: opt.compute_relevances(mean, var)))
-        ours, old = (statistics.median(times[chunk][1:]) for chunk in (None, 2048))
+        runs = [RWPO(promp, objectives, samples=120, n_steps=n_steps, penalties=penalties,
+                     relevance=PCCRelevance(chunk=chunk),
+                     generator=torch.Generator().manual_seed(0)) for chunk in (None, 2048)]
+        ours, old = medians_in_turns(
+            [lambda opt=opt, mean=promp.mean, var=var: opt.compute_relevances(mean, var)
+             for opt in runs], reps)
         n = default_chunk(int(torch.Size(promp.batch_shape).numel()))
         rows.append([f"(e) PCC 10k, {what}, chunk {n}", ours, "", "chunk 2048", old,
                      old / ours])
@@ -128,13 +122,10 @@ def recipe_rows(reps: int) -> list[list]:
     """(f): the iiwa recipe with compile=True against eager, in turns."""
     kin = Kinematics.iiwa14()
     scenario = iiwa_table_scenario(kin)
-    first = timing.seconds(lambda: iiwa_ik_rwpo(kin, scenario, compile=True))
-    times = {False: [], True: []}
-    for _ in range(reps + 1):  # the first eager call warms up
-        for compile_ in times:
-            times[compile_].append(timing.seconds(
-                lambda compile_=compile_: iiwa_ik_rwpo(kin, scenario, compile=compile_)))
-    eager, compiled = (statistics.median(times[c][1:]) for c in (False, True))
+    first = seconds(lambda: iiwa_ik_rwpo(kin, scenario, compile=True))
+    eager, compiled = medians_in_turns(
+        [lambda compile_=compile_: iiwa_ik_rwpo(kin, scenario, compile=compile_)
+         for compile_ in (False, True)], reps)
     return [[f"(f) iiwa recipe, compile=True (first call {first:.1f} s)", compiled, "",
              "eager", eager, eager / compiled]]
 
@@ -169,12 +160,12 @@ def main() -> None:
     t_given_1 = median_seconds(lambda: given.run(60), reps)
     t_compiled_1 = median_seconds(lambda: compiled_given.run(60), reps)
     torch.set_num_threads(threads)
-    for case, seconds, target in (("(a) 60 it x 120, policy optimisation", t_given, "< 40"),
+    for case, elapsed, target in (("(a) 60 it x 120, policy optimisation", t_given, "< 40"),
                                   ("(a) same, torch.set_num_threads(1)", t_given_1, "< 40"),
                                   ("(a) same, compile=True", t_compiled, "< 40"),
                                   ("(a) same, compile=True, 1 thread", t_compiled_1, "< 40"),
                                   ("(a) 60 it x 120, with PCC (10k samples)", t_full, "")):
-        rows.append([case, seconds, target, "numpy loop", t_numpy, t_numpy / seconds])
+        rows.append([case, elapsed, target, "numpy loop", t_numpy, t_numpy / elapsed])
 
     # (b) PCC from 100,000 trajectories, 36 weights, 4 via points, T = 80
     s4 = cartesian_scenario(4)

@@ -17,3 +17,13 @@ def median_seconds(fn, repeats: int) -> float:
     """Median wall time of ``repeats`` calls of ``fn`` after one untimed warm-up call."""
     fn()
     return statistics.median(seconds(fn) for _ in range(repeats))
+
+
+def medians_in_turns(fns: list, repeats: int) -> list[float]:
+    """Median wall time of ``repeats`` calls of each of ``fns``, called in turns (one call
+    of each per round, after one untimed warm-up round), so that a change of the machine's
+    load hits all of them alike."""
+    for fn in fns:
+        fn()
+    times = [[seconds(fn) for fn in fns] for _ in range(repeats)]
+    return [statistics.median(round_[i] for round_ in times) for i in range(len(fns))]

@@ -248,6 +248,7 @@ def _changed(name):
         "relevance samples": lambda: _build(relevance=PCCRelevance(samples=501)),
         "relevance rescale": lambda: _build(relevance=PCCRelevance(samples=500, rescale="max")),
         "relevance_every": lambda: _build(relevance_every=5),
+        "relevance chunk": lambda: _build(relevance=PCCRelevance(samples=500, chunk=100)),
         "beta": lambda: _build(beta=3.0),
         "temperature": lambda: _build(temperature="absolute"),
         "variance_update": lambda: _build(variance_update="weighted_mean"),
@@ -288,6 +289,7 @@ FINGERPRINT_CASES = {
     "relevance samples": r"relevance.samples: 500 in the checkpoint, 501 here",
     "relevance rescale": r"relevance.rescale: 'threshold' in the checkpoint, 'max' here",
     "relevance_every": r"relevance_every: 4 in the checkpoint, 5 here",
+    "relevance chunk": r"relevance.chunk: 500 in the checkpoint, 100 here",
     "beta": r"beta: 4.0 in the checkpoint, 3.0 here",
     "temperature": r"temperature: 'relative' in the checkpoint, 'absolute' here",
     "variance_update": r"variance_update: 'sampling_mean' in the checkpoint, 'weighted_mean'",
@@ -333,6 +335,16 @@ def test_resume_accepts_the_same_settings_and_a_new_reach_tolerance(written, tmp
     # reach_tolerance only decides what the final report calls reached
     resumed = make(reach_tolerance=0.5).run(4, checkpoint=path, resume=True)
     assert_identical(resumed, make().run(4))
+
+
+def test_relevances_computed_once_resume_whatever_the_chunk(tmp_path):
+    # the checkpoint holds relevances computed once: the chunk that computed them (which
+    # changes them by rounding only) does not decide whether a run resumes
+    path = tmp_path / "run.ckpt"
+    _build(relevance_every=None).run(2, checkpoint=path)
+    other_chunk = _build(relevance_every=None, relevance=PCCRelevance(samples=500, chunk=64))
+    resumed = other_chunk.run(4, checkpoint=path, resume=True)
+    assert_identical(resumed, _build(relevance_every=None).run(4))
 
 
 def test_fixed_relevance_values_are_part_of_the_fingerprint(tmp_path):

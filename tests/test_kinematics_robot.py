@@ -228,19 +228,6 @@ def test_compiled_matches_eager(generator):
     assert torch.allclose(pos, eager.position_joint_major(qT), rtol=0, atol=1e-6)
 
 
-@pytest.fixture
-def compile_calls(monkeypatch):
-    """torch.compile replaced by the identity; the list of the options of its calls."""
-    calls = []
-
-    def fake_compile(fn, **kwargs):
-        calls.append(kwargs)
-        return fn
-
-    monkeypatch.setattr(torch, "compile", fake_compile)
-    return calls
-
-
 def test_auto_compiles_only_large_batches_without_grad(compile_calls):
     calls = compile_calls
     kin = Kinematics.iiwa14(compile_mode="auto", compile_min_batch=100, compile_after=0)

@@ -32,6 +32,18 @@ def test_squared_norm_adds_short_dims_in_order_bit_for_bit(dtype, size):
     assert torch.equal(squared_norm(torch.tensor(3.0, dtype=dtype)), torch.tensor(9.0, dtype=dtype))
 
 
+def test_squared_norm_of_other_dtypes_is_torch_sum():
+    # half precision accumulates in float32, integers and bools sum to int64: torch's sum
+    for x in (torch.randn(5, 3).half(), torch.randn(5, 3).bfloat16(),
+              torch.randint(0, 100, (5, 3), dtype=torch.int32),
+              torch.tensor([[True, False, True]])):
+        want = (x * x).sum(-1)
+        got = squared_norm(x)
+        assert got.dtype == want.dtype and torch.equal(got, want)
+    with pytest.raises(IndexError, match="Dimension out of range"):
+        squared_norm(torch.zeros(3, 4), dim=5)
+
+
 def test_squared_norm_gradient():
     x = torch.randn(3, 5, 2, dtype=torch.float64, generator=torch.Generator().manual_seed(0),
                     requires_grad=True)

@@ -56,10 +56,14 @@ def test_pcc_chunks_give_the_same_result():
     torch.testing.assert_close(whole, chunked)
 
 
-def test_default_chunk_is_512_samples_for_one_task_and_at_least_128():
+def test_default_chunk_is_512_samples_for_one_task_and_at_least_128_on_the_cpu():
     assert [default_chunk(b) for b in (1, 2, 4, 8, 32)] == [512, 256, 128, 128, 128]
-    with pytest.raises(ValueError, match="n_tasks"):
-        default_chunk(0)
+    assert default_chunk(0) == 512  # an empty batch
+    assert default_chunk(1, "cuda") == default_chunk(32, torch.device("cuda:0")) == 2048
+    # an empty batch of tasks still evaluates (no chunk given)
+    rel = pcc_relevance(torch.zeros(0, 3), lambda w: w.sum(-1, keepdim=True).movedim(-1, 0),
+                        samples=10)
+    assert rel.shape == (1, 0, 3)
 
 
 def test_pcc_without_chunk_evaluates_default_chunks():

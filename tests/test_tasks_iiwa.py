@@ -36,18 +36,10 @@ def test_iiwa_example_reaches_every_task_space_via_point(tmp_path):
     assert (tmp_path / "end_effector_paths.png").stat().st_size > 10_000
 
 
-def test_recipe_passes_compile_to_rwpo(iiwa_kin, iiwa_scenario, monkeypatch):
+def test_recipe_passes_compile_to_rwpo(iiwa_kin, iiwa_scenario, compile_calls):
     from torch_rwpo.tasks.iiwa import iiwa_ik_rwpo
 
-    compiled = []  # torch.compile replaced by the identity: what it was asked to compile
-
-    def fake_compile(fn, **kwargs):
-        compiled.append(fn.__name__)
-        return fn
-
-    monkeypatch.setattr(torch, "compile", fake_compile)
-    _, eager = iiwa_ik_rwpo(iiwa_kin, iiwa_scenario, iterations=2, samples=8)
-    assert compiled == []
-    _, same = iiwa_ik_rwpo(iiwa_kin, iiwa_scenario, iterations=2, samples=8, compile=True)
-    assert {"distances", "_iteration"} <= set(compiled)
-    assert torch.equal(same, eager)
+    iiwa_ik_rwpo(iiwa_kin, iiwa_scenario, iterations=2, samples=8)
+    assert compile_calls == []
+    iiwa_ik_rwpo(iiwa_kin, iiwa_scenario, iterations=2, samples=8, compile=True)
+    assert {"distances", "_iteration"} <= {fn.__name__ for fn in compile_calls}

@@ -99,7 +99,8 @@ def check_rwpo_sizes(opt) -> None:
     sizes = {"samples": (s, 120), "n_steps": (t, 100)}  # (value, default)
     rel = opt.relevance
     if hasattr(rel, "chunk_for") and hasattr(rel, "samples"):  # PCC
-        total += item * batch * (rel.samples * n + rel.chunk_for(batch) * (2 * n + 4 * t * d))
+        chunk = rel.chunk_for(batch, p.device)
+        total += item * batch * (rel.samples * n + chunk * (2 * n + 4 * t * d))
         sizes["relevance_samples"] = (rel.samples, 10_000)
     elif hasattr(rel, "inner_samples"):  # sigmoid
         total += 3 * item * rel.inner_samples * rel.samples * o * batch * (n + t * d)

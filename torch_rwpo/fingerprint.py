@@ -16,7 +16,10 @@ each differing setting) or that has none. The entries:
   ``(T, K)`` basis matrix;
 - the initial distribution: the SHA-256 of the ProMP's mean and covariance;
 - the penalties (``length``, ``jerk``, their map's name and a probe), the relevance
-  strategy and each of its settings (a fixed relevance tensor by its SHA-256),
+  strategy and each of its settings (a fixed relevance tensor by its SHA-256; PCC's
+  ``chunk`` as the samples it evaluates per call, and only where ``relevance_every``
+  computes relevances again after a resume: the chunk changes them by rounding only, and
+  relevances computed once are in the checkpoint),
   ``relevance_every``, ``samples``, ``beta``, ``temperature``, ``variance_update``,
   ``var_floor``, ``tol``, ``window`` and ``compile`` (compiled and eager runs agree to
   rounding, not bits);
@@ -33,6 +36,7 @@ as they do when the same script runs again with the same torch on the same machi
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 
 import torch
@@ -104,7 +108,8 @@ def fingerprint(opt) -> dict:
         "relevance_every": opt.relevance_every, "tol": opt.tol, "window": opt.window,
         "compile": opt.compile,
     })
-    out.update(_relevance(opt.relevance))
+    out.update(_relevance(opt.relevance, math.prod(p.batch_shape), p.device,
+                          recomputed=opt.relevance_every is not None))
     out.update(opt._seed_fingerprint)
     penalties = opt.penalties
     out["penalties"] = None if penalties is None else callable_name(penalties)
@@ -137,15 +142,19 @@ def seed_fingerprint(generator: torch.Generator) -> dict:
             "generator state": _digest(generator.get_state())}
 
 
-def _relevance(strategy) -> dict:
-    from torch_rwpo.relevance import FixedRelevance
+def _relevance(strategy, n_tasks: int, device: torch.device, *, recomputed: bool) -> dict:
+    from torch_rwpo.relevance import FixedRelevance, PCCRelevance
 
     kind = callable_name(strategy)
     if isinstance(strategy, FixedRelevance):
         return {"relevance": kind, "relevance.values": _digest(strategy.relevance)}
     if dataclasses.is_dataclass(strategy):
-        return {"relevance": kind, **{f"relevance.{f.name}": _plain(getattr(strategy, f.name))
-                                      for f in dataclasses.fields(strategy)}}
+        settings = {f.name: getattr(strategy, f.name) for f in dataclasses.fields(strategy)}
+        if isinstance(strategy, PCCRelevance):  # the chunk: see the module's docstring
+            settings["chunk"] = (min(strategy.chunk_for(n_tasks, device), strategy.samples)
+                                 if recomputed else None)
+        return {"relevance": kind, **{f"relevance.{name}": _plain(value)
+                                      for name, value in settings.items()}}
     return {"relevance": kind, "relevance.repr": repr(strategy)}
 
 

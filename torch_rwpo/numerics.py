@@ -22,18 +22,26 @@ def flush_tiny(values: torch.Tensor) -> torch.Tensor:
     return torch.threshold(values, bound, 0.0)  # keeps NaN
 
 
+#: dtypes whose short sums :func:`squared_norm` adds slice by slice (the same bits as torch's
+#: reduction, which accumulates them in their own dtype)
+_ADDED_IN_SLICES = (torch.float32, torch.float64)
+
+
 def squared_norm(x: torch.Tensor, keepdim: bool = False, *, dim: int = -1) -> torch.Tensor:
     """``sum(x * x)`` over ``dim``, the last by default: ``(..., P) -> (...)``.
 
-    For the few coordinates (P <= 4) of positions and quaternions the squares are added
-    slice by slice (``x_0^2 + x_1^2 + ...``, in order, so the result equals
-    ``(x * x).sum(dim)`` bit for bit): torch's reduction over a short dim costs several
-    times the additions, on the strided (DoF-major) views that trajectories are and on the
-    coordinate-major ``(P, ...)`` layout of their memory (``dim=0``, where the slices are
-    contiguous rows) alike (docs/performance.md).
+    For the few coordinates (P <= 4) of float32/float64 positions and quaternions the
+    squares are added slice by slice (``x_0^2 + x_1^2 + ...``, in order: on the CPU the
+    result equals ``(x * x).sum(dim)`` bit for bit): torch's reduction over a short dim costs
+    several times the additions, on the strided (DoF-major) views that trajectories are and
+    on the coordinate-major ``(P, ...)`` layout of their memory (``dim=0``, where the slices
+    are contiguous rows) alike (docs/performance.md). Other dtypes and sizes take
+    ``(x * x).sum(dim)`` (whose accumulation and result dtype differ for half precision and
+    integers).
     """
     squares = x * x
-    if squares.ndim == 0 or not 2 <= squares.shape[dim] <= 4:
+    if (squares.dtype not in _ADDED_IN_SLICES or squares.ndim == 0
+            or not 2 <= squares.size(dim) <= 4):
         return squares.sum(dim, keepdim=keepdim)
     parts = squares.unbind(dim)
     out = parts[0] + parts[1]

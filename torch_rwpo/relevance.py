@@ -58,17 +58,20 @@ Evaluate = Callable[[torch.Tensor], torch.Tensor]
 RESCALE_MODES = ("none", "max", "threshold")
 
 
-def default_chunk(n_tasks: int) -> int:
-    """Samples per call of ``evaluate`` in :func:`pcc_relevance` when ``chunk`` is None:
-    512 for one task, ``512 // n_tasks`` for a batch of ``n_tasks`` (>= 1) tasks, at least
-    128.
+def default_chunk(n_tasks: int, device: torch.device | str = "cpu") -> int:
+    """Samples per call of ``evaluate`` in :func:`pcc_relevance` when ``chunk`` is None.
 
-    A chunk's trajectories and their intermediate results then stay in the CPU's cache,
-    while a call is still long enough that the fixed cost of each operation does not
-    dominate (docs/performance.md measures both sides).
+    On the CPU: 512 for one task, ``512 // n_tasks`` for a batch of ``n_tasks`` tasks, at
+    least 128. A chunk's trajectories and their intermediate results then stay in the
+    CPU's caches, while a call is still long enough that the fixed cost of each operation
+    does not dominate (docs/performance.md measures both sides). On other devices (a GPU,
+    where fewer, larger launches are what counts): 2,048, the chunk of earlier versions.
+    ``n_tasks`` (an int >= 0) of 0, an empty batch, counts as 1.
     """
-    check_int(n_tasks, "n_tasks", minimum=1)
-    return max(128, 512 // n_tasks)
+    check_int(n_tasks, "n_tasks", minimum=0)
+    if torch.device(device).type != "cpu":
+        return 2048
+    return max(128, 512 // max(1, n_tasks))
 
 
 class Relevance(ABC):
@@ -153,7 +156,7 @@ def pcc_relevance(mean: torch.Tensor, evaluate: Evaluate, *, samples: int = 1000
         check_positive(variance, "relevance_variance")
     mean = as_float(mean, "mean")
     check_ndim(mean, "mean", 1, "(*batch, N)")
-    chunk = (default_chunk(math.prod(mean.shape[:-1])) if chunk is None
+    chunk = (default_chunk(math.prod(mean.shape[:-1]), mean.device) if chunk is None
              else check_int(chunk, "chunk", minimum=1))
     check_finite(mean, "mean")
     check_callable(evaluate, "evaluate", "(R, *batch, N) -> (O, R, *batch)")
@@ -320,9 +323,9 @@ class PCCRelevance(Relevance):
                             generator=generator)
         return rescale_relevance(pcc, self.rescale)
 
-    def chunk_for(self, n_tasks: int) -> int:
-        """The samples evaluated at once for a batch of ``n_tasks`` tasks."""
-        return default_chunk(n_tasks) if self.chunk is None else self.chunk
+    def chunk_for(self, n_tasks: int, device: torch.device | str = "cpu") -> int:
+        """The samples evaluated at once for a batch of ``n_tasks`` tasks on ``device``."""
+        return default_chunk(n_tasks, device) if self.chunk is None else self.chunk
 
 
 @dataclass(frozen=True)

@@ -114,8 +114,9 @@ def optimise_task(kinematics: KinematicsLike, promp: ProMP, objectives, *,
     """RWPO with the recipe's length and jerk penalties (:data:`IIWA_PENALTIES`) on the
     end-effector path.
 
-    ``compile`` is :class:`~torch_rwpo.rwpo.RWPO`'s: fused kernels for every later call
-    after a one-off compilation (docs/performance.md measures both for this recipe).
+    ``compile`` is :class:`~torch_rwpo.rwpo.RWPO`'s: the first call compiles (seconds,
+    cached on disk by inductor), and later calls in the process with the same shapes
+    run the compiled kernels (docs/performance.md measures both for this recipe).
 
     Returns
     -------
