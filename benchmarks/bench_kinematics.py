@@ -61,13 +61,12 @@ from __future__ import annotations
 
 import argparse
 import platform
-import statistics
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import torch
+from timing import time_round_robin  # benchmarks/timing.py
 
 from torch_rwpo import RWPO, Kinematics
 from torch_rwpo.basis import unchecked_weights_to_trajectory
@@ -95,34 +94,6 @@ class Row:
     label: str
     dtype: torch.dtype
     rates: dict[int, float] = field(default_factory=dict)
-
-
-def time_round_robin(fns: list[Callable[..., object]], repeats: list[int],
-                     device: torch.device,
-                     prepare: Callable[[], tuple] | None = None) -> list[float]:
-    """Median wall time (s) of every ``fn``, ``repeats[i]`` calls each, after a warm-up call.
-
-    The calls are interleaved (one call of every function per pass), so a slow spell of
-    the machine lands in one or two samples of each function rather than in all the
-    samples of one, and the medians stay comparable. ``prepare``, if given, makes the
-    arguments of each call, untimed, just before it.
-    """
-    def call(fn: Callable[..., object]) -> float:
-        args = () if prepare is None else prepare()
-        start = time.perf_counter()
-        fn(*args)
-        if device.type == "cuda":
-            torch.cuda.synchronize(device)
-        return time.perf_counter() - start
-
-    for fn in fns:
-        call(fn)
-    times: list[list[float]] = [[] for _ in fns]
-    for i in range(max(repeats)):
-        for fn, n, out in zip(fns, repeats, times, strict=True):
-            if i < n:
-                out.append(call(fn))
-    return [statistics.median(t) for t in times]
 
 
 def fk_rows(device: torch.device, repeats: int) -> list[Row]:

@@ -36,7 +36,7 @@ import time
 
 import numpy as np
 import torch
-from timing import median_seconds, medians_in_turns, seconds  # benchmarks/timing.py
+from timing import median_seconds, seconds, time_round_robin  # benchmarks/timing.py
 
 from torch_rwpo import RWPO, Kinematics, SigmoidRelevance
 from torch_rwpo.basis import weights_to_trajectory
@@ -109,9 +109,9 @@ def chunk_rows(reps: int) -> list[list]:
         runs = [RWPO(promp, objectives, samples=120, n_steps=n_steps, penalties=penalties,
                      relevance=PCCRelevance(chunk=chunk),
                      generator=torch.Generator().manual_seed(0)) for chunk in (None, 2048)]
-        ours, old = medians_in_turns(
+        ours, old = time_round_robin(
             [lambda opt=opt, mean=promp.mean, var=var: opt.compute_relevances(mean, var)
-             for opt in runs], reps)
+             for opt in runs], [reps] * 2)
         n = default_chunk(int(torch.Size(promp.batch_shape).numel()))
         rows.append([f"(e) PCC 10k, {what}, chunk {n}", ours, "", "chunk 2048", old,
                      old / ours])
@@ -123,9 +123,9 @@ def recipe_rows(reps: int) -> list[list]:
     kin = Kinematics.iiwa14()
     scenario = iiwa_table_scenario(kin)
     first = seconds(lambda: iiwa_ik_rwpo(kin, scenario, compile=True))
-    eager, compiled = medians_in_turns(
+    eager, compiled = time_round_robin(
         [lambda compile_=compile_: iiwa_ik_rwpo(kin, scenario, compile=compile_)
-         for compile_ in (False, True)], reps)
+         for compile_ in (False, True)], [reps] * 2)
     return [[f"(f) iiwa recipe, compile=True (first call {first:.1f} s)", compiled, "",
              "eager", eager, eager / compiled]]
 

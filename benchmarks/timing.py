@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import statistics
 import time
+from collections.abc import Callable
+
+import torch
 
 
 def seconds(fn) -> float:
@@ -19,11 +22,30 @@ def median_seconds(fn, repeats: int) -> float:
     return statistics.median(seconds(fn) for _ in range(repeats))
 
 
-def medians_in_turns(fns: list, repeats: int) -> list[float]:
-    """Median wall time of ``repeats`` calls of each of ``fns``, called in turns (one call
-    of each per round, after one untimed warm-up round), so that a change of the machine's
-    load hits all of them alike."""
+def time_round_robin(fns: list[Callable[..., object]], repeats: list[int],
+                     device: torch.device | None = None,
+                     prepare: Callable[[], tuple] | None = None) -> list[float]:
+    """Median wall time (s) of every ``fn``, ``repeats[i]`` calls each, after a warm-up call.
+
+    The calls are interleaved (one call of every function per pass), so a slow spell of
+    the machine lands in one or two samples of each function rather than in all the
+    samples of one, and the medians stay comparable. ``prepare``, if given, makes the
+    arguments of each call, untimed, just before it; on a CUDA ``device`` each call is
+    synchronised before its time is taken.
+    """
+    def call(fn: Callable[..., object]) -> float:
+        args = () if prepare is None else prepare()
+        start = time.perf_counter()
+        fn(*args)
+        if device is not None and device.type == "cuda":
+            torch.cuda.synchronize(device)
+        return time.perf_counter() - start
+
     for fn in fns:
-        fn()
-    times = [[seconds(fn) for fn in fns] for _ in range(repeats)]
-    return [statistics.median(round_[i] for round_ in times) for i in range(len(fns))]
+        call(fn)
+    times: list[list[float]] = [[] for _ in fns]
+    for i in range(max(repeats)):
+        for fn, n, out in zip(fns, repeats, times, strict=True):
+            if i < n:
+                out.append(call(fn))
+    return [statistics.median(t) for t in times]
