@@ -21,8 +21,8 @@ each differing setting) or that has none. The entries:
   computes relevances again after a resume: the chunk changes them by rounding only, and
   relevances computed once are in the checkpoint),
   ``relevance_every``, ``samples``, ``beta``, ``temperature``, ``variance_update``,
-  ``var_floor``, ``tol``, ``window`` and ``compile`` (compiled and eager runs agree to
-  rounding, not bits);
+  ``var_floor``, ``tol``, ``window``, ``phase_gap`` and ``compile`` (compiled and eager
+  runs agree to rounding, not bits);
 - the seed (the generator's ``initial_seed()``, the default generator's when RWPO has
   none) and the SHA-256 of the generator's state when the RWPO was built;
 - the dtype, batch shape and device type.
@@ -106,7 +106,7 @@ def fingerprint(opt) -> dict:
         "samples": opt.samples, "beta": opt.beta, "temperature": opt.temperature,
         "variance_update": opt.variance_update, "var_floor": opt.var_floor,
         "relevance_every": opt.relevance_every, "tol": opt.tol, "window": opt.window,
-        "compile": opt.compile,
+        "phase_gap": opt.phase_gap, "compile": opt.compile,
     })
     out.update(_relevance(opt.relevance, math.prod(p.batch_shape), p.device,
                           recomputed=opt.relevance_every is not None))

@@ -15,13 +15,18 @@ import torch
 from torch_rwpo._checks import (
     check_bool,
     check_callable,
+    check_fraction,
     check_generator,
     check_int,
     check_positive,
     first_line,
 )
 from torch_rwpo._memory import check_history_size, check_rwpo_sizes
-from torch_rwpo.basis import unchecked_weights_to_trajectory, weights_to_trajectory
+from torch_rwpo.basis import (
+    gaussian_basis,
+    unchecked_weights_to_trajectory,
+    weights_to_trajectory,
+)
 from torch_rwpo.checkpoint import Checkpoint, CheckpointWriter, read_checkpoint
 from torch_rwpo.compiling import CompiledOrEager
 from torch_rwpo.diagnostics import (
@@ -36,6 +41,13 @@ from torch_rwpo.fingerprint import differences, fingerprint, seed_fingerprint
 from torch_rwpo.history import HistoryRecorder
 from torch_rwpo.interrupt import RunInterrupted, StopRequest
 from torch_rwpo.objectives import Penalties, ViaPoint
+from torch_rwpo.objectives.path_order import (
+    default_phase_gap,
+    ordered_steps,
+    phase_windows,
+    window_min,
+    window_steps,
+)
 from torch_rwpo.objectives.via_point import check_objectives
 from torch_rwpo.progress import Progress
 from torch_rwpo.promp import ProMP
@@ -51,6 +63,13 @@ from torch_rwpo.rwr import TEMPERATURES, VARIANCE_UPDATES, unchecked_rwr_update
 __all__ = ["RWPO", "RWPOResult", "History", "IterationInfo"]
 
 Objective = Callable[[torch.Tensor], torch.Tensor]
+
+REFINE_SUBSTEPS = 4
+"""How much finer than the steps the path around a via point without a phase is evaluated
+for its reported distance (:meth:`RWPO.distances`)."""
+# the phases between a step and its neighbours, in steps: -3/4, ..., -1/4, 1/4, ..., 3/4
+_SUBSTEP_OFFSETS = tuple(k / REFINE_SUBSTEPS for k in range(1 - REFINE_SUBSTEPS, REFINE_SUBSTEPS)
+                         if k)
 
 
 @dataclass(frozen=True)
@@ -195,6 +214,18 @@ class RWPO:
         samples were drawn from, as both of the RWPO authors' implementations do (default),
         or around the new weighted mean, which shrinks ``v`` by the squared step and
         freezes the optimiser short of far via points.
+    phase_gap : float, optional
+        The least phase between consecutive via points along the path, in [0, 0.5); by
+        default two spacings of the basis functions, at most ``1 / (2 (M - 1))`` for M
+        via points (:func:`~torch_rwpo.objectives.path_order.default_phase_gap`). Via
+        points without a phase are measured where the trajectory passes closest to them
+        (thesis eq. 2.6), but in the order the list gives them: each at least
+        ``phase_gap`` after the via point listed before it and before the one listed after
+        it, phased or not (:mod:`~torch_rwpo.objectives.path_order`: an exact ordered
+        assignment per trajectory, between the steps too). Alone, the closest point can
+        settle on a neighbour's phase, where both pull the same weights and neither is
+        reached. A lone via point without a phase and without phased neighbours is the
+        plain minimum over the path.
     tol, window : float, int
         Convergence stop: after at least ``2 * window`` iterations, stop once the mean
         distance of every objective, averaged over the last ``window`` iterations, changed by
@@ -218,6 +249,7 @@ class RWPO:
                  penalties: Penalties | None = None, var_floor: float = 1e-10,
                  tol: float | None = None, window: int = 10, reach_tolerance: float = 0.01,
                  variance_update: str = "sampling_mean", temperature: str = "relative",
+                 phase_gap: float | None = None,
                  compile: bool = False,
                  generator: torch.Generator | None = None):
         if not isinstance(promp, ProMP):
@@ -251,6 +283,12 @@ class RWPO:
             raise ValueError(f"variance_update must be one of {VARIANCE_UPDATES}, got "
                              f"{variance_update!r}")
         self.variance_update = variance_update
+        if phase_gap is None:
+            phase_gap = default_phase_gap(promp.n_basis, sum(isinstance(o, ViaPoint)
+                                                             for o in self.objectives))
+        self.phase_gap = check_fraction(phase_gap, "phase_gap")
+        if not self.phase_gap < 0.5:
+            raise ValueError(f"phase_gap must lie in [0, 0.5), got {phase_gap!r}")
         check_generator(generator)
         if generator is not None and generator.device.type != promp.device.type:
             raise ValueError(f"generator is on {generator.device} but the ProMP on "
@@ -278,6 +316,7 @@ class RWPO:
         self._shares_penalty_map = [
             r and penalties is not None and penalties.map is not None
             and _same_map(o.map, penalties.map) for o, r in zip(objectives, reads, strict=True)]
+        self._set_route(objectives)
         whole = [o.map for o in objectives if isinstance(o, ViaPoint) and o.phase is None]
         self._whole_map = [  # index into `whole` of the map a via point reads, or None
             next((k for k, m in enumerate(whole) if _same_map(m, o.map)), None) if r else None
@@ -286,13 +325,39 @@ class RWPO:
         # which pays off for the small per-iteration graphs (docs/performance.md)
         options = {"cpp_wrapper": True} if promp.device.type == "cpu" else None
         # the warning of a failed compilation points at the caller of run/compute_relevances
-        self._evaluate = (CompiledOrEager(self.distances, what="the RWPO distances",
+        self._evaluate = (CompiledOrEager(self._step_distances, what="the RWPO distances",
                                           options=options, stacklevel=3)
-                          if compile else self.distances)
+                          if compile else self._step_distances)
         self._update = (CompiledOrEager(self._iteration, what="the RWPO iteration",
                                         options=options, stacklevel=2)
                         if compile else self._iteration)
 
+
+    def _set_route(self, objectives) -> None:
+        """The via points measured exactly between the steps and along the route.
+
+        ``_phase_basis``: per objective, the ``(1, K)`` basis at the phase of a via point
+        whose phase falls between two steps (its distance is taken at that phase from the
+        weights, not from the steps around it), else None. ``_route``: the indices of the
+        via points without a phase whose ordered assignment matters (several, or one with
+        a window narrower than the path), in the list's order; ``_route_steps``: their
+        windows of steps; ``_gap_steps``: the phase gap in steps.
+        """
+        n = self.n_steps
+        self._phase_basis = [
+            self.promp.basis_at(o.phase) if isinstance(o, ViaPoint) and o.phase is not None
+            and o.step(n) is None else None for o in objectives]
+        vias = [i for i, o in enumerate(objectives) if isinstance(o, ViaPoint)]
+        windows: list = [None] * len(objectives)
+        for i, w in zip(vias, phase_windows([objectives[i].phase for i in vias], self.phase_gap),
+                        strict=True):
+            windows[i] = None if w is None else window_steps(w, n)
+        route = [i for i, w in enumerate(windows) if w is not None]
+        if len(route) == 1 and windows[route[0]] == (0, n - 1):
+            route = []
+        self._route = route
+        self._route_steps = [windows[i] for i in route]
+        self._gap_steps = round(self.phase_gap * (n - 1))
 
     # ------------------------------------------------------------------ validation
     def _check_objective_shapes(self):
@@ -342,23 +407,96 @@ class RWPO:
         return ObjectiveReport.from_distances(torch.cat(distances, 1), self._tolerance)
 
     # ------------------------------------------------------------------ evaluation
-    def distances(self, w: torch.Tensor) -> torch.Tensor:
+    def distances(self, w: torch.Tensor, *, between_steps: bool = True) -> torch.Tensor:
         """Distances ``(O, R, *batch)`` of the trajectories of weights ``(R, *batch, N)``.
 
         Via points without a phase map the trajectories once per map, and via points with
-        a phase on a step read their distance off those mapped trajectories.
+        a phase on a step read their distance off those mapped trajectories; a phase
+        between two steps is evaluated exactly there. Via points without a phase along the
+        route (``phase_gap``) get the ordered assignment of each trajectory, and, with
+        ``between_steps``, their distance is refined between the steps around it: the
+        basis evaluated :data:`REFINE_SUBSTEPS` times finer there, so the distance is that
+        of the continuous path, not of its steps (the report's). Without, it is the
+        distance of the closest step (the cost the updates optimise, which the relevances
+        are computed on).
         """
         traj = weights_to_trajectory(w, self.basis)
         mapped: dict[int, torch.Tensor] = {}  # index of a shared map: mapped trajectories
         out = []
-        for obj, step, k in zip(self.objectives, self._steps, self._whole_map, strict=True):
+        for obj, step, k, psi in zip(self.objectives, self._steps, self._whole_map,
+                                     self._phase_basis, strict=True):
+            if psi is not None:
+                out.append(_distance_at_phase(obj, w, psi))
+                continue
             if k is None:
                 out.append(obj(traj))
                 continue
             if k not in mapped:
                 mapped[k] = traj if obj.map is None else obj.map(traj)
             out.append(_read_distance(obj, step, mapped[k]))
+        if self._route:
+            profiles = [self.objectives[i].squared_profile(mapped[self._whole_map[i]])
+                        for i in self._route]  # (R, *batch, T) each
+            steps = ordered_steps(self._route_costs(profiles),
+                                  *zip(*self._route_steps, strict=True), self._gap_steps)
+            for i, profile, step, window in zip(self._route, profiles, steps,
+                                                self._route_steps, strict=True):
+                out[i] = (self._refined(self.objectives[i], w, profile, step, window)
+                          if between_steps
+                          else torch.gather(profile, -1, step[..., None])[..., 0].sqrt())
         return torch.stack(out)
+
+    def _step_distances(self, w: torch.Tensor) -> torch.Tensor:
+        """:meth:`distances` at the steps (``between_steps=False``): what the updates
+        optimise, and so what the relevances are computed on."""
+        return self.distances(w, between_steps=False)
+
+    def _route_costs(self, profiles: Sequence[torch.Tensor]) -> torch.Tensor:
+        """``(M, ..., T)``: the route's distances per step, each divided by its via point's
+        tolerance, so that via points in different units count alike."""
+        tiny = torch.finfo(self.promp.dtype).tiny
+        costs = [profile.sqrt() / self._tolerance[i].clamp_min(tiny)[..., None]
+                 for i, profile in zip(self._route, profiles, strict=True)]
+        return torch.stack(torch.broadcast_tensors(*costs))
+
+    def _refined(self, objective: ViaPoint, w: torch.Tensor, profile: torch.Tensor,
+                 step: torch.Tensor, window: tuple[int, int]) -> torch.Tensor:
+        """The distance ``(R, *batch)`` of the trajectories of ``w`` ``(R, *batch, N)`` to
+        ``objective`` near their steps ``step``: the smaller of the step's (``profile``,
+        squared, ``(R, *batch, T)``) and of the path between it and its neighbours inside
+        the ``window``, evaluated :data:`REFINE_SUBSTEPS` times finer."""
+        p = self.promp
+        offsets = torch.tensor(_SUBSTEP_OFFSETS, dtype=w.dtype, device=w.device)
+        at = (step[..., None].to(w.dtype) + offsets).clamp(*window)  # (R, *batch, n)
+        psi = gaussian_basis(at / (self.n_steps - 1), p.n_basis, width=p.width)
+        # (R, *batch, n, K) @ (R, *batch, K, D) -> (R, *batch, n, D)
+        x = psi @ w.unflatten(-1, (p.n_dofs, p.n_basis)).transpose(-1, -2)
+        between = objective.squared_profile(x if objective.map is None else objective.map(x))
+        at_step = torch.gather(profile, -1, step[..., None])[..., 0]
+        return torch.minimum(at_step, between.amin(-1)).sqrt()
+
+    def _route_windows(self, mean: torch.Tensor) -> list:
+        """Per objective, the window of steps ``(first, last)`` (``(*batch)`` each) that its
+        update searches, or None: for a via point on the route, between the steps the
+        ordered assignment gives its neighbours on the mean trajectory of ``mean``
+        ``(*batch, N)``, ``phase_gap`` from each."""
+        out: list = [None] * len(self.objectives)
+        if not self._route:
+            return out
+        traj = unchecked_weights_to_trajectory(mean, self.basis)  # (*batch, T, D)
+        profiles = [o.squared_profile(traj if o.map is None else o.map(traj))
+                    for o in (self.objectives[i] for i in self._route)]
+        firsts, lasts = zip(*self._route_steps, strict=True)
+        steps = ordered_steps(self._route_costs(profiles), firsts, lasts, self._gap_steps)
+        g = self._gap_steps
+        for j, i in enumerate(self._route):
+            first = steps[j - 1] + g if j else torch.zeros_like(steps[j])
+            last = steps[j + 1] - g if j + 1 < len(self._route) else torch.full_like(
+                steps[j], self.n_steps - 1)
+            first = first.clamp(firsts[j], lasts[j])
+            out[i] = (first, torch.maximum(torch.minimum(last, torch.full_like(last, lasts[j])),
+                                           first))
+        return out
 
     def sample_distances(self, promp: ProMP, samples: int, *,
                          generator: torch.Generator | None = None) -> torch.Tensor:
@@ -380,32 +518,38 @@ class RWPO:
         Returns the new ``mean`` and ``var`` and the distances and costs ``(O, S, *batch)``
         of the samples of each update.
         """
+        windows = self._route_windows(mean)
         distances, costs = [], []
-        for objective, step, shares_map, e, sd_relevance, relevance in zip(
-                self.objectives, self._steps, self._shares_penalty_map, eps.unbind(0),
-                sd_relevances, relevances, strict=True):
-            mean, var, distance, cost = self._objective_update(objective, step, shares_map, mean,
-                                                               var, e, sd_relevance, relevance)
+        for i, e in enumerate(eps.unbind(0)):
+            mean, var, distance, cost = self._objective_update(
+                i, mean, var, e, sd_relevances[i], relevances[i], windows[i])
             distances.append(distance)
             costs.append(cost)
         distances = torch.stack(distances)
         return mean, var, distances, distances if self.penalties is None else torch.stack(costs)
 
-    def _objective_update(self, objective, step: int | None, shares_map: bool, mean, var, eps,
-                          sd_relevance, relevance):
-        """The update of one objective: samples ``w ~ N(mean, diag(var * f_o))`` from
+    def _objective_update(self, i: int, mean, var, eps, sd_relevance, relevance, window):
+        """The update of objective ``i``: samples ``w ~ N(mean, diag(var * f_o))`` from
         ``eps`` ``(S, *batch, N)``, their distances and costs ``(S, *batch)``, and the RWR
-        update. ``shares_map``: the objective and the penalties map each configuration once
-        (``_shares_penalty_map``), and ``step`` is the step the objective reads (``_steps``).
-        Returns the new mean and var, the distances and the costs."""
+        update. A via point on the route searches its ``window`` of steps
+        (:meth:`_route_windows`). Returns the new mean and var, the distances and the
+        costs."""
+        objective, step, psi = self.objectives[i], self._steps[i], self._phase_basis[i]
         w = torch.addcmul(mean, var.sqrt() * sd_relevance, eps)  # (S, *batch, N)
         traj = unchecked_weights_to_trajectory(w, self.basis)  # checked at construction
-        if shares_map:
+        if self._shares_penalty_map[i]:
             mapped = self.penalties.map(traj)
-            distance = _read_distance(objective, step, mapped)
+            distance = (_read_distance(objective, step, mapped) if window is None
+                        else window_min(objective.squared_profile(mapped), *window)[0].sqrt())
             cost = distance + self.penalties.of_mapped(mapped)
         else:
-            distance = objective(traj)
+            if psi is not None:
+                distance = _distance_at_phase(objective, w, psi)
+            elif window is not None:
+                mapped = traj if objective.map is None else objective.map(traj)
+                distance = window_min(objective.squared_profile(mapped), *window)[0].sqrt()
+            else:
+                distance = objective(traj)
             cost = distance if self.penalties is None else distance + self.penalties(traj)
         mean, var = unchecked_rwr_update(mean, var, w, cost, relevance, beta=self.beta,
                                          var_floor=self._var_floor,
@@ -421,11 +565,10 @@ class RWPO:
         def finite(t: torch.Tensor) -> bool:
             return bool(torch.isfinite(t).all())
 
-        for name, objective, step, shares_map, e, sd_relevance, relevance in zip(
-                self.names, self.objectives, self._steps, self._shares_penalty_map,
-                eps.unbind(0), sd_relevances, relevances, strict=True):
-            mean, var, distance, cost = self._objective_update(objective, step, shares_map, mean,
-                                                               var, e, sd_relevance, relevance)
+        windows = self._route_windows(mean)
+        for i, (name, e) in enumerate(zip(self.names, eps.unbind(0), strict=True)):
+            mean, var, distance, cost = self._objective_update(
+                i, mean, var, e, sd_relevances[i], relevances[i], windows[i])
             if not finite(distance):
                 raise ValueError(f"objective {name!r} returned NaN/Inf at iteration "
                                  f"{iteration}: objectives must give finite costs")
@@ -659,6 +802,13 @@ def _reads_whole(objective, n_steps: int) -> bool:
     whole: without a phase (the closest step), or with a phase on a step."""
     return isinstance(objective, ViaPoint) and (objective.phase is None
                                                 or objective.step(n_steps) is not None)
+
+
+def _distance_at_phase(objective: ViaPoint, w: torch.Tensor, psi: torch.Tensor) -> torch.Tensor:
+    """The distance ``(...)`` of the trajectories of weights ``w`` ``(..., N)`` to a via point
+    at its phase, evaluated there exactly from the basis ``psi`` ``(1, K)`` at that phase."""
+    x = unchecked_weights_to_trajectory(w, psi)[..., 0, :]  # (..., D)
+    return objective.distance(x if objective.map is None else objective.map(x))
 
 
 def _read_distance(objective: ViaPoint, step: int | None,

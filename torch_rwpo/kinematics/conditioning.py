@@ -3,7 +3,8 @@
 Thesis 4.3.1 proposes to find, for a 3D via point, a joint configuration that reaches it,
 and to optimise the 7D trajectories towards that configuration. :func:`condition_on_positions`
 does it with inverse kinematics and Gaussian conditioning: each 3D target becomes a joint-
-space via point at the phase where the mean trajectory passes closest to it.
+space via point at its phase, or, without one, where the mean trajectory passes closest to
+it in the order of the targets (:mod:`~torch_rwpo.objectives.path_order`).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import torch
 from torch_rwpo._checks import (
     as_tensor,
     check_finite,
+    check_fraction,
     check_int,
     check_last_dims,
     check_phase_value,
@@ -22,6 +24,12 @@ from torch_rwpo._checks import (
 )
 from torch_rwpo.kinematics.protocol import KinematicsLike, check_kinematics
 from torch_rwpo.objectives import at_phase
+from torch_rwpo.objectives.path_order import (
+    default_phase_gap,
+    ordered_steps,
+    phase_windows,
+    window_steps,
+)
 from torch_rwpo.promp import ProMP
 
 __all__ = ["JOINT_COV_FLOOR", "condition_on_positions"]
@@ -35,11 +43,14 @@ JOINT_COV_FLOOR = 1e-2
 def condition_on_positions(promp: ProMP, kinematics: KinematicsLike, targets,
                            phases: Sequence[float | None] | None = None, *,
                            n_steps: int = 100, prior_var: float = 1e-3,
-                           obs_var: float = 1e-6):
+                           obs_var: float = 1e-6, phase_gap: float | None = None):
     """Condition a joint-space ProMP on end-effector positions through IK.
 
     For each target, the phase is the given one, or the phase where the mean trajectory's
-    end effector passes closest to the target (on a grid of ``n_steps``). IK starts from
+    end effector passes closest to the target (on a grid of ``n_steps``), taking the
+    targets without a phase in their order along the path, each at least ``phase_gap``
+    from its neighbours (as RWPO measures them: :mod:`~torch_rwpo.objectives.path_order`),
+    so that a target is never conditioned onto its neighbour's phase. IK starts from
     the mean configuration at that phase, so the solution keeps the demonstrated posture,
     and the ProMP is conditioned on all the IK configurations at once.
 
@@ -67,6 +78,9 @@ def condition_on_positions(promp: ProMP, kinematics: KinematicsLike, targets,
         Grid on which the closest approach is searched.
     prior_var, obs_var : float
         Variance added to the ProMP's diagonal, and of the joint-space observations.
+    phase_gap : float, optional
+        The least phase between consecutive targets along the path, in [0, 0.5); RWPO's
+        default (:func:`~torch_rwpo.objectives.path_order.default_phase_gap`) when None.
 
     Returns
     -------
@@ -106,13 +120,23 @@ def condition_on_positions(promp: ProMP, kinematics: KinematicsLike, targets,
     check_int(n_steps, "n_steps", minimum=2)
     check_positive(prior_var, "prior_var", allow_zero=True)
     check_positive(obs_var, "obs_var")
+    if phase_gap is None:
+        phase_gap = default_phase_gap(promp.n_basis, len(target))
+    phase_gap = check_fraction(phase_gap, "phase_gap")
+    if not phase_gap < 0.5:
+        raise ValueError(f"phase_gap must lie in [0, 0.5), got {phase_gap!r}")
     mean = promp.mean_trajectory(n_steps)  # (T, n_joints)
     ee = kinematics.position(mean)  # (T, 3)
-    chosen = []
-    for z, x in zip(phases, target, strict=True):
-        if z is None:
-            z = float(torch.linalg.vector_norm(ee - x, dim=-1).argmin()) / (n_steps - 1)
-        chosen.append(float(z))
+    chosen = list(phases)
+    free = [i for i, z in enumerate(phases) if z is None]
+    if free:
+        windows = [window_steps(w, n_steps) for w in phase_windows(phases, phase_gap)
+                   if w is not None]
+        distance = torch.linalg.vector_norm(ee - target[free, None, :], dim=-1)  # (M, T)
+        steps = ordered_steps(distance, *zip(*windows, strict=True),
+                              round(phase_gap * (n_steps - 1)))
+        for i, t in zip(free, steps.tolist(), strict=True):
+            chosen[i] = t / (n_steps - 1)
     q0 = torch.stack([at_phase(mean, z) for z in chosen])
     ik = kinematics.inverse(target, q0)
     n = promp.n_weights

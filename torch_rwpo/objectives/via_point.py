@@ -144,7 +144,13 @@ class ViaPoint:
         target = self.target.to(dtype=mapped.dtype, device=mapped.device)
         if self.phase is not None:
             return _sqrt0(squared_norm(mapped - target))
-        return _min_distance(mapped, target)
+        return _sqrt0(squared_profile(mapped, target).amin(-1))
+
+    def squared_profile(self, mapped: torch.Tensor) -> torch.Tensor:
+        """Squared distances ``(..., T)`` of every step of trajectories ``(..., T, P)``
+        already passed through :meth:`mapped` (or :attr:`map`) to the target; shapes as in
+        :meth:`distance` (unchecked: for loops whose shapes :meth:`distance` checked)."""
+        return squared_profile(mapped, self.target.to(dtype=mapped.dtype, device=mapped.device))
 
     def __call__(self, traj: torch.Tensor) -> torch.Tensor:
         """Distances ``(...)`` of trajectories ``(..., T, D)``."""
@@ -174,10 +180,10 @@ def check_objectives(objectives) -> tuple[list, list[str]]:
     return objectives, names
 
 
-def _min_distance(traj: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """``min_t |traj_t - target|``: ``(..., T, P)`` and ``(..., P)`` -> ``(...)``.
+def squared_profile(traj: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """``|traj_t - target|^2`` for every step: ``(..., T, P)`` and ``(..., P)`` -> ``(..., T)``.
 
-    The minimum of the squared distances, then one square root per trajectory. Where the
+    The minimum distance is the square root of its minimum, one per trajectory. Where the
     steps are contiguous (``traj.stride(-2) == 1``: the joint-major trajectories of
     :func:`~torch_rwpo.basis.weights_to_trajectory` and the positions that
     :meth:`~torch_rwpo.kinematics.Kinematics.position` maps them to) it works in the
@@ -189,8 +195,8 @@ def _min_distance(traj: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
         n = max(traj.ndim - 2, target.ndim - 1)
         coords = _coordinates_first(traj, n)
         t = _coordinates_first(target[..., None, :], n)
-        return _sqrt0(squared_norm(coords - t, dim=0).amin(-1))
-    return _sqrt0(squared_norm(traj - target[..., None, :]).amin(-1))
+        return squared_norm(coords - t, dim=0)
+    return squared_norm(traj - target[..., None, :])
 
 
 def _coordinates_first(x: torch.Tensor, n_batch: int) -> torch.Tensor:
