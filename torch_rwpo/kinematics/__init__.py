@@ -4,6 +4,7 @@ ProMPs.
 - :mod:`~torch_rwpo.kinematics.robot`: :class:`~torch_rwpo.kinematics.robot.Kinematics`,
   batched differentiable forward kinematics, Jacobian and inverse kinematics of a serial
   chain; the built-in iiwa 14.
+- :mod:`~torch_rwpo.kinematics.loading`: loading a Kinematics from a URDF or MJCF file.
 - :mod:`~torch_rwpo.kinematics.source`: which file a robot comes from, URDF or MJCF.
 - :mod:`~torch_rwpo.kinematics.description`: URDF reading and checks, mimic joints.
 - :mod:`~torch_rwpo.kinematics.mjcf`: MJCF reading (through MuJoCo) and checks.

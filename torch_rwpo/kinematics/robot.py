@@ -2,8 +2,9 @@
 
 :class:`Kinematics` validates a URDF (:mod:`~torch_rwpo.kinematics.description`, see
 :meth:`Kinematics.from_urdf`) or an MJCF file (:mod:`~torch_rwpo.kinematics.mjcf`, see
-:meth:`Kinematics.from_mjcf`; :meth:`Kinematics.from_file` tells them apart), builds its
-chain with pytorch-kinematics (``pk``), and
+:meth:`Kinematics.from_mjcf`; :meth:`Kinematics.from_file` tells them apart; the loading
+itself is in :mod:`~torch_rwpo.kinematics.loading`), builds its chain with
+pytorch-kinematics (``pk``), and
 evaluates the chain with a *fused kernel* generated from that chain
 (:mod:`~torch_rwpo.kinematics.fused`, which also says how precise it is) or with pk's own
 functions. Its inverse kinematics is damped least squares (:mod:`~torch_rwpo.kinematics.ik`).
@@ -11,8 +12,6 @@ functions. Its inverse kinematics is damped least squares (:mod:`~torch_rwpo.kin
 
 from __future__ import annotations
 
-import contextlib
-import io
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -23,20 +22,19 @@ from torch import nn
 
 from torch_rwpo._checks import (
     as_tensor,
-    check_device,
     check_finite,
     check_int,
     check_last_dims,
     check_positive,
     check_to_arguments,
     in_functorch_transform,
-    one_line,
 )
 from torch_rwpo.compiling import CompiledOrEager
-from torch_rwpo.kinematics.description import Mimic, check_chain_ends, parse_urdf
+from torch_rwpo.kinematics.description import Mimic
 from torch_rwpo.kinematics.fused import FusedKernel, PkKernel
 from torch_rwpo.kinematics.ik import InverseResult, damped_least_squares
-from torch_rwpo.kinematics.source import RobotSource, description_format
+from torch_rwpo.kinematics.loading import load_file, load_mjcf, load_urdf
+from torch_rwpo.kinematics.source import RobotSource
 
 __all__ = ["IIWA14_HOME", "IIWA14_URDF", "Kinematics"]
 
@@ -50,43 +48,6 @@ IIWA14_HOME = (0.0, math.radians(30), 0.0, math.radians(-60), 0.0, math.radians(
 
 _BACKENDS = ("fused", "pk")
 _COMPILE_MODES = ("auto", "always", "never")
-
-
-def _check_dtype(dtype) -> None:
-    if not (isinstance(dtype, torch.dtype) and dtype.is_floating_point):
-        raise TypeError(f"dtype must be a floating torch.dtype, got {dtype!r}")
-
-
-def _check_chain_values(chain: pk.SerialChain, name: str) -> None:
-    """ValueError unless the chain's offsets and axes are finite and its offsets small enough
-    that forward kinematics cannot overflow the chain's dtype."""
-    bound = math.sqrt(torch.finfo(chain.dtype).max)
-    for frame_name in chain.get_frame_names(exclude_fixed=False):
-        frame = chain.find_frame(frame_name)
-        for kind, owner, offset in (("link", frame.link.name, frame.link.offset),
-                                    ("joint", frame.joint.name, frame.joint.offset)):
-            if offset is None:
-                continue
-            mat = offset.get_matrix()
-            if not bool(torch.isfinite(mat).all()):
-                raise ValueError(f"{name}: {kind} {owner!r} has an <origin> that is not finite "
-                                 f"in {chain.dtype}")
-            size = float(mat[..., :3, 3].abs().max())
-            if size > bound:
-                raise ValueError(f"{name}: {kind} {owner!r} has an <origin> xyz of {size:.3g} "
-                                 f"m, too large for {chain.dtype} (at most {bound:.3g})")
-        if frame.joint.joint_type != "fixed" and not bool(torch.isfinite(frame.joint.axis).all()):
-            raise ValueError(f"{name}: joint {frame.joint.name!r} has an <axis> too small to "
-                             f"normalise: pytorch-kinematics normalises it in float32, where "
-                             f"a length below ~1e-19 squares to 0 (and one beyond float32 is "
-                             f"inf); give a unit vector, e.g. xyz='1 0 0'")
-
-
-def _quietly(build, *args):
-    """``build(*args)`` with pytorch-kinematics' parser chatter on stderr (e.g. "Unknown
-    tag ...") kept from the user."""
-    with contextlib.redirect_stderr(io.StringIO()):
-        return build(*args)
 
 
 def _mimic_limits(chain: pk.SerialChain, names: Sequence[str],
@@ -278,9 +239,7 @@ class Kinematics(nn.Module):
         -------
         Kinematics
         """
-        fmt = description_format(path)
-        load = cls.from_urdf if fmt == "urdf" else cls.from_mjcf
-        return load(path, end_link, root_link=root_link, **kwargs)
+        return load_file(cls, path, end_link, root_link=root_link, **kwargs)
 
     @classmethod
     def from_urdf(cls, path: str | Path, end_link: str, *, root_link: str | None = None,
@@ -342,23 +301,8 @@ class Kinematics(nn.Module):
             it names the file, and the line and element of each problem found (up to
             six).
         """
-        path = Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"URDF file not found: {path}")
-        _check_dtype(dtype)
-        device = check_device(device)
-        name = str(path)
-        urdf = parse_urdf(path.read_bytes(), name)
-        mimic = check_chain_ends(urdf, end_link, root_link, name)
-        try:
-            chain = _quietly(pk.build_serial_chain_from_urdf, urdf.document, end_link,
-                             root_link or "")
-        except Exception as err:  # a problem the validation above does not know about
-            raise ValueError(f"{name}: pytorch-kinematics could not build the chain: "
-                             f"{one_line(err)}") from err
-        source = RobotSource("urdf", path, end_link, root_link)
-        return cls._from_chain(chain, name, dtype=dtype, device=device, backend=backend,
-                               mimic=mimic, source=source, **kwargs)
+        return load_urdf(cls, path, end_link, root_link=root_link, dtype=dtype, device=device,
+                         backend=backend, **kwargs)
 
     @classmethod
     def from_mjcf(cls, path: str | Path, end_link: str, *, root_link: str | None = None,
@@ -402,37 +346,8 @@ class Kinematics(nn.Module):
         ImportError
             If MuJoCo is not installed.
         """
-        from torch_rwpo.kinematics.mjcf import build_chain, read_mjcf
-
-        path = Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"MJCF file not found: {path}")
-        _check_dtype(dtype)
-        device = check_device(device)
-        name = str(path)
-        read = read_mjcf(path, end_link, root_link, name)
-        try:
-            chain = build_chain(read)
-        except Exception as err:  # a problem the checks of read_mjcf do not know about
-            raise ValueError(f"{name}: pytorch-kinematics could not build the chain: "
-                             f"{one_line(err)}") from err
-        source = RobotSource("mjcf", path, end_link, root_link)
-        return cls._from_chain(chain, name, dtype=dtype, device=device, backend=backend,
-                               source=source, **kwargs)
-
-    @classmethod
-    def _from_chain(cls, chain: pk.SerialChain, name: str, *, dtype, device,
-                    **kwargs) -> Kinematics:
-        """The Kinematics of a chain read from the file ``name``."""
-        chain = chain.to(dtype=dtype, device=torch.device(device or "cpu"))
-        _check_chain_values(chain, name)
-        try:
-            return cls(chain, **kwargs)
-        except (TypeError, ValueError):  # the options' own errors
-            raise
-        except Exception as err:
-            raise ValueError(f"{name}: could not build the kinematics of the chain from "
-                             f"pytorch-kinematics: {one_line(err)}") from err
+        return load_mjcf(cls, path, end_link, root_link=root_link, dtype=dtype, device=device,
+                         backend=backend, **kwargs)
 
     @classmethod
     def iiwa14(cls, **kwargs) -> Kinematics:

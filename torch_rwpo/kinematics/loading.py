@@ -1,0 +1,130 @@
+"""Loading a :class:`~torch_rwpo.kinematics.robot.Kinematics` from a description file.
+
+The bodies of :meth:`Kinematics.from_file <torch_rwpo.kinematics.robot.Kinematics.from_file>`,
+``from_urdf`` and ``from_mjcf`` (the public API, which documents them): the format is told
+by :func:`~torch_rwpo.kinematics.source.description_format`, a URDF is read by
+:mod:`~torch_rwpo.kinematics.description`, an MJCF file by
+:mod:`~torch_rwpo.kinematics.mjcf`, and pytorch-kinematics builds the chain, which is
+checked before the Kinematics is made of it. Each function takes the class to build
+(``cls``, :class:`Kinematics` or a subclass) first.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+from pathlib import Path
+
+import pytorch_kinematics as pk
+import torch
+
+from torch_rwpo._checks import check_device, one_line
+from torch_rwpo.kinematics.description import check_chain_ends, parse_urdf
+from torch_rwpo.kinematics.source import RobotSource, description_format
+
+__all__ = ["load_file", "load_urdf", "load_mjcf", "from_chain"]
+
+
+def _check_dtype(dtype) -> None:
+    if not (isinstance(dtype, torch.dtype) and dtype.is_floating_point):
+        raise TypeError(f"dtype must be a floating torch.dtype, got {dtype!r}")
+
+
+def _check_chain_values(chain: pk.SerialChain, name: str) -> None:
+    """ValueError unless the chain's offsets and axes are finite and its offsets small enough
+    that forward kinematics cannot overflow the chain's dtype."""
+    bound = math.sqrt(torch.finfo(chain.dtype).max)
+    for frame_name in chain.get_frame_names(exclude_fixed=False):
+        frame = chain.find_frame(frame_name)
+        for kind, owner, offset in (("link", frame.link.name, frame.link.offset),
+                                    ("joint", frame.joint.name, frame.joint.offset)):
+            if offset is None:
+                continue
+            mat = offset.get_matrix()
+            if not bool(torch.isfinite(mat).all()):
+                raise ValueError(f"{name}: {kind} {owner!r} has an <origin> that is not finite "
+                                 f"in {chain.dtype}")
+            size = float(mat[..., :3, 3].abs().max())
+            if size > bound:
+                raise ValueError(f"{name}: {kind} {owner!r} has an <origin> xyz of {size:.3g} "
+                                 f"m, too large for {chain.dtype} (at most {bound:.3g})")
+        if frame.joint.joint_type != "fixed" and not bool(torch.isfinite(frame.joint.axis).all()):
+            raise ValueError(f"{name}: joint {frame.joint.name!r} has an <axis> too small to "
+                             f"normalise: pytorch-kinematics normalises it in float32, where "
+                             f"a length below ~1e-19 squares to 0 (and one beyond float32 is "
+                             f"inf); give a unit vector, e.g. xyz='1 0 0'")
+
+
+def _quietly(build, *args):
+    """``build(*args)`` with pytorch-kinematics' parser chatter on stderr (e.g. "Unknown
+    tag ...") kept from the user."""
+    with contextlib.redirect_stderr(io.StringIO()):
+        return build(*args)
+
+
+def load_file(cls, path: str | Path, end_link: str, *, root_link: str | None = None,
+              **kwargs):
+    """:meth:`Kinematics.from_file <torch_rwpo.kinematics.robot.Kinematics.from_file>`."""
+    fmt = description_format(path)
+    load = cls.from_urdf if fmt == "urdf" else cls.from_mjcf
+    return load(path, end_link, root_link=root_link, **kwargs)
+
+
+def load_urdf(cls, path: str | Path, end_link: str, *, root_link: str | None = None,
+              dtype: torch.dtype = torch.float32, device: torch.device | str | None = None,
+              backend: str = "fused", **kwargs):
+    """:meth:`Kinematics.from_urdf <torch_rwpo.kinematics.robot.Kinematics.from_urdf>`."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"URDF file not found: {path}")
+    _check_dtype(dtype)
+    device = check_device(device)
+    name = str(path)
+    urdf = parse_urdf(path.read_bytes(), name)
+    mimic = check_chain_ends(urdf, end_link, root_link, name)
+    try:
+        chain = _quietly(pk.build_serial_chain_from_urdf, urdf.document, end_link,
+                         root_link or "")
+    except Exception as err:  # a problem the validation above does not know about
+        raise ValueError(f"{name}: pytorch-kinematics could not build the chain: "
+                         f"{one_line(err)}") from err
+    source = RobotSource("urdf", path, end_link, root_link)
+    return from_chain(cls, chain, name, dtype=dtype, device=device, backend=backend,
+                      mimic=mimic, source=source, **kwargs)
+
+
+def load_mjcf(cls, path: str | Path, end_link: str, *, root_link: str | None = None,
+              dtype: torch.dtype = torch.float32, device: torch.device | str | None = None,
+              backend: str = "fused", **kwargs):
+    """:meth:`Kinematics.from_mjcf <torch_rwpo.kinematics.robot.Kinematics.from_mjcf>`."""
+    from torch_rwpo.kinematics.mjcf import build_chain, read_mjcf
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"MJCF file not found: {path}")
+    _check_dtype(dtype)
+    device = check_device(device)
+    name = str(path)
+    read = read_mjcf(path, end_link, root_link, name)
+    try:
+        chain = build_chain(read)
+    except Exception as err:  # a problem the checks of read_mjcf do not know about
+        raise ValueError(f"{name}: pytorch-kinematics could not build the chain: "
+                         f"{one_line(err)}") from err
+    source = RobotSource("mjcf", path, end_link, root_link)
+    return from_chain(cls, chain, name, dtype=dtype, device=device, backend=backend,
+                      source=source, **kwargs)
+
+
+def from_chain(cls, chain: pk.SerialChain, name: str, *, dtype, device, **kwargs):
+    """The Kinematics (``cls``) of a chain read from the file ``name``."""
+    chain = chain.to(dtype=dtype, device=torch.device(device or "cpu"))
+    _check_chain_values(chain, name)
+    try:
+        return cls(chain, **kwargs)
+    except (TypeError, ValueError):  # the options' own errors
+        raise
+    except Exception as err:
+        raise ValueError(f"{name}: could not build the kinematics of the chain from "
+                         f"pytorch-kinematics: {one_line(err)}") from err
