@@ -78,7 +78,9 @@ def test_iiwa_still_loads_and_matches_pytorch_kinematics(tmp_path):
     reference = pk.build_serial_chain_from_urdf(IIWA14_URDF.read_bytes(), END).to(
         dtype=torch.float64)
     expected = reference.forward_kinematics(q).get_matrix()[:, :3, 3]
-    torch.testing.assert_close(kin.position(q), expected, rtol=0, atol=1e-12)
+    # pk's own chain keeps the offsets rounded to float32; ours has the file's float64
+    # numbers (tests/test_kinematics_exact.py compares them to yourdfpy at 1e-12)
+    torch.testing.assert_close(kin.position(q), expected, rtol=0, atol=1e-7)
 
 
 def test_encoding_declaration_and_bom(tmp_path):
@@ -94,7 +96,7 @@ def test_encoding_declaration_and_bom(tmp_path):
 def test_missing_file_and_directory(tmp_path):
     with pytest.raises(FileNotFoundError, match="URDF file not found: .*nothing.urdf"):
         Kinematics.from_urdf(tmp_path / "nothing.urdf", END)
-    with pytest.raises(FileNotFoundError, match="URDF file not found"):
+    with pytest.raises(ValueError, match="URDF file .* is a directory, not a regular file"):
         Kinematics.from_urdf(tmp_path, END)
 
 
@@ -324,7 +326,7 @@ def test_pytorch_kinematics_errors_are_wrapped(tmp_path, monkeypatch):
     def broken(*args):
         raise KeyError("a chain pk cannot build")
 
-    monkeypatch.setattr(pk, "build_serial_chain_from_urdf", broken)
+    monkeypatch.setattr(pk, "build_chain_from_urdf", broken)
     rejected(tmp_path, IIWA, "pytorch-kinematics could not build the chain: KeyError",
              "a chain pk cannot build")
 

@@ -6,6 +6,9 @@ there too (to the float32 rounding of pytorch-kinematics' stored offsets, DESIGN
 """
 
 import math
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import mujoco
@@ -182,3 +185,83 @@ def test_off_chain_joints_are_not_checked(tmp_path):
     rejected(tmp_path, text, "free joint")
     kin = Kinematics.from_mjcf(write(tmp_path, text), "tip", root_link="l1")
     assert kin.joint_names == ["j2", "j3"]
+
+
+# ------------------------------------------------------------------ files as they ship
+
+MENAGERIE = DATA / "menagerie"
+
+
+@pytest.mark.parametrize(("path", "end", "bodies"), [
+    (MENAGERIE / "agilex_piper" / "piper.xml", "link6",
+     ["base_link", "link1", "link2", "link3", "link4", "link5", "link6"]),
+    (MENAGERIE / "arx_l5" / "scene.xml", "link8",
+     ["base_link", "link1", "link2", "link3", "link4", "link5", "link6"]),
+])
+def test_primitives_fitted_to_absent_meshes_are_dropped_with_a_warning(path, end, bodies):
+    """Menagerie's ``<geom class="collision" mesh="base_link"/>`` (a capsule whose size
+    MuJoCo fits to the mesh) without the mesh file: left out, and the warning names them."""
+    with pytest.warns(UserWarning, match="fitted to mesh files that are not there") as info:
+        kin = Kinematics.from_file(path, end)
+    assert kin.n_joints >= 6
+    message = str(info[0].message)
+    assert message.startswith(f"{path}: ") and "\n" not in message
+    for body in bodies:
+        assert f"an unnamed geom of body {body!r}" in message
+    assert info[0].filename == __file__  # points at the caller
+    if path.name == "piper.xml":  # the line of base_link's collision capsule, as MuJoCo says
+        line = path.read_text().splitlines().index(
+            '      <geom class="collision" mesh="base_link"/>') + 1
+        assert f"an unnamed geom of body 'base_link' (line {line})" in message
+
+
+def test_fitted_primitive_with_a_size_is_kept(tmp_path):
+    """A primitive that names an absent mesh but gives its own size keeps it: no warning."""
+    text = ARM.replace('<geom type="sphere" size="0.05"/>',
+                       '<geom type="sphere" size="0.05" mesh="gone"/>').replace(
+        "<worldbody>", '<asset><mesh name="gone" file="gone.stl"/></asset><worldbody>')
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        kin = Kinematics.from_file(write(tmp_path, text), "tip", dtype=torch.float64)
+    assert kin.n_joints == 3
+
+
+def test_fitted_primitive_warning_names_the_geom(tmp_path):
+    text = ARM.replace('<geom type="sphere" size="0.05"/>',
+                       '<geom name="knob" type="capsule" mesh="gone"/>').replace(
+        "<worldbody>", '<asset><mesh name="gone" file="gone.stl"/></asset><worldbody>')
+    with pytest.warns(UserWarning, match=r"1 geom fitted to mesh files .*: 'knob' \(line 1"):
+        Kinematics.from_mjcf(write(tmp_path, text), "tip")
+
+
+_LOAD = ("import sys; from torch_rwpo import Kinematics\n"
+         "try:\n    Kinematics.from_file(sys.argv[1], 'tip')\n"
+         "except ValueError as err:\n    print(err); sys.exit(3)\n")
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no named pipes here")
+@pytest.mark.parametrize("where", ["include", "nested include", "main"])
+def test_named_pipes_are_refused_not_read(tmp_path, where):
+    """Issue 25: ``<include file="FIFO"/>`` blocked from_file forever (MuJoCo opens the pipe
+    and waits for a writer). Run in a subprocess with a timeout, so a regression fails
+    instead of hanging the suite."""
+    os.mkfifo(tmp_path / "pipe.xml")
+    if where == "main":
+        main = tmp_path / "pipe.xml"
+    else:
+        write(tmp_path, "<mujoco><include file='pipe.xml'/></mujoco>", "inner.xml")
+        target = "inner.xml" if where == "nested include" else "pipe.xml"
+        main = write(tmp_path, ARM.replace("<worldbody>", f"<include file='{target}'/>"
+                                                          f"<worldbody>"))
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])}
+    try:
+        run = subprocess.run([sys.executable, "-c", _LOAD, str(main)], capture_output=True,
+                             text=True, timeout=120, env=env)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"Kinematics.from_file blocked on a named pipe ({where})")
+    assert run.returncode == 3, run.stderr
+    assert "is a named pipe (FIFO), not a regular file" in run.stdout
+    assert str(tmp_path / "pipe.xml") in run.stdout
+    if where != "main":
+        assert "<include file='pipe.xml'>" in run.stdout

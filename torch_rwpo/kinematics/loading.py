@@ -21,7 +21,8 @@ import torch
 
 from torch_rwpo._checks import check_device, one_line
 from torch_rwpo.kinematics.description import check_chain_ends, parse_urdf
-from torch_rwpo.kinematics.source import RobotSource, description_format
+from torch_rwpo.kinematics.offsets import serial_chain, urdf_offsets
+from torch_rwpo.kinematics.source import RobotSource, check_regular_file, description_format
 
 __all__ = ["load_file", "load_urdf", "load_mjcf", "from_chain"]
 
@@ -76,16 +77,15 @@ def load_urdf(cls, path: str | Path, end_link: str, *, root_link: str | None = N
               backend: str = "fused", **kwargs):
     """:meth:`Kinematics.from_urdf <torch_rwpo.kinematics.robot.Kinematics.from_urdf>`."""
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"URDF file not found: {path}")
+    check_regular_file(path, "URDF")
     _check_dtype(dtype)
     device = check_device(device)
     name = str(path)
     urdf = parse_urdf(path.read_bytes(), name)
     mimic = check_chain_ends(urdf, end_link, root_link, name)
     try:
-        chain = _quietly(pk.build_serial_chain_from_urdf, urdf.document, end_link,
-                         root_link or "")
+        chain = serial_chain(_quietly(pk.build_chain_from_urdf, urdf.document), end_link,
+                             root_link or "", urdf_offsets(urdf.document))
     except Exception as err:  # a problem the validation above does not know about
         raise ValueError(f"{name}: pytorch-kinematics could not build the chain: "
                          f"{one_line(err)}") from err
@@ -101,8 +101,7 @@ def load_mjcf(cls, path: str | Path, end_link: str, *, root_link: str | None = N
     from torch_rwpo.kinematics.mjcf import build_chain, read_mjcf
 
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"MJCF file not found: {path}")
+    check_regular_file(path, "MJCF")
     _check_dtype(dtype)
     device = check_device(device)
     name = str(path)

@@ -26,15 +26,23 @@ joint is a coordinate of ``q``).
 
 from __future__ import annotations
 
+import math
+import sys
+import warnings
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
+from lxml import etree
 
 from torch_rwpo._checks import one_line
 from torch_rwpo._mujoco import require_mujoco
 from torch_rwpo.kinematics.description import Problems, format_names
+from torch_rwpo.kinematics.offsets import homogeneous, quat_matrix, serial_chain
+from torch_rwpo.kinematics.source import check_regular_file
 
-__all__ = ["MjcfChain", "read_mjcf", "build_chain"]
+__all__ = ["MjcfChain", "check_included_files", "read_mjcf", "build_chain", "mesh_present",
+           "mesh_names", "fitted_size", "describe_geom"]
 
 _CHAIN_JOINTS = ("hinge", "slide")  # MuJoCo names; pk's revolute and prismatic
 _FILE_GEOMS = ("mesh", "hfield", "sdf")  # geom types that need an asset (file)
@@ -52,12 +60,84 @@ class MjcfChain(NamedTuple):
 def _line(element) -> str:
     """``"line N: "`` of a spec element (from MuJoCo's ``info``), or ``""``."""
     info = getattr(element, "info", "") or ""
-    return f"{info}: " if info.startswith("line ") else ""
+    return f"{info}: " if info.startswith("line ") and info != "line 0" else ""
+
+
+#: Sizes a primitive geom needs (MuJoCo's ``size``), by type.
+_SIZES = {"sphere": 1, "capsule": 2, "cylinder": 2, "ellipsoid": 3, "box": 3}
+
+
+def mesh_present(spec, mesh) -> bool:
+    """Whether the file of ``spec``'s ``mesh`` is there (a regular file); a mesh given by
+    its vertices, without a file, is.
+
+    MuJoCo resolves ``file`` against the model file's folder and ``meshdir``; a mesh of an
+    ``<include>``-d file already carries the model's folder, so the path as it is counts
+    too."""
+    if not mesh.file:
+        return True
+    file = Path(mesh.file)
+    folder = Path(spec.modelfiledir or ".")
+    candidates = [file] if file.is_absolute() else [folder / (spec.meshdir or "") / file,
+                                                     folder / file, file]
+    return any(p.is_file() for p in candidates)
+
+
+def mesh_names(spec, meshes) -> set[str]:
+    """The names geoms refer to ``meshes`` by (a mesh without a name: its file's stem)."""
+    return {m.name or Path(m.file).stem for m in meshes}
+
+
+def fitted_size(mujoco, geom) -> bool:
+    """Whether the primitive ``geom`` that names a mesh (to fit its size to it) has the
+    sizes of its type without it (``size``, or ``fromto`` and a radius)."""
+    kind = mujoco.mjtGeom(geom.type).name.removeprefix("mjGEOM_").lower()
+    size = np.asarray(geom.size)
+    if kind in ("capsule", "cylinder", "box", "ellipsoid") and not np.isnan(geom.fromto[0]):
+        return bool(size[0] > 0)
+    return kind in _SIZES and bool(np.all(size[:_SIZES[kind]] > 0))
+
+
+def describe_geom(geom) -> str:
+    """``'name'``, or ``an unnamed geom of body 'b'``, with its line where MuJoCo knows it."""
+    what = repr(geom.name) if geom.name else f"an unnamed geom of body {geom.parent.name!r}"
+    line = _line(geom).removesuffix(": ")
+    return f"{what} ({line})" if line else what
+
+
+def check_included_files(path, name: str) -> None:
+    """Refuse an MJCF file whose ``<include>`` (or ``<model>`` asset) names a file that is
+    not regular (a named pipe would block MuJoCo's reader forever), before MuJoCo reads
+    any: the includes are followed through the regular files, relative to the main file's
+    folder (MuJoCo's rule) and to the including file's. Files that are missing or not
+    XML are left to MuJoCo to report."""
+    main = Path(path)
+    todo, seen = [main], set()
+    while todo:
+        file = todo.pop()
+        if file.resolve() in seen:
+            continue
+        seen.add(file.resolve())
+        try:
+            root = etree.parse(str(file), etree.XMLParser(
+                resolve_entities=False, no_network=True)).getroot()
+        except (etree.LxmlError, ValueError, OSError):
+            continue
+        for elem in root.iter("include", "model"):
+            ref = elem.get("file")
+            if not ref:
+                continue
+            for candidate in dict.fromkeys([main.parent / ref, file.parent / ref]):
+                if candidate.exists() or candidate.is_symlink():
+                    check_regular_file(candidate, f"<{elem.tag} file={ref!r}> (line "
+                                                  f"{elem.sourceline}):", name)
+                    todo.append(candidate)
 
 
 def read_mjcf(path, end_link: str, root_link: str | None, name: str) -> MjcfChain:
     """Read, check and compile the kinematic copy of the MJCF file ``path``."""
     mujoco = require_mujoco("reading an MJCF robot description")
+    check_included_files(path, name)
     try:
         spec = mujoco.MjSpec.from_file(str(path))
     except Exception as err:  # MuJoCo's parse errors (ValueError) name the line
@@ -122,15 +202,38 @@ def read_mjcf(path, end_link: str, root_link: str | None, name: str) -> MjcfChai
     return MjcfChain(model, base, end_link, unlimited)
 
 
+def _user_stacklevel() -> int:
+    """The ``stacklevel`` that points a warning issued by the caller at the first frame
+    outside ``torch_rwpo`` (the user's call of ``Kinematics.from_file`` or the like)."""
+    package = str(Path(__file__).resolve().parents[1])
+    frame, level = sys._getframe(1), 1
+    while frame is not None and frame.f_code.co_filename.startswith(package):
+        frame, level = frame.f_back, level + 1
+    return level
+
+
 def _compile_kinematic_copy(mujoco, spec, chain_joints: set[str], name: str):
     """``spec`` compiled without assets, physics extras and the joints off the chain."""
     for geom in spec.geoms:
         geom.material = ""
     for site in spec.sites:
         site.material = ""
+    absent = mesh_names(spec, [m for m in spec.meshes if not mesh_present(spec, m)])
+    dropped = []
     for geom in list(spec.geoms):
         if mujoco.mjtGeom(geom.type).name.removeprefix("mjGEOM_").lower() in _FILE_GEOMS:
             spec.delete(geom)
+        elif geom.meshname and fitted_size(mujoco, geom):
+            geom.meshname = ""  # the size the file gives
+        elif geom.meshname:  # a primitive fitted to a mesh that the copy does not load
+            if geom.meshname in absent:
+                dropped.append(describe_geom(geom))
+            spec.delete(geom)
+    if dropped:
+        warnings.warn(f"{name}: {len(dropped)} geom{'s' * (len(dropped) > 1)} fitted to mesh "
+                      f"files that are not there left out of the kinematics (which needs no "
+                      f"geoms): {format_names(dropped)}", UserWarning,
+                      stacklevel=_user_stacklevel())
     for kind in ("actuators", "sensors", "tendons", "equalities", "pairs", "excludes", "keys",
                  "meshes", "hfields", "skins", "textures", "materials"):
         for element in list(getattr(spec, kind, ())):
@@ -147,8 +250,37 @@ def _compile_kinematic_copy(mujoco, spec, chain_joints: set[str], name: str):
                          f"{one_line(err)}") from err
 
 
+def _offsets(model) -> dict[str, dict[str, np.ndarray]]:
+    """The float64 offsets of ``model``'s bodies, sites and chain joints for
+    :func:`~torch_rwpo.kinematics.offsets.serial_chain`; a joint's ``ref`` (its value in
+    the pose the file describes) becomes a joint offset: rotation by ``-ref`` about a
+    hinge's axis, translation by ``-ref`` along a slide's, so that ``q`` is MuJoCo's
+    ``qpos``."""
+    offsets: dict[str, dict[str, np.ndarray]] = {"link": {}, "joint": {}, "axis": {}}
+    for i in range(model.nbody):
+        offsets["link"][model.body(i).name] = homogeneous(quat_matrix(model.body_quat[i]),
+                                                          model.body_pos[i])
+    for i in range(model.nsite):
+        offsets["link"].setdefault(model.site(i).name, homogeneous(
+            quat_matrix(model.site_quat[i]), model.site_pos[i]))
+    for j in range(model.njnt):
+        name, axis = model.joint(j).name, np.asarray(model.jnt_axis[j], dtype=np.float64)
+        axis = axis / np.linalg.norm(axis)
+        ref = float(model.qpos0[model.jnt_qposadr[j]])
+        offsets["axis"][name] = axis
+        if model.jnt_type[j] == 3:  # mjJNT_HINGE: Rodrigues' rotation by -ref
+            kx = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]],
+                           [-axis[1], axis[0], 0]])
+            rot = np.eye(3) - math.sin(ref) * kx + (1 - math.cos(ref)) * (kx @ kx)
+            offsets["joint"][name] = homogeneous(rot)
+        else:  # mjJNT_SLIDE (chain joints are hinges or slides)
+            offsets["joint"][name] = homogeneous(pos=-ref * axis)
+    return offsets
+
+
 def build_chain(chain: MjcfChain):
-    """pytorch-kinematics' serial chain of ``chain`` (float32, CPU)."""
+    """pytorch-kinematics' serial chain of ``chain`` (float64, CPU), its offsets and
+    axes MuJoCo's float64 numbers (:mod:`~torch_rwpo.kinematics.offsets`)."""
     import pytorch_kinematics as pk
     from pytorch_kinematics import mjcf as pk_mjcf
 
@@ -163,8 +295,8 @@ def build_chain(chain: MjcfChain):
     root = pk.Frame(world.name, link=pk.Link(world.name, offset=pk.Transform3d(
         rot=world.quat, pos=world.pos)), joint=pk.Joint())
     pk_mjcf._build_chain_recurse(model, root, world)  # pk's MJCF builder, on our model
-    serial = pk.SerialChain(pk.Chain(root), chain.end,
-                            "" if chain.root == world.name else chain.root)
+    serial = serial_chain(pk.Chain(root), chain.end,
+                          "" if chain.root == world.name else chain.root, _offsets(model))
     for frame_name in serial.get_frame_names(exclude_fixed=True):
         joint = serial.find_frame(frame_name).joint
         if joint.name in chain.unlimited:

@@ -8,12 +8,13 @@ from. It travels with results (:meth:`RobotSource.to_dict`) so that the MuJoCo c
 
 from __future__ import annotations
 
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 
 from lxml import etree
 
-__all__ = ["FORMATS", "RobotSource", "description_format"]
+__all__ = ["FORMATS", "RobotSource", "check_regular_file", "description_format"]
 
 #: The description formats: URDF (root element ``<robot>``) and MJCF (``<mujoco>``).
 FORMATS = ("urdf", "mjcf")
@@ -32,20 +33,21 @@ def description_format(path: str | Path) -> str:
     Raises
     ------
     FileNotFoundError
-        If ``path`` is not a file.
+        If ``path`` does not exist.
     ValueError
-        If neither the root element nor the suffix says the format (the message names
+        If ``path`` is not a regular file (a named pipe, a directory, ...), or if neither
+        the root element nor the suffix says the format (the message names
         the file and what was found).
     """
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"robot description file not found: {path}")
+    check_regular_file(path, "robot description")
     tag = None
     try:
-        for _, elem in etree.iterparse(str(path), events=("start",), resolve_entities=False,
-                                       no_network=True):
-            tag = etree.QName(elem).localname
-            break
+        with path.open("rb") as f:
+            for _, elem in etree.iterparse(f, events=("start",), resolve_entities=False,
+                                           no_network=True):
+                tag = etree.QName(elem).localname
+                break
     except (etree.LxmlError, ValueError, OSError):
         pass
     if tag in _ROOT_TAGS:
@@ -55,6 +57,41 @@ def description_format(path: str | Path) -> str:
     found = f"its root element is <{tag}>" if tag else "it is not readable as XML"
     raise ValueError(f"{path}: not a robot description: {found}, expected <robot> (URDF) "
                      f"or <mujoco> (MJCF)")
+
+
+def _kind(mode: int) -> str:
+    for test, kind in ((stat.S_ISFIFO, "a named pipe (FIFO)"), (stat.S_ISDIR, "a directory"),
+                       (stat.S_ISSOCK, "a socket"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device")):
+        if test(mode):
+            return kind
+    return "not a regular file"
+
+
+def check_regular_file(path: str | Path, what: str, name: str | None = None) -> None:
+    """Refuse ``path`` unless it is a regular file (symbolic links followed), before
+    anything reads it: a named pipe would block the reader until someone writes to it.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` does not exist (``"{what} file not found: {path}"``).
+    ValueError
+        If it is a named pipe, a directory, a socket or a device; the message names
+        ``name`` (the description the file belongs to) first, where given, and the file.
+    """
+    path = Path(path)
+    try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{what} file not found: {path}") from None
+    except OSError as err:
+        raise ValueError(f"{name + ': ' if name else ''}{what} file {path} cannot be read: "
+                         f"{err.strerror}") from err
+    if not stat.S_ISREG(mode):
+        raise ValueError(f"{name + ': ' if name else ''}{what} file {path} is {_kind(mode)}, "
+                         f"not a regular file; it is not read (a named pipe would block "
+                         f"the reader)")
 
 
 @dataclass(frozen=True)
