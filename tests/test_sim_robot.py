@@ -2,6 +2,7 @@
 
 import math
 import struct
+import warnings
 from pathlib import Path
 
 import mujoco
@@ -158,11 +159,18 @@ def test_a_kinematics_without_a_file_is_refused(iiwa_kin64):
 @pytest.mark.parametrize(("file", "end", "root"), [
     ("gen3_like.xml", "pinch", None), ("gen3_like.xml", "pinch", "shoulder_link"),
     ("panda_like.urdf", "panda_hand_tcp", "panda_link2"),
-    ("ur5e_like.urdf", "tool0", "base_link_inertia")])
+    ("ur5e_like.urdf", "tool0", "base_link_inertia"),
+    # MuJoCo Menagerie's files as they ship (meshes and textures absent; capsules fitted to
+    # meshes; <include>; joints with ref under a free joint)
+    ("menagerie/agilex_piper/piper.xml", "link6", None),
+    ("menagerie/arx_l5/scene.xml", "link6", None),
+    ("menagerie/agility_cassie/scene.xml", "left-foot", "cassie-pelvis")])
 def test_the_scene_is_in_the_root_links_frame(file, end, root, generator):
     """MuJoCo's end-effector site is where Kinematics puts the end link, in the frame of
     the chain's root link (the robot is attached with its root link at the world origin)."""
-    kin = Kinematics.from_file(DATA / file, end, root_link=root, dtype=torch.float64)
+    with warnings.catch_warnings():  # geoms fitted to absent meshes: test_kinematics_mjcf
+        warnings.simplefilter("ignore", UserWarning)
+        kin = Kinematics.from_file(DATA / file, end, root_link=root, dtype=torch.float64)
     sim = load_model("empty", kin)
     lower, upper = (torch.where(x.isfinite(), x, s * torch.pi)
                     for x, s in zip(kin.joint_limits, (-1, 1), strict=True))
@@ -175,4 +183,24 @@ def test_the_scene_is_in_the_root_links_frame(file, end, root, generator):
         data.qpos[:] = sim.qpos(qi)
         mujoco.mj_kinematics(sim.model, data)
         ee.append(data.site_xpos[site].copy())
-    np.testing.assert_allclose(np.array(ee), kin.position(q).numpy(), rtol=0, atol=1e-6)
+    np.testing.assert_allclose(np.array(ee), kin.position(q).numpy(), rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize(("file", "end", "stand_ins", "missing"), [
+    ("agilex_piper/scene.xml", "link6",
+     {"base_link", "link1", "link2", "link3", "link4", "link5", "link6"}, 82),
+    ("arx_l5/arx_l5.xml", "link6", {"base_link", "link1", "link2", "link4", "link5", "link6"},
+     10),
+    ("agility_cassie/cassie.xml", "left-foot", None, 26)])  # 25 meshes and a texture
+def test_menagerie_files_as_they_ship(file, end, stand_ins, missing):
+    """Capsules fitted to absent meshes are left out (the links become stand-ins), missing
+    textures too; the model compiles."""
+    path = DATA / "menagerie" / file
+    root = "cassie-pelvis" if "cassie" in file else None
+    built = robot_spec(mujoco, RobotSource("mjcf", path, end, root))
+    assert len(built.missing_meshes) == missing
+    assert built.spec.compile().nbody > 7
+    if stand_ins is not None:
+        assert set(built.stand_ins) == stand_ins
+    else:
+        assert "cassie-texture.png" in " ".join(built.missing_meshes)

@@ -41,7 +41,7 @@ from torch_rwpo.kinematics.description import Problems, format_names
 from torch_rwpo.kinematics.offsets import homogeneous, quat_matrix, serial_chain
 from torch_rwpo.kinematics.source import check_regular_file
 
-__all__ = ["MjcfChain", "check_included_files", "read_mjcf", "build_chain", "mesh_present",
+__all__ = ["MjcfChain", "check_included_files", "read_mjcf", "build_chain", "asset_present",
            "mesh_names", "fitted_size", "describe_geom"]
 
 _CHAIN_JOINTS = ("hinge", "slide")  # MuJoCo names; pk's revolute and prismatic
@@ -67,23 +67,24 @@ def _line(element) -> str:
 _SIZES = {"sphere": 1, "capsule": 2, "cylinder": 2, "ellipsoid": 3, "box": 3}
 
 
-def mesh_present(spec, mesh) -> bool:
-    """Whether the file of ``spec``'s ``mesh`` is there (a regular file); a mesh given by
-    its vertices, without a file, is.
+def asset_present(spec, file: str, assetdir: str = "") -> bool:
+    """Whether the asset file ``file`` of ``spec`` (a mesh's, with ``assetdir`` its
+    ``meshdir``; a texture's, ``texturedir``) is there as a regular file; an asset
+    without a file (a mesh given by its vertices, a built-in texture) is.
 
-    MuJoCo resolves ``file`` against the model file's folder and ``meshdir``; a mesh of an
-    ``<include>``-d file already carries the model's folder, so the path as it is counts
-    too."""
-    if not mesh.file:
+    MuJoCo resolves ``file`` against the model file's folder and the asset folder; an
+    asset of an ``<include>``-d file already carries the model's folder, so the path as
+    it is counts too."""
+    if not file:
         return True
-    file = Path(mesh.file)
+    path = Path(file)
     folder = Path(spec.modelfiledir or ".")
-    candidates = [file] if file.is_absolute() else [folder / (spec.meshdir or "") / file,
-                                                     folder / file, file]
+    candidates = [path] if path.is_absolute() else [folder / (assetdir or "") / path,
+                                                     folder / path, path]
     return any(p.is_file() for p in candidates)
 
 
-def mesh_names(spec, meshes) -> set[str]:
+def mesh_names(meshes) -> set[str]:
     """The names geoms refer to ``meshes`` by (a mesh without a name: its file's stem)."""
     return {m.name or Path(m.file).stem for m in meshes}
 
@@ -218,7 +219,8 @@ def _compile_kinematic_copy(mujoco, spec, chain_joints: set[str], name: str):
         geom.material = ""
     for site in spec.sites:
         site.material = ""
-    absent = mesh_names(spec, [m for m in spec.meshes if not mesh_present(spec, m)])
+    absent = mesh_names([m for m in spec.meshes
+                               if not asset_present(spec, m.file, spec.meshdir)])
     dropped = []
     for geom in list(spec.geoms):
         if mujoco.mjtGeom(geom.type).name.removeprefix("mjGEOM_").lower() in _FILE_GEOMS:

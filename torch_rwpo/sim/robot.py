@@ -14,7 +14,11 @@ it ships may hold that MuJoCo cannot load, or that the check replaces, is handle
   or in a format MuJoCo cannot read (it reads OBJ, binary STL and MSH; not COLLADA ``.dae``
   or ASCII STL), is left out. Mimic joints become MuJoCo joint equalities.
 - **MJCF**: the file as MuJoCo reads it, without its actuators, sensors and keyframes
-  (the check adds its own servos and sensors); meshes whose file is missing are left out.
+  (the check adds its own servos and sensors); meshes and textures whose file is missing
+  are left out (materials lose the missing textures), and so are the geoms that need a
+  missing mesh: mesh geoms, and primitives that fit their size to it (Menagerie's
+  ``<geom class="collision" mesh="link1"/>``) unless they give their own size, which they
+  then keep. Files that are not regular (named pipes) are refused before MuJoCo reads them.
 - **Stand-ins**: a link whose every geometry needs a mesh that is left out gets grey
   capsules from its origin to each child joint (a sphere where there is none), visible
   and colliding, so the robot can be seen and its contacts found (links without any
@@ -39,6 +43,7 @@ from lxml import etree
 
 from torch_rwpo._checks import one_line
 from torch_rwpo.kinematics.description import child_elements, parse_urdf
+from torch_rwpo.kinematics.mjcf import asset_present, check_included_files, fitted_size, mesh_names
 from torch_rwpo.kinematics.source import RobotSource
 
 __all__ = ["RobotSpec", "robot_spec"]
@@ -207,6 +212,7 @@ def _readable_mesh(path: Path) -> bool:
 
 
 def _mjcf_spec(mujoco, source: RobotSource):
+    check_included_files(source.path, str(source.path))
     spec = mujoco.MjSpec.from_file(str(source.path))
     actuator_effort = {}  # joint -> the force range of the file's actuator on it
     for act in spec.actuators:
@@ -217,20 +223,31 @@ def _mjcf_spec(mujoco, source: RobotSource):
         for element in list(getattr(spec, kind)):
             spec.delete(element)
     missing = []
-    folder = Path(spec.modelfiledir or source.path.parent) / (spec.meshdir or "")
-    absent = set()
+    absent = []
     for mesh in list(spec.meshes):
-        path = Path(mesh.file) if Path(mesh.file).is_absolute() else folder / mesh.file
-        if mesh.file and not path.is_file():
+        if not asset_present(spec, mesh.file, spec.meshdir):
             missing.append(mesh.file)
-            absent.add(mesh.name)
-            spec.delete(mesh)
-    bare = set()
+            absent.append(mesh)
+    absent_names = mesh_names(absent)
+    for mesh in absent:
+        spec.delete(mesh)
+    bare = {}  # the bodies that lost geoms, in the file's order
     for geom in list(spec.geoms):
-        if geom.type == mujoco.mjtGeom.mjGEOM_MESH and geom.meshname in absent:
-            bare.add(geom.parent.name)
+        if geom.meshname not in absent_names:
+            continue
+        if geom.type != mujoco.mjtGeom.mjGEOM_MESH and fitted_size(mujoco, geom):
+            geom.meshname = ""  # a primitive fitted to the mesh: the size the file gives
+        else:  # a mesh, or a primitive fitted to one, without the file
+            bare[geom.parent.name] = None
             spec.delete(geom)
     bare = [b for b in bare if not list(spec.body(b).geoms)]
+    textures = [t for t in spec.textures if not asset_present(spec, t.file, spec.texturedir)]
+    gone = {t.name for t in textures}
+    missing += [t.file for t in textures]
+    for texture in textures:
+        spec.delete(texture)
+    for material in spec.materials:  # untextured where the texture file is missing
+        material.textures = [t if t not in gone else "" for t in material.textures]
     limits = {}
     for joint in spec.joints:
         if joint.type not in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE):
