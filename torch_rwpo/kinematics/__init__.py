@@ -8,6 +8,8 @@ ProMPs.
 - :mod:`~torch_rwpo.kinematics.source`: which file a robot comes from, URDF or MJCF.
 - :mod:`~torch_rwpo.kinematics.description`: URDF reading and checks, mimic joints.
 - :mod:`~torch_rwpo.kinematics.mjcf`: MJCF reading (through MuJoCo) and checks.
+- :mod:`~torch_rwpo.kinematics.offsets`: the description's float64 offsets and axes for
+  the chain.
 - :mod:`~torch_rwpo.kinematics.fused`: the generated forward-kinematics kernels.
 - :mod:`~torch_rwpo.kinematics.ik`: damped least-squares inverse kinematics.
 - :mod:`~torch_rwpo.kinematics.protocol`: :class:`~torch_rwpo.kinematics.protocol.KinematicsLike`,

@@ -17,10 +17,12 @@ the chain) are folded into the kernels: their motion is evaluated on that affine
 and their Jacobian column is added, times the multiplier, to joint j's. ``q`` holds the
 independent joints only.
 
-Precision: pytorch-kinematics rounds joint offsets to float32 even in a float64 chain.
-The fused kernel uses those stored values, so in float64 it reproduces pk's float64
-forward kinematics to ~1e-15 m, and both differ from an exact float64 evaluation of the
-URDF numbers by the float32 rounding of the offsets (up to ~1e-7 m).
+Precision: the kernel uses the offsets and axes stored in the chain. pytorch-kinematics'
+own parsers round them to float32 even in a float64 chain; the chains of
+:class:`~torch_rwpo.kinematics.robot.Kinematics`' readers hold the description's own float64
+numbers instead (:mod:`~torch_rwpo.kinematics.offsets`), so in float64 the kernel and pk's
+functions on the same chain agree with an exact evaluation of the file (MuJoCo's, yourdfpy's)
+to ~1e-15.
 """
 
 from __future__ import annotations

@@ -51,10 +51,8 @@ def _check_chain_values(chain: pk.SerialChain, name: str) -> None:
                 raise ValueError(f"{name}: {kind} {owner!r} has an <origin> xyz of {size:.3g} "
                                  f"m, too large for {chain.dtype} (at most {bound:.3g})")
         if frame.joint.joint_type != "fixed" and not bool(torch.isfinite(frame.joint.axis).all()):
-            raise ValueError(f"{name}: joint {frame.joint.name!r} has an <axis> too small to "
-                             f"normalise: pytorch-kinematics normalises it in float32, where "
-                             f"a length below ~1e-19 squares to 0 (and one beyond float32 is "
-                             f"inf); give a unit vector, e.g. xyz='1 0 0'")
+            raise ValueError(f"{name}: joint {frame.joint.name!r} has an <axis> that is not "
+                             f"finite in {chain.dtype}: give a unit vector, e.g. xyz='1 0 0'")
 
 
 def _quietly(build, *args):

@@ -7,9 +7,16 @@ the end) is checked, then a *kinematic copy* of the model is compiled: without w
 kinematics does not need and a file as it ships may lack or that may refer to what is
 removed (mesh, height-field, texture and skin files, materials, actuators, sensors,
 tendons, equality constraints, contact pairs, keyframes, the joints off the chain), and
-with tiny mass bounds so that bodies left without geoms still compile.
+with tiny mass bounds so that bodies left without geoms still compile. A primitive geom
+that names a mesh to fit its size to it keeps the size the file gives, if any; otherwise
+it is left out, with a ``UserWarning`` naming it where the mesh file is absent (as in
+MuJoCo Menagerie's files without their assets). Before MuJoCo reads anything, the file and
+the files it includes must be regular files (:func:`check_included_files`: a named pipe
+would block MuJoCo's reader).
 pytorch-kinematics' MJCF chain builder (``pytorch_kinematics.mjcf``) builds the chain from
-that compiled model, so the chain holds the numbers MuJoCo simulates; joints that MuJoCo
+that compiled model, with MuJoCo's float64 offsets and axes and each joint's ``ref``
+folded into its offset, so the chain holds the numbers MuJoCo simulates and ``q`` is
+MuJoCo's ``qpos``; joints that MuJoCo
 leaves unlimited get no limits (pk would read their unused range, 0 to 0). (pk 0.10's
 builder looks MuJoCo's joint types up in a table keyed by MuJoCo's enum members, which
 MuJoCo 4's compiled models no longer match; the table is re-keyed by plain integers,

@@ -256,7 +256,9 @@ class Kinematics(nn.Module):
         joint, no cycles). Everything else a URDF may carry (``<transmission>``,
         ``<gazebo>``, ``<ros2_control>``, other extensions) is ignored, and mesh files are
         not loaded (``package://`` paths need no ROS). pytorch-kinematics then builds the
-        chain from the links and joints alone, with two departures of pk from the URDF
+        chain from the links and joints alone (its offsets and axes then set to the
+        file's numbers in float64, :mod:`~torch_rwpo.kinematics.offsets`), with two
+        departures of pk from the URDF
         specification corrected: a movable joint without ``<axis>`` turns about
         (1, 0, 0), not pk's (0, 0, 1), and a continuous joint is unlimited even if it
         has a ``<limit>`` (pk would read lower = upper = 0).
@@ -294,7 +296,8 @@ class Kinematics(nn.Module):
         FileNotFoundError
             If ``path`` does not exist.
         ValueError
-            If the file is not a valid URDF, has unsupported joints, ``end_link`` or
+            If ``path`` is not a regular file (a named pipe, a directory, ...), the file
+            is not a valid URDF, has unsupported joints, ``end_link`` or
             ``root_link`` is not one of its links (the message lists the links), or the
             chain between them has no movable joint or a mimic joint whose leader is off
             the chain, or an offset is too large for ``dtype``. The message is one line;
@@ -313,9 +316,12 @@ class Kinematics(nn.Module):
         MuJoCo reads the file (includes, defaults, frames, compiler options as MuJoCo
         resolves them); pytorch-kinematics' MJCF chain builder builds the chain from
         MuJoCo's compiled kinematic tree, so the chain has the numbers MuJoCo simulates
-        (:mod:`~torch_rwpo.kinematics.mjcf` says what is checked and what is left out).
-        Mesh and texture files need not exist. Joints that MuJoCo leaves unlimited are
-        unlimited. Needs MuJoCo (the optional extra ``sim``).
+        (:mod:`~torch_rwpo.kinematics.mjcf` says what is checked and what is left out),
+        in float64 (:mod:`~torch_rwpo.kinematics.offsets`). ``q`` is MuJoCo's ``qpos``: a
+        joint with ``ref`` is in the pose the file writes at ``q = ref``. Mesh and texture
+        files need not exist; a primitive geom that fits its size to an absent mesh and
+        gives none of its own is left out, with a warning naming it. Joints that MuJoCo
+        leaves unlimited are unlimited. Needs MuJoCo (the optional extra ``sim``).
 
         Parameters
         ----------
@@ -338,11 +344,12 @@ class Kinematics(nn.Module):
         FileNotFoundError
             If ``path`` does not exist.
         ValueError
-            If MuJoCo cannot read the file, ``end_link`` or ``root_link`` is not one of its
-            bodies (or sites; the message lists them), the chain has no movable joint, or
-            a chain body has what pytorch-kinematics cannot represent (several joints, a
-            ball or free joint, a joint off the body's origin). The message is one line; it
-            names the file, the line and the element.
+            If the file, or a file it includes, is not a regular file (a named pipe, ...;
+            refused before it is read), MuJoCo cannot read the file, ``end_link`` or
+            ``root_link`` is not one of its bodies (or sites; the message lists them), the
+            chain has no movable joint, or a chain body has what pytorch-kinematics cannot
+            represent (several joints, a ball or free joint, a joint off the body's
+            origin). The message is one line; it names the file, the line and the element.
         ImportError
             If MuJoCo is not installed.
         """
@@ -622,8 +629,9 @@ class Kinematics(nn.Module):
 
         The fused backend evaluates the exact derivative of its position kernel in one
         pass; ``backend="pk"`` returns the position rows of pytorch-kinematics' geometric
-        Jacobian (the two agree to ~1e-8 where pk's float32-rounded offsets and axes are
-        not exactly orthonormal/unit, to rounding for the axis-aligned iiwa).
+        Jacobian (the two agree to rounding for chains read from files, whose float64
+        offsets are orthonormal and axes unit to rounding; to ~1e-8 for a chain of pk's own
+        parsers, whose float32-rounded ones are not exactly).
 
         Parameters
         ----------
