@@ -14,6 +14,9 @@ RWPO's defaults; they also make good test problems for your own settings.
 - :func:`joint_space_2dof`: via points in the joint space of a 2-DoF arm, the last at
   phase 1.
 - :func:`iiwa_task_space`: 3D end-effector via points of the KUKA iiwa 14 (7 DoF).
+- :func:`route_3d`: random curved 3D paths (not the thesis'), 4-5 via points off them in
+  the order of the path: all without a phase, or the first at phase 0 and the last at
+  phase 1 with the others free (mixed), near or far.
 - :func:`in_millimetres`: any of them in millimetres instead of metres.
 """
 
@@ -32,7 +35,7 @@ from torch_rwpo.promp import ProMP
 from torch_rwpo.tasks.scenarios import THESIS_PATH, along_path
 
 __all__ = ["Task", "WallClearance", "human_demos", "thesis_3d", "in_millimetres", "window_2d",
-           "wall_gap", "joint_space_2dof", "iiwa_task_space", "FAMILIES"]
+           "wall_gap", "joint_space_2dof", "iiwa_task_space", "route_3d", "FAMILIES"]
 
 
 @dataclass(frozen=True)
@@ -289,6 +292,41 @@ def iiwa_task_space(seed: int, *, kinematics=None) -> Task:
                 demos=scenario.demos)
 
 
+def route_3d(seed: int, *, far: bool = False, mixed: bool = False) -> Task:
+    """A route through 3D space that is not the thesis' path: five waypoints drawn at
+    random in a 1 m cube, joined smoothly, eight human-like demonstrations along it
+    (:func:`human_demos`, 60-140 steps), and ``4 + seed % 2`` via points spread along it in
+    order (the first and last at its ends, the others at random, at least 0.1 apart), moved
+    0.02-0.05 m (near) or 0.1-0.25 m (``far``) off it in random directions.
+    Without a phase each (met where the path passes closest, in their order), or
+    ``mixed``: the first at phase 0, the last at phase 1, the others without. K = 3 * M,
+    100 iterations of 120 samples, T = 100. Scale 1 m."""
+    check_int(seed, "seed", minimum=0)
+    check_bool(far, "far")
+    check_bool(mixed, "mixed")
+    g = torch.Generator().manual_seed(10_000 + seed)
+    corners = torch.rand(5, 3, generator=g)
+    corners[:, 0] = torch.linspace(0.0, 1.0, 5)  # the route advances along x
+    demos = human_demos(corners, n=8, lengths=(60, 140), noise=0.04, generator=g)
+    m = 4 + seed % 2
+    mean = ProMP(3, 12).fit(demos).mean_trajectory(200)
+    # along the route at uneven places: the first and last at its ends, the others drawn
+    # at random, at least 0.1 apart
+    while True:
+        inner = torch.sort(torch.rand(m - 2, generator=g)).values
+        at = torch.cat([torch.zeros(1), inner, torch.ones(1)])
+        if bool((torch.diff(at) >= 0.1).all()):
+            break
+    on_path = mean[(at * 199).round().long()]
+    low, high = (0.1, 0.25) if far else (0.02, 0.05)
+    targets = on_path + _offsets(m, low, high, 3, g)
+    phases = [0.0, *([None] * (m - 2)), 1.0] if mixed else [None] * m
+    kind = ("far" if far else "near") + (", mixed phases" if mixed else ", no phases")
+    return Task(family=f"3D route {kind}", seed=seed, promp=ProMP(3, 3 * m).fit(demos),
+                objectives=_via_points(targets, phases), scale=1.0,
+                iterations=100, samples=120, n_steps=100, demos=demos)
+
+
 #: The families of ``bench_quality.py``: name -> (task builder, seeds).
 FAMILIES: dict[str, tuple[Callable[[int], Task], range]] = {
     "3D near, 3 via": (lambda s: thesis_3d(s, n_via_points=3), range(12)),
@@ -303,4 +341,8 @@ FAMILIES: dict[str, tuple[Callable[[int], Task], range]] = {
     "wall gap": (wall_gap, range(24)),
     "joint space 2-DoF": (joint_space_2dof, range(24)),
     "iiwa task space": (iiwa_task_space, range(16)),
+    "3D route near, no phases": (route_3d, range(50)),
+    "3D route far, no phases": (lambda s: route_3d(s, far=True), range(50)),
+    "3D route near, mixed": (lambda s: route_3d(s, mixed=True), range(50)),
+    "3D route far, mixed": (lambda s: route_3d(s, far=True, mixed=True), range(50)),
 }
