@@ -1,5 +1,7 @@
 """Running a configuration: the built-in scenarios and the robot they need."""
 
+from pathlib import Path
+
 import pytest
 
 from torch_rwpo.app.config import ConfigError, load_config
@@ -38,3 +40,38 @@ def test_iiwa_table_refuses_a_robot_without_7_joints_naming_the_keys(tmp_path, g
                                           r"demonstrates the 7 joints of the iiwa 14, but "
                                           r"\[robot\] urdf = '.*generic.urdf' has 3 joints"):
         run_config(load_config(path))
+
+
+GEN3_ROUTE = """
+name = "gen3"
+seed = 0
+[demos]
+scenario = "workspace"
+[robot]
+mjcf = "{robot}"
+end_link = "pinch"
+[[via_points]]
+name = "a"
+target = [0.35, -0.20, 1.00]
+phase = 0.0
+[[via_points]]
+name = "b"
+target = [0.10, -0.45, 0.85]
+[[via_points]]
+name = "c"
+target = [-0.30, -0.25, 1.00]
+phase = 1.0
+"""
+
+
+def test_a_via_point_without_a_phase_between_phased_ones_is_reached(tmp_path):
+    """Issue 24's gen3 config: b without a phase, whose closest point on the demonstrations
+    is next to a's (phase 0). Before the route it stopped 387.5 / 238.5 mm from a and b,
+    and worse with more iterations; now all three are reached, at the config's defaults."""
+    path = tmp_path / "gen3.toml"
+    path.write_text(GEN3_ROUTE.format(robot=Path(__file__).parent / "data" / "robots"
+                                      / "gen3_like.xml"))
+    config = load_config(path)
+    report = run_config(config).result.report
+    assert bool(report.reached.all()), report.distance
+    assert float(report.distance.max()) < 0.25 * float(report.tolerance.min())

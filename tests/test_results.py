@@ -34,8 +34,20 @@ def test_round_trip(result, tmp_path):
     assert r.n_steps == 40 and r.phases == [None, None, None]
     assert all(torch.equal(a, b) for a, b in zip(r.targets, result.targets, strict=True))
     assert torch.equal(r.targets[0], cartesian_scenario(3).via_points[0])
-    for field in ("distance", "spread", "tolerance", "reached", "collapsed"):
+    for field in ("distance", "spread", "tolerance", "reached", "collapsed", "stalled"):
         assert torch.equal(getattr(r.report, field), getattr(result.report, field))
+
+
+def test_a_report_without_stalled_loads_as_not_stalled(result, tmp_path):
+    """Result files written before the report had ``stalled`` (torch_rwpo 0.1) load."""
+    from torch_rwpo.files import save_checked
+
+    data = _saved_dict(result, tmp_path)
+    data["report"].pop("stalled")
+    loaded = load_result(save_checked(data, tmp_path / "old_report.pt")).result
+    assert loaded.report.stalled.dtype == torch.bool
+    assert not bool(loaded.report.stalled.any())
+    assert torch.equal(loaded.report.reached, result.report.reached)
 
 
 def test_load_errors(tmp_path):

@@ -25,6 +25,10 @@ REPORT_SAMPLES = 1000
 #: A via point that was not reached has collapsed when the spread (std) of its distances
 #: is below this fraction of their mean: the samples no longer explore towards it.
 COLLAPSE_RATIO = 0.1
+#: A via point that was not reached, and still explores, has stalled when its mean distance
+#: over the last quarter of the run improved by less than this fraction on the quarter
+#: before: a local optimum, which more iterations do not leave.
+STALL_RATIO = 0.1
 
 
 class UnreachedWarning(UserWarning):
@@ -71,6 +75,9 @@ class ObjectiveReport:
     collapsed : torch.Tensor
         bool: not reached, and ``spread < COLLAPSE_RATIO * distance``: the distribution has
         narrowed around trajectories short of the target, so more iterations will not help.
+    stalled : torch.Tensor
+        bool: not reached and not collapsed, but its distance stopped improving
+        (:func:`stalled`): a local optimum, which more iterations do not leave either.
     """
 
     distance: torch.Tensor
@@ -78,15 +85,20 @@ class ObjectiveReport:
     tolerance: torch.Tensor
     reached: torch.Tensor
     collapsed: torch.Tensor
+    stalled: torch.Tensor
 
     @classmethod
-    def from_distances(cls, distances: torch.Tensor, tolerance: torch.Tensor) -> ObjectiveReport:
-        """The report of distances ``(O, S, *batch)`` against tolerances ``(O, *batch)``."""
+    def from_distances(cls, distances: torch.Tensor, tolerance: torch.Tensor,
+                       history: torch.Tensor | None = None) -> ObjectiveReport:
+        """The report of distances ``(O, S, *batch)`` against tolerances ``(O, *batch)``;
+        ``history``: the run's mean distances per iteration ``(iterations, O, *batch)``,
+        for :attr:`stalled` (False without)."""
         distance, spread = distances.mean(1), distances.std(1)
         reached = ~(distance > tolerance)  # NaN tolerance (no target): reached
         collapsed = ~reached & (spread < COLLAPSE_RATIO * distance)
+        still = torch.zeros_like(reached) if history is None else stalled(history)
         return cls(distance=distance, spread=spread, tolerance=tolerance, reached=reached,
-                   collapsed=collapsed)
+                   collapsed=collapsed, stalled=~reached & ~collapsed & still)
 
     def summary(self, names: Sequence[str]) -> list[str]:
         """One line per objective: its final distance, the tolerance and whether it was
@@ -105,9 +117,7 @@ class ObjectiveReport:
                 continue
             line += f" (tolerance {tolerance:.3g}), "
             if reached.numel() == 1:
-                verdict = "reached" if bool(reached[0]) else (
-                    "NOT reached, collapsed" if bool(self.collapsed[i].reshape(-1)[0])
-                    else "NOT reached, still exploring")
+                verdict = "reached" if bool(reached[0]) else f"NOT reached, {self.state(i)}"
             else:
                 verdict = f"reached in {int(reached.sum())}/{reached.numel()} tasks"
             out.append(line + verdict)
@@ -130,11 +140,34 @@ class ObjectiveReport:
             if bool(self.collapsed[i].reshape(-1)[worst]):
                 why = (f"its samples no longer explore (spread {spread:.3g}): more iterations "
                        f"will not help")
+            elif bool(self.stalled[i].reshape(-1)[worst]):
+                why = (f"its samples still explore (spread {spread:.3g}) but its distance "
+                       f"stopped improving: a local optimum, which more iterations will not "
+                       f"leave")
             else:
                 why = f"its samples still explore (spread {spread:.3g}): run more iterations"
             out.append(f"{name!r} ended{where} {distance:.3g} from its target (tolerance "
                        f"{tolerance:.3g}); {why}")
         return out
+
+    def state(self, i: int) -> str:
+        """How an unbatched objective ``i`` that was not reached ended: "collapsed",
+        "stalled" or "still exploring"."""
+        if bool(self.collapsed[i].reshape(-1)[0]):
+            return "collapsed"
+        return "stalled" if bool(self.stalled[i].reshape(-1)[0]) else "still exploring"
+
+
+def stalled(history: torch.Tensor) -> torch.Tensor:
+    """Whether each objective's mean distance stopped improving: ``(iterations, O, *batch)``
+    -> ``(O, *batch)`` bool, True where the mean over the last quarter of the iterations
+    is more than ``(1 - STALL_RATIO)`` times the mean over the quarter before (False for
+    runs of fewer than 8 iterations)."""
+    n = history.shape[0] // 4
+    if n < 2:
+        return torch.zeros(history.shape[1:], dtype=torch.bool, device=history.device)
+    last, before = history[-n:].mean(0), history[-2 * n:-n].mean(0)
+    return last > (1.0 - STALL_RATIO) * before
 
 
 def unreached_message(report: ObjectiveReport, names: Sequence[str]) -> str | None:
@@ -143,8 +176,13 @@ def unreached_message(report: ObjectiveReport, names: Sequence[str]) -> str | No
     lines = report.messages(names)
     if not lines:
         return None
+    stuck = bool((report.stalled | report.collapsed).any())
+    more = "more iterations (where it still improves) or samples" if stuck else (
+        "more iterations or samples")
+    phase = (" a phase for a via point without one, near where the path should meet it;"
+             if bool(report.stalled.any()) else "")
     return ("RWPO left via points short of their targets: " + "; ".join(lines) + ". To get "
-            "closer: more iterations or samples, more exploration (a larger cov_floor of "
+            f"closer:{phase} {more}, more exploration (a larger cov_floor of "
             "the ProMP), a smaller beta, relevances recomputed every few iterations "
             "(relevance_every) or rescale='max', weaker penalties; or check that the target "
             "can be reached (e.g. inside the robot's workspace).")

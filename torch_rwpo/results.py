@@ -9,7 +9,8 @@ dicts only, so :func:`load_result` reads it with ``weights_only=True``)::
       "promp": {"n_dofs", "n_basis", "width", "ridge", "cov_floor", "mean", "cov"},
       "relevances": (O, *batch, N) tensor,
       "history": {"cost_mean", ..., "distance_max"}: (iterations, O, *batch) tensors,
-      "report": {"distance", "spread", "tolerance", "reached", "collapsed"}: (O, *batch),
+      "report": {"distance", "spread", "tolerance", "reached", "collapsed", "stalled"}:
+                (O, *batch) ("stalled" is absent from files of torch_rwpo 0.1: False),
       "objective_names": [str], "n_steps": int,
       "targets": [(P,) or (*batch, P) tensor, or None], "phases": [float or None],
       "iterations": int, "converged": bool,
@@ -163,11 +164,14 @@ def _from_dict(data: dict, device) -> LoadedResult:
     for key, value in history.items():
         expect_tensor(value, f"history.{key}", shape=(iterations, n_obj, *batch),
                       layout="(iterations, O, *batch)", dtype=torch.float64)
-    report = expect_dict(entry(data, "report"), "report",
-                         [f.name for f in dataclasses.fields(ObjectiveReport)])
+    report = dict(expect_dict(entry(data, "report"), "report"))
+    if "stalled" not in report and isinstance(report.get("reached"), torch.Tensor):
+        report["stalled"] = torch.zeros_like(report["reached"])  # files of torch_rwpo 0.1
+    expect_dict(report, "report", [f.name for f in dataclasses.fields(ObjectiveReport)])
     for key, value in report.items():
         expect_tensor(value, f"report.{key}", shape=(n_obj, *batch), layout="(O, *batch)",
-                      dtype=torch.bool if key in ("reached", "collapsed") else "floating")
+                      dtype=torch.bool if key in ("reached", "collapsed", "stalled")
+                      else "floating")
     names = expect_list(entry(data, "objective_names"), "objective_names", length=n_obj)
     for i, name in enumerate(names):
         expect_str(name, f"objective_names[{i}]")

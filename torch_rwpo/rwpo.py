@@ -394,17 +394,20 @@ class RWPO:
                 out.append(nan)
         return torch.stack(out)
 
-    def report(self, mean: torch.Tensor, var: torch.Tensor) -> ObjectiveReport:
+    def report(self, mean: torch.Tensor, var: torch.Tensor,
+               history: torch.Tensor | None = None) -> ObjectiveReport:
         """How each objective ends for ``N(mean, diag(var))`` (``(*batch, N)`` each):
         distances of :data:`~torch_rwpo.diagnostics.REPORT_SAMPLES` trajectories sampled
-        with a fixed seed, against the via points' tolerances."""
+        with a fixed seed, against the via points' tolerances; ``history``, the run's mean
+        distances per iteration ``(iterations, O, *batch)``, tells which stalled."""
         generator = torch.Generator(device=mean.device).manual_seed(0)
         distances = []
         for _ in range(0, REPORT_SAMPLES, 125):  # chunks: large batches stay in memory
             eps = torch.randn(125, *mean.shape, dtype=mean.dtype, device=mean.device,
                               generator=generator)
             distances.append(self.distances(torch.addcmul(mean, var.sqrt(), eps)))
-        return ObjectiveReport.from_distances(torch.cat(distances, 1), self._tolerance)
+        return ObjectiveReport.from_distances(torch.cat(distances, 1), self._tolerance,
+                                              history)
 
     # ------------------------------------------------------------------ evaluation
     def distances(self, w: torch.Tensor, *, between_steps: bool = True) -> torch.Tensor:
@@ -724,7 +727,7 @@ class RWPO:
                                 break
             if writer is not None:
                 save()
-            report = self.report(mean, var)
+            report = self.report(mean, var, history.fields()["distance_mean"])
         report = ObjectiveReport(*(t.clone() for t in dataclasses.astuple(report)))
         message = None if interrupted else unreached_message(report, self.names)
         if message is not None:

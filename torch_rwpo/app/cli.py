@@ -74,7 +74,7 @@ def _reached_cell(report, i: int) -> str:
     """The table's verdict on objective ``i`` of an unbatched run."""
     if bool(report.reached[i]):
         return "yes"
-    return "NO: collapsed" if bool(report.collapsed[i]) else "NO: still exploring"
+    return f"NO: {report.state(i)}"
 
 
 def run(config, *, checkpoint_every: int | None = None, resume: bool = False,
