@@ -150,3 +150,28 @@ def test_iiwa_example_optimised_trajectory_executes_cleanly(tmp_path):
     assert mean.ee_rms < 0.005 and not mean.contacts and mean.stable and mean.passed
     assert (tmp_path / "grasp.png").stat().st_size > 10_000
     assert (tmp_path / "execution.gif").stat().st_size > 10_000
+
+
+def test_plan_and_execution_disagreements_are_explained():
+    """A via point met by the commanded path but missed by the executed one (a lag along
+    the path): the explanation gives both distances, the lag and the commanded speed."""
+    from torch_rwpo.objectives import ViaPoint
+    from torch_rwpo.sim.execute import _explanations, _via_distances
+
+    time = np.linspace(0.0, 2.0, 201)
+    ee_ref = np.stack([0.5 * time, np.zeros_like(time), np.zeros_like(time)], -1)  # 0.5 m/s
+    ee = ee_ref + np.array([0.0, 0.004, 0.0])  # 4 mm beside the command all along
+    vias = [ViaPoint(torch.tensor([0.5, 0.0, 0.0], dtype=torch.float64), name="b"),
+            ViaPoint(torch.tensor([0.25, 0.0, 0.0], dtype=torch.float64), phase=0.25,
+                     name="a")]
+    executed, planned = _via_distances(vias, ee), _via_distances(vias, ee_ref)
+    np.testing.assert_allclose(planned, [0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(executed, [0.004, 0.004], rtol=1e-9)
+    lines = _explanations(vias, executed, planned, ee, ee_ref,
+                          np.linalg.norm(ee - ee_ref, axis=-1), time)
+    assert lines == tuple(f"{n}: 4.0 mm from the executed path, 0.0 mm from the planned one: "
+                          f"the end effector lagged 4.0 mm behind the command there, which "
+                          f"moved at 0.50 m/s; a longer --duration (slower motion) tracks it "
+                          f"closer" for n in ("b", "a"))
+    # within the agreement: nothing to explain
+    assert _explanations(vias, planned + 5e-4, planned, ee, ee_ref, 0 * time, time) == ()

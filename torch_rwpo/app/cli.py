@@ -223,6 +223,7 @@ def check(path: Path, *, duration: float, samples: int, seed: int,
     from torch_rwpo.objectives import ViaPoint
     from torch_rwpo.results import load_result
     from torch_rwpo.sim import execute, format_reports, save_gif, save_png
+    from torch_rwpo.sim.report import PLAN_AGREEMENT
 
     loaded = load_result(path)
     config, result = loaded.config, loaded.result
@@ -254,6 +255,12 @@ def check(path: Path, *, duration: float, samples: int, seed: int,
     for name, report in zip(names, reports, strict=True):
         for failure in report.failures:
             print(f"  {name}: {failure}")
+    for line in reports[0].explanations:  # the mean's; the samples' are counted
+        print(f"plan vs execution, mean: {line}")
+    alike = sum(bool(r.explanations) for r in reports[1:])
+    if alike:
+        print(f"plan vs execution: {alike} of the {len(reports) - 1} samples differ from their "
+              f"plan by more than {1e3 * PLAN_AGREEMENT:g} mm too")
     for line in reports[0].notes:
         print(f"note: {line}")
     if render is not None:

@@ -20,7 +20,13 @@ from torch_rwpo._memory import check_memory, format_bytes
 from torch_rwpo.objectives import ViaPoint, at_phase
 from torch_rwpo.sim._mujoco import require_mujoco
 from torch_rwpo.sim.model import SimModel, load_model, reference_kinematics
-from torch_rwpo.sim.report import Contact, ExecutionReport, LimitViolation, Thresholds
+from torch_rwpo.sim.report import (
+    PLAN_AGREEMENT,
+    Contact,
+    ExecutionReport,
+    LimitViolation,
+    Thresholds,
+)
 from torch_rwpo.sim.resample import resample
 
 __all__ = ["DIVERGENCE_FACTOR", "execute"]
@@ -217,10 +223,9 @@ def _report(mujoco, sim: SimModel, time: np.ndarray, q_ref: np.ndarray, ee_ref: 
                                     control)
     joint_err = np.linalg.norm(q - q_ref, axis=-1)
     ee_err = np.linalg.norm(ee - ee_ref, axis=-1)
-    ee_path = torch.from_numpy(ee)
-    via_distances = np.array([float(v.distance(ee_path if v.phase is None
-                                               else at_phase(ee_path, v.phase)))
-                              for v in vias])
+    via_distances = _via_distances(vias, ee)
+    via_planned = _via_distances(vias, ee_ref)
+    explanations = _explanations(vias, via_distances, via_planned, ee, ee_ref, ee_err, time)
     contacts = _contacts(mujoco, sim, time[:end], q[:end], found[:end])
     violations = _limit_violations(sim, time, q_ref, q, qd)
     joint_rms, ee_rms = (float(np.sqrt(np.mean(e * e))) for e in (joint_err, ee_err))
@@ -246,9 +251,39 @@ def _report(mujoco, sim: SimModel, time: np.ndarray, q_ref: np.ndarray, ee_ref: 
         ee_reference=ee_ref, ee_path=ee, joint_rms=joint_rms, joint_max=float(joint_err.max()),
         ee_rms=ee_rms, ee_max=float(ee_err.max()), via_names=tuple(v.name for v in vias),
         via_points=np.array([v.target.tolist() for v in vias]).reshape(-1, 3),
-        via_distances=via_distances, contacts=contacts, limit_violations=violations,
-        stable=not instability, instability=instability, thresholds=thresholds,
-        failures=tuple(failures), robot=sim.robot, notes=sim.notes)
+        via_distances=via_distances, via_planned=via_planned, contacts=contacts,
+        limit_violations=violations, stable=not instability, instability=instability,
+        thresholds=thresholds, failures=tuple(failures), robot=sim.robot, notes=sim.notes,
+        explanations=explanations)
+
+
+def _via_distances(vias: Sequence[ViaPoint], path: np.ndarray) -> np.ndarray:
+    """``(M,)`` distances of an end-effector path ``(N, 3)`` to the via points: at a via
+    point's phase, or the minimum over the path."""
+    x = torch.from_numpy(path)
+    return np.array([float(v.distance(x if v.phase is None else at_phase(x, v.phase)))
+                     for v in vias])
+
+
+def _explanations(vias: Sequence[ViaPoint], executed: np.ndarray, planned: np.ndarray,
+                  ee: np.ndarray, ee_ref: np.ndarray, ee_err: np.ndarray,
+                  time: np.ndarray) -> tuple[str, ...]:
+    """Why executed and planned via point distances differ by more than PLAN_AGREEMENT:
+    the tracking error where the executed path passes the via point, and the commanded
+    speed there."""
+    out = []
+    speed = np.linalg.norm(np.gradient(ee_ref, time, axis=0), axis=-1)  # (N,) m/s
+    for v, done, plan in zip(vias, executed, planned, strict=True):
+        if not abs(done - plan) > PLAN_AGREEMENT:
+            continue
+        target = v.target.detach().cpu().numpy()
+        i = (int(np.linalg.norm(ee - target, axis=-1).argmin()) if v.phase is None
+             else round(v.phase * (len(time) - 1)))
+        out.append(f"{v.name}: {1e3 * done:.1f} mm from the executed path, {1e3 * plan:.1f} "
+                   f"mm from the planned one: the end effector lagged {1e3 * ee_err[i]:.1f} mm "
+                   f"behind the command there, which moved at {speed[i]:.2f} m/s; a longer "
+                   f"--duration (slower motion) tracks it closer")
+    return tuple(out)
 
 
 def _instability(mujoco, sim: SimModel, time: np.ndarray, sim_time: np.ndarray,

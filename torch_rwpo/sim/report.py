@@ -12,7 +12,12 @@ from torch_rwpo._checks import check_bool, check_positive
 from torch_rwpo.kinematics.source import RobotSource
 from torch_rwpo.tables import format_table
 
-__all__ = ["Contact", "ExecutionReport", "LimitViolation", "Thresholds", "format_reports"]
+__all__ = ["Contact", "ExecutionReport", "LimitViolation", "PLAN_AGREEMENT", "Thresholds",
+           "format_reports"]
+
+#: Executed and planned via point distances that differ by more than this (m) are explained
+#: (:attr:`ExecutionReport.explanations`).
+PLAN_AGREEMENT = 1e-3
 
 
 @dataclass(frozen=True)
@@ -140,6 +145,8 @@ class ExecutionReport:
     via_distances : numpy.ndarray
         ``(M,)`` distance (m) of the executed end-effector path to each via point: at its
         phase if it has one, else the minimum over the path.
+    via_planned : numpy.ndarray
+        ``(M,)`` the same distance of the commanded (planned) end-effector path.
     contacts : tuple of Contact
         Contacts with scene objects, in order of time.
     limit_violations : tuple of LimitViolation
@@ -158,6 +165,10 @@ class ExecutionReport:
         The robot that executed it (its description file and chain).
     notes : tuple of str
         What the check could not do for this robot (:attr:`SimModel.notes`).
+    explanations : tuple of str
+        Per via point whose executed and planned distances differ by more than
+        :data:`PLAN_AGREEMENT`: both distances, how far the end effector lagged behind the
+        command where it passed the via point, and how fast the command moved there.
     """
 
     scene: Path
@@ -174,6 +185,7 @@ class ExecutionReport:
     via_names: tuple[str, ...]
     via_points: np.ndarray
     via_distances: np.ndarray
+    via_planned: np.ndarray
     contacts: tuple[Contact, ...]
     limit_violations: tuple[LimitViolation, ...]
     stable: bool
@@ -182,6 +194,7 @@ class ExecutionReport:
     failures: tuple[str, ...]
     robot: RobotSource | None = None
     notes: tuple[str, ...] = ()
+    explanations: tuple[str, ...] = ()
 
     @property
     def passed(self) -> bool:
