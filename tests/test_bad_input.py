@@ -131,6 +131,9 @@ CASES = [
      r"cov must have shape \(\.\.\., N, N\), got \(3,\)"),  # RuntimeError
     ("cov_sqrt-nan", lambda _: cov_sqrt(torch.full((2, 2), NAN)), ValueError,
      r"cov must be finite"),  # NaN result
+    ("cov_sqrt-asymmetric", lambda _: cov_sqrt(torch.tensor([[2.0, 1.0], [0.0, 2.0]])),
+     ValueError, r"cov must be symmetric, its largest asymmetry is 1 \(largest entry 2\)"),
+    # accepted: L L^T was off by 1
     ("cov_sqrt-indefinite", lambda _: cov_sqrt(torch.diag(torch.tensor([1.0, -1.0]))),
      ValueError, r"cov must be positive semi-definite, but its smallest eigenvalue is -1"),
     ("ProMP-batch_shape-negative", lambda _: ProMP(2, 3, batch_shape=(-1,)), ValueError,
@@ -162,11 +165,14 @@ CASES = [
     ("ProMP.log_prob-nan", lambda _: fx().promp.log_prob(torch.full((10, 2), NAN)), ValueError,
      r"y must be finite"),  # a torch.distributions support message
     ("ProMP.condition-duplicate-exact",
-     lambda _: fx().promp64.condition([0.5, 0.5], torch.zeros(2, 2)), ValueError,
-     r"S = H cov H\^T \+ R is singular.*pass an observation cov"),  # LinAlgError
+     lambda _: fx().promp64.condition([0.5, 0.5], torch.tensor([[0.0, 0.0], [1.0, 1.0]])),
+     ValueError, r"exact via points cannot all be met: via point 0 \(phase 0.5, target \[0, 0\]"
+     r"\) missed by 0.707 .*; via point 1 \(phase 0.5, target \[1, 1\]\) missed by 0.707 .*"
+     r"conflict.*observation cov"),  # LinAlgError; the same target twice is met now
     ("ProMP.condition-no-variance",
      lambda _: fx().promp64.with_distribution(fx().promp64.mean, torch.zeros(6, 6)).condition(
-         0.5, torch.zeros(2)), ValueError, r"S = H cov H\^T \+ R is singular"),  # LinAlgError
+         0.5, torch.ones(2)), ValueError,
+     r"exact via points cannot all be met: via point 0 .* prior std there \[0, 0\]"),
     ("ProMP.with_distribution-asymmetric",
      lambda _: fx().promp.with_distribution(fx().promp.mean,
                                             torch.eye(6) + torch.diag(torch.ones(5), 1)),

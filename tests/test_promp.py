@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from movement_primitives.promp import ProMP as RefProMP
 from movement_primitives.promp import via_points
 
-from torch_rwpo import ProMP
+from torch_rwpo import ProMP, UnreachableViaPointWarning
 from torch_rwpo.basis import block_basis, default_width
 from torch_rwpo.promp import cov_sqrt
 
@@ -123,7 +123,14 @@ def test_log_prob_in_float32_from_a_fitted_promp():
     p64 = ProMP(7, 20, dtype=torch.float64).fit(demos.double())
     lp = p32.log_prob(demos[:2])
     assert lp.dtype == torch.float32 and torch.isfinite(lp).all()
-    torch.testing.assert_close(lp.double(), p64.log_prob(demos[:2].double()), rtol=1e-3,
+    # with noise = 1e-6 the density depends on the 121 directions the 20 demos never vary
+    # in, whose float32 variance rounding sets: the float32 covariance lifts them by the
+    # 2.4e-7 that rounding took (it is PSD as stored), which moves the log density by ~1%
+    torch.testing.assert_close(lp.double(), p64.log_prob(demos[:2].double()), rtol=1e-2,
+                               atol=1.0)
+    # a noise that float32 resolves: as close as before the lift
+    torch.testing.assert_close(p32.log_prob(demos[:2], noise=1e-4).double(),
+                               p64.log_prob(demos[:2].double(), noise=1e-4), rtol=1e-3,
                                atol=1.0)
 
 
@@ -370,9 +377,12 @@ def test_conditioning_a_promp_without_variance_there_keeps_its_mean(curved_demos
     promp = ProMP(2, 4, dtype=torch.float64).fit(curved_demos())
     frozen = promp.with_distribution(promp.mean, torch.zeros(8, 8, dtype=torch.float64))
     y = torch.tensor([3.0, -3.0], dtype=torch.float64)
-    with pytest.raises(ValueError, match="singular"):
+    with pytest.raises(ValueError, match=r"exact via points cannot all be met: via point 0 "
+                                         r"\(phase 0.5, target \[3, -3\]\) missed by"):
         frozen.condition(0.5, y)  # exact via point, no variance: no solution
-    soft = frozen.condition(0.5, y, 1e-4 * torch.eye(2, dtype=torch.float64))
+    with pytest.warns(UnreachableViaPointWarning, match=r"cannot reach via point 0 \(phase "
+                                                        r"0.5, target \[3, -3\]\)"):
+        soft = frozen.condition(0.5, y, 1e-4 * torch.eye(2, dtype=torch.float64))
     assert torch.equal(soft.mean, promp.mean)  # not reached: the mean stays where it was
     assert torch.count_nonzero(soft.cov) == 0
 
@@ -380,10 +390,15 @@ def test_conditioning_a_promp_without_variance_there_keeps_its_mean(curved_demos
 @pytest.mark.parametrize("dtype", DTYPES)
 def test_sampling_a_rank_deficient_covariance(dtype, curved_demos):
     d = [x.to(dtype) for x in curved_demos(3)]
-    promp = ProMP(2, 6, cov_floor=0.0, dtype=dtype).fit(d)  # N = 12, rank 2
+    fitted = ProMP(2, 6, cov_floor=0.0, dtype=dtype).fit(d)  # N = 12, rank 2
+    # fit stores a covariance that is PSD in its dtype; torch.cov's own is rounded there
+    # and indefinite by round-off, the case the eigen square root is for
+    raw = torch.cov(fitted.demo_weights(d).double().T).to(dtype)
+    promp = fitted.with_distribution(fitted.mean, raw)
     cov = promp.cov.double()
     eigvals, eigvecs = torch.linalg.eigh(cov)
     assert int((eigvals > 1e-6 * eigvals.max()).sum()) == 2
+    assert int((torch.linalg.eigvalsh(fitted.cov.double()) > 1e-6 * eigvals.max()).sum()) == 2
     assert not bool(torch.linalg.cholesky_ex(promp.cov)[1] == 0)  # Cholesky fails ...
     chol = cov_sqrt(promp.cov)  # ... the eigen square root does not
     tol = 1e-4 if dtype == torch.float32 else 1e-10

@@ -29,6 +29,7 @@ from torch_rwpo._version import __version__  # noqa: E402
 
 if TYPE_CHECKING:  # for type checkers and readers; at run time __getattr__ imports them
     from torch_rwpo.basis import block_basis, gaussian_basis, phase
+    from torch_rwpo.conditioning import ConditioningReport, UnreachableViaPointWarning
     from torch_rwpo.demos import load_demos, synthetic_demos
     from torch_rwpo.diagnostics import UnreachedWarning
     from torch_rwpo.guidance import HapticGuidance
@@ -52,6 +53,8 @@ _PUBLIC = {
     "block_basis": "torch_rwpo.basis",
     "gaussian_basis": "torch_rwpo.basis",
     "phase": "torch_rwpo.basis",
+    "ConditioningReport": "torch_rwpo.conditioning",
+    "UnreachableViaPointWarning": "torch_rwpo.conditioning",
     "load_demos": "torch_rwpo.demos",
     "synthetic_demos": "torch_rwpo.demos",
     "UnreachedWarning": "torch_rwpo.diagnostics",

@@ -25,32 +25,52 @@ from torch_rwpo._checks import (
     check_to_arguments,
 )
 from torch_rwpo._memory import check_memory
+from torch_rwpo._psd import psd_in_dtype
 from torch_rwpo.basis import block_basis, gaussian_basis, phase, weights_to_trajectory
+from torch_rwpo.conditioning import (
+    DEFAULT_REACH_TOLERANCE,
+    NOISE_STDS,
+    ConditioningReport,
+    UnreachableViaPointWarning,
+    condition_weights,
+)
 from torch_rwpo.reparam import weights_from_noise
 
 __all__ = ["ProMP", "cov_sqrt"]
 
 
 def cov_sqrt(cov: torch.Tensor) -> torch.Tensor:
-    """A matrix ``L`` with ``L @ L.mT == cov`` for PSD ``cov`` ``(..., N, N)``.
+    """A matrix ``L`` with ``L @ L.mT == cov`` for symmetric PSD ``cov`` ``(..., N, N)``.
 
     Cholesky in float64; where a matrix is only semi-definite (a conditioned or a
     rank-deficient covariance, e.g. one fitted to fewer demonstrations than weights with
     ``cov_floor = 0``), the symmetric square root of its eigen-decomposition with negative
-    round-off eigenvalues clipped to 0. Returned in ``cov``'s dtype.
+    round-off eigenvalues clipped to 0. ``cov`` is symmetrised first (its asymmetry must be
+    round-off). Returned in ``cov``'s dtype.
 
     Raises
     ------
     ValueError
-        If ``cov`` is not ``(..., N, N)``, holds NaN/Inf, or has an eigenvalue below
-        ``-sqrt(eps) * |cov|`` (``eps`` of its dtype): negative beyond round-off, so not a
-        covariance.
+        If ``cov`` is not ``(..., N, N)``, holds NaN/Inf, is not symmetric (an asymmetry
+        above ``max(1e-6, sqrt(eps)) * |cov|``, ``eps`` of its dtype: the tolerance of
+        :meth:`ProMP.with_distribution` or more, so that every covariance a ProMP accepts
+        can be sampled; a Cholesky factor would silently ignore the upper triangle), or
+        has an eigenvalue below ``-sqrt(eps) * |cov|``: negative beyond round-off, so not
+        a covariance.
     """
     cov = as_float(cov, "cov")
     if cov.ndim < 2 or cov.shape[-1] != cov.shape[-2]:
         raise ValueError(f"cov must have shape (..., N, N), got {tuple(cov.shape)}")
     check_finite(cov, "cov")
     c64 = cov.double()
+    if c64.numel():
+        scale = float(c64.detach().abs().amax())
+        asym = float((c64.detach() - c64.detach().mT).abs().amax())
+        if asym > max(1e-6, math.sqrt(torch.finfo(cov.dtype).eps)) * scale:
+            raise ValueError(f"cov must be symmetric, its largest asymmetry is {asym:.3g} "
+                             f"(largest entry {scale:.3g}): L @ L.mT would differ from it "
+                             f"by that much")
+    c64 = 0.5 * (c64 + c64.mT)
     chol, info = torch.linalg.cholesky_ex(c64)
     if bool((info != 0).any()):
         vals, vecs = torch.linalg.eigh(c64)
@@ -85,9 +105,11 @@ class ProMP(nn.Module):
     cov_floor : float
         Added to the diagonal of the fitted covariance (default 1e-8, in squared trajectory
         units), so that a covariance estimated from fewer demonstrations than weights is
-        positive definite in float64. In float32 a floor this small is lost to rounding
-        (the matrix is then only semi-definite, which sampling handles); a larger floor
-        also widens the exploration of RWPO, which starts from the diagonal. Fitted to a
+        positive definite in float64. In float32 a floor this small is lost to rounding;
+        :meth:`fit` then lifts the diagonal by what rounding took, so that the covariance
+        stays positive semi-definite as stored. A larger floor also widens the exploration
+        of RWPO, which starts from the diagonal, and lets conditioning move the mean where
+        the demonstrations never vary. Fitted to a
         single demonstration or to identical ones, the covariance is only this floor, so
         it sets RWPO's whole exploration (:meth:`fit` warns).
     batch_shape : tuple of int
@@ -366,6 +388,21 @@ class ProMP(nn.Module):
         The covariance is the unbiased sample covariance ``1/(n-1) sum (w_i - mu)(w_i - mu)^T``
         plus ``cov_floor * I``. A batched ProMP gets the same fit in every batch entry.
 
+        The covariance is positive semi-definite as stored in the module's dtype. With fewer
+        demonstrations than weights (``n <= N``) the sample covariance is rank-deficient;
+        computed in float64 and rounded to float32 it would get negative eigenvalues (of
+        ``~1e-8`` of its largest; on the LASA handwriting data ``-2.4e-7`` to ``-6.1e-5``
+        against ``~180``), enough for conditioning to produce negative variances. It is
+        computed in float64 as ``F F^T`` from its factor ``F = (W - mu)^T / sqrt(n - 1)``,
+        rounded once, and its diagonal is then lifted by exactly what the rounded matrix's
+        smallest eigenvalue lacks (:func:`torch_rwpo._psd.psd_in_dtype`; the lift is rounded
+        upwards, so the stored matrix provably has no negative eigenvalue). Not an
+        eigen-clipping in float64, which rounding undoes; not a floor proportional to the
+        trace (``eps32 * trace`` provably survives the cast, but is ~50x larger than what
+        rounding takes, and lets a float32 prior vary where the demonstrations never do);
+        not a stored factor, because :attr:`cov` is the module's state. In float64 the lift
+        is ``~1e-15`` of the largest eigenvalue, below the default ``cov_floor``.
+
         Degenerate demonstrations give a finite, documented result, never NaN:
 
         - **a single demonstration**: the sample covariance is undefined (``n - 1 = 0``);
@@ -400,12 +437,11 @@ class ProMP(nn.Module):
             raise ValueError("demos must hold at least one demonstration, got none")
         mean = w.mean(0)
         centred = w - mean
-        floor = self.cov_floor * torch.eye(self.n_weights, dtype=w.dtype, device=w.device)
         if n == 1:
-            cov = floor
+            factor = centred[:0].T  # (N, 0): no sample covariance
             reason = "a single demonstration has no sample covariance (n - 1 = 0)"
         else:
-            cov = centred.T @ centred / (n - 1) + floor
+            factor = centred.T / math.sqrt(n - 1)  # sample cov = factor @ factor.T
             spread = float(centred.abs().amax())
             reason = ("the demonstrations are identical (zero sample covariance)"
                       if spread <= 1e-12 * max(float(w.abs().amax()), 1e-300) else None)
@@ -414,7 +450,11 @@ class ProMP(nn.Module):
                           f"{self.cov_floor:g} * I: RWPO explores with a std of "
                           f"{math.sqrt(self.cov_floor):.3g} around the mean. Set cov_floor "
                           f"to the exploration variance you want.", UserWarning, stacklevel=2)
-        mean_out, cov_out = mean.to(self.dtype), cov.to(self.dtype)
+        cov = factor @ factor.T  # (N, N) float64
+        cov = 0.5 * (cov + cov.T) + self.cov_floor * torch.eye(
+            self.n_weights, dtype=w.dtype, device=w.device)
+        cov = psd_in_dtype(cov, self.dtype)  # PSD as stored (_psd.psd_in_dtype)
+        mean_out, cov_out = mean.to(self.dtype), cov
         if not (bool(torch.isfinite(mean_out).all()) and bool(torch.isfinite(cov_out).all())):
             remedy = ("rescale the demonstrations" if self.dtype == torch.float64
                       else "fit a float64 ProMP or rescale the demonstrations")
@@ -507,13 +547,36 @@ class ProMP(nn.Module):
         return dist.log_prob(y.double().flatten(-2)).to(self.dtype)
 
     # ------------------------------------------------------------------ conditioning
-    def condition(self, phase, y: torch.Tensor, cov: torch.Tensor | None = None) -> ProMP:
+    def condition(self, phase, y: torch.Tensor, cov: torch.Tensor | None = None, *,
+                  reach_tolerance: float = DEFAULT_REACH_TOLERANCE, report: bool = False
+                  ) -> ProMP | tuple[ProMP, ConditioningReport]:
         """Condition on passing through joint-space via points (Gaussian conditioning).
 
         With the observation matrix ``H`` (the block basis at the via point phases) and
-        ``S = H cov H^T + R``: ``mean' = mean + cov H^T S^-1 (y - H mean)`` and
-        ``cov' = cov - cov H^T S^-1 H cov``. The trajectory variance at a via point becomes
-        ``V - V (V + R)^-1 V`` (V its prior variance there): 0 for an exact via point.
+        ``S = H cov H^T + R``: ``mean' = mean + K (y - H mean)`` with the gain
+        ``K = cov H^T S^-1``, and ``cov' = cov - K H cov``. The trajectory variance at a via
+        point becomes ``V - V (V + R)^-1 V`` (V its prior variance there): 0 for an exact
+        via point.
+
+        Numerically (:mod:`torch_rwpo.conditioning`): computed in float64 whatever the
+        dtype and cast once; ``cov'`` in the Joseph form
+        ``(I - K H) cov (I - K H)^T + K R K^T`` from factors, so it is symmetric and
+        positive semi-definite as stored (its diagonal never negative, in float32 too) and
+        can be conditioned, sampled and checked again. Conditioning on the via points one
+        at a time equals conditioning on all at once (to rounding). Where ``S`` is singular
+        to float64 (exact via points where the prior has no variance, or at the same
+        phase), the pseudo-inverse replaces ``S^-1``: the limit of the conditioning as the
+        observation noise vanishes, which meets what can be met and leaves the rest.
+
+        How well the result meets each via point: its mean trajectory counts as passing
+        through via point ``i`` within ``max(3 sigma_i, reach_tolerance * scale)``, with
+        ``sigma_i`` the largest standard deviation of its observation ``cov`` (a mean
+        farther away means that the prior, not the observation, decided: it is surer than
+        the observation there) and ``scale`` the extent of the task (the diagonal of the
+        bounding box of the prior's mean trajectory and the via points). A via point
+        missed by more lies where the demonstrations never vary (alone or jointly with the
+        other via points): Gaussian conditioning only re-weights what the prior can do and
+        cannot get there (RWPO can, or a prior with a larger ``cov_floor``).
 
         Parameters
         ----------
@@ -523,21 +586,44 @@ class ProMP(nn.Module):
             ``(*batch, M, D)`` via points (``(D,)`` for one).
         cov : torch.Tensor, optional
             Observation covariance, ``(D, D)`` shared or ``(M, D, D)`` per via point,
-            positive semi-definite. None: exact via points.
+            symmetric positive semi-definite. None: exact via points.
+        reach_tolerance : float
+            Fraction of the task's scale within which a via point counts as met, whatever
+            its observation cov (default ``1e-5``: 0.5 um on a 50 mm task, ~100x float32's
+            rounding; raised to ``100 * eps`` of the dtype where that is more). The
+            tolerance of exact via points.
+        report : bool
+            Also return a :class:`~torch_rwpo.conditioning.ConditioningReport` (the
+            residual, tolerance and prior std of each via point), instead of warning.
 
         Returns
         -------
-        ProMP
-            A new conditioned ProMP; this one is unchanged.
+        ProMP or (ProMP, ConditioningReport)
+            A new conditioned ProMP; this one is unchanged. With ``report=True``, and the
+            report.
+
+        Warns
+        -----
+        UnreachableViaPointWarning
+            Naming each via point (index, phase, target) that the conditioned mean misses
+            by more than its tolerance, with the residual and the prior's std at its phase
+            (not with ``report=True``: ``report.message()`` is its text).
 
         Raises
         ------
         ValueError
-            If ``S`` is singular: exact via points (``cov=None``) where the ProMP has no
-            variance, or two exact via points at the same phase. Give an observation
-            ``cov`` with positive variances.
+            If exact via points (``cov=None``, or a zero ``cov``) cannot all be met: the
+            prior has no variance there, or two of them at the same phase (to the basis'
+            resolution) ask for different positions. The message names them; give them an
+            observation ``cov`` (e.g. ``cov=1e-6 * torch.eye(D)``) to get the closest
+            conditioning and a warning instead.
         """
-        psi = self.basis_at(phase)  # (M, K)
+        reach_tolerance = check_positive(reach_tolerance, "reach_tolerance", allow_zero=True)
+        if not isinstance(report, bool):
+            raise TypeError(f"report must be True or False, got {type(report).__name__} "
+                            f"{report!r}")
+        z = as_tensor(phase, "phase", dtype=self.dtype, device=self.device).reshape(-1)
+        psi = self.basis_at(z)  # (M, K)
         m, d = psi.shape[0], self.n_dofs
         y = as_tensor(y, "y", dtype=self.dtype, device=self.device)
         if y.ndim == 1:
@@ -555,22 +641,58 @@ class ProMP(nn.Module):
                                  f"({m}, {d}, {d}), got {tuple(obs.shape)}")
             check_psd(obs, "cov")
         h = block_basis(psi, d).flatten(0, 1)  # (M*D, N)
-        r = torch.block_diag(*obs.unbind(0))  # (M*D, M*D)
-        a = h @ self.cov  # (*batch, M*D, N)
-        s = a @ h.T + r
-        gain_t, info = torch.linalg.solve_ex(s, a)  # S^-1 H cov: (*batch, M*D, N)
-        if bool((info != 0).any()) or not bool(torch.isfinite(gain_t).all()):
+        mean, cov_new, g = condition_weights(self.mean, self.cov, h, obs, y.flatten(-2),
+                                             self.dtype)
+        out = self.with_distribution(mean, cov_new)
+        rep = self._conditioning_report(z, y, obs, out.mean, h, g, reach_tolerance)
+        missed = rep.unreached
+        exact = [i for i in missed if bool(rep.exact[i])]
+        if exact:
+            frozen = bool((rep.prior_std[..., exact, :].amax(-1)
+                           <= rep.tolerance[..., exact]).all())
+            why = ("the prior has no variance there, so conditioning cannot move its mean"
+                   if frozen else
+                   "no trajectory of the prior passes through all of them: exact via points "
+                   "at (nearly) the same phase that ask for different positions conflict, "
+                   "and the demonstrations may never vary in the combination they need")
             raise ValueError(
-                "condition: S = H cov H^T + R is singular at the via points (an exact via "
-                "point where the ProMP has no variance, or two exact via points at the same "
-                "phase); pass an observation cov with positive variances, e.g. "
-                "cov=1e-6 * torch.eye(D)")
-        innovation = y.flatten(-2) - self.mean @ h.T  # (*batch, M*D)
-        mean = self.mean + (innovation[..., None, :] @ gain_t)[..., 0, :]
-        cov_new = self.cov - a.transpose(-1, -2) @ gain_t
-        cov_new = 0.5 * (cov_new + cov_new.transpose(-1, -2))
-        cov_new = cov_new.expand(*mean.shape, mean.shape[-1])
-        return self.with_distribution(mean, cov_new)
+                "condition: the exact via points cannot all be met: " +
+                "; ".join(rep.describe(exact)) + f". {why[0].upper()}{why[1:]}. Give them "
+                "an observation cov with positive variances (e.g. cov=1e-6 * torch.eye(D)): "
+                "conditioning then meets them as closely as the prior allows and warns "
+                "(UnreachableViaPointWarning) about the rest; or drop a conflicting one.")
+        if report:
+            return out, rep
+        message = rep.message()
+        if message is not None:
+            warnings.warn(message, UnreachableViaPointWarning, stacklevel=2)
+        return out
+
+    def _conditioning_report(self, z: torch.Tensor, y: torch.Tensor, obs: torch.Tensor,
+                             mean: torch.Tensor, h: torch.Tensor, g: torch.Tensor,
+                             reach_tolerance: float) -> ConditioningReport:
+        """The :class:`ConditioningReport` of a conditioned mean ``(*batch, N)``; ``y``
+        ``(*batch, M, D)``, ``obs`` ``(M, D, D)``, ``h`` ``(M*D, N)``, ``g = H L``."""
+        m, d = obs.shape[0], self.n_dofs
+        with torch.no_grad():
+            f64 = torch.float64
+            target = y.detach().to(f64)
+            at = (mean.detach().to(f64) @ h.to(f64).T).unflatten(-1, (m, d))  # (*b, M, D)
+            residual = torch.linalg.vector_norm(target - at, dim=-1)  # (*b, M)
+            prior_std = g.detach().square().sum(-1).sqrt().unflatten(-1, (m, d))
+            sigma = torch.linalg.eigvalsh(obs.detach().to(f64))[..., -1].clamp_min(0).sqrt()
+            prior_traj = self.mean_trajectory(101).detach().to(f64)  # (*b0, T, D)
+            shape = residual.shape[:-1]
+            points = torch.cat([prior_traj.expand(*shape, *prior_traj.shape[-2:]),
+                                target.expand(*shape, m, d)], dim=-2)
+            scale = torch.linalg.vector_norm(points.amax(-2) - points.amin(-2), dim=-1)
+            rel = max(reach_tolerance, 100 * torch.finfo(self.dtype).eps)
+            tolerance = torch.maximum(NOISE_STDS * sigma, rel * scale[..., None])
+            reached = residual <= tolerance
+            exact = (obs.detach() == 0).flatten(-2).all(-1)
+        return ConditioningReport(phase=z.detach().to(f64), target=target.expand(*shape, m, d),
+                                  exact=exact, residual=residual, tolerance=tolerance,
+                                  prior_std=prior_std.expand(*shape, m, d), reached=reached)
 
 
 def _singular_to_round_off(gram: torch.Tensor) -> bool:
