@@ -807,7 +807,10 @@ def test_more_basis_functions_than_steps_gives_the_minimum_norm_fit(n_basis, dty
     demos = [torch.cat([t, t**2, torch.sin(3 * t)], -1) + 0.01 * i for i in range(4)]
     promp = ProMP(3, n_basis, ridge=0.0, dtype=dtype)
     w = promp.demo_weights(demos).double()
-    psi = promp.basis(10).double().numpy()
+    # demo_weights solves on the float64 basis whatever the dtype: so does the reference
+    # (the float32 basis, upcast, gave a pseudo-inverse 2e-5 off under ATEN_CPU_CAPABILITY=
+    # default, whose float32 softmax rounds differently)
+    psi = ProMP(3, n_basis, dtype=torch.float64).basis(10).numpy()
     expected = np.stack([(np.linalg.pinv(psi) @ d.numpy()).T.reshape(-1) for d in demos])
     tol = 1e-6 if dtype == torch.float64 else 1e-5
     np.testing.assert_allclose(w.numpy(), expected, atol=tol * np.abs(expected).max())
