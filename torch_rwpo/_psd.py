@@ -7,7 +7,7 @@ to float32, such a matrix gets negative eigenvalues (rounding moves each entry b
 the LASA handwriting data: ``-2.4e-7`` to ``-6.1e-5`` against a largest of ``~180``), and
 conditioning it produces negative variances. Clipping the eigenvalues in float64 does not
 help (the clipped matrix is rounded again), a floor proportional to the trace that
-provably survives the cast (``eps32 * trace``) is ~50x larger than needed, which lets a
+provably survives the cast (``eps32 * trace``) is 10-30x larger than needed (LASA), which lets a
 float32 prior vary where the demonstrations never do. :func:`psd_in_dtype` instead
 rounds first and then measures: it lifts the diagonal of the rounded matrix by exactly
 what its smallest eigenvalue lacks, with the new diagonal rounded upwards.

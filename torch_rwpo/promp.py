@@ -398,7 +398,7 @@ class ProMP(nn.Module):
         smallest eigenvalue lacks (:func:`torch_rwpo._psd.psd_in_dtype`; the lift is rounded
         upwards, so the stored matrix provably has no negative eigenvalue). Not an
         eigen-clipping in float64, which rounding undoes; not a floor proportional to the
-        trace (``eps32 * trace`` provably survives the cast, but is ~50x larger than what
+        trace (``eps32 * trace`` provably survives the cast, but is 10-30x larger than what
         rounding takes, and lets a float32 prior vary where the demonstrations never do);
         not a stored factor, because :attr:`cov` is the module's state. In float64 the lift
         is ``~1e-15`` of the largest eigenvalue, below the default ``cov_floor``.
@@ -563,7 +563,10 @@ class ProMP(nn.Module):
         ``(I - K H) cov (I - K H)^T + K R K^T`` from factors, so it is symmetric and
         positive semi-definite as stored (its diagonal never negative, in float32 too) and
         can be conditioned, sampled and checked again. Conditioning on the via points one
-        at a time equals conditioning on all at once (to rounding). Where ``S`` is singular
+        after another equals conditioning on all at once (to rounding; in float32, a via
+        point that only the directions float32 rounding gives variance can move the mean
+        to is met differently, by up to ~3e-3 of the task's scale on the LASA data; a
+        step's warning names only its own via points). Where ``S`` is singular
         to float64 (exact via points where the prior has no variance, or at the same
         phase), the pseudo-inverse replaces ``S^-1``: the limit of the conditioning as the
         observation noise vanishes, which meets what can be met and leaves the rest.
