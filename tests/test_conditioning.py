@@ -385,10 +385,16 @@ def build(case):
         promp = ProMP(d, case["n_basis"], cov_floor=case["cov_floor"], dtype=dtype).fit(
             demos[:-1])
     phases = torch.tensor(case["phases"], dtype=torch.float64)
-    if case["in_support"]:  # a trajectory of the prior: every via point reachable
-        w = promp.sample_weights(1, generator=torch.Generator().manual_seed(case["seed"]))[0]
-        h = torch.as_tensor(observation_matrix(promp, phases), dtype=dtype)
-        y = (h @ w).reshape(len(phases), d)
+    if case["in_support"]:
+        # a trajectory in the span of the demonstrations (a draw from their sample
+        # covariance, without the floor): every via point reachable
+        g = torch.Generator().manual_seed(case["seed"])
+        w_demo = promp.demo_weights(demos[:-1]).double()
+        c = torch.randn(len(w_demo), generator=g, dtype=torch.float64) / math.sqrt(
+            len(w_demo) - 1)
+        w = w_demo.mean(0) + c @ (w_demo - w_demo.mean(0))
+        h = torch.as_tensor(observation_matrix(promp, phases))
+        y = (h @ w).reshape(len(phases), d).to(dtype)
     else:  # the held-out demonstration at the phases
         idx = (phases * (demos.shape[1] - 1)).round().long()
         y = demos[-1][idx]
@@ -413,14 +419,23 @@ def test_condition_never_raises_on_its_own_output(dtype, data):
     assert_psd_as_stored(again.cov)
     sampled = joint.sample(3, 20, generator=torch.Generator().manual_seed(0))
     assert bool(torch.isfinite(sampled).all())
-    if case["in_support"]:  # one after another == all at once; both meet the via points
+    distinct = bool(np.all(np.diff(case["phases"]) >= 0.02))
+    if case["in_support"] and distinct:
+        # one after another == all at once, and both meet the via points. (Via points less
+        # than 0.02 apart in phase, e.g. at 0, 6e-8 and 6e-5, turn float32 rounding of their
+        # targets into slopes, which the two orders round differently: up to 7e-4 of the
+        # scale elsewhere on the trajectory; the same phase twice is tested above.)
         scale = case["scale"] + float(y.abs().max())
-        tol = (1e-8 if dtype == torch.float64 else 2e-3) * scale
+        sigma = case["noise"] * case["scale"]
+        # S's condition number reaches ~1e12 (cov_floor = 0, an observation std of 1e-6 of
+        # the scale), which one after another and all at once round differently: at worst
+        # ~2 std of the observation in float64 (in 1,600 examples), 2e-5 of the scale in
+        # float32
+        tol = max((1e-8 if dtype == torch.float64 else 1e-4) * scale, 3 * sigma)
         diff = float((seq.mean_trajectory(50) - joint.mean_trajectory(50)).abs().max())
         assert diff <= tol, (diff, tol)
         res = residuals(promp, joint.mean.double(), phases, y)
-        assert float(res.max()) <= max(NOISE_STDS * case["noise"] * case["scale"],
-                                       2e-3 * scale)
+        assert float(res.max()) <= max(NOISE_STDS * sigma, 1e-4 * scale), (res, sigma, scale)
 
 
 @pytest.mark.parametrize("dtype", DTYPES)
