@@ -165,14 +165,16 @@ def test_lasa_three_via_points_warn_exactly_where_the_prior_cannot_reach(dtype):
         promp, y, r = lasa_case(name, dtype)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            cond = promp.condition(LASA_PHASES, y, r)  # the issue: ValueError on 18 of 30
+            # before: "cov must be positive semi-definite" on its own output, float32, on 18
+            # of 30 shapes (the issue's machine) or 13 (bench_conditioning.py, here)
+            cond = promp.condition(LASA_PHASES, y, r)
         assert_psd_as_stored(cond.cov)
         _, rep = promp.condition(LASA_PHASES, y, r, report=True)
         torch.testing.assert_close(rep.residual, torch.as_tensor(
             residuals(promp, cond.mean.double(), LASA_PHASES, y), dtype=torch.float64))
         ref = residuals(promp, textbook(promp, LASA_PHASES, y, r), LASA_PHASES, y)
         tol = rep.tolerance.numpy()
-        assert np.allclose(tol, max(NOISE_STDS * math.sqrt(LASA_COV), 0.0))  # 3 um
+        assert np.allclose(tol, NOISE_STDS * math.sqrt(LASA_COV))  # 3 um > 1e-5 * scale
         reach, cannot = classify(ref, tol)
         ours = rep.residual.numpy()
         # within the tolerance (3 std of the observation: 3 um) where the prior reaches
