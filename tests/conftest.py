@@ -1,4 +1,5 @@
-"""Shared test settings: headless plotting and rendering, deterministic seeds."""
+"""Shared test settings: headless plotting and rendering, deterministic seeds, optional
+dependencies that fail in CI."""
 
 import math
 import os
@@ -9,6 +10,12 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 import torch  # noqa: E402
+
+# optional dependencies: skips that name the extra, failures in CI (tests/optional_deps.py)
+from optional_deps import (  # noqa: E402, F401
+    pytest_make_collect_report,
+    pytest_runtest_makereport,
+)
 
 from torch_rwpo import HapticGuidance, Kinematics, ProMP  # noqa: E402
 from torch_rwpo.rotations import quaternion_to_xyz  # noqa: E402
@@ -172,17 +179,6 @@ def make_guide():
         kw = {"stiffness_max": 800.0, "stiffness_min": 10.0, "damping": 3.0, **kw}
         return HapticGuidance(promp, n_steps=kw.pop("n_steps", 60), **kw)
     return make
-
-
-@pytest.hookimpl(hookwrapper=True)
-def pytest_runtest_makereport(item, call):
-    """In CI (``CI=true``) every optional dependency the project declares is installed, so
-    a skipped test is a failure: a missing dependency never hides behind a skip."""
-    outcome = yield
-    report = outcome.get_result()
-    if os.environ.get("CI") == "true" and report.skipped and not hasattr(report, "wasxfail"):
-        report.outcome = "failed"
-        report.longrepr = f"skipped in CI: {report.longrepr}"
 
 
 @pytest.fixture

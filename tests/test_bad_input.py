@@ -14,8 +14,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 import torch
+from optional_deps import require
 
-from torch_rwpo import RWPO, ProMP, SigmoidRelevance, ViaPoint
+from torch_rwpo import RWPO, ProMP, SigmoidRelevance, ViaPoint, sim
 from torch_rwpo import basis as B
 from torch_rwpo import demos as D
 from torch_rwpo import files as F
@@ -504,7 +505,9 @@ def test_case_ids_are_unique():
 
 
 # ---------------------------------------------------------------------- MuJoCo
-sim = pytest.importorskip("torch_rwpo.sim")
+# torch_rwpo.sim imports without MuJoCo (it imports MuJoCo when a function runs): it is
+# imported at the top, so that its failure is an error, never a skip of this whole module
+# (issue 32); the cases that need MuJoCo require it test by test
 
 
 @functools.cache
@@ -553,6 +556,7 @@ def _junk_scene():
 @pytest.mark.parametrize(("call", "exception", "match"),
                          [pytest.param(c, e, m, id=i) for i, c, e, m in SIM_CASES])
 def test_sim_bad_input_names_the_argument(call, exception, match):
+    require("mujoco", "sim")
     with pytest.raises(exception, match=match):
         call()
 

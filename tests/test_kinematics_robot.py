@@ -8,6 +8,7 @@ import pytest
 import pytorch_kinematics as pk
 import torch
 import yourdfpy
+from optional_deps import require
 
 from torch_rwpo import Kinematics
 from torch_rwpo.kinematics import IIWA14_HOME, IIWA14_URDF
@@ -133,7 +134,7 @@ def test_iiwa_description():
 
 
 def test_iiwa_compiles_in_mujoco():
-    mujoco = pytest.importorskip("mujoco")
+    mujoco = require("mujoco", "sim")
     model = mujoco.MjModel.from_xml_path(str(IIWA14_URDF))
     assert model.njnt == 7
     data = mujoco.MjData(model)

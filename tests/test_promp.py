@@ -14,6 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from movement_primitives.promp import ProMP as RefProMP
 from movement_primitives.promp import via_points
+from optional_deps import require
 
 from torch_rwpo import ProMP
 from torch_rwpo.basis import block_basis, default_width
@@ -688,7 +689,7 @@ def test_condition_several_via_points_equals_sequential_reference():
 
 
 def _mp_pytorch_promp(n_dofs: int, n_basis: int):
-    factory = pytest.importorskip("mp_pytorch.mp").MPFactory
+    factory = require("mp_pytorch.mp", "dev").MPFactory
     h = 1.0 / (8.0 * n_basis**2 * math.log(1.0 / 0.7))  # movement_primitives' width
     # mp_pytorch: exp(-(z - c)^2 * bandwidth / 2), bandwidth = factor / spacing^2
     factor = (1.0 / (n_basis - 1)) ** 2 / h
