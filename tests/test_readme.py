@@ -13,11 +13,32 @@ def test_usage_example_runs(capsys):
     assert "tensor" in capsys.readouterr().out
 
 
+def ci_commands():
+    """The commands of .ci/run: its lines but comments, shell options and settings."""
+    lines = (ROOT / ".ci" / "run").read_text().splitlines()
+    return [line for line in lines
+            if line.strip() and not line.startswith(("#", "set ", "cd ", "export "))]
+
+
 def test_ci_runs_the_readme_test_command():
     readme = (ROOT / "README.md").read_text()
     blocks = re.findall(r"```bash\n(.*?)\n```", readme, re.S)
-    ci_command = (ROOT / ".ci" / "run").read_text().strip().splitlines()[-1]
-    assert ci_command in blocks
+    assert ci_commands()[0] in blocks
+
+
+def test_ci_runs_the_outcome_tests_again_on_the_portable_simd_path():
+    # issue 24: an optimisation outcome asserted on one SIMD path failed on another
+    first, second = ci_commands()
+    assert second.startswith("ATEN_CPU_CAPABILITY=default ")
+    assert second.endswith(" python -m pytest -q -m outcome")
+    # kernels that inductor cached for the first run's SIMD path fail to build on the
+    # default path (its cache keys do not hold ATEN_CPU_CAPABILITY): a cache of its own
+    assert 'TORCHINDUCTOR_CACHE_DIR="$(mktemp -d)"' in second
+    # both runs in CI mode (a skip fails) and with their slowest tests listed (issue 32)
+    run = (ROOT / ".ci" / "run").read_text()
+    assert 'export CI=true PYTEST_ADDOPTS="--durations=20"' in run.splitlines()
+    readme = (ROOT / "README.md").read_text()
+    assert "`ATEN_CPU_CAPABILITY=default`" in readme and "`outcome`" in readme
 
 
 def test_the_two_commands_each_start_a_fresh_environment_of_their_own():
@@ -32,4 +53,4 @@ def test_the_two_commands_each_start_a_fresh_environment_of_their_own():
     ignored = (ROOT / ".gitignore").read_text().splitlines()
     assert {f"{v.group(1)}/" for v in venvs} <= set(ignored)
     # and CI runs the test command in the same fresh environment
-    assert (ROOT / ".ci" / "run").read_text().strip().splitlines()[-1] == test
+    assert ci_commands()[0] == test
