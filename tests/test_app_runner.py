@@ -64,6 +64,7 @@ phase = 1.0
 """
 
 
+@pytest.mark.outcome
 def test_a_via_point_without_a_phase_between_phased_ones_is_reached(tmp_path):
     """Issue 24's gen3 config: b without a phase, whose closest point on the demonstrations
     is next to a's (phase 0). Before the route it stopped 387.5 / 238.5 mm from a and b,

@@ -126,6 +126,7 @@ def test_phase_free_distance_is_the_continuous_path():
     assert float((got - continuous).max()) <= float((steps - continuous).max()) / 8
 
 
+@pytest.mark.outcome
 def test_phase_free_next_to_a_phased_via_point_is_reached():
     """A via point without a phase whose closest point on the demonstrations is the start,
     where a phased via point must be: without the route both pull the first weights and

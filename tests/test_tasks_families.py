@@ -32,6 +32,7 @@ def test_route_3d_phases_and_offsets():
         assert float(closest.mean()) > 0.05 and bool((closest < 0.3).all())
 
 
+@pytest.mark.outcome
 def test_route_3d_far_tasks_are_reached_at_the_defaults():
     """A rate over seeds, not one seed at its edge: the default route reaches >= 5 of 6 far
     tasks of each kind (bench_quality.py measures 50 of each)."""
