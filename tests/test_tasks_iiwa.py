@@ -42,4 +42,4 @@ def test_recipe_passes_compile_to_rwpo(iiwa_kin, iiwa_scenario, compile_calls):
     iiwa_ik_rwpo(iiwa_kin, iiwa_scenario, iterations=2, samples=8)
     assert compile_calls == []
     iiwa_ik_rwpo(iiwa_kin, iiwa_scenario, iterations=2, samples=8, compile=True)
-    assert {"distances", "_iteration"} <= {fn.__name__ for fn in compile_calls}
+    assert {"_step_distances", "_iteration"} <= {fn.__name__ for fn in compile_calls}
