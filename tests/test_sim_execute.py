@@ -175,3 +175,54 @@ def test_plan_and_execution_disagreements_are_explained():
                           f"closer" for n in ("b", "a"))
     # within the agreement: nothing to explain
     assert _explanations(vias, planned + 5e-4, planned, ee, ee_ref, 0 * time, time) == ()
+
+
+def test_the_feedforward_is_the_reference_inverse_dynamics(iiwa_kin64):
+    """At rest (qd = 0) the feed-forward beyond gravity is M(q) qdd: MuJoCo's mass matrix
+    (mj_fullM), an independent path from the mj_inverse that computes it."""
+    import mujoco
+
+    from torch_rwpo.sim.execute import _feedforward
+    from torch_rwpo.sim.model import PREFIX, load_model
+
+    sim = load_model("empty", iiwa_kin64)
+    g = np.random.default_rng(0)
+    q = HOME + 0.3 * g.standard_normal((1, 3, 7))
+    # velocities whose finite differences are the accelerations wanted, zero at sample 1
+    qdd = g.standard_normal((1, 3, 7))
+    qd = np.stack([-qdd[0, 1] * sim.timestep, 0 * qdd[0, 1], qdd[0, 1] * sim.timestep])[None]
+    tau = _feedforward(sim, q, qd)
+    data = mujoco.MjData(sim.model)
+    data.qpos[:] = sim.qpos(q[0, 1])
+    mujoco.mj_forward(sim.model, data)
+    inertia = np.zeros((sim.model.nv, sim.model.nv))
+    mujoco.mj_fullM(sim.model, data, inertia)
+    dof = sim.model.jnt_dofadr[[sim.model.joint(PREFIX + n).id for n in sim.joint_names]]
+    np.testing.assert_allclose(tau[0, 1], inertia[np.ix_(dof, dof)] @ qdd[0, 1], rtol=1e-9,
+                               atol=1e-9)
+
+
+@pytest.mark.outcome
+def test_plan_and_execution_agree_within_a_millimetre_on_the_gen3_route(tmp_path):
+    """Issue 24's gen3 config, optimised, then executed at the check's 5 s: every via
+    point's executed distance within 1 mm of its planned one (4.0 vs 0.2 mm before the
+    feed-forward), and nothing to explain."""
+    from torch_rwpo.app.config import load_config
+    from torch_rwpo.app.runner import run_config
+    from torch_rwpo.objectives import ViaPoint
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_app_runner import GEN3_ROUTE
+
+    path = tmp_path / "gen3.toml"
+    robot = Path(__file__).parent / "data" / "robots" / "gen3_like.xml"
+    path.write_text(GEN3_ROUTE.format(robot=robot))
+    outcome = run_config(load_config(path))
+    r = outcome.result
+    via = [ViaPoint(t, phase=z, name=n) for t, z, n in
+           zip(r.targets, r.phases, r.objective_names, strict=True)]
+    report = execute(r.promp.mean_trajectory(r.n_steps), duration=5.0, scene="empty",
+                     robot=outcome.kinematics, via_points=via)
+    assert np.abs(report.via_distances - report.via_planned).max() < 1e-3, (
+        report.via_distances, report.via_planned)
+    assert report.explanations == () and report.passed, report.failures

@@ -9,6 +9,7 @@ scene, limit violations and instabilities.
 
 from __future__ import annotations
 
+import copy
 import os
 from collections.abc import Sequence
 
@@ -19,7 +20,7 @@ from torch_rwpo._checks import as_tensor, check_finite, check_int, check_positiv
 from torch_rwpo._memory import check_memory, format_bytes
 from torch_rwpo.objectives import ViaPoint, at_phase
 from torch_rwpo.sim._mujoco import require_mujoco
-from torch_rwpo.sim.model import SimModel, load_model, reference_kinematics
+from torch_rwpo.sim.model import PREFIX, SimModel, load_model, reference_kinematics
 from torch_rwpo.sim.report import (
     PLAN_AGREEMENT,
     Contact,
@@ -199,15 +200,45 @@ def initial_states(mujoco, sim: SimModel, q_ref: np.ndarray) -> np.ndarray:
 
 def servo_setpoints(sim: SimModel, q_ref: np.ndarray, qd_ref: np.ndarray) -> np.ndarray:
     """``(S, N, nu)`` servo setpoints, clamped to the joint position and velocity limits;
-    the driven joints' follow from them."""
+    the driven joints' follow from them. The position setpoints carry the reference's
+    inverse-dynamics feed-forward (:func:`_feedforward`) as ``tau / kp``."""
     control = np.zeros((*q_ref.shape[:2], sim.model.nu))
-    q = np.clip(q_ref, sim.lower, sim.upper)
+    q = np.clip(q_ref + _feedforward(sim, q_ref, qd_ref) / sim.kp, sim.lower, sim.upper)
     qd = np.clip(qd_ref, -sim.velocity_limit, sim.velocity_limit)
     control[..., sim.ctrl_adr] = q
     control[..., sim.ctrl_adr + 1] = qd
     control[..., sim.drive_ctrl_adr] = q @ sim.drive.T + sim.drive_offset
     control[..., sim.drive_ctrl_adr + 1] = qd @ sim.drive.T
     return control
+
+
+def _feedforward(sim: SimModel, q_ref: np.ndarray, qd_ref: np.ndarray) -> np.ndarray:
+    """``(S, N, n)`` the joint torques beyond gravity that the reference needs: the
+    inverse dynamics ``M(q) qdd + c(q, qd)`` (MuJoCo's ``mj_inverse`` without constraints,
+    so a reference through an obstacle is not pushed into it; gravity taken out: the
+    actuators compensate it) of each reference sample, the accelerations from the
+    velocities' finite differences. Added to the servos' position setpoints as
+    ``tau / kp``, so the servos only correct what the model does not predict."""
+    mujoco = require_mujoco("executing trajectories in MuJoCo")
+    model = copy.copy(sim.model)  # the reference's own dynamics: no contacts, no limits
+    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    data = mujoco.MjData(model)
+    dof = model.jnt_dofadr[[model.joint(PREFIX + n).id for n in sim.joint_names]]
+    qdd = (np.gradient(qd_ref, sim.timestep, axis=-2) if q_ref.shape[-2] > 1
+           else np.zeros_like(qd_ref))
+    out = np.zeros_like(q_ref)
+    for s, (qs, qds, qdds) in enumerate(zip(q_ref, qd_ref, qdd, strict=True)):
+        for k, (q, qd, a) in enumerate(zip(qs, qds, qdds, strict=True)):
+            data.qpos[:] = sim.qpos(q)
+            data.qvel[:] = 0.0
+            data.qacc[:] = 0.0
+            mujoco.mj_inverse(model, data)
+            gravity = data.qfrc_inverse[dof].copy()
+            data.qvel[dof] = qd
+            data.qacc[dof] = a
+            mujoco.mj_inverse(model, data)
+            out[s, k] = data.qfrc_inverse[dof] - gravity
+    return out
 
 
 def _report(mujoco, sim: SimModel, time: np.ndarray, q_ref: np.ndarray, ee_ref: np.ndarray,

@@ -7,8 +7,11 @@ they are there, capsules where not). What MuJoCo needs beyond the description is
 with the MjSpec API:
 
 - **Control**: one ``pid`` actuator per joint of ``q`` with a position and a velocity
-  setpoint, ``tau = kp (q_ref - q) + kv (qd_ref - qd)``, plus gravity compensation
-  (``gravcomp = 1`` on every link, applied through the actuators: ``actuatorgravcomp``).
+  setpoint, ``tau = kp (q_ref + tau_ff / kp - q) + kv (qd_ref - qd)``, plus gravity
+  compensation (``gravcomp = 1`` on every link, applied through the actuators:
+  ``actuatorgravcomp``). ``tau_ff`` is the reference's inverse dynamics beyond gravity
+  (``M(q) qdd + c(q, qd)`` by ``mj_inverse``, :func:`~torch_rwpo.sim.execute.servo_setpoints`),
+  the computed-torque feed-forward of an industrial controller.
   The sum is clamped to the description's effort limit of the joint (joint
   ``actfrcrange``; unclamped where it has none). The servos are ideal: the joints'
   damping and friction of the description (URDF ``<dynamics>``, MJCF ``damping`` and
@@ -21,9 +24,12 @@ with the MjSpec API:
   for each joint's own inertia ``M_ii`` at the robot's home configuration
   (:data:`~torch_rwpo.kinematics.robot.IIWA14_HOME` for the iiwa, ``Kinematics.home``
   otherwise): ``kp = M_ii w^2``, ``kv = 2 zeta M_ii w`` (w = 2 pi 10 Hz, zeta = 1). The
-  velocity setpoint is the reference's own velocity, so a smooth reference is followed
-  with an error of about its acceleration / w^2 rather than the lag ``kv qd / kp`` of a
-  position-only servo.
+  velocity setpoint is the reference's own velocity and the feed-forward supplies the
+  torque its accelerations need, so the servos correct only what the model does not
+  predict (the driven joints' motion, a setpoint clamped at a limit, the start from rest)
+  instead of lagging by about the acceleration / w^2 (on issue 24's gen3-like run a via
+  point 0.24 mm from the planned path was 4.0 mm from the executed one without the
+  feed-forward, 0.47 mm with it).
 - **Options**: :data:`TIMESTEP` = 2 ms, the ``implicitfast`` integrator (the damping is
   integrated implicitly; ``w dt = 0.13``), and MuJoCo's auto-reset disabled, so an unstable
   simulation keeps its NaN or huge values, which :func:`~torch_rwpo.sim.execute` reports,
