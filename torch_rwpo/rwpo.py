@@ -479,26 +479,38 @@ class RWPO:
         return torch.minimum(at_step, between.amin(-1)).sqrt()
 
     def _route_windows(self, mean: torch.Tensor) -> list:
-        """Per objective, the window of steps ``(first, last)`` (``(*batch)`` each) that its
-        update searches, or None: for a via point on the route, between the steps the
-        ordered assignment gives its neighbours on the mean trajectory of ``mean``
-        ``(*batch, N)``, ``phase_gap`` from each."""
+        """Per objective, the window of steps ``(first, last)`` that its update searches,
+        or None: for a via point on the route, between the steps the ordered assignment
+        gives its neighbours on the mean trajectory of ``mean`` ``(*batch, N)`` (``(*batch)``
+        tensors each), ``phase_gap`` from each; a lone via point on the route keeps its
+        window of ints, which needs no assignment."""
         out: list = [None] * len(self.objectives)
-        if not self._route:
+        if len(self._route) == 1:
+            out[self._route[0]] = self._route_steps[0]
+        if len(self._route) < 2:
             return out
         traj = unchecked_weights_to_trajectory(mean, self.basis)  # (*batch, T, D)
-        profiles = [o.squared_profile(traj if o.map is None else o.map(traj))
-                    for o in (self.objectives[i] for i in self._route)]
+        mapped: dict[int, torch.Tensor] = {}
+        profiles = []
+        for i in self._route:
+            o, k = self.objectives[i], self._whole_map[i]
+            if k not in mapped:
+                mapped[k] = traj if o.map is None else o.map(traj)
+            profiles.append(o.squared_profile(mapped[k]))
         firsts, lasts = zip(*self._route_steps, strict=True)
         steps = ordered_steps(self._route_costs(profiles), firsts, lasts, self._gap_steps)
+        # each window: from the step before (or the start) to the step after (or the end),
+        # the gap from each, inside the via point's own window
         g = self._gap_steps
+        low = torch.cat([torch.zeros_like(steps[:1]) - g, steps[:-1]]) + g  # (M, *batch)
+        high = torch.cat([steps[1:], torch.full_like(steps[:1], self.n_steps - 1 + g)]) - g
+        shape = (-1, *(1,) * (steps.ndim - 1))  # (M, 1, ...)
+        own_first = torch.tensor(firsts, device=steps.device).reshape(shape)
+        own_last = torch.tensor(lasts, device=steps.device).reshape(shape)
+        first = torch.minimum(torch.maximum(low, own_first), own_last)
+        last = torch.maximum(torch.minimum(high, own_last), first)
         for j, i in enumerate(self._route):
-            first = steps[j - 1] + g if j else torch.zeros_like(steps[j])
-            last = steps[j + 1] - g if j + 1 < len(self._route) else torch.full_like(
-                steps[j], self.n_steps - 1)
-            first = first.clamp(firsts[j], lasts[j])
-            out[i] = (first, torch.maximum(torch.minimum(last, torch.full_like(last, lasts[j])),
-                                           first))
+            out[i] = (first[j], last[j])
         return out
 
     def sample_distances(self, promp: ProMP, samples: int, *,
@@ -543,14 +555,14 @@ class RWPO:
         if self._shares_penalty_map[i]:
             mapped = self.penalties.map(traj)
             distance = (_read_distance(objective, step, mapped) if window is None
-                        else window_min(objective.squared_profile(mapped), *window)[0].sqrt())
+                        else _window_distance(objective, mapped, window))
             cost = distance + self.penalties.of_mapped(mapped)
         else:
             if psi is not None:
                 distance = _distance_at_phase(objective, w, psi)
             elif window is not None:
                 mapped = traj if objective.map is None else objective.map(traj)
-                distance = window_min(objective.squared_profile(mapped), *window)[0].sqrt()
+                distance = _window_distance(objective, mapped, window)
             else:
                 distance = objective(traj)
             cost = distance if self.penalties is None else distance + self.penalties(traj)
@@ -805,6 +817,16 @@ def _reads_whole(objective, n_steps: int) -> bool:
     whole: without a phase (the closest step), or with a phase on a step."""
     return isinstance(objective, ViaPoint) and (objective.phase is None
                                                 or objective.step(n_steps) is not None)
+
+
+def _window_distance(objective: ViaPoint, mapped: torch.Tensor, window) -> torch.Tensor:
+    """The distance ``(...)`` of trajectories ``(..., T, P)`` mapped whole to a via point
+    without a phase, at their closest step inside ``window`` (``(first, last)``: ints, or
+    tensors that broadcast with the trajectories' batch)."""
+    first, last = window
+    if isinstance(first, int):  # a fixed window: the steps inside it, as a view
+        return objective.distance(mapped[..., first:last + 1, :])
+    return window_min(objective.squared_profile(mapped), first, last)[0].sqrt()
 
 
 def _distance_at_phase(objective: ViaPoint, w: torch.Tensor, psi: torch.Tensor) -> torch.Tensor:

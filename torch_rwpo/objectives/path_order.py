@@ -105,7 +105,7 @@ def window_min(values: torch.Tensor, first, last) -> tuple[torch.Tensor, torch.T
     steps = torch.arange(values.shape[-1], device=values.device)
     if isinstance(first, torch.Tensor):
         first, last = first[..., None], last[..., None]
-    inside = (steps >= first) & (steps <= last)
+    inside = (steps >= first) & (steps <= last)  # (..., T)
     masked = torch.where(inside, values, torch.full_like(values, math.inf))
     return masked.min(-1)
 
@@ -160,5 +160,7 @@ def ordered_steps(costs: torch.Tensor, first: Sequence[int], last: Sequence[int]
         out.append(torch.gather(arg_prefix[j - 1], -1, out[-1][..., None])[..., 0])
     assigned = torch.stack(out[::-1])
     feasible = torch.isfinite(best.amin(-1))  # (...): False where no order fits
-    alone = torch.stack([window_min(costs[j], first[j], last[j])[1] for j in range(n_via)])
+    shape = (n_via, *(1,) * (costs.ndim - 2))  # (M, 1, ...): a window per via point
+    alone = window_min(costs, torch.tensor(first, device=costs.device).reshape(shape),
+                       torch.tensor(last, device=costs.device).reshape(shape))[1]
     return torch.where(feasible, assigned, alone)
