@@ -156,3 +156,21 @@ def test_phase_gap_is_checked_and_fingerprinted():
         RWPO(promp, via, phase_gap=-0.1)
     fp = {g: RWPO(promp, via, phase_gap=g)._fingerprint()["phase_gap"] for g in (0.0, 0.1)}
     assert fp == {0.0: 0.0, 0.1: 0.1}
+
+
+def test_route_windows_as_masks_equal_the_slices_of_an_unbatched_run():
+    """A batched run (windows as additive masks) of one task equals the unbatched run
+    (windows as slices of the steps)."""
+    promp = _line_promp()
+    targets = [torch.tensor(t, dtype=torch.float64) for t in
+               ([0.2, 0.12], [0.5, -0.1], [0.8, 0.12])]
+
+    def run(p, batch=False):
+        vias = [ViaPoint(t[None] if batch else t) for t in targets]
+        opt = RWPO(p, vias, samples=50, n_steps=60, generator=torch.Generator().manual_seed(4))
+        return opt.run(15)
+
+    single, batched = run(promp), run(promp.expand(1), batch=True)
+    torch.testing.assert_close(batched.promp.mean[0], single.promp.mean, rtol=1e-9, atol=1e-12)
+    torch.testing.assert_close(batched.report.distance[:, 0], single.report.distance,
+                               rtol=1e-9, atol=1e-12)

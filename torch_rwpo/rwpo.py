@@ -40,12 +40,13 @@ from torch_rwpo.files import check_destination
 from torch_rwpo.fingerprint import differences, fingerprint, seed_fingerprint
 from torch_rwpo.history import HistoryRecorder
 from torch_rwpo.interrupt import RunInterrupted, StopRequest
+from torch_rwpo.numerics import squared_norm
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.objectives.path_order import (
     default_phase_gap,
     ordered_steps,
+    outside,
     phase_windows,
-    window_min,
     window_steps,
 )
 from torch_rwpo.objectives.via_point import check_objectives
@@ -316,11 +317,11 @@ class RWPO:
         self._shares_penalty_map = [
             r and penalties is not None and penalties.map is not None
             and _same_map(o.map, penalties.map) for o, r in zip(objectives, reads, strict=True)]
-        self._set_route(objectives)
         whole = [o.map for o in objectives if isinstance(o, ViaPoint) and o.phase is None]
         self._whole_map = [  # index into `whole` of the map a via point reads, or None
             next((k for k, m in enumerate(whole) if _same_map(m, o.map)), None) if r else None
             for o, r in zip(objectives, reads, strict=True)]
+        self._set_route(objectives)
         # on CPU, inductor's cpp_wrapper calls a graph's kernels from C++ instead of Python,
         # which pays off for the small per-iteration graphs (docs/performance.md)
         options = {"cpp_wrapper": True} if promp.device.type == "cpu" else None
@@ -357,6 +358,24 @@ class RWPO:
             route = []
         self._route = route
         self._route_steps = [windows[i] for i in route]
+        # (M, 1 or *batch, 1) each: the windows' steps, and 1 / tolerance for the costs
+        shape = (len(route), *(1,) * len(self.promp.batch_shape))
+        self._route_bounds = tuple(torch.tensor([w[e] for w in self._route_steps],
+                                                device=self.promp.device).reshape(shape)
+                                   for e in (0, 1))
+        tiny = torch.finfo(self.promp.dtype).tiny
+        self._route_scale = (1.0 / self._tolerance[route].clamp_min(tiny))[..., None] if route \
+            else None
+        self._route_mask = outside(n, *self._route_bounds, self.promp.mean)  # (M, 1.., T)
+        # the route's targets by the map they share: (their places on the route, the targets
+        # stacked (m, *target batch, P)), for its profiles on the mean
+        groups: dict[int, list[int]] = {}
+        for j, i in enumerate(route):
+            groups.setdefault(self._whole_map[i], []).append(j)
+        self._route_groups = [
+            (places, torch.stack(torch.broadcast_tensors(
+                *(objectives[route[j]].target.to(self.promp.dtype) for j in places))))
+            for places in groups.values()]
         self._gap_steps = round(self.phase_gap * (n - 1))
 
     # ------------------------------------------------------------------ validation
@@ -457,10 +476,10 @@ class RWPO:
     def _route_costs(self, profiles: Sequence[torch.Tensor]) -> torch.Tensor:
         """``(M, ..., T)``: the route's distances per step, each divided by its via point's
         tolerance, so that via points in different units count alike."""
-        tiny = torch.finfo(self.promp.dtype).tiny
-        costs = [profile.sqrt() / self._tolerance[i].clamp_min(tiny)[..., None]
-                 for i, profile in zip(self._route, profiles, strict=True)]
-        return torch.stack(torch.broadcast_tensors(*costs))
+        costs = torch.stack(torch.broadcast_tensors(*profiles)).sqrt()  # (M, ..., T)
+        scale = self._route_scale  # (M, *batch, 1), aligned right after M
+        return costs * scale.reshape(len(scale), *(1,) * (costs.ndim - scale.ndim),
+                                     *scale.shape[1:])
 
     def _refined(self, objective: ViaPoint, w: torch.Tensor, profile: torch.Tensor,
                  step: torch.Tensor, window: tuple[int, int]) -> torch.Tensor:
@@ -479,38 +498,57 @@ class RWPO:
         return torch.minimum(at_step, between.amin(-1)).sqrt()
 
     def _route_windows(self, mean: torch.Tensor) -> list:
-        """Per objective, the window of steps ``(first, last)`` that its update searches,
-        or None: for a via point on the route, between the steps the ordered assignment
-        gives its neighbours on the mean trajectory of ``mean`` ``(*batch, N)`` (``(*batch)``
-        tensors each), ``phase_gap`` from each; a lone via point on the route keeps its
-        window of ints, which needs no assignment."""
+        """Per objective, the window of steps that its update searches, or None: for a via
+        point on the route, between the steps the ordered assignment gives its neighbours
+        on the mean trajectory of ``mean`` ``(*batch, N)``, ``phase_gap`` from each, inside
+        its own window.
+
+        The windows are ``(first, last)`` ints (the updates take those steps as a view)
+        for a lone via point on the route, which needs no assignment, and for an unbatched
+        run in eager mode; otherwise additive masks ``(*batch, T)``
+        (:func:`~torch_rwpo.objectives.path_order.outside`). Where each via point's own
+        closest step already keeps the order and the gaps, that is the assignment (the
+        lower bound of every other), and the dynamic programme is skipped (in eager mode).
+        """
         out: list = [None] * len(self.objectives)
         if len(self._route) == 1:
             out[self._route[0]] = self._route_steps[0]
         if len(self._route) < 2:
             return out
         traj = unchecked_weights_to_trajectory(mean, self.basis)  # (*batch, T, D)
-        mapped: dict[int, torch.Tensor] = {}
-        profiles = []
-        for i in self._route:
-            o, k = self.objectives[i], self._whole_map[i]
-            if k not in mapped:
-                mapped[k] = traj if o.map is None else o.map(traj)
-            profiles.append(o.squared_profile(mapped[k]))
+        profiles: list = [None] * len(self._route)
+        for places, targets in self._route_groups:  # one map, one profile per group
+            i = self._route[places[0]]
+            x = traj if self.objectives[i].map is None else self.objectives[i].map(traj)
+            # (m, *batch, T): (1, *batch, T, P) - (m, *target batch, 1, P)
+            profile = squared_norm(x[None] - targets[..., None, :].to(device=x.device))
+            for j, p in zip(places, profile.unbind(0), strict=True):
+                profiles[j] = p
+        costs = self._route_costs(profiles)  # (M, *batch, T)
         firsts, lasts = zip(*self._route_steps, strict=True)
-        steps = ordered_steps(self._route_costs(profiles), firsts, lasts, self._gap_steps)
+        g = self._gap_steps
+        steps = (costs + self._route_mask).argmin(-1)  # (M, *batch): each alone
+        compiling = torch.compiler.is_compiling()
+        if compiling or not bool((steps[1:] - steps[:-1] >= g).all()):
+            steps = ordered_steps(costs, firsts, lasts, g)
+        if not compiling and not self.promp.batch_shape:
+            t = steps.tolist()
+            for j, i in enumerate(self._route):
+                low = min(max(t[j - 1] + g if j else 0, firsts[j]), lasts[j])
+                high = t[j + 1] - g if j + 1 < len(t) else self.n_steps - 1
+                out[i] = (low, max(min(high, lasts[j]), low))
+            return out
         # each window: from the step before (or the start) to the step after (or the end),
         # the gap from each, inside the via point's own window
-        g = self._gap_steps
-        low = torch.cat([torch.zeros_like(steps[:1]) - g, steps[:-1]]) + g  # (M, *batch)
-        high = torch.cat([steps[1:], torch.full_like(steps[:1], self.n_steps - 1 + g)]) - g
-        shape = (-1, *(1,) * (steps.ndim - 1))  # (M, 1, ...)
-        own_first = torch.tensor(firsts, device=steps.device).reshape(shape)
-        own_last = torch.tensor(lasts, device=steps.device).reshape(shape)
+        batch = (0, 0) * (steps.ndim - 1)  # F.pad's pairs run from the last dim to the first
+        low = torch.nn.functional.pad(steps[:-1] + g, (*batch, 1, 0))
+        high = torch.nn.functional.pad(steps[1:] - g, (*batch, 0, 1), value=self.n_steps - 1)
+        own_first, own_last = self._route_bounds
         first = torch.minimum(torch.maximum(low, own_first), own_last)
         last = torch.maximum(torch.minimum(high, own_last), first)
+        masks = outside(self.n_steps, first, last, mean)  # (M, *batch, T)
         for j, i in enumerate(self._route):
-            out[i] = (first[j], last[j])
+            out[i] = masks[j]
         return out
 
     def sample_distances(self, promp: ProMP, samples: int, *,
@@ -821,12 +859,11 @@ def _reads_whole(objective, n_steps: int) -> bool:
 
 def _window_distance(objective: ViaPoint, mapped: torch.Tensor, window) -> torch.Tensor:
     """The distance ``(...)`` of trajectories ``(..., T, P)`` mapped whole to a via point
-    without a phase, at their closest step inside ``window`` (``(first, last)``: ints, or
-    tensors that broadcast with the trajectories' batch)."""
-    first, last = window
-    if isinstance(first, int):  # a fixed window: the steps inside it, as a view
-        return objective.distance(mapped[..., first:last + 1, :])
-    return window_min(objective.squared_profile(mapped), first, last)[0].sqrt()
+    without a phase, at their closest step inside ``window``: ``(first, last)`` ints, or
+    an additive mask ``(*batch, T)`` (:meth:`RWPO._route_windows`)."""
+    if isinstance(window, tuple):  # a fixed window (first, last): its steps, as a view
+        return objective.distance(mapped[..., window[0]:window[1] + 1, :])
+    return (objective.squared_profile(mapped) + window).amin(-1).sqrt()
 
 
 def _distance_at_phase(objective: ViaPoint, w: torch.Tensor, psi: torch.Tensor) -> torch.Tensor:

@@ -24,7 +24,8 @@ from collections.abc import Sequence
 
 import torch
 
-__all__ = ["default_phase_gap", "phase_windows", "ordered_steps", "window_min", "window_steps"]
+__all__ = ["default_phase_gap", "phase_windows", "ordered_steps", "outside", "window_min",
+           "window_steps"]
 
 def default_phase_gap(n_basis: int, n_via_points: int) -> float:
     """The default phase gap between consecutive via points along the path: two spacings of
@@ -102,12 +103,18 @@ def window_min(values: torch.Tensor, first, last) -> tuple[torch.Tensor, torch.T
     ``first`` and ``last`` are ints or integer tensors that broadcast with ``values[..., 0]``
     (a window per trajectory). Returns the minima and their steps, ``(...)`` each.
     """
-    steps = torch.arange(values.shape[-1], device=values.device)
+    return (values + outside(values.shape[-1], first, last, values)).min(-1)
+
+
+def outside(n_steps: int, first, last, like: torch.Tensor) -> torch.Tensor:
+    """``(..., T)``: 0 at the steps ``first..last`` (both included), ``inf`` elsewhere, in
+    ``like``'s dtype and device; ``first`` and ``last`` are ints or integer tensors
+    ``(...)``. Added to values, it restricts their minimum to the window."""
+    steps = torch.arange(n_steps, device=like.device)
     if isinstance(first, torch.Tensor):
         first, last = first[..., None], last[..., None]
-    inside = (steps >= first) & (steps <= last)  # (..., T)
-    masked = torch.where(inside, values, torch.full_like(values, math.inf))
-    return masked.min(-1)
+    zero = torch.zeros((), dtype=like.dtype, device=like.device)
+    return torch.where((steps >= first) & (steps <= last), zero, math.inf)
 
 
 def ordered_steps(costs: torch.Tensor, first: Sequence[int], last: Sequence[int],
@@ -136,23 +143,20 @@ def ordered_steps(costs: torch.Tensor, first: Sequence[int], last: Sequence[int]
         its own window.
     """
     n_via, n_steps = costs.shape[0], costs.shape[-1]
-    steps = torch.arange(n_steps, device=costs.device)
-    inf = torch.full_like(costs[0], math.inf)
+    shape = (n_via, *(1,) * (costs.ndim - 2))  # (M, 1, ...): a window per via point
+    masked = costs + outside(n_steps, torch.tensor(first, device=costs.device).reshape(shape),
+                             torch.tensor(last, device=costs.device).reshape(shape), costs)
     arg_prefix = []  # per via point after the first: (..., T) where the best before ends
-    best = None  # (..., T) the best total of the via points so far, ending at each step
-    for j in range(n_via):
-        inside = (steps >= first[j]) & (steps <= last[j])
-        cost = torch.where(inside, costs[j], inf)
-        if best is not None:
-            # the best total of the via points before, ending at least `gap` steps earlier
-            prefix, where = torch.cummin(best, -1)
-            shifted = torch.cat([torch.full_like(prefix[..., :gap], math.inf),
-                                 prefix[..., :n_steps - gap]], -1) if gap else prefix
-            where = torch.cat([torch.zeros_like(where[..., :gap]),
-                               where[..., :n_steps - gap]], -1) if gap else where
-            cost = cost + shifted
-            arg_prefix.append(where)
-        best = cost
+    best = masked[0]  # (..., T) the best total of the via points so far, ending at each step
+    for j in range(1, n_via):
+        # the best total of the via points before, ending at least `gap` steps earlier
+        prefix, where = torch.cummin(best, -1)
+        if gap:
+            prefix = torch.nn.functional.pad(prefix[..., :n_steps - gap], (gap, 0),
+                                             value=math.inf)
+            where = torch.nn.functional.pad(where[..., :n_steps - gap], (gap, 0))
+        best = masked[j] + prefix
+        arg_prefix.append(where)
     # back from the last via point: its best step, then where the best total of the ones
     # before it ended (at least `gap` steps earlier)
     out = [best.argmin(-1)]
@@ -160,7 +164,4 @@ def ordered_steps(costs: torch.Tensor, first: Sequence[int], last: Sequence[int]
         out.append(torch.gather(arg_prefix[j - 1], -1, out[-1][..., None])[..., 0])
     assigned = torch.stack(out[::-1])
     feasible = torch.isfinite(best.amin(-1))  # (...): False where no order fits
-    shape = (n_via, *(1,) * (costs.ndim - 2))  # (M, 1, ...): a window per via point
-    alone = window_min(costs, torch.tensor(first, device=costs.device).reshape(shape),
-                       torch.tensor(last, device=costs.device).reshape(shape))[1]
-    return torch.where(feasible, assigned, alone)
+    return torch.where(feasible, assigned, masked.argmin(-1))
