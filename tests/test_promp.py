@@ -796,7 +796,10 @@ def test_more_basis_functions_than_steps_gives_the_minimum_norm_fit(n_basis, dty
     psi = promp.basis(10).double().numpy()
     expected = np.stack([(np.linalg.pinv(psi) @ d.numpy()).T.reshape(-1) for d in demos])
     tol = 1e-6 if dtype == torch.float64 else 1e-5
-    np.testing.assert_allclose(w.numpy(), expected, atol=tol * np.abs(expected).max())
+    # float32: the round-off in the weights of this ill-conditioned fit depends on the SIMD
+    # path (K = 200, of the largest weight: 4e-6 on AVX2, 2e-5 on ATEN_CPU_CAPABILITY=default)
+    weight_tol = tol if dtype == torch.float64 else 1e-4
+    np.testing.assert_allclose(w.numpy(), expected, atol=weight_tol * np.abs(expected).max())
     assert float(w.abs().max()) < 10  # the trajectories are of size ~1
     promp.fit(demos)
     mean = promp.mean_trajectory(10).double()
