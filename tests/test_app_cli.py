@@ -10,6 +10,7 @@ import torch
 from torch_rwpo.app.cli import main
 
 
+@pytest.mark.outcome
 def test_demo_writes_figures_and_table(tmp_path, capsys):
     assert main(["demo", "--out", str(tmp_path), "--iterations", "30", "--samples", "96"]) == 0
     out = capsys.readouterr().out
@@ -164,6 +165,7 @@ def test_bad_usage_exits_2(capsys):
     assert exit_.value.code == 2
 
 
+@pytest.mark.outcome
 def test_demo_on_an_mjcf_robot_and_its_check(tmp_path, capsys):
     """``demo --robot``: the workspace task on the Gen3-like MJCF arm, its result file names
     the robot, and ``check`` executes it on that robot, saying what it cannot do."""

@@ -14,6 +14,7 @@ from torch_rwpo.tasks.iiwa import IIWA_N_STEPS, iiwa_promp, ik_conditioned
 from torch_rwpo.tasks.scenarios import cartesian_scenario
 
 F64 = torch.float64
+pytestmark = pytest.mark.outcome
 
 
 @pytest.fixture(scope="module")

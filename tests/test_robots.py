@@ -114,6 +114,7 @@ def test_forward_kinematics_agree_with_pytorch_kinematics_and_mujoco(name, gener
           f"vs MuJoCo {np.abs(position.numpy() - pos).max():.1e} m")
 
 
+@pytest.mark.outcome
 @pytest.mark.parametrize("name", ROBOTS)
 def test_task_space_run_reaches_its_via_points_and_executes_in_mujoco(name):
     file, end, n = ROBOTS[name]

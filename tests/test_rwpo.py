@@ -32,6 +32,7 @@ def make(promp, objectives=None, seed=1, **kw):
                 **kw)
 
 
+@pytest.mark.outcome
 def test_rwpo_reaches_via_points(promp):
     opt = make(promp)
     result = opt.run(30)
@@ -89,6 +90,7 @@ def test_batched_tasks_are_independent(promp):
     assert first.history.distance_mean.shape == (5, 3, 2)
 
 
+@pytest.mark.outcome
 def test_batched_tasks_all_converge(promp):
     b = 4
     shift = torch.linspace(-0.05, 0.05, b)[:, None]

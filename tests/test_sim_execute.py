@@ -136,6 +136,7 @@ def test_missing_mujoco_says_how_to_install_it(monkeypatch):
         execute(np.zeros((10, 7)), duration=1.0)
 
 
+@pytest.mark.outcome
 def test_iiwa_example_optimised_trajectory_executes_cleanly(tmp_path):
     # the real pipeline (IK conditioning + RWPO) at the example's quick size
     spec = importlib.util.spec_from_file_location("iiwa_mujoco_check",

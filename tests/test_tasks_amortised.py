@@ -60,6 +60,7 @@ def test_distances_equal_the_via_points_task_by_task(iiwa_kin, base):
         via_point_distances(weights, targets, iiwa_kin, basis, phases=(0.0, 1.0))
 
 
+@pytest.mark.outcome
 def test_training_lowers_the_distances_of_unseen_tasks(iiwa_kin, base):
     torch.manual_seed(0)
     net = ViaPointNetwork(base, centre=IIWA_TASK, hidden=64)

@@ -46,6 +46,7 @@ def test_kept_indices():
         kept_indices(torch.zeros(2, 10), n_dofs=3)
 
 
+@pytest.mark.outcome
 def test_example_two_stage_passes_one_stage_does_not(tmp_path):
     spec = importlib.util.spec_from_file_location("bar_through_window", EXAMPLE)
     module = importlib.util.module_from_spec(spec)

@@ -3,6 +3,7 @@
 import importlib.util
 from pathlib import Path
 
+import pytest
 import torch
 
 from torch_rwpo.tasks.iiwa import IIWA_TASK
@@ -21,6 +22,7 @@ def test_iiwa_scenario_demos_stay_in_limits_and_near_the_task(iiwa_kin, iiwa_sce
     assert iiwa_scenario.phases == (0.0, None, 1.0)
 
 
+@pytest.mark.outcome
 def test_iiwa_example_reaches_every_task_space_via_point(tmp_path):
     spec = importlib.util.spec_from_file_location("iiwa_via_points",
                                                   EXAMPLES / "iiwa_via_points.py")

@@ -77,6 +77,7 @@ def test_batched_users_equal_one_at_a_time(smooth_promp, make_guide):
         torch.testing.assert_close(one.phases, run.phases[k], rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.outcome
 def test_example_guidance_reduces_the_via_point_error(tmp_path):
     path = Path(__file__).resolve().parents[1] / "examples" / "haptic_guidance.py"
     spec = importlib.util.spec_from_file_location("haptic_guidance", path)
