@@ -135,6 +135,9 @@ def test_task_space_run_reaches_its_via_points_and_executes_in_mujoco(name):
     print(table)
     mean = reports[0]
     assert mean.passed, mean.failures
-    assert all(r.stable for r in reports) and (mean.via_distances < 5e-3).all()
+    # executed, the via points lie up to the tracking error off the planned ones (measured,
+    # default / AVX2: gen3's second 3.5 / 2.6 mm, where its end effector lags by up to
+    # 7 mm; the other robots' below 0.9 mm)
+    assert all(r.stable for r in reports) and (mean.via_distances < 7e-3).all()
     assert mean.robot == kin.source and mean.ee_path.shape == (2501, 3)
     assert "mean" in table and "True" in table
