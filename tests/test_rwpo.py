@@ -261,9 +261,12 @@ def test_compile_failure_falls_back_to_eager(promp, monkeypatch):
 def test_compiled_run_matches_eager(promp):
     eager = make(promp, seed=6, relevance="uniform").run(3)
     compiled = make(promp, seed=6, relevance="uniform", compile=True).run(3)
-    torch.testing.assert_close(compiled.promp.mean, eager.promp.mean, rtol=1e-4, atol=1e-5)
+    # the kernels round otherwise than ATen's, and the reward weights amplify it: after 3
+    # iterations the means (of size 1.4) differ by up to 6e-4 (seeds 6-8, AVX2 and
+    # ATEN_CPU_CAPABILITY=default; seed 6: 2e-5 and 8e-5), the distances by 2e-4 of theirs
+    torch.testing.assert_close(compiled.promp.mean, eager.promp.mean, rtol=0, atol=1e-3)
     torch.testing.assert_close(compiled.history.distance_mean, eager.history.distance_mean,
-                               rtol=1e-4, atol=1e-5)
+                               rtol=1e-3, atol=1e-5)
 
 
 def test_compiled_batched_penalised_run_with_a_graph_breaking_objective_matches_eager(promp):
