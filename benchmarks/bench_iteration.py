@@ -1,7 +1,10 @@
 """RWPO's time per iteration against a baseline checkout, in fresh processes taken in turns.
 
 Rows (warm runs: each process builds the task, runs it once untimed, then times
-``--repeats`` runs; one thread, float32, CPU; median over the processes' medians):
+``--repeats`` runs; one thread, float32, CPU; median over the processes' medians). The
+time per iteration is the marginal one: a run of twice the iterations less a run of
+them, over their number, so the run's fixed costs (the final report of 1,000 sampled
+trajectories) are left out:
 
 - ``iiwa recipe``: the demo's task space run (IK-conditioned ProMP, 100 iterations x 256
   samples x 100 steps, 3 via points, the grasp without a phase between two phased ones,
@@ -63,15 +66,18 @@ promp, objectives, options, iterations = {"iiwa recipe": iiwa, "3D, no phases": 
                                           "3D, mixed": mixed_3d}[sys.argv[1]]()
 relevance = torch.ones(len(objectives), promp.n_weights)
 
-def run():
+def seconds(n):
     opt = RWPO(promp, objectives, relevance=relevance,
                generator=torch.Generator().manual_seed(0), **options)
     tic = time.perf_counter()
-    opt.run(iterations)
-    return (time.perf_counter() - tic) / iterations
+    opt.run(n)
+    return time.perf_counter() - tic
 
-run()
-print(json.dumps(statistics.median(run() for _ in range(int(sys.argv[2])))))
+def per_iteration():  # the marginal cost: without the run's fixed costs (its final report)
+    return (seconds(2 * iterations) - seconds(iterations)) / iterations
+
+per_iteration()
+print(json.dumps(statistics.median(per_iteration() for _ in range(int(sys.argv[2])))))
 """
 
 ROWS = ("iiwa recipe", "3D, no phases", "3D, mixed")

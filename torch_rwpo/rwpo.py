@@ -367,14 +367,16 @@ class RWPO:
         self._route_scale = (1.0 / self._tolerance[route].clamp_min(tiny))[..., None] if route \
             else None
         self._route_mask = outside(n, *self._route_bounds, self.promp.mean)  # (M, 1.., T)
+        self._unbatched = not self.promp.batch_shape
         # the route's targets by the map they share: (their places on the route, the targets
-        # stacked (m, *target batch, P)), for its profiles on the mean
+        # stacked (m, *target batch, P), the map), for its profiles on the mean
         groups: dict[int, list[int]] = {}
         for j, i in enumerate(route):
             groups.setdefault(self._whole_map[i], []).append(j)
         self._route_groups = [
             (places, torch.stack(torch.broadcast_tensors(
-                *(objectives[route[j]].target.to(self.promp.dtype) for j in places))))
+                *(objectives[route[j]].target.to(dtype=self.promp.dtype, device=self.promp.device)
+                  for j in places))), objectives[route[places[0]]].map)
             for places in groups.values()]
         self._gap_steps = round(self.phase_gap * (n - 1))
 
@@ -473,10 +475,13 @@ class RWPO:
         optimise, and so what the relevances are computed on."""
         return self.distances(w, between_steps=False)
 
-    def _route_costs(self, profiles: Sequence[torch.Tensor]) -> torch.Tensor:
+    def _route_costs(self, profiles) -> torch.Tensor:
         """``(M, ..., T)``: the route's distances per step, each divided by its via point's
-        tolerance, so that via points in different units count alike."""
-        costs = torch.stack(torch.broadcast_tensors(*profiles)).sqrt()  # (M, ..., T)
+        tolerance, so that via points in different units count alike; ``profiles``, the
+        squared distances: a sequence of M ``(..., T)`` tensors, or one ``(M, ..., T)``."""
+        if not isinstance(profiles, torch.Tensor):
+            profiles = torch.stack(torch.broadcast_tensors(*profiles))
+        costs = profiles.sqrt()  # (M, ..., T)
         scale = self._route_scale  # (M, *batch, 1), aligned right after M
         return costs * scale.reshape(len(scale), *(1,) * (costs.ndim - scale.ndim),
                                      *scale.shape[1:])
@@ -516,22 +521,25 @@ class RWPO:
         if len(self._route) < 2:
             return out
         traj = unchecked_weights_to_trajectory(mean, self.basis)  # (*batch, T, D)
-        profiles: list = [None] * len(self._route)
-        for places, targets in self._route_groups:  # one map, one profile per group
-            i = self._route[places[0]]
-            x = traj if self.objectives[i].map is None else self.objectives[i].map(traj)
+        groups = []
+        for _, targets, map in self._route_groups:  # one map, one profile per group
+            x = traj if map is None else map(traj)
             # (m, *batch, T): (1, *batch, T, P) - (m, *target batch, 1, P)
-            profile = squared_norm(x[None] - targets[..., None, :].to(device=x.device))
-            for j, p in zip(places, profile.unbind(0), strict=True):
-                profiles[j] = p
-        costs = self._route_costs(profiles)  # (M, *batch, T)
+            groups.append(squared_norm(x[None] - targets[..., None, :]))
+        if len(groups) > 1:  # the via points back in the route's order
+            profiles: list = [None] * len(self._route)
+            for (places, _, _), profile in zip(self._route_groups, groups, strict=True):
+                for j, p in zip(places, profile.unbind(0), strict=True):
+                    profiles[j] = p
+            groups = [torch.stack(torch.broadcast_tensors(*profiles))]
+        costs = self._route_costs(groups[0])  # (M, *batch, T)
         firsts, lasts = zip(*self._route_steps, strict=True)
         g = self._gap_steps
         steps = (costs + self._route_mask).argmin(-1)  # (M, *batch): each alone
         compiling = torch.compiler.is_compiling()
         if compiling or not bool((steps[1:] - steps[:-1] >= g).all()):
             steps = ordered_steps(costs, firsts, lasts, g)
-        if not compiling and not self.promp.batch_shape:
+        if not compiling and self._unbatched:
             t = steps.tolist()
             for j, i in enumerate(self._route):
                 low = min(max(t[j - 1] + g if j else 0, firsts[j]), lasts[j])
