@@ -9,8 +9,8 @@ from torch_rwpo import RWPO, ProMP, ViaPoint
 from torch_rwpo.basis import gaussian_basis
 from torch_rwpo.objectives.path_order import (
     ordered_steps,
+    outside,
     phase_windows,
-    window_min,
     window_steps,
 )
 
@@ -46,7 +46,8 @@ def test_ordered_steps_equals_enumeration(dtype):
         for b in range(3):
             best, _ = _brute_force(costs[:, b], first, last, gap)
             if best is None:  # no ordered assignment: each via point alone in its window
-                alone = [window_min(costs[j, b], first[j], last[j])[1] for j in range(m)]
+                alone = [(costs[j, b] + outside(t, first[j], last[j], costs)).argmin()
+                         for j in range(m)]
                 assert steps[:, b].tolist() == [int(a) for a in alone]
                 continue
             got = steps[:, b].tolist()
@@ -79,10 +80,14 @@ def test_window_steps_and_empty_windows():
     assert first == last == 5
 
 
-def test_window_min_per_trajectory_windows():
+def test_outside_masks_a_window_per_trajectory():
     values = torch.tensor([[5.0, 1.0, 3.0, 0.5], [0.1, 2.0, 3.0, 4.0]])
-    low, step = window_min(values, torch.tensor([0, 1]), torch.tensor([2, 3]))
+    mask = outside(4, torch.tensor([0, 1]), torch.tensor([2, 3]), values)
+    assert mask.dtype == values.dtype and mask.tolist() == [[0, 0, 0, float("inf")],
+                                                            [float("inf"), 0, 0, 0]]
+    low, step = (values + mask).min(-1)
     assert low.tolist() == [1.0, 2.0] and step.tolist() == [1, 1]
+    assert outside(3, 1, 1, values).tolist() == [float("inf"), 0.0, float("inf")]
 
 
 def _line_promp(dtype=torch.float64):

@@ -358,7 +358,7 @@ class RWPO:
             route = []
         self._route = route
         self._route_steps = [windows[i] for i in route]
-        # (M, 1 or *batch, 1) each: the windows' steps, and 1 / tolerance for the costs
+        # (M, 1, ..., 1) each, a 1 per batch dim: the windows' first and last steps
         shape = (len(route), *(1,) * len(self.promp.batch_shape))
         self._route_bounds = tuple(torch.tensor([w[e] for w in self._route_steps],
                                                 device=self.promp.device).reshape(shape)

@@ -14,7 +14,7 @@ it and its phased neighbour.
   a trajectory (dynamic programming over the steps, batched): the steps ``t_1 < t_2 < ...``
   at least ``gap`` apart, each inside its window, that minimise the sum of the via points'
   distances (each divided by a scale, so that via points of different units count alike).
-- :func:`window_min`: the minimum of distances over a window of steps.
+- :func:`outside`: an additive mask that restricts a minimum over the steps to a window.
 """
 
 from __future__ import annotations
@@ -24,8 +24,7 @@ from collections.abc import Sequence
 
 import torch
 
-__all__ = ["default_phase_gap", "phase_windows", "ordered_steps", "outside", "window_min",
-           "window_steps"]
+__all__ = ["default_phase_gap", "phase_windows", "ordered_steps", "outside", "window_steps"]
 
 def default_phase_gap(n_basis: int, n_via_points: int) -> float:
     """The default phase gap between consecutive via points along the path: two spacings of
@@ -95,15 +94,6 @@ def window_steps(window: tuple[float, float], n_steps: int) -> tuple[int, int]:
     if first > last:
         first = last = min(scale, max(0, round(0.5 * (lo + hi) * scale)))
     return first, last
-
-
-def window_min(values: torch.Tensor, first, last) -> tuple[torch.Tensor, torch.Tensor]:
-    """The minimum over the steps ``first..last`` (both included) of ``values`` ``(..., T)``.
-
-    ``first`` and ``last`` are ints or integer tensors that broadcast with ``values[..., 0]``
-    (a window per trajectory). Returns the minima and their steps, ``(...)`` each.
-    """
-    return (values + outside(values.shape[-1], first, last, values)).min(-1)
 
 
 def outside(n_steps: int, first, last, like: torch.Tensor) -> torch.Tensor:
