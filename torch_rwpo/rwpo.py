@@ -511,9 +511,10 @@ class RWPO:
         The windows are ``(first, last)`` ints (the updates take those steps as a view)
         for a lone via point on the route, which needs no assignment, and for an unbatched
         run in eager mode; otherwise additive masks ``(*batch, T)``
-        (:func:`~torch_rwpo.objectives.path_order.outside`). Where each via point's own
-        closest step already keeps the order and the gaps, that is the assignment (the
-        lower bound of every other), and the dynamic programme is skipped (in eager mode).
+        (:func:`~torch_rwpo.objectives.path_order.outside`). In an unbatched eager run,
+        where each via point's own closest step already keeps the order and the gaps, that
+        is the assignment (the lower bound of every other), and the dynamic programme is
+        skipped.
         """
         out: list = [None] * len(self.objectives)
         if len(self._route) == 1:
@@ -532,20 +533,21 @@ class RWPO:
                 for j, p in zip(places, profile.unbind(0), strict=True):
                     profiles[j] = p
             groups = [torch.stack(torch.broadcast_tensors(*profiles))]
-        costs = self._route_costs(groups[0])  # (M, *batch, T)
+        profile = groups[0]  # (M, *batch, T) squared distances
         firsts, lasts = zip(*self._route_steps, strict=True)
         g = self._gap_steps
-        steps = (costs + self._route_mask).argmin(-1)  # (M, *batch): each alone
-        compiling = torch.compiler.is_compiling()
-        if compiling or not bool((steps[1:] - steps[:-1] >= g).all()):
-            steps = ordered_steps(costs, firsts, lasts, g)
-        if not compiling and self._unbatched:
-            t = steps.tolist()
+        if not torch.compiler.is_compiling() and self._unbatched:
+            # each alone in its window (the squared distances have the costs' minima); the
+            # programme only where that breaks the order
+            t = (profile + self._route_mask).argmin(-1).tolist()
+            if any(b - a < g for a, b in zip(t, t[1:], strict=False)):
+                t = ordered_steps(self._route_costs(profile), firsts, lasts, g).tolist()
             for j, i in enumerate(self._route):
                 low = min(max(t[j - 1] + g if j else 0, firsts[j]), lasts[j])
                 high = t[j + 1] - g if j + 1 < len(t) else self.n_steps - 1
                 out[i] = (low, max(min(high, lasts[j]), low))
             return out
+        steps = ordered_steps(self._route_costs(profile), firsts, lasts, g)  # (M, *batch)
         # each window: from the step before (or the start) to the step after (or the end),
         # the gap from each, inside the via point's own window
         batch = (0, 0) * (steps.ndim - 1)  # F.pad's pairs run from the last dim to the first
