@@ -10,6 +10,7 @@ component error and the largest deviation of |quaternion| from 1.
 """
 
 import math
+import sys
 import warnings
 from pathlib import Path
 
@@ -18,6 +19,9 @@ import numpy as np
 import torch
 
 from torch_rwpo import Kinematics
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from mujoco_reference import mujoco_model, mujoco_poses  # noqa: E402 - the tests' reference
 
 DATA = Path(__file__).parents[1] / "tests" / "data" / "robots"
 M = DATA / "menagerie"
@@ -39,36 +43,8 @@ def _quat(mat):
 
 
 def mujoco_reference(path, end, root, joints, q):
-    spec = mujoco.MjSpec.from_file(str(path))
-    for geom in list(spec.geoms):
-        if geom.meshname or geom.type == mujoco.mjtGeom.mjGEOM_MESH:
-            spec.delete(geom)
-    for kind in ("meshes", "textures", "materials"):
-        for element in list(getattr(spec, kind)):
-            spec.delete(element)
-    for geom in spec.geoms:
-        geom.material = ""
-    model = spec.compile()
-    data = mujoco.MjData(model)
-    adr = [model.jnt_qposadr[model.joint(j).id] for j in joints]
-    pos, quat = [], []
-    for qi in q:
-        data.qpos[:] = model.qpos0
-        data.qpos[adr] = qi
-        mujoco.mj_kinematics(model, data)
-        try:
-            i = model.site(end).id
-            p, r = data.site_xpos[i], data.site_xmat[i].reshape(3, 3)
-        except KeyError:
-            i = model.body(end).id
-            p, r = data.xpos[i], data.xmat[i].reshape(3, 3)
-        if root is not None:
-            b = model.body(root).id
-            rb = data.xmat[b].reshape(3, 3)
-            p, r = rb.T @ (p - data.xpos[b]), rb.T @ r
-        pos.append(p.copy())
-        quat.append(_quat(r))
-    return np.array(pos), np.array(quat)
+    """``(pos, quat)`` of ``end`` by MuJoCo's ``mj_kinematics``: the tests' reference."""
+    return mujoco_poses(mujoco_model(path), end, root, joints, q)
 
 
 def yourdfpy_reference(path, end, joints, q):

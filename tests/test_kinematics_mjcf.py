@@ -11,10 +11,10 @@ import subprocess
 import sys
 from pathlib import Path
 
-import mujoco
 import numpy as np
 import pytest
 import torch
+from mujoco_reference import mujoco_model, mujoco_poses  # tests/: the independent reference
 
 from torch_rwpo import Kinematics
 
@@ -52,36 +52,9 @@ def write(tmp_path, text, name="arm.xml"):
 
 
 def mujoco_pose(path, body_or_site, q, joints, root=None):
-    """MuJoCo's position and quaternion of ``body_or_site`` for joint values ``q`` (dict by
-    joint name), in the frame of body ``root`` (the world by default)."""
-    spec = mujoco.MjSpec.from_file(str(path))
-    for geom in list(spec.geoms):  # the test files' mesh files are not there
-        if geom.type == mujoco.mjtGeom.mjGEOM_MESH:
-            spec.delete(geom)
-    for mesh in list(spec.meshes):
-        spec.delete(mesh)
-    model = spec.compile()
-    data = mujoco.MjData(model)
-    out_pos, out_quat = [], []
-    for qi in q:
-        for name, value in zip(joints, qi, strict=True):
-            data.qpos[model.jnt_qposadr[model.joint(name).id]] = value
-        mujoco.mj_kinematics(model, data)
-        try:
-            site = model.site(body_or_site).id
-            pos, mat = data.site_xpos[site], data.site_xmat[site].reshape(3, 3)
-        except KeyError:
-            body = model.body(body_or_site).id
-            pos, mat = data.xpos[body], data.xmat[body].reshape(3, 3)
-        if root is not None:
-            r = model.body(root).id
-            rmat = data.xmat[r].reshape(3, 3)
-            pos, mat = rmat.T @ (pos - data.xpos[r]), rmat.T @ mat
-        quat = np.zeros(4)
-        mujoco.mju_mat2Quat(quat, mat.ravel())
-        out_pos.append(pos.copy())
-        out_quat.append(quat * np.sign(quat[0]))
-    return np.array(out_pos), np.array(out_quat)
+    """MuJoCo's position and quaternion ``(M, 3), (M, 4)`` of ``body_or_site`` for joint
+    values ``q`` ``(M, len(joints))``, in the frame of body ``root`` (the world by default)."""
+    return mujoco_poses(mujoco_model(path), body_or_site, root, joints, q)
 
 
 def random_q(kin, n, generator):

@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 import pytest
 import torch
+from mujoco_reference import mujoco_model, mujoco_poses  # tests/: the independent reference
 
 from torch_rwpo import Kinematics
 from torch_rwpo.kinematics.offsets import quat_matrix, rpy_matrix
@@ -45,48 +46,6 @@ URDF_ROBOTS = [
 ]
 
 
-def mujoco_model(path: Path):
-    """MuJoCo's model of the file without what needs files that are not there (mesh and
-    texture assets, the geoms that use or fit to meshes): what MuJoCo's kinematics does
-    not depend on."""
-    spec = mujoco.MjSpec.from_file(str(path))
-    for geom in list(spec.geoms):
-        if geom.meshname or geom.type == mujoco.mjtGeom.mjGEOM_MESH:
-            spec.delete(geom)
-    for kind in ("meshes", "textures", "materials"):
-        for element in list(getattr(spec, kind)):
-            spec.delete(element)
-    for geom in spec.geoms:
-        geom.material = ""
-    return spec.compile()
-
-
-def mujoco_poses(model, end: str, root: str | None, joints, q: np.ndarray):
-    """``(pos (M, 3), quat (M, 4))`` of body or site ``end`` in body ``root``'s frame (the
-    world's by default) by ``mj_kinematics`` at ``qpos[joints] = q``, the other joints at
-    ``qpos0``; quaternions with w >= 0."""
-    data = mujoco.MjData(model)
-    adr = [model.jnt_qposadr[model.joint(j).id] for j in joints]
-    out_pos, out_quat = [], []
-    for qi in q:
-        data.qpos[:] = model.qpos0
-        data.qpos[adr] = qi
-        mujoco.mj_kinematics(model, data)
-        try:
-            site = model.site(end).id
-            pos, mat = data.site_xpos[site], data.site_xmat[site].reshape(3, 3)
-        except KeyError:
-            body = model.body(end).id
-            pos, mat = data.xpos[body], data.xmat[body].reshape(3, 3)
-        if root is not None:
-            r = model.body(root).id
-            rmat = data.xmat[r].reshape(3, 3)
-            pos, mat = rmat.T @ (pos - data.xpos[r]), rmat.T @ mat
-        quat = np.zeros(4)
-        mujoco.mju_mat2Quat(quat, mat.ravel().copy())
-        out_pos.append(pos.copy())
-        out_quat.append(quat * (1.0 if quat[0] >= 0 else -1.0))
-    return np.array(out_pos), np.array(out_quat)
 
 
 def random_q(kin, n, generator):
