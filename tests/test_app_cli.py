@@ -41,7 +41,7 @@ def test_demo_writes_figures_and_table(tmp_path, capsys):
 def test_check_says_why_a_result_cannot_be_checked(tmp_path, capsys):
     from torch_rwpo import RWPO
     from torch_rwpo.relevance import PCCRelevance
-    from torch_rwpo.results import save_result
+    from torch_rwpo.runs.results import save_result
     from torch_rwpo.tasks.scenarios import cartesian_scenario
 
     scenario = cartesian_scenario(3)
@@ -83,7 +83,7 @@ def test_module_entry_point_help():
 def test_run_a_joint_space_config_with_demos_from_a_file(tmp_path, capsys):
     import numpy as np
 
-    from torch_rwpo.results import load_result
+    from torch_rwpo.runs.results import load_result
     from torch_rwpo.tasks.scenarios import cartesian_scenario
 
     scenario = cartesian_scenario(3)
@@ -115,8 +115,8 @@ def test_run_a_joint_space_config_with_demos_from_a_file(tmp_path, capsys):
 
 
 def test_run_checkpoints_and_resumes(tmp_path, capsys):
-    from torch_rwpo.checkpoint import load_checkpoint
-    from torch_rwpo.results import load_result
+    from torch_rwpo.runs.checkpoint import load_checkpoint
+    from torch_rwpo.runs.results import load_result
 
     config = tmp_path / "c.toml"
     config.write_text('[demos]\nscenario = "cartesian"\n[[via_points]]\n'
@@ -169,7 +169,7 @@ def test_bad_usage_exits_2(capsys):
 def test_demo_on_an_mjcf_robot_and_its_check(tmp_path, capsys):
     """``demo --robot``: the workspace task on the Gen3-like MJCF arm, its result file names
     the robot, and ``check`` executes it on that robot, saying what it cannot do."""
-    from torch_rwpo.results import load_result
+    from torch_rwpo.runs.results import load_result
 
     robot = Path(__file__).parent / "data" / "robots" / "gen3_like.xml"
     assert main(["demo", "--robot", str(robot), "--end-link", "pinch", "--out", str(tmp_path),
@@ -233,7 +233,7 @@ CONFIG = ('[demos]\nscenario = "cartesian"\n[[via_points]]\ntarget = [0.0, 0.0, 
 def test_resume_after_editing_a_target_or_the_seed_is_refused(tmp_path, capsys):
     # the settings check compared names, sizes and dtype: this resumed the old run and
     # wrote its ProMP with the new config, exit code 0
-    from torch_rwpo.results import load_result
+    from torch_rwpo.runs.results import load_result
 
     config = tmp_path / "c.toml"
     config.write_text(CONFIG)
@@ -254,7 +254,7 @@ def test_resume_after_editing_a_target_or_the_seed_is_refused(tmp_path, capsys):
 
 
 def test_resume_with_fewer_iterations_is_refused_and_more_continue(tmp_path, capsys):
-    from torch_rwpo.results import load_result
+    from torch_rwpo.runs.results import load_result
 
     config = tmp_path / "c.toml"
     config.write_text(CONFIG)
@@ -290,8 +290,8 @@ def test_ctrl_c_saves_the_result_and_says_how_to_resume(tmp_path):
     import signal
     import time
 
-    from torch_rwpo.checkpoint import load_checkpoint
-    from torch_rwpo.results import load_result
+    from torch_rwpo.runs.checkpoint import load_checkpoint
+    from torch_rwpo.runs.results import load_result
 
     config = tmp_path / "c.toml"
     config.write_text(CONFIG)

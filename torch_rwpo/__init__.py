@@ -33,7 +33,7 @@ if TYPE_CHECKING:  # for type checkers and readers; at run time __getattr__ impo
     from torch_rwpo.demos import load_demos, synthetic_demos
     from torch_rwpo.diagnostics import UnreachedWarning
     from torch_rwpo.guidance import HapticGuidance
-    from torch_rwpo.interrupt import RunInterrupted
+    from torch_rwpo.runs.interrupt import RunInterrupted
     from torch_rwpo.kinematics import Kinematics
     from torch_rwpo.objectives import Penalties, ViaPoint
     from torch_rwpo.promp import ProMP
@@ -44,7 +44,7 @@ if TYPE_CHECKING:  # for type checkers and readers; at run time __getattr__ impo
         SigmoidRelevance,
         UniformRelevance,
     )
-    from torch_rwpo.results import load_result, save_result
+    from torch_rwpo.runs.results import load_result, save_result
     from torch_rwpo.rwpo import RWPO, RWPOResult
     from torch_rwpo.user_simulation import simulate_user
 
@@ -59,7 +59,7 @@ _PUBLIC = {
     "synthetic_demos": "torch_rwpo.demos",
     "UnreachedWarning": "torch_rwpo.diagnostics",
     "HapticGuidance": "torch_rwpo.guidance",
-    "RunInterrupted": "torch_rwpo.interrupt",
+    "RunInterrupted": "torch_rwpo.runs.interrupt",
     "Kinematics": "torch_rwpo.kinematics",
     "Penalties": "torch_rwpo.objectives",
     "ViaPoint": "torch_rwpo.objectives",
@@ -69,8 +69,8 @@ _PUBLIC = {
     "Relevance": "torch_rwpo.relevance",
     "SigmoidRelevance": "torch_rwpo.relevance",
     "UniformRelevance": "torch_rwpo.relevance",
-    "load_result": "torch_rwpo.results",
-    "save_result": "torch_rwpo.results",
+    "load_result": "torch_rwpo.runs.results",
+    "save_result": "torch_rwpo.runs.results",
     "RWPO": "torch_rwpo.rwpo",
     "RWPOResult": "torch_rwpo.rwpo",
     "simulate_user": "torch_rwpo.user_simulation",

@@ -27,7 +27,7 @@ from torch_rwpo.basis import (
     unchecked_weights_to_trajectory,
     weights_to_trajectory,
 )
-from torch_rwpo.checkpoint import Checkpoint, CheckpointWriter, read_checkpoint
+from torch_rwpo.runs.checkpoint import Checkpoint, CheckpointWriter, read_checkpoint
 from torch_rwpo.compiling import CompiledOrEager
 from torch_rwpo.diagnostics import (
     REPORT_SAMPLES,
@@ -36,10 +36,10 @@ from torch_rwpo.diagnostics import (
     task_scale,
     unreached_message,
 )
-from torch_rwpo.files import check_destination
-from torch_rwpo.fingerprint import differences, fingerprint, seed_fingerprint
-from torch_rwpo.history import HistoryRecorder
-from torch_rwpo.interrupt import RunInterrupted, StopRequest
+from torch_rwpo.runs.files import check_destination
+from torch_rwpo.runs.fingerprint import differences, fingerprint, seed_fingerprint
+from torch_rwpo.runs.history import HistoryRecorder
+from torch_rwpo.runs.interrupt import RunInterrupted, StopRequest
 from torch_rwpo.numerics import squared_norm
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.objectives.path_order import (
@@ -667,7 +667,7 @@ class RWPO:
             Show the progress on stderr (:class:`~torch_rwpo.progress.Progress`: a bar
             with the rate and the ETA on a terminal, a line every 10 s in a log).
         checkpoint : str or Path, optional
-            File for checkpoints (:mod:`torch_rwpo.checkpoint`; the history goes to
+            File for checkpoints (:mod:`torch_rwpo.runs.checkpoint`; the history goes to
             ``checkpoint.history`` next to it), written atomically every
             ``checkpoint_every`` iterations, when the run ends and when Ctrl-C stops it.
             Its folder is checked to be writable before anything runs, and temporary files
@@ -679,7 +679,7 @@ class RWPO:
             Continue from ``checkpoint`` instead of starting afresh: the result is
             bit-identical to an uninterrupted run of ``iterations`` iterations. The
             checkpoint must have been written by a run with the same settings
-            (:mod:`torch_rwpo.fingerprint`: objectives and their targets, phases and
+            (:mod:`torch_rwpo.runs.fingerprint`: objectives and their targets, phases and
             maps, basis, initial distribution, penalties, relevance strategy, seed, ...);
             otherwise, or if it holds no fingerprint, a ValueError names each differing
             setting. ``iterations`` counts from the start of the run: a checkpoint that
@@ -696,7 +696,7 @@ class RWPO:
         RunInterrupted
             When Ctrl-C (SIGINT, in the main thread) stopped the run: after the iteration
             it was in, with the checkpoint written; the exception carries the result so far
-            (:mod:`torch_rwpo.interrupt`). A second Ctrl-C stops at once, without saving.
+            (:mod:`torch_rwpo.runs.interrupt`). A second Ctrl-C stops at once, without saving.
         ValueError
             If an objective, its penalties or an update gives NaN/Inf (naming the objective
             whose update did, and beta when its rewards overflow), the checkpoint cannot be
@@ -819,7 +819,7 @@ class RWPO:
         return torch.default_generator
 
     def _fingerprint(self) -> dict:
-        """What determines this run (:func:`~torch_rwpo.fingerprint.fingerprint`): a
+        """What determines this run (:func:`~torch_rwpo.runs.fingerprint.fingerprint`): a
         resumed run must share it with the run that wrote the checkpoint."""
         return fingerprint(self)
 

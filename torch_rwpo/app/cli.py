@@ -3,7 +3,7 @@
 ``torch-rwpo demo`` runs the built-in iiwa task end to end on defaults - synthetic 7-DoF
 demonstrations, 3D via points, IK conditioning + RWPO
 (:data:`~torch_rwpo.app.runner.DEMO_CONFIG`) - prints a table and writes its figures and a
-result file (:mod:`torch_rwpo.results`) into an output folder; ``torch-rwpo demo --robot
+result file (:mod:`torch_rwpo.runs.results`) into an output folder; ``torch-rwpo demo --robot
 FILE --end-link LINK`` runs the same recipe on any robot, with demonstrations and via
 points inside its workspace (:func:`~torch_rwpo.tasks.workspace.workspace_scenario`);
 ``torch-rwpo run CONFIG.toml`` does the same for a user scenario
@@ -89,8 +89,8 @@ def run(config, *, checkpoint_every: int | None = None, resume: bool = False,
 
     from torch_rwpo.app.runner import run_config
     from torch_rwpo.diagnostics import REPORT_SAMPLES, UnreachedWarning, unreached_message
-    from torch_rwpo.interrupt import RunInterrupted
-    from torch_rwpo.results import save_result
+    from torch_rwpo.runs.interrupt import RunInterrupted
+    from torch_rwpo.runs.results import save_result
     from torch_rwpo.tables import format_table
 
     with warnings.catch_warnings():  # the table below says it, with the same suggestions
@@ -221,7 +221,7 @@ def check(path: Path, *, duration: float, samples: int, seed: int,
 
     from torch_rwpo.kinematics import IIWA14_URDF
     from torch_rwpo.objectives import ViaPoint
-    from torch_rwpo.results import load_result
+    from torch_rwpo.runs.results import load_result
     from torch_rwpo.sim import execute, format_reports, save_gif, save_png
     from torch_rwpo.sim.report import PLAN_AGREEMENT
 

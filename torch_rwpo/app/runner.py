@@ -20,7 +20,7 @@ from torch_rwpo._memory import TooLarge, check_history_size
 from torch_rwpo.app.config import ConfigError, RunConfig, ViaPointConfig
 from torch_rwpo.demos import load_demos
 from torch_rwpo.diagnostics import REPORT_SAMPLES
-from torch_rwpo.files import check_destination
+from torch_rwpo.runs.files import check_destination
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.promp import ProMP
 from torch_rwpo.relevance import PCCRelevance, SigmoidRelevance, UniformRelevance
@@ -163,7 +163,7 @@ def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: i
     The output folder ``config.out`` is created and checked to be writable first
     (:func:`prepare_output`), before any work. RWPO checkpoints into
     ``config.out / "checkpoint.pt"`` at the end, when Ctrl-C stops it
-    (:class:`~torch_rwpo.interrupt.RunInterrupted`, which this function lets through), and
+    (:class:`~torch_rwpo.runs.interrupt.RunInterrupted`, which this function lets through), and
     every ``checkpoint_every`` iterations when given; ``resume`` continues from that file
     (:meth:`~torch_rwpo.rwpo.RWPO.run`: the same settings and seed, and at least as many
     iterations as it holds).

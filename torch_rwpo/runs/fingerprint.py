@@ -41,7 +41,7 @@ import re
 
 import torch
 
-from torch_rwpo._digest import content_digest
+from torch_rwpo.runs._digest import content_digest
 
 __all__ = ["VERSION", "fingerprint", "differences"]
 

@@ -2,9 +2,9 @@
 
 A checkpoint holds everything a run needs to continue exactly where it stopped: the
 iteration, the mean and variances of the weight distribution, the relevances, the history
-(:mod:`torch_rwpo.history`), the state of the random number generator, the run's wall
+(:mod:`torch_rwpo.runs.history`), the state of the random number generator, the run's wall
 time, and the fingerprint of the settings that determine the run
-(:mod:`torch_rwpo.fingerprint`). ``RWPO.run(..., checkpoint=path, checkpoint_every=k)``
+(:mod:`torch_rwpo.runs.fingerprint`). ``RWPO.run(..., checkpoint=path, checkpoint_every=k)``
 writes one every k iterations, at the end, and when Ctrl-C stops the run;
 ``resume=True`` continues from it, and the resumed run ends bit-identical to an
 uninterrupted one (same settings, same seed, same device).
@@ -12,12 +12,12 @@ uninterrupted one (same settings, same seed, same device).
 A checkpoint is two files:
 
 - ``path``, the state, format ``torch_rwpo.checkpoint/2``: a dictionary with a SHA-256
-  checksum (:mod:`torch_rwpo.files`), written to a temporary file and renamed into place,
+  checksum (:mod:`torch_rwpo.runs.files`), written to a temporary file and renamed into place,
   so that a process killed while writing leaves the previous checkpoint, never half a
   one. Its size does not depend on the run's length: besides the state it holds the raw
-  samples of fewer than :data:`~torch_rwpo.history.BLOCK` iterations;
+  samples of fewer than :data:`~torch_rwpo.runs.history.BLOCK` iterations;
 - ``path.history``, the history's rows, a file that only grows
-  (:class:`~torch_rwpo.history.HistoryLog`): each checkpoint appends the rows completed
+  (:class:`~torch_rwpo.runs.history.HistoryLog`): each checkpoint appends the rows completed
   since the previous one, and the state says how many rows are its own and their SHA-256.
 
 Loading checks the checksums and every entry (types, shapes that agree, finite values);
@@ -31,7 +31,7 @@ from pathlib import Path
 
 import torch
 
-from torch_rwpo._schema import (
+from torch_rwpo.runs._schema import (
     SchemaError,
     entry,
     expect_bool,
@@ -41,8 +41,8 @@ from torch_rwpo._schema import (
     expect_str,
     expect_tensor,
 )
-from torch_rwpo.files import atomic_save, load_checked, save_checked
-from torch_rwpo.history import BLOCK, FIELDS, HistoryLog, HistoryRecorder
+from torch_rwpo.runs.files import atomic_save, load_checked, save_checked
+from torch_rwpo.runs.history import BLOCK, FIELDS, HistoryLog, HistoryRecorder
 
 __all__ = ["FORMAT", "Checkpoint", "CheckpointWriter", "atomic_save", "save_checkpoint",
            "load_checkpoint"]
@@ -63,7 +63,7 @@ class Checkpoint:
     relevances : torch.Tensor
         ``(O, *batch, N)`` the relevances in use.
     history : HistoryRecorder
-        The per-iteration statistics so far (:mod:`torch_rwpo.history`).
+        The per-iteration statistics so far (:mod:`torch_rwpo.runs.history`).
     rng_state : torch.Tensor
         The generator's state (``torch.Generator.get_state()``).
     converged : bool
@@ -71,7 +71,7 @@ class Checkpoint:
     seconds, relevance_seconds : float
         Wall time so far, and the part spent on relevances.
     fingerprint : dict
-        The settings that determine the run (:func:`~torch_rwpo.fingerprint.fingerprint`);
+        The settings that determine the run (:func:`~torch_rwpo.runs.fingerprint.fingerprint`);
         resuming with different ones is refused, and so is an empty fingerprint.
     """
 

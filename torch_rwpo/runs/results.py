@@ -19,7 +19,7 @@ dicts only, so :func:`load_result` reads it with ``weights_only=True``)::
       "sha256": "<hex SHA-256 of everything else>"
     }
 
-The checksum (:mod:`torch_rwpo.files`) is verified on load: torch does not check the CRCs
+The checksum (:mod:`torch_rwpo.runs.files`) is verified on load: torch does not check the CRCs
 of its zip files, and a flipped bit in a tensor would load as a wrong number. Files of
 format ``torch_rwpo.result/2`` (no checksum) are refused: write them again.
 """
@@ -33,7 +33,7 @@ from pathlib import Path
 import torch
 
 from torch_rwpo._checks import check_device
-from torch_rwpo._schema import (
+from torch_rwpo.runs._schema import (
     SchemaError,
     entry,
     expect_bool,
@@ -46,7 +46,7 @@ from torch_rwpo._schema import (
 )
 from torch_rwpo._version import __version__
 from torch_rwpo.diagnostics import ObjectiveReport
-from torch_rwpo.files import check_destination, load_checked, save_checked
+from torch_rwpo.runs.files import check_destination, load_checked, save_checked
 from torch_rwpo.promp import ProMP
 from torch_rwpo.rwpo import History, RWPOResult
 
@@ -79,7 +79,7 @@ def save_result(result: RWPOResult, path, *, config: dict | None = None) -> Path
         the offending key.
     FileNotFoundError, ValueError
         If ``path``'s folder does not exist, ``path`` is a folder, or the folder cannot be
-        written (:func:`~torch_rwpo.files.check_destination`), before anything is written.
+        written (:func:`~torch_rwpo.runs.files.check_destination`), before anything is written.
     """
     if not isinstance(result, RWPOResult):
         raise TypeError(f"result must be an RWPOResult, got {type(result).__name__}")

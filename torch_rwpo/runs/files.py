@@ -1,8 +1,8 @@
 """The files torch_rwpo writes: atomic, checksummed, and checked for a place to go.
 
-Result files (:mod:`torch_rwpo.results`) and checkpoints (:mod:`torch_rwpo.checkpoint`)
+Result files (:mod:`torch_rwpo.runs.results`) and checkpoints (:mod:`torch_rwpo.runs.checkpoint`)
 are ``torch.save`` dictionaries with a ``"format"`` entry and a ``"sha256"`` entry, the
-:func:`~torch_rwpo._digest.content_digest` of everything else. They are
+:func:`~torch_rwpo.runs._digest.content_digest` of everything else. They are
 
 - written atomically (:func:`atomic_save`): to a temporary file next to the destination,
   flushed to disk, then renamed into place, so that a crash leaves the previous file or the
@@ -25,7 +25,7 @@ from pathlib import Path
 import torch
 
 from torch_rwpo._checks import first_line
-from torch_rwpo._digest import content_digest
+from torch_rwpo.runs._digest import content_digest
 
 __all__ = ["atomic_save", "save_checked", "load_checked", "check_destination",
            "remove_stale_temporaries"]

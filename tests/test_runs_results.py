@@ -5,7 +5,7 @@ import torch
 
 from torch_rwpo import RWPO, __version__
 from torch_rwpo.relevance import PCCRelevance
-from torch_rwpo.results import load_result, save_result
+from torch_rwpo.runs.results import load_result, save_result
 from torch_rwpo.tasks.scenarios import cartesian_scenario
 
 
@@ -40,7 +40,7 @@ def test_round_trip(result, tmp_path):
 
 def test_a_report_without_stalled_loads_as_not_stalled(result, tmp_path):
     """Result files written before the report had ``stalled`` (torch_rwpo 0.1) load."""
-    from torch_rwpo.files import save_checked
+    from torch_rwpo.runs.files import save_checked
 
     data = _saved_dict(result, tmp_path)
     data["report"].pop("stalled")
@@ -118,7 +118,7 @@ def _saved_dict(result, tmp_path):
                                  r"'n_steps'"),
 ])
 def test_malformed_content_is_refused_naming_the_entry(result, tmp_path, edit, message):
-    from torch_rwpo.files import save_checked
+    from torch_rwpo.runs.files import save_checked
 
     data = _saved_dict(result, tmp_path)
     edit(data)
@@ -129,7 +129,7 @@ def test_malformed_content_is_refused_naming_the_entry(result, tmp_path, edit, m
 
 
 def test_a_checkpoint_or_an_old_result_is_named_for_what_it_is(result, tmp_path):
-    from torch_rwpo.files import save_checked
+    from torch_rwpo.runs.files import save_checked
 
     save_checked({"format": "torch_rwpo.checkpoint/2"}, tmp_path / "ck.pt")
     with pytest.raises(ValueError, match=r"ck.pt is not a torch_rwpo result file: it is a "

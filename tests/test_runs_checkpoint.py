@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from torch_rwpo.checkpoint import atomic_save, load_checkpoint
+from torch_rwpo.runs.checkpoint import atomic_save, load_checkpoint
 from torch_rwpo.relevance import PCCRelevance
 from torch_rwpo.rwpo import RWPO
 
@@ -388,7 +388,7 @@ def _state(path):
     (lambda d: d.update(converged="no"), r"entry 'converged' must be True or False"),
 ])
 def test_a_corrupt_checkpoint_is_one_line_naming_the_file(written, tmp_path, edit, message):
-    from torch_rwpo.files import save_checked
+    from torch_rwpo.runs.files import save_checked
 
     data = _state(written)
     edit(data)
@@ -493,7 +493,7 @@ def test_an_unwritable_checkpoint_destination_fails_before_the_first_iteration(t
 def test_a_read_only_folder_fails_before_the_first_iteration(tmp_path, monkeypatch):
     # the folder refuses new files, as a read-only one does for a user (root writes there
     # anyway, so the refusal is made for every user: CI may run as root)
-    import torch_rwpo.files as files
+    import torch_rwpo.runs.files as files
 
     folder = tmp_path / "ro"
     folder.mkdir()
@@ -526,7 +526,7 @@ def test_temporaries_of_killed_writers_are_removed(tmp_path):
 
 # ------------------------------------------------------------------ Ctrl-C
 def test_ctrl_c_stops_between_iterations_and_keeps_the_work(tmp_path):
-    from torch_rwpo.interrupt import RunInterrupted
+    from torch_rwpo.runs.interrupt import RunInterrupted
 
     def press_ctrl_c_at(iteration):
         def callback(info):
