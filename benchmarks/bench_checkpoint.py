@@ -33,10 +33,10 @@ import torch
 from timing import median_seconds, seconds  # benchmarks/timing.py
 
 from torch_rwpo import RWPO
+from torch_rwpo.relevance import PCCRelevance
 from torch_rwpo.runs.checkpoint import Checkpoint, CheckpointWriter
 from torch_rwpo.runs.files import atomic_save
 from torch_rwpo.runs.history import BLOCK, FIELDS, HistoryLog, HistoryRecorder
-from torch_rwpo.relevance import PCCRelevance
 from torch_rwpo.tables import format_table
 from torch_rwpo.tasks.scenarios import cartesian_scenario
 

@@ -19,15 +19,15 @@ from optional_deps import require
 from torch_rwpo import RWPO, ProMP, SigmoidRelevance, ViaPoint, sim
 from torch_rwpo import basis as B
 from torch_rwpo import demos as D
-from torch_rwpo.runs import files as F
 from torch_rwpo import objectives as O
 from torch_rwpo import plotting as P
 from torch_rwpo import relevance as R
-from torch_rwpo.runs import results as RS
 from torch_rwpo import rwr as W
 from torch_rwpo import tables as TB
 from torch_rwpo.kinematics import conditioning as TS
 from torch_rwpo.promp import cov_sqrt
+from torch_rwpo.runs import files as F
+from torch_rwpo.runs import results as RS
 from torch_rwpo.tasks import scenarios as SC
 from torch_rwpo.tasks.iiwa import iiwa_ik_rwpo, iiwa_promp, iiwa_table_scenario
 

@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 import torch
 
-from torch_rwpo.runs.checkpoint import atomic_save, load_checkpoint
 from torch_rwpo.relevance import PCCRelevance
+from torch_rwpo.runs.checkpoint import atomic_save, load_checkpoint
 from torch_rwpo.rwpo import RWPO
 
 # Shared by this process and the child that gets killed: the same optimiser in both.

@@ -33,7 +33,6 @@ if TYPE_CHECKING:  # for type checkers and readers; at run time __getattr__ impo
     from torch_rwpo.demos import load_demos, synthetic_demos
     from torch_rwpo.diagnostics import UnreachedWarning
     from torch_rwpo.guidance import HapticGuidance
-    from torch_rwpo.runs.interrupt import RunInterrupted
     from torch_rwpo.kinematics import Kinematics
     from torch_rwpo.objectives import Penalties, ViaPoint
     from torch_rwpo.promp import ProMP
@@ -44,6 +43,7 @@ if TYPE_CHECKING:  # for type checkers and readers; at run time __getattr__ impo
         SigmoidRelevance,
         UniformRelevance,
     )
+    from torch_rwpo.runs.interrupt import RunInterrupted
     from torch_rwpo.runs.results import load_result, save_result
     from torch_rwpo.rwpo import RWPO, RWPOResult
     from torch_rwpo.user_simulation import simulate_user

@@ -27,7 +27,6 @@ from torch_rwpo.basis import (
     unchecked_weights_to_trajectory,
     weights_to_trajectory,
 )
-from torch_rwpo.runs.checkpoint import Checkpoint, CheckpointWriter, read_checkpoint
 from torch_rwpo.compiling import CompiledOrEager
 from torch_rwpo.diagnostics import (
     REPORT_SAMPLES,
@@ -36,10 +35,6 @@ from torch_rwpo.diagnostics import (
     task_scale,
     unreached_message,
 )
-from torch_rwpo.runs.files import check_destination
-from torch_rwpo.runs.fingerprint import differences, fingerprint, seed_fingerprint
-from torch_rwpo.runs.history import HistoryRecorder
-from torch_rwpo.runs.interrupt import RunInterrupted, StopRequest
 from torch_rwpo.numerics import squared_norm
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.objectives.path_order import (
@@ -59,6 +54,11 @@ from torch_rwpo.relevance import (
     SigmoidRelevance,
     UniformRelevance,
 )
+from torch_rwpo.runs.checkpoint import Checkpoint, CheckpointWriter, read_checkpoint
+from torch_rwpo.runs.files import check_destination
+from torch_rwpo.runs.fingerprint import differences, fingerprint, seed_fingerprint
+from torch_rwpo.runs.history import HistoryRecorder
+from torch_rwpo.runs.interrupt import RunInterrupted, StopRequest
 from torch_rwpo.rwr import TEMPERATURES, VARIANCE_UPDATES, unchecked_rwr_update
 
 __all__ = ["RWPO", "RWPOResult", "History", "IterationInfo"]

@@ -20,10 +20,10 @@ from torch_rwpo._memory import TooLarge, check_history_size
 from torch_rwpo.app.config import ConfigError, RunConfig, ViaPointConfig
 from torch_rwpo.demos import load_demos
 from torch_rwpo.diagnostics import REPORT_SAMPLES
-from torch_rwpo.runs.files import check_destination
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.promp import ProMP
 from torch_rwpo.relevance import PCCRelevance, SigmoidRelevance, UniformRelevance
+from torch_rwpo.runs.files import check_destination
 from torch_rwpo.rwpo import RWPO, RWPOResult
 from torch_rwpo.tasks.scenarios import cartesian_scenario
 from torch_rwpo.threads import num_threads

@@ -33,6 +33,9 @@ from pathlib import Path
 import torch
 
 from torch_rwpo._checks import check_device
+from torch_rwpo._version import __version__
+from torch_rwpo.diagnostics import ObjectiveReport
+from torch_rwpo.promp import ProMP
 from torch_rwpo.runs._schema import (
     SchemaError,
     entry,
@@ -44,10 +47,7 @@ from torch_rwpo.runs._schema import (
     expect_str,
     expect_tensor,
 )
-from torch_rwpo._version import __version__
-from torch_rwpo.diagnostics import ObjectiveReport
 from torch_rwpo.runs.files import check_destination, load_checked, save_checked
-from torch_rwpo.promp import ProMP
 from torch_rwpo.rwpo import History, RWPOResult
 
 __all__ = ["FORMAT", "LoadedResult", "save_result", "load_result"]
