@@ -2,9 +2,10 @@
 
 One encoding serves the checksums of result and checkpoint files
 (:mod:`torch_rwpo.runs.results`, :mod:`torch_rwpo.runs.checkpoint`) and the fingerprints of
-runs (:mod:`torch_rwpo.runs.fingerprint`): every value is fed to the hash with a tag for its type, so that ``1``, ``1.0``, ``True``
-and ``"1"`` differ, dicts in the order of their sorted keys, floats exactly
-(``float.hex``), and tensors as their dtype, shape and raw bytes.
+runs (:mod:`torch_rwpo.runs.fingerprint`): every value is fed to the hash with a tag for
+its type, so that ``1``, ``1.0``, ``True`` and ``"1"`` differ, dicts in the order of their
+sorted keys, floats exactly (``float.hex``), and tensors as their dtype, shape and raw
+bytes.
 """
 
 from __future__ import annotations
