@@ -8,14 +8,29 @@ prints, per family, the worst difference between a via point's executed distance
 planned one (the commanded path's), the worst planned and executed distances, and how many
 tasks agree within 1 mm.
 
+A second table does the same for the mean trajectories of every example and tutorial that
+moves a robot arm, at their own settings (the examples' ``main``, the tutorials run as
+scripts): ``iiwa_via_points.py`` (its three methods), ``iiwa_mujoco_check.py`` (the mean
+and its executed samples), ``amortised_adaptation.py`` (the refined network and RWPO on
+``--amortised`` unseen tasks, the network trained with the example's defaults),
+``plot_3_iiwa.py`` and ``plot_4_mujoco.py`` (the optimised mean). The examples without a
+robot (3D and 2D paths, the bar through a window, which has its own MuJoCo contact check)
+have nothing to execute.
+
 Run::
 
-    MUJOCO_GL=egl python benchmarks/bench_plan_vs_execution.py [--seeds N]
+    MUJOCO_GL=egl python benchmarks/bench_plan_vs_execution.py [--seeds N] [--amortised N]
+        [--skip-examples]
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
+import runpy
+import sys
+import tempfile
 import warnings
 from pathlib import Path
 
@@ -28,7 +43,8 @@ from torch_rwpo.sim import execute
 from torch_rwpo.tables import format_table
 from torch_rwpo.tasks.families import iiwa_task_space
 
-GEN3 = Path(__file__).resolve().parents[1] / "tests" / "data" / "robots" / "gen3_like.xml"
+ROOT = Path(__file__).resolve().parents[1]
+GEN3 = ROOT / "tests" / "data" / "robots" / "gen3_like.xml"
 GEN3_TARGETS = ([0.35, -0.20, 1.00], [0.10, -0.45, 0.85], [-0.30, -0.25, 1.00])
 
 
@@ -70,9 +86,84 @@ def gen3_rows(seed: int):
     return r.promp.mean_trajectory(r.n_steps), vias, outcome.kinematics
 
 
+def _iiwa_via(targets, names=("start", "grasp", "place")):
+    from torch_rwpo.tasks.iiwa import IIWA_TASK_PHASES
+
+    return [ViaPoint(t, phase=z, name=n)
+            for t, z, n in zip(targets, IIWA_TASK_PHASES, names, strict=True)]
+
+
+def _example(name: str):
+    """The module of ``examples/<name>.py``, its output silenced."""
+    sys.path.insert(0, str(ROOT / "examples"))
+    try:
+        return __import__(name)
+    finally:
+        sys.path.pop(0)
+
+
+def _tutorial(name: str) -> dict:
+    """The globals of ``docs/tutorials/<name>.py`` run as a script in a temporary folder."""
+    with tempfile.TemporaryDirectory() as folder, contextlib.chdir(folder), \
+            contextlib.redirect_stdout(io.StringIO()):
+        return runpy.run_path(str(ROOT / "docs" / "tutorials" / f"{name}.py"))
+
+
+def example_runs(n_amortised: int):
+    """``(label, execution reports)`` of each example and tutorial that moves the iiwa:
+    the reports ``iiwa_mujoco_check.py`` makes itself, the others' mean trajectories
+    executed here."""
+    from torch_rwpo.tasks.iiwa import iiwa_table_scenario
+
+    with tempfile.TemporaryDirectory() as out, contextlib.redirect_stdout(io.StringIO()):
+        report = _example("iiwa_via_points").main(out=out)
+        checked = _example("iiwa_mujoco_check").main(out=out, gif_frames=2)
+        amortised = (_example("amortised_adaptation").main(n_test=n_amortised,
+                                                           n_rwpo=min(n_amortised, 5),
+                                                           out=out)
+                     if n_amortised else {})
+    from torch_rwpo.kinematics import Kinematics
+
+    scenario = iiwa_table_scenario(Kinematics.iiwa14(), seed=0)
+    via = _iiwa_via(scenario.via_points)
+    def run(trajectory, via_points):
+        return execute(trajectory, duration=5.0, scene="table", via_points=via_points)
+
+    for method in ("IK conditioning + RWPO", "RWPO, task space", "two sub-tasks (cut demos)"):
+        yield f"iiwa_via_points.py: {method}", [run(report[method]["mean"], via)]
+    yield "iiwa_mujoco_check.py: mean and 4 samples", checked
+    for method in ("network + refinement", "RWPO"):
+        if method in amortised:
+            r = amortised[method]
+            yield (f"amortised_adaptation.py: {method}",
+                   [run(traj, _iiwa_via(t)) for traj, t in zip(r["mean"], r["targets"],
+                                                                 strict=True)])
+    for tutorial in ("plot_3_iiwa", "plot_4_mujoco"):
+        g = _tutorial(tutorial)
+        yield (f"{tutorial}.py: optimised mean",
+               [run(g["result"].promp.mean_trajectory(g["IIWA_N_STEPS"]), via)])
+
+
+def example_rows(n_amortised: int) -> list[list[str]]:
+    rows = []
+    for label, reports in example_runs(n_amortised):
+        gaps, planned, executed = [], [], []
+        for report in reports:
+            gaps.append(float(np.abs(report.via_distances - report.via_planned).max()))
+            planned.append(float(report.via_planned.max()))
+            executed.append(float(report.via_distances.max()))
+        rows.append([label, f"{sum(g <= 1e-3 for g in gaps)}/{len(gaps)}",
+                     f"{1e3 * max(gaps):.3f}", f"{1e3 * max(planned):.3f}",
+                     f"{1e3 * max(executed):.3f}"])
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=None, help="tasks per family")
+    parser.add_argument("--amortised", type=int, default=20,
+                        help="unseen tasks of the amortised example (0: skip it)")
+    parser.add_argument("--skip-examples", action="store_true")
     args = parser.parse_args()
     torch.set_num_threads(1)
     warnings.simplefilter("ignore", UnreachedWarning)
@@ -90,11 +181,18 @@ def main() -> None:
             planned.append(float(report.via_planned.max()))
             executed.append(float(report.via_distances.max()))
             agree += gap <= 1e-3
+        if not gaps:
+            continue
         rows.append([family, f"{agree}/{len(gaps)}", f"{1e3 * max(gaps):.3f}",
                      f"{1e3 * float(np.median(gaps)):.3f}", f"{1e3 * max(planned):.3f}",
                      f"{1e3 * max(executed):.3f}"])
     print(format_table(["family", "within 1 mm", "worst gap (mm)", "median gap (mm)",
                         "worst planned (mm)", "worst executed (mm)"], rows))
+    if not args.skip_examples:
+        print()
+        print(format_table(["example (mean trajectories, table scene, 5 s)", "within 1 mm",
+                            "worst gap (mm)", "worst planned (mm)", "worst executed (mm)"],
+                           example_rows(args.amortised)))
 
 
 if __name__ == "__main__":

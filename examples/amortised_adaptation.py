@@ -80,8 +80,9 @@ def main(*, steps: int = 2000, batch_size: int = 256, n_test: int = 1000, n_rwpo
     CPU one thread is much faster for these small tensors (docs/performance.md).
 
     Returns ``{label: {"distances": (3, n) m, "within_limits": (n,) bool, "seconds_per_task":
-    float}}`` for "network", "network + refinement", "network (RWPO's tasks)" and "RWPO",
-    and ``"training": TrainingLog``.
+    float}}`` for "network", "network + refinement", "network (RWPO's tasks)" and "RWPO"
+    ("network + refinement" and "RWPO" with ``"mean"``, their mean joint trajectories
+    ``(n, T, 7)``, and ``"targets"`` ``(n, 3, 3)``), and ``"training": TrainingLog``.
     """
     previous = torch.get_num_threads()
     if threads:
@@ -137,7 +138,8 @@ def _run(steps, batch_size, n_test, n_rwpo, rwpo_iterations, rwpo_samples, refin
     refined_traj = refined.promp.mean_trajectory(IIWA_N_STEPS)
     report["network + refinement"] = {
         "distances": refined.after, "within_limits": refined.within_limits,
-        "seconds_per_task": per_task + refined.seconds / n_test}
+        "seconds_per_task": per_task + refined.seconds / n_test, "mean": refined_traj,
+        "targets": targets}
     rows.append(_row("network + refinement", refined.after, refined_traj, kin, limits,
                      per_task + refined.seconds / n_test))
 
@@ -164,7 +166,8 @@ def _run(steps, batch_size, n_test, n_rwpo, rwpo_iterations, rwpo_samples, refin
             "distances": predicted[:, :n_rwpo], "within_limits": limits.within(traj[:n_rwpo]),
             "seconds_per_task": per_task}
         report["RWPO"] = {"distances": rwpo_d, "within_limits": limits.within(rwpo_traj),
-                          "seconds_per_task": rwpo_seconds / n_rwpo}
+                          "seconds_per_task": rwpo_seconds / n_rwpo, "mean": rwpo_traj,
+                          "targets": targets[:n_rwpo]}
 
     print(f"iiwa 14, 3 via points in {network.radius * 100:g} cm cubes around the demo "
           f"task; network trained {steps} steps x {batch_size} targets in "

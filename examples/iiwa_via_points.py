@@ -62,7 +62,8 @@ def within_limits(kin: Kinematics, traj: torch.Tensor) -> bool:
 def main(*, iterations: int = IIWA_ITERATIONS, samples: int = IIWA_SAMPLES, seed: int = 0,
          out: str | Path = "out/iiwa_via_points") -> dict:
     """Run the three methods; returns ``{method: {"distances": (3,), "within_limits": bool,
-    "seconds": float}}`` and, under ``"result"``, the default method's RWPOResult."""
+    "seconds": float, "mean": (T, 7)}}`` (the method's mean joint trajectory) and, under
+    ``"result"``, the default method's RWPOResult."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     kin = Kinematics.iiwa14()
@@ -77,14 +78,16 @@ def main(*, iterations: int = IIWA_ITERATIONS, samples: int = IIWA_SAMPLES, seed
                                       seed=seed)
     report["IK conditioning + RWPO"] = {
         "distances": d, "seconds": time.perf_counter() - tic,
-        "within_limits": within_limits(kin, after_ik.promp.mean_trajectory(IIWA_N_STEPS))}
+        "within_limits": within_limits(kin, after_ik.promp.mean_trajectory(IIWA_N_STEPS)),
+        "mean": after_ik.promp.mean_trajectory(IIWA_N_STEPS)}
 
     tic = time.perf_counter()
     direct, d = optimise_task(kin, promp, objectives, iterations=iterations, samples=samples,
                          seed=seed)
     report["RWPO, task space"] = {
         "distances": d, "seconds": time.perf_counter() - tic,
-        "within_limits": within_limits(kin, direct.promp.mean_trajectory(IIWA_N_STEPS))}
+        "within_limits": within_limits(kin, direct.promp.mean_trajectory(IIWA_N_STEPS)),
+        "mean": direct.promp.mean_trajectory(IIWA_N_STEPS)}
 
     # two sub-tasks from demonstrations cut where they pass closest to the grasp
     tic = time.perf_counter()
@@ -109,7 +112,8 @@ def main(*, iterations: int = IIWA_ITERATIONS, samples: int = IIWA_SAMPLES, seed
                      sub_distances[1][1]])
     report["two sub-tasks (cut demos)"] = {"distances": d,
                                            "seconds": time.perf_counter() - tic,
-                                           "within_limits": within_limits(kin, joined)}
+                                           "within_limits": within_limits(kin, joined),
+                                           "mean": joined}
 
     rows = [[label, *r["distances"].tolist(), float(r["distances"].max()),
              r["within_limits"], r["seconds"]] for label, r in report.items()]
