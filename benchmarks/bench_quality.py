@@ -11,6 +11,8 @@ Variants:
 
 - ``defaults``: ``RWPO`` with its default settings, given the family's budget
   (iterations, samples, T) and penalties;
+- ``restarting``: the same through :func:`torch_rwpo.restarts.run_restarting`, which runs a
+  task whose via points stalled once more at ``phase_gap=0``;
 - ``authors``: the update of the RWPO authors' code (MATLAB ``main.m`` of
   Relevance_Weighted_Policy_Optimization and ``rwpo.py`` of avoid_moving_walls),
   re-implemented plainly below with their published settings (the thesis' for its tasks,
@@ -37,6 +39,7 @@ import torch
 from torch_rwpo import RWPO, UnreachedWarning
 from torch_rwpo.basis import weights_to_trajectory
 from torch_rwpo.relevance import PCCRelevance, pcc_relevance, rescale_relevance
+from torch_rwpo.restarts import run_restarting
 from torch_rwpo.tables import format_table
 from torch_rwpo.tasks.families import FAMILIES, Task, thesis_3d
 
@@ -49,6 +52,7 @@ THESIS = dict(beta=200.0, relevance_every=None, relevance_samples=10_000,
 
 VARIANTS = {
     "defaults": {},
+    "restarting": {},  # run_restarting below
     "authors": None,  # authors_rwpo below
     "weighted-mean variance": {"variance_update": "weighted_mean"},
     "plain RWR": {"relevance": "uniform"},
@@ -132,7 +136,8 @@ def run_variant(task: Task, variant: str) -> tuple[bool, list[float], float]:
     else:
         opt = RWPO(task.promp, task.objectives, samples=task.samples, n_steps=task.n_steps,
                    penalties=task.penalties, generator=generator, **VARIANTS[variant])
-        promp = opt.run(task.iterations).promp
+        run = run_restarting if variant == "restarting" else RWPO.run
+        promp = run(opt, task.iterations).promp
     seconds = time.perf_counter() - start
     ok, distances = evaluate(task, promp, task.seed)
     return ok, distances, seconds

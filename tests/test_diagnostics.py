@@ -37,7 +37,8 @@ def test_stalled_only_where_not_reached_and_still_exploring():
     assert [report.state(i) for i in (1, 2)] == ["stalled", "collapsed"]
     message = unreached_message(report, ["a", "b", "c"])
     assert "'b' ended" in message and "a local optimum, which more iterations will not leave" \
-        in message and "a phase for a via point without one" in message
+        in message and "a phase for a via point without one" in message \
+        and "run_restarting runs a stalled task again at phase_gap=0" in message
     assert "'c' ended" in message and "no longer explore" in message
     # without a history nothing is called stalled, and the advice is the plain one
     plain = ObjectiveReport.from_distances(distances, tolerance)

@@ -43,6 +43,7 @@ if TYPE_CHECKING:  # for type checkers and readers; at run time __getattr__ impo
         SigmoidRelevance,
         UniformRelevance,
     )
+    from torch_rwpo.restarts import run_restarting
     from torch_rwpo.runs.interrupt import RunInterrupted
     from torch_rwpo.runs.results import load_result, save_result
     from torch_rwpo.rwpo import RWPO, RWPOResult
@@ -69,6 +70,7 @@ _PUBLIC = {
     "Relevance": "torch_rwpo.relevance",
     "SigmoidRelevance": "torch_rwpo.relevance",
     "UniformRelevance": "torch_rwpo.relevance",
+    "run_restarting": "torch_rwpo.restarts",
     "load_result": "torch_rwpo.runs.results",
     "save_result": "torch_rwpo.runs.results",
     "RWPO": "torch_rwpo.rwpo",

@@ -179,8 +179,9 @@ def unreached_message(report: ObjectiveReport, names: Sequence[str]) -> str | No
     stuck = bool((report.stalled | report.collapsed).any())
     more = "more iterations (where it still improves) or samples" if stuck else (
         "more iterations or samples")
-    phase = (" a phase for a via point without one, near where the path should meet it;"
-             if bool(report.stalled.any()) else "")
+    phase = (" a phase for a via point without one, near where the path should meet it, or "
+             "a smaller phase_gap (torch_rwpo.restarts.run_restarting runs a stalled task "
+             "again at phase_gap=0);" if bool(report.stalled.any()) else "")
     return ("RWPO left via points short of their targets: " + "; ".join(lines) + ". To get "
             f"closer:{phase} {more}, more exploration (a larger cov_floor of "
             "the ProMP), a smaller beta, relevances recomputed every few iterations "
