@@ -74,22 +74,16 @@ def load_urdf(cls, path: str | Path, end_link: str, *, root_link: str | None = N
               dtype: torch.dtype = torch.float32, device: torch.device | str | None = None,
               backend: str = "fused", **kwargs):
     """:meth:`Kinematics.from_urdf <torch_rwpo.kinematics.robot.Kinematics.from_urdf>`."""
-    path = Path(path)
-    check_regular_file(path, "URDF")
-    _check_dtype(dtype)
-    device = check_device(device)
-    name = str(path)
-    urdf = parse_urdf(path.read_bytes(), name)
-    mimic = check_chain_ends(urdf, end_link, root_link, name)
-    try:
-        chain = serial_chain(_quietly(pk.build_chain_from_urdf, urdf.document), end_link,
-                             root_link or "", urdf_offsets(urdf.document))
-    except Exception as err:  # a problem the validation above does not know about
-        raise ValueError(f"{name}: pytorch-kinematics could not build the chain: "
-                         f"{one_line(err)}") from err
-    source = RobotSource("urdf", path, end_link, root_link)
-    return from_chain(cls, chain, name, dtype=dtype, device=device, backend=backend,
-                      mimic=mimic, source=source, **kwargs)
+
+    def chain(path: Path, name: str):
+        urdf = parse_urdf(path.read_bytes(), name)
+        mimic = check_chain_ends(urdf, end_link, root_link, name)
+        return lambda: serial_chain(_quietly(pk.build_chain_from_urdf, urdf.document),
+                                    end_link, root_link or "",
+                                    urdf_offsets(urdf.document)), {"mimic": mimic}
+
+    return _load(cls, "urdf", path, end_link, root_link, chain, dtype=dtype, device=device,
+                 backend=backend, **kwargs)
 
 
 def load_mjcf(cls, path: str | Path, end_link: str, *, root_link: str | None = None,
@@ -98,20 +92,34 @@ def load_mjcf(cls, path: str | Path, end_link: str, *, root_link: str | None = N
     """:meth:`Kinematics.from_mjcf <torch_rwpo.kinematics.robot.Kinematics.from_mjcf>`."""
     from torch_rwpo.kinematics.mjcf import build_chain, read_mjcf
 
+    def chain(path: Path, name: str):
+        read = read_mjcf(path, end_link, root_link, name)
+        return lambda: build_chain(read), {}
+
+    return _load(cls, "mjcf", path, end_link, root_link, chain, dtype=dtype, device=device,
+                 backend=backend, **kwargs)
+
+
+def _load(cls, kind: str, path, end_link: str, root_link: str | None, read, *, dtype,
+          device, backend: str, **kwargs):
+    """The Kinematics of the ``kind`` ("urdf" or "mjcf") file ``path``: the file and the
+    options checked, ``read(path, name)`` validates the description and gives ``(build,
+    options)``, ``build()`` the chain; pytorch-kinematics' own errors in building it are
+    one line naming the file."""
     path = Path(path)
-    check_regular_file(path, "MJCF")
+    check_regular_file(path, kind.upper())
     _check_dtype(dtype)
     device = check_device(device)
     name = str(path)
-    read = read_mjcf(path, end_link, root_link, name)
+    build, options = read(path, name)
     try:
-        chain = build_chain(read)
-    except Exception as err:  # a problem the checks of read_mjcf do not know about
+        chain = build()
+    except Exception as err:  # a problem the validation of read does not know about
         raise ValueError(f"{name}: pytorch-kinematics could not build the chain: "
                          f"{one_line(err)}") from err
-    source = RobotSource("mjcf", path, end_link, root_link)
+    source = RobotSource(kind, path, end_link, root_link)
     return from_chain(cls, chain, name, dtype=dtype, device=device, backend=backend,
-                      source=source, **kwargs)
+                      source=source, **options, **kwargs)
 
 
 def from_chain(cls, chain: pk.SerialChain, name: str, *, dtype, device, **kwargs):
