@@ -385,3 +385,32 @@ def test_threads_and_compile_options_reach_the_run(tmp_path, capsys):
     assert options.rwpo["compile"] is True and options.threads == 3
     args = build_parser().parse_args(["run", str(config), "--no-compile"])
     assert _with_options(load_config(config), args).rwpo["compile"] is False
+
+
+@pytest.mark.outcome
+def test_a_stalled_route_is_run_again_and_the_table_says_so(tmp_path, capsys):
+    """bench_quality's "3D far, 5 via" task 10 as a config: v1 and v2 stall at the default
+    phase gap (0.125); the run at phase_gap 0 reaches all five, its table is printed and
+    saved, and a resume from the first run's checkpoint repeats it."""
+    import numpy as np
+
+    from torch_rwpo.runs.results import load_result
+    from torch_rwpo.tasks.families import thesis_3d
+
+    task = thesis_3d(10, n_via_points=5, far=True)
+    np.savez(tmp_path / "demos.npz", *[d.numpy() for d in task.demos])
+    via = "".join(f'[[via_points]]\nname = "v{i + 1}"\ntarget = {o.target.tolist()}\n'
+                  for i, o in enumerate(task.objectives))
+    (tmp_path / "far.toml").write_text(
+        f'seed = 10\n[demos]\npath = "demos.npz"\n[promp]\nn_basis = 15\n{via}'
+        f"[rwpo]\niterations = 60\nsamples = 120\nn_steps = 80\n")
+    out = tmp_path / "out"
+    assert main(["run", str(tmp_path / "far.toml"), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "'v1', 'v2' stalled in a local optimum at phase_gap 0.125; run again at " \
+           "phase_gap 0, which did better" in text
+    assert "NO" not in text
+    saved = load_result(out / "result.pt").result
+    assert bool(saved.report.reached.all())
+    assert main(["run", str(tmp_path / "far.toml"), "--out", str(out), "--resume"]) == 0
+    assert torch.equal(load_result(out / "result.pt").result.promp.mean, saved.promp.mean)

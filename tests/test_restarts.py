@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from torch_rwpo import RWPO, UnreachedWarning
-from torch_rwpo.restarts import run_restarting, score, with_phase_gap
+from torch_rwpo.restarts import rerun_stalled, run_restarting, score, with_phase_gap
 from torch_rwpo.runs.interrupt import RunInterrupted
 from torch_rwpo.tasks.families import thesis_3d
 
@@ -37,9 +37,11 @@ def test_a_stalled_run_is_run_again_without_the_gap_and_reaches_every_via_point(
         best = run_restarting(_opt(task), task.iterations)
     assert bool(best.report.reached.all())
     assert score(best.report) < score(first.report)
-    # the same seed, the same outcome
-    again = run_restarting(_opt(task), task.iterations)
-    assert torch.equal(again.promp.mean, best.promp.mean)
+    # the same seed, the same outcome; rerun_stalled says at which gap
+    opt = _opt(task)
+    restart = rerun_stalled(opt, opt.run(task.iterations), task.iterations)
+    assert restart.phase_gap == 0.0
+    assert torch.equal(restart.result.promp.mean, best.promp.mean)
 
 
 def test_a_run_that_did_not_stall_is_returned_as_it_is(monkeypatch):
@@ -51,6 +53,7 @@ def test_a_run_that_did_not_stall_is_returned_as_it_is(monkeypatch):
         raise AssertionError("a second run")
 
     monkeypatch.setattr("torch_rwpo.restarts.with_phase_gap", refuse)
+    assert rerun_stalled(_opt(task), plain, task.iterations) is None
     result = run_restarting(_opt(task), task.iterations)
     assert torch.equal(result.promp.mean, plain.promp.mean)
     assert torch.equal(result.promp.cov, plain.promp.cov)
@@ -97,6 +100,8 @@ def test_an_interrupted_second_run_hands_back_the_first(stalling, monkeypatch):
 def test_bad_arguments_are_refused_by_name(stalling):
     with pytest.raises(TypeError, match="opt must be an RWPO"):
         run_restarting(stalling.promp, 10)
+    with pytest.raises(TypeError, match="opt must be an RWPO"):
+        rerun_stalled(stalling.promp, None, 10)
     for gaps in ([0.5], [-0.1], ["a"]):
         with pytest.raises((ValueError, TypeError), match="gaps"):
             run_restarting(_opt(stalling), 10, gaps=gaps)

@@ -5,23 +5,25 @@ next (:mod:`torch_rwpo.objectives.path_order`): the gap keeps two via points fro
 the same weights, which most often helps. Where two via points are best met closer together
 than the gap, it holds one of them away from its target: its distance stops improving while
 its samples still explore (``ObjectiveReport.stalled``), and more iterations do not help.
-:func:`run_restarting` runs such a task a second time with a smaller gap (by default 0: the
-order alone) and keeps the better of the two results; a run that did not stall is returned
-as it is, at no extra cost.
+:func:`rerun_stalled` runs such a task a second time with a smaller gap (by default 0: the
+order alone) and keeps the better of the two results; :func:`run_restarting` is a run
+followed by it. A run that did not stall is returned as it is, at no extra cost.
 """
 
 from __future__ import annotations
 
 import warnings
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 from torch_rwpo._checks import check_fraction
-from torch_rwpo.diagnostics import ObjectiveReport
+from torch_rwpo.diagnostics import ObjectiveReport, UnreachedWarning, unreached_message
 from torch_rwpo.objectives import ViaPoint
 from torch_rwpo.runs.interrupt import RunInterrupted
 from torch_rwpo.rwpo import RWPO, RWPOResult
 
-__all__ = ["RESTART_GAPS", "run_restarting", "with_phase_gap"]
+__all__ = ["RESTART_GAPS", "Restart", "rerun_stalled", "run_restarting", "score",
+           "with_phase_gap"]
 
 #: The phase gaps :func:`run_restarting` tries, in turn, after a run that stalled.
 RESTART_GAPS = (0.0,)
@@ -46,35 +48,78 @@ def score(report: ObjectiveReport) -> tuple[int, float]:
     return int(missed.sum()), float(ratio[missed].sum())
 
 
-def run_restarting(opt: RWPO, iterations: int, *, gaps: Sequence[float] = RESTART_GAPS,
-                   **run_options) -> RWPOResult:
-    """``opt.run(iterations, **run_options)``, run again at smaller phase gaps if it stalled.
+@dataclass(frozen=True)
+class Restart:
+    """A stalled run run again: its ``result`` and the ``phase_gap`` it ran at."""
 
-    When a via point of the result stalled (:attr:`~torch_rwpo.diagnostics.ObjectiveReport.
-    stalled`) and the task has a via point without a phase, the task runs again from the
-    same initial distribution with each phase gap of ``gaps`` smaller than ``opt``'s, in
-    turn, until one reaches every via point; the result with the fewest via points missed
-    (then the smallest sum of distances over tolerances) is returned, and only its
-    :class:`~torch_rwpo.diagnostics.UnreachedWarning` is shown. For a batch of tasks the
-    whole batch runs again and the better batch is kept.
+    result: RWPOResult
+    phase_gap: float
 
-    The runs after the first draw from ``opt``'s generator where the first left it, so that
-    a seed gives the same outcome. They write no checkpoint: ``checkpoint=`` holds the first
-    run, and resuming from it repeats the same second run. Ctrl-C (or SIGTERM) during a
-    second run raises :class:`~torch_rwpo.runs.interrupt.RunInterrupted` with the best
-    finished result.
+
+def rerun_stalled(opt: RWPO, result: RWPOResult, iterations: int, *,
+                  gaps: Sequence[float] = RESTART_GAPS, callback=None,
+                  progress: bool = False) -> Restart | None:
+    """The better result of ``opt``'s task run again at smaller phase gaps, or None.
+
+    Where a via point of ``result`` (a run of ``opt``) stalled
+    (:attr:`~torch_rwpo.diagnostics.ObjectiveReport.stalled`) and the task has a via point
+    without a phase, the task runs again from the same initial distribution at each phase
+    gap of ``gaps`` smaller than ``opt``'s, in turn, until one reaches every via point. The
+    best of these runs is returned where it is better than ``result`` (fewer via points
+    missed, then a smaller sum of distances over tolerances: :func:`score`; for a batch of
+    tasks, over the whole batch); None where nothing stalled or no run was better. The runs
+    draw from ``opt``'s generator where ``result``'s run left it, so that a seed gives the
+    same outcome; they write no checkpoint, and their warnings are not shown.
 
     Parameters
     ----------
     opt : RWPO
-        The optimiser of the first run.
+        The optimiser that produced ``result``.
+    result : RWPOResult
+        Its finished run.
     iterations : int
         Iterations of each run.
     gaps : sequence of float
-        The phase gaps to try after a stalled run, each in [0, 0.5).
-    **run_options
-        Passed to the first :meth:`~torch_rwpo.rwpo.RWPO.run` (callback, progress,
-        checkpoint, checkpoint_every, resume); the later runs get callback and progress.
+        The phase gaps to try, each in [0, 0.5).
+    callback, progress
+        As for :meth:`~torch_rwpo.rwpo.RWPO.run`.
+
+    Returns
+    -------
+    Restart or None
+    """
+    if not isinstance(opt, RWPO):
+        raise TypeError(f"opt must be an RWPO, got {type(opt).__name__}")
+    gaps = [check_fraction(g, "gaps") for g in gaps]
+    if any(g >= 0.5 for g in gaps):
+        raise ValueError(f"gaps must lie in [0, 0.5), got {list(gaps)}")
+    free = any(isinstance(o, ViaPoint) and o.phase is None for o in opt.objectives)
+    if not free or not bool(result.report.stalled.any()):
+        return None
+    best = None
+    for gap in (g for g in gaps if g < opt.phase_gap):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UnreachedWarning)
+            again = with_phase_gap(opt, gap).run(iterations, callback=callback,
+                                                 progress=progress)
+        if score(again.report) < score(result.report if best is None else best.result.report):
+            best = Restart(again, gap)
+            if bool(again.report.reached.all()):
+                break
+    return best
+
+
+def run_restarting(opt: RWPO, iterations: int, *, gaps: Sequence[float] = RESTART_GAPS,
+                   **run_options) -> RWPOResult:
+    """``opt.run(iterations, **run_options)``, run again at smaller phase gaps if it stalled
+    (:func:`rerun_stalled`): the better result, with only its
+    :class:`~torch_rwpo.diagnostics.UnreachedWarning`.
+
+    ``run_options`` go to the first run (callback, progress, checkpoint, checkpoint_every,
+    resume); the later runs get callback and progress, and write no checkpoint:
+    ``checkpoint=`` holds the first run, and resuming from it repeats the same later runs.
+    Ctrl-C (or SIGTERM) during a later run raises
+    :class:`~torch_rwpo.runs.interrupt.RunInterrupted` with the first run's result.
 
     Returns
     -------
@@ -83,37 +128,24 @@ def run_restarting(opt: RWPO, iterations: int, *, gaps: Sequence[float] = RESTAR
     """
     if not isinstance(opt, RWPO):
         raise TypeError(f"opt must be an RWPO, got {type(opt).__name__}")
-    gaps = [check_fraction(g, "gaps") for g in gaps]
-    if any(g >= 0.5 for g in gaps):
-        raise ValueError(f"gaps must lie in [0, 0.5), got {list(gaps)}")
-    result, shown = _recorded(lambda: opt.run(iterations, **run_options))
-    free = any(isinstance(o, ViaPoint) and o.phase is None for o in opt.objectives)
-    if not free or not bool(result.report.stalled.any()):
+    with warnings.catch_warnings(record=True) as shown:
+        warnings.simplefilter("always")
+        result = opt.run(iterations, **run_options)
+    later = {k: v for k, v in run_options.items() if k in ("callback", "progress")}
+    try:
+        restart = rerun_stalled(opt, result, iterations, gaps=gaps, **later)
+    except RunInterrupted as err:
+        _show(shown)
+        err.result, err.checkpoint = result, None
+        raise
+    if restart is None:
         _show(shown)
         return result
-    later = {k: v for k, v in run_options.items() if k in ("callback", "progress")}
-    for gap in (g for g in gaps if g < opt.phase_gap):
-        try:
-            again, recorded = _recorded(lambda g=gap: with_phase_gap(opt, g).run(
-                iterations, **later))
-        except RunInterrupted as err:
-            _show(shown)
-            err.result, err.checkpoint = result, None
-            raise
-        if score(again.report) < score(result.report):
-            result, shown = again, recorded
-        if bool(result.report.reached.all()):
-            break
-    _show(shown)
-    return result
-
-
-def _recorded(run):
-    """``run()`` and the warnings it raised, not shown yet."""
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        result = run()
-    return result, caught
+    _show([w for w in shown if not issubclass(w.category, UnreachedWarning)])
+    message = unreached_message(restart.result.report, restart.result.objective_names)
+    if message is not None:
+        warnings.warn(message, UnreachedWarning, stacklevel=2)
+    return restart.result
 
 
 def _show(caught) -> None:

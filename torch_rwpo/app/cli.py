@@ -123,6 +123,15 @@ def run(config, *, checkpoint_every: int | None = None, resume: bool = False,
                  f"{bool(((mean >= lower) & (mean <= upper)).all())}")
     print(line)
     unit, scale = (" (mm)", 1e3) if kin is not None else ("", 1.0)
+    if outcome.first is not None:
+        stalled = [n for n, st in zip(result.objective_names,
+                                      outcome.first.report.stalled.reshape(
+                                          len(result.objective_names), -1).any(1).tolist(),
+                                      strict=True) if st]
+        first_gap, gap = outcome.phase_gaps
+        print(f"{', '.join(repr(n) for n in stalled)} stalled in a local optimum at "
+              f"phase_gap {first_gap:.3g}; run again at phase_gap {gap:.3g}, which did "
+              f"better: the table is that run's")
     report = result.report
     rows = [[v.name, float(b) * scale, float(a) * scale, float(t) * scale,
              _reached_cell(report, i)] for i, (v, b, a, t) in

@@ -23,7 +23,9 @@ from torch_rwpo.diagnostics import REPORT_SAMPLES
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.promp import ProMP
 from torch_rwpo.relevance import PCCRelevance, SigmoidRelevance, UniformRelevance
+from torch_rwpo.restarts import rerun_stalled
 from torch_rwpo.runs.files import check_destination
+from torch_rwpo.runs.interrupt import RunInterrupted
 from torch_rwpo.rwpo import RWPO, RWPOResult
 from torch_rwpo.tasks.scenarios import cartesian_scenario
 from torch_rwpo.threads import num_threads
@@ -59,6 +61,12 @@ class RunOutcome:
     threads : int
         torch's CPU threads during the run (the config's ``threads``,
         :mod:`torch_rwpo.threads`).
+    first : RWPOResult or None
+        Where a via point of the first run stalled and a run at a smaller phase gap did
+        better (:func:`~torch_rwpo.restarts.rerun_stalled`): the first run's result;
+        None otherwise.
+    phase_gaps : tuple of float or None
+        With ``first``: the phase gaps of the first run and of ``result``'s.
     """
 
     result: RWPOResult
@@ -69,6 +77,8 @@ class RunOutcome:
     after: torch.Tensor
     config: RunConfig | None = None
     threads: int = 1
+    first: RWPOResult | None = None
+    phase_gaps: tuple[float, float] | None = None
 
 
 def _demos(config: RunConfig, kinematics) -> tuple[list, RunConfig]:
@@ -224,9 +234,21 @@ def _run(config: RunConfig, *, progress: bool, checkpoint_every: int | None,
         check_history_size(iterations, len(objectives), promp.batch_shape)
     result = opt.run(iterations, progress=progress, checkpoint=config.out / "checkpoint.pt",
                      checkpoint_every=checkpoint_every, resume=resume)
+    # a local optimum of the route: the task once more at a smaller phase gap; Ctrl-C then
+    # hands back the finished first run, which the checkpoint holds
+    try:
+        restart = rerun_stalled(opt, result, iterations, progress=progress)
+    except RunInterrupted as err:
+        err.result, err.checkpoint = result, config.out / "checkpoint.pt"
+        raise
+    first = None
+    if restart is not None:
+        first, result = result, restart.result
     gen = torch.Generator().manual_seed(config.seed)
     before = opt.sample_distances(fitted, REPORT_SAMPLES, generator=gen).mean(1)
     after = result.report.distance  # REPORT_SAMPLES trajectories of the optimised ProMP
     return RunOutcome(result=result, fitted=fitted, demos=demos, kinematics=kin,
                       before=before, after=after, config=config,
-                      threads=torch.get_num_threads())
+                      threads=torch.get_num_threads(), first=first,
+                      phase_gaps=None if restart is None
+                      else (opt.phase_gap, restart.phase_gap))
