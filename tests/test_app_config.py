@@ -218,3 +218,51 @@ def test_sizes_that_cannot_fit_are_refused_before_allocating(tmp_path, edit, mes
         run_config(config)
     assert re.search(message, str(err.value)), str(err.value)
     assert str(err.value).startswith(f"{path}: ")
+
+
+DATASET = """
+[demos]
+path = "{path}"
+{options}
+[[via_points]]
+target = [0.0, 0.0, 1.0]
+"""
+
+
+def test_a_dataset_format_and_its_options(tmp_path):
+    (tmp_path / "bags").mkdir()
+    config = load_config(write(tmp_path, DATASET.format(
+        path="bags", options='format = "rosbag"\nkey = "/arm/joint_states"\n'
+                            'joints = ["j1", "j2"]')))
+    assert config.demos_path == tmp_path / "bags"
+    assert config.demos_format == {"format": "rosbag", "key": "/arm/joint_states",
+                                   "joints": ["j1", "j2"]}
+    assert config.to_dict()["demos_format"] == config.demos_format
+    (tmp_path / "lift.hdf5").write_bytes(b"")
+    config = load_config(write(tmp_path, DATASET.format(
+        path="lift.hdf5", options='format = "robomimic"\nkey = ["robot0_eef_pos", "actions"]'
+                                  '\nfilter_key = "train"')))
+    assert config.demos_format["key"] == ["robot0_eef_pos", "actions"]
+    assert load_config(write(tmp_path, JOINT_SPACE)).demos_format is None
+
+
+@pytest.mark.parametrize(("options", "message"), [
+    ('format = "hdf5"', r"\[demos\] format must be one of 'robomimic', 'lerobot', 'rosbag', "
+                        r"got 'hdf5'"),
+    ('key = "x"', r"\[demos\] key needs format"),
+    ('format = "lerobot"\nfilter_key = "train"',
+     r"\[demos\] filter_key is not an option of format = 'lerobot' \(its options: key, "
+     r"episodes\)"),
+    ('format = "rosbag"\nkey = ["a", "b"]', r"\[demos\] key must be a name, got \['a', 'b'\]"),
+    ('format = "rosbag"\njoints = [1, 2]', r"joints must be a list of joint names"),
+    ('format = "lerobot"\nepisodes = [0, -1]', r"episodes must be a list of episode indices"),
+])
+def test_dataset_option_mistakes_are_named(tmp_path, options, message):
+    (tmp_path / "data").mkdir()
+    with pytest.raises(ConfigError, match=message):
+        load_config(write(tmp_path, DATASET.format(path="data", options=options)))
+
+
+def test_a_missing_dataset_is_named(tmp_path):
+    with pytest.raises(ConfigError, match=r"\[demos\] path: lerobot dataset not found: .*gone"):
+        load_config(write(tmp_path, DATASET.format(path="gone", options='format = "lerobot"')))

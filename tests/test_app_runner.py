@@ -76,3 +76,21 @@ def test_a_via_point_without_a_phase_between_phased_ones_is_reached(tmp_path):
     report = run_config(config).result.report
     assert bool(report.reached.all()), report.distance
     assert float(report.distance.max()) < 0.25 * float(report.tolerance.min())
+
+
+def test_a_run_from_a_robomimic_file(tmp_path):
+    """[demos] format = "robomimic": the demos' end-effector positions fitted and optimised
+    through a via point, as from a file of arrays."""
+    from optional_deps import require
+
+    require("h5py", "hdf5")
+    from test_data_robomimic import write_robomimic
+
+    write_robomimic(tmp_path / "lift.hdf5", lengths=(30, 25, 41, 33))
+    (tmp_path / "r.toml").write_text(
+        '[demos]\npath = "lift.hdf5"\nformat = "robomimic"\nkey = "robot0_eef_pos"\n'
+        '[[via_points]]\ntarget = [0.0, 0.0, 0.0]\nphase = 0.5\n'
+        '[rwpo]\niterations = 2\nsamples = 8\nn_steps = 20\nrelevance = "uniform"\n')
+    outcome = run_config(load_config(tmp_path / "r.toml"))
+    assert [d.shape for d in outcome.demos] == [(30, 3), (25, 3), (41, 3), (33, 3)]
+    assert outcome.result.promp.n_dofs == 3

@@ -12,6 +12,13 @@ end-effector positions), the via points and the hyperparameters::
 
     [demos]                            # exactly one of:
     path = "demos.npz"                 #   .npy / .npz / .csv, relative to the config file
+    # format = "robomimic"             #   with path: a dataset (torch_rwpo.data):
+                                       #   "robomimic" (HDF5), "lerobot" (a dataset folder),
+                                       #   "rosbag" (a bag or a folder of bags)
+    # key = "robot0_joint_pos"         #   its per-step data: robomimic key(s), LeRobot
+                                       #   feature, bag topic (the reader's default)
+    # filter_key = "train"             #   robomimic: a mask; lerobot: episodes = [0, 3];
+                                       #   rosbag: joints = ["joint_1", ...]
     # scenario = "iiwa_table"          #   or built-in synthetic demos: "iiwa_table" (the
                                        #   iiwa 14's 7 joints; a [robot] must have 7),
                                        #   "cartesian" (3D), "workspace" (any [robot]: demos
@@ -124,6 +131,7 @@ class RunConfig:
     penalties: dict | None = None
     mjcf: str | None = None
     threads: int | None = None
+    demos_format: dict | None = None
 
     @property
     def has_robot(self) -> bool:
@@ -150,6 +158,7 @@ class RunConfig:
             "source": str(self.source), "name": self.name, "seed": self.seed,
             "out": str(self.out),
             "demos": str(self.demos_path) if self.demos_path else self.scenario,
+            "demos_format": None if self.demos_format is None else dict(self.demos_format),
             "robot": self.urdf if self.mjcf is None else self.mjcf,
             "robot_source": None if source is None else source.to_dict(),
             "end_link": self.end_link, "root_link": self.root_link,
@@ -202,6 +211,48 @@ MAX_MAGNITUDE = 1e9
 
 def _plausible(x) -> bool:
     return math.isfinite(x) and abs(x) <= MAX_MAGNITUDE
+
+
+#: The [demos] options of each dataset format besides path and format (torch_rwpo.data).
+DATASET_OPTIONS = {"robomimic": ("key", "filter_key"), "lerobot": ("key", "episodes"),
+                   "rosbag": ("key", "joints")}
+DATASET_FORMATS = tuple(DATASET_OPTIONS)
+
+
+def _dataset_options(read, demos: dict) -> dict | None:
+    """``{"format": ..., option: value}`` of a [demos] table that names a dataset format,
+    None for a demonstrations file or a scenario; options of another format are refused."""
+    options = [k for k in ("key", "filter_key", "episodes", "joints") if demos[k] is not None]
+    fmt = demos["format"]
+    if fmt is None:
+        if options:
+            raise read.error("[demos] ", f"{options[0]} needs format (one of "
+                             f"{', '.join(map(repr, DATASET_FORMATS))})")
+        return None
+    if fmt not in DATASET_OPTIONS:
+        raise read.error("[demos] ", f"format must be one of "
+                         f"{', '.join(map(repr, DATASET_FORMATS))}, got {fmt!r}")
+    if demos["path"] is None:
+        raise read.error("[demos] ", f"format = {fmt!r} needs path (the dataset)")
+    for k in options:
+        if k not in DATASET_OPTIONS[fmt]:
+            raise read.error("[demos] ", f"{k} is not an option of format = {fmt!r} (its "
+                             f"options: {', '.join(DATASET_OPTIONS[fmt])})")
+    key = demos["key"]
+    if isinstance(key, list) and (fmt != "robomimic" or not key
+                                  or not all(isinstance(k, str) for k in key)):
+        what = "a name or a list of names" if fmt == "robomimic" else "a name"
+        raise read.error("[demos] ", f"key must be {what}, got {key!r}")
+    if demos["joints"] is not None and (not demos["joints"] or not all(
+            isinstance(j, str) for j in demos["joints"])):
+        raise read.error("[demos] ", f"joints must be a list of joint names, got "
+                         f"{demos['joints']!r}")
+    if demos["episodes"] is not None and not all(
+            isinstance(e, int) and not isinstance(e, bool) and e >= 0
+            for e in demos["episodes"]):
+        raise read.error("[demos] ", f"episodes must be a list of episode indices (integers "
+                         f">= 0), got {demos['episodes']!r}")
+    return {"format": fmt, **{k: demos[k] for k in options}}
 
 
 class _Reader:
@@ -279,8 +330,13 @@ def parse_config(data: dict, *, source) -> RunConfig:
         "rwpo": (dict, {}, "an [rwpo] table"), "penalties": (dict, None, "a [penalties] table"),
     }, where="")
     demos = read.table(top["demos"], "demos", {
-        "path": (str, None, "a demonstrations file (.npy, .npz, .csv)"),
+        "path": (str, None, "a demonstrations file (.npy, .npz, .csv) or dataset"),
         "scenario": (str, None, f"one of {', '.join(map(repr, BUILTIN_SCENARIOS))}"),
+        "format": (str, None, f"one of {', '.join(map(repr, DATASET_FORMATS))}"),
+        "key": ((str, list), None, "a name, or a list of names (robomimic)"),
+        "filter_key": (str, None, "a robomimic mask name"),
+        "episodes": (list, None, "a list of LeRobot episode indices"),
+        "joints": (list, None, "a list of joint names"),
     })
     if (demos["path"] is None) == (demos["scenario"] is None):
         raise read.error("[demos] ", "give exactly one of 'path' (a demonstrations file) "
@@ -290,8 +346,12 @@ def parse_config(data: dict, *, source) -> RunConfig:
                          f"{', '.join(map(repr, BUILTIN_SCENARIOS))}, got "
                          f"{demos['scenario']!r}")
     demos_path = None if demos["path"] is None else base / demos["path"]
-    if demos_path is not None and not demos_path.is_file():
+    demos_format = _dataset_options(read, demos)
+    if demos_path is not None and demos_format is None and not demos_path.is_file():
         raise read.error("[demos] ", f"path: demonstrations file not found: {demos_path}")
+    if demos_format is not None and not demos_path.exists():
+        raise read.error("[demos] ", f"path: {demos_format['format']} dataset not found: "
+                         f"{demos_path}")
 
     urdf = mjcf = end_link = root_link = None
     if top["robot"] is not None:
@@ -376,7 +436,8 @@ def parse_config(data: dict, *, source) -> RunConfig:
         })
     out = Path(top["out"]) if top["out"] is not None else Path("out") / top["name"]
     return RunConfig(source=source, name=top["name"], seed=top["seed"], out=out,
-                     demos_path=demos_path, scenario=demos["scenario"], urdf=urdf,
+                     demos_path=demos_path, demos_format=demos_format,
+                     scenario=demos["scenario"], urdf=urdf,
                      end_link=end_link, root_link=root_link, n_basis=promp["n_basis"],
                      cov_floor=float(cov_floor), via_points=tuple(via_points), rwpo=rwpo,
                      condition=condition, penalties=penalties, mjcf=mjcf,

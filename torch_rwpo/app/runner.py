@@ -84,6 +84,12 @@ class RunOutcome:
 def _demos(config: RunConfig, kinematics) -> tuple[list, RunConfig]:
     """The demonstrations, and ``config`` with the workspace scenario's via points if it
     has none."""
+    if config.demos_format is not None:
+        from torch_rwpo.data import read_demonstrations
+
+        options = dict(config.demos_format)
+        return read_demonstrations(options.pop("format"), config.demos_path,
+                                   **options).trajectories, config
     if config.demos_path is not None:
         return load_demos(config.demos_path), config
     if config.scenario == "cartesian":
