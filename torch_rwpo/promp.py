@@ -340,7 +340,7 @@ class ProMP(nn.Module):
             out.append(y)
         return out
 
-    def demo_weights(self, demos) -> torch.Tensor:
+    def demo_weights(self, demos, *, phases=None) -> torch.Tensor:
         """Ridge-regression weights of each demonstration on its own phase grid.
 
         ``w_i = (Psi_i^T Psi_i + lambda I)^-1 Psi_i^T y_i`` per DoF (Algorithm 1), solved in
@@ -358,6 +358,10 @@ class ProMP(nn.Module):
             finite. A demonstration with NaN/Inf rows is a ValueError naming it and the
             rows: drop them first (``y[torch.isfinite(y).all(-1)]``), which puts the
             remaining samples on an evenly spaced phase grid again.
+        phases : list of torch.Tensor, optional
+            The phase of every step, ``(T_i,)`` per demonstration, non-decreasing in
+            [0, 1] (from timestamps, arc length or an alignment:
+            :mod:`torch_rwpo.fitting.phases`); by default ``z = t / (T_i - 1)``.
 
         Returns
         -------
@@ -365,6 +369,8 @@ class ProMP(nn.Module):
             ``(n, N)`` weights, DoF-major, in the module's dtype.
         """
         ys = self._demo_list(demos)
+        if phases is not None:
+            return self._weights_at(ys, self._demo_phases(phases, ys))
         eye = torch.eye(self.n_basis, dtype=torch.float64, device=self.device)
         weights = torch.empty(len(ys), self.n_weights, dtype=torch.float64, device=self.device)
         by_length: dict[int, list[int]] = {}
@@ -382,7 +388,41 @@ class ProMP(nn.Module):
             weights[idx] = w.transpose(-1, -2).reshape(len(idx), -1)
         return weights.to(self.dtype)
 
-    def fit(self, demos) -> ProMP:
+    def _demo_phases(self, phases, ys) -> list[torch.Tensor]:
+        """``phases`` checked against the demonstrations ``ys``: one ``(T_i,)`` each,
+        finite, non-decreasing, in [0, 1]."""
+        if isinstance(phases, torch.Tensor) or not isinstance(phases, Sequence) or \
+                len(phases) != len(ys):
+            n = len(phases) if isinstance(phases, Sequence) else type(phases).__name__
+            raise ValueError(f"phases must be a list of one (T_i,) tensor per demonstration "
+                             f"({len(ys)}), got {n}")
+        out = []
+        for i, (z, y) in enumerate(zip(phases, ys, strict=True)):
+            z = as_tensor(z, f"phases[{i}]", dtype=torch.float64, device=self.device)
+            if z.shape != (y.shape[0],):
+                raise ValueError(f"phases[{i}] must have shape (T_i,) = ({y.shape[0]},), got "
+                                 f"{tuple(z.shape)}")
+            if not bool(((z >= 0) & (z <= 1)).all()) or bool((z.diff() < 0).any()):
+                raise ValueError(f"phases[{i}] must be non-decreasing in [0, 1], got values "
+                                 f"from {float(z.min()):.3g} to {float(z.max()):.3g}"
+                                 + (" out of order" if bool((z.diff() < 0).any()) else ""))
+            out.append(z)
+        return out
+
+    def _weights_at(self, ys, phases) -> torch.Tensor:
+        """Ridge weights ``(n, N)`` of the demonstrations ``ys`` at their ``phases``."""
+        eye = torch.eye(self.n_basis, dtype=torch.float64, device=self.device)
+        weights = []
+        for y, z in zip(ys, phases, strict=True):
+            psi = gaussian_basis(z, self.n_basis, width=self.width)  # (T, K)
+            gram = psi.T @ psi + self.ridge * eye
+            w, info = torch.linalg.solve_ex(gram, psi.T @ y)  # (K, D)
+            if bool(info.any()) or _singular_to_round_off(gram):
+                w = torch.linalg.lstsq(psi, y, driver="gelsd").solution
+            weights.append(w.T.reshape(-1))
+        return torch.stack(weights).to(self.dtype)
+
+    def fit(self, demos, *, phases=None) -> ProMP:
         """Fit mean and covariance of the weights to demonstrations (Algorithm 1).
 
         The covariance is the unbiased sample covariance ``1/(n-1) sum (w_i - mu)(w_i - mu)^T``
@@ -420,6 +460,8 @@ class ProMP(nn.Module):
         ----------
         demos : list of torch.Tensor or torch.Tensor
             At least one demonstration ``(T_i, D)`` of any lengths, or ``(n, T, D)``.
+        phases : list of torch.Tensor, optional
+            The phase of every step of each demonstration (:meth:`demo_weights`).
 
         Returns
         -------
@@ -431,7 +473,26 @@ class ProMP(nn.Module):
         UserWarning
             With a single demonstration or identical ones: the covariance is only the floor.
         """
-        w = self.demo_weights(demos).double()
+        return self._fit(self.demo_weights(demos, phases=phases))
+
+    def fit_weights(self, weights: torch.Tensor) -> ProMP:
+        """:meth:`fit` from the demonstrations' weights ``(n, N)`` (:meth:`demo_weights`):
+        the same mean and covariance, for fitting subsets of demonstrations whose weights
+        are computed once (e.g. leave-one-out, :mod:`torch_rwpo.fitting.held_out`).
+
+        Returns
+        -------
+        ProMP
+            ``self``.
+        """
+        return self._fit(weights)
+
+    def _fit(self, weights) -> ProMP:
+        """The fit of :meth:`fit` and :meth:`fit_weights`; warnings point at their caller."""
+        w = as_tensor(weights, "weights", dtype=torch.float64, device=self.device)
+        if w.ndim != 2 or w.shape[1] != self.n_weights:
+            raise ValueError(f"weights must have shape (n, N) = (n, {self.n_weights}), got "
+                             f"{tuple(w.shape)}")
         n = w.shape[0]
         if n < 1:
             raise ValueError("demos must hold at least one demonstration, got none")
@@ -449,7 +510,7 @@ class ProMP(nn.Module):
             warnings.warn(f"ProMP.fit: {reason}, so the covariance is only cov_floor * I = "
                           f"{self.cov_floor:g} * I: RWPO explores with a std of "
                           f"{math.sqrt(self.cov_floor):.3g} around the mean. Set cov_floor "
-                          f"to the exploration variance you want.", UserWarning, stacklevel=2)
+                          f"to the exploration variance you want.", UserWarning, stacklevel=3)
         cov = factor @ factor.T  # (N, N) float64
         cov = 0.5 * (cov + cov.T) + self.cov_floor * torch.eye(
             self.n_weights, dtype=w.dtype, device=w.device)
