@@ -33,11 +33,10 @@ def test_on_real_handwriting_the_chosen_k_beats_the_fixed_ones():
     """Seven human demonstrations of each of three LASA shapes (every 20th of 1,000 steps):
     the cross-validated K predicts the held-out demonstration at least as well as each
     fixed K on every shape, and a ridge grid is searched alongside."""
-    from test_conditioning import lasa_shapes  # from the wheel's files, nothing imported
+    from torch_rwpo.data.lasa import read_lasa
 
-    shapes = lasa_shapes()
     for name in ("Angle", "Sshape", "WShape"):
-        demos = [torch.tensor(d[::20], dtype=torch.float64) for d in shapes[name]]
+        demos = [y[::20] for y in read_lasa(name, dtype=torch.float64).trajectories]
         chosen = choose_n_basis(demos, (4, 6, 10, 15), ridges=(1e-11, 1e-3))
         best = float(chosen.scores[(chosen.n_basis, chosen.ridge)].log_likelihood.mean())
         assert all(best >= float(s.log_likelihood.mean()) for s in chosen.scores.values())
