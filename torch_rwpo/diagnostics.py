@@ -17,8 +17,9 @@ from dataclasses import dataclass
 
 import torch
 
-__all__ = ["ObjectiveReport", "UnreachedWarning", "REPORT_SAMPLES", "COLLAPSE_RATIO",
-           "task_scale", "unreached_message"]
+__all__ = ["ObjectiveReport", "UnreachedWarning", "PrecisionWarning", "REPORT_SAMPLES",
+           "COLLAPSE_RATIO", "RESOLUTION_RATIO", "task_scale", "unresolved_message",
+           "unreached_message"]
 
 #: Trajectories sampled from the optimised distribution for the report.
 REPORT_SAMPLES = 1000
@@ -29,10 +30,46 @@ COLLAPSE_RATIO = 0.1
 #: over the last quarter of the run improved by less than this fraction on the quarter
 #: before: a local optimum, which more iterations do not leave.
 STALL_RATIO = 0.1
+#: A via point's distances must be resolved to this fraction of its tolerance: the
+#: dtype's spacing at the magnitude of its coordinates may be at most that large.
+RESOLUTION_RATIO = 0.1
 
 
 class UnreachedWarning(UserWarning):
     """An RWPO run ended with a via point farther from its target than its tolerance."""
+
+
+class PrecisionWarning(UserWarning):
+    """A via point whose coordinates are so large that the dtype cannot resolve distances
+    of its tolerance there (float32 data offset by 1e7): its reported distances and
+    ``reached`` are rounding, not measurements."""
+
+
+def unresolved_message(name: str, mapped: torch.Tensor, target: torch.Tensor,
+                       tolerance: torch.Tensor) -> str | None:
+    """What to say when ``mapped``'s dtype cannot resolve a via point's ``tolerance``.
+
+    A distance between coordinates of magnitude ``M`` is rounded to about ``eps * M``
+    (``eps`` the dtype's machine epsilon): at an offset of 1e7 in float32 that is 1.2,
+    and a via point 0.22 away was reported at distance 0. Returns None when ``eps * M``,
+    ``M`` the largest magnitude of ``mapped`` ``(*batch, T, P)`` and ``target``, is at most
+    :data:`RESOLUTION_RATIO` times the smallest ``tolerance`` ``(*batch)``; otherwise a
+    message naming the via point, the dtype, both numbers and the remedies (float64, or
+    centring the data).
+    """
+    dtype = mapped.dtype
+    magnitude = max(float(mapped.detach().abs().amax()) if mapped.numel() else 0.0,
+                    float(target.detach().abs().amax()) if target.numel() else 0.0)
+    resolution = torch.finfo(dtype).eps * magnitude
+    smallest = float(tolerance.amin()) if tolerance.numel() else float("inf")
+    if not resolution > RESOLUTION_RATIO * smallest:
+        return None
+    return (f"{dtype} cannot resolve the distances of {name!r}: its coordinates reach "
+            f"{magnitude:.3g}, where {dtype} rounds them to about {resolution:.3g}, more "
+            f"than {RESOLUTION_RATIO:g} times its tolerance {smallest:.3g}, so the report's "
+            f"distances and 'reached' would be rounding, not measurements; use a float64 "
+            f"ProMP (ProMP(..., dtype=torch.float64)), or centre the demonstrations and "
+            f"targets (subtract a point near them, e.g. the first demonstration's start)")
 
 
 def task_scale(mapped: torch.Tensor, target: torch.Tensor) -> torch.Tensor:

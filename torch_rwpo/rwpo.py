@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import torch
 
 from torch_rwpo._checks import (
+    broadcast_shapes,
     check_bool,
     check_callable,
     check_fraction,
@@ -32,9 +33,11 @@ from torch_rwpo.compiling import CompiledOrEager
 from torch_rwpo.diagnostics import (
     REPORT_SAMPLES,
     ObjectiveReport,
+    PrecisionWarning,
     UnreachedWarning,
     task_scale,
     unreached_message,
+    unresolved_message,
 )
 from torch_rwpo.runs.files import check_destination
 from torch_rwpo.runs.fingerprint import differences, fingerprint, seed_fingerprint
@@ -383,6 +386,26 @@ class RWPO:
     # ------------------------------------------------------------------ validation
     def _check_objective_shapes(self):
         p = self.promp
+        for name, obj in zip(self.names, self.objectives, strict=True):
+            # a via point's targets (*batch, P) must be one per task of the ProMP's batch
+            # (or shared): (2, 3) for an unbatched ProMP broadcast against the probe's
+            # samples below, and failed later, far from its cause
+            if isinstance(obj, ViaPoint):
+                batch = tuple(obj.target.shape[:-1])
+                try:
+                    fits = broadcast_shapes(batch, p.batch_shape) == p.batch_shape
+                except RuntimeError:
+                    fits = False
+                if not fits:
+                    size = obj.target.shape[-1]
+                    wanted = (f"one target ({size},)" if not p.batch_shape else
+                              f"one target per task {(*p.batch_shape, size)} or one for "
+                              f"all ({size},)")
+                    raise ValueError(
+                        f"objective {name!r}: its target has shape (*batch, P) = "
+                        f"{tuple(obj.target.shape)}, whose batch dims {batch} do not fit the "
+                        f"ProMP's batch_shape {tuple(p.batch_shape)}: give {wanted}, or "
+                        f"batch the ProMP (ProMP(..., batch_shape={batch}))")
         traj = weights_to_trajectory(p.mean.expand(2, *p.mean.shape), self.basis)
         for name, obj in zip(self.names, self.objectives, strict=True):
             try:
@@ -398,6 +421,8 @@ class RWPO:
                 raise ValueError(f"objective {name!r} must map trajectories (S, *batch, T, D) ="
                                  f" {tuple(traj.shape)} to costs (S, *batch) = "
                                  f"{(2, *p.batch_shape)}, got {shape}")
+        if self.penalties is not None:  # its map must keep the steps (Penalties.mapped)
+            self.penalties(traj)
 
     def _tolerances(self) -> torch.Tensor:
         """``(O, *batch)``: ``reach_tolerance`` times each via point's task scale (NaN for
@@ -406,11 +431,15 @@ class RWPO:
         mean = weights_to_trajectory(p.mean, self.basis)  # (*batch, T, D)
         nan = torch.full(tuple(p.batch_shape), float("nan"), dtype=p.dtype, device=p.device)
         out = []
-        for obj in self.objectives:
+        for name, obj in zip(self.names, self.objectives, strict=True):
             if isinstance(obj, ViaPoint):
                 mapped = mean if obj.map is None else obj.map(mean)
-                scale = task_scale(mapped, obj.target.to(device=p.device))
+                target = obj.target.to(device=p.device)
+                scale = task_scale(mapped, target)
                 out.append(self.reach_tolerance * scale.expand_as(nan).to(p.dtype))
+                message = unresolved_message(name, mapped, target, out[-1])
+                if message is not None:  # called by __init__: the warning points at its caller
+                    warnings.warn(message, PrecisionWarning, stacklevel=3)
             else:
                 out.append(nan)
         return torch.stack(out)

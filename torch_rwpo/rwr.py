@@ -8,6 +8,8 @@ which :class:`~torch_rwpo.rwpo.RWPO` detects once per iteration and reports.
 
 from __future__ import annotations
 
+import warnings
+
 import torch
 
 from torch_rwpo._checks import check_positive
@@ -34,8 +36,11 @@ def reward_weights(costs: torch.Tensor, beta: float, dim: int = 0, *,
     Parameters
     ----------
     costs : torch.Tensor
-        ``(S, *batch)`` costs, finite (not checked: a NaN cost makes its weights NaN), at
-        least one along ``dim``. Integer costs become the default dtype.
+        ``(S, *batch)`` costs, finite (a ``RuntimeWarning`` says how many are NaN/Inf: a
+        NaN cost makes its weights NaN), at least one along ``dim``. Any finite costs work,
+        up to ``finfo.max``: the relative temperature measures their spread on the costs
+        shifted by their minimum and divided by their maximum, so that it cannot overflow.
+        Integer costs become the default dtype.
     beta : float
         Inverse temperature > 0, finite: in 1 / cost units when ``temperature`` is
         ``"absolute"``, dimensionless when it is ``"relative"``.
@@ -61,8 +66,14 @@ def reward_weights(costs: torch.Tensor, beta: float, dim: int = 0, *,
                          f"{tuple(costs.shape)}")
     if temperature not in TEMPERATURES:
         raise ValueError(f"temperature must be one of {TEMPERATURES}, got {temperature!r}")
-    return _reward_weights(costs, check_positive(beta, "beta"), dim,
-                           temperature == "relative")
+    beta = check_positive(beta, "beta")
+    if costs.is_floating_point() and not bool(torch.isfinite(costs).all()):
+        bad = int((~torch.isfinite(costs)).sum())
+        warnings.warn(f"costs hold {bad} NaN/Inf entries (of {costs.numel()}, "
+                      f"{costs.dtype}): their weights are NaN or 0; give finite costs (a "
+                      f"cost that overflows {costs.dtype} needs rescaling or float64)",
+                      RuntimeWarning, stacklevel=2)
+    return _reward_weights(costs, beta, dim, temperature == "relative")
 
 
 def _reward_weights(costs: torch.Tensor, beta: float, dim: int = 0,
@@ -74,10 +85,15 @@ def _reward_weights(costs: torch.Tensor, beta: float, dim: int = 0,
     # the costs are huge, and the softmax of all -inf is NaN
     shifted = costs - costs.amin(dim, keepdim=True)
     if relative and costs.shape[dim] > 1:
-        # -beta / std(c), as one factor: var_mean is the cheapest reduction for the short
-        # sample dims here; a spread of 0 (equal costs) gives equal weights
-        var = torch.var_mean(costs, dim, keepdim=True)[0]
-        factor = var.clamp_min_(torch.finfo(costs.dtype).tiny).rsqrt_().mul_(-beta)
+        # -beta c / std(c) = -beta u / std(u) for u = (c - min c) / max(c - min c) in
+        # [0, 1]: the variance of the costs themselves overflows for costs beyond
+        # sqrt(finfo.max) (1.8e19 in float32) and made every weight equal; that of u never
+        # does (nor does it underflow for a tiny spread). A spread of 0 (equal costs) gives
+        # u = 0 and equal weights.
+        tiny = torch.finfo(shifted.dtype).tiny
+        shifted = shifted.div_(shifted.amax(dim, keepdim=True).clamp_min_(tiny))
+        var = torch.var_mean(shifted, dim, keepdim=True)[0]
+        factor = var.clamp_min_(tiny).rsqrt_().mul_(-beta)
         return flush_tiny(torch.softmax(shifted.mul_(factor), dim=dim))
     return flush_tiny(torch.softmax(shifted.mul_(-beta), dim=dim))
 

@@ -63,7 +63,8 @@ class Penalties:
         beta_2 >= 0, weight of :func:`trajectory_jerk`.
     map : callable, optional
         Measure length and jerk in another space, e.g. the end effector's
-        (``Kinematics.position``); the trajectory's own space by default.
+        (``Kinematics.position``); the trajectory's own space by default. It must keep the
+        batch and time dims, ``(..., T, D) -> (..., T, P)`` (:meth:`mapped` checks it).
     """
 
     length: float = 0.0
@@ -79,7 +80,25 @@ class Penalties:
     def __call__(self, traj: torch.Tensor) -> torch.Tensor:
         """Penalty ``(...)`` of trajectories ``(..., T, D)``."""
         traj = check_trajectory(traj, "traj", min_steps=0)
-        return self.of_mapped(traj if self.map is None else self.map(traj))
+        return self.of_mapped(traj if self.map is None else self.mapped(traj))
+
+    def mapped(self, traj: torch.Tensor) -> torch.Tensor:
+        """``map(traj)``: trajectories ``(..., T, D)`` to ``(..., T, P)``, checked.
+
+        Length and jerk run along the steps, so ``map`` must keep them: a map that drops
+        the time axis (``lambda t: t[..., -1, :]``, ``(..., T, D) -> (..., D)``) would make
+        them measure across the samples, one number added to every cost. It is a
+        ValueError naming ``map``, with the expected and the received shape.
+        """
+        out = self.map(traj)
+        if (not isinstance(out, torch.Tensor) or out.ndim != traj.ndim
+                or out.shape[:-1] != traj.shape[:-1]):
+            got = tuple(out.shape) if isinstance(out, torch.Tensor) else type(out).__name__
+            keep = ", ".join(map(str, traj.shape[:-1]))
+            raise ValueError(f"Penalties.map must map trajectories (..., T, D) = "
+                             f"{tuple(traj.shape)} to (..., T, P) = ({keep}, P), keeping "
+                             f"their batch and time dims, got {got}")
+        return out
 
     def of_mapped(self, x: torch.Tensor) -> torch.Tensor:
         """Penalty ``(...)`` of trajectories ``(..., T, P)`` already through ``map`` (e.g.

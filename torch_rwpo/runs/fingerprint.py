@@ -8,10 +8,13 @@ each differing setting) or that has none. The entries:
 - the objectives: their names; per objective its kind (``ViaPoint``, or the qualified
   name of a user callable), a via point's target (its values, or a SHA-256 for a batched
   one), phase and map (the map's qualified name), and a *probe*: the SHA-256 of the
-  objective's costs on four fixed trajectories around the initial mean. Maps and user
-  objectives are not compared by identity (an ``id`` means nothing in another process) nor
-  by a key the user must remember, but by their name and by what they compute: a
-  different robot, target or closure gives other probe costs;
+  objective's costs on 64 fixed trajectories around the initial mean, spread like a run's
+  first samples up to 3 prior standard deviations (:func:`probe_trajectories`). Maps and
+  user objectives are not compared by identity (an ``id`` means nothing in another
+  process) nor by a key the user must remember, nor by their code, but by their name and
+  by what they compute on those trajectories: a different robot, target or closure gives
+  other probe costs; a change that shows on none of them (an obstacle moved within a
+  region no probe reaches) is not seen, and the run resumes;
 - the basis: ``n_dofs``, ``n_basis``, the width and ``n_steps``, and the SHA-256 of the
   ``(T, K)`` basis matrix;
 - the initial distribution: the SHA-256 of the ProMP's mean and covariance;
@@ -75,10 +78,29 @@ def callable_name(fn) -> str | None:
     return f"{getattr(func, '__module__', None)}.{qualname}"
 
 
+#: Probe trajectories per radius of the prior's own spread (:func:`probe_trajectories`).
+_PROBES_PER_RADIUS = 20
+#: The radii, in the prior's standard deviations per weight, of those probes.
+_PROBE_RADII = (1.0, 2.0, 3.0)
+
+
 def probe_trajectories(promp, basis: torch.Tensor, weight_variance: torch.Tensor):
-    """``(4, *batch, T, D)`` fixed trajectories around the initial mean: the mean, and
-    the mean moved by one and two standard deviations along two fixed directions (drawn
-    from their own seeded generator, not the run's)."""
+    """``(64, *batch, T, D)`` fixed trajectories around the initial mean, on which the
+    fingerprint evaluates user objectives, maps and penalties.
+
+    - the mean, and the mean moved by one and two standard deviations
+      (``sqrt(weight_variance)``, the task's mean variance per weight) along two fixed
+      directions;
+    - 60 trajectories like a run's first samples: the mean plus ``r * sqrt(diag(cov)) * z``
+      for 20 fixed standard normal ``z`` at each radius ``r`` of 1, 2 and 3 prior standard
+      deviations (RWPO's first iteration samples ``N(mean, diag(cov) * f)``).
+
+    The directions come from their own seeded generator, not the run's. What differs
+    nowhere on these 64 trajectories is not seen: a change of a user callable that shows
+    only on trajectories beyond them (e.g. an obstacle moved within a region the prior
+    reaches only beyond 3 standard deviations, or where the mean travels during the run)
+    is resumed (docs/guarantees.md).
+    """
     from torch_rwpo.basis import weights_to_trajectory
 
     g = torch.Generator(device="cpu").manual_seed(20180516)
@@ -86,8 +108,16 @@ def probe_trajectories(promp, basis: torch.Tensor, weight_variance: torch.Tensor
     direction = torch.randn(2, n, generator=g, dtype=torch.float64)
     direction = direction.to(dtype=promp.dtype, device=promp.device)
     sd = weight_variance.sqrt()  # (*batch, 1)
-    w = torch.stack([promp.mean, promp.mean + sd * direction[0],
-                     promp.mean - 2 * sd * direction[1], promp.mean + 2 * sd * direction[0]])
+    fixed = [promp.mean, promp.mean + sd * direction[0],
+             promp.mean - 2 * sd * direction[1], promp.mean + 2 * sd * direction[0]]
+    z = torch.randn(len(_PROBE_RADII) * _PROBES_PER_RADIUS, n, generator=g,
+                    dtype=torch.float64)
+    radius = torch.tensor(_PROBE_RADII, dtype=torch.float64).repeat_interleave(
+        _PROBES_PER_RADIUS)[:, None]
+    z = (radius * z).to(dtype=promp.dtype, device=promp.device)  # (60, N)
+    prior_sd = torch.diagonal(promp.cov, dim1=-2, dim2=-1).clamp_min(0).sqrt()  # (*batch, N)
+    spread = promp.mean + prior_sd * z.reshape(-1, *(1,) * (promp.mean.ndim - 1), n)
+    w = torch.cat([torch.stack(fixed), spread])  # (64, *batch, N)
     return weights_to_trajectory(w, basis)
 
 
