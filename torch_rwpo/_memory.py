@@ -4,7 +4,9 @@ A size that cannot fit (``n_basis=100_000``, ``samples=10**9``, a MuJoCo duratio
 ``1e6`` s) would otherwise start allocating, swap the machine to a standstill or die with
 an ``out of memory`` far from its cause. The public entry points estimate their largest
 buffers first and raise :class:`TooLarge`, naming the argument and the size it would need.
-Only sizes beyond the machine's total memory are refused: what else runs is not known.
+Only sizes beyond the machine's total memory (or the cgroup's limit), or beyond the address
+space this process has left under its limit (``ulimit -v``, ``RLIMIT_AS``), are refused:
+what else runs is not known.
 """
 
 from __future__ import annotations
@@ -16,8 +18,8 @@ from pathlib import Path
 
 import torch
 
-__all__ = ["TooLarge", "check_history_size", "check_memory", "check_rwpo_sizes", "format_bytes",
-           "memory_limit"]
+__all__ = ["TooLarge", "address_space_left", "check_history_size", "check_memory",
+           "check_rwpo_sizes", "format_bytes", "memory_limit"]
 
 
 class TooLarge(ValueError):
@@ -62,24 +64,66 @@ def _limit(device: torch.device) -> int | None:
     return physical if limit is None else min(physical, limit)
 
 
+def address_space_left() -> int | None:
+    """Bytes of address space this process may still map under its ``RLIMIT_AS`` (``ulimit
+    -v``): the soft limit less the process' virtual size now; None without a limit (or
+    where the OS has none). Read at each call: the limit and the size change while the
+    process runs."""
+    try:
+        import resource
+    except ImportError:  # not POSIX
+        return None
+    try:
+        soft = resource.getrlimit(resource.RLIMIT_AS)[0]
+    except (AttributeError, ValueError, OSError):
+        return None
+    if soft == resource.RLIM_INFINITY or soft < 0:
+        return None
+    return max(soft - _virtual_size(), 0)
+
+
+def _virtual_size() -> int:
+    """The process' virtual size in bytes (the first field of ``/proc/self/statm``, in
+    pages); 0 where there is no ``/proc``."""
+    try:
+        return int(Path("/proc/self/statm").read_text().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError, AttributeError):
+        return 0
+
+
+def _limit_and_what(device: torch.device) -> tuple[int | None, str]:
+    """The bytes :func:`memory_limit` gives and what they are, for messages."""
+    limit = _limit(device)
+    where = "" if device.type == "cpu" else f" ({device})"
+    what = f"of memory of this machine{where}"
+    if device.type == "cpu":
+        left = address_space_left()
+        if left is not None and (limit is None or left < limit):
+            return left, "of address space left to this process (its ulimit -v, RLIMIT_AS)"
+    return limit, what
+
+
 def memory_limit(device=None) -> int | None:
     """Bytes a process could use on ``device`` (the CPU by default): the physical memory
-    (or the cgroup's limit, when lower); a CUDA device's total memory; None where unknown."""
-    return _limit(torch.device("cpu" if device is None else device))
+    (or the cgroup's limit, when lower), or the address space the process has left under
+    its ``RLIMIT_AS`` when that is less (:func:`address_space_left`); a CUDA device's total
+    memory; None where unknown."""
+    return _limit_and_what(torch.device("cpu" if device is None else device))[0]
 
 
 def check_memory(nbytes: float, argument: str, what: str, device=None) -> None:
     """Raise :class:`TooLarge` if ``nbytes`` exceed :func:`memory_limit`.
 
-    The message is ``"{what} would need {size}, more than the {limit} of memory of this
-    machine"``: ``what`` should start with the argument and its value (``"samples =
-    10**9: one iteration ..."``); ``argument`` is kept on the exception.
+    The one size check of the public entry points. The message is ``"{what} would need
+    {size}, more than the {limit} of memory of this machine"`` (or ``"of address space
+    left to this process"`` under a lower ``ulimit -v``): ``what`` should start with the
+    argument and its value (``"samples = 10**9: one iteration ..."``); ``argument`` is
+    kept on the exception.
     """
-    limit = memory_limit(device)
+    limit, of = _limit_and_what(torch.device("cpu" if device is None else device))
     if limit is not None and nbytes > limit:
-        where = "" if device is None or torch.device(device).type == "cpu" else f" ({device})"
         raise TooLarge(f"{what} would need {format_bytes(nbytes)}, more than the "
-                       f"{format_bytes(limit)} of memory of this machine{where}", argument)
+                       f"{format_bytes(limit)} {of}", argument)
 
 
 def check_rwpo_sizes(opt) -> None:
@@ -89,8 +133,9 @@ def check_rwpo_sizes(opt) -> None:
     samples, trajectories and mapped trajectories ``(S, *batch, T, D)``, the ``(T, K)``
     basis, and the relevance strategy's samples (PCC: ``(R, *batch, N)`` noise and a chunk
     of trajectories; sigmoid: ``(L, M, O, *batch, N)`` weights). ``TooLarge`` names the
-    size furthest above its default: ``samples``, ``n_steps`` or ``relevance_samples``
-    (the samples of the relevance strategy).
+    size furthest above its default: ``samples``, ``n_steps``, ``relevance_samples`` (the
+    samples of the relevance strategy) or PCC's ``chunk`` (where it is set; it counts up
+    to the relevance samples, as PCC evaluates no more at once).
     """
     p = opt.promp
     item, batch = p.dtype.itemsize, math.prod(p.batch_shape)
@@ -102,6 +147,8 @@ def check_rwpo_sizes(opt) -> None:
         chunk = rel.chunk_for(batch, p.device)
         total += item * batch * (rel.samples * n + chunk * (2 * n + 4 * t * d))
         sizes["relevance_samples"] = (rel.samples, 10_000)
+        if getattr(rel, "chunk", None) is not None:  # set by the user: it may be the cause
+            sizes["chunk"] = (chunk, 2048)
     elif hasattr(rel, "inner_samples"):  # sigmoid
         total += 3 * item * rel.inner_samples * rel.samples * o * batch * (n + t * d)
         sizes["relevance_samples"] = (rel.inner_samples * rel.samples, 1600)

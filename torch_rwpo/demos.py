@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import csv
+import math
+import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +23,7 @@ from torch_rwpo._checks import (
     check_positive,
     one_line,
 )
+from torch_rwpo._memory import check_memory
 
 __all__ = ["minimum_jerk", "synthetic_demos", "cut_demos", "load_demos"]
 
@@ -189,14 +193,15 @@ def load_demos(path, *, dtype: torch.dtype | None = None) -> list[torch.Tensor]:
         raise ValueError(f"demonstrations file must be .npy, .npz or .csv, got {path.name}")
     try:
         if suffix == ".npy":
+            with path.open("rb") as fh:  # the header first: its shape may be a lie
+                _check_npy_header(fh, path.stat().st_size, path.name, dtype)
             arr = np.load(path, allow_pickle=False)
             arrays = [arr] if arr.ndim <= 2 else list(arr)
         elif suffix == ".npz":
-            with np.load(path, allow_pickle=False) as archive:
-                arrays = [archive[k] for k in archive.files]
+            arrays = _read_npz(path, dtype)
         else:
             arrays = _read_csv(path)
-    except (ValueError, OSError, EOFError) as err:
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error) as err:
         if isinstance(err, ValueError) and str(err).startswith(path.name):
             raise
         raise ValueError(f"{path.name}: not a readable {suffix} demonstrations file "
@@ -207,18 +212,59 @@ def load_demos(path, *, dtype: torch.dtype | None = None) -> list[torch.Tensor]:
         a = np.asarray(a)
         if a.dtype.kind not in "biuf":
             raise ValueError(f"{name} must hold real numbers, got numpy dtype {a.dtype}")
-        y = as_tensor(a.astype(float), name, dtype=dtype, device=None)
-        if y.ndim != 2 or y.shape[0] < 2 or y.shape[1] < 1:
+        values = a.astype(float)
+        if values.ndim != 2 or values.shape[0] < 2 or values.shape[1] < 1:
             raise ValueError(f"{name} must have shape (T, D) with T >= 2 steps and D >= 1, "
-                             f"got {tuple(y.shape)}")
-        if demos and y.shape[1] != demos[0].shape[1]:
-            raise ValueError(f"{name} has D = {y.shape[1]} columns, but demo 0 has "
+                             f"got {tuple(values.shape)}")
+        if demos and values.shape[1] != demos[0].shape[1]:
+            raise ValueError(f"{name} has D = {values.shape[1]} columns, but demo 0 has "
                              f"{demos[0].shape[1]}: every demonstration needs the same DoFs")
-        check_finite(y, name)
+        check_finite(torch.from_numpy(values), name)  # the file's own NaN/Inf
+        y = as_tensor(values, name, dtype=dtype, device=None)
+        if not bool(torch.isfinite(y).all()):  # finite in the file, beyond the dtype
+            raise ValueError(f"{name} holds values up to {float(np.abs(values).max()):.3g}, "
+                             f"which overflow {dtype} (largest {torch.finfo(dtype).max:.3g}):"
+                             f" load them as float64 (load_demos(..., dtype=torch.float64)) "
+                             f"or rescale them")
         demos.append(y)
     if not demos:
         raise ValueError(f"{path.name} holds no demonstrations")
     return demos
+
+
+def _check_npy_header(fh, available: int, name: str, dtype: torch.dtype) -> None:
+    """Read the header of the .npy at ``fh``, and refuse (a ValueError naming ``name``)
+    an array that claims more bytes than the ``available`` ones after the header (a
+    truncated or lying file: a 200-byte file that claims ``(1e10, 3)``), or whose values
+    and their copy in ``dtype`` cannot fit in memory. Nothing of the array is read."""
+    from numpy.lib import format as npy
+
+    start = fh.tell()
+    version = npy.read_magic(fh)
+    read = npy.read_array_header_1_0 if version == (1, 0) else npy.read_array_header_2_0
+    shape, _, descr = read(fh)
+    count = math.prod(shape)
+    size = count * descr.itemsize
+    data = available - (fh.tell() - start)
+    if size > data:
+        raise ValueError(f"{name}: its header claims an array of shape {shape} ({descr}, "
+                         f"{size:,} bytes), but the file holds {max(data, 0):,} bytes after "
+                         f"the header: a truncated or damaged file")
+    check_memory(size + count * (8 + dtype.itemsize), "path",
+                 f"{name}: demonstrations of shape {shape} ({descr}) and their copies in "
+                 f"float64 and {dtype}")
+
+
+def _read_npz(path: Path, dtype: torch.dtype) -> list[np.ndarray]:
+    """The arrays of a .npz, each member's header checked first (:func:`_check_npy_header`)."""
+    with zipfile.ZipFile(path) as archive:
+        for info in archive.infolist():
+            if info.filename.endswith(".npy"):
+                with archive.open(info) as fh:
+                    _check_npy_header(fh, info.file_size, f"{path.name}: {info.filename}",
+                                      dtype)
+    with np.load(path, allow_pickle=False) as archive:
+        return [archive[k] for k in archive.files]
 
 
 def _read_csv(path: Path) -> list[np.ndarray]:

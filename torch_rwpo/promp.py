@@ -12,6 +12,7 @@ from torch import nn
 from torch_rwpo._checks import (
     as_float,
     as_tensor,
+    broadcast_shapes,
     check_device,
     check_dtype,
     check_finite,
@@ -193,8 +194,18 @@ class ProMP(nn.Module):
         check_to_arguments(args, kwargs, "ProMP")
         return super().to(*args, **kwargs)
 
+    def _check_size(self, argument: str, value: int, elements: float, what: str) -> None:
+        """Refuse (:class:`~torch_rwpo._memory.TooLarge`, naming ``argument = value``) a
+        call whose buffers of ``elements`` numbers of the ProMP's dtype cannot fit."""
+        batch = f", batch {tuple(self.batch_shape)}" if self.batch_shape else ""
+        check_memory(elements * self.dtype.itemsize, argument,
+                     f"{argument} = {value}: {what} ({self.dtype}{batch})", self.device)
+
     def basis(self, n_steps: int) -> torch.Tensor:
         """``(T, K)`` basis on the phase grid of ``T = n_steps`` steps."""
+        if isinstance(n_steps, int) and not isinstance(n_steps, bool):  # phase checks the rest
+            self._check_size("n_steps", n_steps, 3 * n_steps * (self.n_basis + 1),
+                             f"the ({n_steps}, {self.n_basis}) basis")
         z = phase(n_steps, dtype=self.dtype, device=self.device)
         return gaussian_basis(z, self.n_basis, width=self.width)
 
@@ -475,6 +486,9 @@ class ProMP(nn.Module):
         """
         w = as_float(w, "w", dtype=self.dtype, device=self.device)
         check_last_dims(w, "w", (self.n_weights,), "(..., N)")
+        if isinstance(n_steps, int) and not isinstance(n_steps, bool):
+            self._check_size("n_steps", n_steps, math.prod(w.shape[:-1]) * n_steps * self.n_dofs,
+                             f"trajectories {(*w.shape[:-1], n_steps, self.n_dofs)}")
         check_finite(w, "w")
         return weights_to_trajectory(w, self.basis(n_steps).to(w.dtype))
 
@@ -496,6 +510,8 @@ class ProMP(nn.Module):
         """
         check_int(n_samples, "n_samples", minimum=1)
         check_generator(generator)
+        self._check_size("n_samples", n_samples, 2 * n_samples * self.mean.numel(),
+                         f"{n_samples} samples of N = {self.n_weights} weights and their noise")
         eps = torch.randn(n_samples, *self.mean.shape, dtype=self.dtype, device=self.device,
                           generator=generator)
         return weights_from_noise(self.mean, eps, scale=cov_sqrt(self.cov))
@@ -511,6 +527,12 @@ class ProMP(nn.Module):
 
     def cov_trajectory(self, n_steps: int) -> torch.Tensor:
         """``(*batch, T, D, D)`` covariance between the DoFs at each time step."""
+        if isinstance(n_steps, int) and not isinstance(n_steps, bool):
+            d, k = self.n_dofs, self.n_basis
+            self._check_size("n_steps", n_steps,
+                             math.prod(self.batch_shape) * n_steps * d * d * (k + 1),
+                             f"the covariances ({n_steps}, {d}, {d}) and the products they "
+                             f"are computed from")
         psi = self.basis(n_steps)
         blocks = self.cov.unflatten(-1, (self.n_dofs, self.n_basis)).unflatten(
             -3, (self.n_dofs, self.n_basis))  # (*batch, D, K, D, K)
@@ -535,8 +557,12 @@ class ProMP(nn.Module):
         if y.ndim < 2 or y.shape[-1] != self.n_dofs or y.shape[-2] < 2:
             raise ValueError(f"y must have shape (..., T, D) = (..., T >= 2, {self.n_dofs}), got "
                              f"{tuple(y.shape)}")
-        check_finite(y, "y")
         n_steps = y.shape[-2]
+        td = n_steps * self.n_dofs
+        check_memory(8 * (3 * math.prod(self.batch_shape) * td * td + td * self.n_weights), "y",
+                     f"y of T = {n_steps} steps: the ({td}, {td}) float64 covariance of its "
+                     f"T * D values and its Cholesky factor", self.device)
+        check_finite(y, "y")
         # in float64: Phi cov Phi^T has rank <= N, and in float32 the small noise on its
         # diagonal is lost to rounding, so the matrix would not be positive definite
         phi = block_basis(self.basis(n_steps).double(), self.n_dofs).flatten(0, 1)  # (T*D, N)
@@ -632,6 +658,12 @@ class ProMP(nn.Module):
         if y.ndim == 1:
             y = y[None]
         check_last_dims(y, "y", (m, d), "(*batch, M, D)")
+        try:
+            broadcast_shapes(y.shape[:-2], self.batch_shape)
+        except RuntimeError:
+            raise ValueError(f"y must have shape (*batch, M, D) with batch dims that broadcast "
+                             f"with the ProMP's batch_shape {tuple(self.batch_shape)}, got "
+                             f"{tuple(y.shape)} (batch dims {tuple(y.shape[:-2])})") from None
         check_finite(y, "y")
         if cov is None:
             obs = torch.zeros(m, d, d, dtype=self.dtype, device=self.device)

@@ -154,7 +154,8 @@ def refine_mean(source, objectives: Sequence[Objective], *, n_steps: int = 100,
     Raises
     ------
     ValueError
-        If an objective does not map ``(*batch, T, D)`` to ``(*batch)``, or the loss or its
+        If an objective does not map ``(*batch, T, D)`` to ``(*batch)`` or is not
+        differentiable (its costs carry no gradient, naming it), or the loss or its
         gradient become NaN/Inf (the message names the evaluation).
 
     Examples
@@ -196,6 +197,12 @@ def refine_mean(source, objectives: Sequence[Objective], *, n_steps: int = 100,
                 shape = tuple(cost.shape) if isinstance(cost, torch.Tensor) else type(cost)
                 raise ValueError(f"objective {name!r} must map the mean trajectory (*batch, T, "
                                  f"D) = {tuple(traj.shape)} to (*batch) = {batch}, got {shape}")
+            if mean.requires_grad and not cost.requires_grad:  # autograd would say "element 0"
+                raise ValueError(f"objective {name!r} is not differentiable: its costs do not "
+                                 f"depend on the trajectory through autograd (they are "
+                                 f"detached, or computed through numpy, .item() or a new "
+                                 f"tensor); refine_mean follows the objectives' gradients, so "
+                                 f"give it differentiable objectives (RWPO needs none)")
             costs.append(cost)
         costs = torch.stack(costs)
         loss = costs.sum(0)

@@ -300,7 +300,7 @@ class PCCRelevance(Relevance):
         The rescaling.
     chunk : int, optional
         Samples evaluated at once; :func:`default_chunk` of the number of batched tasks by
-        default.
+        default. At most ``samples`` are (a larger chunk evaluates all of them at once).
     """
 
     samples: int = 10_000
@@ -324,8 +324,11 @@ class PCCRelevance(Relevance):
         return rescale_relevance(pcc, self.rescale)
 
     def chunk_for(self, n_tasks: int, device: torch.device | str = "cpu") -> int:
-        """The samples evaluated at once for a batch of ``n_tasks`` tasks on ``device``."""
-        return default_chunk(n_tasks, device) if self.chunk is None else self.chunk
+        """The samples evaluated at once for a batch of ``n_tasks`` tasks on ``device``: the
+        chunk (:func:`default_chunk` when None), at most ``samples`` (a larger chunk
+        evaluates all of them at once, as :func:`pcc_relevance` does)."""
+        chunk = default_chunk(n_tasks, device) if self.chunk is None else self.chunk
+        return min(chunk, self.samples)
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import warnings
 from collections.abc import Iterator
 
 __all__ = ["AUTO", "available_cores", "num_threads", "resolve_threads"]
@@ -29,17 +30,32 @@ def available_cores() -> int:
 
 
 def resolve_threads(threads: int | None) -> int:
-    """The number of threads for a run: ``threads``, or :data:`AUTO` when None.
+    """The number of threads for a run: ``threads``, or :data:`AUTO` when None; at most
+    the :func:`available_cores`.
+
+    More threads than cores only wait for each other (``threads = 10000`` ran 7x slower
+    than one thread): they are capped at the cores, with a warning.
 
     Raises
     ------
     ValueError
         If ``threads`` is not an integer >= 1.
+
+    Warns
+    -----
+    UserWarning
+        If ``threads`` exceeds the cores this process may run on (naming both).
     """
     if threads is None:
         return AUTO
     if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
         raise ValueError(f"threads must be an integer >= 1, got {threads!r}")
+    cores = available_cores()
+    if threads > cores:
+        warnings.warn(f"threads = {threads} is more than the {cores} CPU cores this process "
+                      f"may run on: using {cores} (threads beyond the cores only wait for "
+                      f"each other)", UserWarning, stacklevel=3)
+        return cores
     return threads
 
 

@@ -219,6 +219,7 @@ def check(path: Path, *, duration: float, samples: int, seed: int,
     write a PNG of each execution and a GIF of the mean's into that folder."""
     import torch
 
+    from torch_rwpo._memory import TooLarge, check_memory
     from torch_rwpo.kinematics import IIWA14_URDF
     from torch_rwpo.objectives import ViaPoint
     from torch_rwpo.runs.results import load_result
@@ -239,13 +240,26 @@ def check(path: Path, *, duration: float, samples: int, seed: int,
         if not iiwa:
             note = (" (the table scene is laid out for the iiwa's task; other robots are "
                     "checked without obstacles unless --scene names one)")
-    trajectories = torch.cat([promp.mean_trajectory(n_steps)[None],
-                              promp.sample(samples, n_steps,
-                                           generator=torch.Generator().manual_seed(seed))])
+    if samples < 0:
+        raise ValueError(f"--samples must be >= 0, got {samples}")
+    # the sampled trajectories, and MuJoCo's buffers for them (execute), are sized first:
+    # a size that cannot fit names --samples, not the library's argument
+    check_memory(2 * (samples + 1) * n_steps * promp.n_dofs * promp.dtype.itemsize, "--samples",
+                 f"--samples = {samples}: {samples + 1} trajectories of {n_steps} steps")
+    trajectories = promp.mean_trajectory(n_steps)[None]
+    if samples:
+        trajectories = torch.cat([trajectories, promp.sample(
+            samples, n_steps, generator=torch.Generator().manual_seed(seed))])
     via = [ViaPoint(t, phase=z, name=n) for t, z, n in
            zip(result.targets, result.phases, result.objective_names, strict=True)
            if t is not None]
-    reports = execute(trajectories, duration=duration, scene=scene, robot=kin, via_points=via)
+    try:
+        reports = execute(trajectories, duration=duration, scene=scene, robot=kin,
+                          via_points=via)
+    except TooLarge as err:
+        if err.argument != "traj":
+            raise
+        raise TooLarge(f"--samples = {samples}: {err}", "--samples") from None
     names = ["mean"] + [f"sample {i + 1}" for i in range(samples)]
     print(f"{path}: executed in MuJoCo by {kin.source.path.name} ({kin.n_joints} joints, end "
           f"link {kin.source.end_link}) on the {Path(reports[0].scene).stem} scene{note}, "

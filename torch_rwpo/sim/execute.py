@@ -134,9 +134,13 @@ def _check_sizes(mujoco, sim, n_trajectories: int, duration: float, threads: int
     steps = max(1, round(duration / sim.timestep)) + 1
     state = mujoco.mj_stateSize(sim.model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
     per_step = 8 * (2 * sim.n_joints + 3 + sim.model.nu + state + sim.model.nsensordata)
-    check_memory(2 * n_trajectories * steps * per_step, "duration",
-                 f"duration = {duration:g} s: {n_trajectories} trajectories of {steps:,} MuJoCo "
-                 f"steps of {sim.timestep:g} s")
+    one = 2 * steps * per_step  # a trajectory's buffers
+    check_memory(one, "duration", f"duration = {duration:g} s: 1 trajectories of {steps:,} "
+                 f"MuJoCo steps of {sim.timestep:g} s")
+    # one fits: then it is the number of trajectories that does not
+    check_memory(n_trajectories * one, "traj",
+                 f"traj of {n_trajectories:,} trajectories: {n_trajectories:,} trajectories "
+                 f"of {steps:,} MuJoCo steps of {sim.timestep:g} s (duration = {duration:g} s)")
     check_memory(threads * sim.model.narena, "threads",
                  f"threads = {threads:,}: one MjData of {format_bytes(sim.model.narena)} per "
                  f"thread")
