@@ -83,18 +83,19 @@ def _reward_weights(costs: torch.Tensor, beta: float, dim: int = 0,
         costs = costs.to(torch.get_default_dtype())
     # shifted by the best cost: -beta * c alone overflows to -inf for every sample when
     # the costs are huge, and the softmax of all -inf is NaN
-    shifted = costs - costs.amin(dim, keepdim=True)
     if relative and costs.shape[dim] > 1:
-        # -beta c / std(c) = -beta u / std(u) for u = (c - min c) / max(c - min c) in
-        # [0, 1]: the variance of the costs themselves overflows for costs beyond
+        # -beta c / std(c) = -beta u / std(u) for u = (c - min c) / (max c - min c) in
+        # [0, 1]: the variance of the costs themselves overflows for a spread beyond
         # sqrt(finfo.max) (1.8e19 in float32) and made every weight equal; that of u never
         # does (nor does it underflow for a tiny spread). A spread of 0 (equal costs) gives
         # u = 0 and equal weights.
-        tiny = torch.finfo(shifted.dtype).tiny
-        shifted = shifted.div_(shifted.amax(dim, keepdim=True).clamp_min_(tiny))
-        var = torch.var_mean(shifted, dim, keepdim=True)[0]
+        tiny = torch.finfo(costs.dtype).tiny
+        lo, hi = torch.aminmax(costs, dim=dim, keepdim=True)
+        u = (costs - lo).div_((hi - lo).clamp_min_(tiny))
+        var = torch.var_mean(u, dim, keepdim=True)[0]
         factor = var.clamp_min_(tiny).rsqrt_().mul_(-beta)
-        return flush_tiny(torch.softmax(shifted.mul_(factor), dim=dim))
+        return flush_tiny(torch.softmax(u.mul_(factor), dim=dim))
+    shifted = costs - costs.amin(dim, keepdim=True)
     return flush_tiny(torch.softmax(shifted.mul_(-beta), dim=dim))
 
 
