@@ -53,17 +53,17 @@ def unresolved_message(name: str, mapped: torch.Tensor, target: torch.Tensor,
     (``eps`` the dtype's machine epsilon): at an offset of 1e7 in float32 that is 1.2,
     and a via point 0.22 away was reported at distance 0. Returns None when ``eps * M``,
     ``M`` the largest magnitude of ``mapped`` ``(*batch, T, P)`` and ``target``, is at most
-    :data:`RESOLUTION_RATIO` times the smallest ``tolerance`` ``(*batch)``; otherwise a
-    message naming the via point, the dtype, both numbers and the remedies (float64, or
-    centring the data).
+    :data:`RESOLUTION_RATIO` times the smallest ``tolerance`` ``(*batch)`` (or that is 0:
+    a task of extent 0); otherwise a message naming the via point, the dtype, both numbers
+    and the remedies (float64, or centring the data).
     """
     dtype = mapped.dtype
     magnitude = max(float(mapped.detach().abs().amax()) if mapped.numel() else 0.0,
                     float(target.detach().abs().amax()) if target.numel() else 0.0)
     resolution = torch.finfo(dtype).eps * magnitude
     smallest = float(tolerance.amin()) if tolerance.numel() else float("inf")
-    if not resolution > RESOLUTION_RATIO * smallest:
-        return None
+    if not 0 < smallest < float("inf") or not resolution > RESOLUTION_RATIO * smallest:
+        return None  # a task of extent 0 has no tolerance to resolve
     return (f"{dtype} cannot resolve the distances of {name!r}: its coordinates reach "
             f"{magnitude:.3g}, where {dtype} rounds them to about {resolution:.3g}, more "
             f"than {RESOLUTION_RATIO:g} times its tolerance {smallest:.3g}, so the report's "
