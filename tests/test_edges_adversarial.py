@@ -375,3 +375,27 @@ def test_check_with_a_billion_samples_is_refused_naming_samples(tmp_path, capsys
                           "trajectories of 10 steps would need") and "Traceback" not in err
     assert main(["check", str(tmp_path / "r.pt"), "--samples", "-1"]) == 1
     assert "--samples must be >= 0, got -1" in capsys.readouterr().err
+
+
+def test_the_cli_reports_damaged_and_lying_demonstration_files_in_one_line(tmp_path, capsys):
+    # `torch-rwpo run` printed a BadZipFile traceback, or a MemoryError one
+    import numpy as np
+    from numpy.lib import format as npy
+
+    from torch_rwpo.app.cli import main
+
+    np.savez(tmp_path / "demos.npz", **_demo_arrays())
+    raw = (tmp_path / "demos.npz").read_bytes()
+    (tmp_path / "demos.npz").write_bytes(raw[:len(raw) // 2])
+    with (tmp_path / "demos.npy").open("wb") as fh:
+        npy.write_array_header_1_0(fh, {"descr": "<f8", "fortran_order": False,
+                                        "shape": (10**10, 3)})
+    for name, expected in (("demos.npz", "demos.npz: not a readable .npz demonstrations "
+                                         "file (BadZipFile: "),
+                           ("demos.npy", "demos.npy: its header claims an array of shape "
+                                         "(10000000000, 3)")):
+        (tmp_path / "run.toml").write_text(f'[demos]\npath = "{name}"\n[[via_points]]\n'
+                                           f'target = [1.0, 2.0]\n')
+        assert main(["run", str(tmp_path / "run.toml"), "--out", str(tmp_path / "out")]) == 1
+        err = capsys.readouterr().err
+        assert err.startswith(f"torch-rwpo: error: {expected}") and err.count("\n") == 1, err
