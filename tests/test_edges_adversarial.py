@@ -399,3 +399,26 @@ def test_the_cli_reports_damaged_and_lying_demonstration_files_in_one_line(tmp_p
         assert main(["run", str(tmp_path / "run.toml"), "--out", str(tmp_path / "out")]) == 1
         err = capsys.readouterr().err
         assert err.startswith(f"torch-rwpo: error: {expected}") and err.count("\n") == 1, err
+
+
+def test_a_real_ulimit_v_is_honoured_in_a_process_of_its_own():
+    # the same under a real RLIMIT_AS, set in a child process (a limit cannot be raised
+    # again once lowered): 12 GB of samples are refused before allocating, by name
+    import subprocess
+    import sys
+
+    code = (
+        "import resource, torch\n"
+        "from torch_rwpo import ProMP\n"
+        "from torch_rwpo._memory import TooLarge, _virtual_size\n"
+        "resource.setrlimit(resource.RLIMIT_AS, (_virtual_size() + 2 * 10**9,"
+        " resource.getrlimit(resource.RLIMIT_AS)[1]))\n"
+        "try:\n"
+        "    ProMP(3, 5).sample_weights(10**8)\n"
+        "except TooLarge as err:\n"
+        "    print(err.argument, '|', err)\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("n_samples | n_samples = 100000000: "), proc.stdout
+    assert "of address space left to this process (its ulimit -v, RLIMIT_AS)" in proc.stdout
