@@ -25,6 +25,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from torch_rwpo.runs.files import open_log
+
 __all__ = ["BLOCK", "FIELDS", "HistoryRecorder", "HistoryLog"]
 
 #: Iterations whose raw samples are reduced together (and that a checkpoint holds raw).
@@ -188,10 +190,12 @@ class HistoryLog:
 
     def append(self, blocks: list[torch.Tensor]) -> None:
         """Write ``(k, *row_shape)`` blocks after the first :attr:`rows` rows (cutting off
-        anything beyond them) and flush them to disk (``fsync``)."""
+        anything beyond them) and flush them to disk (``fsync``). The file is opened with
+        ``O_NOFOLLOW`` (:func:`~torch_rwpo.runs.files.open_log`): a symbolic link there is
+        refused, its target never written."""
         data = b"".join(_bytes(b) for b in blocks)
         offset = self.rows * self.row_bytes
-        with open(self.path, "r+b" if self.path.exists() else "w+b") as f:
+        with open_log(self.path) as f:
             f.truncate(offset)
             f.seek(offset)
             f.write(data)

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from torch_rwpo._checks import check_int
+from torch_rwpo.runs.files import atomic_write
 from torch_rwpo.sim._mujoco import require_mujoco
 from torch_rwpo.sim.model import load_model
 from torch_rwpo.sim.report import ExecutionReport
@@ -128,6 +129,9 @@ def save_png(report: ExecutionReport, path: str | Path, *, time: float | None = 
              **kwargs) -> Path:
     """Write one frame (:func:`render_frames`) at ``time`` (s; the end by default) as PNG.
 
+    The file is written atomically and never through a symbolic link
+    (:func:`~torch_rwpo.runs.files.atomic_write`).
+
     Returns
     -------
     Path
@@ -136,15 +140,17 @@ def save_png(report: ExecutionReport, path: str | Path, *, time: float | None = 
     from PIL import Image
 
     path = Path(path)
-    Image.fromarray(render_frames(report, time, **kwargs)[0]).save(path, format="PNG")
-    return path
+    image = Image.fromarray(render_frames(report, time, **kwargs)[0])
+    return atomic_write(path, lambda f: image.save(f, format="PNG"), fsync=False)
 
 
 def save_gif(report: ExecutionReport, path: str | Path, *, n_frames: int = 40,
              **kwargs) -> Path:
     """Write an animated GIF of the execution, ``n_frames`` evenly in time, in real time.
 
-    ``kwargs`` go to :func:`render_frames` (``width``, ``height``, ``camera``).
+    ``kwargs`` go to :func:`render_frames` (``width``, ``height``, ``camera``). The file is
+    written atomically and never through a symbolic link
+    (:func:`~torch_rwpo.runs.files.atomic_write`).
 
     Returns
     -------
@@ -158,6 +164,6 @@ def save_gif(report: ExecutionReport, path: str | Path, *, n_frames: int = 40,
     times = np.linspace(0.0, report.duration, n_frames)
     images = [Image.fromarray(f) for f in render_frames(report, times, **kwargs)]
     frame_ms = round(1000 * report.duration / (n_frames - 1))
-    images[0].save(path, format="GIF", save_all=True, append_images=images[1:],
-                   duration=max(frame_ms, 20), loop=0)
-    return path
+    return atomic_write(path, lambda f: images[0].save(
+        f, format="GIF", save_all=True, append_images=images[1:], duration=max(frame_ms, 20),
+        loop=0), fsync=False)
