@@ -50,6 +50,7 @@ __all__ = [
     "default_chunk",
     "sigmoid_features",
     "uniform_relevance",
+    "check_relevances",
 ]
 
 Evaluate = Callable[[torch.Tensor], torch.Tensor]
@@ -102,6 +103,64 @@ class Relevance(ABC):
         """Raise a ValueError if this strategy cannot serve ``n_objectives`` objectives of
         weights like ``mean`` ``(*batch, N)``; RWPO calls it when it is built. Accepts
         anything by default."""
+
+
+def check_relevances(values, strategy, *, n_objectives: int,
+                     mean: torch.Tensor) -> torch.Tensor:
+    """The relevances ``values`` that ``strategy`` returned, checked: a real tensor
+    ``(O, *batch, N)`` on ``mean``'s device, finite, in [0, 1]; returned in ``mean``'s dtype.
+
+    RWPO calls it on every strategy's output, where it obtains the relevances
+    (:meth:`~torch_rwpo.rwpo.RWPO.compute_relevances`), so that a strategy's mistake is
+    named at its source rather than making the optimisation, a checkpoint or its resume
+    fail later.
+
+    Parameters
+    ----------
+    values : object
+        What ``strategy(...)`` returned.
+    strategy : Relevance
+        The strategy (its class names it in the messages).
+    n_objectives : int
+        O.
+    mean : torch.Tensor
+        ``(*batch, N)`` the weights the relevances are for.
+
+    Raises
+    ------
+    TypeError
+        If ``values`` is not a real floating-point tensor.
+    ValueError
+        If its shape is not ``(O, *batch, N)``, it is on another device, holds NaN/Inf, or a
+        value outside [0, 1]; the message names the strategy's class, the expected and the
+        received shape or the first bad value and where it is (objective, weight).
+    """
+    name = type(strategy).__name__
+    if not isinstance(values, torch.Tensor) or not values.dtype.is_floating_point:
+        what = values.dtype if isinstance(values, torch.Tensor) else type(values).__name__
+        raise TypeError(f"{name} must return a real floating-point tensor of relevances "
+                        f"(O, *batch, N), got {what}")
+    expected = (n_objectives, *mean.shape)
+    if tuple(values.shape) != expected:
+        raise ValueError(f"{name} returned relevances of shape {tuple(values.shape)}, expected "
+                         f"(O, *batch, N) = {expected}")
+    if values.device != mean.device:
+        raise ValueError(f"{name} returned relevances on {values.device}, expected "
+                         f"{mean.device} (the device of the weights)")
+    bad = ~torch.isfinite(values)
+    problem = "NaN/Inf"
+    if not bool(bad.any()):
+        bad = (values < 0) | (values > 1)
+        problem = "outside [0, 1]"
+        if not bool(bad.any()):
+            return values.to(mean.dtype)
+    first = [int(i) for i in bad.nonzero()[0]]
+    where = f"objective {first[0]}, weight {first[-1]}"
+    if len(first) > 2:
+        where += f", task {tuple(first[1:-1])}"
+    raise ValueError(f"{name} returned a relevance {float(values[tuple(first)]):g} at {where} "
+                     f"({int(bad.sum())} of {values.numel()} values {problem}): relevances "
+                     f"must be finite and lie in [0, 1]")
 
 
 def pcc_relevance(mean: torch.Tensor, evaluate: Evaluate, *, samples: int = 1000,
