@@ -324,7 +324,8 @@ def test_ctrl_c_saves_the_result_and_says_how_to_resume(tmp_path):
                        saved.result.promp.mean)
     assert main(["run", str(config), "--out", str(out), "--iterations", str(done + 3),
                  "--resume"]) == 0
-    assert main(["run", str(config), "--out", str(again), "--iterations", str(done + 3)]) == 0
+    assert main(["run", str(config), "--out", str(again), "--iterations", str(done + 3),
+                 "--overwrite"]) == 0  # a re-run into the same folder, on purpose
     a, b = (load_result(d / "result.pt").result for d in (out, again))
     assert a.iterations == done + 3 and torch.equal(a.promp.mean, b.promp.mean)
 

@@ -27,7 +27,6 @@ from torch_rwpo.basis import (
     unchecked_weights_to_trajectory,
     weights_to_trajectory,
 )
-from torch_rwpo.runs.checkpoint import Checkpoint, CheckpointWriter, read_checkpoint
 from torch_rwpo.compiling import CompiledOrEager
 from torch_rwpo.diagnostics import (
     REPORT_SAMPLES,
@@ -36,10 +35,6 @@ from torch_rwpo.diagnostics import (
     task_scale,
     unreached_message,
 )
-from torch_rwpo.runs.files import check_destination
-from torch_rwpo.runs.fingerprint import differences, fingerprint, seed_fingerprint
-from torch_rwpo.runs.history import HistoryRecorder
-from torch_rwpo.runs.interrupt import RunInterrupted, StopRequest
 from torch_rwpo.numerics import squared_norm
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.objectives.path_order import (
@@ -58,7 +53,20 @@ from torch_rwpo.relevance import (
     Relevance,
     SigmoidRelevance,
     UniformRelevance,
+    check_relevances,
 )
+from torch_rwpo.runs.checkpoint import (
+    Checkpoint,
+    CheckpointWriteError,
+    CheckpointWriter,
+    check_checkpoint_path,
+    expected_sizes,
+    read_checkpoint,
+    refuse_existing,
+)
+from torch_rwpo.runs.fingerprint import differences, fingerprint, seed_fingerprint
+from torch_rwpo.runs.history import HistoryRecorder
+from torch_rwpo.runs.interrupt import RunInterrupted, StopRequest
 from torch_rwpo.rwr import TEMPERATURES, VARIANCE_UPDATES, unchecked_rwr_update
 
 __all__ = ["RWPO", "RWPOResult", "History", "IterationInfo"]
@@ -567,10 +575,14 @@ class RWPO:
         return self.distances(promp.sample_weights(samples, generator=generator))
 
     def compute_relevances(self, mean: torch.Tensor, var: torch.Tensor) -> torch.Tensor:
-        """Relevances ``(O, *batch, N)`` around ``N(mean, diag(var))``, by the strategy."""
-        return self.relevance(mean, var, self._evaluate, n_objectives=len(self.objectives),
-                              n_basis=self.promp.n_basis,
-                              weight_variance=self._weight_variance, generator=self.generator)
+        """Relevances ``(O, *batch, N)`` around ``N(mean, diag(var))``, by the strategy,
+        checked (:func:`~torch_rwpo.relevance.check_relevances`: the shape, finite, in
+        [0, 1]; a ValueError or TypeError names the strategy otherwise)."""
+        values = self.relevance(mean, var, self._evaluate, n_objectives=len(self.objectives),
+                                n_basis=self.promp.n_basis,
+                                weight_variance=self._weight_variance, generator=self.generator)
+        return check_relevances(values, self.relevance, n_objectives=len(self.objectives),
+                                mean=mean)
 
     def _iteration(self, mean: torch.Tensor, var: torch.Tensor, eps: torch.Tensor,
                    sd_relevances: Sequence[torch.Tensor], relevances: Sequence[torch.Tensor]):
@@ -650,7 +662,7 @@ class RWPO:
     # ------------------------------------------------------------------ optimisation
     def run(self, iterations: int, *, callback: Callable[[IterationInfo], bool | None] | None
             = None, progress: bool = False, checkpoint=None, checkpoint_every: int | None = None,
-            resume: bool = False) -> RWPOResult:
+            resume: bool = False, overwrite: bool = False) -> RWPOResult:
         """Optimise for up to ``iterations`` iterations.
 
         Parameters
@@ -669,10 +681,14 @@ class RWPO:
         checkpoint : str or Path, optional
             File for checkpoints (:mod:`torch_rwpo.runs.checkpoint`; the history goes to
             ``checkpoint.history`` next to it), written atomically every
-            ``checkpoint_every`` iterations, when the run ends and when Ctrl-C stops it.
-            Its folder is checked to be writable before anything runs, and temporary files
-            that killed writers left there are removed. A checkpoint's cost does not grow
-            with the run's length.
+            ``checkpoint_every`` iterations, when the run ends, when Ctrl-C or SIGTERM
+            stops it, and, with the last good iterations, when an iteration fails (an
+            objective that turns NaN, or raises). Before anything runs, its folder is
+            checked to be writable, neither file may be a symbolic link, the file system
+            must have room for the files' expected size (and the file-size limit allow
+            them), and temporary files that killed writers left there are removed. A file
+            already there is refused unless ``resume`` or ``overwrite`` is given. A
+            checkpoint's cost does not grow with the run's length.
         checkpoint_every : int, optional
             Checkpoint interval; only at the end when None.
         resume : bool
@@ -686,6 +702,10 @@ class RWPO:
             holds as many is returned as it is (a finished run), fewer are continued, and
             more are refused (a run cannot go back). Without a ``generator``, the default
             generator's state is restored (its seed must be the one the run started with).
+        overwrite : bool
+            Start afresh even if ``checkpoint`` exists, replacing it (and its history) at
+            the first checkpoint. Without it (and without ``resume``), an existing
+            checkpoint is refused, so that forgetting ``resume=True`` never loses a run.
 
         Returns
         -------
@@ -694,12 +714,24 @@ class RWPO:
         Raises
         ------
         RunInterrupted
-            When Ctrl-C (SIGINT, in the main thread) stopped the run: after the iteration
-            it was in, with the checkpoint written; the exception carries the result so far
-            (:mod:`torch_rwpo.runs.interrupt`). A second Ctrl-C stops at once, without saving.
+            When Ctrl-C (SIGINT) or SIGTERM, in the main thread, stopped the run: after the
+            iteration it was in, with the checkpoint written; the exception carries the
+            result so far and the signal (:mod:`torch_rwpo.runs.interrupt`). A second
+            signal stops at once, without saving.
+        CheckpointWriteError
+            When a checkpoint cannot be written during or at the end of the run (a full
+            disk, a file-size limit, a folder turned read-only): the run stops there; the
+            exception (an ``OSError``) carries the result so far, or the finished one, and
+            names the last good checkpoint
+            (:class:`~torch_rwpo.runs.checkpoint.CheckpointWriteError`).
+        FileExistsError
+            If ``checkpoint`` exists and neither ``resume`` nor ``overwrite`` is given.
         ValueError
             If an objective, its penalties or an update gives NaN/Inf (naming the objective
-            whose update did, and beta when its rewards overflow), the checkpoint cannot be
+            whose update did, and beta when its rewards overflow; with a checkpoint, the
+            iterations before it are saved and the message says so), the relevance strategy
+            returns relevances of the wrong shape or outside [0, 1]
+            (:func:`~torch_rwpo.relevance.check_relevances`), the checkpoint cannot be
             written (before the first iteration), or it cannot be resumed (see ``resume``).
         """
         check_int(iterations, "iterations", minimum=1)
@@ -707,17 +739,21 @@ class RWPO:
             check_callable(callback, "callback", "(IterationInfo) -> bool | None")
         check_bool(progress, "progress")
         check_bool(resume, "resume")
+        check_bool(overwrite, "overwrite")
         if checkpoint is not None and not isinstance(checkpoint, (str, os.PathLike)):
             raise TypeError(f"checkpoint must be a file path (str or Path), got "
                             f"{type(checkpoint).__name__}")
         if checkpoint_every is not None:
             check_int(checkpoint_every, "checkpoint_every", minimum=1)
-        if checkpoint is None and (checkpoint_every is not None or resume):
-            raise ValueError("checkpoint_every and resume need a checkpoint file: pass "
-                             "checkpoint=path")
+        if checkpoint is None and (checkpoint_every is not None or resume or overwrite):
+            raise ValueError("checkpoint_every, resume and overwrite need a checkpoint file: "
+                             "pass checkpoint=path")
+        if resume and overwrite:
+            raise ValueError("resume=True continues the checkpoint and overwrite=True "
+                             "replaces it: pass one of them")
         check_history_size(iterations, len(self.objectives), self.promp.batch_shape)
         if checkpoint is not None:  # before any work: a run must not end unable to save
-            check_destination(checkpoint, "checkpoint")
+            self._check_checkpoint(checkpoint, iterations, resume=resume, overwrite=overwrite)
         start = time.perf_counter()
         p = self.promp
         n_obj = len(self.objectives)
@@ -741,41 +777,63 @@ class RWPO:
                 relevances = self.compute_relevances(mean, var)
                 done, converged, earlier = 0, False, 0.0
                 relevance_seconds = time.perf_counter() - start
-            writer = None if checkpoint is None else CheckpointWriter(checkpoint, log)
+            writer = (None if checkpoint is None else
+                      CheckpointWriter(checkpoint, log, saved=done if resume else None))
 
-            def save() -> None:
-                writer.save(Checkpoint(
-                    iteration=done, mean=mean, var=var, relevances=relevances,
-                    history=history, rng_state=rng.get_state(), converged=converged,
-                    seconds=earlier + time.perf_counter() - start,
-                    relevance_seconds=relevance_seconds, fingerprint=fingerprint))
+            def save(rng_state=None, relevances_in_use=None) -> OSError | None:
+                """Write the checkpoint; the OSError of a failed write, None if written."""
+                try:
+                    writer.save(Checkpoint(
+                        iteration=done, mean=mean, var=var,
+                        relevances=relevances if relevances_in_use is None
+                        else relevances_in_use, history=history,
+                        rng_state=rng.get_state() if rng_state is None else rng_state,
+                        converged=converged, seconds=earlier + time.perf_counter() - start,
+                        relevance_seconds=relevance_seconds, fingerprint=fingerprint))
+                except OSError as err:
+                    return err
+                return None
 
-            interrupted = False
+            interrupted, failure = False, None
             rel, sd_rel = relevances.unbind(0), relevances.sqrt().unbind(0)
             bar = Progress(iterations, initial=done) if progress else None
             # closed also when an iteration raises: the bar ends on its own line
             with bar if bar is not None else contextlib.nullcontext():
                 for it in range(done, done if converged else iterations):
-                    if stop.requested:  # Ctrl-C: stop between iterations, with a checkpoint
+                    if stop.requested:  # a signal: stop between iterations, with a checkpoint
                         interrupted = True
                         break
-                    if self.relevance_every and it and it % self.relevance_every == 0:
-                        tic = time.perf_counter()
-                        relevances = self.compute_relevances(mean, var)
-                        rel, sd_rel = relevances.unbind(0), relevances.sqrt().unbind(0)
-                        relevance_seconds += time.perf_counter() - tic
-                    eps = torch.randn(n_obj, self.samples, *mean.shape, dtype=mean.dtype,
-                                      device=mean.device, generator=self.generator)
-                    new_mean, var_new, distance, cost = self._update(mean, var, eps, sd_rel, rel)
-                    if not bool(torch.isfinite(new_mean).all()):
-                        self._raise_non_finite(it, mean, var, eps, sd_rel, rel)
+                    # the state this iteration starts from, which a failure saves
+                    good = None if writer is None else (_clone_state(rng), relevances)
+                    try:
+                        if self.relevance_every and it and it % self.relevance_every == 0:
+                            tic = time.perf_counter()
+                            relevances = self.compute_relevances(mean, var)
+                            rel, sd_rel = relevances.unbind(0), relevances.sqrt().unbind(0)
+                            relevance_seconds += time.perf_counter() - tic
+                        eps = torch.randn(n_obj, self.samples, *mean.shape, dtype=mean.dtype,
+                                          device=mean.device, generator=self.generator)
+                        new_mean, var_new, distance, cost = self._update(mean, var, eps,
+                                                                         sd_rel, rel)
+                        if not bool(torch.isfinite(new_mean).all()):
+                            self._raise_non_finite(it, mean, var, eps, sd_rel, rel)
+                    except Exception as err:
+                        if writer is None:
+                            raise
+                        lost = save(_state_of(good[0]), good[1])
+                        replacement = _with_saved(err, checkpoint, done, lost)
+                        if replacement is err:
+                            raise
+                        raise replacement from err
                     mean, var = new_mean, var_new
                     history.add(distance, cost)
                     done = it + 1
                     if bar is not None:
                         bar.update(done)
                     if checkpoint_every and done % checkpoint_every == 0 and done < iterations:
-                        save()
+                        failure = save()
+                        if failure is not None:  # the disk filled up: stop, keep the result
+                            break
                     if callback is not None or self.tol is not None:
                         recent = distance.mean(1)  # (O, *batch)
                         if callback is not None and callback(IterationInfo(it, mean, var, recent)):
@@ -785,11 +843,12 @@ class RWPO:
                             if self._converged(history):
                                 converged = True
                                 break
-            if writer is not None:
-                save()
+            if writer is not None and failure is None:
+                failure = save()
             report = self.report(mean, var, history.fields()["distance_mean"])
         report = ObjectiveReport(*(t.clone() for t in dataclasses.astuple(report)))
-        message = None if interrupted else unreached_message(report, self.names)
+        message = (None if interrupted or failure is not None
+                   else unreached_message(report, self.names))
         if message is not None:
             warnings.warn(message, UnreachedWarning, stacklevel=2)
         result = RWPOResult(promp=p.with_distribution(mean.clone(), torch.diag_embed(var)),
@@ -803,8 +862,11 @@ class RWPO:
                             converged=converged,
                             seconds=earlier + time.perf_counter() - start,
                             relevance_seconds=relevance_seconds, report=report)
+        if failure is not None:
+            raise CheckpointWriteError(result, checkpoint, writer.saved, iterations,
+                                       failure) from failure
         if interrupted:
-            raise RunInterrupted(result, checkpoint, iterations)
+            raise RunInterrupted(result, checkpoint, iterations, stop.signal)
         return result
 
     # ------------------------------------------------------------------ checkpoints
@@ -822,6 +884,19 @@ class RWPO:
         """What determines this run (:func:`~torch_rwpo.runs.fingerprint.fingerprint`): a
         resumed run must share it with the run that wrote the checkpoint."""
         return fingerprint(self)
+
+    def _check_checkpoint(self, path, iterations: int, *, resume: bool,
+                          overwrite: bool) -> None:
+        """Before any work: the checkpoint files can be written, with room for their
+        expected size, and a fresh run does not replace a checkpoint unasked."""
+        p = self.promp
+        state, history = expected_sizes(
+            n_weights=p.n_weights, n_objectives=len(self.objectives),
+            batch_shape=p.batch_shape, samples=self.samples, iterations=iterations,
+            itemsize=p.mean.element_size(), rng_bytes=self._rng().get_state().numel())
+        check_checkpoint_path(path, state=state, history=history)
+        if not resume and not overwrite:
+            refuse_existing(path)
 
     def _load(self, path, mine: dict, iterations: int, rng: torch.Generator):
         """The checkpoint at ``path`` and its history log, after checking that it belongs to
@@ -858,6 +933,36 @@ class RWPO:
         per_iteration = torch.stack(list(history.recent))  # (2w, O, *batch)
         before, recent = per_iteration[:w].mean(0), per_iteration[w:].mean(0)
         return bool(((recent - before).abs() < self.tol).all())
+
+
+def _clone_state(rng: torch.Generator):
+    """A cheap copy of ``rng``'s state (a generator, where it can be cloned), read by
+    :func:`_state_of` only when an iteration fails."""
+    try:
+        return rng.clone_state()
+    except (AttributeError, RuntimeError):
+        return rng.get_state()
+
+
+def _state_of(saved) -> torch.Tensor:
+    return saved.get_state() if isinstance(saved, torch.Generator) else saved
+
+
+def _with_saved(err: Exception, checkpoint, done: int, lost: OSError | None) -> Exception:
+    """``err`` of a failed iteration, saying where the iterations before it are (or why
+    they could not be saved). A ValueError (NaN/Inf, bad relevances) gets the words in its
+    one-line message; other exceptions get a note."""
+    if lost is not None:
+        words = (f"the {done} iterations before it could not be saved in the checkpoint "
+                 f"{checkpoint} ({lost.strerror or first_line(lost)})")
+    else:
+        words = (f"the {done} good iterations before it are saved in the checkpoint "
+                 f"{checkpoint} (load_checkpoint reads them; resume=True continues them "
+                 f"with the same settings)")
+    if type(err) is ValueError:
+        return ValueError(f"{err}; {words}")
+    err.add_note(words)
+    return err
 
 
 def _reads_whole(objective, n_steps: int) -> bool:

@@ -9,9 +9,14 @@ points inside its workspace (:func:`~torch_rwpo.tasks.workspace.workspace_scenar
 ``torch-rwpo run CONFIG.toml`` does the same for a user scenario
 (:mod:`torch_rwpo.app.config`); ``torch-rwpo check RESULT`` executes a saved result of a
 robot in MuJoCo and prints the report.
-Exit codes: 0 success, 1 a user error (one line, no traceback), 2 bad usage, 3 a checked
-trajectory failed, 130 Ctrl-C (the result so far and a checkpoint are saved, and one line
-says how to continue with ``--resume``).
+Exit codes: 0 success, 1 a user error (one line, no traceback; also a checkpoint, result
+or figure that cannot be written: the line says where the last good checkpoint is), 2 bad
+usage, 3 a checked trajectory failed, 130 Ctrl-C and 143 SIGTERM (the result so far and a
+checkpoint are saved, and one line says how to continue with ``--resume``).
+
+``run`` refuses to start afresh where ``OUT/checkpoint.pt`` exists: ``--resume`` continues
+that run, ``--overwrite`` replaces it. ``demo`` replaces what a previous demo left in its
+folder (a re-run is the point of a demo) unless ``--resume`` is given.
 """
 
 from __future__ import annotations
@@ -65,8 +70,10 @@ def _figures(outcome, n_steps: int, via_points, out: Path, *, unit: str,
                                                  names=result.objective_names,
                                                  dof_names=dof_names),
                "learning_curves.png": plot_learning_curves(result, unit=unit, scale=scale)}
-    for name, fig in figures.items():
-        fig.savefig(out / name)
+    from torch_rwpo.runs.files import atomic_write
+
+    for name, fig in figures.items():  # atomically, never through a link planted there
+        atomic_write(out / name, lambda f, fig=fig: fig.savefig(f, format="png"), fsync=False)
     return list(figures)
 
 
@@ -77,35 +84,71 @@ def _reached_cell(report, i: int) -> str:
     return f"NO: {report.state(i)}"
 
 
+def _resume_command(command: str | None, config) -> str:
+    """The command line that continues this run: ``command`` with ``--resume`` (and
+    without ``--overwrite``)."""
+    words = shlex.split(command) if command else [
+        "torch-rwpo", "run", str(config.source), "--out", str(config.out)]
+    words = [w for w in words if w != "--overwrite"]
+    return shlex.join(words if "--resume" in words else [*words, "--resume"])
+
+
+def _save_partial(result, config) -> str:
+    """Write the result so far to ``OUT/result.pt``; the words that say where it is, or why
+    it could not be written."""
+    from torch_rwpo.runs.results import save_result
+
+    try:
+        path = save_result(result, config.out / "result.pt", config=config.to_dict())
+    except (OSError, ValueError) as err:  # a full disk, a read-only folder
+        return f"the result so far could not be written ({_reason(err)})"
+    return f"the result so far is in {path}"
+
+
+def _reason(err: Exception) -> str:
+    return (err.strerror if isinstance(err, OSError) and err.strerror else None) or str(err)
+
+
 def run(config, *, checkpoint_every: int | None = None, resume: bool = False,
-        command: str | None = None) -> int:
+        overwrite: bool = False, command: str | None = None) -> int:
     """Run a configuration: print a table, write figures and ``result.pt`` to its folder.
 
-    On Ctrl-C, the result so far goes to ``result.pt`` (the checkpoint is written by RWPO)
-    and one line on stderr says how to continue (``command`` with ``--resume``); the exit
-    code is 130, as for any program that SIGINT stopped.
+    On Ctrl-C or SIGTERM, the result so far goes to ``result.pt`` (the checkpoint is
+    written by RWPO) and one line on stderr says how to continue (``command`` with
+    ``--resume``); the exit code is 130 (SIGINT) or 143 (SIGTERM), as for any program that
+    the signal stopped. Where a checkpoint, the result or a figure cannot be written (a
+    full disk, a file-size limit, a read-only folder), one line says so and where the last
+    good checkpoint is, and the exit code is 1.
     """
     import torch
 
     from torch_rwpo.app.runner import run_config
     from torch_rwpo.diagnostics import REPORT_SAMPLES, UnreachedWarning, unreached_message
-    from torch_rwpo.runs.interrupt import RunInterrupted
+    from torch_rwpo.runs.checkpoint import CheckpointWriteError
+    from torch_rwpo.runs.interrupt import RunInterrupted, exit_code
     from torch_rwpo.runs.results import save_result
     from torch_rwpo.tables import format_table
 
+    again = _resume_command(command, config)
     with warnings.catch_warnings():  # the table below says it, with the same suggestions
         warnings.simplefilter("ignore", UnreachedWarning)
         try:
             outcome = run_config(config, progress=True, checkpoint_every=checkpoint_every,
-                                 resume=resume)
+                                 resume=resume, overwrite=overwrite)
         except RunInterrupted as stop:
-            path = save_result(stop.result, config.out / "result.pt", config=config.to_dict())
-            again = (command or f"torch-rwpo run {config.source} --out {config.out}")
-            again += "" if "--resume" in again.split() else " --resume"
-            print(f"torch-rwpo: interrupted after {stop.result.iterations} of "
-                  f"{stop.iterations} iterations; the result so far is in {path}, the "
+            by = "" if stop.signal.name == "SIGINT" else f" by {stop.signal.name}"
+            print(f"torch-rwpo: interrupted{by} after {stop.result.iterations} of "
+                  f"{stop.iterations} iterations; {_save_partial(stop.result, config)}, the "
                   f"checkpoint in {stop.checkpoint}; continue with: {again}", file=sys.stderr)
-            return 130
+            return exit_code(stop.signal)
+        except CheckpointWriteError as err:
+            last = ("no checkpoint was written" if err.checkpoint is None else
+                    f"the last good checkpoint is {err.checkpoint} ({err.saved} iterations): "
+                    f"make room and continue with: {again}")
+            print(f"torch-rwpo: error: cannot write the checkpoint {err.path} after "
+                  f"{err.result.iterations} of {err.iterations} iterations ({err.strerror}); "
+                  f"{last}; {_save_partial(err.result, config)}", file=sys.stderr)
+            return 1
     result, kin = outcome.result, outcome.kinematics
     config = outcome.config or config  # with the workspace scenario's via points
     n_steps = config.rwpo["n_steps"]
@@ -138,9 +181,16 @@ def run(config, *, checkpoint_every: int | None = None, resume: bool = False,
     if message is not None:
         print(message)
     via_points = torch.tensor([v.target for v in config.via_points])
-    names = _figures(outcome, n_steps, via_points, config.out, unit="mm" if kin else "",
-                     scale=scale)
-    path = save_result(result, config.out / "result.pt", config=config.to_dict())
+    try:
+        names = _figures(outcome, n_steps, via_points, config.out, unit="mm" if kin else "",
+                         scale=scale)
+        path = save_result(result, config.out / "result.pt", config=config.to_dict())
+    except (OSError, ValueError) as err:  # a full disk, a read-only folder
+        print(f"torch-rwpo: error: cannot write the figures and the result to {config.out} "
+              f"({_reason(err)}); the finished run is in the checkpoint "
+              f"{config.out / 'checkpoint.pt'}: make room and write them with: {again}",
+              file=sys.stderr)
+        return 1
     hint = f" (check it in MuJoCo: torch-rwpo check {path})" if config.has_robot else ""
     print(f"{', '.join(names)} and {path.name} written to {config.out}/{hint}")
     return 0
@@ -291,9 +341,13 @@ def _add_run_options(p: argparse.ArgumentParser, default_out: str) -> None:
     p.add_argument("--checkpoint-every", type=int, default=None, metavar="K",
                    help="checkpoint the optimisation into OUT/checkpoint.pt every K iterations "
                    "(it is always written at the end and on Ctrl-C)")
-    p.add_argument("--resume", action="store_true",
-                   help="continue a run from OUT/checkpoint.pt: the same config and options, "
-                   "and --iterations at least what it holds (more continues it)")
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--resume", action="store_true",
+                       help="continue a run from OUT/checkpoint.pt: the same config and "
+                       "options, and --iterations at least what it holds (more continues it)")
+    group.add_argument("--overwrite", action="store_true",
+                       help="start afresh where OUT/checkpoint.pt exists, replacing it "
+                       "(without it, `run` refuses to; `demo` always replaces its own)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -346,7 +400,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit code (2 for usage errors, as argparse does, 130 when
-    Ctrl-C stopped it)."""
+    Ctrl-C stopped it, 143 when SIGTERM did)."""
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
     try:
@@ -359,8 +413,11 @@ def main(argv: list[str] | None = None) -> int:
         config = load_config(DEMO_CONFIG if args.command == "demo" else args.config)
         if args.command == "demo":
             config = _with_robot(config, args)
+        # a demo replaces what a previous demo left in its folder: a re-run is its point
+        overwrite = args.overwrite or (args.command == "demo" and not args.resume)
         return run(_with_options(config, args), checkpoint_every=args.checkpoint_every,
-                   resume=args.resume, command=shlex.join(["torch-rwpo", *argv]))
+                   resume=args.resume, overwrite=overwrite,
+                   command=shlex.join(["torch-rwpo", *argv]))
     except (ValueError, TypeError, OSError, ImportError) as err:
         print(f"torch-rwpo: error: {err}", file=sys.stderr)
         return 1

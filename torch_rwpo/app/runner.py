@@ -20,10 +20,11 @@ from torch_rwpo._memory import TooLarge, check_history_size
 from torch_rwpo.app.config import ConfigError, RunConfig, ViaPointConfig
 from torch_rwpo.demos import load_demos
 from torch_rwpo.diagnostics import REPORT_SAMPLES
-from torch_rwpo.runs.files import check_destination
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.promp import ProMP
 from torch_rwpo.relevance import PCCRelevance, SigmoidRelevance, UniformRelevance
+from torch_rwpo.runs.checkpoint import refuse_existing
+from torch_rwpo.runs.files import check_destination
 from torch_rwpo.rwpo import RWPO, RWPOResult
 from torch_rwpo.tasks.scenarios import cartesian_scenario
 from torch_rwpo.threads import num_threads
@@ -157,7 +158,7 @@ def _named_in(config: RunConfig, table: str):
 
 
 def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: int | None = None,
-               resume: bool = False) -> RunOutcome:
+               resume: bool = False, overwrite: bool = False) -> RunOutcome:
     """Run the scenario of ``config``.
 
     The output folder ``config.out`` is created and checked to be writable first
@@ -166,7 +167,9 @@ def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: i
     (:class:`~torch_rwpo.runs.interrupt.RunInterrupted`, which this function lets through), and
     every ``checkpoint_every`` iterations when given; ``resume`` continues from that file
     (:meth:`~torch_rwpo.rwpo.RWPO.run`: the same settings and seed, and at least as many
-    iterations as it holds).
+    iterations as it holds). Without ``resume`` or ``overwrite``, a checkpoint already there
+    is refused before any work (a FileExistsError that names ``--resume`` and
+    ``--overwrite``, the command line's options); ``overwrite`` replaces it.
 
     Raises
     ------
@@ -179,13 +182,16 @@ def run_config(config: RunConfig, *, progress: bool = False, checkpoint_every: i
     one by default), and restores torch's setting afterwards.
     """
     prepare_output(config.out)
+    if not resume and not overwrite:
+        refuse_existing(config.out / "checkpoint.pt", resume="--resume",
+                        overwrite="--overwrite")
     with num_threads(config.threads):
         return _run(config, progress=progress, checkpoint_every=checkpoint_every,
-                    resume=resume)
+                    resume=resume, overwrite=overwrite)
 
 
 def _run(config: RunConfig, *, progress: bool, checkpoint_every: int | None,
-         resume: bool) -> RunOutcome:
+         resume: bool, overwrite: bool) -> RunOutcome:
     kin = _kinematics(config)
     demos, config = _demos(config, kin)
     n_dofs = demos[0].shape[-1]
@@ -223,7 +229,7 @@ def _run(config: RunConfig, *, progress: bool, checkpoint_every: int | None,
                    generator=torch.Generator().manual_seed(config.seed), **options)
         check_history_size(iterations, len(objectives), promp.batch_shape)
     result = opt.run(iterations, progress=progress, checkpoint=config.out / "checkpoint.pt",
-                     checkpoint_every=checkpoint_every, resume=resume)
+                     checkpoint_every=checkpoint_every, resume=resume, overwrite=overwrite)
     gen = torch.Generator().manual_seed(config.seed)
     before = opt.sample_distances(fitted, REPORT_SAMPLES, generator=gen).mean(1)
     after = result.report.distance  # REPORT_SAMPLES trajectories of the optimised ProMP

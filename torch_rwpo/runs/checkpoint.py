@@ -7,7 +7,13 @@ time, and the fingerprint of the settings that determine the run
 (:mod:`torch_rwpo.runs.fingerprint`). ``RWPO.run(..., checkpoint=path, checkpoint_every=k)``
 writes one every k iterations, at the end, and when Ctrl-C stops the run;
 ``resume=True`` continues from it, and the resumed run ends bit-identical to an
-uninterrupted one (same settings, same seed, same device).
+uninterrupted one (same settings, same seed, same device). A fresh run refuses to replace
+an existing checkpoint unless asked to (``overwrite=True``).
+
+Where a checkpoint cannot be written while the run goes on (a full disk, a file-size
+limit, a folder turned read-only), the run stops and raises :class:`CheckpointWriteError`,
+which carries the result so far and names the last good checkpoint: the previous one is
+intact, since the state is replaced atomically and the history only grows.
 
 A checkpoint is two files:
 
@@ -26,11 +32,14 @@ each problem is one line naming the file.
 
 from __future__ import annotations
 
+import errno
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import torch
 
+from torch_rwpo._checks import first_line
 from torch_rwpo.runs._schema import (
     SchemaError,
     entry,
@@ -41,11 +50,12 @@ from torch_rwpo.runs._schema import (
     expect_str,
     expect_tensor,
 )
-from torch_rwpo.runs.files import atomic_save, load_checked, save_checked
+from torch_rwpo.runs.files import atomic_save, check_destination, load_checked, save_checked
 from torch_rwpo.runs.history import BLOCK, FIELDS, HistoryLog, HistoryRecorder
 
-__all__ = ["FORMAT", "Checkpoint", "CheckpointWriter", "atomic_save", "save_checkpoint",
-           "load_checkpoint"]
+__all__ = ["FORMAT", "Checkpoint", "CheckpointWriter", "CheckpointWriteError", "atomic_save",
+           "save_checkpoint", "load_checkpoint", "expected_sizes", "check_checkpoint_path",
+           "refuse_existing"]
 
 FORMAT = "torch_rwpo.checkpoint/2"
 
@@ -87,6 +97,104 @@ class Checkpoint:
     fingerprint: dict
 
 
+class CheckpointWriteError(OSError):
+    """A checkpoint of :meth:`~torch_rwpo.rwpo.RWPO.run` could not be written (a full
+    disk, a file-size limit, a folder turned read-only, a symbolic link planted at the
+    history file): the run stopped there, and its work is in this exception.
+
+    An ``OSError`` with the ``errno`` of the failed write.
+
+    Attributes
+    ----------
+    result : RWPOResult
+        The run so far (or finished): bit-identical to an uninterrupted run of
+        ``result.iterations`` iterations.
+    path : Path
+        The checkpoint file that could not be written.
+    checkpoint : Path or None
+        The last good checkpoint (``path``, holding ``saved`` iterations), from which
+        ``resume=True`` continues once there is room; None when no checkpoint was written.
+    saved : int or None
+        The iterations the last good checkpoint holds.
+    iterations : int
+        The iterations the run was asked for.
+    """
+
+    def __init__(self, result, path, saved: int | None, iterations: int, cause: OSError):
+        self.result = result
+        self.path = Path(path)
+        self.saved = saved
+        self.checkpoint = None if saved is None else self.path
+        self.iterations = iterations
+        reason = cause.strerror or first_line(cause)
+        last = ("no checkpoint was written" if saved is None else
+                f"the last good checkpoint is {self.path} ({saved} iterations), from which "
+                f"resume=True continues")
+        super().__init__(f"cannot write the checkpoint {self.path} after {result.iterations} "
+                         f"of {iterations} iterations ({reason}); {last}; the result so far "
+                         f"is the exception's .result")
+        self.errno, self.strerror = cause.errno, cause.strerror
+
+    def __str__(self) -> str:  # the one-line message, not OSError's "[Errno n] strerror"
+        return self.args[0]
+
+
+def expected_sizes(*, n_weights: int, n_objectives: int, batch_shape, samples: int,
+                   iterations: int, itemsize: int, rng_bytes: int = 0) -> tuple[int, int]:
+    """At least the bytes of a run's checkpoint files: ``(state, history)``.
+
+    The state holds the ``(*batch, N)`` mean and variances, the ``(O, *batch, N)``
+    relevances, and the raw distances and costs ``(O, S, *batch)`` of up to ``BLOCK - 1``
+    iterations (in the dtype of ``itemsize`` bytes), and the generator's state; the
+    history ``iterations`` rows of ``(6, O, *batch)`` float64 (of blocks completed). The
+    files' headers and the fingerprint come on top.
+    """
+    batch = 1
+    for b in batch_shape:
+        batch *= int(b)
+    state = itemsize * batch * (n_weights * (2 + n_objectives)
+                                + 2 * (BLOCK - 1) * n_objectives * samples) + rng_bytes
+    history = 8 * len(FIELDS) * n_objectives * batch * (iterations - iterations % BLOCK)
+    return state, history
+
+
+def check_checkpoint_path(path, *, state: int = 0, history: int = 0) -> Path:
+    """Check, before a run, that its checkpoint ``path`` and history ``path.history`` can be
+    written (:func:`~torch_rwpo.runs.files.check_destination`: neither is a symbolic link
+    or a folder, the folder is writable), with room for ``state`` and ``history`` bytes
+    (:func:`expected_sizes`; the history already written counts as written).
+
+    Raises
+    ------
+    FileNotFoundError, ValueError
+        As :func:`~torch_rwpo.runs.files.check_destination`, naming the file.
+    """
+    log = HistoryLog.for_checkpoint(path)
+    written = log.stat().st_size if log.is_file() and not log.is_symlink() else 0
+    check_destination(path, "checkpoint", sizes=(state, max(history - written, 0)),
+                      largest=max(state, history))
+    check_destination(log, "checkpoint's history")
+    return Path(path)
+
+
+def refuse_existing(path, *, resume: str = "resume=True",
+                    overwrite: str = "overwrite=True") -> None:
+    """Raise a FileExistsError if a checkpoint (or a link, or anything) is at ``path``: a
+    fresh run would replace it. The message names the run it holds and the options that
+    continue it (``resume``) or replace it (``overwrite``), as the caller spells them."""
+    path = Path(path)
+    if not os.path.lexists(path):
+        return
+    try:
+        held = f"holds a run of {read_checkpoint(path)[0].iteration} iterations"
+    except (OSError, ValueError):
+        held = "exists (not a readable checkpoint)"
+    err = FileExistsError(f"the checkpoint {path} {held}, which a fresh run would replace: "
+                          f"pass {resume} to continue it, or {overwrite} to replace it")
+    err.errno = errno.EEXIST
+    raise err
+
+
 class CheckpointWriter:
     """Writes the checkpoints of one run to ``path``, appending to its history log.
 
@@ -99,9 +207,11 @@ class CheckpointWriter:
         an empty one, cutting off the rows of whatever run wrote there before.
     """
 
-    def __init__(self, path, log: HistoryLog | None = None):
+    def __init__(self, path, log: HistoryLog | None = None, saved: int | None = None):
         self.path = Path(path)
         self.log = log
+        #: The iterations of the last checkpoint written (or resumed from), None if none.
+        self.saved = saved
 
     def save(self, checkpoint: Checkpoint) -> Path:
         """Append the history rows completed since the last save, then write the state
@@ -130,7 +240,9 @@ class CheckpointWriter:
             "relevance_seconds": checkpoint.relevance_seconds,
             "fingerprint": checkpoint.fingerprint,
         }
-        return save_checked(state, self.path)
+        out = save_checked(state, self.path)
+        self.saved = checkpoint.iteration
+        return out
 
 
 def save_checkpoint(checkpoint: Checkpoint, path) -> Path:
