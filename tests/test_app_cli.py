@@ -284,7 +284,11 @@ def test_an_output_folder_that_cannot_be_written_fails_before_the_run(tmp_path, 
         assert err.count("\n") == 1 and message in err and str(out) in err, err
 
 
-def test_ctrl_c_saves_the_result_and_says_how_to_resume(tmp_path):
+@pytest.mark.parametrize(("signum", "code", "by"), [(2, 130, ""), (15, 143, " by SIGTERM")],
+                         ids=["SIGINT", "SIGTERM"])
+def test_ctrl_c_saves_the_result_and_says_how_to_resume(tmp_path, signum, code, by):
+    """Ctrl-C, and SIGTERM (a scheduler's preemption: issue 25), stop after the iteration,
+    save the result and the checkpoint, and say in one line how to continue."""
     import os
     import shlex
     import signal
@@ -305,14 +309,15 @@ def test_ctrl_c_saves_the_result_and_says_how_to_resume(tmp_path):
     while not (out / "checkpoint.pt").exists() and time.monotonic() < deadline:
         assert proc.poll() is None, proc.communicate()
         time.sleep(0.02)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(signal.Signals(signum))
     stdout, stderr = proc.communicate(timeout=180)
-    assert proc.returncode == 130, stderr
+    assert proc.returncode == code, stderr
     assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr
     line = stderr.strip().splitlines()[-1]
     done = load_checkpoint(out / "checkpoint.pt").iteration
-    assert line.startswith(f"torch-rwpo: interrupted after {done} of 100000 iterations; the "
-                           f"result so far is in {out / 'result.pt'}"), line
+    assert line.startswith(f"torch-rwpo: interrupted{by} after {done} of 100000 iterations; "
+                           f"the result so far is in {out / 'result.pt'}, the checkpoint in "
+                           f"{out / 'checkpoint.pt'}"), line
     assert line.endswith("continue with: " + shlex.join(["torch-rwpo", *argv, "--resume"]))
     saved = load_result(out / "result.pt")
     assert 25 <= saved.result.iterations == done < 100000

@@ -17,7 +17,6 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import pytest
@@ -174,37 +173,6 @@ def test_own_sigterm_handlers_and_other_threads_are_left_alone(tmp_path):
     thread.start()
     thread.join()
     assert out["handler"] == [signal.SIG_DFL] * 2 and out["result"].iterations == 2
-
-
-def test_cli_sigterm_exits_143_and_says_where_the_checkpoint_is(tmp_path):
-    config = tmp_path / "c.toml"
-    config.write_text(CONFIG)
-    out = tmp_path / "out"
-    argv = ["run", str(config), "--out", str(out), "--iterations", "100000",
-            "--checkpoint-every", "25"]
-    proc = cli(*argv)
-    deadline = time.monotonic() + 180
-    while not (out / "checkpoint.pt").exists() and time.monotonic() < deadline:
-        assert proc.poll() is None, proc.communicate()
-        time.sleep(0.02)
-    proc.send_signal(signal.SIGTERM)
-    stdout, stderr = proc.communicate(timeout=180)
-    assert proc.returncode == 143, stderr
-    assert "Traceback" not in stderr
-    line = stderr.strip().splitlines()[-1]
-    done = load_checkpoint(out / "checkpoint.pt").iteration
-    assert line.startswith(f"torch-rwpo: interrupted by SIGTERM after {done} of 100000 "
-                           f"iterations; the result so far is in {out / 'result.pt'}, the "
-                           f"checkpoint in {out / 'checkpoint.pt'}"), line
-    assert line.endswith("continue with: " + shlex.join(["torch-rwpo", *argv, "--resume"]))
-    again = tmp_path / "again"
-    assert main(["run", str(config), "--out", str(out), "--iterations", str(done + 2),
-                 "--resume"]) == 0
-    assert main(["run", str(config), "--out", str(again), "--iterations", str(done + 2)]) == 0
-    from torch_rwpo.runs.results import load_result
-
-    a, b = (load_result(d / "result.pt").result for d in (out, again))
-    assert same_run(a, b) and a.iterations == done + 2
 
 
 # ------------------------------------------------------------------ full disks and limits

@@ -69,7 +69,7 @@ def _refuse_link(path: Path, what: str) -> None:
 
 def atomic_write(path, write: Callable, *, fsync: bool = True) -> Path:
     """Write a file with ``write(f)`` (``f`` a binary file object) to ``path`` through a
-    new temporary file (:func:`_temporary`) and an atomic rename.
+    new temporary file (created with ``O_EXCL | O_NOFOLLOW``) and an atomic rename.
 
     The data is flushed to disk (``fsync``) before the rename, so after a crash ``path``
     holds either the previous file or the complete new one. A symbolic link at ``path`` is
