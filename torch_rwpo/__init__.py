@@ -33,6 +33,7 @@ if TYPE_CHECKING:  # for type checkers and readers; at run time __getattr__ impo
     from torch_rwpo.demos import load_demos, synthetic_demos
     from torch_rwpo.diagnostics import UnreachedWarning
     from torch_rwpo.guidance import HapticGuidance
+    from torch_rwpo.runs.checkpoint import CheckpointWriteError
     from torch_rwpo.runs.interrupt import RunInterrupted
     from torch_rwpo.kinematics import Kinematics
     from torch_rwpo.objectives import Penalties, ViaPoint
@@ -60,6 +61,7 @@ _PUBLIC = {
     "UnreachedWarning": "torch_rwpo.diagnostics",
     "HapticGuidance": "torch_rwpo.guidance",
     "RunInterrupted": "torch_rwpo.runs.interrupt",
+    "CheckpointWriteError": "torch_rwpo.runs.checkpoint",
     "Kinematics": "torch_rwpo.kinematics",
     "Penalties": "torch_rwpo.objectives",
     "ViaPoint": "torch_rwpo.objectives",
