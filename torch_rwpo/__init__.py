@@ -44,6 +44,7 @@ if TYPE_CHECKING:  # for type checkers and readers; at run time __getattr__ impo
         UniformRelevance,
     )
     from torch_rwpo.restarts import run_restarting
+    from torch_rwpo.runs.checkpoint import CheckpointWriteError
     from torch_rwpo.runs.interrupt import RunInterrupted
     from torch_rwpo.runs.results import load_result, save_result
     from torch_rwpo.rwpo import RWPO, RWPOResult
@@ -61,6 +62,7 @@ _PUBLIC = {
     "UnreachedWarning": "torch_rwpo.diagnostics",
     "HapticGuidance": "torch_rwpo.guidance",
     "RunInterrupted": "torch_rwpo.runs.interrupt",
+    "CheckpointWriteError": "torch_rwpo.runs.checkpoint",
     "Kinematics": "torch_rwpo.kinematics",
     "Penalties": "torch_rwpo.objectives",
     "ViaPoint": "torch_rwpo.objectives",
