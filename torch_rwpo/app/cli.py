@@ -397,6 +397,20 @@ def build_parser() -> argparse.ArgumentParser:
                        "torch_rwpo.app.config; template: torch_rwpo/app/configs/demo.toml).")
     p.add_argument("config", type=Path, help="the TOML configuration file")
     _add_run_options(p, "default: the config's out, or out/<name>")
+    p = sub.add_parser("fit", help="judge ProMPs of several sizes on the demonstrations of "
+                       "a TOML configuration file",
+                       description="Leave-one-out: each demonstration of the configuration's "
+                       "[demos] is held out in turn and scored under the ProMP fitted to the "
+                       "others (held-out log-likelihood and RMS error), for each K and with "
+                       "the phases t / (T - 1) and aligned by dynamic time warping "
+                       "(torch_rwpo.fitting). Prints the table and the best K, and writes "
+                       "fit.png to the output folder.")
+    p.add_argument("config", type=Path, help="the TOML configuration file")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output folder (default: the config's out, or out/<name>)")
+    p.add_argument("--ks", type=int, nargs="+", default=None, metavar="K",
+                   help="the numbers of basis functions per DoF to try (default: 4 6 8 10 "
+                   "15 20 30)")
     p = sub.add_parser(
         "check", help="execute a saved result in MuJoCo, on its robot, and report it",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
@@ -432,6 +446,14 @@ def main(argv: list[str] | None = None) -> int:
                          seed=args.seed, scene=args.scene, render=args.render)
         from torch_rwpo.app.config import load_config
         from torch_rwpo.app.runner import DEMO_CONFIG
+
+        if args.command == "fit":
+            from torch_rwpo.app.fit import DEFAULT_KS, fit
+
+            config = load_config(args.config)
+            if args.out is not None:
+                config = dataclasses.replace(config, out=args.out)
+            return fit(config, args.ks or DEFAULT_KS)
 
         config = load_config(DEMO_CONFIG if args.command == "demo" else args.config)
         if args.command == "demo":

@@ -36,6 +36,9 @@ end-effector positions), the via points and the hyperparameters::
     n_basis = 21                       # default: n_dofs * number of via points
     cov_floor = 1e-2                   # default: 1e-2 rad^2 with a robot (JOINT_COV_FLOOR of
                                        #   torch_rwpo.kinematics.conditioning), else 1e-8
+    phases = "index"                   # the demos' phases: "index" (t / (T - 1)),
+                                       #   "arc_length" or "aligned" (DTW; torch-rwpo fit
+                                       #   says which fits best)
 
     [[via_points]]                     # one table per via point, at least one (none with
                                        #   scenario = "workspace": the scenario's)
@@ -132,6 +135,7 @@ class RunConfig:
     mjcf: str | None = None
     threads: int | None = None
     demos_format: dict | None = None
+    phases: str = "index"
 
     @property
     def has_robot(self) -> bool:
@@ -163,6 +167,7 @@ class RunConfig:
             "robot_source": None if source is None else source.to_dict(),
             "end_link": self.end_link, "root_link": self.root_link,
             "n_basis": self.n_basis, "cov_floor": self.cov_floor,
+            "demo_phases": self.phases,
             "via_points": [list(v.target) for v in self.via_points],
             "phases": [v.phase for v in self.via_points],
             "via_names": [v.name for v in self.via_points],
@@ -212,6 +217,9 @@ MAX_MAGNITUDE = 1e9
 def _plausible(x) -> bool:
     return math.isfinite(x) and abs(x) <= MAX_MAGNITUDE
 
+
+#: The [promp] phases of the demonstrations (torch_rwpo.fitting.phases).
+PHASE_KINDS = ("index", "arc_length", "aligned")
 
 #: The [demos] options of each dataset format besides path and format (torch_rwpo.data).
 DATASET_OPTIONS = {"robomimic": ("key", "filter_key"), "lerobot": ("key", "episodes"),
@@ -383,7 +391,11 @@ def parse_config(data: dict, *, source) -> RunConfig:
     promp = read.table(top["promp"], "promp", {
         "n_basis": (int, None, "an integer >= 1"),
         "cov_floor": ((int, float), None, "a number >= 0"),
+        "phases": (str, "index", f"one of {', '.join(map(repr, PHASE_KINDS))}"),
     })
+    if promp["phases"] not in PHASE_KINDS:
+        raise read.error("[promp] ", f"phases must be one of "
+                         f"{', '.join(map(repr, PHASE_KINDS))}, got {promp['phases']!r}")
     cov_floor = promp["cov_floor"]
     if cov_floor is None and has_robot:
         from torch_rwpo.kinematics.conditioning import JOINT_COV_FLOOR  # imports torch
@@ -441,4 +453,4 @@ def parse_config(data: dict, *, source) -> RunConfig:
                      end_link=end_link, root_link=root_link, n_basis=promp["n_basis"],
                      cov_floor=float(cov_floor), via_points=tuple(via_points), rwpo=rwpo,
                      condition=condition, penalties=penalties, mjcf=mjcf,
-                     threads=top["threads"])
+                     threads=top["threads"], phases=promp["phases"])

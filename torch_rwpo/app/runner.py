@@ -82,6 +82,21 @@ class RunOutcome:
     phase_gaps: tuple[float, float] | None = None
 
 
+def demo_phases(kind: str, demos) -> list | None:
+    """The phases of ``[promp] phases = kind`` for ``demos`` (None for "index", the
+    default ``t / (T - 1)``; :mod:`torch_rwpo.fitting.phases`)."""
+    from torch_rwpo.fitting import aligned_phases, phases_from_arc_length
+
+    return {"index": lambda: None, "arc_length": lambda: phases_from_arc_length(demos),
+            "aligned": lambda: aligned_phases(demos)}[kind]()
+
+
+def demonstrations(config: RunConfig) -> list:
+    """The demonstrations ``(T_i, D)`` of ``config``'s ``[demos]`` (a file, a dataset or a
+    built-in scenario, on its robot where it needs one)."""
+    return _demos(config, _kinematics(config))[0]
+
+
 def _demos(config: RunConfig, kinematics) -> tuple[list, RunConfig]:
     """The demonstrations, and ``config`` with the workspace scenario's via points if it
     has none."""
@@ -223,7 +238,8 @@ def _run(config: RunConfig, *, progress: bool, checkpoint_every: int | None,
                          f"({where}) have {n_dofs} DoFs (joint space, no [robot])")
     n_basis = config.n_basis or n_dofs * len(config.via_points)
     with _named_in(config, "[promp] "):
-        fitted = ProMP(n_dofs, n_basis, cov_floor=config.cov_floor).fit(demos)
+        fitted = ProMP(n_dofs, n_basis, cov_floor=config.cov_floor).fit(
+            demos, phases=demo_phases(config.phases, demos))
     position = None if kin is None else kin.position
     objectives = [ViaPoint(torch.tensor(v.target), phase=v.phase, map=position, name=v.name)
                   for v in config.via_points]
