@@ -24,6 +24,12 @@ def test_demo_writes_figures_and_table(tmp_path, capsys):
     assert "in the demonstrations'" not in out and "(1 thread, eager)" in out
     for name in ("relevances.png", "trajectories.png", "learning_curves.png"):
         assert (tmp_path / name).stat().st_size > 10_000
+    # the last lines list every file written into the folder, one line each
+    listed = out.split(f"written to {tmp_path}/:\n")[1].splitlines()
+    assert sorted(line.split()[0] for line in listed) == sorted(
+        p.name for p in tmp_path.iterdir()) == sorted(
+        ["trajectories.png", "relevances.png", "learning_curves.png", "result.pt",
+         "checkpoint.pt", "checkpoint.pt.history"])
     # the saved result checks in MuJoCo: reaches the via points, touches nothing
     pictures = tmp_path / "pictures"
     assert main(["check", str(tmp_path / "result.pt"), "--samples", "1",
@@ -34,6 +40,9 @@ def test_demo_writes_figures_and_table(tmp_path, capsys):
 
     assert f"passed: {Thresholds().describe()}" in out
     assert sorted(p.name for p in pictures.iterdir()) == ["mean.gif", "mean.png",
+                                                          "sample_1.png"]
+    listed = out.split(f"written to {pictures}/:\n")[1].splitlines()
+    assert sorted(line.split()[0] for line in listed) == ["mean.gif", "mean.png",
                                                           "sample_1.png"]
     assert all(p.stat().st_size > 5_000 for p in pictures.iterdir())
 
@@ -176,8 +185,8 @@ def test_demo_on_an_mjcf_robot_and_its_check(tmp_path, capsys):
                  "--iterations", "40", "--samples", "128"]) == 0
     out = capsys.readouterr().out
     rows = [line.split() for line in out.splitlines()
-            if line.startswith(("start", "via point", "end ")) and "fitted" not in line]
-    assert [r[0] for r in rows] == ["start", "via", "end"], out
+            if line.startswith(("start", "middle", "end ")) and "fitted" not in line]
+    assert [r[0] for r in rows] == ["start", "middle", "end"], out  # named, not numbered
     assert all(r[-1] == "yes" for r in rows), out
     assert "check it in MuJoCo: torch-rwpo check" in out
     config = load_result(tmp_path / "result.pt").config
@@ -385,3 +394,30 @@ def test_threads_and_compile_options_reach_the_run(tmp_path, capsys):
     assert options.rwpo["compile"] is True and options.threads == 3
     args = build_parser().parse_args(["run", str(config), "--no-compile"])
     assert _with_options(load_config(config), args).rwpo["compile"] is False
+
+
+def test_no_option_help_shows_its_default_twice_or_an_empty_one(capsys):
+    # every option of every subcommand: "(default" at most once, and never "(default:
+    # None)" (an option whose default is "not given" says what happens in its help)
+    import argparse
+
+    from torch_rwpo.app.cli import build_parser
+
+    parser = build_parser()
+    commands = parser._subparsers._group_actions[0].choices
+    assert set(commands) == {"demo", "run", "check"}
+    for name, sub in [("torch-rwpo", parser), *commands.items()]:
+        formatter = sub._get_formatter()
+        for action in sub._actions:
+            if action.help in (None, argparse.SUPPRESS):
+                continue
+            text = " ".join(formatter._expand_help(action).split())
+            assert text.count("(default") <= 1, (name, action.dest, text)
+            assert "(default: None)" not in text, (name, action.dest, text)
+    for command in ("demo", "run", "check"):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        out = " ".join(capsys.readouterr().out.split())
+        assert "(default: None)" not in out and "robots) (default" not in out, command
+        if command != "check":  # the files a run writes are named in its help
+            assert "checkpoint.pt and checkpoint.pt.history" in out, command

@@ -1,5 +1,6 @@
 """How a run ended: reached, collapsed, stalled, and what the warning advises."""
 
+import pytest
 import torch
 
 from torch_rwpo.diagnostics import (
@@ -43,3 +44,48 @@ def test_stalled_only_where_not_reached_and_still_exploring():
     plain = ObjectiveReport.from_distances(distances, tolerance)
     assert not bool(plain.stalled.any()) and plain.state(1) == "still exploring"
     assert "run more iterations" in unreached_message(plain, ["a", "b", "c"])
+
+
+def test_printed_distances_carry_the_unit_of_their_task():
+    # a task-space via point in metres is printed in mm, a joint-space one in rad, one of
+    # unknown unit as a bare number; the warning, the summary and its tolerance agree
+    distances = torch.stack([torch.full((10,), 0.387), torch.full((10,), 0.5),
+                             torch.full((10,), 2.0)]) + 0.01 * torch.arange(10)
+    tolerance = torch.tensor([0.0121, 0.01, 0.1])
+    report = ObjectiveReport.from_distances(distances, tolerance)
+    message = unreached_message(report, ["a", "b", "c"], ["m", "rad", None])
+    assert "'a' ended 432 mm from its target (tolerance 12.1 mm)" in message
+    assert "'b' ended 0.545 rad from its target (tolerance 0.01 rad)" in message
+    assert "'c' ended 2.04 from its target (tolerance 0.1)" in message
+    assert "(spread 30.3 mm)" in message
+    lines = report.summary(["a", "b", "c"], ["m", "rad", None])
+    assert lines[0].startswith("a: distance 432 mm (tolerance 12.1 mm), NOT reached")
+    assert lines[1].startswith("b: distance 0.545 rad (tolerance 0.01 rad)")
+    assert lines[2].startswith("c: distance 2.04 (tolerance 0.1)")
+    with pytest.raises(ValueError, match=r"units must have one entry per objective \(3\), "
+                                         r"got 2"):
+        unreached_message(report, ["a", "b", "c"], ["m", "m"])
+
+
+def test_rwpo_warns_in_mm_for_end_effector_via_points():
+    from torch_rwpo.kinematics import Kinematics
+    from torch_rwpo.objectives import ViaPoint
+    from torch_rwpo.promp import ProMP
+    from torch_rwpo.rwpo import RWPO
+    from torch_rwpo.diagnostics import UnreachedWarning
+
+    kin = Kinematics.iiwa14()
+    assert ViaPoint(torch.zeros(3), map=kin.position).unit == "m"  # from the map
+    assert ViaPoint(torch.zeros(7), unit="rad").unit == "rad"
+    assert ViaPoint(torch.zeros(7)).unit is None
+    with pytest.raises(TypeError, match="unit must be a non-empty string"):
+        ViaPoint(torch.zeros(7), unit=3)
+    g = torch.Generator().manual_seed(0)
+    demos = [0.1 * torch.randn(1, 7, generator=g) + torch.zeros(30, 7) for _ in range(4)]
+    promp = ProMP(7, 3).fit(demos)
+    far = ViaPoint(torch.tensor([0.0, 0.0, 5.0]), phase=1.0, map=kin.position, name="far")
+    opt = RWPO(promp, [far], samples=10, n_steps=20, generator=g)
+    with pytest.warns(UnreachedWarning, match=r"'far' ended \d+ mm from its target "
+                                              r"\(tolerance [\d.]+ mm\)"):
+        result = opt.run(2)
+    assert result.units == ["m"] and " mm (tolerance " in repr(result)

@@ -7,7 +7,8 @@ of the task's scale, the extent of the initial mean trajectory in the via point'
 (its target included) - 1 cm on a 1 m task, in any units. A via point that was not
 reached is named in one :class:`UnreachedWarning`, which says whether more iterations
 could help (the samples still explore) or not (they have collapsed around a trajectory
-short of the target).
+short of the target). Distances are printed in the unit of each via point's task
+(:mod:`torch_rwpo.units`: millimetres for task-space metres).
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import torch
+
+from torch_rwpo.units import format_distance
 
 __all__ = ["ObjectiveReport", "UnreachedWarning", "REPORT_SAMPLES", "COLLAPSE_RATIO",
            "task_scale", "unreached_message"]
@@ -100,22 +103,26 @@ class ObjectiveReport:
         return cls(distance=distance, spread=spread, tolerance=tolerance, reached=reached,
                    collapsed=collapsed, stalled=~reached & ~collapsed & still)
 
-    def summary(self, names: Sequence[str]) -> list[str]:
+    def summary(self, names: Sequence[str],
+                units: Sequence[str | None] | None = None) -> list[str]:
         """One line per objective: its final distance, the tolerance and whether it was
-        reached (over a batch: the mean and the worst distance, and in how many tasks)."""
+        reached (over a batch: the mean and the worst distance, and in how many tasks);
+        ``units``: one per objective (:mod:`torch_rwpo.units`), None for bare numbers."""
         out = []
-        for i, name in enumerate(names):
+        for i, (name, unit) in enumerate(zip(names, _units(units, len(names)), strict=True)):
             distance, reached = self.distance[i].reshape(-1), self.reached[i].reshape(-1)
             tolerance = float(self.tolerance[i].reshape(-1).amax())
+            if tolerance != tolerance:  # NaN: not a via point, a cost without a unit
+                unit = None
             if distance.numel() == 1:
-                line = f"{name}: distance {float(distance[0]):.3g}"
+                line = f"{name}: distance {format_distance(distance[0], unit)}"
             else:
-                line = (f"{name}: distance mean {float(distance.mean()):.3g}, worst "
-                        f"{float(distance.amax()):.3g}")
-            if tolerance != tolerance:  # NaN: not a via point
+                line = (f"{name}: distance mean {format_distance(distance.mean(), unit)}, "
+                        f"worst {format_distance(distance.amax(), unit)}")
+            if tolerance != tolerance:
                 out.append(line)
                 continue
-            line += f" (tolerance {tolerance:.3g}), "
+            line += f" (tolerance {format_distance(tolerance, unit)}), "
             if reached.numel() == 1:
                 verdict = "reached" if bool(reached[0]) else f"NOT reached, {self.state(i)}"
             else:
@@ -123,11 +130,13 @@ class ObjectiveReport:
             out.append(line + verdict)
         return out
 
-    def messages(self, names: Sequence[str]) -> list[str]:
+    def messages(self, names: Sequence[str],
+                 units: Sequence[str | None] | None = None) -> list[str]:
         """One sentence per objective that was not reached in some task: how far it ended,
-        in how many tasks, and whether more iterations could help."""
+        in how many tasks, and whether more iterations could help; ``units`` as for
+        :meth:`summary`."""
         out = []
-        for i, name in enumerate(names):
+        for i, (name, unit) in enumerate(zip(names, _units(units, len(names)), strict=True)):
             missed = ~self.reached[i]
             n_missed, n_tasks = int(missed.sum()), missed.numel()
             if not n_missed:
@@ -138,16 +147,17 @@ class ObjectiveReport:
             spread = float(self.spread[i].reshape(-1)[worst])
             where = "" if n_tasks == 1 else f" in {n_missed} of {n_tasks} tasks, at worst"
             if bool(self.collapsed[i].reshape(-1)[worst]):
-                why = (f"its samples no longer explore (spread {spread:.3g}): more iterations "
-                       f"will not help")
+                why = (f"its samples no longer explore (spread {format_distance(spread, unit)}"
+                       f"): more iterations will not help")
             elif bool(self.stalled[i].reshape(-1)[worst]):
-                why = (f"its samples still explore (spread {spread:.3g}) but its distance "
-                       f"stopped improving: a local optimum, which more iterations will not "
+                why = (f"its samples still explore (spread {format_distance(spread, unit)}) "
+                       f"but its distance stopped improving: a local optimum, which more iterations will not "
                        f"leave")
             else:
-                why = f"its samples still explore (spread {spread:.3g}): run more iterations"
-            out.append(f"{name!r} ended{where} {distance:.3g} from its target (tolerance "
-                       f"{tolerance:.3g}); {why}")
+                why = (f"its samples still explore (spread {format_distance(spread, unit)}): "
+                       f"run more iterations")
+            out.append(f"{name!r} ended{where} {format_distance(distance, unit)} from its "
+                       f"target (tolerance {format_distance(tolerance, unit)}); {why}")
         return out
 
     def state(self, i: int) -> str:
@@ -170,10 +180,22 @@ def stalled(history: torch.Tensor) -> torch.Tensor:
     return last > (1.0 - STALL_RATIO) * before
 
 
-def unreached_message(report: ObjectiveReport, names: Sequence[str]) -> str | None:
+def _units(units: Sequence[str | None] | None, n: int) -> list[str | None]:
+    """``units`` as a list of ``n`` (all None when not given)."""
+    if units is None:
+        return [None] * n
+    units = list(units)
+    if len(units) != n:
+        raise ValueError(f"units must have one entry per objective ({n}), got {len(units)}")
+    return units
+
+
+def unreached_message(report: ObjectiveReport, names: Sequence[str],
+                      units: Sequence[str | None] | None = None) -> str | None:
     """The text of the :class:`UnreachedWarning` of a run, or None when every via point
-    was reached."""
-    lines = report.messages(names)
+    was reached; ``units``: one per objective (:mod:`torch_rwpo.units`), None for bare
+    numbers."""
+    lines = report.messages(names, units)
     if not lines:
         return None
     stuck = bool((report.stalled | report.collapsed).any())

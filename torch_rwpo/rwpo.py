@@ -42,6 +42,7 @@ from torch_rwpo.runs.history import HistoryRecorder
 from torch_rwpo.runs.interrupt import RunInterrupted, StopRequest
 from torch_rwpo.numerics import squared_norm
 from torch_rwpo.objectives import Penalties, ViaPoint
+from torch_rwpo.units import units_of
 from torch_rwpo.objectives.path_order import (
     default_phase_gap,
     ordered_steps,
@@ -132,6 +133,10 @@ class RWPOResult:
     report : ObjectiveReport
         How each objective ended: the distances of trajectories sampled from ``promp``,
         and which via points were reached (:mod:`torch_rwpo.diagnostics`).
+    units : list of str or None, optional
+        Per objective, the unit of its distances (:func:`torch_rwpo.units.unit_of`: "m"
+        for end-effector via points), for what is printed; None (a result loaded from a
+        file): bare numbers.
     """
 
     promp: ProMP
@@ -146,6 +151,7 @@ class RWPOResult:
     seconds: float
     relevance_seconds: float
     report: ObjectiveReport
+    units: list[str | None] | None = None
 
     def __repr__(self) -> str:
         """A summary: the run, the ProMP and how each objective ended (the tensors are
@@ -153,7 +159,8 @@ class RWPOResult:
         state = "converged" if self.converged else "not converged"
         lines = [f"RWPOResult({self.iterations} iterations, {state}, {self.seconds:.2f} s "
                  f"(relevances {self.relevance_seconds:.2f} s), {self.promp!r}"]
-        lines += [f"  {line}" for line in self.report.summary(self.objective_names)]
+        lines += [f"  {line}" for line in self.report.summary(self.objective_names,
+                                                                 self.units)]
         return "\n".join(lines) + ")"
 
 
@@ -789,7 +796,8 @@ class RWPO:
                 save()
             report = self.report(mean, var, history.fields()["distance_mean"])
         report = ObjectiveReport(*(t.clone() for t in dataclasses.astuple(report)))
-        message = None if interrupted else unreached_message(report, self.names)
+        message = None if interrupted else unreached_message(report, self.names,
+                                                             units_of(self.objectives))
         if message is not None:
             warnings.warn(message, UnreachedWarning, stacklevel=2)
         result = RWPOResult(promp=p.with_distribution(mean.clone(), torch.diag_embed(var)),
@@ -802,7 +810,8 @@ class RWPO:
                             iterations=done,
                             converged=converged,
                             seconds=earlier + time.perf_counter() - start,
-                            relevance_seconds=relevance_seconds, report=report)
+                            relevance_seconds=relevance_seconds, report=report,
+                            units=units_of(self.objectives))
         if interrupted:
             raise RunInterrupted(result, checkpoint, iterations)
         return result

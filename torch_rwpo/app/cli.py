@@ -34,7 +34,8 @@ _NO_ROBOT_HINT = ("runs with a [robot] (torch-rwpo demo, or a config with a [rob
 
 def _figures(outcome, n_steps: int, via_points, out: Path, *, unit: str,
              scale: float) -> list:
-    """The run's figures: trajectories, relevances and learning curves."""
+    """Write the run's figures into ``out``: trajectories, relevances and learning curves;
+    returns ``(path, description)`` of each."""
     import torch
 
     from torch_rwpo.plotting import (
@@ -60,14 +61,18 @@ def _figures(outcome, n_steps: int, via_points, out: Path, *, unit: str,
                               via_points=via_points, phases=result.phases,
                               title="Optimised ProMP (joint space)")
         dof_names = None
-    figures = {"trajectories.png": paths,
-               "relevances.png": plot_relevances(result.relevances, n_dofs=result.promp.n_dofs,
-                                                 names=result.objective_names,
-                                                 dof_names=dof_names),
-               "learning_curves.png": plot_learning_curves(result, unit=unit, scale=scale)}
-    for name, fig in figures.items():
+    figures = {"trajectories.png": (paths, "the optimised trajectories, the demonstrations "
+                                    "and the via points"),
+               "relevances.png": (plot_relevances(result.relevances,
+                                                  n_dofs=result.promp.n_dofs,
+                                                  names=result.objective_names,
+                                                  dof_names=dof_names),
+                                  "each via point's relevance of every weight"),
+               "learning_curves.png": (plot_learning_curves(result, unit=unit, scale=scale),
+                                       "distance to each via point per iteration")}
+    for name, (fig, _) in figures.items():
         fig.savefig(out / name)
-    return list(figures)
+    return [(out / name, what) for name, (_, what) in figures.items()]
 
 
 def _reached_cell(report, i: int) -> str:
@@ -134,16 +139,30 @@ def run(config, *, checkpoint_every: int | None = None, resume: bool = False,
     print(f"distances{units}: the mean over {REPORT_SAMPLES:,} trajectories sampled from each "
           f"ProMP; tolerance: {config.rwpo['reach_tolerance']:.0%} of the task's scale (the "
           f"extent of the initial mean path)")
-    message = unreached_message(report, result.objective_names)
+    message = unreached_message(report, result.objective_names, result.units)
     if message is not None:
         print(message)
     via_points = torch.tensor([v.target for v in config.via_points])
-    names = _figures(outcome, n_steps, via_points, config.out, unit="mm" if kin else "",
-                     scale=scale)
+    figures = _figures(outcome, n_steps, via_points, config.out, unit="mm" if kin else "",
+                       scale=scale)
     path = save_result(result, config.out / "result.pt", config=config.to_dict())
-    hint = f" (check it in MuJoCo: torch-rwpo check {path})" if config.has_robot else ""
-    print(f"{', '.join(names)} and {path.name} written to {config.out}/{hint}")
+    hint = f"; check it in MuJoCo: torch-rwpo check {path}" if config.has_robot else ""
+    checkpoint = config.out / "checkpoint.pt"
+    written = [*figures, (path, "the optimised ProMP, its history and report" + hint),
+               (checkpoint, "the optimiser's state at the end, to continue with --resume"),
+               (checkpoint.with_name(checkpoint.name + ".history"),
+                "the checkpoint's per-iteration history")]
+    _print_written(config.out, [(p, what) for p, what in written if p.exists()])
     return 0
+
+
+def _print_written(folder: Path, files) -> None:
+    """The last lines of a command: every file it wrote into ``folder``, one line each
+    with what it holds; ``files``: ``(path, description)`` pairs."""
+    print(f"written to {folder}/:")
+    width = max(len(p.name) for p, _ in files)
+    for p, what in files:
+        print(f"  {p.name.ljust(width)}  {what}")
 
 
 def _with_options(config, args):
@@ -269,10 +288,24 @@ def check(path: Path, *, duration: float, samples: int, seed: int,
                    for n, r in zip(names, reports, strict=True)]
         written.append(save_gif(reports[0], render / "mean.gif", n_frames=40, width=400,
                                 height=300))
-        print(f"{', '.join(p.name for p in written)} written to {render}/ (the robot at the "
-              f"end; red spheres: the via points and their pass radius; grey: the planned "
-              f"end-effector path, blue: the executed one)")
+        print("renders: the robot at the end; red spheres: the via points and their pass "
+              "radius; grey: the planned end-effector path, blue: the executed one")
+        what = [f"{n}, executed" for n in names] + ["the mean, executed, animated"]
+        _print_written(render, list(zip(written, what, strict=True)))
     return 0 if all(r.passed for r in reports) else 3
+
+
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows an option's default once: not where its help already says "(default",
+    nor for defaults that say nothing (None: "not given", False of a flag)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        default = action.default
+        if "(default" in text or default is None or default is False \
+                or default == argparse.SUPPRESS:
+            return text
+        return super()._get_help_string(action)
 
 
 def _add_run_options(p: argparse.ArgumentParser, default_out: str) -> None:
@@ -297,16 +330,21 @@ def _add_run_options(p: argparse.ArgumentParser, default_out: str) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="torch-rwpo", description="ProMPs and Relevance "
+    parser = argparse.ArgumentParser(prog="torch-rwpo", formatter_class=_HelpFormatter,
+                                     description="ProMPs and Relevance "
                                      "Weighted Policy Optimization.")
     parser.add_argument("--version", action="version", version=f"torch-rwpo {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("demo", help="optimise the built-in iiwa task (or one on your robot) "
-                       "and save its figures",
+    written = ("It writes trajectories.png, relevances.png, learning_curves.png, result.pt, "
+               "checkpoint.pt and checkpoint.pt.history into the output folder and lists "
+               "them at the end.")
+    p = sub.add_parser("demo", formatter_class=_HelpFormatter,
+                       help="optimise the built-in iiwa task (or one on your robot) and save "
+                       "its figures",
                        description="The iiwa table task (torch_rwpo/app/configs/demo.toml): "
                        "IK conditioning + RWPO through 3 end-effector via points. With "
                        "--robot, the same recipe on that robot, with demonstrations and via "
-                       "points inside its workspace.")
+                       "points inside its workspace. " + written)
     _add_run_options(p, "default: out/demo")
     p.add_argument("--robot", type=Path, default=None, metavar="FILE",
                    help="a URDF or MJCF file (told apart by its root element)")
@@ -314,15 +352,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="with --robot: the link (MJCF: body or site) the via points are for")
     p.add_argument("--root-link", default=None, metavar="NAME",
                    help="with --robot: the base of the chain (default: the file's root)")
-    p = sub.add_parser("run", help="optimise the scenario of a TOML configuration file",
+    p = sub.add_parser("run", formatter_class=_HelpFormatter,
+                       help="optimise the scenario of a TOML configuration file",
                        description="Run a user scenario: demonstrations, optional robot, "
                        "via points and hyperparameters in a TOML file (format: "
-                       "torch_rwpo.app.config; template: torch_rwpo/app/configs/demo.toml).")
+                       "torch_rwpo.app.config; template: torch_rwpo/app/configs/demo.toml). "
+                       + written)
     p.add_argument("config", type=Path, help="the TOML configuration file")
     _add_run_options(p, "default: the config's out, or out/<name>")
     p = sub.add_parser(
         "check", help="execute a saved result in MuJoCo, on its robot, and report it",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=_HelpFormatter,
         description="Execute a result in MuJoCo on the robot it was made with (the table "
         "scene for the built-in iiwa14, an empty one for other robots unless --scene names "
         "one): its mean trajectory and SAMPLES trajectories sampled from the optimised "

@@ -83,10 +83,9 @@ def _demos(config: RunConfig, kinematics) -> tuple[list, RunConfig]:
 
         scenario = workspace_scenario(kinematics, seed=config.seed)
         if not config.via_points:
-            m = len(scenario.via_points)
-            names = ["start", *(f"via point {i + 1}" for i in range(1, m - 1)), "end"]
             via = tuple(ViaPointConfig(tuple(v.tolist()), z, name) for v, z, name in
-                        zip(scenario.via_points, scenario.phases, names, strict=True))
+                        zip(scenario.via_points, scenario.phases, scenario.via_point_names,
+                            strict=True))
             config = dataclasses.replace(config, via_points=via)
         return scenario.demos, config
     # "iiwa_table": demonstrations of the iiwa 14's 7 joints, made with the configured

@@ -549,6 +549,10 @@ class Kinematics(nn.Module):
         out = self._run("position", self._joint_major(q))  # (3, M)
         return out.reshape(3, *q.shape[:-1]).movedim(0, -1)
 
+    #: Positions are in metres (URDF and MJCF lengths): a via point through this map prints
+    #: its distances in mm (:mod:`torch_rwpo.units`).
+    position.unit = "m"
+
     def forward(self, q) -> torch.Tensor:
         """Same as :meth:`position`: ``(..., n_joints) -> (..., 3)``.
 

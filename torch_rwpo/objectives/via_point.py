@@ -72,6 +72,12 @@ class ViaPoint:
         ``(..., T, D) -> (..., T, P)``; identity by default.
     name : str, optional
         Shown in histories and errors.
+    unit : str, optional
+        The unit of the target's space, for what is printed (:mod:`torch_rwpo.units`):
+        ``"m"`` for positions, ``"rad"`` for joint angles. By default the ``unit``
+        attribute of ``map`` (``"m"`` for :meth:`Kinematics.position
+        <torch_rwpo.kinematics.Kinematics.position>`), else None: distances are printed
+        as bare numbers.
 
     Examples
     --------
@@ -83,7 +89,7 @@ class ViaPoint:
     """
 
     def __init__(self, target, *, phase: float | None = None, map: TrajectoryMap | None = None,
-                 name: str | None = None):
+                 name: str | None = None, unit: str | None = None):
         if not isinstance(target, torch.Tensor):
             target = as_tensor(target, "target", dtype=torch.get_default_dtype(), device=None)
         if target.ndim < 1 or not target.is_floating_point() or target.shape[-1] < 1:
@@ -101,6 +107,12 @@ class ViaPoint:
             name = (f"via point {[round(v, 3) for v in target.tolist()]}" if target.ndim == 1
                     else f"via point (batch {tuple(target.shape[:-1])})")
         self.name = name
+        if unit is None:
+            unit = getattr(map, "unit", None)
+        if unit is not None and (not isinstance(unit, str) or not unit):
+            raise TypeError(f"unit must be a non-empty string such as 'm' or 'rad', or None, "
+                            f"got {unit!r}")
+        self.unit = unit
 
     def __repr__(self) -> str:
         return f"ViaPoint(name={self.name!r}, phase={self.phase})"

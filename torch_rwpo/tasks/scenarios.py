@@ -43,7 +43,9 @@ class Scenario:
 
     ``phases`` gives each via point's phase (None: the minimum distance over the
     trajectory) and ``map`` takes trajectories into the via points' space (None: they are
-    in the trajectory's own space).
+    in the trajectory's own space). ``names`` names the via points ("via point 1", ... by
+    default) and ``unit`` is the unit of their space (:mod:`torch_rwpo.units`; by default
+    ``map``'s ``unit``).
 
     Checked on construction: at least one demonstration, each a ``(T_i, D)`` tensor with
     the same D; ``via_points`` ``(M, P)`` with M >= 1; ``phases`` None or one entry per
@@ -55,6 +57,8 @@ class Scenario:
     via_points: torch.Tensor
     phases: tuple[float | None, ...] | None = None
     map: Callable[[torch.Tensor], torch.Tensor] | None = None
+    names: tuple[str, ...] | None = None
+    unit: str | None = None
 
     def __post_init__(self):
         demos = self.demos
@@ -80,6 +84,17 @@ class Scenario:
                              f"{len(self.phases)}")
         if self.map is not None:
             check_callable(self.map, "map", "(..., T, D) -> (..., T, P)")
+        if self.names is not None:
+            names = tuple(self.names)
+            if len(names) != via.shape[0] or not all(isinstance(n, str) for n in names):
+                raise ValueError(f"names must be one string per via point ({via.shape[0]}), "
+                                 f"got {self.names!r}")
+            object.__setattr__(self, "names", names)
+
+    @property
+    def via_point_names(self) -> tuple[str, ...]:
+        """The via points' names: ``names``, or "via point 1", ... ."""
+        return self.names or tuple(f"via point {i + 1}" for i in range(len(self.via_points)))
 
     @property
     def n_dofs(self) -> int:
@@ -95,8 +110,9 @@ class Scenario:
         point."""
         dtype = dtype or torch.get_default_dtype()
         phases = self.phases or (None,) * len(self.via_points)
-        return [ViaPoint(v.to(dtype), phase=z, map=self.map, name=f"via point {i + 1}")
-                for i, (v, z) in enumerate(zip(self.via_points, phases, strict=True))]
+        return [ViaPoint(v.to(dtype), phase=z, map=self.map, name=name, unit=self.unit)
+                for v, z, name in zip(self.via_points, phases, self.via_point_names,
+                                      strict=True)]
 
 
 def cartesian_scenario(n_via_points: int = 3, *, far: bool = False, n_demos: int = 10,
@@ -127,4 +143,5 @@ def cartesian_scenario(n_via_points: int = 3, *, far: bool = False, n_demos: int
     if far:
         via = via + _FAR[:n_via_points]
     kind = "far" if far else "near"
-    return Scenario(name=f"3D, {n_via_points} via points ({kind})", demos=demos, via_points=via)
+    return Scenario(name=f"3D, {n_via_points} via points ({kind})", demos=demos, via_points=via,
+                    unit="m")

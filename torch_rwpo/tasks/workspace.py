@@ -19,7 +19,7 @@ from torch_rwpo._checks import check_int, check_positive
 from torch_rwpo.demos import synthetic_demos
 from torch_rwpo.tasks.scenarios import Scenario
 
-__all__ = ["workspace_scenario"]
+__all__ = ["workspace_scenario", "via_point_names"]
 
 #: The via points' distances from the demonstrations' waypoints (m): far enough that RWPO
 #: has to move the ProMP, near enough that IK conditioning stays near the demonstrations.
@@ -111,7 +111,19 @@ def workspace_scenario(kinematics, *, n_via_points: int = 3, n_demos: int = 10,
     phases = (0.0, *(None,) * (m - 2), 1.0)
     name = getattr(kinematics, "end_link", "end link")
     return Scenario(name=f"{n}-joint robot to {name}, {m} task-space via points", demos=demos,
-                    via_points=targets, phases=phases, map=kinematics.position)
+                    via_points=targets, phases=phases, map=kinematics.position,
+                    names=via_point_names(m))
+
+
+def via_point_names(m: int) -> tuple[str, ...]:
+    """Names of the workspace task's ``m`` via points, in the order of their phases:
+    "start" and "end", and between them "middle" (one) or "waypoint 1", ... (more).
+
+    >>> via_point_names(3), via_point_names(4)
+    (('start', 'middle', 'end'), ('start', 'waypoint 1', 'waypoint 2', 'end'))
+    """
+    inner = ["middle"] if m == 3 else [f"waypoint {i}" for i in range(1, m - 1)]
+    return ("start", *inner, "end")
 
 
 def _acceptable(kinematics, q: torch.Tensor, q_via: torch.Tensor) -> bool:
