@@ -57,7 +57,7 @@ def main(*, iterations: int = 120, samples: int = 240, relevance_samples: int = 
             per_seed.append(result.report.distance)  # 1,000 samples of the optimised ProMP
         d = torch.stack(per_seed).mean(0)
         distances[label] = d
-        rows.append([label, *d.tolist(), result.relevance_seconds, result.seconds])
+        rows.append([label, *(1e3 * d).tolist(), result.relevance_seconds, result.seconds])
         name = rescale
         plot_relevances(result.relevances, n_dofs=3, names=result.objective_names,
                         dof_names=["x", "y", "z"], title=f"far via points: {label}").savefig(
@@ -69,7 +69,7 @@ def main(*, iterations: int = 120, samples: int = 240, relevance_samples: int = 
             out / f"samples_{name}.png")
     print(f"{scenario.name} - {iterations} it x {samples} samples, PCC from "
           f"{relevance_samples} samples, mean over {len(seeds)} seeds")
-    print(format_table(["relevance", "via 1 (m)", "via 2 (m)", "via 3 (m)", "via 4 (m)",
+    print(format_table(["relevance", "via 1 (mm)", "via 2 (mm)", "via 3 (mm)", "via 4 (mm)",
                         "relevance s", "total s"], rows))
     return distances
 

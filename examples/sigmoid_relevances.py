@@ -51,7 +51,7 @@ def main(*, iterations: int = 60, samples: int = 120, sigmoid_iterations: int = 
             d = opt.sample_distances(result.promp, 1000,
                                      generator=torch.Generator().manual_seed(seed)).mean(1)
             outcome[n_via, label] = {"distances": d, "result": result}
-            rows.append([n_via, label, float(d.max()), float(d.mean()),
+            rows.append([n_via, label, 1e3 * float(d.max()), 1e3 * float(d.mean()),
                          result.relevance_seconds, result.seconds])
             name = label.replace(", ", "_").replace(" ", "_").lower()
             plot_relevances(result.relevances, n_dofs=3, names=result.objective_names,
@@ -65,7 +65,7 @@ def main(*, iterations: int = 60, samples: int = 120, sigmoid_iterations: int = 
                 out / f"samples_{n_via}_{name}.png")
     print(f"3D via points - {iterations} it x {samples} samples; sigmoid relevances "
           f"{sigmoid_iterations} it x {sigmoid_samples} samples")
-    print(format_table(["via points", "relevance", "worst distance (m)", "mean distance (m)",
+    print(format_table(["via points", "relevance", "worst distance (mm)", "mean distance (mm)",
                         "relevance s", "total s"], rows))
     return outcome
 

@@ -1,5 +1,7 @@
 """Plotting: every figure type renders from real results and rejects bad shapes."""
 
+import dataclasses
+
 import pytest
 import torch
 from matplotlib.figure import Figure
@@ -82,16 +84,47 @@ def test_figures_say_what_they_draw(run):
                                via_points=scenario.via_points, unit="m")
     assert legend_texts(fig) == ["demonstrations", "samples of the ProMP", "via points"]
     assert fig.axes[0].get_xlabel() == "x (m)" and fig.axes[0].get_zlabel() == "z (m)"
-    fig = plot_relevances(result.relevances, n_dofs=3, dof_names=["x", "y", "z"])
+    fig = plot_relevances(result.relevances, n_dofs=3, dof_names=["x", "y", "z"],
+                          kind="lines")
     (top,) = fig.axes[0].child_axes  # the DoF axis
     assert [t.get_text() for t in top.get_xticklabels()] == ["x", "y", "z"]
     assert "DoF boundaries" in fig.axes[0].get_xlabel()
-    fig = plot_relevances(result.relevances, n_dofs=3)
+    fig = plot_relevances(result.relevances, n_dofs=3, kind="lines")
     (top,) = fig.axes[0].child_axes
     assert [t.get_text() for t in top.get_xticklabels()] == ["DoF 1", "DoF 2", "DoF 3"]
+    # the map: one panel per objective, DoFs by basis function, the values as drawn
+    fig = plot_relevances(result.relevances, n_dofs=3, dof_names=["x", "y", "z"],
+                          names=result.objective_names, phases=[0.0, None, 1.0])
+    panels = [ax for ax in fig.axes if ax.images]
+    assert len(panels) == 3
+    for o, ax in enumerate(panels):
+        assert [t.get_text() for t in ax.get_yticklabels()] == ["x", "y", "z"]
+        assert ax.get_title(loc="left").startswith(result.objective_names[o])
+        drawn = torch.as_tensor(ax.images[0].get_array())
+        assert torch.allclose(drawn.double(), result.relevances[o].reshape(3, 9).double())
+    # the phase markers sit on the basis function centred at that phase (0 and K - 1)
+    marks = [float(ln.get_xdata()[0]) for ax in panels for ln in ax.lines]
+    assert marks == [0.0, 8.0]
     fig = plot_learning_curves(result, unit="mm", scale=1e3)
     assert fig.axes[0].get_ylabel() == "distance (mm)"
-    assert "tolerance (reached below)" in legend_texts(fig)
+    # tolerances differ per via point here: one grey line each, named at its end, none in
+    # a via point's colour
+    tolerances = [1e3 * float(t) for t in result.report.tolerance]
+    assert max(tolerances) - min(tolerances) > 1e-3 * max(tolerances)
+    assert "tolerances (reached below), one per via point" in legend_texts(fig)
+    notes = [t.get_text() for t in fig.axes[0].texts]
+    for name, t in zip(result.objective_names, tolerances, strict=True):
+        assert f"{name}: {t:.3g} mm" in notes
+    curves = {ln.get_color() for ln in fig.axes[0].lines if ln.get_label() in
+              result.objective_names}
+    dotted = [ln for ln in fig.axes[0].lines if ln.get_linestyle() == ":"]
+    assert len(dotted) == 3 and not {ln.get_color() for ln in dotted} & curves
+    # tolerances that agree: one line, its value in the legend
+    same = dataclasses.replace(result, report=dataclasses.replace(
+        result.report, tolerance=torch.full_like(result.report.tolerance, 0.01)))
+    fig = plot_learning_curves(same, unit="mm", scale=1e3)
+    assert "tolerance (reached below): 10 mm" in legend_texts(fig)
+    assert len([ln for ln in fig.axes[0].lines if ln.get_linestyle() == ":"]) == 1
     # the joint-space figure: via points at their phase (a dot) or without one (a line)
     via = scenario.via_points
     fig = plot_mean_std(promp, 40, demos=scenario.demos, via_points=via,
@@ -104,3 +137,70 @@ def test_figures_say_what_they_draw(run):
         (0.0, float(via[0, 1])), (1.0, float(via[2, 1]))]
     with pytest.raises(ValueError, match="phases must have one entry per via point"):
         plot_mean_std(promp, 40, via_points=via, phases=[0.0])
+
+
+def _texts(fig) -> list[str]:
+    """Every text a reader sees on ``fig``: legends, titles, annotations, tick labels of
+    the y axes (DoF names) and axis labels."""
+    out = legend_texts(fig) + [t.get_text() for t in fig.texts]
+    if fig._suptitle is not None:
+        out.append(fig._suptitle.get_text())
+    for ax in fig.axes:
+        out += [ax.get_title(loc=loc) for loc in ("left", "center", "right")]
+        out += [t.get_text() for t in ax.texts] + [ax.get_xlabel(), ax.get_ylabel()]
+    return [t for t in out if t]
+
+
+def check_readable(fig, what: str) -> None:
+    """What a reader needs without the code: every axes draws something and labels both
+    axes; coordinates and distances name their unit; a legend says what is drawn."""
+    assert legend_texts(fig), f"{what}: no legend"
+    for ax in fig.axes:
+        if not ax.get_visible() or ax.get_label() == "<colorbar>":
+            continue
+        assert ax.lines or ax.images or ax.collections, f"{what}: an empty axes"
+        # panels that share an x axis may leave its label to the bottom one
+        xlabel = next((a.get_xlabel() for a in ax.get_shared_x_axes().get_siblings(ax)
+                       if a.get_xlabel()), "")
+        labels = [xlabel, ax.get_ylabel()] + (
+            [ax.get_zlabel()] if hasattr(ax, "get_zlabel") else [])
+        assert all(labels), f"{what}: an unlabelled axis: {labels}"
+        for label in labels:
+            if label.split(" ")[0] in ("x", "y", "z", "distance", "cost"):
+                assert label.endswith(("(m)", "(mm)")), f"{what}: {label!r} has no unit"
+
+
+def test_the_demos_figures_can_be_read_without_the_code(tmp_path):
+    """The figures `torch-rwpo demo` writes: readable (check_readable), and every one names
+    the config's via points (in a legend, a title or next to the point)."""
+    from torch_rwpo.app.cli import run_figures
+    from torch_rwpo.app.config import load_config
+    from torch_rwpo.app.runner import DEMO_CONFIG, run_config
+
+    config = load_config(DEMO_CONFIG)
+    config = dataclasses.replace(config, out=tmp_path,
+                                 rwpo={**config.rwpo, "iterations": 12, "samples": 64})
+    outcome = run_config(config)
+    via = torch.tensor([v.target for v in config.via_points])
+    figures = run_figures(outcome, config.rwpo["n_steps"], via, unit="mm", scale=1e3)
+    assert set(figures) == {"trajectories.png", "relevances.png", "learning_curves.png"}
+    names = [v.name for v in config.via_points]
+    assert names == ["start", "grasp", "place"]
+    for file, (fig, description) in figures.items():
+        assert description
+        check_readable(fig, file)
+        texts = " | ".join(_texts(fig))
+        for name in names:
+            assert name in texts, (file, name, texts)
+    # the trajectories name each via point next to it, at its position
+    ax = figures["trajectories.png"][0].axes[0]
+    assert [t.get_text().strip() for t in ax.texts] == names
+    assert all(abs(t.get_position()[0] - float(v[0])) < 1e-9
+               for t, v in zip(ax.texts, via, strict=True))
+    # the relevances: one panel per via point, titled with its name
+    fig = figures["relevances.png"][0]
+    assert [ax.get_title(loc="left").split(":")[0] for ax in fig.axes if ax.images] == names
+    # the learning curves: the 1,000-sample markers are explained, tolerance in grey
+    legend = legend_texts(figures["learning_curves.png"][0])
+    assert any("vary every weight" in t for t in legend)
+    assert any("vary only the objective's relevant weights" in t for t in legend)

@@ -15,6 +15,7 @@ from matplotlib import ticker
 from matplotlib.figure import Figure
 
 from torch_rwpo._checks import as_float, check_int, check_phase_value
+from torch_rwpo.diagnostics import REPORT_SAMPLES
 from torch_rwpo.promp import ProMP
 from torch_rwpo.rwpo import History, RWPOResult
 
@@ -52,11 +53,17 @@ def _points(x, name: str, layout: str, ndim: int, last: int | None = 3) -> torch
 def plot_relevances(relevances: torch.Tensor, *, n_dofs: int,
                     names: Sequence[str] | None = None,
                     dof_names: Sequence[str] | None = None,
-                    title: str = "Relevances") -> Figure:
-    """Relevance of each weight index per objective (thesis Fig. 2.1, 3.8).
+                    phases: Sequence[float | None] | None = None,
+                    kind: str = "map", title: str = "Relevances") -> Figure:
+    """Relevance of each weight per objective (thesis Fig. 2.1, 3.8).
 
-    The weights are DoF-major: dashed lines separate the DoFs' blocks of K weights, and
-    the top axis names the DoF of each block.
+    The weights are DoF-major (``d * K + k``: DoF ``d``, basis function ``k``, centred at
+    phase ``k / (K - 1)``). ``kind="map"`` (default) draws one panel per objective, a map
+    of DoF by basis function on a shared colour scale from 0 to the largest relevance
+    (named on the colour bar), titled with its largest and mean relevance, and a marker at the via point's phase where ``phases`` gives one:
+    the structure (which DoFs, which part of the motion) is visible at a glance.
+    ``kind="lines"`` draws the thesis' figure: every objective's relevances over the
+    weight index, dashed lines between the DoFs' blocks, the top axis naming the DoFs.
 
     Parameters
     ----------
@@ -69,6 +76,10 @@ def plot_relevances(relevances: torch.Tensor, *, n_dofs: int,
     dof_names : sequence of str, optional
         One per DoF (e.g. ``["x", "y", "z"]`` or a robot's joint names); "DoF 1", ... by
         default.
+    phases : sequence of float or None, optional
+        One per objective: the via point's phase (None: none), marked on the maps.
+    kind : str
+        ``"map"`` or ``"lines"``.
     """
     rel = as_float(relevances, "relevances").detach().cpu().double()
     if rel.ndim != 2:
@@ -78,12 +89,58 @@ def plot_relevances(relevances: torch.Tensor, *, n_dofs: int,
     if rel.shape[1] % n_dofs:
         raise ValueError(f"relevances (O, N) = {tuple(rel.shape)}: N must be a multiple of "
                          f"n_dofs = {n_dofs} (N = D*K)")
+    if kind not in ("map", "lines"):
+        raise ValueError(f"kind must be 'map' or 'lines', got {kind!r}")
     dof_names = _names(dof_names, n_dofs, "DoF", "dof_names")
+    names = _names(names, rel.shape[0], "objective")
+    if phases is not None:
+        phases = list(phases)
+        if len(phases) != rel.shape[0]:
+            raise ValueError(f"phases must have one entry per objective ({rel.shape[0]}), got "
+                             f"{len(phases)}")
+        phases = [None if z is None else check_phase_value(z, f"phases[{i}]")
+                  for i, z in enumerate(phases)]
+    n_basis = rel.shape[1] // n_dofs
+    if kind == "lines":
+        return _relevance_lines(rel, n_basis, names, dof_names, title)
+    n_obj = rel.shape[0]
+    top = max(float(rel.max()), 1e-6)
+    fig = Figure(figsize=(7, 0.9 + n_obj * (0.2 * n_dofs + 0.55)), layout="constrained")
+    axes = fig.subplots(n_obj, 1, squeeze=False, sharex=True)[:, 0]
+    for o, (ax, name) in enumerate(zip(axes, names, strict=True)):
+        image = ax.imshow(rel[o].reshape(n_dofs, n_basis).numpy(), vmin=0.0, vmax=top,
+                          cmap="viridis", aspect="auto", interpolation="nearest",
+                          extent=(-0.5, n_basis - 0.5, n_dofs - 0.5, -0.5))
+        ax.set_yticks(range(n_dofs), labels=dof_names,
+                      fontsize="small" if n_dofs <= 4 else "x-small")
+        ax.xaxis.set_major_locator(ticker.MaxNLocator(integer=True))
+        ax.set_ylabel("DoF", fontsize="small")
+        z = phases[o] if phases is not None else None
+        if z is not None:
+            ax.plot([z * (n_basis - 1)], [-0.5], "v", color="crimson", ms=8, clip_on=False,
+                    label="the via point's phase")
+        ax.set_title(f"{name}: max {float(rel[o].max()):.2f}, mean {float(rel[o].mean()):.2f}",
+                     fontsize="small", loc="left")
+    axes[-1].set_xlabel(f"basis function k of each DoF (K = {n_basis}, centred at phase "
+                        f"k/{n_basis - 1})")
+    fig.colorbar(image, ax=list(axes), label=f"relevance (colours from 0 to the largest, "
+                 f"{top:.2f})", shrink=0.9)
+    if any(ax.get_legend_handles_labels()[0] for ax in axes):
+        handles, labels = next(ax.get_legend_handles_labels() for ax in axes
+                               if ax.get_legend_handles_labels()[0])
+        fig.legend(handles[:1], labels[:1], loc="outside lower right", fontsize="small")
+    fig.suptitle(title)
+    return fig
+
+
+def _relevance_lines(rel: torch.Tensor, n_basis: int, names: list[str],
+                     dof_names: list[str], title: str) -> Figure:
+    """The ``kind="lines"`` figure of :func:`plot_relevances`."""
+    n_dofs = len(dof_names)
     fig = Figure(figsize=(7, 3.8), layout="constrained")
     ax = fig.add_subplot()
-    for name, r in zip(_names(names, rel.shape[0], "objective"), rel, strict=True):
+    for name, r in zip(names, rel, strict=True):
         ax.plot(range(rel.shape[1]), r.numpy(), marker=".", label=name)
-    n_basis = rel.shape[1] // n_dofs
     for d in range(1, n_dofs):
         ax.axvline(d * n_basis - 0.5, color="0.7", lw=0.8, ls="--")
     top = ax.secondary_xaxis("top")
@@ -100,7 +157,7 @@ def plot_relevances(relevances: torch.Tensor, *, n_dofs: int,
 def plot_trajectories_3d(trajectories: torch.Tensor, *, demos: Sequence[torch.Tensor] = (),
                          via_points: torch.Tensor | None = None, title: str = "Trajectories",
                          label: str = "samples of the ProMP", unit: str = "",
-                         ax=None) -> Figure:
+                         via_names: Sequence[str] | None = None, ax=None) -> Figure:
     """Sampled 3D trajectories with demonstrations and via points (thesis Fig. 2.2).
 
     Parameters
@@ -115,6 +172,8 @@ def plot_trajectories_3d(trajectories: torch.Tensor, *, demos: Sequence[torch.Te
         The legend's name of ``trajectories``.
     unit : str
         Unit of the coordinates, for the axes (e.g. ``"m"``).
+    via_names : sequence of str, optional
+        One per via point, written next to it ("via point 1", ... by default).
     ax : Axes3D, optional
         Draw into this axes (of another figure) instead of a new figure.
     """
@@ -125,6 +184,7 @@ def plot_trajectories_3d(trajectories: torch.Tensor, *, demos: Sequence[torch.Te
         if via_points.shape == (3,):
             via_points = via_points[None]
         via_points = _points(via_points, "via_points", "(M, 3) or (3,)", 2)
+        via_names = _names(via_names, len(via_points), "via point", "via_names")
     if ax is None:
         fig = Figure(figsize=(5.5, 5), layout="constrained")
         ax = fig.add_subplot(projection="3d")
@@ -139,6 +199,9 @@ def plot_trajectories_3d(trajectories: torch.Tensor, *, demos: Sequence[torch.Te
         v = via_points
         ax.scatter(v[:, 0], v[:, 1], v[:, 2], s=60, color="crimson", depthshade=False,
                    label="via points")
+        for point, name in zip(v, via_names, strict=True):
+            ax.text(float(point[0]), float(point[1]), float(point[2]), f"  {name}",
+                    color="crimson", fontsize="small", fontweight="bold", zorder=10)
     ax.legend(fontsize="small")
     ax.set(xlabel=_with_unit("x", unit), ylabel=_with_unit("y", unit),
            zlabel=_with_unit("z", unit), title=title)
@@ -151,11 +214,12 @@ def plot_learning_curves(result, *, names: Sequence[str] | None = None, unit: st
     penalties add to it.
 
     The curves are the mean (and the min-max band) over the samples of each objective's
-    update, drawn with the relevance-scaled variances. Given an
-    :class:`~torch_rwpo.rwpo.RWPOResult`, a marker after the last iteration shows the
-    distance of trajectories sampled from the optimised distribution (the report, and the
-    command line's table), and a dotted line each via point's tolerance. Batched results
-    show batch entry 0.
+    update, drawn with the relevance-scaled variances: an update varies only the weights
+    relevant to its objective. Given an :class:`~torch_rwpo.rwpo.RWPOResult`, a marker
+    after the last iteration shows the mean distance of trajectories sampled from the
+    optimised distribution (the report, and the command line's table), which varies every
+    weight and so lies above the curve's end; a dotted grey line shows the tolerance (one
+    per via point, named, where they differ). Batched results show batch entry 0.
 
     Parameters
     ----------
@@ -188,6 +252,7 @@ def plot_learning_curves(result, *, names: Sequence[str] | None = None, unit: st
     panels = [("distance", first[:3])] + ([("cost = distance + penalties", first[3:])]
                                           if with_cost else [])
     it = range(1, first[0].shape[0] + 1)
+    tolerances = {}
     for ax, (label, (mean, lo, hi)) in zip(axes, panels, strict=True):
         for o, name in enumerate(names):
             line = ax.plot(it, mean[:, o], label=name)[0]
@@ -198,7 +263,9 @@ def plot_learning_curves(result, *, names: Sequence[str] | None = None, unit: st
                 ax.plot([len(it) + 1], [final], "D", color=colour, markeredgecolor="k")
                 tolerance = float(report.tolerance[o].reshape(-1)[0]) * scale
                 if tolerance == tolerance:  # not NaN: a via point
-                    ax.axhline(tolerance, color=colour, linestyle=":", linewidth=1)
+                    tolerances[name] = tolerance
+        if tolerances and label == "distance":
+            _tolerance_lines(ax, tolerances, unit)
         ax.set(xlabel="iteration", ylabel=label + suffix, yscale="log",
                title=f"{title}: {label}")
         # plain numbers (0.1, 1, 10; 40, 50 within a decade) instead of powers of ten
@@ -206,22 +273,42 @@ def plot_learning_curves(result, *, names: Sequence[str] | None = None, unit: st
         ax.yaxis.set_minor_formatter(ticker.LogFormatter(labelOnlyBase=False,
                                                          minor_thresholds=(1, 0.4)))
         ax.xaxis.set_major_locator(ticker.MaxNLocator(integer=True))  # whole iterations
-    axes[0].plot([], [], color="0.4", label="mean (band: min-max) of the update's samples")
+    axes[0].plot([], [], color="0.4", label="mean (band: min-max) of each update's samples, "
+                 "which vary only the objective's relevant weights")
     if report is not None:
         axes[0].plot([], [], "D", color="w", markeredgecolor="k",
-                     label="optimised distribution, 1,000 samples")
-        axes[0].plot([], [], ":", color="0.4", linewidth=1, label="tolerance (reached below)")
+                     label=f"{REPORT_SAMPLES:,} samples of the optimised distribution, which "
+                     f"vary every weight (the reported distance): higher")
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncols=3 if with_cost else 2,
-               fontsize="small" if with_cost else "x-small")
+    n_names = len(names)
+    axes[0].legend(handles[:n_names], labels[:n_names], loc="lower left", fontsize="small")
+    fig.legend(handles[n_names:], labels[n_names:], loc="outside lower center", ncols=1,
+               fontsize="small")
     return fig
+
+
+def _tolerance_lines(ax, tolerances: dict, unit: str) -> None:
+    """The via points' tolerances on a distance panel, in a neutral colour: one line when
+    they agree (in the legend), else one per via point, named at its right end."""
+    values = list(tolerances.values())
+    suffix = f" {unit}" if unit else ""
+    if max(values) - min(values) <= 1e-3 * max(abs(v) for v in values):  # alike as printed
+        ax.axhline(values[0], color="0.25", linestyle=":", linewidth=1.2,
+                   label=f"tolerance (reached below): {values[0]:.3g}{suffix}")
+        return
+    for i, (name, value) in enumerate(tolerances.items()):
+        ax.axhline(value, color="0.25", linestyle=":", linewidth=1.2,
+                   label=None if i else "tolerances (reached below), one per via point")
+        ax.annotate(f"{name}: {value:.3g}{suffix}", (1.0, value), xycoords=("axes fraction",
+                    "data"), xytext=(-2, 2), textcoords="offset points", ha="right",
+                    va="bottom", fontsize="x-small", color="0.25")
 
 
 def plot_mean_std(promp: ProMP, n_steps: int, *, demos: Sequence[torch.Tensor] = (),
                   via_points: torch.Tensor | None = None,
                   phases: Sequence[float | None] | None = None,
                   dof_names: Sequence[str] | None = None, unit: str = "",
-                  title: str = "ProMP") -> Figure:
+                  via_names: Sequence[str] | None = None, title: str = "ProMP") -> Figure:
     """Mean +- 2 std of each DoF over the phase, with the demonstrations and via points.
 
     Parameters
@@ -241,6 +328,8 @@ def plot_mean_std(promp: ProMP, n_steps: int, *, demos: Sequence[torch.Tensor] =
         One per DoF; "DoF 1", ... by default.
     unit : str
         Unit of the trajectories, for the y axes.
+    via_names : sequence of str, optional
+        One per via point, written next to it ("via point 1", ... by default).
     """
     if not isinstance(promp, ProMP):
         raise TypeError(f"promp must be a ProMP, got {type(promp).__name__}")
@@ -259,6 +348,7 @@ def plot_mean_std(promp: ProMP, n_steps: int, *, demos: Sequence[torch.Tensor] =
                              f"got {len(phases)}")
         phases = [None if z is None else check_phase_value(z, f"phases[{i}]")
                   for i, z in enumerate(phases)]
+        via_names = _names(via_names, len(via_points), "via point", "via_names")
     mean = promp.mean_trajectory(n_steps).detach().cpu()
     std = promp.std_trajectory(n_steps).detach().cpu()
     z = torch.linspace(0, 1, n_steps)
@@ -276,13 +366,19 @@ def plot_mean_std(promp: ProMP, n_steps: int, *, demos: Sequence[torch.Tensor] =
         ax.plot(z, mean[:, d], color="C0", label="mean")
         ax.fill_between(z, mean[:, d] - 2 * std[:, d], mean[:, d] + 2 * std[:, d], color="C0",
                         alpha=0.25, label="mean +- 2 std")
-        for target, zv in zip(via_points if via_points is not None else [], phases or [],
-                              strict=True):
+        for target, zv, via_name in zip(via_points if via_points is not None else [],
+                                        phases or [], via_names or [], strict=True):
             if zv is None:
                 ax.axhline(float(target[d]), color="crimson", ls=":", lw=1,
                            label="via point (no phase)")
+                ax.annotate(via_name, (0.5, float(target[d])), xycoords=("axes fraction",
+                            "data"), xytext=(0, 2), textcoords="offset points", ha="center",
+                            va="bottom", fontsize="x-small", color="crimson")
             else:
                 ax.plot([zv], [float(target[d])], "o", color="crimson", label="via point")
+                ax.annotate(via_name, (zv, float(target[d])), xytext=(0, 5),
+                            textcoords="offset points", ha="left" if zv < 0.5 else "right",
+                            fontsize="x-small", color="crimson")
         ax.set(xlabel="phase", ylabel=_with_unit(name, unit))
     handles = {}
     for ax in axes:  # one legend entry per kind, from whichever panel has it
@@ -298,7 +394,8 @@ def plot_mean_std(promp: ProMP, n_steps: int, *, demos: Sequence[torch.Tensor] =
 def plot_robot_paths(kinematics, trajectories: torch.Tensor, *,
                      demos: Sequence[torch.Tensor] = (), via_points: torch.Tensor | None = None,
                      phases: Sequence[float] = (0.0, 0.5, 1.0),
-                     title: str = "End-effector paths", unit: str = "m") -> Figure:
+                     title: str = "End-effector paths", unit: str = "m",
+                     via_names: Sequence[str] | None = None) -> Figure:
     """End-effector paths of joint-space trajectories, with the robot drawn.
 
     The end-effector paths of ``trajectories`` (solid) and ``demos`` (transparent), the
@@ -319,6 +416,8 @@ def plot_robot_paths(kinematics, trajectories: torch.Tensor, *,
         In [0, 1], where the robot is drawn.
     unit : str
         Unit of the robot's lengths, for the axes (metres for a URDF).
+    via_names : sequence of str, optional
+        One per via point, written next to it.
     """
     n = kinematics.n_joints
     trajectories = as_float(trajectories, "trajectories")
@@ -330,6 +429,7 @@ def plot_robot_paths(kinematics, trajectories: torch.Tensor, *,
         ee = kinematics.position(trajectories)
         fig = plot_trajectories_3d(ee, demos=[kinematics.position(d) for d in demos],
                                    via_points=via_points, title=title, unit=unit,
+                                   via_names=via_names,
                                    label="samples of the ProMP (end effector)")
         ax = fig.axes[0]
         first = trajectories[0]

@@ -36,6 +36,16 @@ def _figures(outcome, n_steps: int, via_points, out: Path, *, unit: str,
              scale: float) -> list:
     """Write the run's figures into ``out``: trajectories, relevances and learning curves;
     returns ``(path, description)`` of each."""
+    figures = run_figures(outcome, n_steps, via_points, unit=unit, scale=scale)
+    for name, (fig, _) in figures.items():
+        fig.savefig(out / name)
+    return [(out / name, what) for name, (_, what) in figures.items()]
+
+
+def run_figures(outcome, n_steps: int, via_points, *, unit: str, scale: float) -> dict:
+    """The figures of a run (:class:`~torch_rwpo.app.runner.RunOutcome`) by file name, each
+    with what it shows: ``{"trajectories.png": (Figure, description), ...}``; ``unit``
+    and ``scale``: the distances' display unit and factor (``"mm"``, 1000 with a robot)."""
     import torch
 
     from torch_rwpo.plotting import (
@@ -48,31 +58,31 @@ def _figures(outcome, n_steps: int, via_points, out: Path, *, unit: str,
 
     result, kin = outcome.result, outcome.kinematics
     samples = result.promp.sample(8, n_steps, generator=torch.Generator().manual_seed(0))
+    names = result.objective_names
     if kin is not None:
         paths = plot_robot_paths(kin, samples, demos=outcome.demos, via_points=via_points,
-                                 title="Optimised end-effector paths", unit="m")
+                                 title="Optimised end-effector paths", unit="m",
+                                 via_names=names)
         dof_names = kin.joint_names
     elif samples.shape[-1] == 3:
         paths = plot_trajectories_3d(samples, demos=outcome.demos, via_points=via_points,
-                                     title="Optimised trajectories")
+                                     title="Optimised trajectories", via_names=names)
         dof_names = ["x", "y", "z"]
     else:
         paths = plot_mean_std(result.promp, n_steps, demos=outcome.demos,
                               via_points=via_points, phases=result.phases,
-                              title="Optimised ProMP (joint space)")
+                              via_names=names, title="Optimised ProMP (joint space)")
         dof_names = None
     figures = {"trajectories.png": (paths, "the optimised trajectories, the demonstrations "
                                     "and the via points"),
                "relevances.png": (plot_relevances(result.relevances,
                                                   n_dofs=result.promp.n_dofs,
-                                                  names=result.objective_names,
-                                                  dof_names=dof_names),
+                                                  names=names, dof_names=dof_names,
+                                                  phases=result.phases),
                                   "each via point's relevance of every weight"),
                "learning_curves.png": (plot_learning_curves(result, unit=unit, scale=scale),
                                        "distance to each via point per iteration")}
-    for name, (fig, _) in figures.items():
-        fig.savefig(out / name)
-    return [(out / name, what) for name, (_, what) in figures.items()]
+    return figures
 
 
 def _reached_cell(report, i: int) -> str:
