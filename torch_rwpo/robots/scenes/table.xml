@@ -14,6 +14,8 @@
   </visual>
   <statistic center="0.45 0 0.2" extent="1.35"/>
   <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.92 0.94 0.97"
+             rgb2="0.62 0.67 0.74" width="256" height="256"/>
     <texture name="floor" type="2d" builtin="checker" rgb1="0.82 0.82 0.8" rgb2="0.7 0.7 0.68"
              width="256" height="256"/>
     <material name="floor" texture="floor" texrepeat="6 6"/>
