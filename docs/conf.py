@@ -9,7 +9,14 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, str(Path(__file__).parent))
 
+import warnings  # noqa: E402
+
 import torch_rwpo  # noqa: E402
+from gallery_support import format_warning  # noqa: E402
+
+# warnings that examples print name their file relative to the repository: the pages carry
+# no path of the build machine (tests/test_docs.py checks the built HTML)
+warnings.formatwarning = format_warning
 
 project = "torch_rwpo"
 author = "the torch_rwpo developers"

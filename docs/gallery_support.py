@@ -10,12 +10,35 @@ from __future__ import annotations
 
 import shutil
 import tempfile
+import warnings
 from pathlib import Path
 
 from matplotlib.figure import Figure
 from sphinx_gallery.scrapers import figure_rst
 
 OUT = Path(tempfile.mkdtemp(prefix="torch_rwpo_gallery_"))
+ROOT = Path(__file__).resolve().parents[1]
+_format_warning = warnings.formatwarning
+
+
+def relative_path(filename: str) -> str:
+    """``filename`` as the pages show it: relative to the repository, or from the package
+    folder for an installed package (``torch/...``), never the build machine's path."""
+    path = Path(filename)
+    try:
+        return str(path.resolve().relative_to(ROOT))
+    except (ValueError, OSError):
+        pass
+    parts = path.parts
+    if "site-packages" in parts:
+        return str(Path(*parts[parts.index("site-packages") + 1:]))
+    return path.name
+
+
+def format_warning(message, category, filename, lineno, line=None) -> str:
+    """:func:`warnings.formatwarning` with the file named by :func:`relative_path`: the
+    examples' and tutorials' printed warnings carry no absolute path into the pages."""
+    return _format_warning(message, category, relative_path(filename), lineno, line)
 _seen: dict[str, set] = {}
 
 

@@ -25,6 +25,35 @@ def test_docs_build_without_warnings(tmp_path):
     for name in ("torch_rwpo.rwpo.RWPO", "torch_rwpo.promp.ProMP.condition",
                  "torch_rwpo.kinematics.robot.Kinematics.inverse", "torch_rwpo.sim.execute"):
         assert f'id="{name}"' in api, name
+    # no page carries the build machine's paths: not the checkout's (warnings the
+    # examples print, module constants that are paths), the environment's or the
+    # gallery's scratch folder
+    root = str(DOCS.parent)
+    leaks = {}
+    for page in html.rglob("*"):
+        if page.suffix not in (".html", ".txt", ".js") or ".doctrees" in page.parts:
+            continue
+        text = page.read_text(errors="replace")
+        found = [s for s in (root, sys.prefix, "site-packages", "torch_rwpo_gallery_")
+                 if s in text]
+        if found:
+            leaks[str(page.relative_to(html))] = found
+    assert not leaks, leaks
+
+
+def test_warnings_in_the_gallery_name_files_relative_to_the_repository(monkeypatch):
+    """The build's warning format (docs/conf.py): a file of the checkout relative to it,
+    an installed package's from its package folder."""
+    monkeypatch.syspath_prepend(str(DOCS))
+    from gallery_support import format_warning, relative_path
+
+    root = DOCS.parent
+    text = format_warning(UserWarning("m"), UserWarning, str(root / "examples" / "x.py"), 3)
+    assert text.startswith("examples/x.py:3: UserWarning: m")
+    assert relative_path("/opt/env/lib/python3.12/site-packages/torch/nn/f.py") == \
+        "torch/nn/f.py"
+    assert str(root) not in format_warning(UserWarning("m"), UserWarning,
+                                           str(root / "torch_rwpo" / "rwpo.py"), 1)
 
 
 def test_tests_named_in_the_docs_exist():

@@ -10,8 +10,9 @@ the via points, contacts, limit violations and stability.
 """
 
 # %%
-# A trajectory to check: the mean of an optimised ProMP from a short run of the library's
-# iiwa recipe.
+# A trajectory to check: the mean of an optimised ProMP from the library's iiwa recipe
+# (IK conditioning + RWPO, 100 iterations of 256 samples), which reaches all three via
+# points (start, grasp, place: the scenario names them).
 import torch
 
 from torch_rwpo import Kinematics, ViaPoint
@@ -20,10 +21,11 @@ from torch_rwpo.tasks.iiwa import IIWA_N_STEPS, iiwa_ik_rwpo, iiwa_table_scenari
 
 kin = Kinematics.iiwa14()
 scenario = iiwa_table_scenario(kin, seed=0)
-result, _ = iiwa_ik_rwpo(kin, scenario, iterations=20, samples=96)
+result, _ = iiwa_ik_rwpo(kin, scenario)
+print(result.objective_names, result.report.reached.tolist())
 mean = result.promp.mean_trajectory(IIWA_N_STEPS)  # (T, 7)
 via = [ViaPoint(v, phase=z, name=n) for v, z, n in
-       zip(scenario.via_points, scenario.phases, ["start", "grasp", "place"], strict=True)]
+       zip(scenario.via_points, scenario.phases, scenario.names, strict=True)]
 
 # %%
 # Execute it (and a deliberately bad one: the arm swept down through the table) over 5 s:

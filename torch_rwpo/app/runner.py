@@ -33,7 +33,10 @@ from torch_rwpo.threads import num_threads
 
 __all__ = ["RunOutcome", "run_config", "prepare_output", "DEMO_CONFIG"]
 
-#: The configuration of ``torch-rwpo demo`` (the iiwa table task); a template for your own.
+#: The configuration of ``torch-rwpo demo`` (the iiwa table task), package data
+#: (``torch_rwpo/app/configs/demo.toml``); a template for your own.
+#:
+#: :meta hide-value:
 DEMO_CONFIG = Path(__file__).parent / "configs" / "demo.toml"
 
 

@@ -40,6 +40,8 @@ __all__ = ["IIWA14_HOME", "IIWA14_URDF", "Kinematics"]
 
 #: The built-in KUKA LBR iiwa 14 R820 description, package data of ``torch_rwpo``
 #: (``torch_rwpo/robots/iiwa14/``): found by every install, editable or not.
+#:
+#: :meta hide-value:
 IIWA14_URDF = Path(__file__).resolve().parents[1] / "robots" / "iiwa14" / "iiwa14.urdf"
 
 #: A bent, non-singular configuration of the iiwa 14 (rad): the default start of

@@ -67,6 +67,8 @@ __all__ = ["BANDWIDTH_HZ", "DAMPING_RATIO", "PREFIX", "SCENES_DIR", "TIMESTEP", 
            "load_model", "scene_path"]
 
 #: Built-in scenes: ``torch_rwpo/robots/scenes/<name>.xml`` ("table", "empty").
+#:
+#: :meta hide-value:
 SCENES_DIR = IIWA14_URDF.parent.parent / "scenes"
 #: Simulation time step (s).
 TIMESTEP = 0.002

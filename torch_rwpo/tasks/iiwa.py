@@ -27,6 +27,7 @@ from torch_rwpo.tasks.scenarios import Scenario
 __all__ = [
     "IIWA_TASK",
     "IIWA_TASK_PHASES",
+    "IIWA_TASK_NAMES",
     "iiwa_table_scenario",
     "IIWA_N_BASIS",
     "IIWA_N_STEPS",
@@ -59,6 +60,8 @@ IIWA_PENALTIES = {"length": 0.03, "jerk": 20.0}
 IIWA_TASK = torch.tensor([[0.45, -0.35, 0.45], [0.65, 0.0, 0.15], [0.45, 0.35, 0.45]])
 #: Their phases: the start at 0, the grasp anywhere (the closest point), the place at 1.
 IIWA_TASK_PHASES = (0.0, None, 1.0)
+#: Their names, in the warnings, tables and figures.
+IIWA_TASK_NAMES = ("start", "grasp", "place")
 # Where the demonstrations pass: the grasp and place a little off the task's.
 _IIWA_DEMO_OFFSET = torch.tensor([[0.0, 0.0, 0.0], [-0.05, 0.06, 0.08], [0.04, -0.05, 0.05]])
 
@@ -97,7 +100,7 @@ def iiwa_table_scenario(kinematics: KinematicsLike, *, n_demos: int = 10, noise:
                              lengths=lengths, generator=g)]
     return Scenario(name="iiwa 14, 3 task-space via points", demos=demos,
                     via_points=IIWA_TASK.clone(), phases=IIWA_TASK_PHASES,
-                    map=kinematics.position)
+                    map=kinematics.position, names=IIWA_TASK_NAMES)
 
 
 def iiwa_promp(scenario, *, device=None) -> ProMP:
