@@ -11,8 +11,9 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 import warnings  # noqa: E402
 
-import torch_rwpo  # noqa: E402
 from gallery_support import format_warning  # noqa: E402
+
+import torch_rwpo  # noqa: E402
 
 # warnings that examples print name their file relative to the repository: the pages carry
 # no path of the build machine (tests/test_docs.py checks the built HTML)

@@ -68,11 +68,11 @@ def test_printed_distances_carry_the_unit_of_their_task():
 
 
 def test_rwpo_warns_in_mm_for_end_effector_via_points():
+    from torch_rwpo.diagnostics import UnreachedWarning
     from torch_rwpo.kinematics import Kinematics
     from torch_rwpo.objectives import ViaPoint
     from torch_rwpo.promp import ProMP
     from torch_rwpo.rwpo import RWPO
-    from torch_rwpo.diagnostics import UnreachedWarning
 
     kin = Kinematics.iiwa14()
     assert ViaPoint(torch.zeros(3), map=kin.position).unit == "m"  # from the map

@@ -151,8 +151,8 @@ class ObjectiveReport:
                        f"): more iterations will not help")
             elif bool(self.stalled[i].reshape(-1)[worst]):
                 why = (f"its samples still explore (spread {format_distance(spread, unit)}) "
-                       f"but its distance stopped improving: a local optimum, which more iterations will not "
-                       f"leave")
+                       f"but its distance stopped improving: a local optimum, which more "
+                       f"iterations will not leave")
             else:
                 why = (f"its samples still explore (spread {format_distance(spread, unit)}): "
                        f"run more iterations")

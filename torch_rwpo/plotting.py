@@ -60,7 +60,8 @@ def plot_relevances(relevances: torch.Tensor, *, n_dofs: int,
     The weights are DoF-major (``d * K + k``: DoF ``d``, basis function ``k``, centred at
     phase ``k / (K - 1)``). ``kind="map"`` (default) draws one panel per objective, a map
     of DoF by basis function on a shared colour scale from 0 to the largest relevance
-    (named on the colour bar), titled with its largest and mean relevance, and a marker at the via point's phase where ``phases`` gives one:
+    (named on the colour bar), titled with its largest and mean relevance, and a marker
+    at the via point's phase where ``phases`` gives one:
     the structure (which DoFs, which part of the motion) is visible at a glance.
     ``kind="lines"`` draws the thesis' figure: every objective's relevances over the
     weight index, dashed lines between the DoFs' blocks, the top axis naming the DoFs.
