@@ -107,24 +107,35 @@ def test_figures_say_what_they_draw(run):
     assert marks == [0.0, 8.0]
     fig = plot_learning_curves(result, unit="mm", scale=1e3)
     assert fig.axes[0].get_ylabel() == "distance (mm)"
-    # tolerances differ per via point here: one grey line each, named at its end, none in
-    # a via point's colour
+    # tolerances within 10% of each other (12.2 and 12.3 mm here): one grey line at the
+    # smallest, the range in the legend
     tolerances = [1e3 * float(t) for t in result.report.tolerance]
-    assert max(tolerances) - min(tolerances) > 1e-3 * max(tolerances)
+    assert max(tolerances) - min(tolerances) < 0.1 * max(tolerances)
+    assert (f"tolerance (reached below): {min(tolerances):.3g}-{max(tolerances):.3g} mm"
+            in legend_texts(fig))
+
+    def dotted(fig):
+        return [ln for ln in fig.axes[0].lines if ln.get_linestyle() == ":"]
+
+    assert len(dotted(fig)) == 1 and float(dotted(fig)[0].get_ydata()[0]) == min(tolerances)
+    # tolerances that differ: one grey line each, named at its end, none in a via point's
+    # colour
+    apart = dataclasses.replace(result, report=dataclasses.replace(
+        result.report, tolerance=torch.tensor([0.01, 0.02, 0.04])))
+    fig = plot_learning_curves(apart, unit="mm", scale=1e3)
     assert "tolerances (reached below), one per via point" in legend_texts(fig)
     notes = [t.get_text() for t in fig.axes[0].texts]
-    for name, t in zip(result.objective_names, tolerances, strict=True):
-        assert f"{name}: {t:.3g} mm" in notes
+    for name, t in zip(result.objective_names, ("10", "20", "40"), strict=True):
+        assert f"{name}: {t} mm" in notes
     curves = {ln.get_color() for ln in fig.axes[0].lines if ln.get_label() in
               result.objective_names}
-    dotted = [ln for ln in fig.axes[0].lines if ln.get_linestyle() == ":"]
-    assert len(dotted) == 3 and not {ln.get_color() for ln in dotted} & curves
+    assert len(dotted(fig)) == 3 and not {ln.get_color() for ln in dotted(fig)} & curves
     # tolerances that agree: one line, its value in the legend
     same = dataclasses.replace(result, report=dataclasses.replace(
         result.report, tolerance=torch.full_like(result.report.tolerance, 0.01)))
     fig = plot_learning_curves(same, unit="mm", scale=1e3)
     assert "tolerance (reached below): 10 mm" in legend_texts(fig)
-    assert len([ln for ln in fig.axes[0].lines if ln.get_linestyle() == ":"]) == 1
+    assert len(dotted(fig)) == 1
     # the joint-space figure: via points at their phase (a dot) or without one (a line)
     via = scenario.via_points
     fig = plot_mean_std(promp, 40, demos=scenario.demos, via_points=via,
@@ -201,6 +212,6 @@ def test_the_demos_figures_can_be_read_without_the_code(tmp_path):
     fig = figures["relevances.png"][0]
     assert [ax.get_title(loc="left").split(":")[0] for ax in fig.axes if ax.images] == names
     # the learning curves: the 1,000-sample markers are explained, tolerance in grey
-    legend = legend_texts(figures["learning_curves.png"][0])
+    legend = [" ".join(t.split()) for t in legend_texts(figures["learning_curves.png"][0])]
     assert any("vary every weight" in t for t in legend)
     assert any("vary only the objective's relevant weights" in t for t in legend)

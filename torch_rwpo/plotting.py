@@ -8,6 +8,7 @@ legend for demonstrations, samples and via points) and takes the unit of its axe
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Sequence
 
 import torch
@@ -219,7 +220,7 @@ def plot_learning_curves(result, *, names: Sequence[str] | None = None, unit: st
     relevant to its objective. Given an :class:`~torch_rwpo.rwpo.RWPOResult`, a marker
     after the last iteration shows the mean distance of trajectories sampled from the
     optimised distribution (the report, and the command line's table), which varies every
-    weight and so lies above the curve's end; a dotted grey line shows the tolerance (one
+    weight and so can lie above the curve's end; a dotted grey line shows the tolerance (one
     per via point, named, where they differ). Batched results show batch entry 0.
 
     Parameters
@@ -274,12 +275,14 @@ def plot_learning_curves(result, *, names: Sequence[str] | None = None, unit: st
         ax.yaxis.set_minor_formatter(ticker.LogFormatter(labelOnlyBase=False,
                                                          minor_thresholds=(1, 0.4)))
         ax.xaxis.set_major_locator(ticker.MaxNLocator(integer=True))  # whole iterations
-    axes[0].plot([], [], color="0.4", label="mean (band: min-max) of each update's samples, "
-                 "which vary only the objective's relevant weights")
+    width = 95 if with_cost else 70  # characters of a legend line that fit the figure
+    axes[0].plot([], [], color="0.4", label=textwrap.fill(
+        "mean (band: min-max) of each update's samples, which vary only the objective's "
+        "relevant weights", width))
     if report is not None:
-        axes[0].plot([], [], "D", color="w", markeredgecolor="k",
-                     label=f"{REPORT_SAMPLES:,} samples of the optimised distribution, which "
-                     f"vary every weight (the reported distance): higher")
+        axes[0].plot([], [], "D", color="w", markeredgecolor="k", label=textwrap.fill(
+            f"{REPORT_SAMPLES:,} samples of the optimised distribution, which vary every "
+            f"weight (the reported distance; it can lie above the curves)", width))
     handles, labels = axes[0].get_legend_handles_labels()
     n_names = len(names)
     axes[0].legend(handles[:n_names], labels[:n_names], loc="lower left", fontsize="small")
@@ -288,14 +291,22 @@ def plot_learning_curves(result, *, names: Sequence[str] | None = None, unit: st
     return fig
 
 
+#: Tolerances within this fraction of each other are drawn as one line (on a log axis
+#: they would overlap, and so would their names).
+_ALIKE = 0.1
+
+
 def _tolerance_lines(ax, tolerances: dict, unit: str) -> None:
     """The via points' tolerances on a distance panel, in a neutral colour: one line when
-    they agree (in the legend), else one per via point, named at its right end."""
+    they agree within :data:`_ALIKE` (in the legend, with their range), else one per via
+    point, named at its right end."""
     values = list(tolerances.values())
     suffix = f" {unit}" if unit else ""
-    if max(values) - min(values) <= 1e-3 * max(abs(v) for v in values):  # alike as printed
-        ax.axhline(values[0], color="0.25", linestyle=":", linewidth=1.2,
-                   label=f"tolerance (reached below): {values[0]:.3g}{suffix}")
+    low, high = min(values), max(values)
+    if high - low <= _ALIKE * high:  # one line (at the smallest) on a log axis
+        span = f"{low:.3g}" if f"{low:.3g}" == f"{high:.3g}" else f"{low:.3g}-{high:.3g}"
+        ax.axhline(low, color="0.25", linestyle=":", linewidth=1.2,
+                   label=f"tolerance (reached below): {span}{suffix}")
         return
     for i, (name, value) in enumerate(tolerances.items()):
         ax.axhline(value, color="0.25", linestyle=":", linewidth=1.2,
