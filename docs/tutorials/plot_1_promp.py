@@ -35,7 +35,7 @@ print("weights:", promp.n_weights, "mean", tuple(promp.mean.shape), "cov",
 
 # %%
 # Mean and standard deviation over the phase, with the demonstrations:
-fig_mean_std = plot_mean_std(promp, 100, demos=demos, dof_names=["x", "y", "z"])
+fig_mean_std = plot_mean_std(promp, 100, demos=demos, dof_names=["x", "y", "z"], unit="m")
 
 # %%
 # Sampling
@@ -45,7 +45,8 @@ gen = torch.Generator().manual_seed(1)
 samples = promp.sample(20, 100, generator=gen)  # (S, T, D)
 print(tuple(samples.shape))
 fig_samples = plot_trajectories_3d(samples, demos=demos, via_points=waypoints,
-                                   title="20 samples of the fitted ProMP")
+                                   title="20 samples of the fitted ProMP", unit="m",
+                                   via_names=["start", "top", "end"])
 
 # %%
 # Conditioning on a via point
@@ -57,7 +58,7 @@ conditioned = promp.condition(0.5, target, 1e-6 * torch.eye(3))
 mid = conditioned.sample(1000, 101, generator=gen)[:, 50]
 print("distance of the conditioned samples to the target at z = 0.5:",
       f"{torch.linalg.vector_norm(mid - target, dim=-1).mean():.2e}")
-fig_conditioned = plot_mean_std(conditioned, 100, demos=demos, dof_names=["x", "y", "z"],
+fig_conditioned = plot_mean_std(conditioned, 100, demos=demos, dof_names=["x", "y", "z"], unit="m",
                                 title="conditioned on (0.5, 0.45, 1.3) at z = 0.5")
 
 # %%

@@ -98,16 +98,18 @@ for label, res in (("RWPO", result), ("plain RWR", plain)):
 # point that was not reached has *collapsed* (its samples no longer explore, so more
 # iterations will not help). A run that leaves a via point short also emits one
 # :class:`~torch_rwpo.diagnostics.UnreachedWarning` naming it, with what to change.
-print(result.report.reached.tolist(), [f"{t:.4f}" for t in result.report.tolerance.tolist()])
+print(result)  # per via point: distance and tolerance (mm: the scenario is in metres)
 
 # %%
 # The history holds distance and cost statistics per iteration and objective, over the
-# samples of each update; the diamonds are the report's distances of trajectories sampled
-# from the optimised distribution, the dotted lines the via points' tolerances:
-fig_curves = plot_learning_curves(result, unit="m")
+# samples of each update, which vary only the weights relevant to their objective; the
+# diamonds are the report's distances of trajectories sampled from the optimised
+# distribution, which vary every weight (so they can lie above the curves' ends), the
+# dotted grey line the via points' tolerance:
+fig_curves = plot_learning_curves(result, unit="mm", scale=1e3)
 fig_samples = plot_trajectories_3d(result.promp.sample(20, 80, generator=check),
                                    demos=scenario.demos, via_points=scenario.via_points,
-                                   title="samples after RWPO")
+                                   title="samples after RWPO", unit="m")
 
 # %%
 # Penalties, sigmoid relevances, batches
