@@ -39,6 +39,7 @@ from torch_rwpo.tasks.iiwa import (  # noqa: E402
     IIWA_ITERATIONS,
     IIWA_N_STEPS,
     IIWA_SAMPLES,
+    IIWA_TASK_NAMES,
     iiwa_ik_rwpo,
     iiwa_table_scenario,  # noqa: E402
 )
@@ -46,7 +47,7 @@ from torch_rwpo.tasks.iiwa import (  # noqa: E402
 #: Seconds for one trajectory (its joint velocities stay within their limits: the report
 #: checks it).
 DURATION = 5.0
-VIA_NAMES = ("start", "grasp", "place")
+VIA_NAMES = IIWA_TASK_NAMES
 
 
 def main(*, iterations: int = IIWA_ITERATIONS, samples: int = IIWA_SAMPLES,

@@ -111,21 +111,24 @@ def main(*, iterations: int = IIWA_ITERATIONS, samples: int = IIWA_SAMPLES, seed
                                            "seconds": time.perf_counter() - tic,
                                            "within_limits": within_limits(kin, joined)}
 
-    rows = [[label, *r["distances"].tolist(), float(r["distances"].max()),
+    rows = [[label, *(1e3 * r["distances"]).tolist(), 1e3 * float(r["distances"].max()),
              r["within_limits"], r["seconds"]] for label, r in report.items()]
     print(f"{scenario.name}: {iterations} it x {samples} samples, K = {IIWA_N_BASIS}, "
-          f"T = {IIWA_N_STEPS}; mean end-effector distance (m) of 1,000 sampled trajectories")
-    print(format_table(["method", "start", "grasp", "place", "worst", "mean in limits", "s"],
+          f"T = {IIWA_N_STEPS}; mean end-effector distance (mm) of 1,000 sampled "
+          f"trajectories")
+    print(format_table(["method", "start (mm)", "grasp (mm)", "place (mm)", "worst (mm)",
+                        "mean in limits", "s"],
                        rows))
     report["result"] = after_ik
 
     gen = torch.Generator().manual_seed(0)
     plot_robot_paths(kin, after_ik.promp.sample(8, IIWA_N_STEPS, generator=gen),
                      demos=scenario.demos, via_points=scenario.via_points,
+                     via_names=scenario.names,
                      title="iiwa: IK conditioning + RWPO").savefig(
         out / "end_effector_paths.png")
     plot_relevances(after_ik.relevances, n_dofs=7, names=after_ik.objective_names,
-                    dof_names=kin.joint_names,
+                    dof_names=kin.joint_names, phases=after_ik.phases,
                     title="iiwa: PCC relevances").savefig(out / "relevances.png")
     return report
 
