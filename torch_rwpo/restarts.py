@@ -142,7 +142,8 @@ def run_restarting(opt: RWPO, iterations: int, *, gaps: Sequence[float] = RESTAR
         _show(shown)
         return result
     _show([w for w in shown if not issubclass(w.category, UnreachedWarning)])
-    message = unreached_message(restart.result.report, restart.result.objective_names)
+    message = unreached_message(restart.result.report, restart.result.objective_names,
+                                restart.result.units)
     if message is not None:
         warnings.warn(message, UnreachedWarning, stacklevel=2)
     return restart.result

@@ -40,6 +40,8 @@ __all__ = ["IIWA14_HOME", "IIWA14_URDF", "Kinematics"]
 
 #: The built-in KUKA LBR iiwa 14 R820 description, package data of ``torch_rwpo``
 #: (``torch_rwpo/robots/iiwa14/``): found by every install, editable or not.
+#:
+#: :meta hide-value:
 IIWA14_URDF = Path(__file__).resolve().parents[1] / "robots" / "iiwa14" / "iiwa14.urdf"
 
 #: A bent, non-singular configuration of the iiwa 14 (rad): the default start of
@@ -548,6 +550,10 @@ class Kinematics(nn.Module):
         q = self._as_q(q, "q", joint_major=False)
         out = self._run("position", self._joint_major(q))  # (3, M)
         return out.reshape(3, *q.shape[:-1]).movedim(0, -1)
+
+    #: Positions are in metres (URDF and MJCF lengths): a via point through this map prints
+    #: its distances in mm (:mod:`torch_rwpo.units`).
+    position.unit = "m"
 
     def forward(self, q) -> torch.Tensor:
         """Same as :meth:`position`: ``(..., n_joints) -> (..., 3)``.
