@@ -1,6 +1,8 @@
 """``torch-rwpo fit``: the leave-one-out table, the best K and phases, fit.png; and
 ``[promp] phases`` in a run."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -47,9 +49,9 @@ def test_phases_in_a_run_and_their_mistakes(sshape, tmp_path):
     fitted = {}
     for kind in ("index", "arc_length", "aligned"):
         sshape.write_text(text.format(kind))
-        config = load_config(sshape)
+        config = dataclasses.replace(load_config(sshape), out=tmp_path / kind)
         assert config.phases == kind
-        outcome = run_config(config, overwrite=True)
+        outcome = run_config(config)
         fitted[kind] = outcome.fitted.mean
     assert not torch.equal(fitted["index"], fitted["aligned"])
     assert not torch.equal(fitted["index"], fitted["arc_length"])

@@ -1,5 +1,6 @@
 """Running a configuration: the built-in scenarios and the robot they need."""
 
+import dataclasses
 from pathlib import Path
 
 import pytest
@@ -24,7 +25,7 @@ relevance = "uniform"
 def test_iiwa_table_without_a_robot_runs_in_the_iiwas_joint_space(tmp_path):
     path = tmp_path / "joints.toml"
     path.write_text(IIWA_TABLE.format(target=[0.1] * 7))
-    outcome = run_config(load_config(path))
+    outcome = run_config(dataclasses.replace(load_config(path), out=tmp_path / "out"))
     assert outcome.kinematics is None
     assert {d.shape[-1] for d in outcome.demos} == {7}
     assert outcome.result.promp.n_dofs == 7
@@ -39,7 +40,7 @@ def test_iiwa_table_refuses_a_robot_without_7_joints_naming_the_keys(tmp_path, g
     with pytest.raises(ConfigError, match=r"three.toml: \[demos\] scenario = 'iiwa_table' "
                                           r"demonstrates the 7 joints of the iiwa 14, but "
                                           r"\[robot\] urdf = '.*generic.urdf' has 3 joints"):
-        run_config(load_config(path))
+        run_config(dataclasses.replace(load_config(path), out=tmp_path / "out"))
 
 
 GEN3_ROUTE = """
@@ -72,7 +73,7 @@ def test_a_via_point_without_a_phase_between_phased_ones_is_reached(tmp_path):
     path = tmp_path / "gen3.toml"
     path.write_text(GEN3_ROUTE.format(robot=Path(__file__).parent / "data" / "robots"
                                       / "gen3_like.xml"))
-    config = load_config(path)
+    config = dataclasses.replace(load_config(path), out=tmp_path / "out")
     report = run_config(config).result.report
     assert bool(report.reached.all()), report.distance
     assert float(report.distance.max()) < 0.25 * float(report.tolerance.min())
@@ -91,6 +92,7 @@ def test_a_run_from_a_robomimic_file(tmp_path):
         '[demos]\npath = "lift.hdf5"\nformat = "robomimic"\nkey = "robot0_eef_pos"\n'
         '[[via_points]]\ntarget = [0.0, 0.0, 0.0]\nphase = 0.5\n'
         '[rwpo]\niterations = 2\nsamples = 8\nn_steps = 20\nrelevance = "uniform"\n')
-    outcome = run_config(load_config(tmp_path / "r.toml"))
+    outcome = run_config(dataclasses.replace(load_config(tmp_path / "r.toml"),
+                                             out=tmp_path / "out"))
     assert [d.shape for d in outcome.demos] == [(30, 3), (25, 3), (41, 3), (33, 3)]
     assert outcome.result.promp.n_dofs == 3

@@ -1,5 +1,6 @@
 """Executing trajectories in MuJoCo: tracking, contacts, instability, bad input, the example."""
 
+import dataclasses
 import importlib.util
 import sys
 from pathlib import Path
@@ -218,7 +219,7 @@ def test_plan_and_execution_agree_within_a_millimetre_on_the_gen3_route(tmp_path
     path = tmp_path / "gen3.toml"
     robot = Path(__file__).parent / "data" / "robots" / "gen3_like.xml"
     path.write_text(GEN3_ROUTE.format(robot=robot))
-    outcome = run_config(load_config(path))
+    outcome = run_config(dataclasses.replace(load_config(path), out=tmp_path / "out"))
     r = outcome.result
     via = [ViaPoint(t, phase=z, name=n) for t, z, n in
            zip(r.targets, r.phases, r.objective_names, strict=True)]
