@@ -9,6 +9,7 @@ import math
 
 import pytest
 import torch
+from compile_checks import compiled
 from torch import nn
 
 from torch_rwpo import Penalties, ProMP, ViaPoint
@@ -142,10 +143,11 @@ def test_compiled_kinematics_have_the_eager_gradient(iiwa_kin64, generator):
     v = torch.randn(6, 3, dtype=F64, generator=generator)
     eager = q.clone().requires_grad_()
     (iiwa_kin64.position(eager) * v).sum().backward()
-    compiled = q.clone().requires_grad_()
+    traced = q.clone().requires_grad_()
     position = torch.compile(iiwa_kin64.position, dynamic=False)
-    (position(compiled) * v).sum().backward()
-    torch.testing.assert_close(compiled.grad, eager.grad, rtol=1e-9, atol=1e-12)
+    with compiled():
+        (position(traced) * v).sum().backward()
+    torch.testing.assert_close(traced.grad, eager.grad, rtol=1e-9, atol=1e-12)
 
 
 # ------------------------------------------------------------------------ a layer

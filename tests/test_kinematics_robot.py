@@ -8,6 +8,7 @@ import pytest
 import pytorch_kinematics as pk
 import torch
 import yourdfpy
+from compile_checks import compiled
 from optional_deps import require
 
 from torch_rwpo import Kinematics
@@ -224,7 +225,8 @@ def test_compiled_matches_eager(generator):
     kin = Kinematics.iiwa14(compile_mode="always")
     eager = Kinematics.iiwa14(compile_mode="never")
     qT = random_q(kin, 512, generator).T.contiguous()
-    pos = kin.position_joint_major(qT)
+    with compiled():
+        pos = kin.position_joint_major(qT)
     assert "position" in kin._compiled and not kin._compile_failed
     assert torch.allclose(pos, eager.position_joint_major(qT), rtol=0, atol=1e-6)
 
@@ -273,7 +275,8 @@ def test_a_compiled_caller_traces_the_kernel_once(generator):
     eager = Kinematics.iiwa14(compile_mode="never")
     caller = torch.compile(lambda q: kin.position(q) * 2.0, fullgraph=True)
     q = random_q(kin, 8, generator)
-    caller(q)
+    with compiled():
+        caller(q)
     compiled_before = counters["stats"]["unique_graphs"]
     for _ in range(3):
         assert torch.allclose(caller(q), 2.0 * eager.position(q), rtol=0, atol=1e-6)
@@ -303,9 +306,9 @@ def test_gradcheck_position(iiwa, generator):
     kin = iiwa[torch.float64]
     q = random_q(kin, 3, generator).requires_grad_(True)
     assert torch.autograd.gradcheck(kin.position, (q,))
-    compiled = Kinematics.iiwa14(dtype=torch.float64, compile_mode="always")  # grads run eagerly
-    assert torch.autograd.gradcheck(compiled.position, (q,))
-    assert compiled._compiled == {}
+    always = Kinematics.iiwa14(dtype=torch.float64, compile_mode="always")  # grads run eagerly
+    assert torch.autograd.gradcheck(always.position, (q,))
+    assert always._compiled == {}
 
 
 def test_gradcheck_pose(iiwa, generator):

@@ -314,9 +314,11 @@ def written(tmp_path_factory):
 
 
 @pytest.mark.parametrize("name", list(FINGERPRINT_CASES))
-def test_resume_refuses_a_change_of_any_setting_naming_it(written, name):
+def test_resume_refuses_a_change_of_any_setting_naming_it(written, name, request):
     # before the fingerprint, only names, sizes and dtype were compared: each of these
     # resumed the old run's distribution for the new problem
+    if name == "compile":  # the message only: torch.compile as the identity, no compiler
+        request.getfixturevalue("compile_calls")
     opt = _changed(name)()
     with pytest.raises(ValueError, match=r"was written by another run: .*"
                                          + FINGERPRINT_CASES[name]) as err:

@@ -2,6 +2,7 @@
 
 import pytest
 import torch
+from compile_checks import compiled
 
 from torch_rwpo import ProMP
 from torch_rwpo.demos import synthetic_demos
@@ -241,9 +242,10 @@ def test_bad_objectives(promp):
 
 def test_compiled_relevances_equal_eager(promp):
     eager = make(promp, seed=3).compute_relevances(promp.mean, promp.cov.diagonal())
-    compiled = make(promp, seed=3, compile=True).compute_relevances(promp.mean,
-                                                                    promp.cov.diagonal())
-    torch.testing.assert_close(compiled, eager, rtol=1e-4, atol=1e-4)
+    with compiled():  # the compiled distances ran: no fallback to eager
+        relevances = make(promp, seed=3, compile=True).compute_relevances(
+            promp.mean, promp.cov.diagonal())
+    torch.testing.assert_close(relevances, eager, rtol=1e-4, atol=1e-4)
 
 
 def test_compile_failure_falls_back_to_eager(promp, monkeypatch):
@@ -260,12 +262,13 @@ def test_compile_failure_falls_back_to_eager(promp, monkeypatch):
 
 def test_compiled_run_matches_eager(promp):
     eager = make(promp, seed=6, relevance="uniform").run(3)
-    compiled = make(promp, seed=6, relevance="uniform", compile=True).run(3)
+    with compiled():
+        run = make(promp, seed=6, relevance="uniform", compile=True).run(3)
     # the kernels round otherwise than ATen's, and the reward weights amplify it: after 3
     # iterations the means (of size 1.4) differ by up to 6e-4 (seeds 6-8, AVX2 and
     # ATEN_CPU_CAPABILITY=default; seed 6: 2e-5 and 8e-5), the distances by 2e-4 of theirs
-    torch.testing.assert_close(compiled.promp.mean, eager.promp.mean, rtol=0, atol=1e-3)
-    torch.testing.assert_close(compiled.history.distance_mean, eager.history.distance_mean,
+    torch.testing.assert_close(run.promp.mean, eager.promp.mean, rtol=0, atol=1e-3)
+    torch.testing.assert_close(run.history.distance_mean, eager.history.distance_mean,
                                rtol=1e-3, atol=1e-5)
 
 
@@ -286,19 +289,21 @@ def test_compiled_batched_penalised_run_with_a_graph_breaking_objective_matches_
     kw = dict(relevance="uniform", penalties=Penalties(length=0.1, jerk=10.0))
     batched = promp.expand(2)
     eager = make(batched, objectives(), seed=8, **kw).run(3)
-    compiled = make(batched, objectives(), seed=8, compile=True, **kw).run(3)
+    with compiled(graphs=2):  # graphs on both sides of the break
+        run = make(batched, objectives(), seed=8, compile=True, **kw).run(3)
     assert calls, "the user objective ran"
-    torch.testing.assert_close(compiled.promp.mean, eager.promp.mean, rtol=1e-4, atol=1e-5)
-    torch.testing.assert_close(compiled.history.distance_mean, eager.history.distance_mean,
+    torch.testing.assert_close(run.promp.mean, eager.promp.mean, rtol=1e-4, atol=1e-5)
+    torch.testing.assert_close(run.history.distance_mean, eager.history.distance_mean,
                                rtol=1e-4, atol=1e-5)
 
 
 def test_compiled_resume_is_bit_identical(promp, tmp_path):
-    whole = make(promp, seed=2, relevance="uniform", compile=True).run(4)
-    path = tmp_path / "run.pt"
-    make(promp, seed=2, relevance="uniform", compile=True).run(2, checkpoint=path)
-    resumed = make(promp, seed=2, relevance="uniform", compile=True).run(4, checkpoint=path,
-                                                                         resume=True)
+    with compiled():
+        whole = make(promp, seed=2, relevance="uniform", compile=True).run(4)
+        path = tmp_path / "run.pt"
+        make(promp, seed=2, relevance="uniform", compile=True).run(2, checkpoint=path)
+        resumed = make(promp, seed=2, relevance="uniform", compile=True).run(
+            4, checkpoint=path, resume=True)
     assert torch.equal(resumed.promp.mean, whole.promp.mean)
     assert torch.equal(resumed.history.distance_mean, whole.history.distance_mean)
 
