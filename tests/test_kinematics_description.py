@@ -4,8 +4,8 @@ Every malformed URDF must raise ValueError (FileNotFoundError for a missing file
 one-line message that names the file and the problem; never a raw lxml /
 pytorch-kinematics exception, an IndexError or a KeyError. The fuzz feeds mutated copies
 of torch_rwpo/robots/iiwa14/iiwa14.urdf and checks that each one either loads into a Kinematics
-whose FK is finite (and agrees with pytorch-kinematics' FK of the same chain) or is
-rejected that way.
+whose FK is finite and agrees with yourdfpy's FK of the same file (an independent parser)
+or is rejected that way.
 """
 
 import contextlib
@@ -22,6 +22,7 @@ import pytest
 import pytorch_kinematics as pk
 import torch
 from lxml import etree
+from urdf_reference import yourdfpy_poses
 
 from torch_rwpo import Kinematics
 from torch_rwpo.kinematics import IIWA14_URDF
@@ -79,7 +80,7 @@ def test_iiwa_still_loads_and_matches_pytorch_kinematics(tmp_path):
         dtype=torch.float64)
     expected = reference.forward_kinematics(q).get_matrix()[:, :3, 3]
     # pk's own chain keeps the offsets rounded to float32; ours has the file's float64
-    # numbers (tests/test_kinematics_exact.py compares them to yourdfpy at 1e-12)
+    # numbers (tests/test_kinematics_offsets.py compares them to yourdfpy at 1e-12)
     torch.testing.assert_close(kin.position(q), expected, rtol=0, atol=1e-7)
 
 
@@ -437,8 +438,10 @@ def mutants(n, seed):
             yield kinds[0] if len(kinds) == 1 else "combined", etree.tostring(mutant)
 
 
-def _check_loaded(kin, generator):
-    """FK of a few configurations is finite and matches pk's FK of the same chain."""
+def _check_loaded(kin, path, generator):
+    """FK of a few configurations is finite and equals yourdfpy's FK of the same file (its
+    own parser: a file misread by our loader is caught, which pytorch-kinematics run on
+    the chain we built could not)."""
     lower, upper = kin.joint_limits
     lo = torch.where(lower.isfinite(), lower, -math.pi).clamp(-math.pi, math.pi)
     hi = torch.where(upper.isfinite(), upper, math.pi).clamp(-math.pi, math.pi)
@@ -448,9 +451,11 @@ def _check_loaded(kin, generator):
     torch.testing.assert_close(pos, p)
     assert bool(torch.isfinite(p).all() & torch.isfinite(quat).all())
     assert bool(torch.isfinite(kin.jacobian(q)).all())
-    expected = kin.chain.forward_kinematics(q).get_matrix()[:, :3, 3]
-    scale = 1.0 + float(expected.abs().max())
-    torch.testing.assert_close(p, expected, rtol=0, atol=1e-5 * scale)
+    expected, _ = yourdfpy_poses(path, END, kin.joint_names, q.double().numpy(),
+                                 kin.root_link)
+    scale = 1.0 + float(abs(expected).max())  # float32: ulps of the largest coordinate
+    torch.testing.assert_close(p.double(), torch.from_numpy(expected), rtol=0,
+                               atol=1e-5 * scale)
 
 
 class Hang(BaseException):
@@ -494,7 +499,7 @@ def test_fuzz_mutated_iiwa(tmp_path, generator):
         try:
             with time_limit(120.0):  # a hang guard, not a timing: a loaded machine took 7.6 s
                 kin = Kinematics.from_urdf(path, END, compile_mode="never")
-                _check_loaded(kin, generator)
+                _check_loaded(kin, path, generator)
             outcome = "loaded"
         except ValueError as err:
             outcome = "rejected"

@@ -17,7 +17,8 @@ import mujoco
 import numpy as np
 import pytest
 import torch
-from mujoco_reference import mujoco_model, mujoco_poses  # tests/: the independent reference
+from mujoco_reference import mujoco_model, mujoco_poses  # tests/: the independent references
+from urdf_reference import yourdfpy_poses
 
 from torch_rwpo import Kinematics
 from torch_rwpo.kinematics.offsets import quat_matrix, rpy_matrix
@@ -88,22 +89,6 @@ def test_mjcf_matches_mujoco_in_float32(generator, path, end, root):
     np.testing.assert_allclose(qt.numpy(), quat, rtol=0, atol=2e-6)
 
 
-def yourdfpy_poses(path: Path, end: str, joints, q: np.ndarray):
-    """yourdfpy's float64 pose of ``end`` in the URDF root's frame (w >= 0)."""
-    yourdfpy = pytest.importorskip("yourdfpy")
-    robot = yourdfpy.URDF.load(str(path), load_meshes=False, load_collision_meshes=False,
-                               build_collision_scene_graph=False)
-    out_pos, out_quat = [], []
-    for qi in q:
-        robot.update_cfg(dict(zip(joints, qi, strict=True)))
-        mat = robot.get_transform(end, robot.base_link)
-        quat = np.zeros(4)
-        mujoco.mju_mat2Quat(quat, mat[:3, :3].ravel().copy())
-        out_pos.append(mat[:3, 3].copy())
-        out_quat.append(quat * (1.0 if quat[0] >= 0 else -1.0))
-    return np.array(out_pos), np.array(out_quat)
-
-
 @pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize(("path", "end", "root"), URDF_ROBOTS,
                          ids=[p.name for p, _, _ in URDF_ROBOTS])
@@ -111,7 +96,7 @@ def test_urdf_matches_yourdfpy_in_float64(generator, path, end, root, backend):
     kin = Kinematics.from_file(path, end, root_link=root, dtype=torch.float64,
                                backend=backend)
     q = random_q(kin, 32, generator)
-    pos, quat = yourdfpy_poses(path, end, kin.joint_names, q.numpy())
+    pos, quat = yourdfpy_poses(path, end, kin.joint_names, q.numpy(), root)
     p, qt = kin.pose(q)
     np.testing.assert_allclose(p.numpy(), pos, rtol=0, atol=1e-12)
     np.testing.assert_allclose(qt.numpy(), quat, rtol=0, atol=1e-12)

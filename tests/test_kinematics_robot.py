@@ -1,15 +1,18 @@
-"""Kinematics: fused kernel vs pytorch-kinematics, closed-form iiwa geometry, IK, errors."""
+"""Kinematics: fused kernel vs pytorch-kinematics and yourdfpy (its own parser of the same file),
+closed-form iiwa geometry, IK, errors."""
 
 import math
 import warnings
 from pathlib import Path
 
+import numpy as np
 import pytest
 import pytorch_kinematics as pk
 import torch
 import yourdfpy
 from compile_checks import compiled
 from optional_deps import require
+from urdf_reference import yourdfpy_poses
 
 from torch_rwpo import Kinematics
 from torch_rwpo.kinematics import IIWA14_HOME, IIWA14_URDF
@@ -87,6 +90,38 @@ def test_generic_chain_matches_pytorch_kinematics(generic_urdf, root_link, gener
     auto = auto.permute(1, 0, 2)  # (3, B, n) -> (B, 3, n)
     assert torch.allclose(jac, auto, rtol=0, atol=1e-12)
     assert torch.allclose(jac, kin.chain.jacobian(q)[:, :3], rtol=0, atol=1e-6)
+
+
+# ------------------------------------------------------------------ vs yourdfpy (own parser)
+# pytorch-kinematics above runs on the chain our loader built: a misread file would be
+# wrong on both sides. yourdfpy parses the same file itself and evaluates it in float64.
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+def test_fused_matches_yourdfpy_on_the_same_file(iiwa, dtype, generator):
+    kin = iiwa[dtype]
+    q = random_q(kin, 64, generator)
+    ref_pos, ref_quat = yourdfpy_poses(IIWA14_URDF, kin.end_link, kin.joint_names,
+                                       q.double().numpy(), kin.root_link)
+    pos, quat = kin.pose(q)
+    # measured (m and quaternion components): float64 2.2e-16, float32 1.5e-7
+    tol = {torch.float32: 1e-6, torch.float64: 1e-14}[dtype]
+    np.testing.assert_allclose(pos.double().numpy(), ref_pos, rtol=0, atol=tol)
+    np.testing.assert_allclose(quat.double().numpy(), ref_quat, rtol=0, atol=tol)
+
+
+@pytest.mark.parametrize("root_link", [None, "b"])
+def test_generic_chain_matches_yourdfpy_on_the_same_file(generic_urdf, root_link, generator):
+    # a general axis, rpy offsets, fixed joints inside the chain, a side branch, a
+    # prismatic and a continuous joint, and a root link inside the tree
+    kin = Kinematics.from_urdf(generic_urdf, "tool", root_link=root_link,
+                               dtype=torch.float64, compile_mode="never")
+    q = random_q(kin, 64, generator)
+    ref_pos, ref_quat = yourdfpy_poses(generic_urdf, "tool", kin.joint_names, q.numpy(),
+                                       root_link)
+    pos, quat = kin.pose(q)  # measured 1.7e-16 m, 3.3e-16
+    np.testing.assert_allclose(pos.numpy(), ref_pos, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(quat.numpy(), ref_quat, rtol=0, atol=1e-14)
 
 
 @pytest.mark.parametrize("dtype", DTYPES)

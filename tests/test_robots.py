@@ -2,9 +2,10 @@
 
 A Panda-like 7-DoF arm (mimic fingers), a UR5e-like and an xArm-like 6-DoF arm (ROS 2 and
 ROS 1 extensions, package:// and relative meshes), a Gen3-like 7-DoF MJCF arm. For each:
-forward kinematics against two independent references - pytorch-kinematics' own parser
-(on the links and joints of the file: its parser cannot read the xArm's transmissions)
-and MuJoCo's (``mj_kinematics`` on the same file) - to 1e-6 m in float64; a task-space
+forward kinematics against two independent references in float64 - MuJoCo's
+(``mj_kinematics`` on the same file) to 1e-14 (m and quaternion components), and
+pytorch-kinematics' own parser (on the links and joints of the file: its parser cannot
+read the xArm's transmissions), which keeps the offsets in float32, to 5e-7 m; a task-space
 run (IK conditioning + RWPO, the iiwa recipe) through 3 via points inside its workspace
 reaching each within 2 mm; and the MuJoCo check of that run.
 """
@@ -17,6 +18,7 @@ import numpy as np
 import pytest
 import pytorch_kinematics as pk
 import torch
+from mujoco_reference import mujoco_poses  # tests/: the independent reference
 
 from torch_rwpo import Kinematics, ProMP
 from torch_rwpo.sim import execute, format_reports
@@ -70,23 +72,7 @@ def mujoco_reference(path: Path, end: str, joints, q: np.ndarray):
     else:
         _drop_meshes(root)
     model = mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"))
-    data = mujoco.MjData(model)
-    adr = [model.jnt_qposadr[model.joint(j).id] for j in joints]
-    pos, quat = [], []
-    for qi in q:
-        data.qpos[adr] = qi
-        mujoco.mj_kinematics(model, data)
-        try:
-            site = model.site(end).id
-            p, mat = data.site_xpos[site], data.site_xmat[site]
-        except KeyError:
-            body = model.body(end).id
-            p, mat = data.xpos[body], data.xmat[body]
-        qt = np.zeros(4)
-        mujoco.mju_mat2Quat(qt, mat)
-        pos.append(p.copy())
-        quat.append(qt * np.sign(qt[0]))
-    return np.array(pos), np.array(quat)
+    return mujoco_poses(model, end, None, joints, q)
 
 
 @pytest.mark.parametrize("name", ROBOTS)
@@ -105,13 +91,16 @@ def test_forward_kinematics_agree_with_pytorch_kinematics_and_mujoco(name, gener
     chain = pk_reference(path, end)
     assert chain.get_joint_parameter_names() == kin.joint_names
     expected = chain.forward_kinematics(q).get_matrix()
-    np.testing.assert_allclose(position.numpy(), expected[:, :3, 3].numpy(), rtol=0, atol=1e-6)
+    # pk's parser keeps the offsets in float32: measured 2.0e-8 to 8.5e-8 m
+    np.testing.assert_allclose(position.numpy(), expected[:, :3, 3].numpy(), rtol=0, atol=5e-7)
 
     pos, quat = mujoco_reference(path, end, kin.joint_names, q.numpy())
-    np.testing.assert_allclose(position.numpy(), pos, rtol=0, atol=1e-6)
-    np.testing.assert_allclose(quaternion.numpy(), quat, rtol=0, atol=1e-6)
+    # float64 round-off: measured 3.3e-16 to 6.7e-16 m, 6.1e-16 to 7.8e-16 in the quaternions
+    np.testing.assert_allclose(position.numpy(), pos, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(quaternion.numpy(), quat, rtol=0, atol=1e-14)
     print(f"\n{name}: FK vs pk {float((position - expected[:, :3, 3]).abs().max()):.1e} m, "
-          f"vs MuJoCo {np.abs(position.numpy() - pos).max():.1e} m")
+          f"vs MuJoCo {np.abs(position.numpy() - pos).max():.1e} m, quaternion "
+          f"{np.abs(quaternion.numpy() - quat).max():.1e}")
 
 
 @pytest.mark.outcome
