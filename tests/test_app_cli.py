@@ -12,14 +12,20 @@ from torch_rwpo.app.cli import main
 
 @pytest.mark.outcome
 def test_demo_writes_figures_and_table(tmp_path, capsys):
-    assert main(["demo", "--out", str(tmp_path), "--iterations", "30", "--samples", "96"]) == 0
+    # the demo as it ships (100 iterations x 256 samples), whose distances the README's
+    # figure caption gives: 1.3 / 0.3 / 1.1 mm (measured 1.27 / 0.28 / 1.14 here and
+    # 1.25 / 0.31 / 1.15 under ATEN_CPU_CAPABILITY=default)
+    assert main(["demo", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "optimised (mm)" in out and "grasp" in out and "reached" in out
-    assert "within the joint limits: True" in out
-    # the optimised distances (third column, mm) are all below 10 mm, and marked reached
-    rows = [line.split() for line in out.splitlines() if line.startswith(("start", "grasp",
-                                                                          "place"))]
-    assert len(rows) == 3 and all(float(r[2]) < 10.0 and r[-1] == "yes" for r in rows), rows
+    assert "100 iterations x 256 samples" in out and "within the joint limits: True" in out
+    # the optimised distances (third column, mm), each marked reached
+    rows = {line.split()[0]: line.split() for line in out.splitlines()
+            if line.startswith(("start", "grasp", "place"))}
+    assert all(r[-1] == "yes" for r in rows.values()) and len(rows) == 3, rows
+    optimised = {name: float(r[2]) for name, r in rows.items()}
+    bounds = {"start": 1.6, "grasp": 0.45, "place": 1.5}  # the caption's + 25-50%
+    assert all(optimised[n] < bounds[n] for n in bounds), optimised
     # what ran: one thread (the default) and eagerly (the demo's config)
     assert "in the demonstrations'" not in out and "(1 thread, eager)" in out
     for name in ("relevances.png", "trajectories.png", "learning_curves.png"):

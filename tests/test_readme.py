@@ -3,14 +3,34 @@
 import re
 from pathlib import Path
 
+import pytest
+import torch
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_usage_example_runs(capsys):
+@pytest.mark.outcome
+def test_usage_example_runs_and_does_what_its_comments_say(capsys):
     readme = (ROOT / "README.md").read_text()
     code = re.search(r"## Usage\s+```python\n(.*?)```", readme, re.S).group(1)
-    exec(compile(code, "README.md", "exec"), {})
-    assert "tensor" in capsys.readouterr().out
+    names = {}
+    exec(compile(code, "README.md", "exec"), names)
+    printed = capsys.readouterr().out
+    assert printed.startswith("tensor([") and printed.count(",") == 2  # one per via point
+    opt, result, promp = names["opt"], names["result"], names["promp"]
+    # the optimised ProMP passes the via points: measured 0.055 / 0.16 / 0.033 mm on both
+    # SIMD paths, from 67 / 171 / 75 mm before
+    g = torch.Generator().manual_seed(9)
+    after = opt.sample_distances(result.promp, 1000, generator=g).mean(1)
+    before = opt.sample_distances(promp, 1000, generator=g).mean(1)
+    assert (after < 5e-4).all() and (after < 0.01 * before).all(), (before, after)
+    assert names["samples"].shape == (10, 80, 3)
+    # conditioned on the via point at phase 0.5 (observed with a std of 1 mm): its mean
+    # moves there from 16 cm away, to within that std (measured 0.11 mm)
+    target = torch.tensor([0.5, 0.4, 1.3])
+    prior, posterior = (p.mean_trajectory(101)[50] for p in (promp, names["cond"]))  # z = 0.5
+    assert float((prior - target).norm()) > 0.05
+    assert float((posterior - target).norm()) < 1e-3
 
 
 def ci_commands():

@@ -102,7 +102,10 @@ def test_the_iiwa_mean_reaches_its_via_points_within_the_joint_limits(iiwa_kin,
                            iiwa_scenario.phases, n_steps=IIWA_N_STEPS)
     out = refine_mean(promp, iiwa_scenario.objectives(), n_steps=IIWA_N_STEPS,
                       limits=iiwa_kin, steps=5)
-    assert (out.after <= 1e-4).all(), out.after
+    # the README's "at most 0.004 mm": from up to 0.02 mm to at most 1e-7 m (measured on
+    # both SIMD paths; float32 L-BFGS stops there)
+    assert (out.before > 1e-5).any(), out.before  # it had something to do
+    assert (out.after <= 4e-6).all(), out.after
     assert bool(out.within_limits) and float(out.clearance) > 0
     assert float(out.loss_after) <= float(out.loss_before)
 
