@@ -14,6 +14,19 @@ def test_minimum_jerk_profile():
     y = minimum_jerk(s)
     assert y[0] == 0 and y[-1] == 1 and y[50] == pytest.approx(0.5)
     assert (torch.diff(y) >= 0).all()
+    # the closed form 10 s^3 - 15 s^4 + 6 s^5 at every interior point (numpy's Horner
+    # evaluation of the coefficients), which smoothstep 3 s^2 - 2 s^3 is not
+    closed_form = np.polyval([6.0, -15.0, 10.0, 0.0, 0.0, 0.0], s.numpy())
+    np.testing.assert_allclose(y.numpy(), closed_form, rtol=0, atol=1e-15)
+    assert float(minimum_jerk(torch.tensor(0.25, dtype=torch.float64))) == pytest.approx(
+        0.103515625, abs=1e-15)  # smoothstep: 0.15625
+    # rest to rest: velocity and acceleration vanish at both ends (central differences)
+    h = 1e-4
+    ends = torch.tensor([h, 1 - h], dtype=torch.float64)
+    velocity = (minimum_jerk(ends + h) - minimum_jerk(ends - h)) / (2 * h)
+    acceleration = (minimum_jerk(ends + h) - 2 * minimum_jerk(ends)
+                    + minimum_jerk(ends - h)) / h**2
+    assert float(velocity.abs().max()) < 1e-6 and float(acceleration.abs().max()) < 1e-2
     assert minimum_jerk(torch.tensor([-1.0, 2.0])).tolist() == [0.0, 1.0]
 
 

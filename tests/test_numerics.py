@@ -1,5 +1,6 @@
 """Short vector norms and denormal flushing against torch's own."""
 
+import numpy as np
 import pytest
 import torch
 
@@ -30,6 +31,21 @@ def test_squared_norm_adds_short_dims_in_order_bit_for_bit(dtype, size):
             assert torch.equal(squared_norm(x, keepdim, dim=dim),
                                (x * x).sum(dim, keepdim=keepdim))
     assert torch.equal(squared_norm(torch.tensor(3.0, dtype=dtype)), torch.tensor(9.0, dtype=dtype))
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("size", [2, 3, 4])
+def test_squared_norm_is_the_in_order_sum_of_numpy(dtype, size):
+    # the order the docstring gives, x_0^2 + x_1^2 + ..., in numpy's elementwise IEEE
+    # arithmetic of the same dtype: a reference that does not depend on torch's reduction
+    x = torch.randn(size, 64, 37, dtype=dtype, generator=torch.Generator().manual_seed(7)) * 100
+    squares = np.multiply(x.numpy(), x.numpy())
+    want = squares[0] + squares[1]
+    for part in squares[2:]:
+        want = want + part
+    assert want.dtype == x.numpy().dtype
+    assert torch.equal(squared_norm(x, dim=0), torch.from_numpy(want))
+    assert torch.equal(squared_norm(x.movedim(0, -1)), torch.from_numpy(want))
 
 
 def test_squared_norm_of_other_dtypes_is_torch_sum():

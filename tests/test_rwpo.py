@@ -103,10 +103,18 @@ def test_batched_tasks_all_converge(promp):
     assert (d.mean(1) < 0.01).all(), d.mean(1)
 
 
+@pytest.mark.outcome
 def test_uniform_and_sigmoid_relevances_run(promp):
+    # 3 iterations bring every via point closer: the mean sample distance falls to 17-61% of
+    # the fitted ProMP's on seeds 1-5 for both strategies
+    before = make(promp).sample_distances(promp, 500, generator=torch.Generator().manual_seed(9))
     for relevance in ("uniform", "sigmoid"):
-        result = make(promp, relevance=relevance).run(3)
+        opt = make(promp, relevance=relevance)
+        result = opt.run(3)  # (an UnreachedWarning: 3 iterations do not arrive)
         assert torch.isfinite(result.promp.mean).all()
+        after = opt.sample_distances(result.promp, 500,
+                                     generator=torch.Generator().manual_seed(9))
+        assert (after.mean(1) < 0.75 * before.mean(1)).all(), (relevance, after.mean(1))
     assert torch.equal(make(promp, relevance="uniform").run(1).relevances, torch.ones(3, 27))
 
 

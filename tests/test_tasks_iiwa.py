@@ -29,12 +29,13 @@ def test_iiwa_example_reaches_every_task_space_via_point(tmp_path):
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     report = module.main(iterations=50, samples=128, out=tmp_path)
-    default = report["IK conditioning + RWPO"]
-    assert (default["distances"] < 0.01).all(), default["distances"]
-    assert default["within_limits"]
-    for method in ("RWPO, task space", "two sub-tasks (cut demos)"):
-        assert report[method]["within_limits"]
-        assert torch.isfinite(report[method]["distances"]).all()
+    # every method within 1 cm of every via point and within the joint limits (measured,
+    # mm, on both SIMD paths: IK conditioning + RWPO 3.4 / 1.8 / 3.6, task-space RWPO
+    # 1.7 / 0.8 / 0.03, two sub-tasks 1.1 / 2.0 / 0.2)
+    for method in ("IK conditioning + RWPO", "RWPO, task space", "two sub-tasks (cut demos)"):
+        distances = report[method]["distances"]
+        assert distances.numel() == 3 and (distances < 0.01).all(), (method, distances)
+        assert report[method]["within_limits"], method
     assert (tmp_path / "end_effector_paths.png").stat().st_size > 10_000
 
 
