@@ -1,8 +1,9 @@
 """Shared test settings: headless plotting and rendering, deterministic seeds, optional
-dependencies that fail in CI."""
+dependencies that fail in CI, no writes into the repository's working folder."""
 
 import math
 import os
+from pathlib import Path
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -55,6 +56,37 @@ GENERIC_URDF = """<?xml version="1.0"?>
   </joint>
 </robot>
 """
+
+
+ROOT = Path(__file__).resolve().parents[1]
+#: what tools write into the working folder by design: caches, MuJoCo's error log, the
+#: gallery that sphinx-gallery writes into docs/ (tests/test_docs.py)
+WRITTEN_BY_TOOLS = {".git", "__pycache__", ".pytest_cache", ".hypothesis", ".ruff_cache",
+                    "MUJOCO_LOG.TXT", "auto_examples", "auto_tutorials"}
+
+
+def _working_folder():
+    """The names two levels deep in the repository (``out/run``), tools' own left out."""
+    names = set()
+    for entry in os.scandir(ROOT):
+        if entry.name in WRITTEN_BY_TOOLS:
+            continue
+        names.add(entry.name)
+        if entry.is_dir(follow_symlinks=False):
+            names.update(f"{entry.name}/{sub.name}" for sub in os.scandir(entry.path)
+                         if sub.name not in WRITTEN_BY_TOOLS)
+    return names
+
+
+@pytest.fixture(autouse=True)
+def _no_writes_into_the_working_folder():
+    """Every test writes into ``tmp_path``: a file or folder that appears two levels deep
+    in the repository during a test (e.g. the CLI's default ``out/<name>``) fails it."""
+    before = _working_folder()
+    yield
+    new = sorted(_working_folder() - before)
+    assert not new, (f"the test wrote into the repository's working folder {ROOT}, not "
+                     f"into tmp_path: {new}")
 
 
 @pytest.fixture

@@ -142,7 +142,28 @@ def test_run_checkpoints_and_resumes(tmp_path, capsys):
     assert "checkpoint not found" in capsys.readouterr().err
 
 
-def test_run_reports_config_mistakes_in_one_line(tmp_path, capsys):
+def test_the_table_marks_an_unreached_via_point(tmp_path, capsys):
+    # a via point 4 m beyond the demonstrations: 4 iterations cannot get there; its row says
+    # "NO: <why>" where a reached one says "yes" (test_demo_writes_figures_and_table), and
+    # the line below the table names it
+    config = tmp_path / "far.toml"
+    config.write_text('[demos]\nscenario = "cartesian"\n[[via_points]]\n'
+                      'target = [0.0, 0.0, 1.0]\n[[via_points]]\ntarget = [3.0, 3.0, 4.0]\n'
+                      '[rwpo]\niterations = 4\nsamples = 30\nn_steps = 30\n'
+                      'relevance_samples = 200\n')
+    assert main(["run", str(config), "--out", str(tmp_path / "out")]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    header = next(i for i, line in enumerate(lines) if line.startswith("via point "))
+    assert lines[header].split()[-1] == "reached"
+    column = lines[header].index("reached")
+    far = lines[header + 3]  # after the header, its rule and the first via point
+    assert far.startswith("via point 2 ") and float(far.split()[4]) > 1.0, far
+    assert far[column:].startswith("NO: "), far
+    assert any("'via point 2' ended" in line for line in lines[header + 4:]), lines
+
+
+def test_run_reports_config_mistakes_in_one_line(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # the default output folder, out/<name>, is relative
     (tmp_path / "bad.toml").write_text('[demos]\nscenario = "cartesian"\n[[via_points]]\n'
                                        'target = [1.0, 2.0]\n')
     assert main(["run", str(tmp_path / "bad.toml")]) == 1

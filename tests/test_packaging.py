@@ -6,6 +6,8 @@ import sys
 import zipfile
 from pathlib import Path
 
+from optional_deps import require
+
 ROOT = Path(__file__).resolve().parent.parent
 
 CHECK = """
@@ -34,8 +36,12 @@ def test_wheel_has_the_robot_the_scenes_and_the_demo_config(tmp_path):
                     ignore=shutil.ignore_patterns("__pycache__"))
     for name in ("pyproject.toml", "README.md"):
         shutil.copy(ROOT / name, src / name)
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w",
-                    str(tmp_path / "dist"), str(src)], check=True, capture_output=True)
+    # offline: the venv's setuptools (the dev extra's) builds it, nothing is downloaded
+    require("setuptools", "dev")
+    build = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-index",
+                            "--no-build-isolation", "-q", "-w", str(tmp_path / "dist"),
+                            str(src)], capture_output=True, text=True)
+    assert build.returncode == 0, build.stderr[-3000:]
     (wheel,) = (tmp_path / "dist").glob("torch_rwpo-*.whl")
     site = tmp_path / "site"
     zipfile.ZipFile(wheel).extractall(site)  # a pure wheel is the installed files
