@@ -107,6 +107,25 @@ def test_bad_input_raises_errors_that_name_the_argument(tmp_path, blend):
         Thresholds(ee_rms=-1.0)
 
 
+def test_a_reference_beyond_a_joint_limit_is_an_executed_violation(blend):
+    # joint 7 driven 0.1 rad past its 175 deg limit: MuJoCo's limit constraint stops it,
+    # the servo presses it in by a few mrad (measured 5.3), and the report says both
+    upper = np.deg2rad(175.0)
+    target = HOME.copy()
+    target[6] = upper + 0.1
+    report = execute(blend(HOME, target), duration=3.0, scene="empty")
+    assert report.stable and not report.passed
+    violations = {v.kind: v for v in report.limit_violations}
+    assert set(violations) == {"position", "reference"}
+    assert all(v.joint == "iiwa_joint_7" for v in violations.values())
+    executed = float(report.joint_path[:, 6].max()) - upper
+    assert violations["position"].excess == pytest.approx(executed, abs=1e-6)
+    assert 0 < executed < 0.02  # held at the limit, not at the reference
+    assert violations["reference"].excess == pytest.approx(0.1, abs=1e-6)
+    assert "limit violations: iiwa_joint_7 position, iiwa_joint_7 reference" in report.failures
+    assert "position 7; reference 7" in format_reports(report)
+
+
 def test_absurd_reference_jumps_are_reported_as_unstable():
     jumps = np.random.default_rng(0).uniform(-300.0, 300.0, size=(20, 7))
     report = execute(jumps, duration=0.5, scene="empty")
