@@ -2,6 +2,7 @@
 
 import pytest
 import torch
+from compile_checks import compiled
 
 from torch_rwpo import ProMP
 from torch_rwpo.demos import synthetic_demos
@@ -102,10 +103,18 @@ def test_batched_tasks_all_converge(promp):
     assert (d.mean(1) < 0.01).all(), d.mean(1)
 
 
+@pytest.mark.outcome
 def test_uniform_and_sigmoid_relevances_run(promp):
+    # 3 iterations bring every via point closer: the mean sample distance falls to 17-61% of
+    # the fitted ProMP's on seeds 1-5 for both strategies
+    before = make(promp).sample_distances(promp, 500, generator=torch.Generator().manual_seed(9))
     for relevance in ("uniform", "sigmoid"):
-        result = make(promp, relevance=relevance).run(3)
+        opt = make(promp, relevance=relevance)
+        result = opt.run(3)  # (an UnreachedWarning: 3 iterations do not arrive)
         assert torch.isfinite(result.promp.mean).all()
+        after = opt.sample_distances(result.promp, 500,
+                                     generator=torch.Generator().manual_seed(9))
+        assert (after.mean(1) < 0.75 * before.mean(1)).all(), (relevance, after.mean(1))
     assert torch.equal(make(promp, relevance="uniform").run(1).relevances, torch.ones(3, 27))
 
 
@@ -241,9 +250,10 @@ def test_bad_objectives(promp):
 
 def test_compiled_relevances_equal_eager(promp):
     eager = make(promp, seed=3).compute_relevances(promp.mean, promp.cov.diagonal())
-    compiled = make(promp, seed=3, compile=True).compute_relevances(promp.mean,
-                                                                    promp.cov.diagonal())
-    torch.testing.assert_close(compiled, eager, rtol=1e-4, atol=1e-4)
+    with compiled():  # the compiled distances ran: no fallback to eager
+        relevances = make(promp, seed=3, compile=True).compute_relevances(
+            promp.mean, promp.cov.diagonal())
+    torch.testing.assert_close(relevances, eager, rtol=1e-4, atol=1e-4)
 
 
 def test_compile_failure_falls_back_to_eager(promp, monkeypatch):
@@ -260,12 +270,13 @@ def test_compile_failure_falls_back_to_eager(promp, monkeypatch):
 
 def test_compiled_run_matches_eager(promp):
     eager = make(promp, seed=6, relevance="uniform").run(3)
-    compiled = make(promp, seed=6, relevance="uniform", compile=True).run(3)
+    with compiled():
+        run = make(promp, seed=6, relevance="uniform", compile=True).run(3)
     # the kernels round otherwise than ATen's, and the reward weights amplify it: after 3
     # iterations the means (of size 1.4) differ by up to 6e-4 (seeds 6-8, AVX2 and
     # ATEN_CPU_CAPABILITY=default; seed 6: 2e-5 and 8e-5), the distances by 2e-4 of theirs
-    torch.testing.assert_close(compiled.promp.mean, eager.promp.mean, rtol=0, atol=1e-3)
-    torch.testing.assert_close(compiled.history.distance_mean, eager.history.distance_mean,
+    torch.testing.assert_close(run.promp.mean, eager.promp.mean, rtol=0, atol=1e-3)
+    torch.testing.assert_close(run.history.distance_mean, eager.history.distance_mean,
                                rtol=1e-3, atol=1e-5)
 
 
@@ -286,19 +297,21 @@ def test_compiled_batched_penalised_run_with_a_graph_breaking_objective_matches_
     kw = dict(relevance="uniform", penalties=Penalties(length=0.1, jerk=10.0))
     batched = promp.expand(2)
     eager = make(batched, objectives(), seed=8, **kw).run(3)
-    compiled = make(batched, objectives(), seed=8, compile=True, **kw).run(3)
+    with compiled(graphs=2):  # graphs on both sides of the break
+        run = make(batched, objectives(), seed=8, compile=True, **kw).run(3)
     assert calls, "the user objective ran"
-    torch.testing.assert_close(compiled.promp.mean, eager.promp.mean, rtol=1e-4, atol=1e-5)
-    torch.testing.assert_close(compiled.history.distance_mean, eager.history.distance_mean,
+    torch.testing.assert_close(run.promp.mean, eager.promp.mean, rtol=1e-4, atol=1e-5)
+    torch.testing.assert_close(run.history.distance_mean, eager.history.distance_mean,
                                rtol=1e-4, atol=1e-5)
 
 
 def test_compiled_resume_is_bit_identical(promp, tmp_path):
-    whole = make(promp, seed=2, relevance="uniform", compile=True).run(4)
-    path = tmp_path / "run.pt"
-    make(promp, seed=2, relevance="uniform", compile=True).run(2, checkpoint=path)
-    resumed = make(promp, seed=2, relevance="uniform", compile=True).run(4, checkpoint=path,
-                                                                         resume=True)
+    with compiled():
+        whole = make(promp, seed=2, relevance="uniform", compile=True).run(4)
+        path = tmp_path / "run.pt"
+        make(promp, seed=2, relevance="uniform", compile=True).run(2, checkpoint=path)
+        resumed = make(promp, seed=2, relevance="uniform", compile=True).run(
+            4, checkpoint=path, resume=True)
     assert torch.equal(resumed.promp.mean, whole.promp.mean)
     assert torch.equal(resumed.history.distance_mean, whole.history.distance_mean)
 
