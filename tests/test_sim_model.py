@@ -1,8 +1,12 @@
 """The MuJoCo model of the iiwa: its kinematics are Kinematics', its limits the URDF's."""
 
+from pathlib import Path
+
 import numpy as np
+import pytest
 import torch
 
+from torch_rwpo.kinematics import Kinematics
 from torch_rwpo.sim import (
     PREFIX,
     load_model,
@@ -39,3 +43,21 @@ def test_model_takes_torque_limits_from_the_urdf():
     np.testing.assert_array_equal(m.body_gravcomp[list(sim.link_of_body)], 1.0)
     np.testing.assert_array_equal(m.actuator_forcerange, 0.0)  # the joints clamp the sum
     assert (sim.kp > 0).all() and (sim.kv > 0).all()
+
+
+def test_geoms_fitted_to_absent_meshes_are_warned_about_once():
+    """Menagerie's PiPER as it ships (no mesh files): loading it warns that geoms fitted to
+    them were left out; the check's own float64 reference load of the same file does not
+    warn again (its notes name the missing files)."""
+    import warnings
+
+    from torch_rwpo.kinematics.mjcf import MissingMeshWarning
+
+    path = Path(__file__).parent / "data" / "robots" / "menagerie" / "agilex_piper" / "piper.xml"
+    with pytest.warns(MissingMeshWarning, match="7 geoms fitted to mesh files"):
+        kin = Kinematics.from_file(path, "link6")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sim = load_model("empty", kin)
+    assert not [w for w in caught if issubclass(w.category, MissingMeshWarning)]
+    assert any("mesh files not found" in note for note in sim.notes)

@@ -48,11 +48,16 @@ from torch_rwpo.kinematics.description import Problems, format_names
 from torch_rwpo.kinematics.offsets import homogeneous, quat_matrix, serial_chain
 from torch_rwpo.kinematics.source import check_regular_file
 
-__all__ = ["MjcfChain", "check_included_files", "read_mjcf", "build_chain", "asset_present",
-           "mesh_names", "fitted_size", "describe_geom"]
+__all__ = ["MjcfChain", "MissingMeshWarning", "check_included_files", "read_mjcf",
+           "build_chain", "asset_present", "mesh_names", "fitted_size", "describe_geom"]
 
 _CHAIN_JOINTS = ("hinge", "slide")  # MuJoCo names; pk's revolute and prismatic
 _FILE_GEOMS = ("mesh", "hfield", "sdf")  # geom types that need an asset (file)
+
+
+class MissingMeshWarning(UserWarning):
+    """Geoms fitted to mesh files that are not there were left out of the kinematics (which
+    needs no geoms); the MuJoCo check reports the same files itself."""
 
 
 class MjcfChain(NamedTuple):
@@ -241,7 +246,7 @@ def _compile_kinematic_copy(mujoco, spec, chain_joints: set[str], name: str):
     if dropped:
         warnings.warn(f"{name}: {len(dropped)} geom{'s' * (len(dropped) > 1)} fitted to mesh "
                       f"files that are not there left out of the kinematics (which needs no "
-                      f"geoms): {format_names(dropped)}", UserWarning,
+                      f"geoms): {format_names(dropped)}", MissingMeshWarning,
                       stacklevel=_user_stacklevel())
     for kind in ("actuators", "sensors", "tendons", "equalities", "pairs", "excludes", "keys",
                  "meshes", "hfields", "skins", "textures", "materials"):

@@ -53,6 +53,7 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -265,8 +266,12 @@ def _kinematics(source: RobotSource, mtime_ns: int) -> Kinematics:
     """The float64 :class:`Kinematics` of ``source`` (the iiwa with its own home)."""
     if source == _iiwa_source():
         return Kinematics.iiwa14(dtype=torch.float64)
-    return Kinematics.from_file(source.path, source.end_link, root_link=source.root_link,
-                                dtype=torch.float64)
+    from torch_rwpo.kinematics.mjcf import MissingMeshWarning
+
+    with warnings.catch_warnings():  # said once, by the user's load and the check's report
+        warnings.simplefilter("ignore", MissingMeshWarning)
+        return Kinematics.from_file(source.path, source.end_link, root_link=source.root_link,
+                                    dtype=torch.float64)
 
 
 def reference_kinematics(source: RobotSource) -> Kinematics:
