@@ -1,10 +1,11 @@
 """RWPO's time per iteration against a baseline checkout, in fresh processes taken in turns.
 
 Rows (warm runs: each process builds the task, runs it once untimed, then times
-``--repeats`` runs; one thread, float32, CPU; median over the processes' medians). The
-time per iteration is the marginal one: a run of twice the iterations less a run of
-them, over their number, so the run's fixed costs (the final report of 1,000 sampled
-trajectories) are left out:
+``--repeats`` runs of each length; one thread, float32, CPU; median over the processes).
+The time per iteration is the marginal one: the fastest run of twice the iterations less
+the fastest run of them, over their number, so the run's fixed costs (the final report
+of 1,000 sampled trajectories) are left out, and a busy moment of the machine, which
+only ever slows a run, does not count:
 
 - ``iiwa recipe``: the demo's task space run (IK-conditioned ProMP, 100 iterations x 256
   samples x 100 steps, 3 via points, the grasp without a phase between two phased ones,
@@ -73,11 +74,15 @@ def seconds(n):
     opt.run(n)
     return time.perf_counter() - tic
 
-def per_iteration():  # the marginal cost: without the run's fixed costs (its final report)
-    return (seconds(2 * iterations) - seconds(iterations)) / iterations
-
-per_iteration()
-print(json.dumps(statistics.median(per_iteration() for _ in range(int(sys.argv[2])))))
+# the marginal cost, without the run's fixed costs (its final report): the fastest run of
+# twice the iterations less the fastest run of them, over their number (the fastest of
+# several is what a busy moment cannot inflate)
+seconds(iterations)
+short, long = [], []
+for _ in range(int(sys.argv[2])):
+    short.append(seconds(iterations))
+    long.append(seconds(2 * iterations))
+print(json.dumps((min(long) - min(short)) / iterations))
 """
 
 ROWS = ("iiwa recipe", "3D, no phases", "3D, mixed")
