@@ -15,6 +15,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 from torch_rwpo._checks import check_fraction
 from torch_rwpo.diagnostics import ObjectiveReport, UnreachedWarning, unreached_message
@@ -58,7 +59,7 @@ class Restart:
 
 def rerun_stalled(opt: RWPO, result: RWPOResult, iterations: int, *,
                   gaps: Sequence[float] = RESTART_GAPS, callback=None,
-                  progress: bool = False) -> Restart | None:
+                  progress: bool = False, checkpoint=None) -> Restart | None:
     """The better result of ``opt``'s task run again at smaller phase gaps, or None.
 
     Where a via point of ``result`` (a run of ``opt``) stalled
@@ -69,7 +70,9 @@ def rerun_stalled(opt: RWPO, result: RWPOResult, iterations: int, *,
     missed, then a smaller sum of distances over tolerances: :func:`score`; for a batch of
     tasks, over the whole batch); None where nothing stalled or no run was better. The runs
     draw from ``opt``'s generator where ``result``'s run left it, so that a seed gives the
-    same outcome; they write no checkpoint, and their warnings are not shown.
+    same outcome; they write no checkpoint, and their warnings are not shown. Ctrl-C (or
+    SIGTERM) during one raises :class:`~torch_rwpo.runs.interrupt.RunInterrupted` with
+    ``result``, the finished run, and ``checkpoint``, the file that holds it.
 
     Parameters
     ----------
@@ -83,6 +86,8 @@ def rerun_stalled(opt: RWPO, result: RWPOResult, iterations: int, *,
         The phase gaps to try, each in [0, 0.5).
     callback, progress
         As for :meth:`~torch_rwpo.rwpo.RWPO.run`.
+    checkpoint : str or Path, optional
+        The checkpoint of ``result``'s run, for :class:`RunInterrupted`.
 
     Returns
     -------
@@ -100,8 +105,13 @@ def rerun_stalled(opt: RWPO, result: RWPOResult, iterations: int, *,
     for gap in (g for g in gaps if g < opt.phase_gap):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UnreachedWarning)
-            again = with_phase_gap(opt, gap).run(iterations, callback=callback,
-                                                 progress=progress)
+            try:
+                again = with_phase_gap(opt, gap).run(iterations, callback=callback,
+                                                     progress=progress)
+            except RunInterrupted as err:  # the finished first run is the work to keep
+                err.result = result
+                err.checkpoint = None if checkpoint is None else Path(checkpoint)
+                raise
         if score(again.report) < score(result.report if best is None else best.result.report):
             best = Restart(again, gap)
             if bool(again.report.reached.all()):
@@ -134,9 +144,8 @@ def run_restarting(opt: RWPO, iterations: int, *, gaps: Sequence[float] = RESTAR
     later = {k: v for k, v in run_options.items() if k in ("callback", "progress")}
     try:
         restart = rerun_stalled(opt, result, iterations, gaps=gaps, **later)
-    except RunInterrupted as err:
+    except RunInterrupted:
         _show(shown)
-        err.result, err.checkpoint = result, None
         raise
     if restart is None:
         _show(shown)

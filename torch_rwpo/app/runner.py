@@ -26,7 +26,6 @@ from torch_rwpo.relevance import PCCRelevance, SigmoidRelevance, UniformRelevanc
 from torch_rwpo.restarts import rerun_stalled
 from torch_rwpo.runs.checkpoint import refuse_existing
 from torch_rwpo.runs.files import check_destination
-from torch_rwpo.runs.interrupt import RunInterrupted
 from torch_rwpo.rwpo import RWPO, RWPOResult
 from torch_rwpo.tasks.scenarios import cartesian_scenario
 from torch_rwpo.threads import num_threads
@@ -266,11 +265,8 @@ def _run(config: RunConfig, *, progress: bool, checkpoint_every: int | None,
                      checkpoint_every=checkpoint_every, resume=resume, overwrite=overwrite)
     # a local optimum of the route: the task once more at a smaller phase gap; Ctrl-C then
     # hands back the finished first run, which the checkpoint holds
-    try:
-        restart = rerun_stalled(opt, result, iterations, progress=progress)
-    except RunInterrupted as err:
-        err.result, err.checkpoint = result, config.out / "checkpoint.pt"
-        raise
+    restart = rerun_stalled(opt, result, iterations, progress=progress,
+                            checkpoint=config.out / "checkpoint.pt")
     first = None
     if restart is not None:
         first, result = result, restart.result
