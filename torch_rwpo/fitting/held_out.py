@@ -39,12 +39,17 @@ def log_likelihood(promp: ProMP, demo: torch.Tensor, phases: torch.Tensor | None
     ``(T D)^2`` matrix.
     """
     y = torch.as_tensor(demo, dtype=torch.float64)
-    t, d = y.shape
-    z = torch.linspace(0, 1, t, dtype=torch.float64) if phases is None else \
+    z = torch.linspace(0, 1, y.shape[0], dtype=torch.float64) if phases is None else \
         torch.as_tensor(phases, dtype=torch.float64)
     if not noise > 0:
         raise ValueError(f"noise must be > 0, got {noise!r}")
-    a = _design(promp, z)  # (TD, N)
+    return _log_likelihood(promp, y, _design(promp, z), noise)
+
+
+def _log_likelihood(promp: ProMP, y: torch.Tensor, a: torch.Tensor, noise: float) -> float:
+    """:func:`log_likelihood` of the float64 ``y`` ``(T, D)`` with its design ``a``
+    ``(T D, N)`` (:func:`_design`), for callers that have it already."""
+    t, d = y.shape
     mean, cov = promp.mean.double(), promp.cov.double()
     r = y.T.reshape(-1) - a @ mean  # DoF-major residual (TD,)
     n = mean.shape[0]
@@ -126,7 +131,7 @@ def leave_one_out(demos, n_basis: int, *, phases=None, ridge: float = 1e-11,
         noise = max(float(own[others].sum() / counts[others].sum()),
                     1e-12 * max(spread, 1e-300))
         mean = (a @ fold.mean.double()).reshape(promp.n_dofs, -1).T
-        lls.append(log_likelihood(fold, y, zs[i], noise=noise))
+        lls.append(_log_likelihood(fold, y, a, noise))
         errors.append(float((y - mean).square().sum(-1).mean().sqrt()))
         noises.append(noise)
     return HeldOut(torch.tensor(lls, dtype=torch.float64),
