@@ -148,12 +148,13 @@ def _rows(column, where: str, feature: str, n_dims: int) -> np.ndarray:
     if column.null_count:
         raise ValueError(f"{where}: column {feature!r} has {column.null_count} empty (null) "
                          f"frames")
-    lengths = column.combine_chunks().value_lengths().to_numpy(zero_copy_only=False)
+    column = column.combine_chunks()  # one array: its lengths and values read once
+    lengths = column.value_lengths().to_numpy(zero_copy_only=False)
     if (lengths != n_dims).any():
         row = int(np.argmax(lengths != n_dims))
         raise ValueError(f"{where}: row {row} of {feature!r} has {lengths[row]} numbers, "
                          f"meta/info.json says {n_dims}")
-    flat = column.combine_chunks().flatten().to_numpy(zero_copy_only=False)
+    flat = column.flatten().to_numpy(zero_copy_only=False)
     return np.asarray(flat, dtype=np.float64).reshape(-1, n_dims)
 
 
