@@ -96,7 +96,9 @@ def demo_phases(kind: str, demos) -> list | None:
 def demonstrations(config: RunConfig) -> list:
     """The demonstrations ``(T_i, D)`` of ``config``'s ``[demos]`` (a file, a dataset or a
     built-in scenario, on its robot where it needs one)."""
-    return _demos(config, _kinematics(config))[0]
+    # only the built-in scenarios make their demonstrations with the robot
+    needs_robot = config.demos_path is None and config.scenario != "cartesian"
+    return _demos(config, _kinematics(config) if needs_robot else None)[0]
 
 
 def _demos(config: RunConfig, kinematics) -> tuple[list, RunConfig]:
