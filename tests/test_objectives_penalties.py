@@ -61,3 +61,43 @@ def test_penalties_are_the_same_in_either_layout(dtype):
         torch.testing.assert_close(got, penalty(traj.contiguous()), rtol=tol, atol=0)
     reference = torch.linalg.vector_norm(torch.diff(traj.double(), dim=-2), dim=-1).sum(-1)
     torch.testing.assert_close(trajectory_length(traj).double(), reference, rtol=tol, atol=0)
+
+
+def test_further_costs_are_added_on_the_trajectory_itself_not_through_the_map(line):
+    height = lambda y: y[..., 1].sum(-1)  # noqa: E731 - (..., T, D) -> (...)
+    p = Penalties(length=1.0, map=lambda y: 3 * y, costs=[height])
+    traj = line()
+    torch.testing.assert_close(p(traj), 3.0 + height(traj))
+    torch.testing.assert_close(p.of_trajectory(traj), height(traj))
+    assert Penalties().of_trajectory(traj).item() == 0.0
+    with pytest.raises(TypeError, match=r"costs\[0\] must be callable"):
+        Penalties(costs=[1.0])
+    with pytest.raises(TypeError, match="costs must be a sequence of callables"):
+        Penalties(costs=height)
+    with pytest.raises(ValueError, match=r"Penalties.costs\[0\] must map trajectories .* to "
+                                         r"costs \(...\) = \(\), got \(11,\)"):
+        Penalties(costs=[lambda y: y[..., 0]])(traj)
+
+
+def test_rwpo_adds_further_costs_to_every_update_also_where_via_points_share_the_map():
+    """A cost on the trajectory's DoF 1 above 0 keeps the optimised mean below it: with the
+    via point's map shared by the penalties (one mapping per update) and without a map."""
+    from torch_rwpo import RWPO, ProMP
+    from torch_rwpo.objectives import ViaPoint
+
+    promp = ProMP(2, 6, dtype=torch.float64)
+    promp.fit_weights(torch.randn(8, 12, dtype=torch.float64,
+                                  generator=torch.Generator().manual_seed(0)) * 0.3)
+    above = lambda y: 1e3 * torch.relu(y[..., 1]).square().sum(-1)  # noqa: E731
+    scale = lambda y: 1.0 * y  # noqa: E731 - the same map object for both
+    for map_ in (None, scale):
+        via = ViaPoint([1.0, 0.5], phase=0.5, map=map_)
+        peaks = []
+        for costs in ((), (above,)):
+            penalties = Penalties(length=1e-3, map=map_, costs=costs)
+            opt = RWPO(promp, [via], penalties=penalties, n_steps=30,
+                       generator=torch.Generator().manual_seed(1))
+            result = opt.run(40)
+            peaks.append(float(result.promp.mean_trajectory(30)[:, 1].max()))
+        assert peaks[0] > 0.3, peaks  # the via point pulls DoF 1 up to 0.5 without it
+        assert peaks[1] < 0.5 * peaks[0], peaks

@@ -653,6 +653,8 @@ class RWPO:
             distance = (_read_distance(objective, step, mapped) if window is None
                         else _window_distance(objective, mapped, window))
             cost = distance + self.penalties.of_mapped(mapped)
+            if self.penalties.costs:
+                cost = cost + self.penalties.of_trajectory(traj)
         else:
             if psi is not None:
                 distance = _distance_at_phase(objective, w, psi)

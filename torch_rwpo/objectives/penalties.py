@@ -1,7 +1,9 @@
-"""Length and jerk penalties of trajectories (thesis eq. 4.1)."""
+"""Length and jerk penalties of trajectories (thesis eq. 4.1), and further costs of whole
+trajectories (collision clearance, velocity limits) added beside them."""
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import torch
@@ -65,22 +67,49 @@ class Penalties:
         Measure length and jerk in another space, e.g. the end effector's
         (``Kinematics.position``); the trajectory's own space by default. It must keep the
         batch and time dims, ``(..., T, D) -> (..., T, P)`` (:meth:`mapped` checks it).
+    costs : sequence of callables
+        Further costs of the trajectories themselves (not through ``map``), each
+        ``(..., T, D) -> (...)`` and weighted by itself, added to length and jerk: e.g. a
+        collision clearance or a velocity limit. RWPO adds them to every objective's cost
+        and :func:`~torch_rwpo.refine.refine_mean` to its loss, like length and jerk.
     """
 
     length: float = 0.0
     jerk: float = 0.0
     map: TrajectoryMap | None = None
+    costs: Sequence[Callable[[torch.Tensor], torch.Tensor]] = ()
 
     def __post_init__(self):
         check_positive(self.length, "length", allow_zero=True)
         check_positive(self.jerk, "jerk", allow_zero=True)
         if self.map is not None:
             check_callable(self.map, "map", "(..., T, D) -> (..., T, P)")
+        if isinstance(self.costs, (str, bytes)) or not isinstance(self.costs, Sequence):
+            raise TypeError(f"costs must be a sequence of callables (..., T, D) -> (...), got "
+                            f"{type(self.costs).__name__}")
+        object.__setattr__(self, "costs", tuple(self.costs))
+        for k, cost in enumerate(self.costs):
+            check_callable(cost, f"costs[{k}]", "(..., T, D) -> (...)")
 
     def __call__(self, traj: torch.Tensor) -> torch.Tensor:
         """Penalty ``(...)`` of trajectories ``(..., T, D)``."""
         traj = check_trajectory(traj, "traj", min_steps=0)
-        return self.of_mapped(traj if self.map is None else self.mapped(traj))
+        x = self.of_mapped(traj if self.map is None else self.mapped(traj))
+        return x if not self.costs else x + self.of_trajectory(traj)
+
+    def of_trajectory(self, traj: torch.Tensor) -> torch.Tensor:
+        """The sum ``(...)`` of :attr:`costs` on trajectories ``(..., T, D)`` (0 without),
+        each checked to give one cost per trajectory: a ValueError naming it otherwise."""
+        total = traj.new_zeros(traj.shape[:-2])
+        for k, cost in enumerate(self.costs):
+            c = cost(traj)
+            if not isinstance(c, torch.Tensor) or c.shape != traj.shape[:-2]:
+                got = tuple(c.shape) if isinstance(c, torch.Tensor) else type(c).__name__
+                raise ValueError(f"Penalties.costs[{k}] must map trajectories (..., T, D) = "
+                                 f"{tuple(traj.shape)} to costs (...) = "
+                                 f"{tuple(traj.shape[:-2])}, got {got}")
+            total = total + c
+        return total
 
     def mapped(self, traj: torch.Tensor) -> torch.Tensor:
         """``map(traj)``: trajectories ``(..., T, D)`` to ``(..., T, P)``, checked.
