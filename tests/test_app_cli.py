@@ -187,7 +187,7 @@ def test_run_reports_config_mistakes_in_one_line(tmp_path, capsys, monkeypatch):
     assert "[rwpo] unknown key 'sample'" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("command", [[], ["demo"], ["run"], ["check"]])
+@pytest.mark.parametrize("command", [[], ["demo"], ["run"], ["check"], ["export"]])
 def test_help_of_every_subcommand(command, capsys):
     with pytest.raises(SystemExit) as exit_:
         main([*command, "--help"])
@@ -467,7 +467,7 @@ def test_no_option_help_shows_its_default_twice_or_an_empty_one(capsys):
 
     parser = build_parser()
     commands = parser._subparsers._group_actions[0].choices
-    assert set(commands) == {"demo", "run", "check", "fit"}
+    assert set(commands) == {"demo", "run", "check", "fit", "export"}
     for name, sub in [("torch-rwpo", parser), *commands.items()]:
         formatter = sub._get_formatter()
         for action in sub._actions:

@@ -247,3 +247,32 @@ def test_plan_and_execution_agree_within_a_millimetre_on_the_gen3_route(tmp_path
     assert np.abs(report.via_distances - report.via_planned).max() < 1e-3, (
         report.via_distances, report.via_planned)
     assert report.explanations == () and report.passed, report.failures
+
+
+def test_a_joint_trajectory_executes_as_its_positions_whatever_its_joint_order(blend):
+    """An exported JointTrajectory runs over its own duration, its joints matched by name:
+    the same execution as its positions in the robot's order."""
+    from torch_rwpo.export import JointTrajectory, even_times
+
+    traj = blend(HOME, HOME + 0.3, n=26)  # (26, 7) over 1 s
+    names = [f"iiwa_joint_{i}" for i in range(1, 8)]
+    order = [6, 2, 0, 5, 1, 4, 3]
+    timed = JointTrajectory(torch.from_numpy(traj[:, order]), joint_names=[names[i] for i in order],
+                            time_ns=even_times(1.0, n_intervals=25))
+    (done,), plain = execute(timed, scene="empty"), execute(traj, duration=1.0, scene="empty")
+    np.testing.assert_array_equal(done.joint_path, plain.joint_path)
+    np.testing.assert_array_equal(done.reference, plain.reference)
+    assert done.duration == 1.0
+    with pytest.raises(ValueError, match="duration: the trajectory lasts 1 s"):
+        execute(timed, duration=2.0, scene="empty")
+    other = JointTrajectory(torch.from_numpy(traj), joint_names=[*names[:6], "gripper"],
+                            time_ns=even_times(1.0, n_intervals=25))
+    with pytest.raises(ValueError, match="trajectories: the trajectory's joints.*lacks "
+                       "iiwa_joint_7"):
+        execute(other, scene="empty")
+    uneven = JointTrajectory(torch.from_numpy(traj[:3]), joint_names=names,
+                             time_ns=[0, 100_000_000, 300_000_000])
+    with pytest.raises(ValueError, match="time stamps must lie evenly"):
+        execute(uneven, scene="empty")
+    with pytest.raises(TypeError, match="duration is required"):
+        execute(traj, scene="empty")

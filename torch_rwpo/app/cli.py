@@ -8,7 +8,10 @@ FILE --end-link LINK`` runs the same recipe on any robot, with demonstrations an
 points inside its workspace (:func:`~torch_rwpo.tasks.workspace.workspace_scenario`);
 ``torch-rwpo run CONFIG.toml`` does the same for a user scenario
 (:mod:`torch_rwpo.app.config`); ``torch-rwpo check RESULT`` executes a saved result of a
-robot in MuJoCo and prints the report.
+robot in MuJoCo (or, with ``--trajectory FILE``, an exported file), prints the report and
+with ``--report PATH`` writes it as JSON (:mod:`torch_rwpo.sim.certificate`);
+``torch-rwpo export RESULT`` writes its mean and samples as a timed joint trajectory
+(:mod:`torch_rwpo.app.export`): CSV, JSON, ROS 2 YAML or MCAP.
 Exit codes: 0 success, 1 a user error (one line, no traceback; also a checkpoint, result
 or figure that cannot be written: the line says where the last good checkpoint is), 2 bad
 usage, 3 a checked trajectory failed, 130 Ctrl-C and 143 SIGTERM (the result so far and a
@@ -32,10 +35,6 @@ from torch_rwpo._version import __version__
 
 # torch, matplotlib, pytorch-kinematics and MuJoCo are imported by the commands that need
 # them, not here: `torch-rwpo --help` answers without loading them (docs/performance.md)
-
-_NO_ROBOT_HINT = ("runs with a [robot] (torch-rwpo demo, or a config with a [robot] table) "
-                  "write results that can be checked")
-
 
 def _figures(outcome, n_steps: int, via_points, out: Path, *, unit: str,
              scale: float) -> list:
@@ -270,57 +269,32 @@ def _with_robot(config, args):
         demos_path=None, via_points=(), n_basis=None)
 
 
-def _robot_of(config: dict, path: Path):
-    """The :class:`Kinematics` a result's ``config`` was made with, or a ValueError that
-    says why the result cannot be checked."""
-    from torch_rwpo.kinematics import Kinematics, RobotSource
-
-    if not config:
-        raise ValueError(f"{path} was saved without a run configuration, so it names no "
-                         f"robot to execute it on; {_NO_ROBOT_HINT}")
-    if not config.get("robot"):
-        raise ValueError(f"{path} is a joint-space result (its run had no [robot]): there is "
-                         f"no robot to execute it on; {_NO_ROBOT_HINT}")
-    if not config.get("via_points"):
-        raise ValueError(f"{path} has no via points in its configuration (config keys: "
-                         f"{', '.join(sorted(config))}); {_NO_ROBOT_HINT}")
-    if config.get("robot_source"):
-        source = RobotSource.from_dict(config["robot_source"])
-    elif config["robot"] == "iiwa14":  # results written before robot_source
-        return Kinematics.iiwa14()
-    else:
-        source = RobotSource("urdf", Path(config["robot"]), config.get("end_link") or "",
-                             config.get("root_link"))
-    if not source.path.is_file():
-        raise ValueError(f"{path}: its robot's {source.format.upper()} file {source.path} is "
-                         f"not there any more (moved or deleted?)")
-    iiwa = Kinematics.iiwa14()
-    if source == iiwa.source:  # with its own home (where the servo gains are tuned)
-        return iiwa
-    return Kinematics.from_file(source.path, source.end_link, root_link=source.root_link)
-
-
-def check(path: Path, *, duration: float, samples: int, seed: int,
-          scene: str | None = None, render: Path | None = None) -> int:
+def check(path: Path, *, duration: float | None = None, samples: int | None = None,
+          seed: int = 0, rate: float | None = None, scene: str | None = None,
+          render: Path | None = None, trajectory: Path | None = None,
+          report: Path | None = None) -> int:
     """Execute a saved result in MuJoCo, on the robot it was made with: its mean and a few
-    samples. Exit code 0 when every trajectory passes, 3 when one fails; with ``render``,
-    write a PNG of each execution and a GIF of the mean's into that folder."""
-    import torch
-
-    from torch_rwpo._memory import TooLarge, check_memory
+    samples (:func:`~torch_rwpo.app.export.result_trajectory`, the trajectories
+    ``torch-rwpo export`` writes with the same options), or the exported ``trajectory``
+    file. Exit code 0 when every trajectory passes, 3 when one fails; with ``render``,
+    write a PNG of each execution and a GIF of the mean's into that folder; with
+    ``report``, write the certificate (:mod:`torch_rwpo.sim.certificate`) there as JSON."""
+    from torch_rwpo._memory import TooLarge
+    from torch_rwpo.app.export import DEFAULT_DURATION, result_robot, result_trajectory
+    from torch_rwpo.export import read_trajectory
     from torch_rwpo.kinematics import IIWA14_URDF
     from torch_rwpo.objectives import ViaPoint
+    from torch_rwpo.runs.files import check_destination
     from torch_rwpo.runs.results import load_result
-    from torch_rwpo.sim import execute, format_reports, save_gif, save_png
+    from torch_rwpo.sim import execute, format_reports, load_model, save_gif, save_png
+    from torch_rwpo.sim.certificate import certificate, write_certificate
     from torch_rwpo.sim.report import PLAN_AGREEMENT
 
+    if report is not None:
+        check_destination(report, "report")
     loaded = load_result(path)
     config, result = loaded.config, loaded.result
-    kin = _robot_of(config, path)
-    promp, n_steps = result.promp, result.n_steps
-    if promp.n_dofs != kin.n_joints:
-        raise ValueError(f"{path}: its ProMP has {promp.n_dofs} DoFs but its robot "
-                         f"({kin.source.path.name}) has {kin.n_joints} joints")
+    kin = result_robot(config, path)
     iiwa = kin.source.path == IIWA14_URDF
     note = ""
     if scene is None:
@@ -328,40 +302,46 @@ def check(path: Path, *, duration: float, samples: int, seed: int,
         if not iiwa:
             note = (" (the table scene is laid out for the iiwa's task; other robots are "
                     "checked without obstacles unless --scene names one)")
-    if samples < 0:
-        raise ValueError(f"--samples must be >= 0, got {samples}")
-    # the sampled trajectories, and MuJoCo's buffers for them (execute), are sized first:
-    # a size that cannot fit names --samples, not the library's argument
-    check_memory(2 * (samples + 1) * n_steps * promp.n_dofs * promp.dtype.itemsize, "--samples",
-                 f"--samples = {samples}: {samples + 1} trajectories of {n_steps} steps")
-    trajectories = promp.mean_trajectory(n_steps)[None]
-    if samples:
-        trajectories = torch.cat([trajectories, promp.sample(
-            samples, n_steps, generator=torch.Generator().manual_seed(seed))])
+    if trajectory is not None:
+        given = [o for o, v in (("--duration", duration), ("--samples", samples),
+                                ("--rate", rate)) if v is not None]
+        if given:
+            raise ValueError(f"{', '.join(given)}: the trajectories and their timing come "
+                             f"from --trajectory {trajectory}; leave {', '.join(given)} out")
+        timed = read_trajectory(trajectory)
+        if result.promp.n_dofs != len(timed.joint_names):
+            raise ValueError(f"{trajectory}: {len(timed.joint_names)} joints, but {path}'s "
+                             f"robot has {kin.n_joints}")
+        names = [f"trajectory {i}" for i in range(timed.n_trajectories)]
+    else:
+        samples = 4 if samples is None else samples
+        timed = result_trajectory(result, kin, duration=DEFAULT_DURATION if duration is None
+                                  else duration, rate=rate, samples=samples, seed=seed,
+                                  argument="--samples", path=path)
+        names = ["mean"] + [f"sample {i + 1}" for i in range(samples)]
+    duration = timed.duration
     via = [ViaPoint(t, phase=z, name=n) for t, z, n in
            zip(result.targets, result.phases, result.objective_names, strict=True)
            if t is not None]
     try:
-        reports = execute(trajectories, duration=duration, scene=scene, robot=kin,
-                          via_points=via)
+        reports = execute(timed, scene=scene, robot=kin, via_points=via)
     except TooLarge as err:
         if err.argument != "traj":
             raise
         raise TooLarge(f"--samples = {samples}: {err}", "--samples") from None
-    names = ["mean"] + [f"sample {i + 1}" for i in range(samples)]
     print(f"{path}: executed in MuJoCo by {kin.source.path.name} ({kin.n_joints} joints, end "
           f"link {kin.source.end_link}) on the {Path(reports[0].scene).stem} scene{note}, "
           f"{duration:g} s per trajectory")
     print(format_reports(reports, names))
     print(f"passed: {reports[0].thresholds.describe()}")
-    for name, report in zip(names, reports, strict=True):
-        for failure in report.failures:
+    for name, r in zip(names, reports, strict=True):
+        for failure in r.failures:
             print(f"  {name}: {failure}")
     for line in reports[0].explanations:  # the mean's; the samples' are counted
-        print(f"plan vs execution, mean: {line}")
+        print(f"plan vs execution, {names[0]}: {line}")
     alike = sum(bool(r.explanations) for r in reports[1:])
     if alike:
-        print(f"plan vs execution: {alike} of the {len(reports) - 1} samples differ from their "
+        print(f"plan vs execution: {alike} of the {len(reports) - 1} others differ from their "
               f"plan by more than {1e3 * PLAN_AGREEMENT:g} mm too")
     for line in reports[0].notes:
         print(f"note: {line}")
@@ -373,9 +353,34 @@ def check(path: Path, *, duration: float, samples: int, seed: int,
                                 height=300))
         print("renders: the robot at the end; red spheres: the via points and their pass "
               "radius; grey: the planned end-effector path, blue: the executed one")
-        what = [f"{n}, executed" for n in names] + ["the mean, executed, animated"]
+        what = [f"{n}, executed" for n in names] + [f"{names[0]}, executed, animated"]
         _print_written(render, list(zip(written, what, strict=True)))
+    if report is not None:
+        sources = {"result": str(path), "trajectory": None if trajectory is None
+                   else str(trajectory)}
+        data = certificate(reports, timed, names=names, sim=load_model(scene, kin),
+                           phases=[v.phase for v in via], sources=sources)
+        print(f"report: {write_certificate(data, report)} (JSON: the limits and their peaks, "
+              f"via points planned and executed, contacts, what was not checked)")
     return 0 if all(r.passed for r in reports) else 3
+
+
+def export(path: Path, *, out: Path | None, fmt: str | None, duration: float,
+           rate: float | None, samples: int, seed: int) -> int:
+    """Write a saved result's mean (and samples) as a timed joint trajectory file and say
+    what it holds."""
+    from torch_rwpo.app.export import export_result
+
+    written, traj = export_result(path, out, format=fmt, duration=duration, rate=rate,
+                                  samples=samples, seed=seed)
+    n = len(traj.time_ns)
+    what = "the mean" + (f" and {samples} sample{'s' if samples > 1 else ''}" if samples else "")
+    extra = ("" if samples == 0 else f" (seed {seed})")
+    print(f"{written}: {what}{extra} of {path}, {n} time stamps over {traj.duration:g} s "
+          f"({(n - 1) / traj.duration:g} Hz), positions of {len(traj.joint_names)} joints "
+          f"({', '.join(traj.joint_names)}); execute it in MuJoCo with: torch-rwpo check "
+          f"{path} --trajectory {written}")
+    return 0
 
 
 class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -471,17 +476,54 @@ def build_parser() -> argparse.ArgumentParser:
         "one row per trajectory. A trajectory passes when the executed end effector comes "
         "within 15 mm of every via point, tracks the planned path with an rms error of at "
         "most 5 mm, touches nothing, stays within the joint position and velocity limits "
-        "and the simulation stays stable (torch_rwpo.sim.Thresholds). Exit code 0 when "
+        "and the simulation stays stable (torch_rwpo.sim.Thresholds). The trajectories are "
+        "those `torch-rwpo export` writes with the same options; --trajectory executes an "
+        "exported file instead, --report writes the result as JSON. Exit code 0 when "
         "every trajectory passes, 3 when one fails.")
     p.add_argument("result", type=Path, help="a result file written by `torch-rwpo demo` "
                    "or `torch-rwpo run` with a [robot]")
-    p.add_argument("--duration", type=float, default=5.0, help="seconds per trajectory")
-    p.add_argument("--samples", type=int, default=4, help="sampled trajectories besides the mean")
+    p.add_argument("--duration", type=float, default=None,
+                   help="seconds per trajectory (default: 5.0)")
+    p.add_argument("--rate", type=float, default=None, metavar="HZ",
+                   help="time stamps per second (default: the result's own n_steps over "
+                   "the duration); duration * rate must be a whole number")
+    p.add_argument("--samples", type=int, default=None,
+                   help="sampled trajectories besides the mean (default: 4)")
     p.add_argument("--seed", type=int, default=0, help="seed of the sampled trajectories")
+    p.add_argument("--trajectory", type=Path, default=None, metavar="FILE",
+                   help="execute this file written by `torch-rwpo export` (CSV, JSON, YAML "
+                   "or MCAP) instead of sampling: its trajectories at its time stamps")
+    p.add_argument("--report", type=Path, default=None, metavar="PATH",
+                   help="also write a JSON report (docs/cli.md): the limits checked and "
+                   "their peaks, via point distances planned and executed, contacts, and "
+                   "what could not be checked for the robot")
     p.add_argument("--scene", default=None, help="'table', 'empty' or an MJCF scene file "
                    "(default: table for the iiwa, empty for other robots)")
     p.add_argument("--render", type=Path, default=None, metavar="DIR",
                    help="also write a PNG of each execution and a GIF of the mean's to DIR")
+    p = sub.add_parser(
+        "export", help="write a saved result's mean (and samples) as a timed joint trajectory",
+        formatter_class=_HelpFormatter,
+        description="Write the mean trajectory of a result (and SAMPLES sampled ones) at "
+        "DURATION seconds and RATE time stamps per second, with the joint names of the "
+        "robot it was made with, as CSV, JSON, a ROS 2 trajectory_msgs/JointTrajectory in "
+        "YAML (the layout of `ros2 topic echo`) or MCAP (pip install 'torch-rwpo[ros2]'). "
+        "`torch-rwpo check` with the same options executes the same trajectories, and "
+        "`check --trajectory FILE` executes the file.")
+    p.add_argument("result", type=Path, help="a result file written by `torch-rwpo demo` "
+                   "or `torch-rwpo run` with a [robot]")
+    p.add_argument("--format", choices=["csv", "json", "yaml", "mcap"], default=None,
+                   help="the file format (default: --out's suffix, else csv)")
+    p.add_argument("--rate", type=float, default=None, metavar="HZ",
+                   help="time stamps per second (default: the result's own n_steps over "
+                   "the duration); duration * rate must be a whole number")
+    p.add_argument("--duration", type=float, default=5.0, metavar="S",
+                   help="seconds from the first time stamp to the last")
+    p.add_argument("--samples", type=int, default=0, metavar="N",
+                   help="sampled trajectories after the mean")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sampled trajectories")
+    p.add_argument("--out", type=Path, default=None, metavar="PATH",
+                   help="the file to write (default: trajectory.<format> next to the result)")
     return parser
 
 
@@ -493,7 +535,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "check":
             return check(args.result, duration=args.duration, samples=args.samples,
-                         seed=args.seed, scene=args.scene, render=args.render)
+                         seed=args.seed, rate=args.rate, scene=args.scene, render=args.render,
+                         trajectory=args.trajectory, report=args.report)
+        if args.command == "export":
+            return export(args.result, out=args.out, fmt=args.format, duration=args.duration,
+                          rate=args.rate, samples=args.samples, seed=args.seed)
         from torch_rwpo.app.config import load_config
         from torch_rwpo.app.runner import DEMO_CONFIG
 

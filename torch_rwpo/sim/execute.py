@@ -18,6 +18,7 @@ import torch
 
 from torch_rwpo._checks import as_tensor, check_finite, check_int, check_positive
 from torch_rwpo._memory import check_memory, format_bytes
+from torch_rwpo.export import JointTrajectory
 from torch_rwpo.objectives import ViaPoint, at_phase
 from torch_rwpo.sim._mujoco import require_mujoco
 from torch_rwpo.sim.model import PREFIX, SimModel, load_model, reference_kinematics
@@ -38,8 +39,8 @@ __all__ = ["DIVERGENCE_FACTOR", "execute"]
 DIVERGENCE_FACTOR = 10.0
 
 
-def execute(trajectories, *, duration: float, scene="table", robot=None, via_points=None,
-            thresholds: Thresholds | None = None, threads: int | None = None):
+def execute(trajectories, *, duration: float | None = None, scene="table", robot=None,
+            via_points=None, thresholds: Thresholds | None = None, threads: int | None = None):
     """Track joint trajectories in MuJoCo and report what the robot did.
 
     Each trajectory's T samples lie evenly over ``duration`` seconds. The reference is
@@ -63,11 +64,15 @@ def execute(trajectories, *, duration: float, scene="table", robot=None, via_poi
 
     Parameters
     ----------
-    trajectories : torch.Tensor or array_like
+    trajectories : torch.Tensor or array_like or JointTrajectory
         ``(T, n)`` or ``(S, T, n)`` joint positions (rad, m for prismatic joints) of the
-        robot's n joints, S >= 1, T >= 2, finite.
+        robot's n joints, S >= 1, T >= 2, finite; or a
+        :class:`~torch_rwpo.export.JointTrajectory` (e.g. read back from an exported file)
+        of the robot's joints by name, in any order, its time stamps evenly spaced from 0:
+        its positions are executed over its duration.
     duration : float
-        Seconds from the first sample to the last (> 0).
+        Seconds from the first sample to the last (> 0); for a JointTrajectory, None (its
+        own) or its duration.
     scene : str or Path
         "table" (:file:`torch_rwpo/robots/scenes/table.xml`, laid out for the iiwa's task),
         "empty", or an MJCF scene file in the robot's root-link frame.
@@ -87,7 +92,8 @@ def execute(trajectories, *, duration: float, scene="table", robot=None, via_poi
     Returns
     -------
     ExecutionReport or list of ExecutionReport
-        One report for a ``(T, n)`` input, a list of S for ``(S, T, n)``.
+        One report for a ``(T, n)`` input, a list of S for ``(S, T, n)`` and for a
+        JointTrajectory.
 
     Raises
     ------
@@ -101,6 +107,10 @@ def execute(trajectories, *, duration: float, scene="table", robot=None, via_poi
     """
     mujoco = require_mujoco()
     sim = load_model(scene, robot)
+    if isinstance(trajectories, JointTrajectory):
+        trajectories, duration = _timed_positions(trajectories, duration, sim.joint_names)
+    elif duration is None:
+        raise TypeError("duration is required: the seconds of the trajectories")
     traj, single = _as_trajectories(trajectories, sim.joint_names)
     duration = check_positive(duration, "duration")
     vias = _as_via_points(via_points)
@@ -121,7 +131,7 @@ def execute(trajectories, *, duration: float, scene="table", robot=None, via_poi
         ee_ref = reference_kinematics(sim.robot).position(torch.from_numpy(q_ref)).numpy()
     time = np.arange(q_ref.shape[1]) * sim.timestep
     # the simulation time after each step: the first entry of a full-physics state
-    reports = [_report(mujoco, sim, time, q_ref[i], ee_ref[i], sim_state[i, :, 0],
+    reports = [_report(mujoco, sim, time, q_ref[i], qd_ref[i], ee_ref[i], sim_state[i, :, 0],
                        sensordata[i], states[i], control[i], vias, thresholds)
                for i in range(len(traj))]
     return reports[0] if single else reports
@@ -151,6 +161,26 @@ def _available_cpus() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
         return os.cpu_count() or 1
+
+
+def _timed_positions(trajectory: JointTrajectory, duration: float | None,
+                     joint_names: Sequence[str]) -> tuple[torch.Tensor, float]:
+    """``(S, T, n)`` positions of a JointTrajectory in the robot's joint order, and its
+    duration; a ValueError for other joints, uneven time stamps or another duration."""
+    names = trajectory.joint_names
+    missing = [n for n in joint_names if n not in names]
+    if missing or len(names) != len(joint_names):
+        raise ValueError(f"trajectories: the trajectory's joints ({', '.join(names)}) must be "
+                         f"the robot's {len(joint_names)} joints ({', '.join(joint_names)})"
+                         + (f"; it lacks {', '.join(missing)}" if missing else ""))
+    if not trajectory.evenly_spaced():
+        raise ValueError("trajectories: the trajectory's time stamps must lie evenly from 0 "
+                         "to its duration (the check resamples evenly spaced samples)")
+    if duration is not None and check_positive(duration, "duration") != trajectory.duration:
+        raise ValueError(f"duration: the trajectory lasts {trajectory.duration:g} s, got "
+                         f"duration = {duration:g}; leave it out")
+    order = [names.index(n) for n in joint_names]
+    return trajectory.positions[..., order], trajectory.duration
 
 
 def _as_trajectories(trajectories, joint_names: Sequence[str]) -> tuple[np.ndarray, bool]:
@@ -245,7 +275,8 @@ def _feedforward(sim: SimModel, q_ref: np.ndarray, qd_ref: np.ndarray) -> np.nda
     return out
 
 
-def _report(mujoco, sim: SimModel, time: np.ndarray, q_ref: np.ndarray, ee_ref: np.ndarray,
+def _report(mujoco, sim: SimModel, time: np.ndarray, q_ref: np.ndarray, qd_ref: np.ndarray,
+            ee_ref: np.ndarray,
             sim_time: np.ndarray, sensordata: np.ndarray, state: np.ndarray,
             control: np.ndarray, vias: Sequence[ViaPoint],
             thresholds: Thresholds) -> ExecutionReport:
@@ -282,7 +313,8 @@ def _report(mujoco, sim: SimModel, time: np.ndarray, q_ref: np.ndarray, ee_ref: 
         failures.append("limit violations: " + ", ".join(f"{v.joint} {v.kind}"
                                                          for v in violations))
     return ExecutionReport(
-        scene=sim.scene, time=time, reference=q_ref, joint_path=q, joint_velocity=qd,
+        scene=sim.scene, time=time, reference=q_ref, reference_velocity=qd_ref,
+        joint_path=q, joint_velocity=qd,
         ee_reference=ee_ref, ee_path=ee, joint_rms=joint_rms, joint_max=float(joint_err.max()),
         ee_rms=ee_rms, ee_max=float(ee_err.max()), via_names=tuple(v.name for v in vias),
         via_points=np.array([v.target.tolist() for v in vias]).reshape(-1, 3),

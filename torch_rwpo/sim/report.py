@@ -169,6 +169,10 @@ class ExecutionReport:
         Per via point whose executed and planned distances differ by more than
         :data:`PLAN_AGREEMENT`: both distances, how far the end effector lagged behind the
         command where it passed the via point, and how fast the command moved there.
+    reference_velocity : numpy.ndarray or None
+        ``(N, n)`` the reference's velocities (rad/s): the derivative of its interpolant
+        (:func:`~torch_rwpo.sim.resample.resample`), the servos' velocity setpoints before
+        clamping.
     """
 
     scene: Path
@@ -195,6 +199,7 @@ class ExecutionReport:
     robot: RobotSource | None = None
     notes: tuple[str, ...] = ()
     explanations: tuple[str, ...] = ()
+    reference_velocity: np.ndarray | None = None
 
     @property
     def passed(self) -> bool:

@@ -1,0 +1,89 @@
+"""``torch-rwpo export`` and export_result: the result's mean and samples as a timed file, the
+same trajectories ``torch-rwpo check`` executes, and ``check --trajectory`` executing a file."""
+
+import json
+
+import pytest
+import torch
+from optional_deps import require
+
+from torch_rwpo.app.cli import main
+from torch_rwpo.app.export import export_result, result_trajectory
+from torch_rwpo.export import read_trajectory
+from torch_rwpo.kinematics import Kinematics
+from torch_rwpo.runs.results import load_result
+
+JOINTS = [f"iiwa_joint_{i}" for i in range(1, 8)]
+
+
+@pytest.fixture(scope="module")
+def result(tmp_path_factory):
+    """A short iiwa demo run's result file (its distances do not matter here)."""
+    out = tmp_path_factory.mktemp("demo")
+    assert main(["demo", "--out", str(out), "--iterations", "2", "--samples", "16"]) == 0
+    return out / "result.pt"
+
+
+def test_export_writes_what_check_executes(result, tmp_path, capsys):
+    capsys.readouterr()
+    assert main(["export", str(result), "--samples", "1", "--duration", "1",
+                 "--out", str(tmp_path / "t.csv")]) == 0
+    out = capsys.readouterr().out
+    assert "the mean and 1 sample (seed 0)" in out and "100 time stamps over 1 s (99 Hz)" in out
+    assert f"torch-rwpo check {result} --trajectory {tmp_path / 't.csv'}" in out
+    timed = read_trajectory(tmp_path / "t.csv")
+    assert timed.joint_names == tuple(JOINTS) and timed.duration == 1.0
+    # the result's own mean and samples (the draws of promp.sample with the seed)
+    loaded = load_result(result)
+    promp, n_steps = loaded.result.promp, loaded.result.n_steps
+    expected = torch.cat([promp.mean_trajectory(n_steps)[None],
+                          promp.sample(1, n_steps, generator=torch.Generator().manual_seed(0))])
+    assert torch.allclose(timed.positions, expected.double(), rtol=0, atol=1e-6)
+    again = result_trajectory(loaded.result, Kinematics.iiwa14(), duration=1.0, samples=1)
+    assert torch.equal(timed.positions, again.positions.double())  # bit for bit
+    # check executes the file, and the same trajectories from the result: the same reports
+    assert main(["check", str(result), "--trajectory", str(tmp_path / "t.csv"),
+                 "--report", str(tmp_path / "file.json")]) in (0, 3)
+    assert "trajectory 0" in capsys.readouterr().out
+    main(["check", str(result), "--samples", "1", "--duration", "1",
+          "--report", str(tmp_path / "sampled.json")])
+    a, b = (json.loads((tmp_path / f).read_text()) for f in ("file.json", "sampled.json"))
+    assert a["source"]["trajectory"] == str(tmp_path / "t.csv") and b["source"]["trajectory"] \
+        is None
+    for x, y in zip(a["trajectories"], b["trajectories"], strict=True):
+        x.pop("name"), y.pop("name")
+        assert x == y
+    assert a["timing"] == b["timing"] and a["timing"]["samples"] == 100
+
+
+def test_export_formats_rates_and_default_name(result, tmp_path):
+    require("mcap_ros2", "ros2")
+    written, traj = export_result(result, format="mcap", rate=20.0, duration=1.5)
+    assert written == result.with_name("trajectory.mcap") and len(traj.time_ns) == 31
+    back = read_trajectory(written)
+    assert torch.equal(back.positions, traj.positions.double())
+    assert back.joint_names == tuple(JOINTS) and back.n_trajectories == 1
+    for fmt in ("json", "yaml"):
+        path, _ = export_result(result, tmp_path / f"x.{fmt}", duration=1.5, rate=20.0)
+        assert torch.equal(read_trajectory(path).positions, traj.positions.double())
+    written.unlink()
+
+
+def test_mistakes_are_one_line_naming_the_option(result, tmp_path, capsys):
+    assert main(["export", str(result), "--rate", "7", "--duration", "1.05"]) == 1
+    assert "rate: duration * rate must be a whole number" in capsys.readouterr().err
+    assert main(["export", str(result), "--out", str(tmp_path / "x.txt")]) == 1
+    assert "cannot tell the format of" in capsys.readouterr().err
+    assert main(["export", str(result), "--samples", "-1"]) == 1
+    assert "samples must be >= 0" in capsys.readouterr().err
+    export_result(result, tmp_path / "t.json", duration=1.0)
+    assert main(["check", str(result), "--trajectory", str(tmp_path / "t.json"),
+                 "--samples", "2"]) == 1
+    assert "--samples: the trajectories and their timing come from --trajectory" in \
+        capsys.readouterr().err
+    joint_space = tmp_path / "joint.pt"
+    from torch_rwpo.runs.results import save_result
+
+    save_result(load_result(result).result, joint_space, config={"robot": None})
+    assert main(["export", str(joint_space)]) == 1
+    assert "is a joint-space result" in capsys.readouterr().err

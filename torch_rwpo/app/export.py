@@ -1,0 +1,143 @@
+"""Exporting a saved result as a timed joint trajectory, and the trajectories the check runs.
+
+:func:`export_result` is what ``torch-rwpo export RESULT`` does: the result's mean (and
+samples) at a duration and rate, with the joint names of the robot the result was made
+with, written as CSV, JSON, ROS 2 YAML or MCAP (:mod:`torch_rwpo.export`).
+:func:`result_trajectory` makes those trajectories; ``torch-rwpo check`` executes the
+trajectories of the same function with the same options, so an exported file and the
+check run the same samples (and ``check --trajectory FILE`` executes a file itself).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+
+from torch_rwpo._checks import check_int
+from torch_rwpo.export import JointTrajectory, format_of, from_promp, write_trajectory
+
+__all__ = ["DEFAULT_DURATION", "export_result", "result_robot", "result_trajectory"]
+
+#: Seconds per trajectory of ``export`` and ``check`` unless told otherwise.
+DEFAULT_DURATION = 5.0
+
+_NO_ROBOT_HINT = ("runs with a [robot] (torch-rwpo demo, or a config with a [robot] table) "
+                  "write results that can be checked")
+
+
+def result_robot(config: dict, path: Path):
+    """The :class:`Kinematics` a result's ``config`` was made with, or a ValueError that
+    says why the result cannot be executed or exported (``path`` names the result)."""
+    from torch_rwpo.kinematics import Kinematics, RobotSource
+
+    if not config:
+        raise ValueError(f"{path} was saved without a run configuration, so it names no "
+                         f"robot to execute it on; {_NO_ROBOT_HINT}")
+    if not config.get("robot"):
+        raise ValueError(f"{path} is a joint-space result (its run had no [robot]): there is "
+                         f"no robot to execute it on; {_NO_ROBOT_HINT}")
+    if not config.get("via_points"):
+        raise ValueError(f"{path} has no via points in its configuration (config keys: "
+                         f"{', '.join(sorted(config))}); {_NO_ROBOT_HINT}")
+    if config.get("robot_source"):
+        source = RobotSource.from_dict(config["robot_source"])
+    elif config["robot"] == "iiwa14":  # results written before robot_source
+        return Kinematics.iiwa14()
+    else:
+        source = RobotSource("urdf", Path(config["robot"]), config.get("end_link") or "",
+                             config.get("root_link"))
+    if not source.path.is_file():
+        raise ValueError(f"{path}: its robot's {source.format.upper()} file {source.path} is "
+                         f"not there any more (moved or deleted?)")
+    iiwa = Kinematics.iiwa14()
+    if source == iiwa.source:  # with its own home (where the servo gains are tuned)
+        return iiwa
+    return Kinematics.from_file(source.path, source.end_link, root_link=source.root_link)
+
+
+def result_trajectory(result, kinematics, *, duration: float = DEFAULT_DURATION,
+                      rate: float | None = None, samples: int = 0, seed: int = 0,
+                      argument: str = "samples", path=None) -> JointTrajectory:
+    """The mean of ``result``'s ProMP and ``samples`` trajectories sampled from it, at the
+    time stamps of ``duration`` seconds: ``rate`` Hz, or the result's own ``n_steps`` steps
+    when ``rate`` is None; samples drawn with ``torch.Generator().manual_seed(seed)``
+    (:func:`~torch_rwpo.export.from_promp`).
+
+    Parameters
+    ----------
+    result : RWPOResult
+        An unbatched result of n DoFs.
+    kinematics : Kinematics
+        Its robot, of n joints: the joint names.
+    argument : str
+        The name of ``samples`` in errors (``"--samples"`` on the command line).
+    path : str or Path, optional
+        The result's file, named in errors.
+
+    Returns
+    -------
+    JointTrajectory
+        ``(1 + samples, T, n)`` positions.
+    """
+    from torch_rwpo._memory import check_memory
+
+    promp = result.promp
+    if promp.n_dofs != kinematics.n_joints:
+        raise ValueError(f"{path or 'result'}: its ProMP has {promp.n_dofs} DoFs but its robot "
+                         f"({kinematics.source.path.name}) has {kinematics.n_joints} joints")
+    if isinstance(samples, int) and not isinstance(samples, bool) and samples < 0:
+        raise ValueError(f"{argument} must be >= 0, got {samples}")
+    samples = check_int(samples, argument, minimum=0)
+    n_steps = result.n_steps if rate is None else round(duration * rate) + 1
+    # a size that cannot fit names the caller's argument, before anything is sampled
+    check_memory(2 * (samples + 1) * n_steps * promp.n_dofs * promp.dtype.itemsize, argument,
+                 f"{argument} = {samples}: {samples + 1} trajectories of {n_steps} steps")
+    return from_promp(promp, duration=duration, joint_names=kinematics.joint_names, rate=rate,
+                      n_steps=result.n_steps if rate is None else None, samples=samples,
+                      generator=torch.Generator().manual_seed(seed))
+
+
+def export_result(path, out=None, *, format: str | None = None,
+                  duration: float = DEFAULT_DURATION, rate: float | None = None,
+                  samples: int = 0, seed: int = 0) -> tuple[Path, JointTrajectory]:
+    """Write a saved result's mean (and samples) as a timed joint trajectory file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A result file (:func:`~torch_rwpo.runs.results.save_result`) of a run with a robot.
+    out : str or Path, optional
+        The file to write; by default ``trajectory.<format>`` next to the result.
+    format : {"csv", "json", "yaml", "mcap"}, optional
+        By default the suffix of ``out``, or CSV without ``out``.
+    duration, rate, samples, seed
+        As :func:`result_trajectory`.
+
+    Returns
+    -------
+    (Path, JointTrajectory)
+        The file written and what it holds.
+
+    Raises
+    ------
+    ValueError
+        For a result that names no robot, an unknown format, a rate whose steps do not fill
+        the duration; the message names the argument or the file.
+    """
+    from torch_rwpo.runs.files import check_destination
+    from torch_rwpo.runs.results import load_result
+
+    path = Path(path)
+    if out is None:
+        fmt = format_of(path, format or "csv")
+        out = path.with_name(f"trajectory.{fmt}")
+    else:
+        out = Path(out)
+        fmt = format_of(out, format)
+    check_destination(out, "trajectory")
+    loaded = load_result(path)
+    kinematics = result_robot(loaded.config, path)
+    trajectory = result_trajectory(loaded.result, kinematics, duration=duration, rate=rate,
+                                   samples=samples, seed=seed, path=path)
+    return write_trajectory(trajectory, out, format=fmt), trajectory
