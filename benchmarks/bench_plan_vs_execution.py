@@ -2,8 +2,11 @@
 
 For every task of the task-space families (the iiwa 14 family of
 :mod:`torch_rwpo.tasks.families`, and issue 24's gen3 route on the gen3-like test arm with
-seeds 0-7), RWPO runs at the family's budget, then :func:`torch_rwpo.sim.execute` runs the
-optimised mean trajectory (the check's 5 s, the robot's own file, the check's scene) and the table
+seeds 0-7), RWPO runs at the family's budget, the optimised mean trajectory is exported as
+``torch-rwpo export`` writes it (the check's 5 s at the task's own steps, the robot's joint
+names) to an MCAP file (with the extra ``ros2``; ``--format`` picks another) and read back,
+then :func:`torch_rwpo.sim.execute` runs what the file holds (the robot's own file, the
+check's scene) and the table
 prints, per family, the worst difference between a via point's executed distance and its
 planned one (the commanded path's), the worst planned and executed distances, and how many
 tasks agree within 1 mm.
@@ -20,7 +23,7 @@ have nothing to execute.
 Run::
 
     MUJOCO_GL=egl python benchmarks/bench_plan_vs_execution.py [--seeds N] [--amortised N]
-        [--skip-examples]
+        [--skip-examples] [--format csv|json|yaml|mcap]
 """
 
 from __future__ import annotations
@@ -84,6 +87,16 @@ def gen3_rows(seed: int):
     vias = [ViaPoint(t, phase=z, name=n) for t, z, n in
             zip(r.targets, r.phases, r.objective_names, strict=True)]
     return r.promp.mean_trajectory(r.n_steps), vias, outcome.kinematics
+
+
+def exported(mean: torch.Tensor, kin, fmt: str, folder: Path):
+    """``mean`` ``(T, n)`` over the check's 5 s as an exported file of ``fmt``, read back:
+    the trajectory that ``torch-rwpo check --trajectory`` executes."""
+    from torch_rwpo.export import JointTrajectory, even_times, read_trajectory, write_trajectory
+
+    traj = JointTrajectory(mean.detach(), joint_names=kin.joint_names,
+                           time_ns=even_times(5.0, n_intervals=mean.shape[-2] - 1))
+    return read_trajectory(write_trajectory(traj, folder / f"trajectory.{fmt}"))
 
 
 def _iiwa_via(targets, names=("start", "grasp", "place")):
@@ -164,7 +177,14 @@ def main() -> None:
     parser.add_argument("--amortised", type=int, default=20,
                         help="unseen tasks of the amortised example (0: skip it)")
     parser.add_argument("--skip-examples", action="store_true")
+    parser.add_argument("--format", default=None, choices=["csv", "json", "yaml", "mcap"],
+                        help="the exported file of the families' tasks (default: mcap where "
+                        "mcap-ros2-support is installed, else csv)")
     args = parser.parse_args()
+    if args.format is None:
+        import importlib.util
+
+        args.format = "mcap" if importlib.util.find_spec("mcap_ros2") else "csv"
     torch.set_num_threads(1)
     warnings.simplefilter("ignore", UnreachedWarning)
     warnings.simplefilter("ignore", UserWarning)
@@ -175,7 +195,11 @@ def main() -> None:
         gaps, planned, executed, agree = [], [], [], 0
         for seed in range(n if args.seeds is None else args.seeds):
             mean, vias, kin = build(seed)
-            report = execute(mean, duration=5.0, scene=scene, robot=kin, via_points=vias)
+            with tempfile.TemporaryDirectory() as folder:
+                timed = exported(mean, kin, args.format, Path(folder))
+            (report,) = execute(timed, scene=scene, robot=kin, via_points=vias)
+            # the file holds the optimised mean, bit for bit
+            assert torch.equal(timed.positions[0], mean.detach().double())
             gap = float(np.abs(report.via_distances - report.via_planned).max())
             gaps.append(gap)
             planned.append(float(report.via_planned.max()))
@@ -186,6 +210,8 @@ def main() -> None:
         rows.append([family, f"{agree}/{len(gaps)}", f"{1e3 * max(gaps):.3f}",
                      f"{1e3 * float(np.median(gaps)):.3f}", f"{1e3 * max(planned):.3f}",
                      f"{1e3 * max(executed):.3f}"])
+    print(f"families: the optimised mean exported as {args.format.upper()}, read back and "
+          f"executed (5 s)")
     print(format_table(["family", "within 1 mm", "worst gap (mm)", "median gap (mm)",
                         "worst planned (mm)", "worst executed (mm)"], rows))
     if not args.skip_examples:
