@@ -326,7 +326,7 @@ def check(path: Path, *, duration: float | None = None, samples: int | None = No
     try:
         reports = execute(timed, scene=scene, robot=kin, via_points=via)
     except TooLarge as err:
-        if err.argument != "traj":
+        if err.argument != "traj" or trajectory is not None:
             raise
         raise TooLarge(f"--samples = {samples}: {err}", "--samples") from None
     print(f"{path}: executed in MuJoCo by {kin.source.path.name} ({kin.n_joints} joints, end "
