@@ -210,12 +210,13 @@ def main() -> None:
         rows.append([family, f"{agree}/{len(gaps)}", f"{1e3 * max(gaps):.3f}",
                      f"{1e3 * float(np.median(gaps)):.3f}", f"{1e3 * max(planned):.3f}",
                      f"{1e3 * max(executed):.3f}"])
-    print(f"families: the optimised mean exported as {args.format.upper()}, read back and "
-          f"executed (5 s)")
-    print(format_table(["family", "within 1 mm", "worst gap (mm)", "median gap (mm)",
-                        "worst planned (mm)", "worst executed (mm)"], rows))
-    if not args.skip_examples:
+    if rows:  # --seeds 0 runs the examples alone
+        print(f"families: the optimised mean exported as {args.format.upper()}, read back "
+              f"and executed (5 s)")
+        print(format_table(["family", "within 1 mm", "worst gap (mm)", "median gap (mm)",
+                            "worst planned (mm)", "worst executed (mm)"], rows))
         print()
+    if not args.skip_examples:
         print(format_table(["example (mean trajectories, table scene, 5 s)", "within 1 mm",
                             "worst gap (mm)", "worst planned (mm)", "worst executed (mm)"],
                            example_rows(args.amortised)))
