@@ -54,6 +54,11 @@ def test_export_writes_what_check_executes(result, tmp_path, capsys):
         x.pop("name"), y.pop("name")
         assert x == y
     assert a["timing"] == b["timing"] and a["timing"]["samples"] == 100
+    # --rate: the check runs the rate's time stamps, as export writes them
+    main(["check", str(result), "--samples", "0", "--duration", "1", "--rate", "20",
+          "--report", str(tmp_path / "rate.json")])
+    timing = json.loads((tmp_path / "rate.json").read_text())["timing"]
+    assert (timing["samples"], timing["rate"], timing["duration"]) == (21, 20.0, 1.0)
 
 
 def test_export_formats_rates_and_default_name(result, tmp_path):
