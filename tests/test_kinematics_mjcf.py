@@ -76,9 +76,10 @@ def test_general_chain_matches_mujoco(tmp_path, generator, end, root):
     q = random_q(kin, 50, generator)
     pos, quat = mujoco_pose(path, end, q.numpy(), chain, root)
     p, qt = kin.pose(q)
-    np.testing.assert_allclose(p.numpy(), pos, rtol=0, atol=1e-6)
-    np.testing.assert_allclose(qt.numpy(), quat, rtol=0, atol=1e-6)
-    np.testing.assert_allclose(kin.position(q).numpy(), pos, rtol=0, atol=1e-6)
+    # float64 round-off (measured up to 3.3e-16 m): docs/guarantees.md's 1e-14
+    np.testing.assert_allclose(p.numpy(), pos, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(qt.numpy(), quat, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(kin.position(q).numpy(), pos, rtol=0, atol=1e-14)
 
 
 def test_limits_unlimited_joints_and_source(tmp_path):

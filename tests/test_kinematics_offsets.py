@@ -2,8 +2,8 @@
 
 References, both independent of torch_rwpo: MuJoCo's ``mj_kinematics`` on the MJCF file
 (``xpos``/``xquat``, with ``qpos`` = ``q``) and yourdfpy's float64 evaluation of the URDF
-(``URDF.get_transform``). In float64 the end pose agrees to 1e-9 (m and quaternion
-components; measured ~1e-15) for both backends (the fused kernel and pytorch-kinematics'
+(``URDF.get_transform``). In float64 the end pose agrees to 1e-14 (m and quaternion
+components; measured up to 8.9e-16) for both backends (the fused kernel and pytorch-kinematics'
 functions on the float64 chain), and the quaternions are unit to ~1e-15. MJCF joints with
 ``ref`` take MuJoCo's ``qpos`` (the pose as written is ``q = ref``); ``springref`` does not
 move anything.
@@ -70,10 +70,10 @@ def test_mjcf_matches_mujoco_in_float64(generator, path, end, root, backend):
     q = random_q(kin, 64, generator)
     pos, quat = mujoco_poses(mujoco_model(path), end, root, kin.joint_names, q.numpy())
     p, qt = kin.pose(q)
-    np.testing.assert_allclose(p.numpy(), pos, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(qt.numpy(), quat, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(p.numpy(), pos, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(qt.numpy(), quat, rtol=0, atol=1e-14)
     np.testing.assert_allclose(qt.norm(dim=-1).numpy(), 1.0, rtol=0, atol=1e-14)
-    np.testing.assert_allclose(kin.position(q).numpy(), pos, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(kin.position(q).numpy(), pos, rtol=0, atol=1e-14)
 
 
 @pytest.mark.parametrize(("path", "end", "root"), MJCF_ROBOTS[::2],
@@ -98,8 +98,8 @@ def test_urdf_matches_yourdfpy_in_float64(generator, path, end, root, backend):
     q = random_q(kin, 32, generator)
     pos, quat = yourdfpy_poses(path, end, kin.joint_names, q.numpy(), root)
     p, qt = kin.pose(q)
-    np.testing.assert_allclose(p.numpy(), pos, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(qt.numpy(), quat, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(p.numpy(), pos, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(qt.numpy(), quat, rtol=0, atol=1e-14)
     np.testing.assert_allclose(qt.norm(dim=-1).numpy(), 1.0, rtol=0, atol=1e-14)
 
 
@@ -141,8 +141,8 @@ def test_ref_is_mujocos_qpos(tmp_path, generator, backend):
                    torch.as_tensor(model.qpos0)[None], torch.zeros(1, 3, dtype=torch.float64)])
     pos, quat = mujoco_poses(model, "tip", None, kin.joint_names, q.numpy())
     p, qt = kin.pose(q)
-    np.testing.assert_allclose(p.numpy(), pos, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(qt.numpy(), quat, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(p.numpy(), pos, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(qt.numpy(), quat, rtol=0, atol=1e-14)
     # springref moves nothing: the same file without it gives the same poses
     plain = tmp_path / "plain.xml"
     plain.write_text(REF.replace(' springref="-20"', "").replace(' springref="0.1"', ""))

@@ -29,8 +29,10 @@ def test_mujoco_end_effector_is_kinematics_position(iiwa_kin64, generator):
         data.qpos[sim.qpos_adr] = qi
         mujoco.mj_kinematics(sim.model, data)
         ee.append(data.site_xpos[site].copy())
-    # pytorch-kinematics keeps the offsets in float32 (~1e-7 m, DESIGN.md)
-    np.testing.assert_allclose(np.array(ee), iiwa_kin64.position(q).numpy(), rtol=0, atol=1e-6)
+    # both from the file's float64 offsets (torch_rwpo.kinematics.offsets): float64
+    # round-off, measured up to 6.7e-16 m, the tolerance of docs/guarantees.md's test robots
+    np.testing.assert_allclose(np.array(ee), iiwa_kin64.position(q).numpy(), rtol=0,
+                               atol=1e-14)
 
 
 def test_model_takes_torque_limits_from_the_urdf():
