@@ -4,7 +4,6 @@ import pytest
 import torch
 
 from torch_rwpo.diagnostics import (
-    STALL_RATIO,
     ObjectiveReport,
     stalled,
     unreached_message,
@@ -15,10 +14,10 @@ def test_stalled_compares_the_last_quarter_with_the_one_before():
     it = torch.arange(40, dtype=torch.float64)
     improving = (1.0 / (1 + it))[:, None]  # still halving every few iterations
     flat = torch.full((40, 1), 0.3, dtype=torch.float64)
-    edge = torch.cat([torch.ones(20), torch.ones(10),  # improved by just less than the ratio
-                      torch.full((10,), 1 - 0.99 * STALL_RATIO)]).to(torch.float64)[:, None]
-    history = torch.cat([improving, flat, edge], 1)  # (iterations, O = 3)
-    assert stalled(history).tolist() == [False, True, True]
+    # the docs' 10%: the last quarter 9.9% better than the one before is stalled, 10.1% not
+    edges = [torch.cat([torch.ones(30), torch.full((10,), 1 - gain)]) for gain in (0.099, 0.101)]
+    history = torch.cat([improving, flat, torch.stack(edges, 1).double()], 1)  # (40, O = 4)
+    assert stalled(history).tolist() == [False, True, True, False]
     # too short a run to tell: never stalled
     assert not bool(stalled(flat[:7]).any())
 
