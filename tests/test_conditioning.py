@@ -143,7 +143,7 @@ def classify(reference: np.ndarray, tolerance: np.ndarray):
 
 @pytest.mark.parametrize("dtype", DTYPES)
 def test_lasa_three_via_points_warn_exactly_where_the_prior_cannot_reach(dtype):
-    warned_shapes = 0
+    warned_shapes, worst = 0, 0.0
     for name in lasa_shapes():
         promp, y, r = lasa_case(name, dtype)
         with warnings.catch_warnings(record=True) as caught:
@@ -160,6 +160,7 @@ def test_lasa_three_via_points_warn_exactly_where_the_prior_cannot_reach(dtype):
         assert np.allclose(tol, NOISE_STDS * math.sqrt(LASA_COV))  # 3 um > 1e-5 * scale
         reach, cannot = classify(ref, tol)
         ours = rep.residual.numpy()
+        worst = max(worst, float(ref.max()))
         # within the tolerance (3 std of the observation: 3 um) where the prior reaches
         assert np.all(ours[reach] <= tol[reach]), (name, ours, ref)
         assert np.all(ours[cannot] > tol[cannot])
@@ -177,8 +178,11 @@ def test_lasa_three_via_points_warn_exactly_where_the_prior_cannot_reach(dtype):
             assert "prior std there" in texts[0] and "RWPO" in texts[0]
             assert "cov_floor" in texts[0]
     # 6 demos give a prior of rank 5: three 2-D via points (6 constraints) are out of its
-    # reach on the held-out demo of every shape, by up to ~3 mm in float64
+    # reach on the held-out demo of every shape, by up to 2.9 mm in float64 (docs/
+    # guarantees.md; numpy's textbook conditioning, measured 2.909 mm)
     assert warned_shapes == 30
+    if dtype == torch.float64:
+        assert 2.8 < worst < 3.0, worst
 
 
 @pytest.mark.parametrize("dtype", DTYPES)

@@ -79,6 +79,34 @@ def test_a_penalty_map_that_keeps_the_steps_is_accepted():
 
 
 # ------------------------------------------------------------------ case 6: fingerprints
+def test_the_probes_are_the_mean_two_directions_and_20_samples_at_1_2_3_std():
+    # docs/guarantees.md: 64 probe trajectories, the mean, the mean moved by one and two of
+    # the task's standard deviations along two directions, and 20 at each of 1, 2 and 3
+    # prior standard deviations per weight; read back as weights by least squares
+    from torch_rwpo.runs.fingerprint import probe_trajectories
+
+    promp = ProMP(2, 5, dtype=torch.float64).fit(_demos(dtype=torch.float64))
+    task_variance = torch.diagonal(promp.cov).mean()[None]  # (*batch, 1): RWPO's
+    psi = promp.basis(30)
+    probes = probe_trajectories(promp, psi, task_variance)
+    assert probes.shape == (64, 30, 2)
+    w = torch.linalg.lstsq(psi.expand(64, -1, -1), probes).solution  # (64, K, D)
+    w = w.mT.reshape(64, -1)  # DoF-major (64, D*K)
+    torch.testing.assert_close(w[0], promp.mean, rtol=0, atol=1e-12)
+    moved = w[1:4] - promp.mean
+    torch.testing.assert_close(moved[2], 2 * moved[0], rtol=0, atol=1e-12)  # one direction
+    task_sd = task_variance.sqrt()
+    cosine = torch.nn.functional.cosine_similarity(moved[0], moved[1], dim=0)
+    assert abs(float(cosine)) < 0.9  # another direction, twice as far
+    # |sd * direction| ~ sd * sqrt(N), N = 10 (measured 0.67 and 0.84 of it)
+    assert 0.5 < float(moved[0].norm() / (task_sd * 10 ** 0.5)) < 2.0
+    assert 0.5 < float(moved[1].norm() / (2 * task_sd * 10 ** 0.5)) < 2.0
+    z = ((w[4:] - promp.mean) / torch.diagonal(promp.cov).sqrt()).reshape(3, 20, -1)
+    rms = z.square().mean((1, 2)).sqrt()  # per radius: 200 normal draws (0.96, 1.76, 2.90)
+    torch.testing.assert_close(rms, torch.tensor([1.0, 2.0, 3.0], dtype=torch.float64),
+                               rtol=0.2, atol=0)
+
+
 def test_an_obstacle_moved_just_above_the_old_probes_is_refused_on_resume(tmp_path):
     # the fingerprint saw a user objective through 4 fixed trajectories: an obstacle moved
     # between two heights above all four resumed the run silently
@@ -125,6 +153,9 @@ def test_float32_data_offset_by_1e7_warns_that_it_cannot_resolve_the_tolerance()
     (message,) = _offset_run(torch.float32, 1e7)
     assert message.startswith("torch.float32 cannot resolve the distances of 'via point")
     assert "coordinates reach 1e+07" in message and "float64" in message
+    # docs/guarantees.md's numbers: float32's eps * 1e7 = 1.19 against the report's
+    # tolerance (1% of the task's extent), 0.0283
+    assert "rounds them to about 1.19, more than 0.1 times its tolerance 0.0283" in message
     assert "centre the demonstrations and targets" in message
 
 

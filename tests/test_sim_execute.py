@@ -121,7 +121,7 @@ def test_a_reference_beyond_a_joint_limit_is_an_executed_violation(blend):
     assert all(v.joint == "iiwa_joint_7" for v in violations.values())
     executed = float(report.joint_path[:, 6].max()) - upper
     assert violations["position"].excess == pytest.approx(executed, abs=1e-6)
-    assert 0 < executed < 0.02  # held at the limit, not at the reference
+    assert 0 < executed < 0.01  # a few mrad (docs/guarantees.md): held at the limit
     assert violations["reference"].excess == pytest.approx(0.1, abs=1e-6)
     assert "limit violations: iiwa_joint_7 position, iiwa_joint_7 reference" in report.failures
     assert "position 7; reference 7" in format_reports(report)
