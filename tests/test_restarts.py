@@ -31,7 +31,9 @@ def test_a_stalled_run_is_run_again_without_the_gap_and_reaches_every_via_point(
     with pytest.warns(UnreachedWarning, match="local optimum"):
         first = _opt(task).run(task.iterations)
     assert bool(first.report.stalled.any())
-    assert float(first.report.distance.amax()) > 5 * float(first.report.tolerance.amax())
+    # more than 10% of the scale off (the tolerance is 1% of it; measured 13.5%, 14.8% in
+    # bench_quality's table): docs/guarantees.md's number
+    assert float(first.report.distance.amax()) > 10 * float(first.report.tolerance.amax())
     with warnings.catch_warnings():
         warnings.simplefilter("error", UnreachedWarning)  # the first run's is not shown
         best = run_restarting(_opt(task), task.iterations)
