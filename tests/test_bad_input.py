@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 import math
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -16,6 +17,7 @@ import pytest
 import torch
 from optional_deps import require
 
+import torch_rwpo
 from torch_rwpo import RWPO, ProMP, SigmoidRelevance, ViaPoint, sim
 from torch_rwpo import basis as B
 from torch_rwpo import demos as D
@@ -30,6 +32,8 @@ from torch_rwpo.runs import files as F
 from torch_rwpo.runs import results as RS
 from torch_rwpo.tasks import scenarios as SC
 from torch_rwpo.tasks.iiwa import iiwa_ik_rwpo, iiwa_promp, iiwa_table_scenario
+
+PACKAGE = Path(torch_rwpo.__file__).resolve().parent  # where every error is raised
 
 NAN = float("nan")
 
@@ -484,12 +488,20 @@ CASES = [
 ]
 
 
+def raised_by_the_library(err):
+    """Raised by torch_rwpo itself, never from inside torch, pytorch-kinematics, MuJoCo or
+    numpy (docs/guarantees.md): the innermost frame is a raise statement of the package."""
+    frame = err.traceback[-1]
+    assert PACKAGE in Path(str(frame.path)).resolve().parents, (frame.path, err.value)
+    assert str(frame.statement).lstrip().startswith("raise"), (frame, err.value)
+
+
 @pytest.mark.parametrize(("call", "exception", "match"),
                          [pytest.param(c, e, m, id=i) for i, c, e, m in CASES])
 def test_bad_input_names_the_argument(call, exception, match, tmp_path):
     with pytest.raises(exception, match=match) as err:
         call(tmp_path)
-    assert type(err.value) is exception or issubclass(type(err.value), exception)
+    raised_by_the_library(err)
 
 
 def test_case_ids_are_unique():
@@ -550,8 +562,9 @@ def _junk_scene():
                          [pytest.param(c, e, m, id=i) for i, c, e, m in SIM_CASES])
 def test_sim_bad_input_names_the_argument(call, exception, match):
     require("mujoco", "sim")
-    with pytest.raises(exception, match=match):
+    with pytest.raises(exception, match=match) as err:
         call()
+    raised_by_the_library(err)
 
 
 # ---------------------------------------------------------------------- command line
