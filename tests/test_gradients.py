@@ -209,6 +209,13 @@ def test_rsample_of_a_network_scale_is_differentiable(iiwa_kin64):
     # a network may output a diagonal std instead of a covariance: rsample_weights takes it
     mean, _, _ = parameters(batch=(3,))
     log_std = torch.full_like(mean, math.log(0.05)).requires_grad_()
-    w = rsample_weights(mean, 6, std=log_std.exp(), generator=torch.Generator().manual_seed(4))
-    loss_of_weights(iiwa_kin64, w, basis()).sum().backward()
-    assert torch.isfinite(log_std.grad).all() and log_std.grad.abs().sum() > 0
+
+    def loss(log_std):  # the same noise at every call: a function of the std alone
+        w = rsample_weights(mean, 6, std=log_std.exp(),
+                            generator=torch.Generator().manual_seed(4))
+        return loss_of_weights(iiwa_kin64, w, basis())
+
+    loss(log_std).sum().backward()
+    assert log_std.grad.abs().sum() > 0
+    # and the gradient is the right one: float64 finite differences
+    assert torch.autograd.gradcheck(loss, (log_std,), fast_mode=True)

@@ -64,7 +64,11 @@ def test_via_point_bad_input():
 def test_gradient_flows_through_via_point(line):
     traj = line().clone().requires_grad_()
     ViaPoint(torch.tensor([0.5, 1.0, 0.0], dtype=torch.float64), phase=0.5)(traj).backward()
-    assert torch.isfinite(traj.grad).all() and traj.grad.abs().sum() > 0
+    # the distance |traj[5] - target| (phase 0.5 is step 5 of 11): its gradient is the unit
+    # vector from the target to the point there, (0, -1, 0), and 0 at every other step
+    expected = torch.zeros(11, 3, dtype=torch.float64)
+    expected[5, 1] = -1.0
+    torch.testing.assert_close(traj.grad, expected, rtol=0, atol=1e-15)
 
 
 def test_gradcheck_of_the_minimum_distance_on_joint_major_trajectories():

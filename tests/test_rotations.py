@@ -159,10 +159,15 @@ def test_gradcheck(generator, random_quaternions):
     assert torch.autograd.gradcheck(quaternion_multiply, (q1, q2))
     v = torch.randn(5, 3, dtype=F64, generator=generator, requires_grad=True)
     assert torch.autograd.gradcheck(rotate_vector, (q1, v))
-    # the gradient of the angle is finite (zero) where the rotations coincide
+    # where the rotations coincide (the angle's kink, like |x| at 0) the gradient is finite,
+    # not NaN: a subgradient, 0 where the relative rotation's vector part is exactly 0, else
+    # (round-off leaves it ~1e-18) the gradient of 2 |v| in its direction, of norm 2 and
+    # tangent to the unit sphere (the angle does not depend on the quaternion's length)
     q = random_quaternions(1, generator)[0].requires_grad_()
     geodesic_angle(q, q.detach()).backward()
-    assert bool(torch.isfinite(q.grad).all())
+    norm = float(q.grad.norm())
+    assert norm == 0 or abs(norm - 2) < 1e-9, q.grad
+    assert abs(float(q.grad @ q.detach())) < 1e-12, q.grad
 
 
 # ---------------------------------------------------------------- via points

@@ -5,6 +5,7 @@ import torch
 from compile_checks import compiled
 
 from torch_rwpo import ProMP
+from torch_rwpo.basis import block_basis
 from torch_rwpo.demos import synthetic_demos
 from torch_rwpo.objectives import Penalties, ViaPoint, trajectory_jerk
 from torch_rwpo.relevance import PCCRelevance
@@ -324,7 +325,15 @@ def test_result_holds_ordinary_tensors_that_autograd_can_use(promp):
     target = torch.tensor([0.5, 0.3, 1.4], requires_grad=True)
     cond = result.promp.condition(0.5, target, 1e-6 * torch.eye(3))
     cond.mean_trajectory(20).sum().backward()
-    assert target.grad is not None and torch.isfinite(target.grad).all()
+    # the closed form in float64: mean' = mean + cov H^T S^-1 (y - H mean), S = H cov H^T +
+    # R, so d sum(Phi mean') / dy = S^-1 H cov a with a the summed rows of Phi (20 steps)
+    p = result.promp
+    cov = p.cov.double()
+    h = block_basis(p.basis(3).double(), 3)[1]  # (D, N) at phase 0.5
+    a = block_basis(p.basis(20).double(), 3).sum((0, 1))  # (N,)
+    s = h @ cov @ h.T + 1e-6 * torch.eye(3, dtype=torch.float64)
+    expected = torch.linalg.solve(s, h @ cov @ a)
+    torch.testing.assert_close(target.grad.double(), expected, rtol=1e-3, atol=1e-4)
 
 
 # ------------------------------------------------------------------ units, report, warning
