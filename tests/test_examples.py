@@ -87,3 +87,32 @@ def test_amortised_adaptation_network_and_refinement(tmp_path):
     assert torch.equal(r["network (RWPO's tasks)"]["distances"], network["distances"][:, :1])
     for name in ("training_loss.png", "distances.png"):
         assert (tmp_path / name).stat().st_size > 5_000
+
+
+#: each example and the test that runs it and checks its outcome (the docs build,
+#: tests/test_docs.py, runs every one of them with --quick as well)
+EXAMPLE_TESTS = {
+    "via_points_3d":
+        "test_examples.py::test_via_points_3d_rwpo_keeps_the_variance_plain_rwr_collapses",
+    "sigmoid_relevances": "test_examples.py::test_sigmoid_relevances_need_the_normalisation",
+    "far_via_points": "test_examples.py::test_far_via_points_rescaling_gets_closer",
+    "amortised_adaptation": "test_examples.py::test_amortised_adaptation_network_and_refinement",
+    "iiwa_via_points": "test_tasks_iiwa.py::test_iiwa_example_reaches_every_task_space_via_point",
+    "iiwa_mujoco_check":
+        "test_sim_execute.py::test_iiwa_example_optimised_trajectory_executes_cleanly",
+    "bar_through_window":
+        "test_tasks_bar_window_solve.py::test_example_two_stage_passes_one_stage_does_not",
+    "haptic_guidance": "test_user_simulation.py::test_example_guidance_reduces_the_via_point_error",
+}
+
+
+def test_every_example_is_run_by_a_test_and_takes_quick():
+    assert {p.stem for p in EXAMPLES.glob("*.py")} == set(EXAMPLE_TESTS)
+    tests = Path(__file__).parent
+    for name, node in EXAMPLE_TESTS.items():
+        file, test = node.split("::")
+        source = (tests / file).read_text()
+        body = source.split(f"\ndef {test}(")[1].split("\ndef ")[0]
+        assert f'"{name}' in body, (name, node)  # the test loads that script
+        script = (EXAMPLES / f"{name}.py").read_text()
+        assert 'add_argument("--quick"' in script and 'add_argument("--out"' in script, name

@@ -152,6 +152,6 @@ def test_a_phase_on_a_step_read_off_the_mapped_trajectory_equals_the_interpolati
     for z in (0.0, 0.25, 0.5, 1.0):
         vp = ViaPoint(targets, phase=z, map=kin.position)
         step = vp.step(n_steps)
-        assert step is not None
+        assert step == round(z * (n_steps - 1))  # a phase on a step: that step
         torch.testing.assert_close(vp.distance(mapped[..., step, :]), vp(traj),
                                    rtol=tol, atol=tol)
