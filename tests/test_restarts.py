@@ -25,11 +25,23 @@ def stalling():
     return thesis_3d(10, n_via_points=5, far=True)
 
 
+@pytest.fixture(scope="module")
+def stalled_run(stalling):
+    """The stalling task run once at the default gap: the RWPO (its generator where the run
+    left it), the result and the UnreachedWarnings it gave."""
+    opt = _opt(stalling)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = opt.run(stalling.iterations)
+    return opt, result, [str(w.message) for w in caught if w.category is UnreachedWarning]
+
+
 @pytest.mark.outcome
-def test_a_stalled_run_is_run_again_without_the_gap_and_reaches_every_via_point(stalling):
+def test_a_stalled_run_is_run_again_without_the_gap_and_reaches_every_via_point(
+        stalling, stalled_run):
     task = stalling
-    with pytest.warns(UnreachedWarning, match="local optimum"):
-        first = _opt(task).run(task.iterations)
+    opt, first, messages = stalled_run
+    assert any("local optimum" in m for m in messages), messages
     assert bool(first.report.stalled.any())
     # more than 10% of the scale off (the tolerance is 1% of it; measured 13.5%, 14.8% in
     # bench_quality's table): docs/guarantees.md's number
@@ -40,8 +52,7 @@ def test_a_stalled_run_is_run_again_without_the_gap_and_reaches_every_via_point(
     assert bool(best.report.reached.all())
     assert score(best.report) < score(first.report)
     # the same seed, the same outcome; rerun_stalled says at which gap
-    opt = _opt(task)
-    restart = rerun_stalled(opt, opt.run(task.iterations), task.iterations)
+    restart = rerun_stalled(opt, first, task.iterations)
     assert restart.phase_gap == 0.0
     assert torch.equal(restart.result.promp.mean, best.promp.mean)
 
@@ -104,6 +115,12 @@ def test_bad_arguments_are_refused_by_name(stalling):
         run_restarting(stalling.promp, 10)
     with pytest.raises(TypeError, match="opt must be an RWPO"):
         rerun_stalled(stalling.promp, None, 10)
+    opt = _opt(stalling)
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("ran before its arguments were checked")
+
+    opt.run = refuse  # refused before the first run, not after 10 iterations of it
     for gaps in ([0.5], [-0.1], ["a"]):
         with pytest.raises((ValueError, TypeError), match="gaps"):
-            run_restarting(_opt(stalling), 10, gaps=gaps)
+            run_restarting(opt, 10, gaps=gaps)

@@ -57,6 +57,14 @@ class Restart:
     phase_gap: float
 
 
+def _check_gaps(gaps: Sequence[float]) -> list[float]:
+    """``gaps`` as floats, each in [0, 0.5) (else a TypeError or ValueError naming it)."""
+    gaps = [check_fraction(g, "gaps") for g in gaps]
+    if any(g >= 0.5 for g in gaps):
+        raise ValueError(f"gaps must lie in [0, 0.5), got {list(gaps)}")
+    return gaps
+
+
 def rerun_stalled(opt: RWPO, result: RWPOResult, iterations: int, *,
                   gaps: Sequence[float] = RESTART_GAPS, callback=None,
                   progress: bool = False, checkpoint=None) -> Restart | None:
@@ -95,9 +103,7 @@ def rerun_stalled(opt: RWPO, result: RWPOResult, iterations: int, *,
     """
     if not isinstance(opt, RWPO):
         raise TypeError(f"opt must be an RWPO, got {type(opt).__name__}")
-    gaps = [check_fraction(g, "gaps") for g in gaps]
-    if any(g >= 0.5 for g in gaps):
-        raise ValueError(f"gaps must lie in [0, 0.5), got {list(gaps)}")
+    gaps = _check_gaps(gaps)
     free = any(isinstance(o, ViaPoint) and o.phase is None for o in opt.objectives)
     if not free or not bool(result.report.stalled.any()):
         return None
@@ -138,6 +144,7 @@ def run_restarting(opt: RWPO, iterations: int, *, gaps: Sequence[float] = RESTAR
     """
     if not isinstance(opt, RWPO):
         raise TypeError(f"opt must be an RWPO, got {type(opt).__name__}")
+    gaps = _check_gaps(gaps)  # before the first run, not after it
     with warnings.catch_warnings(record=True) as shown:
         warnings.simplefilter("always")
         result = opt.run(iterations, **run_options)
