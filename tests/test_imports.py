@@ -44,7 +44,8 @@ def test_help_loads_nothing_heavy():
             "with contextlib.redirect_stdout(io.StringIO()):\n"
             "    for argv in ([], ['demo'], ['run'], ['check']):\n"
             "        try:\n            main([*argv, '--help'])\n"
-            "        except SystemExit:\n            pass")
+            "        except SystemExit as stop:\n"
+            "            assert stop.code == 0, (argv, stop.code)")  # the help, not an error
     assert loaded_after(code)["modules"] == dict.fromkeys(HEAVY, False)
 
 
