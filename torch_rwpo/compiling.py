@@ -1,50 +1,87 @@
 """``torch.compile`` with an eager fallback, shared by RWPO and the kinematics kernels.
 
 The first call of a compiled function compiles it, which takes seconds; that call says so
-on stderr, once per function: what is being compiled, how long it took, and where
-inductor keeps the compiled kernels (:func:`inductor_cache_dir`; docs/performance.md
-says how to move or clear that cache).
+on stderr, once per function: what is being compiled, how long it took, and whether the
+kernels came from the cache or were compiled into it (:func:`inductor_cache_dir`).
+
+Only the first process on a machine compiles: a later one finds inductor's FX graphs
+and AOTAutograd's artifacts in the cache and loads them (it still traces the function
+with dynamo, which takes about a second per function). Unless ``TORCHINDUCTOR_CACHE_DIR``
+is set, that cache is a folder of the user's cache (:func:`cache_dir`) per torch version
+and ATen CPU capability: inductor's own cache keys do not hold ``ATEN_CPU_CAPABILITY``,
+and kernels it generated for AVX2 fail to build on the portable path
+(``ATEN_CPU_CAPABILITY=default``). docs/performance.md says how to move or clear it.
 """
 
 from __future__ import annotations
 
-import getpass
 import os
 import re
 import sys
-import tempfile
 import time
 import warnings
 from collections.abc import Callable
 
 import torch
 
-__all__ = ["CompiledOrEager", "inductor_cache_dir"]
+__all__ = ["CACHE_ENV", "CompiledOrEager", "cache_dir", "inductor_cache_dir"]
+
+#: The environment variable that moves :func:`cache_dir`.
+CACHE_ENV = "TORCH_RWPO_CACHE_DIR"
+
+
+def cache_dir() -> str:
+    """torch_rwpo's cache folder: ``$TORCH_RWPO_CACHE_DIR``, else ``torch_rwpo`` in
+    ``$XDG_CACHE_HOME`` (``~/.cache`` where that is not set). Read without creating it."""
+    path = os.environ.get(CACHE_ENV)
+    if not path:
+        base = (os.environ.get("XDG_CACHE_HOME")
+                or os.path.join(os.path.expanduser("~"), ".cache"))
+        path = os.path.join(base, "torch_rwpo")
+    return os.path.abspath(path)
 
 
 def inductor_cache_dir() -> str:
-    """Where inductor caches compiled kernels: ``$TORCHINDUCTOR_CACHE_DIR``, or
-    ``torchinductor_<user>`` in the temporary folder (``/tmp`` on Linux).
-
-    The same rule as torch's own (``torch._inductor.runtime.cache_dir_utils``), read
-    without creating the folder.
+    """Where inductor caches the compiled kernels: ``$TORCHINDUCTOR_CACHE_DIR`` where it
+    is set to a folder other than torch's default (``torchinductor_<user>`` in the
+    temporary folder, which importing ``torch._dynamo`` puts there), else
+    ``inductor/<torch version>-<capability>`` in :func:`cache_dir`, ``<capability>``
+    being ATen's CPU capability (``torch.backends.cpu.get_cpu_capability()``: ``AVX2``,
+    ``AVX512``, or ``DEFAULT`` under ``ATEN_CPU_CAPABILITY=default``). Read without
+    creating the folder.
     """
+    from torch._inductor.runtime.cache_dir_utils import default_cache_dir
+
     path = os.environ.get("TORCHINDUCTOR_CACHE_DIR")
-    if path is None:
-        try:
-            user = getpass.getuser()
-        except (KeyError, ModuleNotFoundError, OSError):
-            user = f"uid_{os.getuid()}" if hasattr(os, "getuid") else "unknown_user"
-        path = os.path.join(tempfile.gettempdir(),
-                            "torchinductor_" + re.sub(r'[\\/:*?"<>|]', "_", user))
-    return os.path.abspath(path)
+    if path and os.path.abspath(path) != os.path.abspath(default_cache_dir()):
+        return os.path.abspath(path)
+    key = f"{torch.__version__}-{torch.backends.cpu.get_cpu_capability()}"
+    return os.path.join(cache_dir(), "inductor", re.sub(r'[\\/:*?"<>|]', "_", key))
+
+
+def _use_inductor_cache_dir() -> str:
+    """Point inductor at :func:`inductor_cache_dir` (it reads ``TORCHINDUCTOR_CACHE_DIR``
+    whenever it opens its cache) and return it."""
+    path = inductor_cache_dir()
+    os.environ["TORCHINDUCTOR_CACHE_DIR"] = path
+    return path
+
+
+def _cache_counts() -> tuple[int, int]:
+    """Inductor's FX graph cache hits and misses in this process so far."""
+    from torch._dynamo.utils import counters
+
+    return (counters["inductor"]["fxgraph_cache_hit"],
+            counters["inductor"]["fxgraph_cache_miss"])
 
 
 class CompiledOrEager:
     """``torch.compile(fn)``, which falls back to ``fn`` for good when it fails.
 
-    Compilation happens on the first call, which writes ``torch_rwpo: compiling <what>
-    ...`` and then the seconds it took to stderr (when ``report``). Any failure there or
+    Compilation happens on the first call, which points inductor at
+    :func:`inductor_cache_dir` and writes ``torch_rwpo: compiling <what> ...``, the seconds
+    it took and whether the kernels were loaded from that cache to stderr (when
+    ``report``). Any failure there or
     later (no C++ compiler, an unsupported platform or operator, ...) warns once, naming
     ``what``, and every call from then on runs ``fn`` eagerly.
 
@@ -72,6 +109,7 @@ class CompiledOrEager:
         self.stacklevel = stacklevel
         self.report = report
         self.calls = 0
+        _use_inductor_cache_dir()  # before torch.compile imports dynamo, which sets torch's
         self.compiled = torch.compile(fn, dynamic=dynamic, fullgraph=fullgraph,
                                       options=options)
 
@@ -92,6 +130,8 @@ class CompiledOrEager:
                 sys.stderr.write(f"torch_rwpo: compiling {self.what} (torch.compile, first "
                                  f"call) ... ")
                 sys.stderr.flush()
+            cache = _use_inductor_cache_dir() if first else ""
+            counts = _cache_counts() if first else (0, 0)
             tic = time.perf_counter()
             try:
                 out = self.compiled(*args)
@@ -104,7 +144,11 @@ class CompiledOrEager:
                 self.compiled = None
             else:
                 if first and self.report:
-                    sys.stderr.write(f"{time.perf_counter() - tic:.1f} s (kernels cached in "
-                                     f"{inductor_cache_dir()})\n")
+                    hits, misses = (now - before for now, before
+                                    in zip(_cache_counts(), counts, strict=True))
+                    where = (f"kernels cached in {cache}" if misses
+                             else f"loaded from the cache in {cache}" if hits
+                             else "compiled before in this process")
+                    sys.stderr.write(f"{time.perf_counter() - tic:.1f} s ({where})\n")
                 return out
         return self.fn(*args)
