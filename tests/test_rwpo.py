@@ -1,5 +1,8 @@
 """RWPO: convergence, reproducibility, batched tasks, history, schedules, bad input."""
 
+import math
+import warnings
+
 import pytest
 import torch
 from compile_checks import compiled
@@ -443,6 +446,63 @@ def test_a_via_point_and_the_penalties_with_one_map_map_each_configuration_once(
     # via point at phase 0.37 interpolates and maps its 60 configurations either way.
     separate = sum(m.configurations for m in apart)
     assert separate - shared.configurations == 3 * (60 * 50 + 60)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_each_configuration_costs_one_sine_and_cosine_per_joint_it_moves(
+        iiwa_kin, iiwa_kin64, iiwa_scenario, dtype):
+    # the iiwa recipe's objectives and penalties through one Kinematics.position: every
+    # update maps its S x T configurations once for all of them, and the kernel takes the
+    # sine and cosine of each joint the end position depends on, once (counted where
+    # torch dispatches aten::sin / aten::cos, not by the kernel's own bookkeeping)
+    from torch.utils._python_dispatch import TorchDispatchMode
+
+    class Trig(TorchDispatchMode):
+        """The elements of every sine and cosine computed in the block."""
+
+        def __init__(self):
+            super().__init__()
+            self.elements = {"sin": 0, "cos": 0}
+
+        def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+            name = func.overloadpacket.__name__.rstrip("_")
+            if name in self.elements:
+                self.elements[name] += args[0].numel()
+            return func(*args, **(kwargs or {}))
+
+    kin = iiwa_kin if dtype == torch.float32 else iiwa_kin64  # small batches run eagerly
+    q = torch.rand(7, dtype=torch.float64, generator=torch.Generator().manual_seed(0)) - 0.5
+    jac = torch.autograd.functional.jacobian(iiwa_kin64.position, q)
+    moved = int((jac.abs().amax(0) > 0).sum())  # joints that move the end position
+    assert moved == 6  # the last joint turns the flange about the end point
+    promp = ProMP(7, 5, cov_floor=1e-3, dtype=dtype).fit(
+        [d.to(dtype) for d in iiwa_scenario.demos])
+    objectives = [ViaPoint(t.to(dtype), phase=z, map=kin.position)
+                  for t, z in zip(iiwa_scenario.via_points, iiwa_scenario.phases, strict=True)]
+    samples, steps, chunk, relevance_samples = 12, 20, 64, 100
+
+    def trig(fn):
+        with Trig() as counted:
+            fn()
+        return list(counted.elements.values())
+
+    def opt(relevance):
+        return RWPO(promp, objectives, samples=samples, n_steps=steps, relevance=relevance,
+                    penalties=Penalties(length=0.15, jerk=1.0, map=kin.position),
+                    generator=torch.Generator().manual_seed(0))
+
+    uniform = torch.ones(3, promp.n_weights, dtype=dtype)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a few iterations leave the via points short
+        per_iteration = [b - a for a, b in zip(trig(lambda: opt(uniform).run(1)),
+                                               trig(lambda: opt(uniform).run(2)),
+                                               strict=True)]
+    assert per_iteration == [3 * samples * steps * moved] * 2  # 3 updates
+    pcc = opt(PCCRelevance(samples=relevance_samples, chunk=chunk))
+    var = torch.diagonal(promp.cov, dim1=-2, dim2=-1)
+    # the relevances' chunks: the last one padded to the chunk's size
+    padded = math.ceil(relevance_samples / chunk) * chunk
+    assert trig(lambda: pcc.compute_relevances(promp.mean, var)) == [padded * steps * moved] * 2
 
 
 @pytest.mark.parametrize("batch", [(), (2,)])
