@@ -78,12 +78,12 @@ def _cache_counts() -> tuple[int, int]:
 class CompiledOrEager:
     """``torch.compile(fn)``, which falls back to ``fn`` for good when it fails.
 
-    Compilation happens on the first call, which points inductor at
-    :func:`inductor_cache_dir` and writes ``torch_rwpo: compiling <what> ...``, the seconds
-    it took and whether the kernels were loaded from that cache to stderr (when
-    ``report``). Any failure there or
-    later (no C++ compiler, an unsupported platform or operator, ...) warns once, naming
-    ``what``, and every call from then on runs ``fn`` eagerly.
+    Inductor is pointed at :func:`inductor_cache_dir`. Compilation happens on the first
+    call, which writes ``torch_rwpo: compiling <what> ...``, the seconds it took and
+    whether the kernels were compiled into that cache or loaded from it to stderr (when
+    ``report``). Any failure there or later (no C++ compiler, an unsupported platform or
+    operator, ...) warns once, naming ``what``, and every call from then on runs ``fn``
+    eagerly.
 
     Parameters
     ----------
@@ -109,7 +109,8 @@ class CompiledOrEager:
         self.stacklevel = stacklevel
         self.report = report
         self.calls = 0
-        _use_inductor_cache_dir()  # before torch.compile imports dynamo, which sets torch's
+        # before torch.compile imports dynamo, which would set torch's default folder
+        _use_inductor_cache_dir()
         self.compiled = torch.compile(fn, dynamic=dynamic, fullgraph=fullgraph,
                                       options=options)
 
