@@ -6,7 +6,13 @@ import pytest
 import torch
 
 from torch_rwpo import ProMP
-from torch_rwpo.basis import block_basis, default_width, gaussian_basis, phase
+from torch_rwpo.basis import (
+    block_basis,
+    default_width,
+    gaussian_basis,
+    gaussian_basis_derivative,
+    phase,
+)
 
 
 def test_basis_closed_form_and_normalised():
@@ -88,3 +94,60 @@ def test_weights_to_trajectory_is_a_view_of_joint_major_memory(dtype, lead):
     if lead:  # a batch equals the loop over its items
         for i in range(lead[0]):
             torch.testing.assert_close(traj[i], weights_to_trajectory(w[i], psi))
+
+
+# ----------------------------------------------------------------------------- derivatives
+@pytest.mark.parametrize("order", [1, 2, 3, 4])
+@pytest.mark.parametrize("n_basis,width", [(7, None), (12, 0.003), (1, None)])
+def test_basis_derivative_equals_finite_differences(order, n_basis, width):
+    # central differences of the next lower order on a fine float64 grid (error ~ step^2)
+    z = torch.linspace(0, 1, 41, dtype=torch.float64)
+    step = 1e-5
+    lower = [gaussian_basis_derivative(z + s * step, n_basis, order=order - 1, width=width)
+             for s in (1, -1)]
+    fd = (lower[0] - lower[1]) / (2 * step)
+    d = gaussian_basis_derivative(z, n_basis, order=order, width=width)
+    scale = float(d.abs().max()) if n_basis > 1 else 1.0
+    assert float((d - fd).abs().max()) <= 1e-6 * scale
+    # the basis sums to 1 everywhere, so every derivative row sums to 0
+    assert float(d.sum(-1).abs().max()) <= 1e-12 * scale
+
+
+def test_basis_first_derivative_equals_the_quotient_rule():
+    # an independent closed form: (b' sum b - b sum b') / (sum b)^2 of the raw Gaussians
+    z = torch.linspace(0, 1, 53, dtype=torch.float64)
+    k, h = 9, 0.004
+    c = torch.linspace(0, 1, k, dtype=torch.float64)
+    b = torch.exp(-((z[:, None] - c) ** 2) / (2 * h))
+    db = b * (c - z[:, None]) / h
+    ref = (db * b.sum(-1, keepdim=True) - b * db.sum(-1, keepdim=True)) / b.sum(-1,
+                                                                           keepdim=True) ** 2
+    torch.testing.assert_close(gaussian_basis_derivative(z, k, order=1, width=h), ref,
+                               rtol=1e-10, atol=1e-10 * float(ref.abs().max()))
+
+
+def test_basis_derivative_float32_and_order_zero_and_batch():
+    z = torch.rand(3, 17, dtype=torch.float64, generator=torch.Generator().manual_seed(1))
+    for order in range(5):
+        d64 = gaussian_basis_derivative(z, 8, order=order)
+        d32 = gaussian_basis_derivative(z.float(), 8, order=order)
+        assert d32.dtype == torch.float32 and d64.shape == (3, 17, 8)
+        torch.testing.assert_close(d32.double(), d64, rtol=1e-4,
+                                   atol=1e-5 * float(d64.abs().max()))
+        for i in range(3):  # batch == loop
+            torch.testing.assert_close(d64[i], gaussian_basis_derivative(z[i], 8, order=order))
+    torch.testing.assert_close(gaussian_basis_derivative(z, 8, order=0), gaussian_basis(z, 8))
+
+
+def test_basis_derivative_gradcheck_and_narrow_basis_is_finite():
+    z = torch.linspace(0.05, 0.95, 6, dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(lambda x: gaussian_basis_derivative(x, 5, order=2), (z,))
+    for dtype in (torch.float32, torch.float64):
+        d = gaussian_basis_derivative(phase(41, dtype=dtype), 5, order=3, width=1e-300)
+        assert not torch.isnan(d).any()
+
+
+@pytest.mark.parametrize("order", [-1, 5, 1.0, True])
+def test_basis_derivative_bad_order(order):
+    with pytest.raises(ValueError, match="order must be an int in 0..4"):
+        gaussian_basis_derivative(torch.zeros(3), 4, order=order)

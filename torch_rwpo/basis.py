@@ -26,6 +26,7 @@ __all__ = [
     "phase",
     "default_width",
     "gaussian_basis",
+    "gaussian_basis_derivative",
     "block_basis",
     "weights_to_trajectory",
     "unchecked_weights_to_trajectory",
@@ -103,6 +104,82 @@ def gaussian_basis(z: torch.Tensor, n_basis: int, *, width: float | None = None)
     scale = min(1.0 / (2.0 * h), torch.finfo(z.dtype).max)
     narrow = torch.softmax(-(squared - squared.amin(-1, keepdim=True)) * scale, dim=-1)
     return flush_tiny(torch.where(torch.isfinite(psi).all(-1, keepdim=True), psi, narrow))
+
+
+#: Highest phase derivative of the basis that :func:`gaussian_basis_derivative` has.
+MAX_DERIVATIVE_ORDER = 4
+
+
+def gaussian_basis_derivative(z: torch.Tensor, n_basis: int, *, order: int,
+                              width: float | None = None) -> torch.Tensor:
+    """Derivative ``d^n psi_k / dz^n`` of the normalised Gaussian basis in phase, analytic.
+
+    The basis is a softmax of log-activations that are quadratic in ``z``,
+    ``psi_k(z) ∝ exp(z c_k / h - c_k^2 / (2 h))``: an exponential family in the centres
+    ``c_k`` with natural parameter ``z / h``. Its derivatives are therefore ``psi_k`` times
+    polynomials in ``u_k = (c_k - E[c]) / h`` and the cumulants ``kappa_m`` of ``c / h``
+    under ``psi`` (``du_k / dz = -kappa_2``, ``d kappa_m / dz = kappa_{m+1}``):
+
+    - order 1: ``psi_k u_k``
+    - order 2: ``psi_k (u_k^2 - kappa_2)``
+    - order 3: ``psi_k (u_k^3 - 3 kappa_2 u_k - kappa_3)``
+    - order 4: ``psi_k (u_k^4 - 6 kappa_2 u_k^2 - 4 kappa_3 u_k + 3 kappa_2^2 - kappa_4)``
+
+    Each row of a derivative sums to 0 (the basis sums to 1 everywhere). Entries whose
+    magnitude is at or below ``sqrt(finfo.tiny)`` are flushed to zero, as in
+    :func:`gaussian_basis`. Where the basis is so narrow that ``h^-n`` would overflow the
+    dtype (e.g. the one-hot rows of :func:`gaussian_basis`), ``1 / h`` is clamped so that
+    the result stays finite: 0 at the centres, large between two of them; such a basis has
+    no useful derivative.
+
+    Parameters
+    ----------
+    z : torch.Tensor
+        ``(..., T)`` phases, finite.
+    n_basis : int
+        Number of basis functions K >= 1.
+    order : int
+        n in 0..4; 0 is :func:`gaussian_basis` itself.
+    width : float, optional
+        ``h`` > 0; :func:`default_width` when None.
+
+    Returns
+    -------
+    torch.Tensor
+        ``(..., T, K)`` derivatives in phase units (per unit phase^n). A trajectory's
+        n-th derivative in time, for a phase ``z = t / duration``, is
+        ``weights_to_trajectory(w, gaussian_basis_derivative(z, K, order=n)) / duration^n``.
+    """
+    if not isinstance(order, int) or isinstance(order, bool) or not \
+            0 <= order <= MAX_DERIVATIVE_ORDER:
+        raise ValueError(f"order must be an int in 0..{MAX_DERIVATIVE_ORDER}, got {order!r}")
+    psi = gaussian_basis(z, n_basis, width=width)  # checks z, n_basis and width
+    if order == 0:
+        return psi
+    h = default_width(n_basis) if width is None else float(width)
+    # 1 / h clamped so that the polynomial (|u| <= 1 / h, coefficients summing to < 32)
+    # cannot overflow the dtype, whatever the width
+    inv_h = min(1.0 / h, (torch.finfo(psi.dtype).max / 32.0) ** (1.0 / order))
+    c = torch.linspace(0.0, 1.0, n_basis, dtype=psi.dtype, device=psi.device)
+    u = (c - (psi * c).sum(-1, keepdim=True)) * inv_h  # (..., T, K): centred c / h
+
+    def moment(m: int) -> torch.Tensor:  # m-th central moment of c / h, (..., T, 1)
+        return (psi * u**m).sum(-1, keepdim=True)
+
+    if order == 1:
+        poly = u
+    elif order == 2:
+        poly = u**2 - moment(2)
+    elif order == 3:
+        poly = u**3 - 3.0 * moment(2) * u - moment(3)
+    else:
+        k2, k3 = moment(2), moment(3)
+        k4 = moment(4) - 3.0 * k2**2
+        poly = u**4 - 6.0 * k2 * u**2 - 4.0 * k3 * u + 3.0 * k2**2 - k4
+    # psi = 0 (a flushed tail) times a huge polynomial is 0, never NaN
+    out = torch.where(psi > 0, psi * poly, torch.zeros((), dtype=psi.dtype, device=psi.device))
+    bound = math.sqrt(torch.finfo(psi.dtype).tiny)
+    return torch.where(out.abs() <= bound, torch.zeros_like(out), out)
 
 
 def block_basis(psi: torch.Tensor, n_dofs: int) -> torch.Tensor:

@@ -27,7 +27,13 @@ from torch_rwpo._checks import (
 )
 from torch_rwpo._memory import check_memory
 from torch_rwpo._psd import psd_in_dtype
-from torch_rwpo.basis import block_basis, gaussian_basis, phase, weights_to_trajectory
+from torch_rwpo.basis import (
+    block_basis,
+    gaussian_basis,
+    gaussian_basis_derivative,
+    phase,
+    weights_to_trajectory,
+)
 from torch_rwpo.conditioning import (
     DEFAULT_REACH_TOLERANCE,
     NOISE_STDS,
@@ -594,7 +600,11 @@ class ProMP(nn.Module):
                              math.prod(self.batch_shape) * n_steps * d * d * (k + 1),
                              f"the covariances ({n_steps}, {d}, {d}) and the products they "
                              f"are computed from")
-        psi = self.basis(n_steps)
+        return self._cov_through(self.basis(n_steps))
+
+    def _cov_through(self, psi: torch.Tensor) -> torch.Tensor:
+        """``(*batch, T, D, D)`` covariance of ``y[t, d] = sum_k psi[t, k] w[d*K + k]`` for
+        a ``(T, K)`` basis (or a derivative of it)."""
         blocks = self.cov.unflatten(-1, (self.n_dofs, self.n_basis)).unflatten(
             -3, (self.n_dofs, self.n_basis))  # (*batch, D, K, D, K)
         # psi (T, K), blocks (*batch, D, K, E, L) -> (*batch, T, D, E)
@@ -604,6 +614,77 @@ class ProMP(nn.Module):
         """``(*batch, T, D)`` standard deviation of each DoF at each time step."""
         var = torch.diagonal(self.cov_trajectory(n_steps), dim1=-2, dim2=-1)
         return var.clamp_min(0).sqrt()
+
+    # ------------------------------------------------------------------ derivatives
+    def basis_derivative(self, n_steps: int, *, order: int) -> torch.Tensor:
+        """``(T, K)`` n-th phase derivative of the basis on the phase grid of ``T = n_steps``
+        steps (:func:`~torch_rwpo.basis.gaussian_basis_derivative`; ``order`` in 0..4)."""
+        if isinstance(n_steps, int) and not isinstance(n_steps, bool):
+            self._check_size("n_steps", n_steps, 4 * n_steps * (self.n_basis + 1),
+                             f"the ({n_steps}, {self.n_basis}) basis derivative")
+        z = phase(n_steps, dtype=self.dtype, device=self.device)
+        return gaussian_basis_derivative(z, self.n_basis, order=order, width=self.width)
+
+    def derivative_trajectory(self, w: torch.Tensor, n_steps: int, *, order: int,
+                              duration: float = 1.0) -> torch.Tensor:
+        """Time derivatives of the trajectories of weight vectors: ``(..., N) -> (..., T, D)``.
+
+        The trajectory runs through its phase in ``duration`` seconds (``z = t / duration``,
+        sampled at ``t = i * duration / (T - 1)``), so its n-th time derivative is the
+        analytic n-th phase derivative of the basis
+        (:func:`~torch_rwpo.basis.gaussian_basis_derivative`) times ``duration^-n``.
+
+        Parameters
+        ----------
+        w : torch.Tensor
+            ``(..., N)`` weights, as for :meth:`trajectory`.
+        n_steps : int
+            T >= 2 steps from ``t = 0`` to ``t = duration``.
+        order : int
+            0 (positions), 1 (velocities), 2 (accelerations), 3 (jerks) or 4.
+        duration : float
+            Seconds > 0; 1 gives derivatives in phase units.
+
+        Returns
+        -------
+        torch.Tensor
+            ``(..., T, D)`` in trajectory units per second^order.
+        """
+        duration = check_positive(duration, "duration")
+        w = as_float(w, "w", dtype=self.dtype, device=self.device)
+        check_last_dims(w, "w", (self.n_weights,), "(..., N)")
+        if isinstance(n_steps, int) and not isinstance(n_steps, bool):
+            self._check_size("n_steps", n_steps, math.prod(w.shape[:-1]) * n_steps * self.n_dofs,
+                             f"trajectories {(*w.shape[:-1], n_steps, self.n_dofs)}")
+        check_finite(w, "w")
+        dpsi = self.basis_derivative(n_steps, order=order).to(w.dtype)
+        return weights_to_trajectory(w, dpsi) * duration ** -order
+
+    def mean_derivative(self, n_steps: int, *, order: int, duration: float = 1.0
+                        ) -> torch.Tensor:
+        """``(*batch, T, D)`` n-th time derivative of the mean trajectory (the mean of the
+        derivatives of the distribution's trajectories): :meth:`derivative_trajectory` of
+        the mean weights."""
+        return self.derivative_trajectory(self.mean, n_steps, order=order, duration=duration)
+
+    def derivative_cov_trajectory(self, n_steps: int, *, order: int, duration: float = 1.0
+                                  ) -> torch.Tensor:
+        """``(*batch, T, D, D)`` covariance between the DoFs' n-th time derivatives.
+
+        Closed form: with ``dPsi`` the n-th phase derivative of the basis (``(T, K)``), the
+        derivative at step t is ``kron(I_D, dPsi_t) w / duration^n``, so its covariance is
+        ``kron(I_D, dPsi_t) cov kron(I_D, dPsi_t)^T / duration^(2n)``, as
+        :meth:`cov_trajectory` is for the positions (``order=0``).
+        """
+        duration = check_positive(duration, "duration")
+        if isinstance(n_steps, int) and not isinstance(n_steps, bool):
+            d, k = self.n_dofs, self.n_basis
+            self._check_size("n_steps", n_steps,
+                             math.prod(self.batch_shape) * n_steps * d * d * (k + 1),
+                             f"the covariances ({n_steps}, {d}, {d}) and the products they "
+                             f"are computed from")
+        return self._cov_through(self.basis_derivative(n_steps, order=order)) \
+            * duration ** (-2 * order)
 
     def log_prob(self, y: torch.Tensor, *, noise: float = 1e-6) -> torch.Tensor:
         """Log density of trajectories ``(..., T, D) -> (...)``.
