@@ -17,6 +17,7 @@ import signal
 import string
 import time
 from collections import Counter
+from pathlib import Path
 
 import pytest
 import pytorch_kinematics as pk
@@ -707,3 +708,55 @@ def test_continuous_joint_without_limit_and_prismatic_joint(generic_urdf):
     assert kin.lower.tolist() == [-2.0, -0.3, -math.inf]
     assert kin.upper.tolist() == [2.0, 0.3, math.inf]
     assert kin.home.tolist() == [0.0, 0.0, 0.0]
+
+
+# ------------------------------------------------------------------ velocity and effort limits
+# KUKA LBR iiwa 14 R820 data sheet: maximum joint speeds (deg/s) and torques (N m), A1..A7
+IIWA14_PUBLISHED_SPEEDS_DEG = [85.0, 85.0, 100.0, 75.0, 130.0, 135.0, 135.0]
+IIWA14_PUBLISHED_TORQUES = [320.0, 320.0, 176.0, 176.0, 110.0, 40.0, 40.0]
+ROBOTS = Path(__file__).parent / "data" / "robots"
+ROBOT_ENDS = {"panda_like.urdf": "panda_hand_tcp", "ur5e_like.urdf": "tool0"}
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_iiwa14_velocity_and_effort_limits_are_the_published_ones(dtype):
+    kin = Kinematics.iiwa14(dtype=dtype, compile_mode="never")
+    speeds = torch.rad2deg(kin.velocity_limits.double())
+    assert kin.velocity_limits.dtype == dtype and kin.velocity_limits.shape == (7,)
+    # the URDF writes rad/s to 1e-6 (1.483530 for 85 deg/s): 6e-5 deg/s at most
+    torch.testing.assert_close(speeds, torch.tensor(IIWA14_PUBLISHED_SPEEDS_DEG,
+                                                    dtype=torch.float64), rtol=0, atol=1e-4)
+    torch.testing.assert_close(kin.effort_limits.double(),
+                               torch.tensor(IIWA14_PUBLISHED_TORQUES, dtype=torch.float64))
+
+
+@pytest.mark.parametrize("robot", ["panda_like.urdf", "ur5e_like.urdf"])
+def test_velocity_limits_equal_the_files_limit_elements(robot):
+    # the reference: every chain joint's <limit velocity= effort=> read with lxml
+    path = ROBOTS / robot
+    root = etree.parse(str(path)).getroot()
+    kin = Kinematics.from_urdf(path, ROBOT_ENDS[robot], compile_mode="never",
+                               dtype=torch.float64)
+    limits = {j.get("name"): j.find("limit") for j in root.findall("joint")}
+
+    def read(name: str, attr: str) -> float:  # no <limit> (ur5e's continuous wrist 3): none
+        return math.inf if limits[name] is None else float(limits[name].get(attr))
+
+    expected = [read(n, "velocity") for n in kin.joint_names]
+    effort = [read(n, "effort") for n in kin.joint_names]
+    assert kin.velocity_limits.tolist() == expected and kin.effort_limits.tolist() == effort
+    assert (robot == "ur5e_like.urdf") == math.isinf(expected[-1])
+
+
+def test_velocity_limits_of_mimics_zero_and_mjcf(tmp_path):
+    # joint 3 (1.745329 rad/s) = 2 q2: q2 at most 0.8726645 rad/s, below its own 1.48353
+    kin = load(tmp_path, as_mimic('<mimic joint="iiwa_joint_2" multiplier="2"/>'))
+    assert kin.velocity_limits[1].item() == pytest.approx(1.745329 / 2)
+    assert kin.velocity_limits[0].item() == pytest.approx(1.48353)
+    # velocity="0" means unspecified: no limit
+    kin = load(tmp_path, edit('effort="176" velocity="1.745329"',
+                              'effort="176" velocity="0"'))
+    assert math.isinf(kin.velocity_limits[2].item()) and kin.effort_limits[2].item() == 176
+    # MJCF has no joint velocity limits
+    gen3 = Kinematics.from_file(ROBOTS / "gen3_like.xml", "pinch", compile_mode="never")
+    assert torch.isinf(gen3.velocity_limits).all() and gen3.velocity_limits.shape == (7,)

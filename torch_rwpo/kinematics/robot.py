@@ -422,6 +422,40 @@ class Kinematics(nn.Module):
         return self.lower, self.upper
 
     @property
+    def velocity_limits(self) -> torch.Tensor:
+        """``(n_joints,)`` the largest joint speed ``|dq/dt|`` the robot file allows.
+
+        From a URDF's ``<limit velocity=...>`` (rad/s, or m/s for a prismatic joint),
+        narrowed so that every mimic joint stays within its own (``|multiplier| *
+        |dq_leader/dt|``). inf where the file gives none: a continuous joint without a
+        ``<limit>``, a ``velocity="0"`` (which files write for "unspecified"), and every
+        joint of an MJCF file, which has no velocity limits (give your own values to
+        :func:`torch_rwpo.timing.shortest_duration` or
+        :class:`torch_rwpo.objectives.DerivativeLimits` then).
+        """
+        return self._rate_limits(self._chain.get_joint_velocity_limits(), narrow=True)
+
+    @property
+    def effort_limits(self) -> torch.Tensor:
+        """``(n_joints,)`` the largest joint effort (N m, or N for a prismatic joint) of a
+        URDF's ``<limit effort=...>``; inf where the file gives none (as
+        :attr:`velocity_limits`). Not checked by torch_rwpo, which has no dynamics."""
+        return self._rate_limits(self._chain.get_joint_effort_limits(), narrow=False)
+
+    def _rate_limits(self, bounds: tuple[list[float], list[float]], *, narrow: bool
+                     ) -> torch.Tensor:
+        """Symmetric limits ``(n_joints,)`` of the chain's ``(low, high)`` per joint; 0 and
+        missing as inf; with ``narrow``, leaders narrowed by their mimic joints."""
+        every = {name: abs(high) if high != 0 else math.inf for name, high in
+                 zip(self._chain.get_joint_parameter_names(), bounds[1], strict=True)}
+        limits = [every[name] for name in self._joint_names]
+        for joint, (leader, scale, _) in self._mimic.items():
+            if narrow and scale != 0.0:
+                i = self._joint_names.index(leader)
+                limits[i] = min(limits[i], every[joint] / abs(scale))
+        return torch.tensor(limits, dtype=self.dtype, device=self.device)
+
+    @property
     def dtype(self) -> torch.dtype:
         """dtype of the chain and of every result."""
         return self.lower.dtype
