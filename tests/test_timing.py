@@ -119,7 +119,7 @@ def test_report_states_each_peak_relative_to_its_limit():
 
 def test_bad_input():
     promp = random_promp()
-    with pytest.raises(ValueError, match="at least one finite limit"):
+    with pytest.raises(ValueError, match="at least one finite limit is needed"):
         shortest_duration(promp)
     with pytest.raises(ValueError, match="velocity must be > 0"):
         shortest_duration(promp, velocity=-1.0)

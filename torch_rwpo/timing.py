@@ -39,7 +39,8 @@ from torch_rwpo.basis import (
 )
 from torch_rwpo.promp import ProMP
 
-__all__ = ["TimeScaling", "derivative_peaks", "shortest_duration", "DERIVATIVE_NAMES"]
+__all__ = ["TimeScaling", "derivative_limits", "derivative_peaks", "peak_grid",
+           "shortest_duration", "DERIVATIVE_NAMES"]
 
 #: Names of the derivative orders 1, 2, 3 that the limits are given for.
 DERIVATIVE_NAMES = ("velocity", "acceleration", "jerk")
@@ -53,6 +54,17 @@ CANDIDATES = 3
 
 #: Trajectories whose peaks are evaluated at once (bounds the memory of the dense grid).
 CHUNK = 256
+
+
+def peak_grid(promp: ProMP, *, density: int = DEFAULT_DENSITY, dtype=None,
+              device=None) -> torch.Tensor:
+    """``(M,)`` the even phase grid of ``M = ceil(density / sqrt(h)) + 1`` points on which
+    peaks are sought: ``density`` points per standard deviation ``sqrt(h)`` of a basis
+    function, so that no peak (as wide as a basis function) falls between two of them."""
+    density = check_int(density, "density", minimum=2)
+    h = default_width(promp.n_basis) if promp.width is None else promp.width
+    return torch.linspace(0.0, 1.0, math.ceil(density / math.sqrt(h)) + 1,
+                          dtype=dtype or promp.dtype, device=device or promp.device)
 
 
 def derivative_peaks(promp: ProMP, w: torch.Tensor, *, orders: Sequence[int] = (1, 2, 3),
@@ -79,16 +91,13 @@ def derivative_peaks(promp: ProMP, w: torch.Tensor, *, orders: Sequence[int] = (
         ``(..., len(orders), D)`` peaks >= 0, in trajectory units per second^n.
     """
     duration = check_positive(duration, "duration")
-    density = check_int(density, "density", minimum=2)
     orders = tuple(orders)
     if not orders or any(not isinstance(n, int) or isinstance(n, bool) or not 0 <= n <= 3
                          for n in orders):
         raise ValueError(f"orders must be a non-empty sequence of ints in 0..3, got {orders!r}")
     w = as_tensor(w, "w", dtype=promp.dtype, device=promp.device)
     check_last_dims(w, "w", (promp.n_weights,), "(..., N)")
-    h = default_width(promp.n_basis) if promp.width is None else promp.width
-    n_grid = math.ceil(density / math.sqrt(h)) + 1
-    z = torch.linspace(0.0, 1.0, n_grid, dtype=w.dtype, device=w.device)
+    z = peak_grid(promp, density=density, dtype=w.dtype, device=w.device)
     flat = w.reshape(-1, promp.n_weights)
     peaks = flat.new_zeros(flat.shape[0], len(orders), promp.n_dofs)
     for j, n in enumerate(orders):
@@ -144,19 +153,33 @@ def _refined_peak(promp: ProMP, w: torch.Tensor, order: int, z: torch.Tensor,
     return best
 
 
-def _limits(value, name: str, n_dofs: int, dtype, device) -> torch.Tensor:
-    """A limit (a number or ``(D,)``, each > 0, inf for none) as ``(D,)``; inf for None."""
-    if value is None:
-        return torch.full((n_dofs,), math.inf, dtype=dtype, device=device)
-    limit = as_tensor(value, name, dtype=dtype, device=device)
-    if limit.ndim == 0:
-        limit = limit.expand(n_dofs)
-    if limit.shape != (n_dofs,):
-        raise ValueError(f"{name} must be a number or have shape (D,) = ({n_dofs},), got "
-                         f"{tuple(limit.shape)}")
-    if bool(torch.isnan(limit).any()) or not bool((limit > 0).all()):
-        raise ValueError(f"{name} must be > 0 (inf for no limit), got {limit.tolist()}")
-    return limit.clone()
+def derivative_limits(n_dofs: int, *, velocity=None, acceleration=None, jerk=None,
+                      dtype: torch.dtype | None = None, device=None) -> torch.Tensor:
+    """``(3, D)`` velocity, acceleration and jerk limits, checked.
+
+    Each is one number or ``(D,)``, every value > 0 (inf for none), or None (inf for every
+    DoF); at least one must be finite somewhere. A ValueError names the argument otherwise.
+    """
+    check_int(n_dofs, "n_dofs", minimum=1)
+    dtype = dtype or torch.get_default_dtype()
+    rows = []
+    for value, name in zip((velocity, acceleration, jerk), DERIVATIVE_NAMES, strict=True):
+        if value is None:
+            rows.append(torch.full((n_dofs,), math.inf, dtype=dtype, device=device))
+            continue
+        limit = as_tensor(value, name, dtype=dtype, device=device)
+        if limit.ndim == 0:
+            limit = limit.expand(n_dofs)
+        if limit.shape != (n_dofs,):
+            raise ValueError(f"{name} must be a number or have shape (D,) = ({n_dofs},), got "
+                             f"{tuple(limit.shape)}")
+        if bool(torch.isnan(limit).any()) or not bool((limit > 0).all()):
+            raise ValueError(f"{name} must be > 0 (inf for no limit), got {limit.tolist()}")
+        rows.append(limit)
+    limits = torch.stack(rows)
+    if not bool(torch.isfinite(limits).any()):
+        raise ValueError("at least one finite limit is needed: velocity, acceleration or jerk")
+    return limits
 
 
 @dataclass(frozen=True)
@@ -273,12 +296,8 @@ def shortest_duration(promp: ProMP, *, velocity=None, acceleration=None, jerk=No
             raise ValueError("fraction must lie in (0, 1], got 0")
         check_int(n_samples, "n_samples", minimum=1)
         check_generator(generator)
-    limits = torch.stack([_limits(v, name, promp.n_dofs, promp.dtype, promp.device)
-                          for v, name in zip((velocity, acceleration, jerk), DERIVATIVE_NAMES,
-                                             strict=True)])  # (3, D)
-    if not bool(torch.isfinite(limits).any()):
-        raise ValueError("shortest_duration needs at least one finite limit: velocity, "
-                         "acceleration or jerk")
+    limits = derivative_limits(promp.n_dofs, velocity=velocity, acceleration=acceleration,
+                               jerk=jerk, dtype=promp.dtype, device=promp.device)  # (3, D)
     w = promp.mean if fraction is None else promp.sample_weights(n_samples, generator=generator)
     w = w.detach()
     peaks = derivative_peaks(promp, w, orders=(1, 2, 3), density=density)  # (..., 3, D)
