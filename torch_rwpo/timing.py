@@ -46,7 +46,8 @@ __all__ = ["TimeScaling", "derivative_limits", "derivative_peaks", "peak_grid",
 DERIVATIVE_NAMES = ("velocity", "acceleration", "jerk")
 
 #: Phase grid points per standard deviation ``sqrt(h)`` of a basis function: with the
-#: refinement, peaks are exact to ~1e-8 relative (tests/test_timing.py).
+#: refinement, peaks are exact to ~1e-8 relative (tests/test_timing.py holds them to 1e-6
+#: of a 25x finer grid, which itself misses ~1e-7).
 DEFAULT_DENSITY = 16
 
 #: Local maxima of each trajectory and DoF refined (the largest on the grid).
