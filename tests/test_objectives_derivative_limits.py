@@ -130,3 +130,22 @@ def test_penalties_add_the_limits_to_length_and_jerk():
     penalties = Penalties(length=0.5, costs=[limits])
     torch.testing.assert_close(penalties(traj), Penalties(length=0.5)(traj) + limits(traj))
     assert float(limits(traj).min()) > 0
+
+
+def test_report_of_a_distribution_states_each_peak_relative_to_its_limit():
+    promp = random_promp()
+    limits = DerivativeLimits(promp, duration=15.0, **LIMITS)
+    text = limits.report_distribution(promp, n_samples=50,
+                                      generator=torch.Generator().manual_seed(7))
+    w = promp.sample_weights(50, generator=torch.Generator().manual_seed(7))  # the same
+    samples = fine_ratios(promp, w, 15.0)  # (S, 3, D), the fine grid's
+    mean = fine_ratios(promp, promp.mean, 15.0)
+    within = int((samples <= 1).flatten(-2).all(-1).sum())
+    assert 0 < within < 50  # some samples beyond the limits, some within
+    lines = text.splitlines()
+    assert lines[0] == f"at 15 s: {within}/50 samples within every limit"
+    for n, name in enumerate(("velocity", "acceleration", "jerk")):
+        assert f"{name}: peak {float(mean[n].max()):.1%} of its limit" in lines[1 + n]
+        assert f"{name}: peak {float(samples[:, n].max()):.1%} of its limit" in lines[4 + n]
+    with pytest.raises(ValueError, match="built for D = 3"):
+        limits.report_distribution(ProMP(2, 8, dtype=torch.float64))

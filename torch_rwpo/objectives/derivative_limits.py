@@ -188,11 +188,55 @@ class DerivativeLimits:
     def report(self, traj: torch.Tensor) -> str:
         """One line per limited quantity: its largest peak over the trajectories and DoFs
         relative to its limit, and the DoF."""
-        ratios = self.ratios(traj).detach().reshape(-1, len(self.orders), self.promp.n_dofs)
+        return self._lines(self.ratios(traj).detach())
+
+    def _lines(self, ratios: torch.Tensor, extra: str = "") -> str:
+        """The lines of :meth:`report` for ratios ``(..., n_orders, D)``."""
+        ratios = ratios.reshape(-1, len(self.orders), self.promp.n_dofs)
         lines = []
         for j, n in enumerate(self.orders):
             per_dof = ratios[:, j].amax(0)
             dof = int(per_dof.argmax())
             lines.append(f"{DERIVATIVE_NAMES[n - 1]}: peak {float(per_dof[dof]):.1%} of its "
-                         f"limit (DoF {dof})")
+                         f"limit (DoF {dof}){extra}")
         return "\n".join(lines)
+
+    def report_distribution(self, source, *, n_samples: int = 1000,
+                            generator: torch.Generator | None = None) -> str:
+        """What a ProMP or an RWPO result does at :attr:`duration`: each limited
+        quantity's peak relative to its limit for the mean and for the largest of
+        ``n_samples`` sampled trajectories, and how many samples are within every limit.
+
+        Parameters
+        ----------
+        source : ProMP or RWPOResult
+            With this one's basis (its ``promp`` for a result); any batch shape.
+        n_samples : int
+            S >= 1.
+        generator : torch.Generator, optional
+            For the samples.
+        """
+        promp = getattr(source, "promp", source)
+        if not isinstance(promp, ProMP):
+            raise TypeError(f"source must be a ProMP or an RWPOResult, got "
+                            f"{type(source).__name__}")
+        if (promp.n_dofs, promp.n_basis, promp.width) != \
+                (self.promp.n_dofs, self.promp.n_basis, self.promp.width):
+            raise ValueError(f"{self.name}: source has D = {promp.n_dofs}, K = "
+                             f"{promp.n_basis}, width {promp.width}; the limits were built "
+                             f"for D = {self.promp.n_dofs}, K = {self.promp.n_basis}, width "
+                             f"{self.promp.width}")
+        check_int(n_samples, "n_samples", minimum=1)
+        limits = self.limits[[n - 1 for n in self.orders]]
+
+        def ratios(w: torch.Tensor) -> torch.Tensor:
+            peaks = derivative_peaks(promp, w.detach(), orders=self.orders,
+                                     duration=self.duration, density=self.density)
+            return peaks / limits.to(peaks.dtype)
+
+        samples = ratios(promp.sample_weights(n_samples, generator=generator))
+        within = int((samples <= 1.0).flatten(-2).all(-1).sum())
+        total = samples.flatten(-2).shape[:-1].numel()
+        return "\n".join([f"at {self.duration:g} s: {within}/{total} samples within every "
+                          f"limit", self._lines(ratios(promp.mean), " for the mean"),
+                          self._lines(samples, f" over {n_samples} samples")])
