@@ -131,3 +131,22 @@ def test_derivative_bad_input():
         promp.derivative_trajectory(torch.zeros(5), 10, order=1)
     with pytest.raises(ValueError, match="n_steps"):
         promp.derivative_cov_trajectory(1, order=1)
+
+
+def test_derivative_at_time_stamps_equals_the_grid_and_finite_differences():
+    promp = random_promp()
+    w = promp.sample_weights(2, generator=torch.Generator().manual_seed(4))
+    duration, rate = 2.0, 50.0
+    t = torch.arange(0, duration + 1e-9, 1 / rate, dtype=torch.float64)  # 101 stamps
+    for order in range(4):
+        at = promp.derivative_at(w, t / duration, order=order, duration=duration)
+        grid = promp.derivative_trajectory(w, 101, order=order, duration=duration)
+        torch.testing.assert_close(at, grid, rtol=1e-12, atol=1e-12 * float(grid.abs().max()))
+    # between the stamps: central differences of the positions in time
+    t = torch.tensor([0.123, 0.77, 1.5], dtype=torch.float64)
+    dt = 1e-6
+    pos = [promp.derivative_at(w, (t + s * dt) / duration, order=0) for s in (1, -1)]
+    vel = promp.derivative_at(w, t / duration, order=1, duration=duration)
+    assert relative_error(vel, (pos[0] - pos[1]) / (2 * dt)) <= 1e-6
+    with pytest.raises(ValueError, match=r"phase must lie in \[0, 1\]"):
+        promp.derivative_at(w, [1.5], order=1)

@@ -660,6 +660,40 @@ class ProMP(nn.Module):
         dpsi = self.basis_derivative(n_steps, order=order).to(w.dtype)
         return weights_to_trajectory(w, dpsi) * duration ** -order
 
+    def derivative_at(self, w: torch.Tensor, phase, *, order: int, duration: float = 1.0
+                      ) -> torch.Tensor:
+        """Time derivatives of the trajectories of weights at given phases:
+        ``(..., N) -> (..., M, D)``.
+
+        For time stamps ``t`` (e.g. ``torch.arange(0, duration, 1 / rate)`` of an export at
+        ``rate`` Hz) the phases are ``t / duration``. Otherwise as
+        :meth:`derivative_trajectory`.
+
+        Parameters
+        ----------
+        w : torch.Tensor
+            ``(..., N)`` weights.
+        phase : float or sequence of float or torch.Tensor
+            ``(M,)`` phases in [0, 1].
+        order : int
+            0 (positions), 1 (velocities), 2 (accelerations), 3 (jerks) or 4.
+        duration : float
+            Seconds > 0 that the whole trajectory takes.
+
+        Returns
+        -------
+        torch.Tensor
+            ``(..., M, D)`` in trajectory units per second^order.
+        """
+        duration = check_positive(duration, "duration")
+        w = as_float(w, "w", dtype=self.dtype, device=self.device)
+        check_last_dims(w, "w", (self.n_weights,), "(..., N)")
+        check_finite(w, "w")
+        z = as_tensor(phase, "phase", dtype=w.dtype, device=w.device).reshape(-1)
+        check_phase(z)
+        dpsi = gaussian_basis_derivative(z, self.n_basis, order=order, width=self.width)
+        return weights_to_trajectory(w, dpsi) * duration ** -order
+
     def mean_derivative(self, n_steps: int, *, order: int, duration: float = 1.0
                         ) -> torch.Tensor:
         """``(*batch, T, D)`` n-th time derivative of the mean trajectory (the mean of the
