@@ -108,6 +108,21 @@ def test_from_promp_is_the_promp_at_the_phases_of_the_time_stamps(promp):
     assert np.allclose(traj.positions[0].numpy(), phi @ w.T, rtol=0, atol=1e-12)
 
 
+def test_from_promp_velocities_and_accelerations_are_the_time_derivatives(promp):
+    """Central differences of the exported positions at 2 kHz (an independent estimate),
+    in rad/s and rad/s^2 for the duration; positions only with derivatives=False."""
+    duration, rate = 1.5, 2000.0
+    traj = from_promp(promp, duration=duration, rate=rate, joint_names=NAMES, samples=2,
+                      generator=torch.Generator().manual_seed(1))
+    y, dt = traj.positions.numpy(), 1 / rate
+    v = (y[:, 2:] - y[:, :-2]) / (2 * dt)
+    a = (y[:, 2:] - 2 * y[:, 1:-1] + y[:, :-2]) / dt**2
+    assert np.abs(traj.velocities.numpy()[:, 1:-1] - v).max() < 1e-5 * np.abs(v).max()
+    assert np.abs(traj.accelerations.numpy()[:, 1:-1] - a).max() < 1e-4 * np.abs(a).max()
+    assert from_promp(promp, duration=duration, rate=10.0, joint_names=NAMES,
+                      derivatives=False).velocities is None
+
+
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 def test_from_promp_batch_equals_loop_and_keeps_the_dtype(promp, dtype):
     p = promp.to(dtype)

@@ -78,7 +78,7 @@ def result_trajectory(result, kinematics, *, duration: float = DEFAULT_DURATION,
     Returns
     -------
     JointTrajectory
-        ``(1 + samples, T, n)`` positions.
+        ``(1 + samples, T, n)`` positions, velocities and accelerations.
     """
     from torch_rwpo._memory import check_memory
 
@@ -91,7 +91,7 @@ def result_trajectory(result, kinematics, *, duration: float = DEFAULT_DURATION,
     samples = check_int(samples, argument, minimum=0)
     n_steps = result.n_steps if rate is None else round(duration * rate) + 1
     # a size that cannot fit names the caller's argument, before anything is sampled
-    check_memory(2 * (samples + 1) * n_steps * promp.n_dofs * promp.dtype.itemsize, argument,
+    check_memory(4 * (samples + 1) * n_steps * promp.n_dofs * promp.dtype.itemsize, argument,
                  f"{argument} = {samples}: {samples + 1} trajectories of {n_steps} steps")
     return from_promp(promp, duration=duration, joint_names=kinematics.joint_names, rate=rate,
                       n_steps=result.n_steps if rate is None else None, samples=samples,

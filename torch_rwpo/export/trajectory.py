@@ -145,7 +145,8 @@ def even_times(duration: float, *, rate: float | None = None,
 
 def from_promp(promp, *, duration: float, joint_names: Sequence[str],
                rate: float | None = None, n_steps: int | None = None, samples: int = 0,
-               mean: bool = True, generator: torch.Generator | None = None) -> JointTrajectory:
+               mean: bool = True, derivatives: bool = True,
+               generator: torch.Generator | None = None) -> JointTrajectory:
     """A ProMP's mean and samples at the time stamps of ``duration`` seconds.
 
     The time stamps are :func:`even_times` (``rate`` Hz, or ``n_steps`` evenly spaced
@@ -154,7 +155,9 @@ def from_promp(promp, *, duration: float, joint_names: Sequence[str],
     grid of ``promp.mean_trajectory(T)``: its mean
     first (unless ``mean=False``), then ``samples`` trajectories of weights drawn with
     :meth:`ProMP.sample_weights` (the draws of ``promp.sample(samples, ...)`` for the same
-    ``generator``). Positions only: velocities and accelerations are left to the caller.
+    ``generator``). With ``derivatives`` (default) their velocities and accelerations
+    too, in rad/s and rad/s^2: the analytic time derivatives of the basis
+    (:meth:`ProMP.derivative_trajectory`), not differences of the positions.
 
     Parameters
     ----------
@@ -170,6 +173,8 @@ def from_promp(promp, *, duration: float, joint_names: Sequence[str],
         Sampled trajectories after the mean (>= 0).
     mean : bool
         Whether the mean comes first.
+    derivatives : bool
+        Whether to give velocities and accelerations (positions only otherwise).
     generator : torch.Generator, optional
         Of the samples.
 
@@ -209,8 +214,12 @@ def from_promp(promp, *, duration: float, joint_names: Sequence[str],
     if samples:
         weights.append(promp.sample_weights(samples, generator=generator))
     with torch.no_grad():
-        positions = weights_to_trajectory(torch.cat(weights), psi)  # (S, T, n)
-    return JointTrajectory(positions, joint_names=names, time_ns=time_ns)
+        w = torch.cat(weights)  # (S, N)
+        positions = weights_to_trajectory(w, psi)  # (S, T, n)
+        rates = ([promp.derivative_trajectory(w, len(time_ns), order=k, duration=duration)
+                  for k in (1, 2)] if derivatives else [None, None])
+    return JointTrajectory(positions, joint_names=names, time_ns=time_ns,
+                           velocities=rates[0], accelerations=rates[1])
 
 
 def _joint_names(joint_names) -> tuple[str, ...]:
