@@ -53,3 +53,26 @@ def mujoco_poses(model, end: str, root: str | None, joints, q: np.ndarray):
         out_pos.append(pos.copy())
         out_quat.append(quat * (1.0 if quat[0] >= 0 else -1.0))
     return np.array(out_pos), np.array(out_quat)
+
+
+def geom_distances(xml: str, pairs, distmax: float = 10.0):
+    """MuJoCo's signed distances ``mj_geomDistance`` of geom pairs of the model ``xml``:
+    ``pairs`` is a sequence of ``((name1, pos1, mat1), (name2, pos2, mat2))`` world poses
+    (``mat`` 3x3, columns the geom's axes); every other geom is moved far away. Returns
+    ``(len(pairs),)``."""
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_string(xml)
+    data = mujoco.MjData(model)
+    out = []
+    for pair in pairs:
+        for g in range(model.ngeom):
+            data.geom_xpos[g] = (100.0 + 10.0 * g, 0.0, 0.0)
+            data.geom_xmat[g] = np.eye(3).ravel()
+        ids = []
+        for name, pos, mat in pair:
+            g = model.geom(name).id
+            data.geom_xpos[g], data.geom_xmat[g] = pos, np.asarray(mat).ravel()
+            ids.append(g)
+        out.append(mujoco.mj_geomDistance(model, data, ids[0], ids[1], distmax, None))
+    return np.array(out)
