@@ -11,6 +11,7 @@ ProMPs.
 - :mod:`~torch_rwpo.kinematics.offsets`: the description's float64 offsets and axes for
   the chain.
 - :mod:`~torch_rwpo.kinematics.fused`: the generated forward-kinematics kernels.
+- :mod:`~torch_rwpo.kinematics.frames`: the poses of every link (all-link FK, joint-major).
 - :mod:`~torch_rwpo.kinematics.ik`: damped least-squares inverse kinematics.
 - :mod:`~torch_rwpo.kinematics.protocol`: :class:`~torch_rwpo.kinematics.protocol.KinematicsLike`,
   what task-space code needs of a robot.

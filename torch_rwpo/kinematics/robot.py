@@ -31,6 +31,7 @@ from torch_rwpo._checks import (
 )
 from torch_rwpo.compiling import CompiledOrEager
 from torch_rwpo.kinematics.description import Mimic
+from torch_rwpo.kinematics.frames import LinkFrames
 from torch_rwpo.kinematics.fused import FusedKernel, PkKernel
 from torch_rwpo.kinematics.ik import InverseResult, damped_least_squares
 from torch_rwpo.kinematics.loading import load_file, load_mjcf, load_urdf
@@ -400,6 +401,12 @@ class Kinematics(nn.Module):
     def chain(self) -> pk.SerialChain:
         """The pytorch-kinematics chain."""
         return self._chain
+
+    def link_frames(self) -> LinkFrames:
+        """Forward kinematics of every link of the chain, on joint-major ``(n_joints, M)``
+        configurations (:class:`~torch_rwpo.kinematics.frames.LinkFrames`), in the chain's
+        float64 numbers and with this module's mimic joints."""
+        return LinkFrames(self._chain, self._mimic)
 
     @property
     def n_joints(self) -> int:
