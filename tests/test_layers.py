@@ -2,7 +2,8 @@
 
 Every import of a ``torch_rwpo`` module, at the top of a module or inside a function, is
 read from the source with ``ast``. The layers, in order: the algorithm (the top-level
-modules and ``objectives/``), ``kinematics/``, ``sim/``, ``tasks/``, ``app/``. The package
+modules and ``objectives/``), ``kinematics/``, ``collision/``, ``sim/``, ``tasks/``,
+``app/``. The package
 root re-exports from several layers; it counts as the highest layer it imports.
 """
 
@@ -10,8 +11,8 @@ import ast
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "torch_rwpo"
-LAYERS = {"kinematics": 1, "sim": 2, "tasks": 3, "app": 4}
-NAMES = ["algorithm", "kinematics", "sim", "tasks", "app"]
+LAYERS = {"kinematics": 1, "collision": 2, "sim": 3, "tasks": 4, "app": 5}
+NAMES = ["algorithm", "kinematics", "collision", "sim", "tasks", "app"]
 
 
 def module_name(path: Path) -> str:
