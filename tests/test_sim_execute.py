@@ -247,3 +247,23 @@ def test_plan_and_execution_agree_within_a_millimetre_on_the_gen3_route(tmp_path
     assert np.abs(report.via_distances - report.via_planned).max() < 1e-3, (
         report.via_distances, report.via_planned)
     assert report.explanations == () and report.passed, report.failures
+
+
+def test_contacts_with_obstacles_the_planner_did_not_model_are_named(blend):
+    from torch_rwpo.collision.scene import Obstacle, Scene
+
+    down = HOME + np.radians([0, 85, 0, -30, 0, 40, 0])  # the flange ends below the table top
+    full = Scene.from_mjcf("table")
+    report = execute(blend(HOME, down), duration=3.0, planned_obstacles=full)
+    assert report.contacts and report.unplanned_contacts == ()
+    assert "unplanned" not in format_reports(report)
+    # a planner's scene without the table top: the check names it
+    partial = Scene([o for o in full.obstacles if o.name != "table_top"]
+                    + [Obstacle("extra", "sphere", (5.0, 0, 0), size=(0.1,))])
+    report = execute(blend(HOME, down), duration=3.0, planned_obstacles=partial)
+    assert {c.geom for c in report.unplanned_contacts} == {"table_top"}
+    assert any("not in the planner's scene: table_top" in f for f in report.failures)
+    assert "table_top (unplanned)" in format_reports(report)
+    assert report.planned_obstacles == partial.names
+    with pytest.raises(TypeError, match="planned_obstacles must be a Scene"):
+        execute(blend(HOME, down), duration=3.0, planned_obstacles=3)

@@ -4,8 +4,11 @@
   and scene primitives, batched and differentiable.
 - :mod:`~torch_rwpo.collision.model`: :class:`~torch_rwpo.collision.model.RobotCollision`,
   the robot's collision capsules from its own file, and its self-collision pairs.
+- :mod:`~torch_rwpo.collision.scene`: :class:`~torch_rwpo.collision.scene.Scene`, the
+  obstacles, from Python or a MuJoCo scene file.
 """
 
 from torch_rwpo.collision.model import RobotCollision
+from torch_rwpo.collision.scene import Obstacle, Scene
 
-__all__ = ["RobotCollision"]
+__all__ = ["Obstacle", "RobotCollision", "Scene"]

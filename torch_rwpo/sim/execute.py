@@ -39,7 +39,8 @@ DIVERGENCE_FACTOR = 10.0
 
 
 def execute(trajectories, *, duration: float, scene="table", robot=None, via_points=None,
-            thresholds: Thresholds | None = None, threads: int | None = None):
+            thresholds: Thresholds | None = None, threads: int | None = None,
+            planned_obstacles=None):
     """Track joint trajectories in MuJoCo and report what the robot did.
 
     Each trajectory's T samples lie evenly over ``duration`` seconds. The reference is
@@ -83,6 +84,12 @@ def execute(trajectories, *, duration: float, scene="table", robot=None, via_poi
         Pass/fail criteria; :class:`~torch_rwpo.sim.report.Thresholds` defaults.
     threads : int, optional
         Threads of the rollout; all available CPUs by default.
+    planned_obstacles : Scene or sequence of str, optional
+        The obstacles the planner kept clear of (a
+        :class:`~torch_rwpo.collision.scene.Scene`, or their geom names): a contact with
+        any other geom of ``scene`` is named as unplanned in the report
+        (:attr:`~torch_rwpo.sim.report.ExecutionReport.unplanned_contacts`, the failure
+        message and the table).
 
     Returns
     -------
@@ -111,6 +118,7 @@ def execute(trajectories, *, duration: float, scene="table", robot=None, via_poi
     threads = _available_cpus() if threads is None else check_int(threads, "threads",
                                                                  minimum=1)
     _check_sizes(mujoco, sim, len(traj), duration, threads)
+    planned = _as_planned(planned_obstacles)
 
     q_ref, qd_ref = resample(traj, duration, sim.timestep)  # (S, N, n) each
     states, control = initial_states(mujoco, sim, q_ref), servo_setpoints(sim, q_ref, qd_ref)
@@ -122,7 +130,7 @@ def execute(trajectories, *, duration: float, scene="table", robot=None, via_poi
     time = np.arange(q_ref.shape[1]) * sim.timestep
     # the simulation time after each step: the first entry of a full-physics state
     reports = [_report(mujoco, sim, time, q_ref[i], ee_ref[i], sim_state[i, :, 0],
-                       sensordata[i], states[i], control[i], vias, thresholds)
+                       sensordata[i], states[i], control[i], vias, thresholds, planned)
                for i in range(len(traj))]
     return reports[0] if single else reports
 
@@ -245,10 +253,22 @@ def _feedforward(sim: SimModel, q_ref: np.ndarray, qd_ref: np.ndarray) -> np.nda
     return out
 
 
+def _as_planned(planned) -> tuple[str, ...] | None:
+    """The names of ``planned_obstacles`` (a Scene's ``names``, or names), or None."""
+    if planned is None:
+        return None
+    names = getattr(planned, "names", planned)
+    if isinstance(names, (str, bytes)) or not isinstance(names, Sequence) or not all(
+            isinstance(n, str) for n in names):
+        raise TypeError(f"planned_obstacles must be a Scene or a sequence of geom names, got "
+                        f"{type(planned).__name__}")
+    return tuple(names)
+
+
 def _report(mujoco, sim: SimModel, time: np.ndarray, q_ref: np.ndarray, ee_ref: np.ndarray,
             sim_time: np.ndarray, sensordata: np.ndarray, state: np.ndarray,
             control: np.ndarray, vias: Sequence[ViaPoint],
-            thresholds: Thresholds) -> ExecutionReport:
+            thresholds: Thresholds, planned: tuple[str, ...] | None = None) -> ExecutionReport:
     """The report of one trajectory from its ``(N, nsensordata)`` sensor readings."""
     q, qd = sensordata[:, sim.joint_sensors("q")], sensordata[:, sim.joint_sensors("qd")]
     ee = sensordata[:, sim.sensor("ee")]
@@ -277,7 +297,10 @@ def _report(mujoco, sim: SimModel, time: np.ndarray, q_ref: np.ndarray, ee_ref: 
                         f"{1e3 * thresholds.ee_rms:g} mm")
     if contacts and not thresholds.allow_contacts:
         pairs = ", ".join(dict.fromkeys(f"{c.link}-{c.geom}" for c in contacts))
-        failures.append(f"contacts: {pairs}")
+        unplanned = [] if planned is None else list(dict.fromkeys(
+            c.geom for c in contacts if c.geom not in planned))
+        failures.append(f"contacts: {pairs}" + (f" (not in the planner's scene: "
+                                                f"{', '.join(unplanned)})" if unplanned else ""))
     if violations and not thresholds.allow_limit_violations:
         failures.append("limit violations: " + ", ".join(f"{v.joint} {v.kind}"
                                                          for v in violations))
@@ -289,7 +312,7 @@ def _report(mujoco, sim: SimModel, time: np.ndarray, q_ref: np.ndarray, ee_ref: 
         via_distances=via_distances, via_planned=via_planned, contacts=contacts,
         limit_violations=violations, stable=not instability, instability=instability,
         thresholds=thresholds, failures=tuple(failures), robot=sim.robot, notes=sim.notes,
-        explanations=explanations)
+        explanations=explanations, planned_obstacles=planned)
 
 
 def _via_distances(vias: Sequence[ViaPoint], path: np.ndarray) -> np.ndarray:

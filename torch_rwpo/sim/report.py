@@ -195,6 +195,15 @@ class ExecutionReport:
     robot: RobotSource | None = None
     notes: tuple[str, ...] = ()
     explanations: tuple[str, ...] = ()
+    planned_obstacles: tuple[str, ...] | None = None
+
+    @property
+    def unplanned_contacts(self) -> tuple[Contact, ...]:
+        """The contacts with geoms the planner's scene did not model (none if
+        :attr:`planned_obstacles` is None)."""
+        if self.planned_obstacles is None:
+            return ()
+        return tuple(c for c in self.contacts if c.geom not in self.planned_obstacles)
 
     @property
     def passed(self) -> bool:
@@ -206,10 +215,11 @@ class ExecutionReport:
         return float(self.time[-1])
 
 
-def _contacts_cell(contacts: Sequence[Contact]) -> str:
+def _contacts_cell(contacts: Sequence[Contact], unplanned: Sequence[Contact] = ()) -> str:
     if not contacts:
         return "none"
-    pairs = dict.fromkeys(f"{c.link}-{c.geom}" for c in contacts)
+    pairs = dict.fromkeys(f"{c.link}-{c.geom}" + (" (unplanned)" if c in unplanned else "")
+                          for c in contacts)
     return f"{len(contacts)}: " + ", ".join(pairs)
 
 
@@ -257,7 +267,7 @@ def format_reports(reports: ExecutionReport | Sequence[ExecutionReport],
     headers = ["trajectory", "passed", *[f"{v} (mm)" for v in via], "EE rms (mm)",
                "EE max (mm)", "joint max (rad)", "contacts", "limit violations", "stable"]
     rows = [[name, r.passed, *(1e3 * r.via_distances).tolist(), 1e3 * r.ee_rms,
-             1e3 * r.ee_max, r.joint_max, _contacts_cell(r.contacts),
+             1e3 * r.ee_max, r.joint_max, _contacts_cell(r.contacts, r.unplanned_contacts),
              _limits_cell(r.limit_violations), r.stable]
             for name, r in zip(names, reports, strict=True)]
     return format_table(headers, rows)
