@@ -20,16 +20,19 @@ function, minus radius``:
   deep inside a long box: the segment's deepest point is its middle).
 
 Capsule-capsule and capsule-sphere are closed form (the closest points of two segments,
-Ericson, *Real-Time Collision Detection*, 5.1.9); capsule-plane is the lower end point.
-For boxes and cylinders the segment's closest point is found by a fixed number of
-golden-section steps on the primitive's signed distance function, which is convex along
-the segment (the signed distance of a convex solid is convex), so the search converges
-to the minimum: :data:`GOLDEN_STEPS` steps narrow the segment parameter to
-``0.618 ** GOLDEN_STEPS`` (< 1e-12) of the segment. The gradient is that of the distance
-at the closest points found (the search itself is not differentiated): exact where the
-closest points are unique and the signed distance function is smooth there (every pair
-that is apart), a subgradient where a segment's deepest point in a box or cylinder lies
-on a crease of its signed distance function.
+Ericson, *Real-Time Collision Detection*, 5.1.9); capsule-plane is the lower end point;
+capsule-box evaluates the box's signed distance function at 18 segment parameters among
+which its minimum lies (exactly: see :func:`capsule_box`). For cylinders the segment's
+closest point is found by a fixed number of golden-section steps on the cylinder's signed
+distance function, which is convex along the segment (the signed distance of a convex
+solid is convex), so the search converges to the minimum: :data:`GOLDEN_STEPS` steps
+narrow the segment parameter to ``0.618 ** GOLDEN_STEPS`` (< 1e-8) of the segment, and
+apart, where the distance is smooth in it, the distance error is of the order of its
+square. The gradient is that of the distance at the closest points found (the searches
+are not differentiated): exact where the closest points are unique and the signed
+distance function is smooth there (every pair that is apart), a subgradient where a
+segment's deepest point in a box or cylinder lies on a crease of its signed distance
+function.
 """
 
 from __future__ import annotations
@@ -53,8 +56,8 @@ __all__ = [
     "to_local",
 ]
 
-#: Golden-section steps of the segment's closest point to a box or a cylinder.
-GOLDEN_STEPS = 60
+#: Golden-section steps of the segment's closest point to a cylinder.
+GOLDEN_STEPS = 40
 
 _INV_PHI = (math.sqrt(5.0) - 1.0) / 2.0
 
@@ -164,15 +167,63 @@ def _segment_minimum(sdf, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return sdf(points).amin(-1)
 
 
+def _box_candidates(a: torch.Tensor, d: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
+    """Segment parameters ``(..., 18)`` among which the box's signed distance along
+    ``a + t d`` (``(..., 3)``, box frame, half-extents ``h``) takes its minimum over
+    ``t in [0, 1]``.
+
+    Apart, the squared distance ``f(t) = sum_i max(|x_i| - h_i, 0)^2`` is convex with a
+    derivative that is linear between the parameters where a coordinate crosses a face
+    plane: the minimum lies where ``f'`` changes sign, found exactly between the two
+    neighbouring crossings (or at an end). Inside, the signed distance
+    ``max_i (|x_i| - h_i)`` is the maximum of six linear functions of ``t``: its minimum
+    lies at an end or where two of them are equal (15 candidates).
+    """
+    tiny = torch.finfo(a.dtype).tiny
+    moving = d.abs() > tiny
+
+    def slope(t):  # f'(t) / 2 at parameters t (..., k)
+        x = a[..., None, :] + t[..., None] * d[..., None, :]
+        return ((x.abs() - h[..., None, :]).clamp_min(0.0) * x.sign() * d[..., None, :]).sum(-1)
+
+    faces = torch.cat([_safe_div(h - a, d, moving), _safe_div(-h - a, d, moving)], -1)
+    ends = torch.stack([torch.zeros_like(a[..., 0]), torch.ones_like(a[..., 0])], -1)
+    t = torch.cat([ends, faces.clamp(0.0, 1.0)], -1)  # (..., 8)
+    g = slope(t)
+    t_lo = torch.where(g <= 0, t, 0.0).amax(-1)
+    t_hi = torch.where(g >= 0, t, 1.0).amin(-1)
+    g_lo, g_hi = slope(torch.stack([t_lo, t_hi], -1)).unbind(-1)
+    rising = g_hi > g_lo
+    t_out = torch.minimum(torch.maximum(t_lo - _safe_div(g_lo * (t_hi - t_lo), g_hi - g_lo,
+                                                         rising), t_lo), t_hi)
+    # the six linear pieces s * x_i(t) - h_i: offset c + slope m t
+    sign = a.new_tensor([1.0, -1.0])
+    c = (sign[:, None] * a[..., None, :] - h[..., None, :]).flatten(-2)  # (..., 6)
+    m = (sign[:, None] * d[..., None, :]).flatten(-2)
+    i, j = torch.triu_indices(6, 6, 1, device=a.device)
+    dm = m[..., i] - m[..., j]
+    ok = dm.abs() > tiny
+    cross = _safe_div(c[..., j] - c[..., i], dm, ok).clamp(0.0, 1.0)  # (..., 15)
+    return torch.cat([t_out[..., None], ends, cross], -1)
+
+
 def capsule_box(a0: torch.Tensor, a1: torch.Tensor, radius_a: torch.Tensor,
                 center: torch.Tensor, rotation: torch.Tensor,
                 half_extents: torch.Tensor) -> torch.Tensor:
     """Signed distance ``(...)`` of the capsule ``a0``-``a1`` ``(..., 3)``, radius ``(...)``,
     and the box at ``center`` ``(..., 3)`` with axes the columns of ``rotation``
-    ``(..., 3, 3)`` and ``half_extents`` ``(..., 3)``."""
-    h = half_extents[..., None, :]
-    return _segment_minimum(lambda x: box_sdf(x, h), to_local(a0, center, rotation),
-                            to_local(a1, center, rotation)) - radius_a
+    ``(..., 3, 3)`` and ``half_extents`` ``(..., 3)``.
+
+    Closed form: the segment's parameters where its signed distance to the box can be
+    least (:func:`_box_candidates`, not differentiated) are evaluated, and the least taken.
+    """
+    a, b = to_local(a0, center, rotation), to_local(a1, center, rotation)
+    d = b - a
+    h = half_extents.expand(torch.broadcast_shapes(half_extents.shape, a.shape))
+    with torch.no_grad():
+        t = _box_candidates(a, d, h)
+    points = a[..., None, :] + t[..., None] * d[..., None, :]
+    return box_sdf(points, h[..., None, :]).amin(-1) - radius_a
 
 
 def capsule_cylinder(a0: torch.Tensor, a1: torch.Tensor, radius_a: torch.Tensor,

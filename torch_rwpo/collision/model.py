@@ -365,9 +365,10 @@ class RobotCollision(nn.Module):
         configurations ``qT`` ``(n_joints, M)``."""
         rot, pos = self.frames(qT)  # (F, 3, 3, M), (F, 3, M)
         rot, pos = rot[self.link_index], pos[self.link_index]  # (P, 3, 3, M), (P, 3, M)
-        a = torch.einsum("pijm,pj->mpi", rot, self.a.to(qT)) + pos.permute(2, 0, 1)
-        b = torch.einsum("pijm,pj->mpi", rot, self.b.to(qT)) + pos.permute(2, 0, 1)
-        return a, b
+        # world point = pos + sum_j rot[:, :, j] * local_j: elementwise over M
+        a = pos + (rot * self.a.to(qT)[:, None, :, None]).sum(2)  # (P, 3, M)
+        b = pos + (rot * self.b.to(qT)[:, None, :, None]).sum(2)
+        return a.permute(2, 0, 1), b.permute(2, 0, 1)
 
     def self_distances(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
         """Signed distances ``(..., Q)`` of the self-collision pairs of capsules with end

@@ -7,7 +7,7 @@ joints of the Kinematics) once, and evaluates the world pose of each frame of th
 root to end, fixed frames included, on configurations ``qT`` of shape
 ``(n_joints, M)`` (the layout of the fused kernels, :mod:`~torch_rwpo.kinematics.fused`):
 rotations ``(n_frames, 3, 3, M)`` and positions ``(n_frames, 3, M)``, in the chain root's
-frame. It is plain tensor code, elementwise over ``M``, with no data-dependent branches.
+frame. Every operation is elementwise over ``M``; there are no data-dependent branches.
 """
 
 from __future__ import annotations
@@ -17,6 +17,9 @@ from typing import NamedTuple
 
 import pytorch_kinematics as pk
 import torch
+
+from torch_rwpo.kinematics.folding import Value, lin, materialize, matvec, prod, rotate
+from torch_rwpo.kinematics.fused import _rodrigues_terms, _transpose
 
 __all__ = ["LinkFrames"]
 
@@ -83,34 +86,43 @@ class LinkFrames:
     def __call__(self, qT: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Rotations ``(n_frames, 3, 3, M)`` and positions ``(n_frames, 3, M)`` of every
         frame for configurations ``qT`` ``(n_joints, M)`` (unchecked: the chain's dtype and
-        device as given). Column ``j`` of a rotation is the frame's axis ``j``."""
-        like = qT[0]
-        rot = torch.eye(3, dtype=qT.dtype, device=qT.device)[:, :, None].expand(3, 3, like.numel())
-        pos = torch.zeros(3, like.numel(), dtype=qT.dtype, device=qT.device)
+        device as given). Column ``j`` of a rotation is the frame's axis ``j``.
+
+        Written with the constant folding of the fused kernels
+        (:mod:`~torch_rwpo.kinematics.folding`): the chain's numbers are Python floats, so
+        every operation is elementwise over ``M`` and zero terms cost nothing.
+        """
+        q = qT.contiguous().unbind(0)
+        like = q[0]
+        revolute = [f for f in self._frames if f.kind == "revolute"]
+        trig = {}
+        if revolute:  # one cos and one sin call for all revolute joints (each call has a cost)
+            angles = torch.stack([materialize(lin([(f.scale, q[f.index]), (f.shift, 1.0)]),
+                                              like) for f in revolute])
+            cos, sin = torch.cos(angles).unbind(0), torch.sin(angles).unbind(0)
+            trig = {id(f): (c, s) for f, c, s in zip(revolute, cos, sin, strict=True)}
+        rot: list[list[Value]] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+        pos: list[Value] = [0.0, 0.0, 0.0]
         rots, poss = [], []
         for f in self._frames:
-            s_rot, s_pos = f.rot.to(qT), f.pos.to(qT)
-            pos = pos + torch.einsum("ijm,j->im", rot, s_pos)
-            rot = torch.einsum("ijm,jk->ikm", rot, s_rot)
-            if f.kind != "fixed":
-                x = f.scale * qT[f.index] + f.shift  # (M,)
-                k = f.axis.to(qT)
-                if f.kind == "prismatic":
-                    pos = pos + torch.einsum("ijm,j->im", rot, k) * x
-                else:
-                    rot = torch.einsum("ijm,jkm->ikm", rot, _rotation(k, x))
-            rots.append(rot)
-            poss.append(pos)
+            s_rot, s_pos = f.rot.tolist(), f.pos.tolist()
+            # pos <- pos + rot @ s_pos; rot <- rot @ s_rot (row-wise: row_i @ s_rot)
+            pos = [lin([(1.0, pos[i])] + [(s_pos[k], rot[i][k]) for k in range(3)])
+                   for i in range(3)]
+            rot = [matvec(_transpose(s_rot), row) for row in rot]
+            k = f.axis.tolist()
+            if f.kind == "prismatic":
+                x = lin([(f.scale, q[f.index]), (f.shift, 1.0)])
+                axis = [lin([(k[j], rot[i][j]) for j in range(3)]) for i in range(3)]
+                pos = [lin([(1.0, pos[i]), (1.0, prod(axis[i], x))]) for i in range(3)]
+            elif f.kind == "revolute":
+                alpha, beta, gamma = _rodrigues_terms(k)
+                neg_gamma = tuple(tuple(-g for g in row) for row in gamma)
+                # row i of rot @ Rot(x) is Rot(x)^T @ row i
+                rot = [rotate(alpha, beta, neg_gamma, lambda f=f: trig[id(f)], row)
+                       for row in rot]
+            rots.append(torch.stack([torch.stack([materialize(v, like) for v in row])
+                                     for row in rot]))
+            poss.append(torch.stack([materialize(v, like) for v in pos]))
         return torch.stack(rots), torch.stack(poss)
 
-
-def _rotation(k: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
-    """Rotations ``(3, 3, M)`` by ``angle`` ``(M,)`` about the unit axis ``k`` ``(3,)``
-    (Rodrigues: ``k k^T + (I - k k^T) cos + [k]_x sin``)."""
-    kk = torch.outer(k, k)
-    cross = torch.zeros(3, 3, dtype=k.dtype, device=k.device)
-    cross[0, 1], cross[0, 2], cross[1, 2] = -k[2], k[1], -k[0]
-    cross = cross - cross.T
-    eye = torch.eye(3, dtype=k.dtype, device=k.device)
-    c, s = torch.cos(angle), torch.sin(angle)
-    return kk[:, :, None] + (eye - kk)[:, :, None] * c + cross[:, :, None] * s

@@ -1,0 +1,266 @@
+"""Clearance of the whole arm along joint trajectories: a cost for RWPO and learning code,
+and a report of the closest approach.
+
+:class:`Clearance` maps joint trajectories ``(..., T, n_joints)`` to a cost ``(...)``: the
+squared shortfall below ``margin`` of every capsule pair's clearance (robot-obstacle and
+self-collision pairs), summed over the steps and over the stretches between them. Between
+steps the clearance is bounded from below, so that no sample slips through a thin obstacle
+(the U-shape's 12 mm bars) between two steps: on the straight joint-space path from
+``q_t`` to ``q_{t+1}`` every point of a capsule's segment moves at most
+``L = sum_j |q_{t+1,j} - q_{t,j}| reach_j`` (``RobotCollision.reach``), and a pair whose
+signed distances are ``d_t`` and ``d_{t+1}`` at the steps stays at least
+``(d_t + d_{t+1} - L) / 2`` apart all along (``L`` summed over both capsules of a self
+pair). ``substeps`` evaluates the distances at interpolated configurations as well, which
+tightens the bound by that factor.
+
+Use it in RWPO and :func:`~torch_rwpo.refine.refine_mean` through
+``Penalties(costs=[clearance])`` (:class:`~torch_rwpo.objectives.penalties.Penalties`), or
+as a differentiable loss. :meth:`Clearance.report` gives the minimum clearance per link and
+the colliding pairs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from torch_rwpo._checks import check_int, check_positive, check_trajectory
+from torch_rwpo.collision.model import RobotCollision
+from torch_rwpo.collision.scene import Scene
+from torch_rwpo.tables import format_table
+
+__all__ = ["Clearance", "ClearanceReport"]
+
+
+@dataclass(frozen=True)
+class ClearanceReport:
+    """The closest approach of each link along one trajectory.
+
+    Attributes
+    ----------
+    links : tuple of str
+        The links with collision geometry.
+    clearance : tuple of float
+        Per link, its smallest signed distance (m) to any obstacle or self pair at the
+        steps.
+    path_clearance : tuple of float
+        Per link, the lower bound of its clearance on the whole path (between the steps
+        too).
+    closest : tuple of str
+        Per link, what it comes closest to.
+    step : tuple of int
+        Per link, the step of its closest approach.
+    colliding : tuple of (str, str, int, float)
+        Every colliding pair: ``(link, obstacle or link, first step, deepest distance)``.
+    """
+
+    links: tuple[str, ...]
+    clearance: tuple[float, ...]
+    path_clearance: tuple[float, ...]
+    closest: tuple[str, ...]
+    step: tuple[int, ...]
+    colliding: tuple[tuple[str, str, int, float], ...]
+
+    @property
+    def collision_free(self) -> bool:
+        """No pair overlaps at any step."""
+        return not self.colliding
+
+    def format(self) -> str:
+        """A table: per link its clearance (mm) at the steps and on the path, what it comes
+        closest to and when; then the colliding pairs."""
+        rows = [[link, 1e3 * c, 1e3 * p, other, s] for link, c, p, other, s in zip(
+            self.links, self.clearance, self.path_clearance, self.closest, self.step,
+            strict=True)]
+        text = format_table(["link", "clearance (mm)", "path bound (mm)", "closest to",
+                             "step"], rows)
+        if not self.colliding:
+            return text + "\nno collisions"
+        pairs = "; ".join(f"{a}-{b} from step {s} ({1e3 * d:.1f} mm)"
+                          for a, b, s, d in self.colliding)
+        return text + f"\ncolliding: {pairs}"
+
+
+class Clearance(nn.Module):
+    """Clearance cost of joint trajectories against a scene and the robot itself.
+
+    Parameters
+    ----------
+    robot : RobotCollision
+        The robot's capsules.
+    scene : Scene, optional
+        The obstacles; None for self-collision only.
+    margin : float
+        Clearance (m) below which a pair is penalised.
+    weight : float
+        Factor of the cost.
+    self_collision : bool
+        Whether the robot's self pairs count.
+    substeps : int
+        Configurations evaluated per stretch between two steps (1: the steps only); the
+        bound between them tightens with it.
+    ignore : sequence of (str, str)
+        ``(link, obstacle or link)`` pairs left out. Links that no joint moves (the base)
+        are never checked against the scene: they stand where they are mounted.
+
+    Notes
+    -----
+    Inputs are converted to the dtype and device of ``robot``'s buffers, and results are
+    returned in them (as :class:`~torch_rwpo.kinematics.robot.Kinematics` does).
+    """
+
+    def __init__(self, robot: RobotCollision, scene: Scene | None = None, *,
+                 margin: float = 0.02, weight: float = 1.0, self_collision: bool = True,
+                 substeps: int = 1, ignore=()):
+        super().__init__()
+        if not isinstance(robot, RobotCollision):
+            raise TypeError(f"robot must be a RobotCollision, got {type(robot).__name__}")
+        if scene is not None and not isinstance(scene, Scene):
+            raise TypeError(f"scene must be a Scene or None, got {type(scene).__name__}")
+        self.robot = robot
+        self.scene = scene
+        self.margin = check_positive(margin, "margin", allow_zero=True)
+        self.weight = check_positive(weight, "weight", allow_zero=True)
+        self.self_collision = bool(self_collision)
+        self.substeps = check_int(substeps, "substeps", minimum=1)
+        names = scene.names if scene is not None else ()
+        links = robot.links
+        ignore = {tuple(pair) for pair in ignore}
+        for pair in ignore:
+            if len(pair) != 2 or pair[0] not in links or pair[1] not in (*names, *links):
+                raise ValueError(f"ignore: {pair} is not a (link, obstacle) pair of the robot "
+                                 f"and the scene")
+        frames = robot.frames
+        first_moving = min((k for k, f in enumerate(frames._frames) if f.kind != "fixed"),
+                           default=len(frames.names))
+        fixed = {n for k, n in enumerate(frames.names) if k < first_moving}
+        scene_pairs = [(p, o) for p in range(len(links)) for o in range(len(names))
+                       if links[p] not in fixed and (links[p], names[o]) not in ignore]
+        pairs = [(links[p], names[o]) for p, o in scene_pairs]
+        first = [p for p, _ in scene_pairs]
+        # scene distances (M, P, O) flattened: column p * O + o
+        self.register_buffer("_scene_columns", torch.tensor(
+            [p * len(names) + o for p, o in scene_pairs], dtype=torch.long,
+            device=robot.a.device))
+        if self.self_collision:
+            idx = [(i, j) for i, j in robot.pair_index.tolist()
+                   if (links[i], links[j]) not in ignore and (links[j], links[i]) not in ignore]
+            self.register_buffer("_self_columns", torch.tensor(
+                [k for k, (i, j) in enumerate(robot.pair_index.tolist())
+                 if (i, j) in idx], dtype=torch.long, device=robot.a.device))
+            pairs += [(links[i], links[j]) for i, j in idx]
+            first += [i for i, _ in idx]
+            second = [-1] * (len(pairs) - len(idx)) + [j for _, j in idx]
+        else:
+            second = [-1] * len(pairs)
+        #: ``(K,)`` the pairs ``(link, obstacle or link)``, in the order of :meth:`distances`.
+        self.pairs = tuple(pairs)
+        device = robot.a.device
+        self.register_buffer("_first", torch.tensor(first, dtype=torch.long, device=device))
+        self.register_buffer("_second", torch.tensor([max(j, 0) for j in second],
+                                                     dtype=torch.long, device=device))
+        self.register_buffer("_has_second", torch.tensor([j >= 0 for j in second],
+                                                         device=device))
+
+    def _q(self, traj: torch.Tensor) -> torch.Tensor:
+        traj = check_trajectory(traj, "traj", min_steps=1)
+        n = self.robot.frames.n_joints
+        if traj.shape[-1] != n:
+            raise ValueError(f"traj must have shape (..., T, n_joints) = (..., T, {n}), got "
+                             f"{tuple(traj.shape)}")
+        return traj.to(self.robot.a)
+
+    def distances(self, traj: torch.Tensor) -> torch.Tensor:
+        """Signed distances ``(..., T, K)`` of every pair of :attr:`pairs` at each step of
+        joint trajectories ``traj`` ``(..., T, n_joints)``."""
+        q = self._q(traj)
+        lead = q.shape[:-1]
+        a, b = self.robot.capsules(q.reshape(-1, q.shape[-1]).T)  # (M, P, 3)
+        parts = []
+        if self.scene is not None and len(self.scene):
+            d = self.scene.distances(a, b, self.robot.radius).flatten(-2)
+            parts.append(d[..., self._scene_columns])
+        if self.self_collision and len(self._self_columns):
+            parts.append(self.robot.self_distances(a, b)[..., self._self_columns])
+        d = torch.cat(parts, -1) if parts else a.new_zeros(a.shape[0], 0)
+        return d.reshape(*lead, d.shape[-1])
+
+    def _motion(self, q: torch.Tensor) -> torch.Tensor:
+        """``(..., T - 1, K)``: how far the pairs' capsules can move relative to each other
+        between steps of ``q`` ``(..., T, n_joints)``."""
+        per_prim = torch.diff(q, dim=-2).abs() @ self.robot.reach  # (..., T - 1, P)
+        return per_prim[..., self._first] + torch.where(self._has_second,
+                                                        per_prim[..., self._second], 0.0)
+
+    def _dense(self, q: torch.Tensor) -> torch.Tensor:
+        """``q`` ``(..., T, n)`` with ``substeps - 1`` configurations inserted on the straight
+        line between steps: ``(..., (T - 1) * substeps + 1, n)``."""
+        if self.substeps == 1 or q.shape[-2] < 2:
+            return q
+        s = torch.arange(self.substeps, dtype=q.dtype, device=q.device) / self.substeps
+        step = torch.diff(q, dim=-2)  # (..., T - 1, n)
+        inner = q[..., :-1, None, :] + s[:, None] * step[..., None, :]  # (..., T-1, s, n)
+        return torch.cat([inner.flatten(-3, -2), q[..., -1:, :]], -2)
+
+    def path_clearance(self, traj: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Signed distances at the (sub)steps ``(..., T', K)`` and their lower bounds between
+        consecutive ones ``(..., T' - 1, K)`` (``T' = (T - 1) * substeps + 1``)."""
+        q = self._dense(self._q(traj))
+        d = self.distances(q)
+        bound = (d[..., :-1, :] + d[..., 1:, :] - self._motion(q)) / 2
+        return d, bound
+
+    def forward(self, traj: torch.Tensor) -> torch.Tensor:
+        """The cost ``(...)`` of joint trajectories ``traj`` ``(..., T, n_joints)``:
+        ``weight * sum relu(margin - c)^2`` over every pair's clearance ``c`` at the
+        (sub)steps and its bound between them."""
+        d, bound = self.path_clearance(traj)
+        short = (self.margin - d).clamp_min(0.0)
+        short_between = (self.margin - bound).clamp_min(0.0)
+        return self.weight * ((short * short).sum((-2, -1))
+                              + (short_between * short_between).sum((-2, -1)))
+
+    @torch.no_grad()
+    def report(self, traj: torch.Tensor) -> ClearanceReport:
+        """The closest approach per link and the colliding pairs of one trajectory
+        ``(T, n_joints)``."""
+        q = self._q(traj)
+        if q.ndim != 2:
+            raise ValueError(f"traj must be one trajectory (T, n_joints), got "
+                             f"{tuple(q.shape)}")
+        d, bound = self.path_clearance(q)  # (T', K), (T' - 1, K)
+        step_of = torch.arange(d.shape[0], device=d.device) // self.substeps
+        links = tuple(dict.fromkeys(self.robot.links))
+        clearance, path, closest, steps = [], [], [], []
+        for link in links:
+            cols = [k for k, (a, b) in enumerate(self.pairs) if link in (a, b)]
+            if not cols:
+                clearance.append(float("inf"))
+                path.append(float("inf"))
+                closest.append("")
+                steps.append(0)
+                continue
+            sub = d[:, cols]
+            flat = int(sub.argmin())
+            t, k = divmod(flat, len(cols))
+            a, b = self.pairs[cols[k]]
+            clearance.append(float(sub.min()))
+            both = torch.cat([sub.min(0).values, bound[:, cols].min(0).values
+                              if len(bound) else sub.min(0).values])
+            path.append(float(both.min()))
+            closest.append(b if a == link else a)
+            steps.append(int(step_of[t]))
+        colliding: dict[tuple[str, str], tuple[int, float]] = {}
+        for k, pair in enumerate(self.pairs):  # per link pair: first step, deepest distance
+            hit = (d[:, k] < 0).nonzero()
+            if len(hit):
+                first, deepest = int(step_of[hit[0, 0]]), float(d[:, k].min())
+                if pair in colliding:
+                    first, deepest = (min(first, colliding[pair][0]),
+                                      min(deepest, colliding[pair][1]))
+                colliding[pair] = (first, deepest)
+        return ClearanceReport(links, tuple(clearance), tuple(path), tuple(closest),
+                               tuple(steps), tuple((a, b, s, x) for (a, b), (s, x)
+                                                   in colliding.items()))
