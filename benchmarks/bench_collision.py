@@ -1,0 +1,167 @@
+"""Collision-cost throughput on the KUKA iiwa 14 against the table scene, beside FK alone.
+
+What it measures
+----------------
+For 25,600 configurations (256 samples x 100 steps, an RWPO update) within the joint
+limits, on the iiwa's 14 collision capsules and the 30 obstacles of
+``robots/scenes/table.xml`` (a plane, 5 boxes, 24 capsules) plus its 3 self pairs:
+
+``FK position`` (the baseline)
+    :meth:`Kinematics.position_joint_major`, the end effector only, as RWPO uses it.
+``all-link frames``
+    :class:`~torch_rwpo.kinematics.frames.LinkFrames`, every link's pose.
+``capsules``
+    :meth:`RobotCollision.capsules`, the capsules' end points in the world.
+``distances``
+    :meth:`Clearance.distances`, the signed distance of every pair (397) at every
+    configuration.
+``clearance cost``
+    :class:`Clearance` on the ``(256, 100, 7)`` trajectories: distances and the bound
+    between steps, the penalty.
+
+each eager and, with ``--compile``, under ``torch.compile`` (compiling takes minutes on 2
+cores). A time is the median of ``--repeats`` interleaved calls after a warm-up call
+(benchmarks/timing.py); the ratio is over FK position in the same mode. Because wall times
+on a shared machine are noisy, the table also counts the aten operations of one call
+(torch.profiler), which do not depend on the machine.
+
+``--rwpo`` also times an RWPO run on the iiwa (joint space, 2 via points, a ball on the
+straight path: the outcome test of tests/test_collision_objective.py, ``--iterations``
+iterations of 40 samples x 16 steps) with and without ``Penalties(costs=[clearance])``.
+
+How to run
+----------
+From the repository root::
+
+    python benchmarks/bench_collision.py                 # about a minute on 2 cores
+    python benchmarks/bench_collision.py --compile       # and compiled: several minutes
+    python benchmarks/bench_collision.py --rwpo --threads 1
+    python benchmarks/bench_collision.py --device cuda
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import time
+import warnings
+
+import torch
+from timing import time_round_robin  # benchmarks/timing.py
+
+from torch_rwpo import RWPO, Kinematics, ProMP, ViaPoint
+from torch_rwpo.collision import Clearance, Obstacle, RobotCollision, Scene
+from torch_rwpo.objectives import Penalties
+from torch_rwpo.tables import format_table
+
+SAMPLES, STEPS = 256, 100
+
+
+def _op_count(fn) -> int:
+    with torch.profiler.profile() as prof:
+        fn()
+    return sum(e.count for e in prof.key_averages() if e.key.startswith("aten::"))
+
+
+def throughput_rows(device: torch.device, repeats: int, compile_: bool,
+                    dtype: torch.dtype) -> list[list]:
+    kin = Kinematics.iiwa14(dtype=dtype, device=device, compile_mode="never")
+    robot = RobotCollision.from_kinematics(kin, generator=torch.Generator().manual_seed(0))
+    scene = Scene.from_mjcf("table", dtype=dtype, device=device)
+    clearance = Clearance(robot, scene)
+    gen = torch.Generator().manual_seed(0)
+    lower, upper = kin.joint_limits
+    u = torch.rand(SAMPLES, STEPS, 7, generator=gen, dtype=torch.float64)
+    traj = (lower + (upper - lower) * u.to(device=device, dtype=dtype)).contiguous()
+    qT = traj.reshape(-1, 7).T.contiguous()
+    frames = kin.link_frames()
+    cases = {
+        "FK position": lambda: kin.position_joint_major(qT),
+        "all-link frames": lambda: frames(qT),
+        "capsules": lambda: robot.capsules(qT),
+        "distances": lambda: clearance.distances(traj),
+        "clearance cost": lambda: clearance(traj),
+    }
+    modes = [("eager", cases)]
+    if compile_:
+        compiled = {}
+        for label, fn in cases.items():
+            c = torch.compile(fn)
+            start = time.perf_counter()
+            with torch.no_grad():
+                c()
+            print(f"compiled {label} in {time.perf_counter() - start:.0f} s")
+            compiled[label] = c
+        modes.append(("compiled", compiled))
+    rows = []
+    for mode, fns in modes:
+        with torch.no_grad():
+            seconds = time_round_robin(list(fns.values()), [repeats] * len(fns), device)
+            ops = [_op_count(fn) for fn in fns.values()] if mode == "eager" else [""] * len(fns)
+        base = seconds[0]
+        for (label, _), s, n in zip(fns.items(), seconds, ops, strict=True):
+            rows.append([f"{label}, {mode}", SAMPLES * STEPS / s, 1e3 * s, s / base, n])
+    return rows
+
+
+def rwpo_rows(iterations: int) -> list[list]:
+    kin = Kinematics.iiwa14(dtype=torch.float64)
+    robot = RobotCollision.from_kinematics(kin, generator=torch.Generator().manual_seed(0))
+    start = kin.home.clone()
+    goal = kin.home + torch.tensor([1.2, 0.3, 0, -0.2, 0, 0, 0], dtype=torch.float64)
+    mid = kin.link_frames()(((start + goal) / 2)[:, None])[1][-2, :, 0]
+    ball = Scene([Obstacle("ball", "sphere", tuple(mid.tolist()), size=(0.05,))],
+                 dtype=torch.float64)
+    clearance = Clearance(robot, ball, margin=0.03, weight=1e3, self_collision=False)
+    T = 16
+    s = torch.linspace(0, 1, T, dtype=torch.float64)[:, None]
+    g = torch.Generator().manual_seed(0)
+    demos = torch.stack([start + s * (goal - start) + torch.sin(torch.pi * s) * 0.15
+                         * torch.randn(7, generator=g, dtype=torch.float64) for _ in range(8)])
+    promp = ProMP(7, 5, dtype=torch.float64).fit(demos)
+    vias = [ViaPoint(start, phase=0.0), ViaPoint(goal, phase=1.0)]
+    rows = []
+    for label, costs in (("without clearance", ()), ("with clearance", (clearance,))):
+        opt = RWPO(promp, vias, penalties=Penalties(costs=costs), n_steps=T, samples=40,
+                   generator=torch.Generator().manual_seed(0))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            t0 = time.perf_counter()
+            mean = opt.run(iterations).promp.mean_trajectory(T)
+            seconds = time.perf_counter() - t0
+        rows.append([label, seconds, 1e3 * min(clearance.report(mean).path_clearance)])
+    rows[1].append(rows[1][1] / rows[0][1])
+    rows[0].append(1.0)
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--compile", action="store_true")
+    parser.add_argument("--float64", action="store_true")
+    parser.add_argument("--rwpo", action="store_true")
+    parser.add_argument("--iterations", type=int, default=12)
+    parser.add_argument("--threads", type=int, default=None)
+    args = parser.parse_args()
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    device = torch.device(args.device)
+    dtype = torch.float64 if args.float64 else torch.float32
+    print(f"torch {torch.__version__}, {platform.processor() or platform.machine()}, "
+          f"{torch.get_num_threads()} threads, device {device}, {dtype}")
+    rows = throughput_rows(device, args.repeats, args.compile, dtype)
+    print(f"\niiwa (14 capsules) vs the table scene (30 obstacles) + 3 self pairs, "
+          f"{SAMPLES * STEPS:,} configurations")
+    print(format_table(["what", "configurations/s", "ms per call", "x FK position",
+                        "aten ops"], rows))
+    if args.rwpo:
+        print(f"\nRWPO on the iiwa, joint space, a ball on the path, {args.iterations} "
+              f"iterations x 40 samples x 16 steps (float64)")
+        print(format_table(["run", "seconds", "path clearance (mm)", "x without"],
+                           rwpo_rows(args.iterations)))
+
+
+if __name__ == "__main__":
+    main()
