@@ -18,8 +18,7 @@ from typing import NamedTuple
 import pytorch_kinematics as pk
 import torch
 
-from torch_rwpo.kinematics.folding import Value, lin, materialize, matvec, prod, rotate
-from torch_rwpo.kinematics.fused import _rodrigues_terms, _transpose
+from torch_rwpo.kinematics.folding import Value, lin, materialize, prod, rotate
 
 __all__ = ["LinkFrames"]
 
@@ -109,20 +108,28 @@ class LinkFrames:
             # pos <- pos + rot @ s_pos; rot <- rot @ s_rot (row-wise: row_i @ s_rot)
             pos = [lin([(1.0, pos[i])] + [(s_pos[k], rot[i][k]) for k in range(3)])
                    for i in range(3)]
-            rot = [matvec(_transpose(s_rot), row) for row in rot]
-            k = f.axis.tolist()
+            rot = [[lin([(s_rot[k][j], row[k]) for k in range(3)]) for j in range(3)]
+                   for row in rot]
             if f.kind == "prismatic":
+                k = f.axis.tolist()
                 x = lin([(f.scale, q[f.index]), (f.shift, 1.0)])
                 axis = [lin([(k[j], rot[i][j]) for j in range(3)]) for i in range(3)]
                 pos = [lin([(1.0, pos[i]), (1.0, prod(axis[i], x))]) for i in range(3)]
             elif f.kind == "revolute":
-                alpha, beta, gamma = _rodrigues_terms(k)
-                neg_gamma = tuple(tuple(-g for g in row) for row in gamma)
-                # row i of rot @ Rot(x) is Rot(x)^T @ row i
-                rot = [rotate(alpha, beta, neg_gamma, lambda f=f: trig[id(f)], row)
-                       for row in rot]
+                # row i of rot @ Rot(x) is Rot(x)^T @ row i, Rot(x)^T = kk^T + (I - kk^T) cos x
+                # - [k]_x sin x (Rodrigues)
+                kk = torch.outer(f.axis, f.axis)
+                # rows k x e_i: the rows of -[k]_x
+                cross = torch.linalg.cross(f.axis.expand(3, 3), torch.eye(3, dtype=torch.float64))
+                rot = [rotate(_floats(kk), _floats(torch.eye(3, dtype=torch.float64) - kk),
+                              _floats(cross), lambda f=f: trig[id(f)], row) for row in rot]
             rots.append(torch.stack([torch.stack([materialize(v, like) for v in row])
                                      for row in rot]))
             poss.append(torch.stack([materialize(v, like) for v in pos]))
         return torch.stack(rots), torch.stack(poss)
 
+
+
+def _floats(m: torch.Tensor) -> tuple[tuple[float, ...], ...]:
+    """A constant 3x3 matrix as Python floats (what the folding folds)."""
+    return tuple(tuple(row) for row in m.tolist())
