@@ -28,7 +28,10 @@ __all__ = ["KINDS", "Obstacle", "Scene", "SCENES"]
 #: The obstacle kinds, in the order :class:`Scene` keeps them.
 KINDS = ("plane", "box", "sphere", "capsule", "cylinder")
 
-#: The built-in scene files (those of the MuJoCo check).
+#: The folder of the built-in scene files (those of the MuJoCo check),
+#: ``torch_rwpo/robots/scenes/``.
+#:
+#: :meta hide-value:
 SCENES = Path(__file__).resolve().parents[1] / "robots" / "scenes"
 
 _IDENTITY = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
