@@ -26,7 +26,7 @@ on a shared machine are noisy, the table also counts the aten operations of one 
 (torch.profiler), which do not depend on the machine.
 
 ``--rwpo`` also times an RWPO run on the iiwa (joint space, 2 via points, a ball on the
-straight path: the outcome test of tests/test_collision_objective.py, ``--iterations``
+straight path, as in the outcome test of tests/test_collision_objective.py; ``--iterations``
 iterations of 40 samples x 16 steps) with and without ``Penalties(costs=[clearance])``.
 
 How to run

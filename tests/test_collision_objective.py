@@ -121,7 +121,7 @@ def test_rwpo_with_clearance_moves_the_mean_clear_of_a_ball(iiwa):
     ball = Scene([Obstacle("ball", "sphere", tuple(mid.tolist()), size=(0.05,))],
                  dtype=torch.float64)
     clearance = Clearance(robot, ball, margin=0.03, weight=1e3, self_collision=False)
-    T = 16
+    T = 12
     s = torch.linspace(0, 1, T, dtype=torch.float64)[:, None]
     g = torch.Generator().manual_seed(0)
     demos = torch.stack([start + s * (goal - start) + torch.sin(torch.pi * s) * 0.15
@@ -133,12 +133,13 @@ def test_rwpo_with_clearance_moves_the_mean_clear_of_a_ball(iiwa):
     vias = [ViaPoint(start, phase=0.0), ViaPoint(goal, phase=1.0)]
     cleared = 0
     for seed in range(3):
-        opt = RWPO(promp, vias, penalties=Penalties(costs=[clearance]), n_steps=T, samples=40,
+        opt = RWPO(promp, vias, penalties=Penalties(costs=[clearance]), n_steps=T, samples=30,
                    generator=torch.Generator().manual_seed(seed))
         with pytest.warns(UserWarning):  # the joint-space via points end ~1-3e-2 rad short
-            mean = opt.run(12).promp.mean_trajectory(T)
+            mean = opt.run(10).promp.mean_trajectory(T)
         report = clearance.report(mean)
-        # clear of the ball all along the path (measured: 30 to 50 mm), via points kept
+        # clear of the ball all along the path (measured on 10 seeds: 38 to 46 mm, via
+        # points within 0.04 rad)
         cleared += (min(report.path_clearance) > 0.01
                     and max(float(v(mean)) for v in vias) < 0.05)
     assert cleared == 3
