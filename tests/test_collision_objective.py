@@ -143,3 +143,31 @@ def test_rwpo_with_clearance_moves_the_mean_clear_of_a_ball(iiwa):
         cleared += (min(report.path_clearance) > 0.01
                     and max(float(v(mean)) for v in vias) < 0.05)
     assert cleared == 3
+
+
+@pytest.mark.outcome
+def test_refine_mean_with_clearance_reaches_the_margin_and_the_via_points(iiwa):
+    from torch_rwpo import ProMP, ViaPoint
+    from torch_rwpo.objectives import Penalties
+    from torch_rwpo.refine import refine_mean
+
+    kin, robot = iiwa
+    start = kin.home.clone()
+    goal = kin.home + torch.tensor([1.2, 0.3, 0, -0.2, 0, 0, 0], dtype=torch.float64)
+    mid = kin.link_frames()(((start + goal) / 2)[:, None])[1][-2, :, 0]
+    ball = Scene([Obstacle("ball", "sphere", tuple(mid.tolist()), size=(0.05,))],
+                 dtype=torch.float64)
+    clearance = Clearance(robot, ball, margin=0.03, weight=1e3, self_collision=False)
+    T = 12
+    s = torch.linspace(0, 1, T, dtype=torch.float64)[:, None]
+    g = torch.Generator().manual_seed(0)
+    demos = torch.stack([start + s * (goal - start) + torch.sin(torch.pi * s) * 0.15
+                         * torch.randn(7, generator=g, dtype=torch.float64) for _ in range(8)])
+    promp = ProMP(7, 5, dtype=torch.float64).fit(demos)
+    vias = [ViaPoint(start, phase=0.0), ViaPoint(goal, phase=1.0)]
+    assert min(clearance.report(promp.mean_trajectory(T)).path_clearance) < -0.05
+    refined = refine_mean(promp, vias, n_steps=T, penalties=Penalties(costs=[clearance]))
+    mean = refined.promp.mean_trajectory(T)
+    # measured: 30.0 mm (the margin, where the penalty ends), via points within 1e-10 rad
+    assert min(clearance.report(mean).path_clearance) > 0.025
+    assert max(float(v(mean)) for v in vias) < 1e-4
