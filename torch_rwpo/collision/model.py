@@ -428,7 +428,8 @@ def self_collision_pairs(model: RobotCollision, lower: torch.Tensor, upper: torc
         return []
     lo = torch.where(lower.isfinite(), lower, -math.pi)
     hi = torch.where(upper.isfinite(), upper, math.pi)
-    u = torch.rand(samples, len(lo), generator=generator, dtype=lo.dtype, device=lo.device)
+    u = torch.rand(samples, len(lo), generator=generator, dtype=lo.dtype)  # on the CPU
+    u = u.to(lo.device)
     q = lo + (hi - lo) * u
     with torch.no_grad():
         a, b = model.capsules(q.T)  # (M, P, 3)
