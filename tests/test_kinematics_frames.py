@@ -71,3 +71,26 @@ def test_float32_batch_loop_and_gradcheck(generator):
     qT = q[:3].T.clone().requires_grad_(True)
     assert torch.autograd.gradcheck(lambda x: frames(x)[1], (qT,))
     assert torch.autograd.gradcheck(lambda x: frames(x)[0], (qT,))
+
+
+def test_prismatic_and_fixed_joints_equal_pytorch_kinematics(tmp_path, generator):
+    path = tmp_path / "slider.urdf"
+    path.write_text("""<robot name="slider">
+      <link name="base"/><link name="carriage"/><link name="arm"/><link name="tool"/>
+      <joint name="slide" type="prismatic"><parent link="base"/><child link="carriage"/>
+        <origin xyz="0.1 0 0.2" rpy="0.3 0 0"/><axis xyz="0 0.6 0.8"/>
+        <limit lower="-0.5" upper="0.5" effort="1" velocity="1"/></joint>
+      <joint name="turn" type="revolute"><parent link="carriage"/><child link="arm"/>
+        <origin xyz="0 0.3 0" rpy="0 0.2 0.1"/><axis xyz="1 0 0"/>
+        <limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+      <joint name="mount" type="fixed"><parent link="arm"/><child link="tool"/>
+        <origin xyz="0 0 0.25" rpy="0.1 0.2 0.3"/></joint></robot>""")
+    kin = Kinematics.from_file(path, "tool", dtype=torch.float64)
+    frames = kin.link_frames()
+    q = _random_q(kin, 20, generator)
+    rot, pos = frames(q.T)
+    expected = kin.chain.forward_kinematics(q, end_only=False)
+    for i, name in enumerate(frames.names):
+        m = expected[name].get_matrix()
+        torch.testing.assert_close(pos[i].T, m[:, :3, 3], rtol=0, atol=1e-12)
+        torch.testing.assert_close(rot[i].permute(2, 0, 1), m[:, :3, :3], rtol=0, atol=1e-12)

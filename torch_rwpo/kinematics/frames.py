@@ -36,6 +36,8 @@ class _Frame(NamedTuple):
     scale: float
     shift: float
     axis: torch.Tensor  # (3,) float64, unit
+    static: tuple  # (rot, pos) as Python floats
+    transposed: tuple  # Rot(x)^T = alpha + beta cos x + gamma sin x, as Python floats
 
 
 class LinkFrames:
@@ -75,8 +77,15 @@ class LinkFrames:
             leader, scale, shift = mimic.get(frame.joint.name, (frame.joint.name, 1.0, 0.0))
             index = joints.index(leader) if kind != "fixed" else -1
             axis = frame.joint.axis.to(device="cpu", dtype=torch.float64).reshape(3)
+            # Rodrigues: Rot(x)^T = k k^T + (I - k k^T) cos x - [k]_x sin x, and the rows of
+            # -[k]_x are k x e_i
+            kk = torch.outer(axis, axis)
+            cross = torch.linalg.cross(axis.expand(3, 3), torch.eye(3, dtype=torch.float64))
+            transposed = tuple(_floats(m) for m in (kk, torch.eye(3, dtype=torch.float64) - kk,
+                                                    cross))
             frames.append(_Frame(name, acc[:3, :3], acc[:3, 3], kind, index, float(scale),
-                                 float(shift), axis))
+                                 float(shift), axis,
+                                 (acc[:3, :3].tolist(), acc[:3, 3].tolist()), transposed))
         self._frames = tuple(frames)
         self.names = tuple(f.name for f in frames)
         self.parents = tuple(range(-1, len(frames) - 1))
@@ -104,7 +113,7 @@ class LinkFrames:
         pos: list[Value] = [0.0, 0.0, 0.0]
         rots, poss = [], []
         for f in self._frames:
-            s_rot, s_pos = f.rot.tolist(), f.pos.tolist()
+            s_rot, s_pos = f.static
             # pos <- pos + rot @ s_pos; rot <- rot @ s_rot (row-wise: row_i @ s_rot)
             pos = [lin([(1.0, pos[i])] + [(s_pos[k], rot[i][k]) for k in range(3)])
                    for i in range(3)]
@@ -116,13 +125,8 @@ class LinkFrames:
                 axis = [lin([(k[j], rot[i][j]) for j in range(3)]) for i in range(3)]
                 pos = [lin([(1.0, pos[i]), (1.0, prod(axis[i], x))]) for i in range(3)]
             elif f.kind == "revolute":
-                # row i of rot @ Rot(x) is Rot(x)^T @ row i, Rot(x)^T = kk^T + (I - kk^T) cos x
-                # - [k]_x sin x (Rodrigues)
-                kk = torch.outer(f.axis, f.axis)
-                # rows k x e_i: the rows of -[k]_x
-                cross = torch.linalg.cross(f.axis.expand(3, 3), torch.eye(3, dtype=torch.float64))
-                rot = [rotate(_floats(kk), _floats(torch.eye(3, dtype=torch.float64) - kk),
-                              _floats(cross), lambda f=f: trig[id(f)], row) for row in rot]
+                # row i of rot @ Rot(x) is Rot(x)^T @ row i
+                rot = [rotate(*f.transposed, lambda f=f: trig[id(f)], row) for row in rot]
             rots.append(torch.stack([torch.stack([materialize(v, like) for v in row])
                                      for row in rot]))
             poss.append(torch.stack([materialize(v, like) for v in pos]))
