@@ -385,12 +385,12 @@ def _reach(frames: LinkFrames, prims: Sequence[Primitive]) -> list[list[float]]:
     point of the segment (a bound on their distance in every configuration); 1 for a
     prismatic joint; 0 after it."""
     reach = [[0.0] * len(prims) for _ in range(frames.n_joints)]
-    lengths = [float(f.pos.norm()) for f in frames._frames]
+    lengths = [float(f.pos.norm()) for f in frames.specs]
     for p, prim in enumerate(prims):
         link = frames.names.index(prim.link)
         extent = max(math.hypot(*prim.a), math.hypot(*prim.b))
         for k in range(link + 1):
-            f = frames._frames[k]
+            f = frames.specs[k]
             if f.kind == "fixed":
                 continue
             bound = 1.0 if f.kind == "prismatic" else sum(lengths[k + 1:link + 1]) + extent
@@ -416,7 +416,7 @@ def self_collision_pairs(model: RobotCollision, lower: torch.Tensor, upper: torc
         Link pairs in chain order.
     """
     names = model.frames.names
-    movable = [f.kind != "fixed" for f in model.frames._frames]
+    movable = [f.kind != "fixed" for f in model.frames.specs]
     # the body each frame belongs to: fixed frames merge into their parent
     body = []
     for k in range(len(names)):

@@ -133,7 +133,7 @@ class Clearance(nn.Module):
                 raise ValueError(f"ignore: {pair} is not a (link, obstacle) pair of the robot "
                                  f"and the scene")
         frames = robot.frames
-        first_moving = min((k for k, f in enumerate(frames._frames) if f.kind != "fixed"),
+        first_moving = min((k for k, f in enumerate(frames.specs) if f.kind != "fixed"),
                            default=len(frames.names))
         fixed = {n for k, n in enumerate(frames.names) if k < first_moving}
         scene_pairs = [(p, o) for p in range(len(links)) for o in range(len(names))

@@ -20,10 +20,10 @@ import torch
 
 from torch_rwpo.kinematics.folding import Value, lin, materialize, prod, rotate
 
-__all__ = ["LinkFrames"]
+__all__ = ["FrameSpec", "LinkFrames"]
 
 
-class _Frame(NamedTuple):
+class FrameSpec(NamedTuple):
     """One frame: the static transform from its parent (link and joint offsets), and its
     joint's motion (``kind`` ``"fixed"``, ``"revolute"`` or ``"prismatic"``; value
     ``scale * q[index] + shift``, along or about ``axis``)."""
@@ -60,6 +60,8 @@ class LinkFrames:
         Index of each frame's parent frame (-1 for the root).
     n_joints : int
         Rows of ``qT``.
+    specs : tuple of FrameSpec
+        Each frame's static transform and joint, root to end.
     """
 
     def __init__(self, chain: pk.SerialChain,
@@ -83,10 +85,10 @@ class LinkFrames:
             cross = torch.linalg.cross(axis.expand(3, 3), torch.eye(3, dtype=torch.float64))
             transposed = tuple(_floats(m) for m in (kk, torch.eye(3, dtype=torch.float64) - kk,
                                                     cross))
-            frames.append(_Frame(name, acc[:3, :3], acc[:3, 3], kind, index, float(scale),
+            frames.append(FrameSpec(name, acc[:3, :3], acc[:3, 3], kind, index, float(scale),
                                  float(shift), axis,
                                  (acc[:3, :3].tolist(), acc[:3, 3].tolist()), transposed))
-        self._frames = tuple(frames)
+        self.specs = tuple(frames)
         self.names = tuple(f.name for f in frames)
         self.parents = tuple(range(-1, len(frames) - 1))
         self.n_joints = len(joints)
@@ -102,7 +104,7 @@ class LinkFrames:
         """
         q = qT.contiguous().unbind(0)
         like = q[0]
-        revolute = [f for f in self._frames if f.kind == "revolute"]
+        revolute = [f for f in self.specs if f.kind == "revolute"]
         trig = {}
         if revolute:  # one cos and one sin call for all revolute joints (each call has a cost)
             angles = torch.stack([materialize(lin([(f.scale, q[f.index]), (f.shift, 1.0)]),
@@ -112,7 +114,7 @@ class LinkFrames:
         rot: list[list[Value]] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
         pos: list[Value] = [0.0, 0.0, 0.0]
         rots, poss = [], []
-        for f in self._frames:
+        for f in self.specs:
             s_rot, s_pos = f.static
             # pos <- pos + rot @ s_pos; rot <- rot @ s_rot (row-wise: row_i @ s_rot)
             pos = [lin([(1.0, pos[i])] + [(s_pos[k], rot[i][k]) for k in range(3)])
