@@ -2,6 +2,8 @@
 same trajectories ``torch-rwpo check`` executes, and ``check --trajectory`` executing a file."""
 
 import json
+import math
+from pathlib import Path
 
 import pytest
 import torch
@@ -92,3 +94,68 @@ def test_mistakes_are_one_line_naming_the_option(result, tmp_path, capsys):
     save_result(load_result(result).result, joint_space, config={"robot": None})
     assert main(["export", str(joint_space)]) == 1
     assert "is a joint-space result" in capsys.readouterr().err
+
+
+def _fine_speeds(promp, w, duration, n=20001):
+    """``(S, D)`` peak speeds by central differences of positions on a fine grid (the plain
+    basis, independent of the derivative code)."""
+    from torch_rwpo.basis import gaussian_basis, phase, weights_to_trajectory
+
+    q = weights_to_trajectory(w, gaussian_basis(phase(n, dtype=w.dtype), promp.n_basis,
+                                                width=promp.width))
+    return ((q[:, 2:] - q[:, :-2]) * (n - 1) / (2 * duration)).abs().amax(-2)
+
+
+def test_duration_auto_is_the_shortest_within_the_velocity_limits(result, tmp_path, capsys):
+    capsys.readouterr()
+    assert main(["export", str(result), "--duration", "auto", "--rate", "1000",
+                 "--samples", "3", "--out", str(tmp_path / "t.json")]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("duration auto: ") and "rounded up to whole steps at 1000 Hz" in out
+    binding = out.split("binding joint ")[1].split()[0]
+    assert binding in JOINTS
+    timed = read_trajectory(tmp_path / "t.json")
+    loaded = load_result(result)
+    promp = loaded.result.promp
+    # the mean and the samples of seed 0, as exported (drawn in the ProMP's dtype)
+    w = torch.cat([promp.mean[None], promp.sample_weights(
+        3, generator=torch.Generator().manual_seed(0))]).double()
+    assert timed.n_trajectories == 4 and round(timed.duration * 1000) == timed.duration * 1000
+    limits = Kinematics.iiwa14().velocity_limits.double()
+    speeds = _fine_speeds(promp, w, timed.duration)
+    assert bool((speeds <= limits * (1 + 1e-6)).all())
+    assert bool((timed.velocities.abs().amax(-2) <= limits * (1 + 1e-9)).all())
+    # 1% shorter, the binding joint of some trajectory is beyond its limit
+    shorter = _fine_speeds(promp, w, 0.99 * timed.duration) / limits
+    assert float(shorter.max()) > 1.0
+    assert JOINTS[int(shorter.amax(0).argmax())] == binding
+    # the Python function chooses the same duration; check runs it too
+    written, again = export_result(result, tmp_path / "t.csv", duration="auto", rate=1000.0,
+                                   samples=3)
+    assert again.duration == timed.duration
+    assert main(["check", str(result), "--duration", "auto", "--rate", "50", "--samples", "0",
+                 "--report", str(tmp_path / "auto.json")]) in (0, 3)
+    out = capsys.readouterr().out
+    assert "duration auto: " in out and "limits for the mean is" in out
+    mean_only = math.ceil(50 * float(_fine_speeds(promp, w[:1], 1.0).div(limits).max())) / 50
+    timing = json.loads((tmp_path / "auto.json").read_text())["timing"]
+    assert timing["duration"] == pytest.approx(mean_only, abs=1e-9)
+
+
+def test_duration_auto_needs_velocity_limits(result, tmp_path, capsys):
+    from torch_rwpo.runs.results import save_result
+
+    loaded = load_result(result)
+    gen3 = Path(__file__).parent / "data" / "robots" / "gen3_like.xml"  # MJCF: no speeds
+    config = dict(loaded.config, robot=str(gen3), robot_source={
+        "format": "mjcf", "path": str(gen3.resolve()), "end_link": "pinch", "root_link": None})
+    save_result(loaded.result, tmp_path / "gen3.pt", config=config)
+    capsys.readouterr()
+    assert main(["export", str(tmp_path / "gen3.pt"), "--duration", "auto"]) == 1
+    err = capsys.readouterr().err
+    assert "gives no velocity limit for any of its joints (joint_1, joint_2" in err
+    assert "gen3_like.xml" in err and "give the duration in seconds" in err
+    assert not (tmp_path / "trajectory.csv").exists()
+    with pytest.raises(SystemExit):  # a usage error: argparse exits with 2
+        main(["export", str(result), "--duration", "soon"])
+    assert "expected seconds or 'auto', got 'soon'" in capsys.readouterr().err

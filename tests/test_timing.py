@@ -89,6 +89,9 @@ def test_shortest_duration_for_a_fraction_of_the_samples(fraction):
     shorter = ratio_at(peaks, 0.995 * duration) <= 1
     assert float(shorter.double().mean()) < fraction
     assert timing.durations.shape == (60,) and timing.peaks.shape == (60, 3, 3)
+    # the same trajectories given as weights (what an export writes): the same duration
+    given = shortest_duration(promp, **LIMITS, weights=w, fraction=fraction)
+    assert torch.equal(given.duration, timing.duration) and given.fraction == fraction
 
 
 def test_batched_promp_equals_loop_and_float32_close_to_float64():
@@ -127,6 +130,9 @@ def test_bad_input():
         shortest_duration(promp, acceleration=[1.0, 2.0])
     with pytest.raises(ValueError, match="fraction must lie in"):
         shortest_duration(promp, velocity=1.0, fraction=0.0)
+    with pytest.raises(ValueError, match=r"weights must have shape \(S, \*batch, N\) = \(S, 24\)"):
+        shortest_duration(promp, velocity=1.0, weights=promp.mean)
+    assert shortest_duration(promp, velocity=1.0, weights=promp.mean[None]).fraction == 1.0
     with pytest.raises(ValueError, match="orders must be"):
         derivative_peaks(promp, promp.mean, orders=(4,))
     with pytest.raises(ValueError, match="constant trajectory"):

@@ -243,7 +243,7 @@ class TimeScaling:
 
 def shortest_duration(promp: ProMP, *, velocity=None, acceleration=None, jerk=None,
                       fraction: float | None = None, n_samples: int = 1000,
-                      generator: torch.Generator | None = None,
+                      generator: torch.Generator | None = None, weights=None,
                       density: int = DEFAULT_DENSITY) -> TimeScaling:
     """The shortest duration at which the mean (or a fraction of the samples) of ``promp``
     respects velocity, acceleration and jerk limits.
@@ -252,7 +252,9 @@ def shortest_duration(promp: ProMP, *, velocity=None, acceleration=None, jerk=No
     (:func:`derivative_peaks`) respects the limits ``L[n, d]`` for every duration of at
     least ``max_{n, d} (P[n, d] / L[n, d])^(1/n)``. For ``fraction = q`` this is computed
     for each of ``n_samples`` sampled trajectories and the result is the smallest duration
-    that at least ``ceil(q S)`` of them respect (their ``ceil(q S)``-th smallest).
+    that at least ``ceil(q S)`` of them respect (their ``ceil(q S)``-th smallest). Given
+    ``weights``, it is computed for those trajectories instead of drawn ones (e.g. the
+    mean and samples a file exports, so that every one of them is within the limits).
 
     Parameters
     ----------
@@ -269,6 +271,10 @@ def shortest_duration(promp: ProMP, *, velocity=None, acceleration=None, jerk=No
         S >= 1 samples drawn for ``fraction``.
     generator : torch.Generator, optional
         For the samples.
+    weights : torch.Tensor, optional
+        ``(S, *batch, N)`` the S trajectories to scale for instead of samples drawn
+        (``n_samples`` and ``generator`` are then unused); ``fraction`` applies to them and
+        is 1 (all of them) by default.
     density : int
         Of the phase grid (:func:`derivative_peaks`).
 
@@ -291,6 +297,16 @@ def shortest_duration(promp: ProMP, *, velocity=None, acceleration=None, jerk=No
     >>> round(float(v.abs().max()), 6)
     0.5
     """
+    if weights is not None:
+        weights = as_tensor(weights, "weights", dtype=promp.dtype, device=promp.device)
+        layout = (*promp.batch_shape, promp.n_weights)
+        if weights.ndim != 1 + len(layout) or weights.shape[0] < 1 \
+                or tuple(weights.shape[1:]) != layout:
+            raise ValueError(f"weights must have shape (S, *batch, N) = (S, "
+                             f"{', '.join(map(str, layout))}) with S >= 1, got "
+                             f"{tuple(weights.shape)}")
+        fraction = 1.0 if fraction is None else fraction
+        n_samples = weights.shape[0]
     if fraction is not None:
         fraction = check_fraction(fraction, "fraction", closed=True)
         if fraction == 0:
@@ -299,7 +315,12 @@ def shortest_duration(promp: ProMP, *, velocity=None, acceleration=None, jerk=No
         check_generator(generator)
     limits = derivative_limits(promp.n_dofs, velocity=velocity, acceleration=acceleration,
                                jerk=jerk, dtype=promp.dtype, device=promp.device)  # (3, D)
-    w = promp.mean if fraction is None else promp.sample_weights(n_samples, generator=generator)
+    if weights is not None:
+        w = weights
+    elif fraction is None:
+        w = promp.mean
+    else:
+        w = promp.sample_weights(n_samples, generator=generator)
     w = w.detach()
     peaks = derivative_peaks(promp, w, orders=(1, 2, 3), density=density)  # (..., 3, D)
     power = torch.tensor([1.0, 0.5, 1.0 / 3.0], dtype=peaks.dtype, device=peaks.device)

@@ -269,7 +269,7 @@ def _with_robot(config, args):
         demos_path=None, via_points=(), n_basis=None)
 
 
-def check(path: Path, *, duration: float | None = None, samples: int | None = None,
+def check(path: Path, *, duration: float | str | None = None, samples: int | None = None,
           seed: int = 0, rate: float | None = None, scene: str | None = None,
           render: Path | None = None, trajectory: Path | None = None,
           report: Path | None = None) -> int:
@@ -280,7 +280,7 @@ def check(path: Path, *, duration: float | None = None, samples: int | None = No
     write a PNG of each execution and a GIF of the mean's into that folder; with
     ``report``, write the certificate (:mod:`torch_rwpo.sim.certificate`) there as JSON."""
     from torch_rwpo._memory import TooLarge
-    from torch_rwpo.app.export import DEFAULT_DURATION, result_robot, result_trajectory
+    from torch_rwpo.app.export import DEFAULT_DURATION, result_robot
     from torch_rwpo.export import read_trajectory
     from torch_rwpo.kinematics import IIWA14_URDF
     from torch_rwpo.objectives import ViaPoint
@@ -315,9 +315,8 @@ def check(path: Path, *, duration: float | None = None, samples: int | None = No
         names = [f"trajectory {i}" for i in range(timed.n_trajectories)]
     else:
         samples = 4 if samples is None else samples
-        timed = result_trajectory(result, kin, duration=DEFAULT_DURATION if duration is None
-                                  else duration, rate=rate, samples=samples, seed=seed,
-                                  argument="--samples", path=path)
+        timed = _timed(result, kin, duration=DEFAULT_DURATION if duration is None
+                       else duration, rate=rate, samples=samples, seed=seed, path=path)
         names = ["mean"] + [f"sample {i + 1}" for i in range(samples)]
     duration = timed.duration
     via = [ViaPoint(t, phase=z, name=n) for t, z, n in
@@ -365,14 +364,33 @@ def check(path: Path, *, duration: float | None = None, samples: int | None = No
     return 0 if all(r.passed for r in reports) else 3
 
 
-def export(path: Path, *, out: Path | None, fmt: str | None, duration: float,
+def _timed(result, kin, *, duration: float | str, rate: float | None, samples: int,
+           seed: int, path: Path):
+    """The trajectories ``export`` writes and ``check`` runs; for ``--duration auto``, the
+    duration chosen is printed with its binding joint."""
+    from torch_rwpo.app.export import AUTO, auto_duration, result_trajectory
+
+    if duration == AUTO:
+        chosen = auto_duration(result, kin, rate=rate, samples=samples, seed=seed, path=path)
+        print(chosen.describe(rate))
+        duration = chosen.duration
+    return result_trajectory(result, kin, duration=duration, rate=rate, samples=samples,
+                             seed=seed, argument="--samples", path=path)
+
+
+def export(path: Path, *, out: Path | None, fmt: str | None, duration: float | str,
            rate: float | None, samples: int, seed: int) -> int:
     """Write a saved result's mean (and samples) as a timed joint trajectory file and say
     what it holds."""
-    from torch_rwpo.app.export import export_result
+    from torch_rwpo.app.export import export_destination, result_robot
+    from torch_rwpo.export import write_trajectory
+    from torch_rwpo.runs.results import load_result
 
-    written, traj = export_result(path, out, format=fmt, duration=duration, rate=rate,
-                                  samples=samples, seed=seed)
+    out, fmt = export_destination(path, out, fmt)
+    loaded = load_result(path)
+    traj = _timed(loaded.result, result_robot(loaded.config, path), duration=duration,
+                  rate=rate, samples=samples, seed=seed, path=path)
+    written = write_trajectory(traj, out, format=fmt)
     n = len(traj.time_ns)
     what = "the mean" + (f" and {samples} sample{'s' if samples > 1 else ''}" if samples else "")
     extra = ("" if samples == 0 else f" (seed {seed})")
@@ -381,6 +399,16 @@ def export(path: Path, *, out: Path | None, fmt: str | None, duration: float,
           f"({', '.join(traj.joint_names)}); execute it in MuJoCo with: torch-rwpo check "
           f"{path} --trajectory {written}")
     return 0
+
+
+def _duration(text: str) -> float | str:
+    """``--duration``: seconds, or ``auto``."""
+    if text == "auto":
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds or 'auto', got {text!r}") from None
 
 
 class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -482,8 +510,10 @@ def build_parser() -> argparse.ArgumentParser:
         "every trajectory passes, 3 when one fails.")
     p.add_argument("result", type=Path, help="a result file written by `torch-rwpo demo` "
                    "or `torch-rwpo run` with a [robot]")
-    p.add_argument("--duration", type=float, default=None,
-                   help="seconds per trajectory (default: 5.0)")
+    p.add_argument("--duration", type=_duration, default=None, metavar="S",
+                   help="seconds per trajectory, or 'auto': the shortest within the robot "
+                   "file's joint velocity limits for these trajectories, rounded up to "
+                   "whole steps at --rate (default: 5.0)")
     p.add_argument("--rate", type=float, default=None, metavar="HZ",
                    help="time stamps per second (default: the result's own n_steps over "
                    "the duration); duration * rate must be a whole number")
@@ -517,8 +547,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, default=None, metavar="HZ",
                    help="time stamps per second (default: the result's own n_steps over "
                    "the duration); duration * rate must be a whole number")
-    p.add_argument("--duration", type=float, default=5.0, metavar="S",
-                   help="seconds from the first time stamp to the last")
+    p.add_argument("--duration", type=_duration, default=5.0, metavar="S",
+                   help="seconds from the first time stamp to the last, or 'auto': the "
+                   "shortest within the robot file's joint velocity limits for the mean "
+                   "and samples written, rounded up to whole steps at --rate")
     p.add_argument("--samples", type=int, default=0, metavar="N",
                    help="sampled trajectories after the mean")
     p.add_argument("--seed", type=int, default=0, help="seed of the sampled trajectories")

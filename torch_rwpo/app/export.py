@@ -6,21 +6,127 @@ with, written as CSV, JSON, ROS 2 YAML or MCAP (:mod:`torch_rwpo.export`).
 :func:`result_trajectory` makes those trajectories; ``torch-rwpo check`` executes the
 trajectories of the same function with the same options, so an exported file and the
 check run the same samples (and ``check --trajectory FILE`` executes a file itself).
+``duration="auto"`` (``--duration auto``) is the shortest duration at which those
+trajectories stay within the robot file's joint velocity limits (:func:`auto_duration`).
 """
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import torch
 
-from torch_rwpo._checks import check_int
+from torch_rwpo._checks import check_int, check_positive
 from torch_rwpo.export import JointTrajectory, format_of, from_promp, write_trajectory
 
-__all__ = ["DEFAULT_DURATION", "export_result", "result_robot", "result_trajectory"]
+__all__ = ["AUTO", "DEFAULT_DURATION", "AutoDuration", "auto_duration", "export_destination",
+           "export_result", "result_robot", "result_trajectory"]
 
 #: Seconds per trajectory of ``export`` and ``check`` unless told otherwise.
 DEFAULT_DURATION = 5.0
+
+#: The ``duration`` that asks for the shortest one within the robot's velocity limits.
+AUTO = "auto"
+
+
+@dataclass(frozen=True)
+class AutoDuration:
+    """The duration :func:`auto_duration` chose and why.
+
+    Attributes
+    ----------
+    duration : float
+        Seconds: :attr:`shortest` rounded up to a whole number of steps at the rate (to a
+        whole nanosecond without a rate).
+    shortest : float
+        Seconds: the shortest duration at which every trajectory is within the limits.
+    joint : str
+        The joint whose velocity limit binds (reached at :attr:`shortest`).
+    ratio : float
+        Its peak speed at :attr:`duration` relative to its limit (<= 1).
+    limit : float
+        Its velocity limit (rad/s, or m/s for a prismatic joint).
+    unlimited : tuple of str
+        Joints without a velocity limit in the robot file (not constrained).
+    n_trajectories : int
+        The trajectories scaled for: the mean and the samples.
+    """
+
+    duration: float
+    shortest: float
+    joint: str
+    ratio: float
+    limit: float
+    unlimited: tuple[str, ...]
+    n_trajectories: int
+
+    def describe(self, rate: float | None = None) -> str:
+        """One line: the duration, the shortest one, the binding joint and its speed."""
+        rounded = (f"rounded up to whole steps at {rate:g} Hz" if rate is not None
+                   else "rounded up to a whole ns")
+        others = (f"; no velocity limit for {', '.join(self.unlimited)}" if self.unlimited
+                  else "")
+        n = self.n_trajectories - 1
+        what = "the mean" + (f" and {n} sample{'s' if n > 1 else ''}" if n else "")
+        return (f"duration auto: {self.duration:g} s (the shortest within the robot's "
+                f"velocity limits for {what} is "
+                f"{self.shortest:.6g} s, {rounded}); binding joint {self.joint} at "
+                f"{self.ratio:.1%} of its velocity limit ({self.limit:g}){others}")
+
+
+def _exported_weights(promp, samples: int, seed: int) -> torch.Tensor:
+    """``(1 + samples, N)`` the mean and the weights :func:`from_promp` draws for ``seed``."""
+    weights = [promp.mean[None]]
+    if samples:
+        weights.append(promp.sample_weights(samples,
+                                            generator=torch.Generator().manual_seed(seed)))
+    return torch.cat(weights).detach()
+
+
+def auto_duration(result, kinematics, *, rate: float | None = None, samples: int = 0,
+                  seed: int = 0, path=None) -> AutoDuration:
+    """The shortest duration at which the trajectories :func:`result_trajectory` makes
+    (the mean and ``samples`` samples of ``seed``) stay within ``kinematics``'
+    :attr:`~torch_rwpo.kinematics.Kinematics.velocity_limits`, rounded up to a whole number
+    of steps at ``rate`` Hz (to a whole nanosecond without ``rate``).
+
+    The peaks are those of the continuous trajectories, from the basis' derivatives
+    (:func:`torch_rwpo.timing.shortest_duration` with these trajectories' weights), so the
+    time stamps of any rate see no larger speed.
+
+    Raises
+    ------
+    ValueError
+        When the robot file gives no velocity limit for any joint (an MJCF file never
+        does), naming the joints and the robot file.
+    """
+    from torch_rwpo.timing import shortest_duration
+
+    promp = result.promp
+    limits = kinematics.velocity_limits.to(promp.dtype)
+    names = kinematics.joint_names
+    if not bool(torch.isfinite(limits).any()):
+        raise ValueError(f"duration auto: {path or 'the result'}'s robot file "
+                         f"{kinematics.source.path.name} gives no velocity limit for any of "
+                         f"its joints ({', '.join(names)}), so there is nothing to scale "
+                         f"to; give the duration in seconds")
+    if rate is not None:
+        rate = check_positive(rate, "rate")
+    timing = shortest_duration(promp, velocity=limits,
+                               weights=_exported_weights(promp, samples, seed))
+    shortest = float(timing.duration)
+    duration = (math.ceil(shortest * rate) / rate if rate is not None
+                else math.ceil(shortest * 1e9) / 1e9)
+    ratios = timing.ratios[:, 0].amax(0)  # (D,) velocity peaks / limits at `shortest`
+    joint = int(ratios.argmax())
+    return AutoDuration(duration=duration, shortest=shortest, joint=names[joint],
+                        ratio=float(ratios[joint]) * shortest / duration,
+                        limit=float(limits[joint]),
+                        unlimited=tuple(n for n, v in zip(names, limits.tolist(), strict=True)
+                                        if math.isinf(v)),
+                        n_trajectories=timing.durations.shape[0])
 
 _NO_ROBOT_HINT = ("runs with a [robot] (torch-rwpo demo, or a config with a [robot] table) "
                   "write results that can be checked")
@@ -56,7 +162,7 @@ def result_robot(config: dict, path: Path):
     return Kinematics.from_file(source.path, source.end_link, root_link=source.root_link)
 
 
-def result_trajectory(result, kinematics, *, duration: float = DEFAULT_DURATION,
+def result_trajectory(result, kinematics, *, duration: float | str = DEFAULT_DURATION,
                       rate: float | None = None, samples: int = 0, seed: int = 0,
                       argument: str = "samples", path=None) -> JointTrajectory:
     """The mean of ``result``'s ProMP and ``samples`` trajectories sampled from it, at the
@@ -69,7 +175,10 @@ def result_trajectory(result, kinematics, *, duration: float = DEFAULT_DURATION,
     result : RWPOResult
         An unbatched result of n DoFs.
     kinematics : Kinematics
-        Its robot, of n joints: the joint names.
+        Its robot, of n joints: the joint names (and velocity limits).
+    duration : float or "auto"
+        Seconds, or ``"auto"``: the shortest within the robot's velocity limits for these
+        trajectories (:func:`auto_duration`).
     argument : str
         The name of ``samples`` in errors (``"--samples"`` on the command line).
     path : str or Path, optional
@@ -89,6 +198,9 @@ def result_trajectory(result, kinematics, *, duration: float = DEFAULT_DURATION,
     if isinstance(samples, int) and not isinstance(samples, bool) and samples < 0:
         raise ValueError(f"{argument} must be >= 0, got {samples}")
     samples = check_int(samples, argument, minimum=0)
+    if duration == AUTO:
+        duration = auto_duration(result, kinematics, rate=rate, samples=samples, seed=seed,
+                                 path=path).duration
     n_steps = result.n_steps if rate is None else round(duration * rate) + 1
     # a size that cannot fit names the caller's argument, before anything is sampled
     check_memory(4 * (samples + 1) * n_steps * promp.n_dofs * promp.dtype.itemsize, argument,
@@ -98,8 +210,23 @@ def result_trajectory(result, kinematics, *, duration: float = DEFAULT_DURATION,
                       generator=torch.Generator().manual_seed(seed))
 
 
+def export_destination(path: Path, out, format: str | None) -> tuple[Path, str]:
+    """The file (``trajectory.<format>`` next to the result ``path`` by default) and format
+    :func:`export_result` writes, checked to be writable before anything is computed."""
+    from torch_rwpo.runs.files import check_destination
+
+    if out is None:
+        fmt = format_of(path, format or "csv")
+        out = path.with_name(f"trajectory.{fmt}")
+    else:
+        out = Path(out)
+        fmt = format_of(out, format)
+    check_destination(out, "trajectory")
+    return out, fmt
+
+
 def export_result(path, out=None, *, format: str | None = None,
-                  duration: float = DEFAULT_DURATION, rate: float | None = None,
+                  duration: float | str = DEFAULT_DURATION, rate: float | None = None,
                   samples: int = 0, seed: int = 0) -> tuple[Path, JointTrajectory]:
     """Write a saved result's mean (and samples) as a timed joint trajectory file.
 
@@ -125,17 +252,10 @@ def export_result(path, out=None, *, format: str | None = None,
         For a result that names no robot, an unknown format, a rate whose steps do not fill
         the duration; the message names the argument or the file.
     """
-    from torch_rwpo.runs.files import check_destination
     from torch_rwpo.runs.results import load_result
 
     path = Path(path)
-    if out is None:
-        fmt = format_of(path, format or "csv")
-        out = path.with_name(f"trajectory.{fmt}")
-    else:
-        out = Path(out)
-        fmt = format_of(out, format)
-    check_destination(out, "trajectory")
+    out, fmt = export_destination(path, out, format)
     loaded = load_result(path)
     kinematics = result_robot(loaded.config, path)
     trajectory = result_trajectory(loaded.result, kinematics, duration=duration, rate=rate,
