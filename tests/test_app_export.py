@@ -159,3 +159,68 @@ def test_duration_auto_needs_velocity_limits(result, tmp_path, capsys):
     with pytest.raises(SystemExit):  # a usage error: argparse exits with 2
         main(["export", str(result), "--duration", "soon"])
     assert "expected seconds or 'auto', got 'soon'" in capsys.readouterr().err
+
+
+def _fine_derivatives(promp, w, duration, n=20001):
+    """``(S, 3, D)`` peak |velocity|, |acceleration|, |jerk| by finite differences of the
+    positions on a fine grid (the plain basis, independent of the derivative code)."""
+    from torch_rwpo.basis import gaussian_basis, phase, weights_to_trajectory
+
+    q = weights_to_trajectory(w, gaussian_basis(phase(n, dtype=w.dtype), promp.n_basis,
+                                                width=promp.width))
+    dt = duration / (n - 1)
+    v = (q[:, 2:] - q[:, :-2]) / (2 * dt)
+    a = (q[:, 2:] - 2 * q[:, 1:-1] + q[:, :-2]) / dt**2
+    j = (q[:, 4:] - 2 * q[:, 3:-1] + 2 * q[:, 1:-3] - q[:, :-4]) / (2 * dt**3)
+    return torch.stack([x.abs().amax(-2) for x in (v, a, j)], dim=-2)
+
+
+def test_check_reports_planned_analytic_peaks_against_given_limits(result, tmp_path, capsys):
+    loaded = load_result(result)
+    promp = loaded.result.promp
+    w = torch.cat([promp.mean[None], promp.sample_weights(
+        1, generator=torch.Generator().manual_seed(0))]).double()
+    ref = _fine_derivatives(promp, w, 2.0)  # (2, 3, 7)
+    # the mean's own accelerations pass by 1%; a jerk limit 1% below its joint 1 peak
+    acceleration = ",".join(f"{1.01 * float(a):.12g}" for a in ref[0, 1])
+    jerk = 0.99 * float(ref[0, 2, 0])
+    capsys.readouterr()
+    assert main(["check", str(result), "--samples", "1", "--duration", "2", "--rate", "50",
+                 "--acceleration-limit", acceleration, "--jerk-limit", f"{jerk!r}",
+                 "--report", str(tmp_path / "c.json")]) == 3
+    out = capsys.readouterr().out
+    assert "  mean: iiwa_joint_1: planned jerk peak" in out
+    data = json.loads((tmp_path / "c.json").read_text())
+    mean, sample = data["trajectories"]
+    assert not mean["passed"] and not data["passed"]
+    assert not any("acceleration" in f for f in mean["failures"])
+    beyond = {f.split(":")[0] for f in mean["failures"] if "jerk" in f}
+    assert beyond == {JOINTS[j] for j in range(7) if float(ref[0, 2, j]) > jerk}
+    for entry, peaks in zip((mean, sample), ref, strict=True):
+        for j, limits in enumerate(entry["limits"]):
+            v, a, k = limits["velocity"], limits["acceleration"], limits["jerk"]
+            assert v["planned_analytic_peak"] == pytest.approx(float(peaks[0, j]), rel=1e-4)
+            assert a["planned_peak"] == pytest.approx(float(peaks[1, j]), rel=1e-4)
+            assert k["planned_peak"] == pytest.approx(float(peaks[2, j]), rel=1e-3)
+            assert k["limit"] == pytest.approx(jerk) and k["planned_ratio"] == pytest.approx(
+                k["planned_peak"] / jerk)
+            assert a["executed_peak"] > 0 and a["executed_ratio"] == pytest.approx(
+                a["executed_peak"] / a["limit"])
+            assert v["planned_analytic_ratio"] == pytest.approx(
+                v["planned_analytic_peak"] / v["limit"])
+    assert not any(line.startswith(("acceleration limits", "jerk limits"))
+                   for line in data["not_checked"])
+    # an exported file has no ProMP weights: its planned accelerations are not known
+    export_result(result, tmp_path / "t.json", duration=2.0, rate=50.0)
+    assert main(["check", str(result), "--trajectory", str(tmp_path / "t.json"),
+                 "--jerk-limit", "1e-3", "--report", str(tmp_path / "f.json")]) in (0, 3)
+    assert "note: acceleration and jerk limits are not checked for trajectories read" in \
+        capsys.readouterr().out
+    data = json.loads((tmp_path / "f.json").read_text())
+    assert data["trajectories"][0]["limits"][0]["jerk"]["planned_peak"] is None
+    assert any(line.startswith("planned acceleration and jerk peaks: not known")
+               for line in data["not_checked"])
+    for bad, message in (("1,2", "must be one value or 7 (one per joint: iiwa_joint_1"),
+                         ("fast", "must be a number or a comma list"), ("-1", "must be > 0")):
+        assert main(["check", str(result), "--acceleration-limit", bad]) == 1
+        assert f"--acceleration-limit {message}" in capsys.readouterr().err

@@ -87,3 +87,13 @@ def test_limits_the_description_lacks_are_null_and_not_checked(tmp_path):
     assert data["passed"] is True and data["trajectories"][0]["via_points"] == []
     with pytest.raises(ValueError, match="one entry per trajectory"):
         certificate(reports, timed, names=["a", "b"], sim=sim)
+    with pytest.raises(ValueError, match=r"planned_peaks must have shape \(S, 3, n\)"):
+        certificate(reports, timed, names=["hold"], sim=sim, planned_peaks=np.zeros((1, 7)))
+    # a hold: every planned peak 0, within any limit given; the executed ones are reported
+    data = certificate(reports, timed, names=["hold"], sim=sim,
+                       planned_peaks=np.zeros((1, 3, 7)), acceleration_limit=1.0)
+    acceleration = data["trajectories"][0]["limits"][0]["acceleration"]
+    assert acceleration["limit"] == 1.0 and acceleration["planned_ratio"] == 0.0
+    assert data["passed"] is True and data["trajectories"][0]["limits"][0]["jerk"][
+        "limit"] is None
+    assert any(line.startswith("jerk limits: not enforced") for line in data["not_checked"])

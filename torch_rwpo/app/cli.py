@@ -272,22 +272,30 @@ def _with_robot(config, args):
 def check(path: Path, *, duration: float | str | None = None, samples: int | None = None,
           seed: int = 0, rate: float | None = None, scene: str | None = None,
           render: Path | None = None, trajectory: Path | None = None,
-          report: Path | None = None) -> int:
+          report: Path | None = None, acceleration_limit: str | None = None,
+          jerk_limit: str | None = None) -> int:
     """Execute a saved result in MuJoCo, on the robot it was made with: its mean and a few
     samples (:func:`~torch_rwpo.app.export.result_trajectory`, the trajectories
     ``torch-rwpo export`` writes with the same options), or the exported ``trajectory``
     file. Exit code 0 when every trajectory passes, 3 when one fails; with ``render``,
     write a PNG of each execution and a GIF of the mean's into that folder; with
-    ``report``, write the certificate (:mod:`torch_rwpo.sim.certificate`) there as JSON."""
+    ``report``, write the certificate (:mod:`torch_rwpo.sim.certificate`) there as JSON.
+    ``acceleration_limit`` and ``jerk_limit`` (one value, or a comma list of one per joint)
+    fail a trajectory whose planned peak (of the continuous ProMP trajectory) is beyond
+    them."""
     from torch_rwpo._memory import TooLarge
-    from torch_rwpo.app.export import DEFAULT_DURATION, result_robot
+    from torch_rwpo.app.export import DEFAULT_DURATION, planned_peaks, result_robot
     from torch_rwpo.export import read_trajectory
     from torch_rwpo.kinematics import IIWA14_URDF
     from torch_rwpo.objectives import ViaPoint
     from torch_rwpo.runs.files import check_destination
     from torch_rwpo.runs.results import load_result
     from torch_rwpo.sim import execute, format_reports, load_model, save_gif, save_png
-    from torch_rwpo.sim.certificate import certificate, write_certificate
+    from torch_rwpo.sim.certificate import (
+        certificate,
+        derivative_failures,
+        write_certificate,
+    )
     from torch_rwpo.sim.report import PLAN_AGREEMENT
 
     if report is not None:
@@ -295,6 +303,8 @@ def check(path: Path, *, duration: float | str | None = None, samples: int | Non
     loaded = load_result(path)
     config, result = loaded.config, loaded.result
     kin = result_robot(config, path)
+    limits = {"acceleration": _per_joint(acceleration_limit, "--acceleration-limit", kin),
+              "jerk": _per_joint(jerk_limit, "--jerk-limit", kin)}
     iiwa = kin.source.path == IIWA14_URDF
     note = ""
     if scene is None:
@@ -313,12 +323,17 @@ def check(path: Path, *, duration: float | str | None = None, samples: int | Non
             raise ValueError(f"{trajectory}: {len(timed.joint_names)} joints, but {path}'s "
                              f"robot has {kin.n_joints}")
         names = [f"trajectory {i}" for i in range(timed.n_trajectories)]
+        peaks = None
     else:
         samples = 4 if samples is None else samples
         timed = _timed(result, kin, duration=DEFAULT_DURATION if duration is None
                        else duration, rate=rate, samples=samples, seed=seed, path=path)
         names = ["mean"] + [f"sample {i + 1}" for i in range(samples)]
+        peaks = planned_peaks(result, duration=timed.duration, samples=samples,
+                              seed=seed).double().numpy()
     duration = timed.duration
+    beyond = ([[] for _ in names] if peaks is None
+              else derivative_failures(peaks, limits, kin.joint_names))
     via = [ViaPoint(t, phase=z, name=n) for t, z, n in
            zip(result.targets, result.phases, result.objective_names, strict=True)
            if t is not None]
@@ -333,9 +348,12 @@ def check(path: Path, *, duration: float | str | None = None, samples: int | Non
           f"{duration:g} s per trajectory")
     print(format_reports(reports, names))
     print(f"passed: {reports[0].thresholds.describe()}")
-    for name, r in zip(names, reports, strict=True):
-        for failure in r.failures:
+    for name, r, b in zip(names, reports, beyond, strict=True):
+        for failure in [*r.failures, *b]:
             print(f"  {name}: {failure}")
+    if peaks is None and any(v is not None for v in limits.values()):
+        print("note: acceleration and jerk limits are not checked for trajectories read from "
+              "a file (their planned peaks need the ProMP)")
     for line in reports[0].explanations:  # the mean's; the samples' are counted
         print(f"plan vs execution, {names[0]}: {line}")
     alike = sum(bool(r.explanations) for r in reports[1:])
@@ -358,10 +376,32 @@ def check(path: Path, *, duration: float | str | None = None, samples: int | Non
         sources = {"result": str(path), "trajectory": None if trajectory is None
                    else str(trajectory)}
         data = certificate(reports, timed, names=names, sim=load_model(scene, kin),
-                           phases=[v.phase for v in via], sources=sources)
+                           phases=[v.phase for v in via], sources=sources,
+                           planned_peaks=peaks, acceleration_limit=limits["acceleration"],
+                           jerk_limit=limits["jerk"])
         print(f"report: {write_certificate(data, report)} (JSON: the limits and their peaks, "
               f"via points planned and executed, contacts, what was not checked)")
-    return 0 if all(r.passed for r in reports) else 3
+    return 0 if all(r.passed and not b for r, b in zip(reports, beyond, strict=True)) else 3
+
+
+def _per_joint(text: str | None, option: str, kin) -> list[float] | None:
+    """``--acceleration-limit``/``--jerk-limit``: one value > 0 for every joint or a comma
+    list of one per joint (``inf`` for none); None when not given."""
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ValueError(f"{option} must be a number or a comma list of numbers, got "
+                         f"{text!r}") from None
+    if len(values) == 1:
+        values = values * kin.n_joints
+    if len(values) != kin.n_joints:
+        raise ValueError(f"{option} must be one value or {kin.n_joints} (one per joint: "
+                         f"{', '.join(kin.joint_names)}), got {len(values)}")
+    if not all(v > 0 for v in values):  # NaN too
+        raise ValueError(f"{option} must be > 0 (inf for no limit), got {text}")
+    return values
 
 
 def _timed(result, kin, *, duration: float | str, rate: float | None, samples: int,
@@ -527,6 +567,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also write a JSON report (docs/cli.md): the limits checked and "
                    "their peaks, via point distances planned and executed, contacts, and "
                    "what could not be checked for the robot")
+    p.add_argument("--acceleration-limit", default=None, metavar="A",
+                   help="joint acceleration limit in rad/s^2: one value, or a comma list of "
+                   "one per joint; a trajectory whose planned peak is beyond it fails")
+    p.add_argument("--jerk-limit", default=None, metavar="J",
+                   help="joint jerk limit in rad/s^3, as --acceleration-limit")
     p.add_argument("--scene", default=None, help="'table', 'empty' or an MJCF scene file "
                    "(default: table for the iiwa, empty for other robots)")
     p.add_argument("--render", type=Path, default=None, metavar="DIR",
@@ -568,7 +613,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "check":
             return check(args.result, duration=args.duration, samples=args.samples,
                          seed=args.seed, rate=args.rate, scene=args.scene, render=args.render,
-                         trajectory=args.trajectory, report=args.report)
+                         trajectory=args.trajectory, report=args.report,
+                         acceleration_limit=args.acceleration_limit,
+                         jerk_limit=args.jerk_limit)
         if args.command == "export":
             return export(args.result, out=args.out, fmt=args.format, duration=args.duration,
                           rate=args.rate, samples=args.samples, seed=args.seed)

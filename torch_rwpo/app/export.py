@@ -22,7 +22,7 @@ from torch_rwpo._checks import check_int, check_positive
 from torch_rwpo.export import JointTrajectory, format_of, from_promp, write_trajectory
 
 __all__ = ["AUTO", "DEFAULT_DURATION", "AutoDuration", "auto_duration", "export_destination",
-           "export_result", "result_robot", "result_trajectory"]
+           "export_result", "planned_peaks", "result_robot", "result_trajectory"]
 
 #: Seconds per trajectory of ``export`` and ``check`` unless told otherwise.
 DEFAULT_DURATION = 5.0
@@ -83,6 +83,18 @@ def _exported_weights(promp, samples: int, seed: int) -> torch.Tensor:
         weights.append(promp.sample_weights(samples,
                                             generator=torch.Generator().manual_seed(seed)))
     return torch.cat(weights).detach()
+
+
+def planned_peaks(result, *, duration: float, samples: int = 0, seed: int = 0
+                  ) -> torch.Tensor:
+    """``(1 + samples, 3, n)`` the peak velocity, acceleration and jerk of each joint of the
+    trajectories :func:`result_trajectory` makes (the mean and ``samples`` samples of
+    ``seed``) over the continuous trajectories of ``duration`` seconds
+    (:func:`torch_rwpo.timing.derivative_peaks`): rad/s, rad/s^2, rad/s^3."""
+    from torch_rwpo.timing import derivative_peaks
+
+    promp = result.promp
+    return derivative_peaks(promp, _exported_weights(promp, samples, seed), duration=duration)
 
 
 def auto_duration(result, kinematics, *, rate: float | None = None, samples: int = 0,
