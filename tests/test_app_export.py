@@ -54,6 +54,12 @@ def test_export_writes_what_check_executes(result, tmp_path, capsys):
         is None
     for x, y in zip(a["trajectories"], b["trajectories"], strict=True):
         x.pop("name"), y.pop("name")
+        # the analytic peaks need the ProMP's weights, which a file does not carry
+        for entry in y["limits"]:
+            entry["velocity"]["planned_analytic_peak"] = None
+            entry["velocity"]["planned_analytic_ratio"] = None
+            for order in ("acceleration", "jerk"):
+                entry[order]["planned_peak"] = entry[order]["planned_ratio"] = None
         assert x == y
     assert a["timing"] == b["timing"] and a["timing"]["samples"] == 100
     # --rate: the check runs the rate's time stamps, as export writes them
