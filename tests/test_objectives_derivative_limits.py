@@ -149,3 +149,38 @@ def test_report_of_a_distribution_states_each_peak_relative_to_its_limit():
         assert f"{name}: peak {float(samples[:, n].max()):.1%} of its limit" in lines[4 + n]
     with pytest.raises(ValueError, match="built for D = 3"):
         limits.report_distribution(ProMP(2, 8, dtype=torch.float64))
+
+
+@pytest.mark.outcome
+def test_rwpo_with_the_default_limits_reaches_its_via_point_within_the_speed_limit():
+    """RWPO with DerivativeLimits' defaults (weight "auto", margin 0.1): a 2-DoF via point
+    1.3 away at mid-phase, which RWPO alone reaches at 3.4x the speed limit; with the cost
+    the mean passes within RWPO's reach tolerance (1% of the task's scale) AND its peak
+    speed (central differences of its positions on a fine grid) is within the limit, on
+    at least 4 of 5 seeds."""
+    import warnings
+
+    from torch_rwpo import RWPO, ViaPoint
+    from torch_rwpo.basis import gaussian_basis, phase, weights_to_trajectory
+
+    limit, solved = 4.0, 0
+    for seed in range(5):
+        g = torch.Generator().manual_seed(100 + seed)
+        mean = 0.05 * torch.randn(16, generator=g, dtype=torch.float64)
+        promp = ProMP(2, 8, dtype=torch.float64).with_distribution(
+            mean, 0.04 * torch.eye(16, dtype=torch.float64))
+        target = torch.tensor([1.0, -0.8], dtype=torch.float64) + 0.1 * torch.randn(
+            2, generator=g, dtype=torch.float64)
+        limits = DerivativeLimits(promp, duration=1.0, velocity=limit)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # an unreached via point is counted below
+            result = RWPO(promp, [ViaPoint(target, phase=0.5)], samples=60, n_steps=50,
+                          penalties=Penalties(costs=[limits]),
+                          generator=torch.Generator().manual_seed(seed)).run(60)
+        q = weights_to_trajectory(result.promp.mean, gaussian_basis(
+            phase(FINE, dtype=torch.float64), 8))  # (FINE, 2), the mean at phase k/(FINE-1)
+        speed = float(((q[2:] - q[:-2]) * (FINE - 1) / 2).abs().max())
+        scale = float((promp.mean_trajectory(FINE)[FINE // 2] - target).norm())
+        distance = float((q[FINE // 2] - target).norm())
+        solved += distance <= 0.01 * scale and speed <= limit
+    assert solved >= 4, solved

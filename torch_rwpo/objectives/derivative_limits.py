@@ -21,17 +21,23 @@ from torch_rwpo.timing import (
     peak_grid,
 )
 
-__all__ = ["DerivativeLimits"]
+__all__ = ["AUTO_WEIGHT", "DEFAULT_MARGIN", "DerivativeLimits"]
 
 #: Phase grid points per basis-function width of the penalty (:meth:`grid_ratios`).
 PENALTY_DENSITY = 48
+
+#: The default margin: the penalty starts at 90% of each limit.
+DEFAULT_MARGIN = 0.1
+
+#: ``c`` of ``weight="auto"``: ``weight[n, d] = c * limit[n, d] * (duration / K)^n``.
+AUTO_WEIGHT = 0.3
 
 
 class DerivativeLimits:
     """Squared excess of the peak velocity, acceleration and jerk over their limits.
 
     For trajectories ``(..., T, D)`` of ``promp``'s basis run in ``duration`` seconds:
-    ``weight * sum_n sum_d relu(peak[n, d] / limit[n, d] - (1 - margin))^2`` with
+    ``sum_n sum_d weight[n, d] relu(peak[n, d] / limit[n, d] - (1 - margin))^2`` with
     ``peak[n, d]`` the largest ``|d^n y_d / dt^n|`` on a phase grid of ``penalty_density``
     points per basis-function width (:meth:`grid_ratios`: one matrix product, for the hot
     loop; at most ``(n + 1) / (8 penalty_density^2)`` below the continuous peak, 3e-4
@@ -53,9 +59,20 @@ class DerivativeLimits:
         second^n; None for no limit; at least one. :meth:`of` takes a robot's velocity
         limits.
     margin : float
-        In [0, 1): the penalty starts at ``(1 - margin)`` of each limit.
-    weight : float
-        > 0, per squared relative excess.
+        In [0, 1): the penalty starts at ``(1 - margin)`` of each limit (default
+        :data:`DEFAULT_MARGIN`: RWPO's samples spread around the mean, and the mean settles
+        where the samples beyond the onset balance the via points' pull).
+    weight : float or "auto"
+        > 0, per squared relative excess, in the units of the costs it is added to; or
+        ``"auto"`` (default): ``weight[n, d] = c limit[n, d] (duration / K)^n`` with
+        ``c =`` :data:`AUTO_WEIGHT`, in the trajectory's units (a change of one weight
+        changes ``peak[n, d]`` by about ``(K / duration)^n``, so this balances the
+        penalty's pull against a distance's in the trajectory's units, whatever the
+        limit, duration and K). With RWPO's relative temperature a much larger weight
+        (e.g. 100) dominates the spread of the costs and stops RWPO short of its via
+        points; a much smaller one lets the mean exceed the limits
+        (``benchmarks/bench_rwpo_derivative_limits.py``; docs/performance.md). For
+        task-space objectives (in m) with a trajectory in rad, scale a number instead.
     density : int
         Grid points per standard deviation of a basis function (>= 2) of
         :func:`~torch_rwpo.timing.derivative_peaks` (:meth:`ratios`, :meth:`report`).
@@ -68,7 +85,7 @@ class DerivativeLimits:
     >>> import torch
     >>> from torch_rwpo import ProMP
     >>> promp = ProMP(1, 6, dtype=torch.float64)
-    >>> limits = DerivativeLimits(promp, duration=2.0, velocity=0.5)
+    >>> limits = DerivativeLimits(promp, duration=2.0, velocity=0.5, margin=0.0, weight=1.0)
     >>> traj = promp.trajectory(torch.linspace(0, 2, 6, dtype=torch.float64), 50)
     >>> print(limits.report(traj))
     velocity: peak 232.0% of its limit (DoF 0)
@@ -77,7 +94,7 @@ class DerivativeLimits:
     """
 
     def __init__(self, promp: ProMP, *, duration: float, velocity=None, acceleration=None,
-                 jerk=None, margin: float = 0.0, weight: float = 1.0,
+                 jerk=None, margin: float = DEFAULT_MARGIN, weight: float | str = "auto",
                  density: int = DEFAULT_DENSITY, penalty_density: int = PENALTY_DENSITY,
                  name: str = "derivative limits"):
         if not isinstance(promp, ProMP):
@@ -85,7 +102,8 @@ class DerivativeLimits:
         self.promp = promp
         self.duration = check_positive(duration, "duration")
         self.margin = check_fraction(margin, "margin")
-        self.weight = check_positive(weight, "weight")
+        auto = isinstance(weight, str) and weight == "auto"
+        self.weight = "auto" if auto else check_positive(weight, "weight")
         self.density = check_int(density, "density", minimum=2)
         self.penalty_density = check_int(penalty_density, "penalty_density", minimum=2)
         self.limits = derivative_limits(promp.n_dofs, velocity=velocity,
@@ -93,6 +111,13 @@ class DerivativeLimits:
                                         dtype=promp.dtype, device=promp.device)  # (3, D)
         self.orders = tuple(n + 1 for n in range(3)
                             if bool(torch.isfinite(self.limits[n]).any()))
+        limited = self.limits[[n - 1 for n in self.orders]]  # (n_orders, D)
+        if auto:
+            power = torch.tensor(self.orders, dtype=limited.dtype, device=limited.device)
+            scaled = AUTO_WEIGHT * limited * (self.duration / promp.n_basis) ** power[:, None]
+            self._weights = torch.where(torch.isfinite(limited), scaled, 0.0)
+        else:
+            self._weights = torch.full_like(limited, self.weight)
         self.name = name
         self._projections: dict[tuple, torch.Tensor] = {}
         self._operators: dict[tuple, tuple[torch.Tensor, torch.Tensor]] = {}
@@ -179,7 +204,7 @@ class DerivativeLimits:
     def __call__(self, traj: torch.Tensor) -> torch.Tensor:
         """Penalty ``(...)`` of trajectories ``(..., T, D)``, from :meth:`grid_ratios`."""
         excess = (self.grid_ratios(traj) - (1.0 - self.margin)).clamp_min(0)
-        return self.weight * excess.square().sum((-1, -2))
+        return (self._weights.to(excess.dtype) * excess.square()).sum((-1, -2))
 
     def within(self, traj: torch.Tensor) -> torch.Tensor:
         """bool ``(...)``: every peak within its limit (the margin not applied)."""
