@@ -138,3 +138,31 @@ def test_bad_input():
     with pytest.raises(ValueError, match="constant trajectory"):
         shortest_duration(promp.with_distribution(torch.zeros(24, dtype=torch.float64),
                                                   promp.cov), velocity=1.0)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_phase_warp_keeps_the_speeds_within_limits_and_is_shorter_than_uniform(dtype):
+    from torch_rwpo.basis import gaussian_basis, weights_to_trajectory
+    from torch_rwpo.timing import phase_warp
+
+    promp = random_promp(seed=5).to(dtype)
+    velocity = LIMITS["velocity"].to(dtype)
+    warp = phase_warp(promp, promp.mean, velocity=velocity)
+    uniform = float(shortest_duration(promp, velocity=velocity).duration)
+    assert warp.duration < 0.9 * uniform  # the path is not equally fast everywhere
+    assert bool((warp.times.diff() > 0).all()) and float(warp.phases[-1]) == 1.0
+    torch.testing.assert_close(warp.phase(warp.times), warp.phases)
+    # joint speeds in time: central differences of the positions at z(t), in float64
+    t = torch.linspace(0.0, warp.duration, FINE, dtype=torch.float64)
+    z = warp.phase(t.to(dtype)).double()
+    q = weights_to_trajectory(promp.mean.double(), gaussian_basis(z, promp.n_basis))
+    speed = ((q[2:] - q[:-2]) / (2 * float(t[1]))).abs().amax(0)
+    assert bool((speed <= velocity.double() * (1 + 1e-4)).all())
+    assert float((speed / velocity.double()).max()) > 0.99  # a limit binds
+    # at a pace no faster than uniform scaling's, nothing to slow: its duration
+    slow = phase_warp(promp, promp.mean, velocity=velocity, duration=uniform)
+    assert uniform <= slow.duration <= uniform * (1 + 1.5e-3)
+    with pytest.raises(ValueError, match=r"w must have shape \(N,\) = \(24,\)"):
+        phase_warp(promp, promp.mean[None], velocity=velocity)
+    with pytest.raises(ValueError, match="stands still"):
+        phase_warp(promp, torch.zeros(24, dtype=dtype), velocity=velocity)

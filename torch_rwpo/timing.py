@@ -14,6 +14,9 @@ grid of ``density`` points per standard deviation of the basis functions (so tha
 peak, which is as wide as a basis function, can fall between two points), and the largest
 value of each DoF is refined twice by the vertex of the parabola through it and its
 neighbours, evaluated exactly (:func:`derivative_peaks`).
+
+:func:`phase_warp` times a trajectory non-uniformly instead: a monotone phase map that
+slows only where a velocity limit binds.
 """
 
 from __future__ import annotations
@@ -39,8 +42,8 @@ from torch_rwpo.basis import (
 )
 from torch_rwpo.promp import ProMP
 
-__all__ = ["TimeScaling", "derivative_limits", "derivative_peaks", "peak_grid",
-           "shortest_duration", "DERIVATIVE_NAMES"]
+__all__ = ["PhaseWarp", "TimeScaling", "derivative_limits", "derivative_peaks", "peak_grid",
+           "phase_warp", "shortest_duration", "DERIVATIVE_NAMES"]
 
 #: Names of the derivative orders 1, 2, 3 that the limits are given for.
 DERIVATIVE_NAMES = ("velocity", "acceleration", "jerk")
@@ -338,3 +341,89 @@ def shortest_duration(promp: ProMP, *, velocity=None, acceleration=None, jerk=No
                                                       device=peaks.device)[:, None]
     return TimeScaling(duration=duration, durations=durations, peaks=peaks * scale,
                        limits=limits, fraction=fraction)
+
+
+#: Relative headroom of :func:`phase_warp`'s rates over the peaks sampled in each interval.
+WARP_SAFETY = 1e-3
+
+
+@dataclass(frozen=True)
+class PhaseWarp:
+    """A monotone phase map ``z(t)``: piecewise linear through ``(times[i], phases[i])``.
+
+    Attributes
+    ----------
+    phases : torch.Tensor
+        ``(M + 1,)`` phases from 0 to 1, evenly spaced.
+    times : torch.Tensor
+        ``(M + 1,)`` seconds at those phases, from 0, strictly increasing.
+    """
+
+    phases: torch.Tensor
+    times: torch.Tensor
+
+    @property
+    def duration(self) -> float:
+        """Seconds from phase 0 to phase 1."""
+        return float(self.times[-1])
+
+    def phase(self, t: torch.Tensor) -> torch.Tensor:
+        """Phases ``z(t)`` at seconds ``t`` (any shape; clamped to [0, duration])."""
+        t = torch.as_tensor(t, dtype=self.times.dtype, device=self.times.device)
+        t = t.clamp(0.0, self.duration)
+        i = (torch.searchsorted(self.times, t, right=True) - 1).clamp(0, len(self.times) - 2)
+        t0, t1 = self.times[i], self.times[i + 1]
+        return self.phases[i] + (t - t0) / (t1 - t0) * (self.phases[i + 1] - self.phases[i])
+
+
+def phase_warp(promp: ProMP, w: torch.Tensor, *, velocity, duration: float = 0.0,
+               intervals: int = 256, density: int = 8) -> PhaseWarp:
+    """A monotone phase map that runs a trajectory as fast as its velocity limits allow.
+
+    The phase advances at ``dz/dt = 1 / max(duration, max_d |y_d'(z)| / L_d)`` (``y'``:
+    the phase derivative), constant on each of ``intervals`` even phase intervals (at the
+    largest value sampled at ``density + 1`` points in it, plus :data:`WARP_SAFETY`):
+    every joint speed ``|y_d'(z) dz/dt|`` stays within ``L_d``, and the trajectory slows
+    only where a limit binds. With ``duration = 0`` (default) this is the time-optimal
+    timing for velocity limits alone, never longer than uniform time scaling's
+    (:func:`shortest_duration`), which runs the whole path at the pace of its fastest
+    part; with a ``duration``, the trajectory keeps that uniform pace where it is within
+    the limits. The rate jumps between intervals: accelerations and jerks are not limited.
+
+    Parameters
+    ----------
+    promp : ProMP
+        Gives the basis (K, width).
+    w : torch.Tensor
+        ``(N,)`` the weights of one trajectory.
+    velocity : float or torch.Tensor
+        ``(D,)`` or one limit > 0 of ``|dy/dt|`` (inf for none; at least one finite).
+    duration : float
+        >= 0: the slowest pace, in seconds per unit phase (0: none).
+    intervals, density : int
+        Phase intervals (>= 1) and sampled points per interval (>= 2).
+
+    Returns
+    -------
+    PhaseWarp
+        ``z(t)``; :attr:`PhaseWarp.duration` its seconds.
+    """
+    duration = check_positive(duration, "duration", allow_zero=True)
+    intervals = check_int(intervals, "intervals", minimum=1)
+    density = check_int(density, "density", minimum=2)
+    limit = derivative_limits(promp.n_dofs, velocity=velocity, dtype=promp.dtype,
+                              device=promp.device)[0]  # (D,)
+    w = as_tensor(w, "w", dtype=promp.dtype, device=promp.device).detach()
+    if tuple(w.shape) != (promp.n_weights,):
+        raise ValueError(f"w must have shape (N,) = ({promp.n_weights},), got "
+                         f"{tuple(w.shape)}")
+    z = torch.linspace(0.0, 1.0, intervals * density + 1, dtype=w.dtype, device=w.device)
+    psi = gaussian_basis_derivative(z, promp.n_basis, order=1, width=promp.width)  # (P, K)
+    need = (unchecked_weights_to_trajectory(w, psi).abs() / limit).amax(-1)  # (P,) s/phase
+    pace = need.unfold(0, density + 1, density).amax(-1) * (1.0 + WARP_SAFETY)  # (M,)
+    pace = pace.clamp_min(duration)
+    if not bool((pace > 0).all()):
+        raise ValueError("phase_warp: the trajectory stands still over a phase interval, "
+                         "which duration = 0 would pass in no time: give a duration > 0")
+    times = torch.cat([pace.new_zeros(1), torch.cumsum(pace / intervals, 0)])
+    return PhaseWarp(phases=z[::density], times=times)
