@@ -162,6 +162,9 @@ def test_duration_auto_needs_velocity_limits(result, tmp_path, capsys):
     assert "gives no velocity limit for any of its joints (joint_1, joint_2" in err
     assert "gen3_like.xml" in err and "give the duration in seconds" in err
     assert not (tmp_path / "trajectory.csv").exists()
+    # a size that cannot fit is refused before anything is sampled, naming the option
+    assert main(["check", str(result), "--duration", "auto", "--samples", "1000000000"]) == 1
+    assert capsys.readouterr().err.startswith("torch-rwpo: error: --samples = 1000000000: ")
     with pytest.raises(SystemExit):  # a usage error: argparse exits with 2
         main(["export", str(result), "--duration", "soon"])
     assert "expected seconds or 'auto', got 'soon'" in capsys.readouterr().err

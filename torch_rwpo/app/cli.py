@@ -411,7 +411,8 @@ def _timed(result, kin, *, duration: float | str, rate: float | None, samples: i
     from torch_rwpo.app.export import AUTO, auto_duration, result_trajectory
 
     if duration == AUTO:
-        chosen = auto_duration(result, kin, rate=rate, samples=samples, seed=seed, path=path)
+        chosen = auto_duration(result, kin, rate=rate, samples=samples, seed=seed,
+                               argument="--samples", path=path)
         print(chosen.describe(rate))
         duration = chosen.duration
     return result_trajectory(result, kin, duration=duration, rate=rate, samples=samples,

@@ -98,11 +98,12 @@ def planned_peaks(result, *, duration: float, samples: int = 0, seed: int = 0
 
 
 def auto_duration(result, kinematics, *, rate: float | None = None, samples: int = 0,
-                  seed: int = 0, path=None) -> AutoDuration:
+                  seed: int = 0, argument: str = "samples", path=None) -> AutoDuration:
     """The shortest duration at which the trajectories :func:`result_trajectory` makes
     (the mean and ``samples`` samples of ``seed``) stay within ``kinematics``'
     :attr:`~torch_rwpo.kinematics.Kinematics.velocity_limits`, rounded up to a whole number
-    of steps at ``rate`` Hz (to a whole nanosecond without ``rate``).
+    of steps at ``rate`` Hz (to a whole nanosecond without ``rate``). ``argument`` names
+    ``samples`` in errors.
 
     The peaks are those of the continuous trajectories, from the basis' derivatives
     (:func:`torch_rwpo.timing.shortest_duration` with these trajectories' weights), so the
@@ -114,9 +115,15 @@ def auto_duration(result, kinematics, *, rate: float | None = None, samples: int
         When the robot file gives no velocity limit for any joint (an MJCF file never
         does), naming the joints and the robot file.
     """
+    from torch_rwpo._memory import check_memory
     from torch_rwpo.timing import shortest_duration
 
     promp = result.promp
+    if isinstance(samples, int) and not isinstance(samples, bool) and samples < 0:
+        raise ValueError(f"{argument} must be >= 0, got {samples}")
+    samples = check_int(samples, argument, minimum=0)
+    check_memory(2 * (samples + 1) * promp.n_weights * promp.dtype.itemsize, argument,
+                 f"{argument} = {samples}: {samples + 1} trajectories' weights")
     limits = kinematics.velocity_limits.to(promp.dtype)
     names = kinematics.joint_names
     if not bool(torch.isfinite(limits).any()):
@@ -212,7 +219,7 @@ def result_trajectory(result, kinematics, *, duration: float | str = DEFAULT_DUR
     samples = check_int(samples, argument, minimum=0)
     if duration == AUTO:
         duration = auto_duration(result, kinematics, rate=rate, samples=samples, seed=seed,
-                                 path=path).duration
+                                 argument=argument, path=path).duration
     n_steps = result.n_steps if rate is None else round(duration * rate) + 1
     # a size that cannot fit names the caller's argument, before anything is sampled
     check_memory(4 * (samples + 1) * n_steps * promp.n_dofs * promp.dtype.itemsize, argument,
