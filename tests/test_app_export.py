@@ -146,6 +146,9 @@ def test_duration_auto_is_the_shortest_within_the_velocity_limits(result, tmp_pa
     mean_only = math.ceil(50 * float(_fine_speeds(promp, w[:1], 1.0).div(limits).max())) / 50
     timing = json.loads((tmp_path / "auto.json").read_text())["timing"]
     assert timing["duration"] == pytest.approx(mean_only, abs=1e-9)
+    auto = timing["auto"]  # how it was chosen
+    assert auto["joint"] in JOINTS and auto["shortest"] <= timing["duration"] < \
+        auto["shortest"] + 1 / 50 and 0.9 < auto["ratio"] <= 1.0
 
 
 def test_duration_auto_needs_velocity_limits(result, tmp_path, capsys):

@@ -323,11 +323,12 @@ def check(path: Path, *, duration: float | str | None = None, samples: int | Non
             raise ValueError(f"{trajectory}: {len(timed.joint_names)} joints, but {path}'s "
                              f"robot has {kin.n_joints}")
         names = [f"trajectory {i}" for i in range(timed.n_trajectories)]
-        peaks = None
+        peaks = chosen = None
     else:
         samples = 4 if samples is None else samples
-        timed = _timed(result, kin, duration=DEFAULT_DURATION if duration is None
-                       else duration, rate=rate, samples=samples, seed=seed, path=path)
+        chosen, timed = _timed(result, kin, duration=DEFAULT_DURATION if duration is None
+                               else duration, rate=rate, samples=samples, seed=seed,
+                               path=path)
         names = ["mean"] + [f"sample {i + 1}" for i in range(samples)]
         peaks = planned_peaks(result, duration=timed.duration, samples=samples,
                               seed=seed).double().numpy()
@@ -379,6 +380,9 @@ def check(path: Path, *, duration: float | str | None = None, samples: int | Non
                            phases=[v.phase for v in via], sources=sources,
                            planned_peaks=peaks, acceleration_limit=limits["acceleration"],
                            jerk_limit=limits["jerk"])
+        if chosen is not None:  # --duration auto: how it was chosen
+            data["timing"]["auto"] = {"shortest": chosen.shortest, "joint": chosen.joint,
+                                      "ratio": chosen.ratio, "limit": chosen.limit}
         print(f"report: {write_certificate(data, report)} (JSON: the limits and their peaks, "
               f"via points planned and executed, contacts, what was not checked)")
     return 0 if all(r.passed and not b for r, b in zip(reports, beyond, strict=True)) else 3
@@ -406,17 +410,20 @@ def _per_joint(text: str | None, option: str, kin) -> list[float] | None:
 
 def _timed(result, kin, *, duration: float | str, rate: float | None, samples: int,
            seed: int, path: Path):
-    """The trajectories ``export`` writes and ``check`` runs; for ``--duration auto``, the
-    duration chosen is printed with its binding joint."""
+    """``(AutoDuration or None, JointTrajectory)``: the trajectories ``export`` writes and
+    ``check`` runs; for ``--duration auto``, the duration chosen, also printed with its
+    binding joint."""
     from torch_rwpo.app.export import AUTO, auto_duration, result_trajectory
 
+    chosen = None
     if duration == AUTO:
         chosen = auto_duration(result, kin, rate=rate, samples=samples, seed=seed,
                                argument="--samples", path=path)
         print(chosen.describe(rate))
         duration = chosen.duration
-    return result_trajectory(result, kin, duration=duration, rate=rate, samples=samples,
-                             seed=seed, argument="--samples", path=path)
+    return chosen, result_trajectory(result, kin, duration=duration, rate=rate,
+                                     samples=samples, seed=seed, argument="--samples",
+                                     path=path)
 
 
 def export(path: Path, *, out: Path | None, fmt: str | None, duration: float | str,
@@ -429,7 +436,7 @@ def export(path: Path, *, out: Path | None, fmt: str | None, duration: float | s
 
     out, fmt = export_destination(path, out, fmt)
     loaded = load_result(path)
-    traj = _timed(loaded.result, result_robot(loaded.config, path), duration=duration,
+    _, traj = _timed(loaded.result, result_robot(loaded.config, path), duration=duration,
                   rate=rate, samples=samples, seed=seed, path=path)
     written = write_trajectory(traj, out, format=fmt)
     n = len(traj.time_ns)
