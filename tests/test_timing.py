@@ -89,6 +89,9 @@ def test_shortest_duration_for_a_fraction_of_the_samples(fraction):
     shorter = ratio_at(peaks, 0.995 * duration) <= 1
     assert float(shorter.double().mean()) < fraction
     assert timing.durations.shape == (60,) and timing.peaks.shape == (60, 3, 3)
+    # the same trajectories given as weights (what an export writes): the same duration
+    given = shortest_duration(promp, **LIMITS, weights=w, fraction=fraction)
+    assert torch.equal(given.duration, timing.duration) and given.fraction == fraction
 
 
 def test_batched_promp_equals_loop_and_float32_close_to_float64():
@@ -127,8 +130,39 @@ def test_bad_input():
         shortest_duration(promp, acceleration=[1.0, 2.0])
     with pytest.raises(ValueError, match="fraction must lie in"):
         shortest_duration(promp, velocity=1.0, fraction=0.0)
+    with pytest.raises(ValueError, match=r"weights must have shape \(S, \*batch, N\) = \(S, 24\)"):
+        shortest_duration(promp, velocity=1.0, weights=promp.mean)
+    assert shortest_duration(promp, velocity=1.0, weights=promp.mean[None]).fraction == 1.0
     with pytest.raises(ValueError, match="orders must be"):
         derivative_peaks(promp, promp.mean, orders=(4,))
     with pytest.raises(ValueError, match="constant trajectory"):
         shortest_duration(promp.with_distribution(torch.zeros(24, dtype=torch.float64),
                                                   promp.cov), velocity=1.0)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_phase_warp_keeps_the_speeds_within_limits_and_is_shorter_than_uniform(dtype):
+    from torch_rwpo.basis import gaussian_basis, weights_to_trajectory
+    from torch_rwpo.timing import phase_warp
+
+    promp = random_promp(seed=5).to(dtype)
+    velocity = LIMITS["velocity"].to(dtype)
+    warp = phase_warp(promp, promp.mean, velocity=velocity)
+    uniform = float(shortest_duration(promp, velocity=velocity).duration)
+    assert warp.duration < 0.9 * uniform  # the path is not equally fast everywhere
+    assert bool((warp.times.diff() > 0).all()) and float(warp.phases[-1]) == 1.0
+    torch.testing.assert_close(warp.phase(warp.times), warp.phases)
+    # joint speeds in time: central differences of the positions at z(t), in float64
+    t = torch.linspace(0.0, warp.duration, FINE, dtype=torch.float64)
+    z = warp.phase(t.to(dtype)).double()
+    q = weights_to_trajectory(promp.mean.double(), gaussian_basis(z, promp.n_basis))
+    speed = ((q[2:] - q[:-2]) / (2 * float(t[1]))).abs().amax(0)
+    assert bool((speed <= velocity.double() * (1 + 1e-4)).all())
+    assert float((speed / velocity.double()).max()) > 0.99  # a limit binds
+    # at a pace no faster than uniform scaling's, nothing to slow: its duration
+    slow = phase_warp(promp, promp.mean, velocity=velocity, duration=uniform)
+    assert uniform <= slow.duration <= uniform * (1 + 1.5e-3)
+    with pytest.raises(ValueError, match=r"w must have shape \(N,\) = \(24,\)"):
+        phase_warp(promp, promp.mean[None], velocity=velocity)
+    with pytest.raises(ValueError, match="stands still"):
+        phase_warp(promp, torch.zeros(24, dtype=dtype), velocity=velocity)

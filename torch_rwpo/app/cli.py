@@ -269,25 +269,33 @@ def _with_robot(config, args):
         demos_path=None, via_points=(), n_basis=None)
 
 
-def check(path: Path, *, duration: float | None = None, samples: int | None = None,
+def check(path: Path, *, duration: float | str | None = None, samples: int | None = None,
           seed: int = 0, rate: float | None = None, scene: str | None = None,
           render: Path | None = None, trajectory: Path | None = None,
-          report: Path | None = None) -> int:
+          report: Path | None = None, acceleration_limit: str | None = None,
+          jerk_limit: str | None = None) -> int:
     """Execute a saved result in MuJoCo, on the robot it was made with: its mean and a few
     samples (:func:`~torch_rwpo.app.export.result_trajectory`, the trajectories
     ``torch-rwpo export`` writes with the same options), or the exported ``trajectory``
     file. Exit code 0 when every trajectory passes, 3 when one fails; with ``render``,
     write a PNG of each execution and a GIF of the mean's into that folder; with
-    ``report``, write the certificate (:mod:`torch_rwpo.sim.certificate`) there as JSON."""
+    ``report``, write the certificate (:mod:`torch_rwpo.sim.certificate`) there as JSON.
+    ``acceleration_limit`` and ``jerk_limit`` (one value, or a comma list of one per joint)
+    fail a trajectory whose planned peak (of the continuous ProMP trajectory) is beyond
+    them."""
     from torch_rwpo._memory import TooLarge
-    from torch_rwpo.app.export import DEFAULT_DURATION, result_robot, result_trajectory
+    from torch_rwpo.app.export import DEFAULT_DURATION, planned_peaks, result_robot
     from torch_rwpo.export import read_trajectory
     from torch_rwpo.kinematics import IIWA14_URDF
     from torch_rwpo.objectives import ViaPoint
     from torch_rwpo.runs.files import check_destination
     from torch_rwpo.runs.results import load_result
     from torch_rwpo.sim import execute, format_reports, load_model, save_gif, save_png
-    from torch_rwpo.sim.certificate import certificate, write_certificate
+    from torch_rwpo.sim.certificate import (
+        certificate,
+        derivative_failures,
+        write_certificate,
+    )
     from torch_rwpo.sim.report import PLAN_AGREEMENT
 
     if report is not None:
@@ -295,6 +303,8 @@ def check(path: Path, *, duration: float | None = None, samples: int | None = No
     loaded = load_result(path)
     config, result = loaded.config, loaded.result
     kin = result_robot(config, path)
+    limits = {"acceleration": _per_joint(acceleration_limit, "--acceleration-limit", kin),
+              "jerk": _per_joint(jerk_limit, "--jerk-limit", kin)}
     iiwa = kin.source.path == IIWA14_URDF
     note = ""
     if scene is None:
@@ -313,13 +323,18 @@ def check(path: Path, *, duration: float | None = None, samples: int | None = No
             raise ValueError(f"{trajectory}: {len(timed.joint_names)} joints, but {path}'s "
                              f"robot has {kin.n_joints}")
         names = [f"trajectory {i}" for i in range(timed.n_trajectories)]
+        peaks = chosen = None
     else:
         samples = 4 if samples is None else samples
-        timed = result_trajectory(result, kin, duration=DEFAULT_DURATION if duration is None
-                                  else duration, rate=rate, samples=samples, seed=seed,
-                                  argument="--samples", path=path)
+        chosen, timed = _timed(result, kin, duration=DEFAULT_DURATION if duration is None
+                               else duration, rate=rate, samples=samples, seed=seed,
+                               path=path)
         names = ["mean"] + [f"sample {i + 1}" for i in range(samples)]
+        peaks = planned_peaks(result, duration=timed.duration, samples=samples,
+                              seed=seed).double().numpy()
     duration = timed.duration
+    beyond = ([[] for _ in names] if peaks is None
+              else derivative_failures(peaks, limits, kin.joint_names))
     via = [ViaPoint(t, phase=z, name=n) for t, z, n in
            zip(result.targets, result.phases, result.objective_names, strict=True)
            if t is not None]
@@ -334,9 +349,12 @@ def check(path: Path, *, duration: float | None = None, samples: int | None = No
           f"{duration:g} s per trajectory")
     print(format_reports(reports, names))
     print(f"passed: {reports[0].thresholds.describe()}")
-    for name, r in zip(names, reports, strict=True):
-        for failure in r.failures:
+    for name, r, b in zip(names, reports, beyond, strict=True):
+        for failure in [*r.failures, *b]:
             print(f"  {name}: {failure}")
+    if peaks is None and any(v is not None for v in limits.values()):
+        print("note: acceleration and jerk limits are not checked for trajectories read from "
+              "a file (their planned peaks need the ProMP)")
     for line in reports[0].explanations:  # the mean's; the samples' are counted
         print(f"plan vs execution, {names[0]}: {line}")
     alike = sum(bool(r.explanations) for r in reports[1:])
@@ -359,20 +377,68 @@ def check(path: Path, *, duration: float | None = None, samples: int | None = No
         sources = {"result": str(path), "trajectory": None if trajectory is None
                    else str(trajectory)}
         data = certificate(reports, timed, names=names, sim=load_model(scene, kin),
-                           phases=[v.phase for v in via], sources=sources)
+                           phases=[v.phase for v in via], sources=sources,
+                           planned_peaks=peaks, acceleration_limit=limits["acceleration"],
+                           jerk_limit=limits["jerk"])
+        if chosen is not None:  # --duration auto: how it was chosen
+            data["timing"]["auto"] = {"shortest": chosen.shortest, "joint": chosen.joint,
+                                      "ratio": chosen.ratio, "limit": chosen.limit}
         print(f"report: {write_certificate(data, report)} (JSON: the limits and their peaks, "
               f"via points planned and executed, contacts, what was not checked)")
-    return 0 if all(r.passed for r in reports) else 3
+    return 0 if all(r.passed and not b for r, b in zip(reports, beyond, strict=True)) else 3
 
 
-def export(path: Path, *, out: Path | None, fmt: str | None, duration: float,
+def _per_joint(text: str | None, option: str, kin) -> list[float] | None:
+    """``--acceleration-limit``/``--jerk-limit``: one value > 0 for every joint or a comma
+    list of one per joint (``inf`` for none); None when not given."""
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ValueError(f"{option} must be a number or a comma list of numbers, got "
+                         f"{text!r}") from None
+    if len(values) == 1:
+        values = values * kin.n_joints
+    if len(values) != kin.n_joints:
+        raise ValueError(f"{option} must be one value or {kin.n_joints} (one per joint: "
+                         f"{', '.join(kin.joint_names)}), got {len(values)}")
+    if not all(v > 0 for v in values):  # NaN too
+        raise ValueError(f"{option} must be > 0 (inf for no limit), got {text}")
+    return values
+
+
+def _timed(result, kin, *, duration: float | str, rate: float | None, samples: int,
+           seed: int, path: Path):
+    """``(AutoDuration or None, JointTrajectory)``: the trajectories ``export`` writes and
+    ``check`` runs; for ``--duration auto``, the duration chosen, also printed with its
+    binding joint."""
+    from torch_rwpo.app.export import AUTO, auto_duration, result_trajectory
+
+    chosen = None
+    if duration == AUTO:
+        chosen = auto_duration(result, kin, rate=rate, samples=samples, seed=seed,
+                               argument="--samples", path=path)
+        print(chosen.describe(rate))
+        duration = chosen.duration
+    return chosen, result_trajectory(result, kin, duration=duration, rate=rate,
+                                     samples=samples, seed=seed, argument="--samples",
+                                     path=path)
+
+
+def export(path: Path, *, out: Path | None, fmt: str | None, duration: float | str,
            rate: float | None, samples: int, seed: int) -> int:
     """Write a saved result's mean (and samples) as a timed joint trajectory file and say
     what it holds."""
-    from torch_rwpo.app.export import export_result
+    from torch_rwpo.app.export import export_destination, result_robot
+    from torch_rwpo.export import write_trajectory
+    from torch_rwpo.runs.results import load_result
 
-    written, traj = export_result(path, out, format=fmt, duration=duration, rate=rate,
-                                  samples=samples, seed=seed)
+    out, fmt = export_destination(path, out, fmt)
+    loaded = load_result(path)
+    _, traj = _timed(loaded.result, result_robot(loaded.config, path), duration=duration,
+                  rate=rate, samples=samples, seed=seed, path=path)
+    written = write_trajectory(traj, out, format=fmt)
     n = len(traj.time_ns)
     what = "the mean" + (f" and {samples} sample{'s' if samples > 1 else ''}" if samples else "")
     extra = ("" if samples == 0 else f" (seed {seed})")
@@ -381,6 +447,16 @@ def export(path: Path, *, out: Path | None, fmt: str | None, duration: float,
           f"({', '.join(traj.joint_names)}); execute it in MuJoCo with: torch-rwpo check "
           f"{path} --trajectory {written}")
     return 0
+
+
+def _duration(text: str) -> float | str:
+    """``--duration``: seconds, or ``auto``."""
+    if text == "auto":
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds or 'auto', got {text!r}") from None
 
 
 class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -482,8 +558,10 @@ def build_parser() -> argparse.ArgumentParser:
         "every trajectory passes, 3 when one fails.")
     p.add_argument("result", type=Path, help="a result file written by `torch-rwpo demo` "
                    "or `torch-rwpo run` with a [robot]")
-    p.add_argument("--duration", type=float, default=None,
-                   help="seconds per trajectory (default: 5.0)")
+    p.add_argument("--duration", type=_duration, default=None, metavar="S",
+                   help="seconds per trajectory, or 'auto': the shortest within the robot "
+                   "file's joint velocity limits for these trajectories, rounded up to "
+                   "whole steps at --rate (default: 5.0)")
     p.add_argument("--rate", type=float, default=None, metavar="HZ",
                    help="time stamps per second (default: the result's own n_steps over "
                    "the duration); duration * rate must be a whole number")
@@ -497,6 +575,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also write a JSON report (docs/cli.md): the limits checked and "
                    "their peaks, via point distances planned and executed, contacts, and "
                    "what could not be checked for the robot")
+    p.add_argument("--acceleration-limit", default=None, metavar="A",
+                   help="joint acceleration limit in rad/s^2: one value, or a comma list of "
+                   "one per joint; a trajectory whose planned peak is beyond it fails")
+    p.add_argument("--jerk-limit", default=None, metavar="J",
+                   help="joint jerk limit in rad/s^3, as --acceleration-limit")
     p.add_argument("--scene", default=None, help="'table', 'empty' or an MJCF scene file "
                    "(default: table for the iiwa, empty for other robots)")
     p.add_argument("--render", type=Path, default=None, metavar="DIR",
@@ -517,8 +600,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, default=None, metavar="HZ",
                    help="time stamps per second (default: the result's own n_steps over "
                    "the duration); duration * rate must be a whole number")
-    p.add_argument("--duration", type=float, default=5.0, metavar="S",
-                   help="seconds from the first time stamp to the last")
+    p.add_argument("--duration", type=_duration, default=5.0, metavar="S",
+                   help="seconds from the first time stamp to the last, or 'auto': the "
+                   "shortest within the robot file's joint velocity limits for the mean "
+                   "and samples written, rounded up to whole steps at --rate")
     p.add_argument("--samples", type=int, default=0, metavar="N",
                    help="sampled trajectories after the mean")
     p.add_argument("--seed", type=int, default=0, help="seed of the sampled trajectories")
@@ -536,7 +621,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "check":
             return check(args.result, duration=args.duration, samples=args.samples,
                          seed=args.seed, rate=args.rate, scene=args.scene, render=args.render,
-                         trajectory=args.trajectory, report=args.report)
+                         trajectory=args.trajectory, report=args.report,
+                         acceleration_limit=args.acceleration_limit,
+                         jerk_limit=args.jerk_limit)
         if args.command == "export":
             return export(args.result, out=args.out, fmt=args.format, duration=args.duration,
                           rate=args.rate, samples=args.samples, seed=args.seed)
