@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import torch
 
+from torch_rwpo.numerics import sequential_mean_std
 from torch_rwpo.units import format_distance
 
 __all__ = ["ObjectiveReport", "UnreachedWarning", "PrecisionWarning", "REPORT_SAMPLES",
@@ -133,7 +134,8 @@ class ObjectiveReport:
         """The report of distances ``(O, S, *batch)`` against tolerances ``(O, *batch)``;
         ``history``: the run's mean distances per iteration ``(iterations, O, *batch)``,
         for :attr:`stalled` (False without)."""
-        distance, spread = distances.mean(1), distances.std(1)
+        # sums in order over the samples: a task's report does not depend on its batch
+        distance, spread = sequential_mean_std(distances, 1)
         reached = ~(distance > tolerance)  # NaN tolerance (no target): reached
         collapsed = ~reached & (spread < COLLAPSE_RATIO * distance)
         still = torch.zeros_like(reached) if history is None else stalled(history)

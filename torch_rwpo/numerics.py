@@ -6,7 +6,8 @@ import math
 
 import torch
 
-__all__ = ["flush_tiny", "safe_norm", "squared_norm"]
+__all__ = ["flush_tiny", "safe_norm", "sequential_mean_std", "sequential_sum",
+           "squared_norm"]
 
 
 def flush_tiny(values: torch.Tensor) -> torch.Tensor:
@@ -58,3 +59,28 @@ def safe_norm(x: torch.Tensor, keepdim: bool = False, *, dim: int = -1) -> torch
     vector has norm ``sqrt(tiny)`` (not 0) and gradient 0 (not NaN).
     """
     return squared_norm(x, keepdim, dim=dim).clamp_min(torch.finfo(x.dtype).tiny).sqrt()
+
+
+def sequential_sum(x: torch.Tensor, dim: int = 0) -> torch.Tensor:
+    """The sum of ``x`` along ``dim`` (kept, of size 1), adding the entries one after the
+    other in their order.
+
+    torch's reductions choose their order of additions by the memory layout (a contiguous
+    dim is summed with several vector accumulators, a strided one column by column), so
+    the sum of one task's samples changes in its last bits with the number of tasks in a
+    batch. A cumulative sum adds in order whatever the layout (on the CPU in float64 for
+    float32 inputs): the same bits for a task alone and in any batch.
+    """
+    if x.ndim == 0:
+        return x
+    # a copy: a view would keep (and torch.save would store) the whole cumulative sum
+    return x.cumsum(dim).narrow(dim, x.shape[dim] - 1, 1).clone()
+
+
+def sequential_mean_std(x: torch.Tensor, dim: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """The mean and the unbiased standard deviation of ``x`` along ``dim`` (removed), as
+    ``torch.std_mean`` gives them, with sums in order (:func:`sequential_sum`)."""
+    n = x.shape[dim]
+    mean = sequential_sum(x, dim) / n
+    std = (sequential_sum((x - mean).square(), dim) / (n - 1)).sqrt()
+    return mean.squeeze(dim), std.squeeze(dim)

@@ -31,12 +31,13 @@ from torch_rwpo._checks import (
     check_callable,
     check_dtype,
     check_finite,
-    check_generator,
     check_int,
     check_ndim,
     check_positive,
 )
+from torch_rwpo.numerics import sequential_mean_std, sequential_sum
 from torch_rwpo.rwr import reward_weights, weighted_moments
+from torch_rwpo.streams import normal, task_generators
 
 __all__ = [
     "Relevance",
@@ -96,7 +97,9 @@ class Relevance(ABC):
         weight_variance : torch.Tensor
             ``(*batch, 1)``: the mean initial variance of the weights, the task's own
             scale (what unit-free settings are relative to).
-        generator : torch.Generator, optional
+        generator : torch.Generator or TaskGenerators, optional
+            The source of the noise; a :class:`~torch_rwpo.streams.TaskGenerators` draws
+            each task's from its own generator (:func:`~torch_rwpo.streams.normal`).
         """
 
     def check(self, n_objectives: int, mean: torch.Tensor) -> None:  # noqa: B027 - optional
@@ -219,9 +222,9 @@ def pcc_relevance(mean: torch.Tensor, evaluate: Evaluate, *, samples: int = 1000
              else check_int(chunk, "chunk", minimum=1))
     check_finite(mean, "mean")
     check_callable(evaluate, "evaluate", "(R, *batch, N) -> (O, R, *batch)")
-    check_generator(generator)
-    eps = torch.randn(samples, *mean.shape, dtype=mean.dtype, device=mean.device,
-                      generator=generator)
+    generator = task_generators(generator)
+    eps = normal((samples,), mean.shape[:-1], mean.shape[-1:], dtype=mean.dtype,
+                 device=mean.device, generator=generator)
     scale = variance.sqrt() if isinstance(variance, torch.Tensor) else math.sqrt(variance)
     chunk = min(chunk, samples)
     moments = _CorrelationMoments()
@@ -243,9 +246,12 @@ def pcc_relevance(mean: torch.Tensor, evaluate: Evaluate, *, samples: int = 1000
 class _CorrelationMoments:
     """Float64 sums, chunk by chunk, for the correlations of distances and noise.
 
-    The distances are shifted by the first chunk's mean, so that their sums of squares do
+    The distances are shifted by the first sample's, so that their sums of squares do
     not lose the tiny variations (~1e-4 around distances of ~1) to cancellation; the noise
     is centred already. Summing per chunk never holds all ``R x N`` samples in float64.
+    Each sum adds the samples one after the other, the running total of the chunks before
+    first (:func:`~torch_rwpo.numerics.sequential_sum`): the same bits whatever the chunk
+    and whatever the tasks beside a task in a batch.
     """
 
     def __init__(self):
@@ -260,26 +266,26 @@ class _CorrelationMoments:
         """Distances ``(O, n, *batch)`` of the samples with noise ``eps`` ``(n, *batch, N)``."""
         d, e = distances.double(), eps.double()
         if self.shift is None:
-            self.shift = d.mean(1, keepdim=True)
+            self.shift = d[:, :1]
         d = d - self.shift
-        # sums over the samples: (O, *batch), (*batch, N) and (O, *batch, N)
-        sums = (d.sum(1), d.square().sum(1), e.sum(0), e.square().sum(0),
-                torch.einsum("or...,r...n->o...n", d, e))
-        if self.count == 0:
-            self.d, self.dd, self.e, self.ee, self.de = sums
-        else:
-            for total, part in zip((self.d, self.dd, self.e, self.ee, self.de), sums,
-                                   strict=True):
-                total += part
+        # the terms per sample and the dim of the samples in each: (O, n, *batch),
+        # (n, *batch, N) and (O, n, *batch, N)
+        terms = ((d, 1), (d.square(), 1), (e, 0), (e.square(), 0), (d.unsqueeze(-1) * e, 1))
+        totals = (self.d, self.dd, self.e, self.ee, self.de)
+        # the sums keep their sample dim (of size 1): the running totals go first
+        self.d, self.dd, self.e, self.ee, self.de = (
+            sequential_sum(term if total is None else torch.cat([total, term], dim), dim)
+            for (term, dim), total in zip(terms, totals, strict=True))
         self.count += eps.shape[0]
 
     def correlation(self) -> torch.Tensor:
         """Pearson correlations ``(O, *batch, N)``; 0 where either side does not vary."""
         r = self.count
-        mean_d, mean_e = self.d / r, self.e / r
-        cov = self.de / r - mean_d[..., None] * mean_e
-        var_d = (self.dd / r - mean_d.square()).clamp_min(0.0)
-        var_e = (self.ee / r - mean_e.square()).clamp_min(0.0)
+        d, dd, de = self.d[:, 0], self.dd[:, 0], self.de[:, 0]
+        mean_d, mean_e = d / r, self.e[0] / r
+        cov = de / r - mean_d[..., None] * mean_e
+        var_d = (dd / r - mean_d.square()).clamp_min(0.0)
+        var_e = (self.ee[0] / r - mean_e.square()).clamp_min(0.0)
         denom = var_d.sqrt()[..., None] * var_e.sqrt()
         return torch.where(denom > 0, cov / denom.clamp_min(torch.finfo(torch.float64).tiny),
                            torch.zeros((), dtype=torch.float64, device=cov.device))
@@ -511,7 +517,7 @@ class SigmoidRelevance(Relevance):
         check_int(n_objectives, "n_objectives", minimum=1)
         check_int(n_basis, "n_basis", minimum=1)
         check_callable(evaluate, "evaluate", "(R, *batch, N) -> (O, R, *batch)")
-        check_generator(generator)
+        generator = task_generators(generator)
         mean = as_float(mean, "mean")
         check_ndim(mean, "mean", 1, "(*batch, N)")
         var = as_float(var, "var", dtype=mean.dtype)
@@ -533,21 +539,24 @@ class SigmoidRelevance(Relevance):
         rho_var = torch.ones_like(rho_mean)
         m, inner = self.samples, self.inner_samples
         for _ in range(self.iterations):
-            rho = rho_mean + rho_var.sqrt() * torch.randn(
-                m, *rho_mean.shape, dtype=mean.dtype, device=mean.device, generator=generator)
+            rho = rho_mean + rho_var.sqrt() * normal(
+                (m, o), batch, features.shape[:1], dtype=mean.dtype, device=mean.device,
+                generator=generator)
             f = self.tile(rho @ features, n_dofs)  # (M, O, *batch, N)
-            eps = torch.randn(inner, *f.shape, dtype=mean.dtype, device=mean.device,
-                              generator=generator)
+            eps = normal((inner, m, o), batch, (n,), dtype=mean.dtype, device=mean.device,
+                         generator=generator)
             w = mean + (var * f).sqrt() * eps  # (L, M, O, *batch, N)
             dist = evaluate(w.reshape(inner * m * o, *batch, n))  # (O', L*M*O, *batch)
             _check_evaluated(dist, (inner * m * o, *batch), o)
             if not bool(torch.isfinite(dist).all()):
                 raise ValueError("evaluate returned NaN/Inf distances: the objectives must "
                                  "give finite costs")
-            sigma = dist.reshape(o, inner, m, o, *batch).std(1)  # (O', M, O, *batch)
+            # sums in order: a task's relevances do not depend on the tasks beside it
+            sigma = sequential_mean_std(dist.reshape(o, inner, m, o, *batch), 1)[1]
+            # (O', M, O, *batch)
             sigma = sigma.movedim(0, 2)  # (M, O, O', *batch)
             own = torch.diagonal(sigma, dim1=1, dim2=2).movedim(-1, 1)  # (M, O, *batch)
-            others = sigma.sum(2) - own
+            others = sequential_sum(sigma, 2).squeeze(2) - own
             if self.normalise and o > 1:
                 others = others / (o - 1)
             weights = reward_weights(-(own - others), self.beta)  # softmax over M

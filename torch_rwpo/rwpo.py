@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import math
 import os
 import time
 import warnings
@@ -17,7 +18,6 @@ from torch_rwpo._checks import (
     check_bool,
     check_callable,
     check_fraction,
-    check_generator,
     check_int,
     check_positive,
     first_line,
@@ -71,6 +71,7 @@ from torch_rwpo.runs.fingerprint import differences, fingerprint, seed_fingerpri
 from torch_rwpo.runs.history import HistoryRecorder
 from torch_rwpo.runs.interrupt import RunInterrupted, StopRequest
 from torch_rwpo.rwr import TEMPERATURES, VARIANCE_UPDATES, unchecked_rwr_update
+from torch_rwpo.streams import TaskGenerators, normal, task_generators
 from torch_rwpo.units import units_of
 
 __all__ = ["RWPO", "RWPOResult", "History", "IterationInfo"]
@@ -257,9 +258,13 @@ class RWPO:
         random numbers are drawn outside the graph, so ``generator`` keeps its meaning
         and the results equal eager ones to rounding. Falls back to eager, with a
         warning, where compilation fails.
-    generator : torch.Generator, optional
+    generator : torch.Generator or sequence of torch.Generator, optional
         Source of all randomness: the same seed gives the same run. Checked here (a
-        ``torch.Generator`` on the ProMP's device type), not at the first iteration.
+        ``torch.Generator`` on the ProMP's device type), not at the first iteration. A
+        sequence (or :class:`~torch_rwpo.streams.TaskGenerators`) of one generator per task
+        of a batched ProMP (row-major over ``batch_shape``) gives each task its own random
+        stream: task b draws exactly the noise it draws unbatched with generator b, so its
+        run does not depend on the tasks beside it (a checkpoint saves all the states).
     """
 
     def __init__(self, promp: ProMP, objectives: Sequence[Objective], *, samples: int = 120,
@@ -308,11 +313,16 @@ class RWPO:
         self.phase_gap = check_fraction(phase_gap, "phase_gap")
         if not self.phase_gap < 0.5:
             raise ValueError(f"phase_gap must lie in [0, 0.5), got {phase_gap!r}")
-        check_generator(generator)
+        generator = task_generators(generator)
         if generator is not None and generator.device.type != promp.device.type:
             raise ValueError(f"generator is on {generator.device} but the ProMP on "
                              f"{promp.device}: pass torch.Generator(device="
                              f"{str(promp.device)!r})")
+        tasks = math.prod(promp.batch_shape)
+        if isinstance(generator, TaskGenerators) and len(generator) != tasks:
+            raise ValueError(f"generator holds {len(generator)} task generators but the "
+                             f"ProMP's batch_shape {tuple(promp.batch_shape)} has {tasks} "
+                             f"tasks: give one generator per task")
         self.compile = check_bool(compile, "compile")
         self.generator = generator
         self._seed_fingerprint = seed_fingerprint(self._rng())  # before anything draws
@@ -467,9 +477,12 @@ class RWPO:
         distances per iteration ``(iterations, O, *batch)``, tells which stalled."""
         generator = torch.Generator(device=mean.device).manual_seed(0)
         distances = []
+        # every task gets the same noise, the noise an unbatched run draws: a task's report
+        # does not depend on the batch it ran in
+        ones = (1,) * (mean.ndim - 1)
         for _ in range(0, REPORT_SAMPLES, 125):  # chunks: large batches stay in memory
-            eps = torch.randn(125, *mean.shape, dtype=mean.dtype, device=mean.device,
-                              generator=generator)
+            eps = torch.randn(125, *ones, mean.shape[-1], dtype=mean.dtype,
+                              device=mean.device, generator=generator)
             distances.append(self.distances(torch.addcmul(mean, var.sqrt(), eps)))
         return ObjectiveReport.from_distances(torch.cat(distances, 1), self._tolerance,
                                               history)
@@ -849,8 +862,9 @@ class RWPO:
                             relevances = self.compute_relevances(mean, var)
                             rel, sd_rel = relevances.unbind(0), relevances.sqrt().unbind(0)
                             relevance_seconds += time.perf_counter() - tic
-                        eps = torch.randn(n_obj, self.samples, *mean.shape, dtype=mean.dtype,
-                                          device=mean.device, generator=self.generator)
+                        eps = normal((n_obj, self.samples), mean.shape[:-1], mean.shape[-1:],
+                                     dtype=mean.dtype, device=mean.device,
+                                     generator=self.generator)
                         new_mean, var_new, distance, cost = self._update(mean, var, eps,
                                                                          sd_rel, rel)
                         if not bool(torch.isfinite(new_mean).all()):

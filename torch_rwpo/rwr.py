@@ -13,7 +13,7 @@ import warnings
 import torch
 
 from torch_rwpo._checks import check_positive
-from torch_rwpo.numerics import flush_tiny
+from torch_rwpo.numerics import flush_tiny, sequential_sum
 
 __all__ = ["reward_weights", "weighted_moments", "rwr_update", "unchecked_rwr_update",
            "TEMPERATURES", "VARIANCE_UPDATES"]
@@ -78,12 +78,15 @@ def reward_weights(costs: torch.Tensor, beta: float, dim: int = 0, *,
 
 def _reward_weights(costs: torch.Tensor, beta: float, dim: int = 0,
                     relative: bool = False) -> torch.Tensor:
-    """The kernel of :func:`reward_weights`, without checks."""
+    """The kernel of :func:`reward_weights`, without checks. Its sums run in order along
+    ``dim`` (:func:`sequential_sum`): a task's weights do not depend on the tasks beside it
+    in a batch."""
     if not costs.is_floating_point():
         costs = costs.to(torch.get_default_dtype())
     # shifted by the best cost: -beta * c alone overflows to -inf for every sample when
     # the costs are huge, and the softmax of all -inf is NaN
-    if relative and costs.shape[dim] > 1:
+    n = costs.shape[dim] if costs.ndim else 1
+    if relative and n > 1:
         # -beta c / std(c) = -beta u / std(u) for u = (c - min c) / (max c - min c) in
         # [0, 1]: the variance of the costs themselves overflows for a spread beyond
         # sqrt(finfo.max) (1.8e19 in float32) and made every weight equal; that of u never
@@ -92,11 +95,19 @@ def _reward_weights(costs: torch.Tensor, beta: float, dim: int = 0,
         tiny = torch.finfo(costs.dtype).tiny
         lo, hi = torch.aminmax(costs, dim=dim, keepdim=True)
         u = (costs - lo).div_((hi - lo).clamp_min_(tiny))
-        var = torch.var_mean(u, dim, keepdim=True)[0]
+        centred = u - sequential_sum(u, dim) / n
+        var = sequential_sum(centred.square(), dim) / (n - 1)  # unbiased, as torch.var
         factor = var.clamp_min_(tiny).rsqrt_().mul_(-beta)
-        return flush_tiny(torch.softmax(u.mul_(factor), dim=dim))
+        return flush_tiny(_softmax(u.mul_(factor), dim))
     shifted = costs - costs.amin(dim, keepdim=True)
-    return flush_tiny(torch.softmax(shifted.mul_(-beta), dim=dim))
+    return flush_tiny(_softmax(shifted.mul_(-beta), dim))
+
+
+def _softmax(x: torch.Tensor, dim: int) -> torch.Tensor:
+    """``softmax(x, dim)`` with its sum in order (:func:`sequential_sum`); torch's softmax
+    rounds differently by the layout."""
+    e = (x - x.amax(dim, keepdim=True)).exp_() if x.ndim else torch.ones_like(x)
+    return e / sequential_sum(e, dim)
 
 
 def weighted_moments(samples: torch.Tensor, weights: torch.Tensor,
@@ -133,12 +144,12 @@ def _weighted_moments(samples: torch.Tensor, weights: torch.Tensor,
     """The kernel of :func:`weighted_moments`, without checks."""
     if weights.dtype != samples.dtype:
         weights = weights.to(samples.dtype)
-    if samples.ndim == 2:  # unbatched: two matrix-vector products
-        mean = weights @ samples
-        return mean, weights @ (samples - (mean if centre is None else centre)).square_()
+    # sums in order over the samples (sequential_sum): the same bits for a task alone and
+    # in a batch, which matrix-vector products (unbatched) and sum(0) (batched) do not give
     w = weights.unsqueeze(-1)
-    mean = (w * samples).sum(0)
-    return mean, (w * (samples - (mean if centre is None else centre)).square_()).sum(0)
+    mean = sequential_sum(w * samples, 0)[0]
+    spread = (samples - (mean if centre is None else centre)).square_()
+    return mean, sequential_sum(spread.mul_(w), 0)[0]
 
 
 #: Where the RWR variance update centres the samples (:func:`rwr_update`).

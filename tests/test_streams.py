@@ -1,0 +1,145 @@
+"""Per-task random streams: a task's run in a batch equals the same task run alone."""
+
+import pytest
+import torch
+
+from torch_rwpo import ProMP
+from torch_rwpo.demos import synthetic_demos
+from torch_rwpo.numerics import sequential_sum
+from torch_rwpo.objectives import Penalties, ViaPoint
+from torch_rwpo.relevance import PCCRelevance
+from torch_rwpo.rwpo import RWPO
+from torch_rwpo.streams import TaskGenerators, normal
+
+WAYPOINTS = torch.tensor([[0.0, 0.0, 1.0], [0.5, 0.3, 1.4], [1.0, -0.2, 1.1]])
+TARGETS = torch.tensor([[0.05, -0.05, 1.02], [0.5, 0.35, 1.35], [0.95, -0.15, 1.15]])
+SEEDS = [11, 3, 7, 5, 2]
+
+
+@pytest.fixture(scope="module")
+def promp():
+    demos = synthetic_demos(WAYPOINTS, n=10, noise=0.08,
+                            generator=torch.Generator().manual_seed(0))
+    return ProMP(3, 9).fit(demos)
+
+
+def task_targets(b: int) -> torch.Tensor:
+    """Task b's three via points: the same task moved by b centimetres."""
+    return TARGETS + 0.01 * b
+
+
+def run(promp, targets, generator, iterations=6, **kw):
+    """(*batch) tasks: via points at phase 0, anywhere (no phase) and at phase 1."""
+    phases = (0.0, None, 1.0)
+    objectives = [ViaPoint(targets[..., i, :], phase=ph) for i, ph in enumerate(phases)]
+    kw.setdefault("relevance", PCCRelevance(samples=200))
+    return RWPO(promp, objectives, samples=24, n_steps=30, generator=generator,
+                penalties=Penalties(length=0.01, jerk=0.1), **kw).run(iterations)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_each_task_draws_what_it_draws_alone(dtype):
+    gens = TaskGenerators.from_seeds(SEEDS[:4])
+    eps = normal((2, 5), (2, 2), (3,), dtype=dtype, device="cpu", generator=gens)
+    assert eps.shape == (2, 5, 2, 2, 3) and eps.dtype == dtype
+    for b, seed in enumerate(SEEDS[:4]):  # row-major over the batch
+        alone = torch.randn(2, 5, 3, dtype=dtype, generator=torch.Generator().manual_seed(seed))
+        assert torch.equal(eps[:, :, b // 2, b % 2], alone)
+    # one generator: one draw, as before
+    one = normal((2,), (3,), (4,), dtype=dtype, device="cpu",
+                 generator=torch.Generator().manual_seed(1))
+    assert torch.equal(one, torch.randn(2, 3, 4, dtype=dtype,
+                                        generator=torch.Generator().manual_seed(1)))
+
+
+def test_states_round_trip_and_seeds():
+    gens = TaskGenerators.from_seeds([4, 9])
+    state = gens.get_state()
+    first = normal((3,), (2,), (2,), dtype=torch.float32, device="cpu", generator=gens)
+    gens.set_state(state)
+    again = normal((3,), (2,), (2,), dtype=torch.float32, device="cpu", generator=gens)
+    assert torch.equal(first, again)
+    assert gens.initial_seed() == [4, 9] and len(gens) == 2 and len(gens[1:]) == 1
+    with pytest.raises(ValueError, match="B = 2"):
+        gens.set_state(state[:-1])
+    with pytest.raises(ValueError, match="one generator per task"):
+        normal((1,), (3,), (2,), dtype=torch.float32, device="cpu", generator=gens)
+    with pytest.raises(TypeError, match=r"generator\[1\]"):
+        TaskGenerators([torch.Generator(), 3])
+
+
+def test_sequential_sum_adds_in_order_whatever_the_layout():
+    x = torch.randn(300, 13, generator=torch.Generator().manual_seed(0)) * 1e3
+    ref = x.double().cumsum(0)[-1]  # float64 in order: the reference
+    assert torch.equal(sequential_sum(x, 0)[0], ref.float())
+    for b in range(13):  # a column alone (contiguous) gives the bits of the batch
+        assert torch.equal(sequential_sum(x[:, b].contiguous(), 0), sequential_sum(x, 0)[:, b])
+
+
+@pytest.mark.parametrize("relevance", ["pcc", "uniform"])
+def test_a_task_in_a_batch_equals_the_task_alone_bit_for_bit(promp, relevance):
+    """float32 (the default dtype): every number of a task's result, whatever its batch."""
+    strategy = PCCRelevance(samples=200) if relevance == "pcc" else relevance
+    b_tasks = len(SEEDS)
+    targets = torch.stack([task_targets(b) for b in range(b_tasks)])  # (B, 3, 3)
+    batched = run(promp.expand(b_tasks), targets, TaskGenerators.from_seeds(SEEDS),
+                  relevance=strategy)
+    # the first three tasks again, in another batch and order
+    other = run(promp.expand(3), targets[[2, 0, 1]],
+                [torch.Generator().manual_seed(SEEDS[i]) for i in (2, 0, 1)], relevance=strategy)
+    for b, seed in enumerate(SEEDS):
+        alone = run(promp, targets[b], torch.Generator().manual_seed(seed), relevance=strategy)
+        cov = torch.diagonal(batched.promp.cov, dim1=-2, dim2=-1)
+        assert torch.equal(batched.promp.mean[b], alone.promp.mean), b
+        assert torch.equal(cov[b], torch.diagonal(alone.promp.cov))
+        assert torch.equal(batched.relevances[:, b], alone.relevances)
+        assert torch.equal(batched.history.cost_mean[..., b], alone.history.cost_mean)
+        assert torch.equal(batched.report.distance[:, b], alone.report.distance)
+        if b < 3:
+            j = [2, 0, 1].index(b)
+            assert torch.equal(other.promp.mean[j], alone.promp.mean)
+    # and the tasks did move: the runs are not trivially equal
+    assert not torch.equal(batched.promp.mean[0], batched.promp.mean[1])
+
+
+def test_in_float64_a_batched_task_differs_from_alone_by_rounding_only(promp):
+    """float64: MKL's matrix products round by the row count (the weights -> trajectory
+    product), so a task's batched run is equal to its run alone to rounding, not bits."""
+    p = promp.to(torch.float64)
+    targets = torch.stack([task_targets(b) for b in range(3)]).double()
+    batched = run(p.expand(3), targets, TaskGenerators.from_seeds(SEEDS[:3]))
+    for b in range(3):
+        alone = run(p, targets[b], torch.Generator().manual_seed(SEEDS[b]))
+        torch.testing.assert_close(batched.promp.mean[b], alone.promp.mean, rtol=0, atol=1e-10)
+
+
+def test_a_batched_run_with_task_generators_resumes_bit_identically(promp, tmp_path):
+    targets = torch.stack([task_targets(b) for b in range(3)])
+    p = promp.expand(3)
+    full = run(p, targets, TaskGenerators.from_seeds(SEEDS[:3]), iterations=6)
+    path = tmp_path / "run.pt"
+    objectives = [ViaPoint(targets[..., i, :], phase=ph) for i, ph in enumerate((0.0, None, 1.0))]
+
+    def make():
+        return RWPO(p, objectives, samples=24, n_steps=30,
+                    generator=TaskGenerators.from_seeds(SEEDS[:3]),
+                    penalties=Penalties(length=0.01, jerk=0.1),
+                    relevance=PCCRelevance(samples=200))
+
+    make().run(3, checkpoint=path)
+    resumed = make().run(6, checkpoint=path, resume=True)
+    assert torch.equal(resumed.promp.mean, full.promp.mean)
+    assert torch.equal(resumed.promp.cov, full.promp.cov)
+    # other seeds are another run: refused
+    other = RWPO(p, objectives, samples=24, n_steps=30,
+                 generator=TaskGenerators.from_seeds([1, 2, 3]),
+                 penalties=Penalties(length=0.01, jerk=0.1), relevance=PCCRelevance(samples=200))
+    with pytest.raises(ValueError, match="seed"):
+        other.run(6, checkpoint=path, resume=True)
+
+
+def test_one_generator_per_task_is_required(promp):
+    with pytest.raises(ValueError, match="generator holds 2 task generators.*3 tasks"):
+        RWPO(promp.expand(3), [ViaPoint(TARGETS[0])], generator=TaskGenerators.from_seeds([1, 2]))
+    with pytest.raises(TypeError, match="generator must be"):
+        RWPO(promp, [ViaPoint(TARGETS[0])], generator=3)
