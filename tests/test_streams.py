@@ -95,6 +95,7 @@ def test_a_task_in_a_batch_equals_the_task_alone_bit_for_bit(promp, relevance):
         assert torch.equal(batched.relevances[:, b], alone.relevances)
         assert torch.equal(batched.history.cost_mean[..., b], alone.history.cost_mean)
         assert torch.equal(batched.report.distance[:, b], alone.report.distance)
+        assert torch.equal(batched.report.tolerance[:, b], alone.report.tolerance)
         if b < 3:
             j = [2, 0, 1].index(b)
             assert torch.equal(other.promp.mean[j], alone.promp.mean)

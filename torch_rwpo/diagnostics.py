@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import torch
 
-from torch_rwpo.numerics import sequential_mean_std
+from torch_rwpo.numerics import sequential_mean_std, sequential_sum
 from torch_rwpo.units import format_distance
 
 __all__ = ["ObjectiveReport", "UnreachedWarning", "PrecisionWarning", "REPORT_SAMPLES",
@@ -94,7 +94,8 @@ def task_scale(mapped: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """
     target = target.to(mapped.dtype).expand(*mapped.shape[:-2], mapped.shape[-1])
     points = torch.cat([mapped, target[..., None, :]], dim=-2)
-    return torch.linalg.vector_norm(points.amax(-2) - points.amin(-2), dim=-1)
+    # the sum of squares in order (sequential_sum): the same bits alone and in a batch
+    return sequential_sum((points.amax(-2) - points.amin(-2)).square(), -1).squeeze(-1).sqrt()
 
 
 @dataclass(frozen=True)

@@ -38,7 +38,7 @@ from torch_rwpo.diagnostics import (
     unreached_message,
     unresolved_message,
 )
-from torch_rwpo.numerics import squared_norm
+from torch_rwpo.numerics import sequential_sum, squared_norm
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.objectives.path_order import (
     default_phase_gap,
@@ -453,7 +453,7 @@ class RWPO:
         """``(O, *batch)``: ``reach_tolerance`` times each via point's task scale (NaN for
         other objectives)."""
         p = self.promp
-        mean = weights_to_trajectory(p.mean, self.basis)  # (*batch, T, D)
+        mean = _mean_trajectory(p.mean, self.basis)  # (*batch, T, D)
         nan = torch.full(tuple(p.batch_shape), float("nan"), dtype=p.dtype, device=p.device)
         out = []
         for name, obj in zip(self.names, self.objectives, strict=True):
@@ -578,7 +578,7 @@ class RWPO:
             out[self._route[0]] = self._route_steps[0]
         if len(self._route) < 2:
             return out
-        traj = unchecked_weights_to_trajectory(mean, self.basis)  # (*batch, T, D)
+        traj = _mean_trajectory(mean, self.basis)  # (*batch, T, D)
         groups = []
         for _, targets, map in self._route_groups:  # one map, one profile per group
             x = traj if map is None else map(traj)
@@ -1016,6 +1016,17 @@ def _with_saved(err: Exception, checkpoint, done: int, lost: OSError | None) -> 
         return ValueError(f"{err}; {words}")
     err.add_note(words)
     return err
+
+
+def _mean_trajectory(mean: torch.Tensor, basis: torch.Tensor) -> torch.Tensor:
+    """The trajectories ``(*batch, T, D)`` of the weights ``mean`` ``(*batch, N)`` (one per
+    task), summed over the basis functions in order (:func:`~torch_rwpo.numerics.
+    sequential_sum`): a matrix product of so few rows rounds by their number, so a task's
+    mean trajectory would change in its last bits with its batch."""
+    k = basis.shape[-1]
+    w = mean.unflatten(-1, (-1, k))  # (*batch, D, K)
+    # (*batch, 1, D, K) * (T, 1, K) -> (*batch, T, D, K), summed over K
+    return sequential_sum(w[..., None, :, :] * basis[:, None, :], -1).squeeze(-1)
 
 
 def _reads_whole(objective, n_steps: int) -> bool:
