@@ -467,7 +467,7 @@ def test_no_option_help_shows_its_default_twice_or_an_empty_one(capsys):
 
     parser = build_parser()
     commands = parser._subparsers._group_actions[0].choices
-    assert set(commands) == {"demo", "run", "check", "fit"}
+    assert set(commands) == {"demo", "run", "check", "fit", "many"}
     for name, sub in [("torch-rwpo", parser), *commands.items()]:
         formatter = sub._get_formatter()
         for action in sub._actions:

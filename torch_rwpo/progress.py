@@ -40,6 +40,8 @@ class Progress:
         Where to write; ``sys.stderr`` when None.
     interval : float
         Seconds between two lines when ``file`` is not a terminal.
+    unit : str
+        What is counted (``"it"``: iterations; ``"task"`` for many tasks).
 
     Examples
     --------
@@ -53,8 +55,10 @@ class Progress:
     """
 
     def __init__(self, total: int, *, initial: int = 0, desc: str = "RWPO",
-                 file: TextIO | None = None, interval: float = 10.0):
+                 file: TextIO | None = None, interval: float = 10.0, unit: str = "it"):
         self.total = total
+        self.unit = unit
+        self._line = _LINE if unit == "it" else _LINE.replace("iterations", f"{unit}s")
         self.initial = initial
         self.desc = desc
         self.file = sys.stderr if file is None else file
@@ -72,7 +76,7 @@ class Progress:
         if self.terminal:
             if self._bar is None:
                 self._bar = tqdm(total=self.total, initial=self.initial, desc=self.desc,
-                                 file=self.file, unit="it", dynamic_ncols=True, leave=True)
+                                 file=self.file, unit=self.unit, dynamic_ncols=True, leave=True)
             self._bar.update(done - self._bar.n)
             return
         now = time.perf_counter()
@@ -83,8 +87,8 @@ class Progress:
     def _write_line(self, now: float) -> None:
         self._last_line = now
         # ``initial``: the rate and the ETA count this process's iterations only
-        line = tqdm.format_meter(self.done, self.total, now - self._start, unit="it",
-                                 initial=self.initial, bar_format=_LINE)
+        line = tqdm.format_meter(self.done, self.total, now - self._start, unit=self.unit,
+                                 initial=self.initial, bar_format=self._line)
         self.file.write(f"{self.desc}: {line}\n")
         self.file.flush()
 

@@ -8,7 +8,8 @@ FILE --end-link LINK`` runs the same recipe on any robot, with demonstrations an
 points inside its workspace (:func:`~torch_rwpo.tasks.workspace.workspace_scenario`);
 ``torch-rwpo run CONFIG.toml`` does the same for a user scenario
 (:mod:`torch_rwpo.app.config`); ``torch-rwpo check RESULT`` executes a saved result of a
-robot in MuJoCo and prints the report.
+robot in MuJoCo and prints the report; ``torch-rwpo many TASKS`` solves a task set
+(:mod:`torch_rwpo.app.many.command`).
 Exit codes: 0 success, 1 a user error (one line, no traceback; also a checkpoint, result
 or figure that cannot be written: the line says where the last good checkpoint is), 2 bad
 usage, 3 a checked trajectory failed, 130 Ctrl-C and 143 SIGTERM (the result so far and a
@@ -482,6 +483,26 @@ def build_parser() -> argparse.ArgumentParser:
                    "(default: table for the iiwa, empty for other robots)")
     p.add_argument("--render", type=Path, default=None, metavar="DIR",
                    help="also write a PNG of each execution and a GIF of the mean's to DIR")
+    p = sub.add_parser(
+        "many", formatter_class=_HelpFormatter,
+        help="solve a task set (JSON Lines or Parquet) as batched RWPO runs",
+        description="Solve every task of a task set (torch_rwpo.app.many.taskset: robot, "
+        "demonstrations, via points, settings and a seed per task), grouped into batches of "
+        "compatible tasks, each batch one batched RWPO run. Each batch's results go to one "
+        "shard file in the output folder; a rerun skips the tasks done. Prints a progress "
+        "bar over the tasks and a summary table. Each task's result is the same whatever "
+        "batch or worker solved it.")
+    p.add_argument("tasks", type=Path, help="the task set: a .jsonl or .parquet file")
+    p.add_argument("--out", type=Path, default=None,
+                   help="folder of the result shards (default: out/<task file name>)")
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="worker processes (1: in this process); with --ray local, the CPUs "
+                   "of the local cluster")
+    p.add_argument("--ray", default=None, metavar="ADDRESS",
+                   help="run the batches on the Ray cluster at ADDRESS ('auto', "
+                   "'ray://host:10001'), or 'local' to start one (extra ray)")
+    p.add_argument("--batch-size", type=int, default=32, metavar="B",
+                   help="tasks per batched RWPO run")
     return parser
 
 
@@ -494,6 +515,14 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "check":
             return check(args.result, duration=args.duration, samples=args.samples,
                          seed=args.seed, scene=args.scene, render=args.render)
+        if args.command == "many":
+            from torch_rwpo.app.many.command import run_many
+
+            if args.workers < 1 or args.batch_size < 1:
+                raise ValueError(f"--workers and --batch-size must be >= 1, got "
+                                 f"{args.workers} and {args.batch_size}")
+            return run_many(args.tasks, out=args.out, workers=args.workers, ray=args.ray,
+                            batch_size=args.batch_size)
         from torch_rwpo.app.config import load_config
         from torch_rwpo.app.runner import DEMO_CONFIG
 

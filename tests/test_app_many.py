@@ -1,0 +1,235 @@
+"""Many tasks: task sets, batches, executors, durable shards, reruns and killed runs."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+from optional_deps import require
+
+from torch_rwpo.app.many import Task, batches, read_results, read_tasks, solve_many, write_tasks
+from torch_rwpo.app.many.command import run_many
+from torch_rwpo.objectives import Penalties, ViaPoint
+from torch_rwpo.promp import ProMP
+from torch_rwpo.relevance import PCCRelevance
+from torch_rwpo.rwpo import RWPO
+from torch_rwpo.tasks.scenarios import cartesian_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+SETTINGS = {"iterations": 3, "samples": 12, "n_steps": 20, "relevance_samples": 100,
+            "n_basis": 6, "length": 0.0, "jerk": 0.0}
+PHASES = (0.0, None, 1.0)
+
+
+def cartesian_tasks(n: int, settings=SETTINGS) -> list[Task]:
+    """n variants of the 3D Cartesian task (no robot), task i with seed 100 + i."""
+    base = cartesian_scenario(seed=0).via_points
+    return [Task(id=f"c{i:02d}", seed=100 + i, via_points=(base + 0.01 * i).tolist(),
+                 phases=PHASES, robot=None, demos={"scenario": "cartesian", "seed": 0},
+                 settings=dict(settings)) for i in range(n)]
+
+
+def stable(records: dict) -> dict:
+    """The records without their timings, which are all that differs between runs."""
+    return {i: {k: v for k, v in r.items() if k != "seconds"} for i, r in records.items()}
+
+
+def assert_same(a: dict, b: dict) -> None:
+    assert list(a) == list(b)
+    for i in a:
+        ra, rb = stable({i: a[i]})[i], stable({i: b[i]})[i]
+        assert ra.keys() == rb.keys()
+        for key in ra:
+            if key == "report":
+                for k in ra[key]:
+                    assert torch.equal(ra[key][k], rb[key][k]), (i, k)
+            elif isinstance(ra[key], torch.Tensor):
+                assert torch.equal(ra[key], rb[key]), (i, key)
+            else:
+                assert ra[key] == rb[key], (i, key)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """Six tasks solved in this process in one batch: the records every other way of
+    solving them must reproduce."""
+    out = tmp_path_factory.mktemp("reference")
+    outcome = solve_many(cartesian_tasks(6), out, batch_size=6)
+    assert sorted(outcome.solved) == [f"c{i:02d}" for i in range(6)] and not outcome.failed
+    return outcome.records
+
+
+@pytest.mark.parametrize("suffix", [".jsonl", ".parquet"])
+def test_a_task_set_round_trips(tmp_path, suffix):
+    if suffix == ".parquet":
+        require("pyarrow", "parquet")
+    tasks = cartesian_tasks(3)
+    path = write_tasks(tasks, tmp_path / f"tasks{suffix}")
+    assert read_tasks(path) == tasks
+
+
+def test_bad_task_lines_are_named(tmp_path):
+    good = json.dumps(cartesian_tasks(1)[0].to_dict())
+    cases = [("{not json", "line 1: not JSON"),
+             (good + "\n" + good, "line 2: the id 'c00' is taken"),
+             (good.replace('"phases": [0.0, null, 1.0]', '"phases": [0.0, 1.0]'),
+              "line 1: task 'c00': phases must have one entry per via point"),
+             (good.replace('"seed": 100', '"seed": -1'), "seed must be an int >= 0"),
+             (good.replace('"robot": null', '"robot": "ur5"'), "robot must be one of")]
+    for text, match in cases:
+        path = tmp_path / "bad.jsonl"
+        path.write_text(text + "\n")
+        with pytest.raises(ValueError, match=match):
+            read_tasks(path)
+
+
+def test_batches_hold_compatible_tasks_in_order():
+    tasks = cartesian_tasks(5)
+    other = Task(id="x", seed=1, via_points=tasks[0].via_points, phases=(0.0, 0.5, 1.0),
+                 robot=None, demos={"scenario": "cartesian", "seed": 0}, settings=SETTINGS)
+    groups = batches([tasks[0], other, *tasks[1:]], 2)
+    assert [[t.id for t in g] for g in groups] == [["c00", "c01"], ["c02", "c03"], ["c04"],
+                                                   ["x"]]
+    with pytest.raises(ValueError, match="batch_size"):
+        batches(tasks, 0)
+
+
+def test_a_record_is_the_task_run_alone_with_its_seed(reference):
+    """The record of task c03, solved in a batch of six, against RWPO run on that task
+    alone (unbatched) with its seed."""
+    task = cartesian_tasks(6)[3]
+    s = task.settings
+    promp = ProMP(3, s["n_basis"], cov_floor=s["cov_floor"]).fit(cartesian_scenario(seed=0).demos)
+    targets = torch.tensor(task.via_points)
+    opt = RWPO(promp, [ViaPoint(targets[i], phase=ph) for i, ph in enumerate(PHASES)],
+               samples=s["samples"], n_steps=s["n_steps"], beta=s["beta"],
+               relevance=PCCRelevance(samples=s["relevance_samples"]),
+               penalties=Penalties(length=s["length"], jerk=s["jerk"]),
+               generator=torch.Generator().manual_seed(task.seed))
+    with pytest.warns(Warning):  # three iterations reach nothing
+        alone = opt.run(s["iterations"])
+    record = reference["c03"]
+    assert torch.equal(record["mean"], alone.promp.mean)
+    assert torch.equal(record["var"], torch.diagonal(alone.promp.cov))
+    assert torch.equal(record["report"]["distance"], alone.report.distance)
+    assert record["seed"] == 103 and record["fingerprint"].startswith("sha256:")
+
+
+def test_records_do_not_depend_on_the_batches(reference, tmp_path):
+    """(A process pool's records: the killed worker's test below.)"""
+    small = solve_many(cartesian_tasks(6), tmp_path, batch_size=4)  # batches of 4 and 2
+    assert_same(small.records, reference)
+    assert len(list(tmp_path.glob("shard-*.pt"))) == 2
+
+
+def test_a_rerun_skips_done_tasks_and_a_failing_batch_is_reported(reference, tmp_path):
+    tasks = cartesian_tasks(4)
+    # 2D via points for a 3D ProMP: its batch fails, the others do not
+    broken = Task(id="broken", seed=1, via_points=((0.0, 0.0), (0.1, 0.1), (0.2, 0.2)),
+                  phases=PHASES, robot=None, demos={"scenario": "cartesian", "seed": 0},
+                  settings=SETTINGS)
+    first = solve_many(tasks[:2], tmp_path, batch_size=2)
+    assert sorted(first.solved) == ["c00", "c01"]
+    seen = []
+    second = solve_many([*tasks, broken], tmp_path, batch_size=2,
+                        on_done=lambda records, ids, error: seen.append((ids, error)))
+    assert second.skipped == ["c00", "c01"] and sorted(second.solved) == ["c02", "c03"]
+    assert list(second.failed) == ["broken"] and "ValueError" in second.failed["broken"]
+    assert sorted(ids[0] for ids, _ in seen) == ["broken", "c02"]
+    assert_same({i: second.records[i] for i in second.records},
+                {i: reference[i] for i in ("c00", "c01", "c02", "c03")})
+
+
+def test_ray_gives_the_records_of_this_process(reference, tmp_path):
+    require("ray", "ray")
+    from torch_rwpo.app.many.ray_executor import RayExecutor
+
+    executor = RayExecutor(num_cpus=2)  # a local cluster of this test's own
+    try:
+        outcome = solve_many(cartesian_tasks(6), tmp_path, batch_size=3, executor=executor)
+    finally:
+        executor.shutdown()
+    assert not outcome.failed
+    assert_same(outcome.records, reference)
+
+
+def _command(tasks: Path, out: Path, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "torch_rwpo", "many", str(tasks), "--out", str(out),
+            "--batch-size", "1", *extra]
+
+
+def _env() -> dict:
+    return {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
+
+
+def _wait_for_shard(proc, out: Path, timeout: float = 120.0) -> None:
+    end = time.monotonic() + timeout
+    while not list(out.glob("shard-*.pt")):
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < end, "no shard was written"
+        time.sleep(0.05)
+
+
+def _children(pid: int) -> list[int]:
+    """The spawned worker processes of ``pid`` (from /proc)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            cmd = (entry / "cmdline").read_bytes()
+        except (OSError, IndexError, ValueError):
+            continue
+        if ppid == pid and b"spawn_main" in cmd:
+            found.append(int(entry.name))
+    return found
+
+
+@pytest.mark.parametrize("victim", ["driver", "worker"])
+def test_a_killed_run_resumes_to_the_records_of_an_uninterrupted_one(reference, tmp_path,
+                                                                     victim):
+    if not Path("/proc").is_dir():
+        pytest.skip("needs /proc to find the worker processes")
+    path = write_tasks(cartesian_tasks(6), tmp_path / "tasks.jsonl")
+    out = tmp_path / "out"
+    extra = ("--workers", "2") if victim == "worker" else ()
+    proc = subprocess.Popen(_command(path, out, *extra), env=_env(), cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        _wait_for_shard(proc, out)
+        if victim == "driver":
+            proc.send_signal(signal.SIGKILL)
+        else:
+            workers = _children(proc.pid)
+            assert workers
+            os.kill(workers[0], signal.SIGKILL)
+        proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode in (-signal.SIGKILL, 0, 1)
+    partial = read_results(out)
+    assert partial and set(partial) <= set(reference)
+    again = subprocess.run(_command(path, out), env=_env(), cwd=tmp_path, capture_output=True,
+                           text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert "done before" in again.stdout and "via point 0 (phase 0)" in again.stdout
+    assert_same(read_results(out), reference)
+
+
+def test_the_summary_counts_reached_via_points(reference, tmp_path, capsys):
+    path = write_tasks(cartesian_tasks(6), tmp_path / "tasks.jsonl")
+    out = tmp_path / "out"
+    solve_many(cartesian_tasks(6), out, batch_size=6)
+    assert run_many(path, out=out, progress=False) == 0
+    text = capsys.readouterr().out
+    assert "6 tasks, 0 solved now in this process, 6 done before, 0 failed" in text
+    reached = sum(bool(r["report"]["reached"][1]) for r in reference.values())
+    assert f"via point 1 (closest point)  {reached}/6" in text

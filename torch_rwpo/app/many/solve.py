@@ -1,0 +1,190 @@
+"""Solve many tasks: B-batched RWPO per batch, on any ``concurrent.futures.Executor``.
+
+:func:`solve_many` groups the tasks not yet done into batches
+(:func:`~torch_rwpo.app.many.taskset.batches`) and submits :func:`solve_batch` once per
+batch to the executor: none runs them one after the other in this process; a
+``ProcessPoolExecutor`` spreads them over one machine's cores; Ray
+(:class:`~torch_rwpo.app.many.ray_executor.RayExecutor`) or Dask's ``Client`` (its
+``get_executor()``) over many machines. The executor schedules, places and retries; each
+batch writes its own shard (:mod:`~torch_rwpo.app.many.shards`) where it ran, so a batch is
+saved even if the driver is killed after submitting it.
+
+Every task draws from its own random stream (:class:`~torch_rwpo.streams.TaskGenerators`):
+its record is bit for bit the same whatever batch, worker or executor solved it (float32).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import Executor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import torch
+
+from torch_rwpo.app.many.shards import done_ids, read_results, write_shard
+from torch_rwpo.app.many.taskset import Task, batches
+from torch_rwpo.runs._digest import content_digest
+
+__all__ = ["ManyOutcome", "solve_batch", "solve_many"]
+
+
+@dataclass
+class ManyOutcome:
+    """What :func:`solve_many` did.
+
+    Attributes
+    ----------
+    records : dict
+        Every task's record in ``out`` (this run's and earlier ones'), by id.
+    solved, skipped : list of str
+        Ids solved by this call, and those already done before it.
+    failed : dict
+        Id -> the error of its batch (``"TypeName: message"``), for tasks without a record.
+    """
+
+    records: dict = field(default_factory=dict)
+    solved: list = field(default_factory=list)
+    skipped: list = field(default_factory=list)
+    failed: dict = field(default_factory=dict)
+
+
+def _promp(task: Task, kinematics):
+    """The task's ProMP, fitted to its demonstrations (the same for its whole batch)."""
+    from torch_rwpo.promp import ProMP
+    from torch_rwpo.tasks.iiwa import iiwa_table_scenario
+    from torch_rwpo.tasks.scenarios import cartesian_scenario
+
+    if isinstance(task.demos, dict):
+        seed = int(task.demos.get("seed", 0))
+        if task.demos["scenario"] == "iiwa_table":
+            if kinematics is None:
+                raise ValueError(f"task {task.id!r}: the iiwa_table demonstrations need "
+                                 f"robot = 'iiwa14'")
+            demos = iiwa_table_scenario(kinematics, seed=seed).demos
+        else:
+            demos = cartesian_scenario(seed=seed).demos
+    else:
+        demos = [torch.tensor(d, dtype=torch.get_default_dtype()) for d in task.demos]
+    s = task.settings
+    return ProMP(demos[0].shape[-1], int(s["n_basis"]), cov_floor=float(s["cov_floor"])).fit(demos)
+
+
+def fingerprint(task: Task) -> str:
+    """The SHA-256 of everything that determines the task's result (all but its id)."""
+    return "sha256:" + content_digest({k: v for k, v in task.to_dict().items() if k != "id"})
+
+
+def solve_batch(tasks: Sequence[Task], out) -> list[dict]:
+    """Solve tasks of one batch (one :meth:`~Task.batch_key`) as one B-batched RWPO run,
+    each task with its own random stream, and write their shard into ``out``.
+
+    Returns the records written (:mod:`~torch_rwpo.app.many.shards`).
+    """
+    import warnings
+
+    from torch_rwpo.kinematics import Kinematics
+    from torch_rwpo.objectives import Penalties, ViaPoint
+    from torch_rwpo.relevance import PCCRelevance
+    from torch_rwpo.rwpo import RWPO
+    from torch_rwpo.streams import TaskGenerators
+
+    tasks = list(tasks)
+    if len({t.batch_key() for t in tasks}) != 1:
+        raise ValueError("solve_batch takes tasks of one batch (see taskset.batches)")
+    start = time.perf_counter()
+    first, b = tasks[0], len(tasks)
+    kinematics = Kinematics.iiwa14() if first.robot == "iiwa14" else None
+    promp = _promp(first, kinematics)
+    targets = torch.tensor([t.via_points for t in tasks], dtype=promp.dtype)  # (B, M, P)
+    position = None if kinematics is None else kinematics.position
+    objectives = [ViaPoint(targets[:, i], phase=phase, map=position)
+                  for i, phase in enumerate(first.phases)]
+    s = first.settings
+    opt = RWPO(promp.expand(b), objectives, samples=int(s["samples"]), beta=float(s["beta"]),
+               n_steps=int(s["n_steps"]),
+               relevance=PCCRelevance(samples=int(s["relevance_samples"])),
+               penalties=Penalties(length=float(s["length"]), jerk=float(s["jerk"]),
+                                   map=position),
+               generator=TaskGenerators.from_seeds([t.seed for t in tasks]))
+    with warnings.catch_warnings():  # unreached via points are in the records
+        warnings.simplefilter("ignore")
+        result = opt.run(int(s["iterations"]))
+    seconds = (time.perf_counter() - start) / b
+    report, mean = result.report, result.promp.mean
+    var = torch.diagonal(result.promp.cov, dim1=-2, dim2=-1)
+    records = [{"id": t.id, "seed": t.seed, "fingerprint": fingerprint(t),
+                "report": {"distance": report.distance[:, k].clone(),
+                           "spread": report.spread[:, k].clone(),
+                           "tolerance": report.tolerance[:, k].clone(),
+                           "reached": report.reached[:, k].clone()},
+                "mean": mean[k].clone(), "var": var[k].clone(),
+                "iterations": result.iterations, "converged": result.converged,
+                "seconds": seconds} for k, t in enumerate(tasks)]
+    write_shard(out, records)
+    return records
+
+
+def solve_many(tasks: Sequence[Task], out, *, executor: Executor | None = None,
+               batch_size: int = 32,
+               on_done: Callable[[list[dict], list[str], str | None], None] | None = None
+               ) -> ManyOutcome:
+    """Solve every task of ``tasks`` that has no record in the folder ``out`` yet.
+
+    Parameters
+    ----------
+    tasks : sequence of Task
+        Ids unique.
+    out : str or Path
+        Folder of the result shards (created); tasks with a record there are skipped.
+    executor : concurrent.futures.Executor, optional
+        Where the batches run: in this process, one after the other, when None; any
+        executor otherwise (``ProcessPoolExecutor``, ``RayExecutor``, Dask's
+        ``Client.get_executor()``). Its workers must import torch_rwpo and reach ``out``.
+    batch_size : int
+        Tasks per batched RWPO run (at most; a batch holds tasks of one batch key).
+    on_done : callable, optional
+        Called in this process after each batch with its records, its ids and its error
+        (``"TypeName: message"``, or None): for a progress bar.
+
+    Returns
+    -------
+    ManyOutcome
+        A batch that raised (or whose worker died) is in ``failed``, the others go on; a
+        rerun solves the failed ones again.
+    """
+    ids = [t.id for t in tasks]
+    if len(set(ids)) != len(ids):
+        raise ValueError("task ids must be unique")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    done = done_ids(out)
+    outcome = ManyOutcome(skipped=[i for i in ids if i in done])
+    todo = batches([t for t in tasks if t.id not in done], batch_size)
+
+    def finished(batch: list[Task], records: list[dict] | None, error: str | None) -> None:
+        batch_ids = [t.id for t in batch]
+        if error is None:
+            outcome.solved.extend(batch_ids)
+        else:
+            outcome.failed.update(dict.fromkeys(batch_ids, error))
+        if on_done is not None:
+            on_done(records or [], batch_ids, error)
+
+    if executor is None:
+        for batch in todo:
+            try:
+                records = solve_batch(batch, out)
+            except Exception as err:  # noqa: BLE001 - a failed batch is reported, others go on
+                finished(batch, None, f"{type(err).__name__}: {err}")
+            else:
+                finished(batch, records, None)
+    else:
+        futures = {executor.submit(solve_batch, batch, str(out)): batch for batch in todo}
+        for future in as_completed(futures):
+            error = future.exception()
+            finished(futures[future], None if error else future.result(),
+                     None if error is None else f"{type(error).__name__}: {error}")
+    outcome.records = read_results(out)
+    return outcome
