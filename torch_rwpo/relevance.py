@@ -264,18 +264,20 @@ class _CorrelationMoments:
 
     def add(self, distances: torch.Tensor, eps: torch.Tensor) -> None:
         """Distances ``(O, n, *batch)`` of the samples with noise ``eps`` ``(n, *batch, N)``."""
-        d, e = distances.double(), eps.double()
+        d, e = distances.double(), eps.to(torch.float64, copy=True)
         if self.shift is None:
             self.shift = d[:, :1]
         d = d - self.shift
-        # the terms per sample and the dim of the samples in each: (O, n, *batch),
-        # (n, *batch, N) and (O, n, *batch, N)
-        terms = ((d, 1), (d.square(), 1), (e, 0), (e.square(), 0), (d.unsqueeze(-1) * e, 1))
-        totals = (self.d, self.dd, self.e, self.ee, self.de)
-        # the sums keep their sample dim (of size 1): the running totals go first
-        self.d, self.dd, self.e, self.ee, self.de = (
-            sequential_sum(term if total is None else torch.cat([total, term], dim), dim)
-            for (term, dim), total in zip(terms, totals, strict=True))
+        # the terms per sample, each a new tensor, and the dim of the samples in each:
+        # (O, n, *batch), (n, *batch, N) and (O, n, *batch, N)
+        terms = ((d.square(), 1), (d.unsqueeze(-1) * e, 1), (e.square(), 0), (d, 1), (e, 0))
+        totals = (self.dd, self.de, self.ee, self.d, self.e)
+        sums = []
+        for (term, dim), total in zip(terms, totals, strict=True):
+            if total is not None:  # the running total first: added to the first sample's
+                term.narrow(dim, 0, 1).add_(total)
+            sums.append(sequential_sum(term, dim))  # keeps the sample dim, of size 1
+        self.dd, self.de, self.ee, self.d, self.e = sums
         self.count += eps.shape[0]
 
     def correlation(self) -> torch.Tensor:
