@@ -3,7 +3,8 @@
 Results go to one shard per batch in the output folder (:mod:`~torch_rwpo.app.many.shards`);
 a rerun with the same folder skips the tasks done. ``--workers N`` runs the batches in a
 process pool of N processes (spawned, not forked: torch's thread pools do not survive a
-fork), ``--ray ADDRESS`` on a Ray cluster (``local``: one started for the run). Exit code 0
+fork), each with its share of the cores as torch threads (``OMP_NUM_THREADS``, unless set),
+``--ray ADDRESS`` on a Ray cluster (``local``: one started for the run). Exit code 0
 when every task has a result, 1 when a batch failed (the table says which; a rerun tries
 them again).
 """
@@ -12,6 +13,7 @@ from __future__ import annotations
 
 import math
 import multiprocessing
+import os
 import statistics
 import sys
 from concurrent.futures import ProcessPoolExecutor
@@ -60,6 +62,9 @@ def run_many(path, *, out: Path | None = None, workers: int = 1, ray: str | None
         executor = RayExecutor(None if ray == "local" else ray,
                                num_cpus=workers if ray == "local" else None)
     elif workers > 1:
+        # the cores shared out: processes of as many threads as cores each wait for each
+        # other at every op (the spawned workers read it when they import torch)
+        os.environ.setdefault("OMP_NUM_THREADS", str(max(1, (os.cpu_count() or 1) // workers)))
         executor = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
     else:
         executor = None

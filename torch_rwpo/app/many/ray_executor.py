@@ -46,7 +46,8 @@ class RayExecutor(Executor):
         return remote.remote(*args, **kwargs).future()
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
-        """Shut down the local cluster this executor started (not one it connected to)."""
+        """Disconnect from Ray if this executor initialised it: a local cluster it started
+        stops, a cluster it connected to keeps running."""
         if self._started and self._ray.is_initialized():
             self._ray.shutdown()
             self._started = False
