@@ -5,9 +5,9 @@ import torch
 
 from torch_rwpo import ProMP
 from torch_rwpo.demos import synthetic_demos
-from torch_rwpo.numerics import sequential_sum
+from torch_rwpo.numerics import sequential_matmul, sequential_sum
 from torch_rwpo.objectives import Penalties, ViaPoint
-from torch_rwpo.relevance import PCCRelevance
+from torch_rwpo.relevance import PCCRelevance, SigmoidRelevance
 from torch_rwpo.rwpo import RWPO
 from torch_rwpo.streams import TaskGenerators, normal
 
@@ -68,18 +68,25 @@ def test_states_round_trip_and_seeds():
         TaskGenerators([torch.Generator(), 3])
 
 
-def test_sequential_sum_adds_in_order_whatever_the_layout():
+def test_sequential_sums_and_products_add_in_order_whatever_the_layout():
     x = torch.randn(300, 13, generator=torch.Generator().manual_seed(0)) * 1e3
     ref = x.double().cumsum(0)[-1]  # float64 in order: the reference
     assert torch.equal(sequential_sum(x, 0)[0], ref.float())
     for b in range(13):  # a column alone (contiguous) gives the bits of the batch
         assert torch.equal(sequential_sum(x[:, b].contiguous(), 0), sequential_sum(x, 0)[:, b])
+    a, m = x[:18, :6], torch.randn(6, 40, generator=torch.Generator().manual_seed(1))
+    product = sequential_matmul(a, m)
+    torch.testing.assert_close(product.double(), a.double() @ m.double(), rtol=1e-6, atol=1e-3)
+    for rows in (1, 3, 7):  # a row's bits do not depend on the rows beside it
+        assert torch.equal(sequential_matmul(a[:rows], m), product[:rows])
 
 
-@pytest.mark.parametrize("relevance", ["pcc", "uniform"])
+@pytest.mark.parametrize("relevance", ["pcc", "uniform", "sigmoid"])
 def test_a_task_in_a_batch_equals_the_task_alone_bit_for_bit(promp, relevance):
     """float32 (the default dtype): every number of a task's result, whatever its batch."""
-    strategy = PCCRelevance(samples=200) if relevance == "pcc" else relevance
+    strategy = {"pcc": PCCRelevance(samples=200),
+                "sigmoid": SigmoidRelevance(iterations=2, samples=4, inner_samples=3)
+                }.get(relevance, relevance)
     b_tasks = len(SEEDS)
     targets = torch.stack([task_targets(b) for b in range(b_tasks)])  # (B, 3, 3)
     batched = run(promp.expand(b_tasks), targets, TaskGenerators.from_seeds(SEEDS),

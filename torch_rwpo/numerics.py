@@ -6,7 +6,7 @@ import math
 
 import torch
 
-__all__ = ["flush_tiny", "safe_norm", "sequential_mean_std", "sequential_sum",
+__all__ = ["flush_tiny", "safe_norm", "sequential_matmul", "sequential_mean_std", "sequential_sum",
            "squared_norm"]
 
 
@@ -84,3 +84,11 @@ def sequential_mean_std(x: torch.Tensor, dim: int) -> tuple[torch.Tensor, torch.
     mean = sequential_sum(x, dim) / n
     std = (sequential_sum((x - mean).square(), dim) / (n - 1)).sqrt()
     return mean.squeeze(dim), std.squeeze(dim)
+
+
+def sequential_matmul(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """``a @ b`` for ``a`` ``(..., J)`` and ``b`` ``(J, K)``: ``(..., K)``, each entry summed
+    over J in order (:func:`sequential_sum`). A matrix product of few rows rounds by their
+    number, so one task's row would change in its last bits with the tasks beside it; for
+    small products (a task's mean trajectory, relevance functions), not the samples'."""
+    return sequential_sum(a.unsqueeze(-1) * b, -2).squeeze(-2)

@@ -35,7 +35,7 @@ from torch_rwpo._checks import (
     check_ndim,
     check_positive,
 )
-from torch_rwpo.numerics import sequential_mean_std, sequential_sum
+from torch_rwpo.numerics import sequential_matmul, sequential_mean_std, sequential_sum
 from torch_rwpo.rwr import reward_weights, weighted_moments
 from torch_rwpo.streams import normal, task_generators
 
@@ -544,7 +544,7 @@ class SigmoidRelevance(Relevance):
             rho = rho_mean + rho_var.sqrt() * normal(
                 (m, o), batch, features.shape[:1], dtype=mean.dtype, device=mean.device,
                 generator=generator)
-            f = self.tile(rho @ features, n_dofs)  # (M, O, *batch, N)
+            f = self.tile(sequential_matmul(rho, features), n_dofs)  # (M, O, *batch, N)
             eps = normal((inner, m, o), batch, (n,), dtype=mean.dtype, device=mean.device,
                          generator=generator)
             w = mean + (var * f).sqrt() * eps  # (L, M, O, *batch, N)
@@ -564,7 +564,7 @@ class SigmoidRelevance(Relevance):
             weights = reward_weights(-(own - others), self.beta)  # softmax over M
             rho_mean, rho_var = weighted_moments(rho, weights)
             rho_var = rho_var.clamp_min(1e-6)
-        return self.tile(rho_mean @ features, n_dofs)
+        return self.tile(sequential_matmul(rho_mean, features), n_dofs)
 
     @staticmethod
     def tile(f: torch.Tensor, n_dofs: int) -> torch.Tensor:

@@ -38,7 +38,7 @@ from torch_rwpo.diagnostics import (
     unreached_message,
     unresolved_message,
 )
-from torch_rwpo.numerics import sequential_sum, squared_norm
+from torch_rwpo.numerics import sequential_matmul, squared_norm
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.objectives.path_order import (
     default_phase_gap,
@@ -1020,13 +1020,11 @@ def _with_saved(err: Exception, checkpoint, done: int, lost: OSError | None) -> 
 
 def _mean_trajectory(mean: torch.Tensor, basis: torch.Tensor) -> torch.Tensor:
     """The trajectories ``(*batch, T, D)`` of the weights ``mean`` ``(*batch, N)`` (one per
-    task), summed over the basis functions in order (:func:`~torch_rwpo.numerics.
-    sequential_sum`): a matrix product of so few rows rounds by their number, so a task's
-    mean trajectory would change in its last bits with its batch."""
-    k = basis.shape[-1]
-    w = mean.unflatten(-1, (-1, k))  # (*batch, D, K)
-    # (*batch, 1, D, K) * (T, 1, K) -> (*batch, T, D, K), summed over K
-    return sequential_sum(w[..., None, :, :] * basis[:, None, :], -1).squeeze(-1)
+    task), summed over the basis functions in order
+    (:func:`~torch_rwpo.numerics.sequential_matmul`): a task's mean trajectory does not
+    change with its batch."""
+    w = mean.unflatten(-1, (-1, basis.shape[-1]))  # (*batch, D, K)
+    return sequential_matmul(w, basis.T).transpose(-1, -2)  # (*batch, D, T) -> (*batch, T, D)
 
 
 def _reads_whole(objective, n_steps: int) -> bool:
