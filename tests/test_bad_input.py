@@ -375,7 +375,8 @@ CASES = [
     ("RWPO-beta-complex", lambda _: RWPO(fx().promp64, [fx().vp64], beta=2j, n_steps=20),
      TypeError, r"beta must be a number, got complex 2j"),
     ("RWPO-generator", lambda _: RWPO(fx().promp64, [fx().vp64], generator="x", n_steps=20),
-     TypeError, r"generator must be a torch.Generator or None, got str"),  # at iteration 1
+     TypeError, r"generator must be a torch.Generator, a sequence of them \(one per task\) "
+     r"or None, got str"),  # at iteration 1
     ("RWPO-compile-str", lambda _: RWPO(fx().promp64, [fx().vp64], compile="no", n_steps=20),
      TypeError, r"compile must be True or False, got str 'no'"),  # compiled
     ("RWPO-samples-too-large",
