@@ -8,6 +8,7 @@ an independent reference. docs/errors.md lists them.
 
 from __future__ import annotations
 
+import re
 import warnings
 
 import pytest
@@ -153,9 +154,12 @@ def test_float32_data_offset_by_1e7_warns_that_it_cannot_resolve_the_tolerance()
     (message,) = _offset_run(torch.float32, 1e7)
     assert message.startswith("torch.float32 cannot resolve the distances of 'via point")
     assert "coordinates reach 1e+07" in message and "float64" in message
-    # docs/guarantees.md's numbers: float32's eps * 1e7 = 1.19 against the report's
-    # tolerance (1% of the task's extent), 0.0283
-    assert "rounds them to about 1.19, more than 0.1 times its tolerance 0.0283" in message
+    # docs/errors.md's numbers: float32's eps * 1e7 = 1.19 against the report's tolerance
+    # (1% of the task's extent: 0.028 in float64; in float32 at 1e7 the extent is itself
+    # rounded, 0.03-0.05 depending on the order of the sums), over 10 times its tenth
+    found = re.search(r"rounds them to about 1\.19, more than 0\.1 times its tolerance "
+                      r"([0-9.]+),", message)
+    assert found and 0.02 < float(found.group(1)) < 0.06, message
     assert "centre the demonstrations and targets" in message
 
 
