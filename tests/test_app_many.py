@@ -149,6 +149,7 @@ def test_ray_gives_the_records_of_this_process(reference, tmp_path):
     require("ray", "ray")
     from torch_rwpo.app.many.ray_executor import RayExecutor
 
+    before = signal.getsignal(signal.SIGTERM)
     executor = RayExecutor(num_cpus=2)  # a local cluster of this test's own
     try:
         outcome = solve_many(cartesian_tasks(6), tmp_path, batch_size=3, executor=executor)
@@ -156,6 +157,9 @@ def test_ray_gives_the_records_of_this_process(reference, tmp_path):
         executor.shutdown()
     assert not outcome.failed
     assert_same(outcome.records, reference)
+    # Ray's own SIGTERM handler (an exit) goes with its local cluster: a later run in this
+    # process handles SIGTERM itself again (it killed this test suite when it stayed)
+    assert signal.getsignal(signal.SIGTERM) is before
 
 
 def _command(tasks: Path, out: Path, *extra: str) -> list[str]:

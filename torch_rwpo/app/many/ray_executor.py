@@ -8,6 +8,7 @@ whose worker died runs again, up to ``max_retries`` times). Connect to a cluster
 
 from __future__ import annotations
 
+import signal
 from concurrent.futures import Executor, Future
 
 __all__ = ["RayExecutor"]
@@ -35,6 +36,9 @@ class RayExecutor(Executor):
             raise ImportError("RayExecutor needs Ray: pip install 'torch-rwpo[ray]'") from err
         self._ray = ray
         self._started = not ray.is_initialized()
+        # ray.init installs its own SIGTERM handler (an exit) and leaves it after shutdown,
+        # where it would pre-empt a run's own (torch_rwpo.runs.interrupt): kept to restore
+        self._handlers = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGINT)}
         if self._started:
             ray.init(address=address, num_cpus=num_cpus, include_dashboard=False,
                      log_to_driver=False)
@@ -47,7 +51,11 @@ class RayExecutor(Executor):
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
         """Disconnect from Ray if this executor initialised it: a local cluster it started
-        stops, a cluster it connected to keeps running."""
+        stops, a cluster it connected to keeps running. The process's SIGTERM and SIGINT
+        handlers are then the ones it had before Ray's."""
         if self._started and self._ray.is_initialized():
             self._ray.shutdown()
             self._started = False
+            for signum, handler in self._handlers.items():
+                if handler is not None:  # None: set outside Python, left as it is
+                    signal.signal(signum, handler)
