@@ -545,18 +545,24 @@ class ProMP(nn.Module):
         return self
 
     # ------------------------------------------------------------------ trajectories
-    def trajectory(self, w: torch.Tensor, n_steps: int) -> torch.Tensor:
-        """Trajectories of weight vectors: ``(..., N) -> (..., T, D)``.
-
-        ``w`` is a floating tensor (computed in its dtype) or an integer tensor/array-like
-        (converted to the module's dtype); it must be finite.
-        """
+    def _checked_weights(self, w, n_steps=None) -> torch.Tensor:
+        """``w`` as floating ``(..., N)`` weights, finite; with ``n_steps``, their
+        trajectories ``(..., n_steps, D)`` checked to fit in memory first."""
         w = as_float(w, "w", dtype=self.dtype, device=self.device)
         check_last_dims(w, "w", (self.n_weights,), "(..., N)")
         if isinstance(n_steps, int) and not isinstance(n_steps, bool):
             self._check_size("n_steps", n_steps, math.prod(w.shape[:-1]) * n_steps * self.n_dofs,
                              f"trajectories {(*w.shape[:-1], n_steps, self.n_dofs)}")
         check_finite(w, "w")
+        return w
+
+    def trajectory(self, w: torch.Tensor, n_steps: int) -> torch.Tensor:
+        """Trajectories of weight vectors: ``(..., N) -> (..., T, D)``.
+
+        ``w`` is a floating tensor (computed in its dtype) or an integer tensor/array-like
+        (converted to the module's dtype); it must be finite.
+        """
+        w = self._checked_weights(w, n_steps)
         return weights_to_trajectory(w, self.basis(n_steps).to(w.dtype))
 
     def sample_weights(self, n_samples: int, *,
@@ -651,12 +657,7 @@ class ProMP(nn.Module):
             ``(..., T, D)`` in trajectory units per second^order.
         """
         duration = check_positive(duration, "duration")
-        w = as_float(w, "w", dtype=self.dtype, device=self.device)
-        check_last_dims(w, "w", (self.n_weights,), "(..., N)")
-        if isinstance(n_steps, int) and not isinstance(n_steps, bool):
-            self._check_size("n_steps", n_steps, math.prod(w.shape[:-1]) * n_steps * self.n_dofs,
-                             f"trajectories {(*w.shape[:-1], n_steps, self.n_dofs)}")
-        check_finite(w, "w")
+        w = self._checked_weights(w, n_steps)
         dpsi = self.basis_derivative(n_steps, order=order).to(w.dtype)
         return weights_to_trajectory(w, dpsi) * duration ** -order
 
@@ -686,9 +687,7 @@ class ProMP(nn.Module):
             ``(..., M, D)`` in trajectory units per second^order.
         """
         duration = check_positive(duration, "duration")
-        w = as_float(w, "w", dtype=self.dtype, device=self.device)
-        check_last_dims(w, "w", (self.n_weights,), "(..., N)")
-        check_finite(w, "w")
+        w = self._checked_weights(w)
         z = as_tensor(phase, "phase", dtype=w.dtype, device=w.device).reshape(-1)
         check_phase(z)
         dpsi = gaussian_basis_derivative(z, self.n_basis, order=order, width=self.width)
