@@ -483,3 +483,67 @@ def test_no_option_help_shows_its_default_twice_or_an_empty_one(capsys):
         assert "(default: None)" not in out and "robots) (default" not in out, command
         if command != "check":  # the files a run writes are named in its help
             assert "checkpoint.pt and checkpoint.pt.history" in out, command
+
+
+def test_run_with_a_scene_reports_its_clearance_and_check_names_unplanned_obstacles(
+        tmp_path, capsys):
+    """``run --scene FILE``: the clearance table of the mean trajectory; ``check`` executes
+    in the run's scene by default, and names the contacts with an obstacle of another scene
+    that the run did not plan against."""
+    from test_app_runner import IIWA_SCENE, PILLAR_SCENE
+
+    from torch_rwpo.runs.results import load_result
+
+    (tmp_path / "pillar.xml").write_text(PILLAR_SCENE)
+    (tmp_path / "more.xml").write_text(PILLAR_SCENE.replace(
+        "</worldbody>", '<geom name="collar" type="box" pos="0 0 0.36" size="0.25 0.25 '
+        '0.02"/>\n  </worldbody>'))
+    config = tmp_path / "c.toml"
+    config.write_text(IIWA_SCENE.split("[clearance]")[0].replace('scene = "pillar.xml"\n', ""))
+    out = tmp_path / "out"
+    assert main(["run", str(config), "--out", str(out), "--scene",
+                 str(tmp_path / "pillar.xml")]) == 0
+    text = capsys.readouterr().out
+    assert ("clearance of the optimised mean trajectory from the pillar.xml scene and the "
+            "robot's own links (Penalties: margin 20 mm, weight 1):") in text
+    table = text.split("weight 1):\n")[1]
+    assert table.startswith("link ") and "closest to" in table.splitlines()[0]
+    assert "iiwa_link_1-pillar from step 0" in table
+    saved = load_result(out / "result.pt").config
+    assert saved["scene"] == str((tmp_path / "pillar.xml").resolve())
+    assert saved["clearance"]["margin"] == 0.02
+    # the check: in the run's scene by default (its contacts were planned for)...
+    result = str(out / "result.pt")
+    assert main(["check", result, "--samples", "0"]) == 3
+    text = capsys.readouterr().out
+    assert "on the pillar scene," in text and "planned against" not in text
+    assert "-pillar" in text and "unplanned" not in text and "not in the planner" not in text
+    # ...and in another, whose obstacle the run did not model: named
+    assert main(["check", result, "--samples", "0", "--scene",
+                 str(tmp_path / "more.xml")]) == 3
+    text = capsys.readouterr().out
+    assert "on the more scene (planned against the pillar.xml scene)" in text
+    assert "collar (unplanned)" in text and "not in the planner's scene: collar" in text
+    assert "pillar (unplanned)" not in text
+
+
+def test_scene_flag_mistakes_are_one_line_naming_the_flag(tmp_path, capsys):
+    from test_app_runner import IIWA_SCENE
+
+    config = tmp_path / "c.toml"
+    config.write_text(IIWA_SCENE.split("[clearance]")[0].replace('scene = "pillar.xml"\n', ""))
+    (tmp_path / "broken.xml").write_text("<mujoco><worldbody><geom type='box'/>")
+    joint_space = tmp_path / "j.toml"
+    joint_space.write_text('[demos]\nscenario = "cartesian"\n[[via_points]]\n'
+                           'target = [0.0, 0.0, 1.0]\n')
+    for path, scene, message in [
+            (config, "tabel", "--scene: 'tabel' is neither a built-in scene (empty, table) "
+             "nor a MuJoCo scene file"),
+            (config, str(tmp_path / "broken.xml"), f"--scene: cannot read the scene "
+             f"{tmp_path / 'broken.xml'}: XML parse error"),
+            (joint_space, "table", "--scene needs a robot ([robot] in")]:
+        assert main(["run", str(path), "--out", str(tmp_path / "out"), "--scene",
+                     scene]) == 1
+        err = capsys.readouterr().err
+        assert err.startswith(f"torch-rwpo: error: {message}") and err.count("\n") == 1, err
+    assert not (tmp_path / "out").exists()  # refused before the run

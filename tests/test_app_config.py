@@ -266,3 +266,58 @@ def test_dataset_option_mistakes_are_named(tmp_path, options, message):
 def test_a_missing_dataset_is_named(tmp_path):
     with pytest.raises(ConfigError, match=r"\[demos\] path: lerobot dataset not found: .*gone"):
         load_config(write(tmp_path, DATASET.format(path="gone", options='format = "lerobot"')))
+
+
+IIWA_SCENE = """
+seed = 3
+scene = {scene!r}
+[demos]
+scenario = "iiwa_table"
+[robot]
+urdf = "iiwa14"
+[[via_points]]
+target = [0.65, 0.0, 0.15]
+"""
+
+
+def test_the_scene_key_and_the_clearance_defaults(tmp_path):
+    from torch_rwpo.app.scene import CLEARANCE_DEFAULTS
+
+    config = load_config(write(tmp_path, IIWA_SCENE.format(scene="table")))
+    assert config.scene == "table"
+    assert config.clearance == {"margin": 0.02, "weight": 1.0, "substeps": 1,
+                                "self_collision": True} == CLEARANCE_DEFAULTS
+    # a file, relative to the config's folder, kept as an absolute path (the result's
+    # config, which the check reads, names the same file from anywhere)
+    (tmp_path / "scenes").mkdir()
+    (tmp_path / "scenes" / "shelf.xml").write_text("<mujoco/>")
+    text = IIWA_SCENE.format(scene="scenes/shelf.xml") + (
+        "[clearance]\nmargin = 0.05\nweight = 10\nsubsteps = 2\nself_collision = false\n")
+    config = load_config(write(tmp_path, text))
+    assert config.scene == str((tmp_path / "scenes" / "shelf.xml").resolve())
+    assert config.clearance == {"margin": 0.05, "weight": 10.0, "substeps": 2,
+                                "self_collision": False}
+    assert config.to_dict()["scene"] == config.scene
+    assert config.to_dict()["clearance"] == config.clearance
+    assert load_config(write(tmp_path, JOINT_SPACE)).scene is None
+
+
+@pytest.mark.parametrize("text, message", [
+    (IIWA_SCENE.format(scene="tabel"), r"c.toml: scene: 'tabel' is neither a built-in scene "
+     r"\(empty, table\) nor a MuJoCo scene file \(no such file .*tabel\)"),
+    ('scene = "table"\n' + JOINT_SPACE, r"c.toml: scene needs a \[robot\]"),
+    (JOINT_SPACE + "[clearance]\nmargin = 0.1\n", r"c.toml: \[clearance\] needs the key "
+     r"'scene'"),
+    (IIWA_SCENE.format(scene="table") + "[clearance]\nweight = -1\n",
+     r"c.toml: \[clearance\] weight must be a number >= 0, got -1"),
+    (IIWA_SCENE.format(scene="table") + "[clearance]\nsubsteps = 0.5\n",
+     r"c.toml: \[clearance\] substeps must be an integer >= 1, got 0.5"),
+    (IIWA_SCENE.format(scene="table") + "[clearance]\nradius = 0.1\n",
+     r"c.toml: \[clearance\] unknown key 'radius' \(known keys: margin, weight, substeps, "
+     r"self_collision\)"),
+    (IIWA_SCENE.format(scene="table").replace("scene = 'table'", "scene = 1"),
+     r"c.toml: scene must be a built-in scene name or a MuJoCo scene file, got 1"),
+])
+def test_scene_mistakes_name_the_key(tmp_path, text, message):
+    with pytest.raises(ConfigError, match=message):
+        load_config(write(tmp_path, text))

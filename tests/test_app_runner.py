@@ -96,3 +96,57 @@ def test_a_run_from_a_robomimic_file(tmp_path):
                                              out=tmp_path / "out"))
     assert [d.shape for d in outcome.demos] == [(30, 3), (25, 3), (41, 3), (33, 3)]
     assert outcome.result.promp.n_dofs == 3
+
+
+#: A scene whose box stands around the iiwa's links 1 and 2 in every configuration
+#: (joint 1 turns about the z axis through it, joint 2's axis lies in it), and a ball far
+#: away.
+PILLAR_SCENE = """<mujoco model="pillar">
+  <worldbody>
+    <geom name="pillar" type="box" pos="0 0 0.36" size="0.2 0.2 0.05"/>
+    <geom name="ball" type="sphere" pos="2 2 2" size="0.05"/>
+  </worldbody>
+</mujoco>
+"""
+
+IIWA_SCENE = """
+scene = "pillar.xml"
+[demos]
+scenario = "iiwa_table"
+[robot]
+urdf = "iiwa14"
+[[via_points]]
+target = [0.65, 0.0, 0.15]
+phase = 0.5
+[rwpo]
+iterations = 1
+samples = 4
+n_steps = 8
+relevance = "uniform"
+condition = "none"
+[clearance]
+weight = {weight}
+"""
+
+
+def test_the_scene_adds_its_clearance_to_every_update_and_reports_it(tmp_path):
+    """The run's costs are its distances plus the clearance of the pillar its links stand
+    in (and nothing with weight 0); the report names the pillar as what collides."""
+    (tmp_path / "pillar.xml").write_text(PILLAR_SCENE)
+    runs = {}
+    for weight in (0, 1):
+        path = tmp_path / f"w{weight}.toml"
+        path.write_text(IIWA_SCENE.format(weight=weight))
+        runs[weight] = run_config(dataclasses.replace(load_config(path),
+                                                      out=tmp_path / f"out{weight}"))
+    for weight, outcome in runs.items():
+        h = outcome.result.history
+        extra = h.cost_mean - h.distance_mean
+        # >= 2 links inside the 50 mm half-height box, 8 steps: > 2 * 8 * 0.07^2 m^2
+        assert (extra == 0).all() if weight == 0 else (extra > 0.07).all(), (weight, extra)
+        report = outcome.clearance
+        hits = {(a, b) for a, b, _, _ in report.colliding}
+        assert {("iiwa_link_1", "pillar"), ("iiwa_link_2", "pillar")} <= hits, hits
+        assert "ball" not in {b for _, b in hits} and not report.collision_free
+        assert "iiwa_link_7" in report.links and "colliding: iiwa_link_1-pillar" in (
+            report.format())

@@ -204,6 +204,12 @@ def run(config, *, checkpoint_every: int | None = None, resume: bool = False,
     message = unreached_message(report, result.objective_names, result.units)
     if message is not None:
         print(message)
+    if outcome.clearance is not None:
+        print(f"clearance of the optimised mean trajectory from the {_scene_name(config.scene)} "
+              f"scene and the robot's own links (Penalties: margin "
+              f"{1e3 * config.clearance['margin']:g} mm, weight "
+              f"{config.clearance['weight']:g}):")
+        print(outcome.clearance.format())
     via_points = torch.tensor([v.target for v in config.via_points])
     try:
         figures = _figures(outcome, n_steps, via_points, config.out,
@@ -225,6 +231,11 @@ def run(config, *, checkpoint_every: int | None = None, resume: bool = False,
     return 0
 
 
+def _scene_name(scene: str) -> str:
+    """A scene as the output names it: a built-in scene's name, a file's name."""
+    return Path(scene).name if Path(scene).suffix else scene
+
+
 def _print_written(folder: Path, files) -> None:
     """The last lines of a command: every file it wrote into ``folder``, one line each
     with what it holds; ``files``: ``(path, description)`` pairs."""
@@ -236,18 +247,35 @@ def _print_written(folder: Path, files) -> None:
 
 def _with_options(config, args):
     """``config`` with the command line's --out, --seed, --iterations, --samples,
-    --compile and --threads."""
+    --compile, --threads and --scene."""
     if args.seed is not None and not 0 <= args.seed < 2**64:
         raise ValueError(f"--seed must be an integer in [0, 2**64), got {args.seed}")
     rwpo = dict(config.rwpo)
     for key in ("iterations", "samples", "compile"):
         if getattr(args, key) is not None:
             rwpo[key] = getattr(args, key)
+    if args.scene is not None:
+        config = _with_scene(config, args.scene)
     return dataclasses.replace(config, rwpo=rwpo,
                                out=config.out if args.out is None else args.out,
                                seed=config.seed if args.seed is None else args.seed,
                                threads=config.threads if args.threads is None
                                else args.threads)
+
+
+def _with_scene(config, scene: str):
+    """``config`` with the scene of ``--scene`` (resolved against the current directory,
+    read once here so that a file MuJoCo cannot read is refused before the run), the
+    config's ``[clearance]`` or its defaults."""
+    from torch_rwpo.app.scene import CLEARANCE_DEFAULTS, load_scene, resolve_scene
+
+    if not config.has_robot:
+        raise ValueError(f"--scene needs a robot ([robot] in {config.source}, or --robot): "
+                         f"the clearance is that of the robot's collision geometry")
+    scene = resolve_scene(scene, Path.cwd(), what="--scene")
+    load_scene(scene, what="--scene")
+    return dataclasses.replace(config, scene=scene,
+                               clearance=config.clearance or dict(CLEARANCE_DEFAULTS))
 
 
 def _with_robot(config, args):
@@ -308,11 +336,21 @@ def check(path: Path, *, duration: float | str | None = None, samples: int | Non
               "jerk": _per_joint(jerk_limit, "--jerk-limit", kin)}
     iiwa = kin.source.path == IIWA14_URDF
     note = ""
-    if scene is None:
+    planned_scene = (config or {}).get("scene")  # the scene the run kept clear of
+    if scene is None and planned_scene is not None:
+        scene = planned_scene
+    elif scene is None:
         scene = "table" if iiwa else "empty"
         if not iiwa:
             note = (" (the table scene is laid out for the iiwa's task; other robots are "
                     "checked without obstacles unless --scene names one)")
+    planned = None
+    if planned_scene is not None:  # contacts with what it did not model are named
+        from torch_rwpo.app.scene import load_scene
+
+        planned = load_scene(planned_scene, what=f"{path}: the run's scene")
+        if str(scene) != planned_scene:
+            note += f" (planned against the {_scene_name(planned_scene)} scene)"
     if trajectory is not None:
         given = [o for o, v in (("--duration", duration), ("--samples", samples),
                                 ("--rate", rate)) if v is not None]
@@ -340,7 +378,8 @@ def check(path: Path, *, duration: float | str | None = None, samples: int | Non
            zip(result.targets, result.phases, result.objective_names, strict=True)
            if t is not None]
     try:
-        reports = execute(timed, scene=scene, robot=kin, via_points=via)
+        reports = execute(timed, scene=scene, robot=kin, via_points=via,
+                          planned_obstacles=planned)
     except TooLarge as err:
         if err.argument != "traj" or trajectory is not None:
             raise
@@ -483,6 +522,11 @@ def _add_run_options(p: argparse.ArgumentParser, default_out: str) -> None:
                    help="torch.compile the RWPO iteration (override [rwpo] compile; default: "
                    "the config's, off in the demo): seconds of compilation on the first "
                    "run, cached on disk, then faster iterations (docs/performance.md)")
+    p.add_argument("--scene", default=None, metavar="NAME|FILE",
+                   help="keep the whole arm clear of a scene's obstacles: 'table', 'empty' "
+                   "(self-collision only) or a MuJoCo scene file (override the config's "
+                   "scene; its [clearance] or the defaults: margin 0.02 m, weight 1); "
+                   "`torch-rwpo check` then executes the result in that scene")
     p.add_argument("--threads", type=int, default=None, metavar="N",
                    help="torch's CPU threads for the run (override the config's threads; "
                    "default 1, the fastest for RWPO's small tensors, docs/devices.md)")

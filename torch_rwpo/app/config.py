@@ -9,6 +9,11 @@ end-effector positions), the via points and the hyperparameters::
                                        #   1, torch_rwpo.threads; docs/devices.md)
     out = "out/pick"                   # optional: output folder (default out/<name>),
                                        #   relative to the current directory
+    scene = "table"                    # optional, with a [robot]: keep the whole arm clear of
+                                       #   a scene's obstacles: "table", "empty" (self pairs
+                                       #   only) or a MuJoCo scene file (relative to the
+                                       #   config file); `torch-rwpo check` executes the
+                                       #   result in the same scene (torch_rwpo.app.scene)
 
     [demos]                            # exactly one of:
     path = "demos.npz"                 #   .npy / .npz / .csv, relative to the config file
@@ -66,6 +71,12 @@ end-effector positions), the via points and the hyperparameters::
     [penalties]                        # optional: beta_1 * length + beta_2 * jerk
     length = 0.03                      #   (on the end-effector path with a robot)
     jerk = 20.0
+
+    [clearance]                        # optional, with scene: its cost (torch_rwpo.collision)
+    margin = 0.02                      # m: a capsule pair closer than this is penalised
+    weight = 1.0                       # weight * sum of (margin - clearance)^2 in m^2
+    substeps = 1                       # configurations per stretch between steps
+    self_collision = true              # the robot's own link pairs count too
 
 Every key is checked: an unknown key, a value of the wrong type or out of range (numbers
 must be finite and at most :data:`MAX_MAGNITUDE` in magnitude: TOML reads ``inf``,
@@ -136,6 +147,8 @@ class RunConfig:
     threads: int | None = None
     demos_format: dict | None = None
     phases: str = "index"
+    scene: str | None = None
+    clearance: dict | None = None
 
     @property
     def has_robot(self) -> bool:
@@ -173,7 +186,8 @@ class RunConfig:
             "via_names": [v.name for v in self.via_points],
             "rwpo": dict(self.rwpo), "condition": self.condition,
             "penalties": dict(self.penalties) if self.penalties else None,
-            "threads": self.threads,
+            "threads": self.threads, "scene": self.scene,
+            "clearance": None if self.clearance is None else dict(self.clearance),
         }
 
 
@@ -204,7 +218,8 @@ _RANGES = {
     "condition": lambda v: v in ("ik", "none"), "n_basis": lambda v: v >= 1,
     "cov_floor": lambda v: v >= 0, "length": lambda v: v >= 0, "jerk": lambda v: v >= 0,
     "phase": lambda v: 0 <= v <= 1, "seed": lambda v: 0 <= v < 2**64,
-    "threads": lambda v: v >= 1,
+    "threads": lambda v: v >= 1, "margin": lambda v: v >= 0, "weight": lambda v: v >= 0,
+    "substeps": lambda v: v >= 1,
 }
 
 
@@ -336,6 +351,8 @@ def parse_config(data: dict, *, source) -> RunConfig:
         "robot": (dict, None, "a [robot] table"), "promp": (dict, {}, "a [promp] table"),
         "via_points": (list, None, "[[via_points]] tables"),
         "rwpo": (dict, {}, "an [rwpo] table"), "penalties": (dict, None, "a [penalties] table"),
+        "scene": (str, None, "a built-in scene name or a MuJoCo scene file"),
+        "clearance": (dict, None, "a [clearance] table"),
     }, where="")
     demos = read.table(top["demos"], "demos", {
         "path": (str, None, "a demonstrations file (.npy, .npz, .csv) or dataset"),
@@ -446,6 +463,7 @@ def parse_config(data: dict, *, source) -> RunConfig:
             "length": ((int, float), 0.0, "a number >= 0"),
             "jerk": ((int, float), 0.0, "a number >= 0"),
         })
+    scene, clearance = _scene(read, top, base, has_robot)
     out = Path(top["out"]) if top["out"] is not None else Path("out") / top["name"]
     return RunConfig(source=source, name=top["name"], seed=top["seed"], out=out,
                      demos_path=demos_path, demos_format=demos_format,
@@ -453,4 +471,30 @@ def parse_config(data: dict, *, source) -> RunConfig:
                      end_link=end_link, root_link=root_link, n_basis=promp["n_basis"],
                      cov_floor=float(cov_floor), via_points=tuple(via_points), rwpo=rwpo,
                      condition=condition, penalties=penalties, mjcf=mjcf,
-                     threads=top["threads"], phases=promp["phases"])
+                     threads=top["threads"], phases=promp["phases"], scene=scene,
+                     clearance=clearance)
+
+
+def _scene(read, top: dict, base: Path, has_robot: bool) -> tuple[str | None, dict | None]:
+    """The resolved ``scene`` (a built-in name or an absolute path) and the ``[clearance]``
+    settings with their defaults; (None, None) without a scene."""
+    from torch_rwpo.app.scene import CLEARANCE_DEFAULTS, resolve_scene
+
+    if top["scene"] is None:
+        if top["clearance"] is not None:
+            raise read.error("[clearance] ", "needs the key 'scene' (a built-in scene name or "
+                             "a MuJoCo scene file; 'empty' for self-collision only)")
+        return None, None
+    if not has_robot:
+        raise read.error("", "scene needs a [robot]: the clearance is that of the robot's "
+                         "collision geometry")
+    try:
+        scene = resolve_scene(top["scene"], base, what="scene")
+    except ValueError as err:
+        raise read.error("", str(err)) from None
+    expected = {"margin": "a number >= 0 (m)", "weight": "a number >= 0",
+                "substeps": "an integer >= 1", "self_collision": "true or false"}
+    clearance = read.table(top["clearance"] or {}, "clearance", {
+        key: (type(default) if not isinstance(default, float) else (int, float), default,
+              expected[key]) for key, default in CLEARANCE_DEFAULTS.items()})
+    return scene, clearance

@@ -12,12 +12,14 @@ import dataclasses
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import torch
 
 from torch_rwpo._checks import first_line
 from torch_rwpo._memory import TooLarge, check_history_size
 from torch_rwpo.app.config import ConfigError, RunConfig, ViaPointConfig
+from torch_rwpo.app.scene import clearance_for, load_scene
 from torch_rwpo.demos import load_demos
 from torch_rwpo.diagnostics import REPORT_SAMPLES
 from torch_rwpo.objectives import Penalties, ViaPoint
@@ -32,6 +34,8 @@ from torch_rwpo.threads import num_threads
 
 # the robot's modules (pytorch-kinematics) are imported by the runs that have a robot or
 # the iiwa scenario
+if TYPE_CHECKING:
+    from torch_rwpo.collision import ClearanceReport
 
 __all__ = ["RunOutcome", "run_config", "prepare_output", "DEMO_CONFIG"]
 
@@ -70,6 +74,10 @@ class RunOutcome:
         None otherwise.
     phase_gaps : tuple of float or None
         With ``first``: the phase gaps of the first run and of ``result``'s.
+    clearance : ClearanceReport or None
+        With a ``scene``: the optimised mean trajectory's (``n_steps`` steps) minimum
+        clearance per link and its colliding pairs
+        (:meth:`~torch_rwpo.collision.objective.Clearance.report`).
     """
 
     result: RWPOResult
@@ -82,6 +90,7 @@ class RunOutcome:
     threads: int = 1
     first: RWPOResult | None = None
     phase_gaps: tuple[float, float] | None = None
+    clearance: ClearanceReport | None = None
 
 
 def demo_phases(kind: str, demos) -> list | None:
@@ -257,8 +266,15 @@ def _run(config: RunConfig, *, progress: bool, checkpoint_every: int | None,
 
         promp = ik_conditioned(fitted, kin, targets, [v.phase for v in config.via_points],
                                n_steps=n_steps)
-    penalties = (None if config.penalties is None
-                 else Penalties(**config.penalties, map=position))
+    clearance = None
+    if config.scene is not None:  # the whole arm clear of the scene, in every update
+        scene = load_scene(config.scene, what=f"{config.source}: scene", dtype=kin.dtype)
+        clearance = clearance_for(kin, scene, seed=config.seed, **config.clearance)
+    penalties = None
+    if config.penalties is not None or clearance is not None:
+        penalties = Penalties(**(config.penalties or {}),
+                              map=None if config.penalties is None else position,
+                              costs=() if clearance is None else (clearance,))
     with _named_in(config, "[rwpo] "):
         opt = RWPO(promp, objectives, penalties=penalties,
                    generator=torch.Generator().manual_seed(config.seed), **options)
@@ -275,8 +291,10 @@ def _run(config: RunConfig, *, progress: bool, checkpoint_every: int | None,
     gen = torch.Generator().manual_seed(config.seed)
     before = opt.sample_distances(fitted, REPORT_SAMPLES, generator=gen).mean(1)
     after = result.report.distance  # REPORT_SAMPLES trajectories of the optimised ProMP
+    report = (None if clearance is None
+              else clearance.report(result.promp.mean_trajectory(n_steps)))
     return RunOutcome(result=result, fitted=fitted, demos=demos, kinematics=kin,
                       before=before, after=after, config=config,
                       threads=torch.get_num_threads(), first=first,
                       phase_gaps=None if restart is None
-                      else (opt.phase_gap, restart.phase_gap))
+                      else (opt.phase_gap, restart.phase_gap), clearance=report)
