@@ -30,8 +30,10 @@ def test_hand_made_poses(bar_task):
     f = bar_task.feasibility()
     # through the window's centre, turned: the clearance is the feasibility margin
     assert math.isclose(clearance(bar_task, (0.5, 0.1, 1.1), turned), f.margin, rel_tol=1e-9)
-    # level (not turned) in the window: it hits the sides, the axis inside the wall
-    assert math.isclose(clearance(bar_task, (0.5, 0.1, 1.1), IDENTITY), -bar_task.bar.radius)
+    # level (not turned) in the window: it hits the sides, the axis through the wall's
+    # middle: its deepest point is half the wall's thickness inside, plus the radius
+    assert math.isclose(clearance(bar_task, (0.5, 0.1, 1.1), IDENTITY),
+                        -bar_task.wall.thickness / 2 - bar_task.bar.radius, rel_tol=1e-9)
     # turned the wrong way round (45 degrees off): hits
     wrong = quaternion_from_axis_angle(X, f.roll - math.pi / 4)
     assert clearance(bar_task, (0.5, 0.1, 1.1), wrong) < 0
@@ -55,10 +57,13 @@ def test_segment_distance_against_dense_sampling(bar_task, generator, random_bar
     t = torch.linspace(0, 1, 4001, dtype=F64)[:, None, None]
     pts = a + t * (b - a)  # (4001, n, 3)
     lo, hi = wall_boxes(bar_task.wall, bar_task.window, dtype=F64)
-    gap = torch.maximum(lo - pts[..., None, :], pts[..., None, :] - hi).clamp_min(0)
-    ref = gap.norm(dim=-1).amin(-1).amin(0) - bar_task.bar.radius
-    # the sampled minimum is an upper bound (golden section: within 0.618^40 of the
-    # segment), within L/4000 of the true one
+    # each box's signed distance: outside, the length of the gap to it; inside, minus the
+    # depth below its nearest face
+    gap = torch.maximum(lo - pts[..., None, :], pts[..., None, :] - hi)  # (4001, n, 4, 3)
+    signed = torch.where((gap <= 0).all(-1), gap.amax(-1), gap.clamp_min(0).norm(dim=-1))
+    ref = signed.amin(-1).amin(0) - bar_task.bar.radius
+    assert 0.1 * len(ref) < int((ref < -bar_task.bar.radius).sum())  # axes inside the wall
+    # the sampled minimum is an upper bound, within L/4000 of the exact one
     assert bool((got <= ref + 1e-8).all())
     torch.testing.assert_close(got, ref, atol=bar_task.bar.length / 4000, rtol=0)
 
@@ -93,3 +98,15 @@ def test_trajectory_check(bar_task, straight_bar):
     torch.testing.assert_close(dense[::4], through)
 
 
+
+
+def test_clearance_gradients_in_float64(bar_task, generator, random_bar_poses):
+    """The clearance is differentiable in the pose where the bar is free (in contact its
+    depth has creases, where the boxes' faces meet): gradcheck."""
+    p, q = random_bar_poses(200, (0.5, 0.6, 0.8), generator)
+    free = bar_clearance(p, q, bar_task.wall, bar_task.window, bar_task.bar) > 0.005
+    p, q = p[free][:6].requires_grad_(True), q[free][:6].requires_grad_(True)
+    assert len(p) == 6
+    assert torch.autograd.gradcheck(
+        lambda p, q: bar_clearance(p, q, bar_task.wall, bar_task.window, bar_task.bar),
+        (p, q), atol=1e-6)

@@ -205,8 +205,9 @@ def run(config, *, checkpoint_every: int | None = None, resume: bool = False,
     if message is not None:
         print(message)
     if outcome.clearance is not None:
+        own = " and the robot's own links" if config.clearance["self_collision"] else ""
         print(f"clearance of the optimised mean trajectory from the {_scene_name(config.scene)} "
-              f"scene and the robot's own links (Penalties: margin "
+              f"scene{own} (Penalties: margin "
               f"{1e3 * config.clearance['margin']:g} mm, weight "
               f"{config.clearance['weight']:g}):")
         print(outcome.clearance.format())

@@ -15,7 +15,8 @@ orientation quaternion (DoFs 3-5, ``w >= 0`` recovered; :mod:`torch_rwpo.rotatio
 
 - :mod:`~torch_rwpo.tasks.bar_window.geometry`: the wall, the window, the bar, feasibility;
 - :mod:`~torch_rwpo.tasks.bar_window.task`: task instances and demonstrations;
-- :mod:`~torch_rwpo.tasks.bar_window.collision`: the batched collision check;
+- :mod:`~torch_rwpo.tasks.bar_window.collision`: the batched collision check (the wall a
+  :class:`~torch_rwpo.collision.scene.Scene`, the bar a held capsule);
 - :mod:`~torch_rwpo.tasks.bar_window.objectives`: the window passage objective;
 - :mod:`~torch_rwpo.tasks.bar_window.evaluation`: errors and checks of a result;
 - :mod:`~torch_rwpo.tasks.bar_window.solve`: the two-stage and one-stage solutions;
@@ -26,12 +27,14 @@ Lengths are in metres, angles in radians unless a name says degrees.
 """
 
 from torch_rwpo.tasks.bar_window.collision import (
+    WALL_NAMES,
     BarCheck,
     bar_clearance,
     bar_segment,
     check_bar_trajectories,
     densify,
     wall_boxes,
+    wall_scene,
 )
 from torch_rwpo.tasks.bar_window.evaluation import BarWindowOutcome, evaluate_trajectory
 from torch_rwpo.tasks.bar_window.geometry import (
@@ -56,7 +59,9 @@ __all__ = [
     "feasibility",
     "random_windows",
     "bar_demos",
+    "WALL_NAMES",
     "wall_boxes",
+    "wall_scene",
     "bar_segment",
     "bar_clearance",
     "densify",

@@ -1,28 +1,33 @@
 """A batched geometric collision check of the bar's poses against the wall.
 
-:func:`check_bar_trajectories` checks poses along trajectories: the exact distance of the
-bar's axis segment to the wall's four boxes (golden-section search on the convex
-distance), and whether the bar's centre crosses the wall plane inside the window.
-:mod:`torch_rwpo.tasks.bar_window.mujoco` checks the same poses in MuJoCo.
+The wall is a :class:`~torch_rwpo.collision.scene.Scene` of four boxes around the window
+(:func:`wall_scene`), the bar a capsule: the signed distances are those of the collision
+layer (:meth:`Scene.distances <torch_rwpo.collision.scene.Scene.distances>`, closed form
+for capsule-box), the same the robot's links have to a scene. What is the bar's own: it is
+a held object, not a robot link, so its capsule is posed by the trajectory itself (its
+centre and orientation, :func:`bar_segment`) rather than by forward kinematics, and the
+check asks whether its centre crosses the wall plane inside the window
+(:func:`check_bar_trajectories`). :mod:`torch_rwpo.tasks.bar_window.mujoco` checks the same
+poses in MuJoCo.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import torch
 
-from torch_rwpo._checks import broadcast_shapes, check_int
-from torch_rwpo.numerics import safe_norm
+from torch_rwpo._checks import check_int
+from torch_rwpo.collision.scene import Obstacle, Scene
 from torch_rwpo.rotations import quaternion_from_xyz, rotate_vector
 from torch_rwpo.tasks.bar_window.geometry import BAR_AXIS, Bar, Wall, Window, check_window
 from torch_rwpo.tasks.bar_window.task import BarWindowTask
 
-__all__ = ["wall_boxes", "bar_segment", "bar_clearance", "densify", "BarCheck", "crossings",
-           "check_bar_trajectories"]
+__all__ = ["WALL_NAMES", "wall_boxes", "wall_scene", "bar_segment", "bar_clearance",
+           "densify", "BarCheck", "crossings", "check_bar_trajectories"]
 
-_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+#: The names of the wall's boxes, in the order of :func:`wall_boxes`.
+WALL_NAMES = ("wall_left", "wall_right", "wall_below", "wall_above")
 
 
 def wall_boxes(wall: Wall, window: Window, *, dtype: torch.dtype | None = None,
@@ -41,6 +46,17 @@ def wall_boxes(wall: Wall, window: Window, *, dtype: torch.dtype | None = None,
             torch.tensor(hi, dtype=dtype, device=device))
 
 
+def wall_scene(wall: Wall, window: Window, *, dtype: torch.dtype | None = None,
+               device=None) -> Scene:
+    """The wall as a :class:`~torch_rwpo.collision.scene.Scene` of the 4 boxes of
+    :func:`wall_boxes`, named :data:`WALL_NAMES`."""
+    lo, hi = wall_boxes(wall, window, dtype=torch.float64)
+    boxes = [Obstacle(name, "box", tuple(((a + b) / 2).tolist()), size=tuple(((b - a) / 2)
+                                                                           .tolist()))
+             for name, a, b in zip(WALL_NAMES, lo, hi, strict=True)]
+    return Scene(boxes, dtype=dtype or torch.get_default_dtype(), device=device)
+
+
 def bar_segment(positions: torch.Tensor, quaternions: torch.Tensor,
                 bar: Bar) -> tuple[torch.Tensor, torch.Tensor]:
     """The two ends ``(..., 3)`` each of the bar's axis at poses ``(..., 3)``, ``(..., 4)``."""
@@ -49,50 +65,20 @@ def bar_segment(positions: torch.Tensor, quaternions: torch.Tensor,
     return positions - half, positions + half
 
 
-def _point_box_distance(p: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor) -> torch.Tensor:
-    """Euclidean distance ``(...)`` of points ``(..., 3)`` to boxes ``[lo, hi]`` (broadcast);
-    0 inside."""
-    gap = torch.maximum(lo - p, p - hi).clamp_min(0.0)
-    return safe_norm(gap)
-
-
-def _segment_box_distance(a: torch.Tensor, b: torch.Tensor, lo: torch.Tensor,
-                          hi: torch.Tensor, iterations: int) -> torch.Tensor:
-    """Distance ``(..., M)`` of segments ``[a, b]`` ``(..., 3)`` to M boxes ``(M, 3)``.
-
-    ``t -> dist(a + t (b - a), box)`` is convex on [0, 1], so golden-section search finds
-    its minimum (to ``0.618^iterations`` of the segment); the ends are checked too.
-    """
-    a, b = a[..., None, :], b[..., None, :]
-    d = b - a
-
-    def f(t):
-        return _point_box_distance(a + t[..., None] * d, lo, hi)
-
-    shape = broadcast_shapes(a.shape[:-1], lo.shape[:-1])
-    t0 = a.new_zeros(shape)
-    t1 = a.new_ones(shape)
-    for _ in range(iterations):
-        c = t1 - _GOLDEN * (t1 - t0)
-        e = t0 + _GOLDEN * (t1 - t0)
-        left = f(c) <= f(e)  # a minimiser lies in [t0, e]
-        t1 = torch.where(left, e, t1)
-        t0 = torch.where(left, t0, c)
-    best = f(0.5 * (t0 + t1))
-    return torch.minimum(best, torch.minimum(f(torch.zeros_like(t0)), f(torch.ones_like(t0))))
-
-
 def bar_clearance(positions: torch.Tensor, quaternions: torch.Tensor, wall: Wall,
-                  window: Window, bar: Bar, *, iterations: int = 40) -> torch.Tensor:
+                  window: Window, bar: Bar) -> torch.Tensor:
     """Clearance ``(...)`` of the bar at poses ``(..., 3)``, ``(..., 4)`` from the wall.
 
-    The distance of the bar's axis segment to the nearest of the wall's boxes minus the
-    bar's radius: positive when free, <= 0 on contact (down to ``-radius`` when the axis
-    enters the wall). Batched, branch-free; the quaternions need not be canonical.
+    The smallest signed distance of the bar's capsule to the wall's boxes
+    (:func:`wall_scene`, :func:`torch_rwpo.collision.distances.capsule_box`): the exact
+    distance when free, <= 0 on contact; with the axis inside the wall, minus the depth of
+    its deepest point in a box and the radius. Batched, branch-free, differentiable; the
+    quaternions need not be canonical.
     """
-    lo, hi = wall_boxes(wall, window, dtype=positions.dtype, device=positions.device)
+    scene = wall_scene(wall, window, dtype=positions.dtype, device=positions.device)
     a, b = bar_segment(positions, quaternions, bar)
-    return _segment_box_distance(a, b, lo, hi, iterations).amin(-1) - bar.radius
+    radius = positions.new_full((1,), bar.radius)
+    return scene.distances(a[..., None, :], b[..., None, :], radius).amin((-2, -1))
 
 
 def densify(traj: torch.Tensor, substeps: int) -> torch.Tensor:
@@ -145,8 +131,8 @@ def crossings(traj: torch.Tensor, wall_x: float):
     return cross, at
 
 
-def check_bar_trajectories(traj: torch.Tensor, task: BarWindowTask, *, substeps: int = 4,
-                           iterations: int = 40) -> BarCheck:
+def check_bar_trajectories(traj: torch.Tensor, task: BarWindowTask, *,
+                           substeps: int = 4) -> BarCheck:
     """Check bar trajectories ``(..., T, 6)`` against the wall, batched.
 
     Every step and ``substeps - 1`` interpolated poses between steps are checked with
@@ -158,8 +144,7 @@ def check_bar_trajectories(traj: torch.Tensor, task: BarWindowTask, *, substeps:
                          f"{tuple(traj.shape)}")
     dense = densify(traj, substeps)
     q = quaternion_from_xyz(dense[..., 3:])
-    clear = bar_clearance(dense[..., :3], q, task.wall, task.window, task.bar,
-                          iterations=iterations)  # (..., T')
+    clear = bar_clearance(dense[..., :3], q, task.wall, task.window, task.bar)  # (..., T')
     hit_steps = clear <= 0
     hit = hit_steps.any(-1)
     first = torch.where(hit, hit_steps.to(torch.int8).argmax(-1), torch.full_like(

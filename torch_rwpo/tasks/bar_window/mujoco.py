@@ -23,20 +23,20 @@ import torch
 
 from torch_rwpo.rotations import quaternion_from_xyz
 from torch_rwpo.sim._mujoco import require_mujoco
-from torch_rwpo.tasks.bar_window.collision import densify, wall_boxes
+from torch_rwpo.tasks.bar_window.collision import WALL_NAMES, densify, wall_scene
 from torch_rwpo.tasks.bar_window.geometry import Bar, Wall, Window
 from torch_rwpo.tasks.bar_window.task import BarWindowTask
 
 __all__ = ["bar_window_xml", "bar_window_model", "mujoco_contacts", "mujoco_clearance",
            "mujoco_check_trajectories"]
 
-_WALL_NAMES = ("wall_left", "wall_right", "wall_below", "wall_above")
 _BAR_NAMES = ("bar", "bar_end0", "bar_end1")
 
 
 def bar_window_xml(wall: Wall, window: Window, bar: Bar) -> str:
-    """MJCF of the wall (4 boxes named ``wall_*``) and the bar on a free body, its axis
-    along the body's y (:data:`~torch_rwpo.tasks.bar_window.geometry.BAR_AXIS`).
+    """MJCF of the wall (the 4 boxes of
+    :func:`~torch_rwpo.tasks.bar_window.collision.wall_scene`) and the bar on a free body,
+    its axis along the body's y (:data:`~torch_rwpo.tasks.bar_window.geometry.BAR_AXIS`).
 
     The bar is the capsule of the torch check built as a cylinder (``bar``) and a sphere at
     each end (``bar_end0``, ``bar_end1``): the same set of points. Not a MuJoCo capsule:
@@ -44,13 +44,9 @@ def bar_window_xml(wall: Wall, window: Window, bar: Bar) -> str:
     thinner than the capsule is long (a bar stuck through the wall reports no contact and
     a positive distance); cylinder-box goes through the general convex collider and
     sphere-box is exact."""
-    lo, hi = wall_boxes(wall, window, dtype=torch.float64)
-    boxes = []
-    for name, a, b in zip(_WALL_NAMES, lo.tolist(), hi.tolist(), strict=True):
-        centre = " ".join(f"{(u + v) / 2:.12g}" for u, v in zip(a, b, strict=True))
-        half = " ".join(f"{(v - u) / 2:.12g}" for u, v in zip(a, b, strict=True))
-        boxes.append(f'    <geom name="{name}" type="box" pos="{centre}" size="{half}" '
-                     f'rgba="0.7 0.7 0.75 1"/>')
+    boxes = [f'    <geom name="{o.name}" type="box" pos="{_numbers(o.position)}" '
+             f'size="{_numbers(o.size)}" rgba="0.7 0.7 0.75 1"/>'
+             for o in wall_scene(wall, window, dtype=torch.float64).obstacles]
     h = bar.length / 2
     r = f"{bar.radius:.12g}"
     return f"""<mujoco model="bar_window">
@@ -67,6 +63,10 @@ def bar_window_xml(wall: Wall, window: Window, bar: Bar) -> str:
   </worldbody>
 </mujoco>
 """
+
+
+def _numbers(values) -> str:
+    return " ".join(f"{v:.12g}" for v in values)
 
 
 def bar_window_model(wall: Wall, window: Window, bar: Bar):
@@ -121,7 +121,7 @@ def mujoco_clearance(positions, quaternions, wall: Wall, window: Window, bar: Ba
     mujoco = require_mujoco()
     model = bar_window_model(wall, window, bar)
     data = mujoco.MjData(model)
-    ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in _WALL_NAMES]
+    ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in WALL_NAMES]
     bars = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in _BAR_NAMES]
     p, q, shape = _poses(positions, quaternions)
     out = np.empty(len(p))
