@@ -1,9 +1,12 @@
-"""The documentation builds without a warning (``sphinx-build -W``), gallery included."""
+"""The documentation builds without a warning (``sphinx-build -W``), gallery included; the
+scripts that make its figures run."""
 
 import os
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
@@ -68,3 +71,27 @@ def test_tests_named_in_the_docs_exist():
     for path, name in sorted(cited):
         source = (root / path).read_text()
         assert re.search(rf"^def {name}\(", source, re.M), f"{path}::{name} does not exist"
+
+
+@pytest.mark.outcome
+def test_the_collision_tutorials_figures(tmp_path):
+    """docs/collision_figures.py at its quick size: the four figures of docs/collision.md,
+    and the runs they show (the rate over seeds of the same task is
+    test_collision_objective.py's): without clearance the wrist's links pass through the
+    ball, with it the whole path clears it (its bound between the steps too)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("collision_figures",
+                                                  DOCS / "collision_figures.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    runs = module.main(quick=True, out=tmp_path)
+    for name in ("capsules.png", "table_scene.png", "with_without.png",
+                 "closest_approach.png"):
+        assert (tmp_path / name).stat().st_size > 20_000, name
+    without, with_ = runs["without clearance"]["report"], runs["with clearance"]["report"]
+    assert {("iiwa_link_6", "ball"), ("iiwa_link_7", "ball")} <= {
+        (a, b) for a, b, _, _ in without.colliding}
+    assert with_.collision_free and min(with_.path_clearance) > 0.01, with_.format()
+    assert float(runs["with clearance"]["wrist"].min()) > 0.05
+    assert max(runs["with clearance"]["via"]) < 0.06  # rad, joint space
