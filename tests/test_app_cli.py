@@ -504,11 +504,12 @@ def test_run_with_a_scene_reports_its_clearance_and_check_names_unplanned_obstac
     assert main(["run", str(config), "--out", str(out), "--scene",
                  str(tmp_path / "pillar.xml")]) == 0
     text = capsys.readouterr().out
-    assert ("clearance of the optimised mean trajectory from the pillar.xml scene and the "
-            "robot's own links (Penalties: margin 20 mm, weight 1):") in text
+    assert ("clearance of the optimised mean trajectory from the pillar.xml scene "
+            "(Penalties: margin 20 mm, weight 1):") in text
     table = text.split("weight 1):\n")[1]
     assert table.startswith("link ") and "closest to" in table.splitlines()[0]
     assert "iiwa_link_1-pillar from step 0" in table
+    assert "inf: no pair checked for iiwa_link_0 (a link that no joint moves" in table
     saved = load_result(out / "result.pt").config
     assert saved["scene"] == str((tmp_path / "pillar.xml").resolve())
     assert saved["clearance"]["margin"] == 0.02

@@ -286,17 +286,17 @@ def test_the_scene_key_and_the_clearance_defaults(tmp_path):
     config = load_config(write(tmp_path, IIWA_SCENE.format(scene="table")))
     assert config.scene == "table"
     assert config.clearance == {"margin": 0.02, "weight": 1.0, "substeps": 1,
-                                "self_collision": True} == CLEARANCE_DEFAULTS
+                                "self_collision": False} == CLEARANCE_DEFAULTS
     # a file, relative to the config's folder, kept as an absolute path (the result's
     # config, which the check reads, names the same file from anywhere)
     (tmp_path / "scenes").mkdir()
     (tmp_path / "scenes" / "shelf.xml").write_text("<mujoco/>")
     text = IIWA_SCENE.format(scene="scenes/shelf.xml") + (
-        "[clearance]\nmargin = 0.05\nweight = 10\nsubsteps = 2\nself_collision = false\n")
+        "[clearance]\nmargin = 0.05\nweight = 10\nsubsteps = 2\nself_collision = true\n")
     config = load_config(write(tmp_path, text))
     assert config.scene == str((tmp_path / "scenes" / "shelf.xml").resolve())
     assert config.clearance == {"margin": 0.05, "weight": 10.0, "substeps": 2,
-                                "self_collision": False}
+                                "self_collision": True}
     assert config.to_dict()["scene"] == config.scene
     assert config.to_dict()["clearance"] == config.clearance
     assert load_config(write(tmp_path, JOINT_SPACE)).scene is None

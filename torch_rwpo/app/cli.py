@@ -211,6 +211,12 @@ def run(config, *, checkpoint_every: int | None = None, resume: bool = False,
               f"{1e3 * config.clearance['margin']:g} mm, weight "
               f"{config.clearance['weight']:g}):")
         print(outcome.clearance.format())
+        unchecked = [n for n, c in zip(outcome.clearance.links, outcome.clearance.clearance,
+                                       strict=True) if c == float("inf")]
+        if unchecked:
+            print(f"inf: no pair checked for {', '.join(unchecked)} (a link that no joint "
+                  f"moves is never checked against the scene; self pairs are "
+                  f"{'on' if config.clearance['self_collision'] else 'off'})")
     via_points = torch.tensor([v.target for v in config.via_points])
     try:
         figures = _figures(outcome, n_steps, via_points, config.out,

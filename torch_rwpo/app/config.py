@@ -10,8 +10,8 @@ end-effector positions), the via points and the hyperparameters::
     out = "out/pick"                   # optional: output folder (default out/<name>),
                                        #   relative to the current directory
     scene = "table"                    # optional, with a [robot]: keep the whole arm clear of
-                                       #   a scene's obstacles: "table", "empty" (self pairs
-                                       #   only) or a MuJoCo scene file (relative to the
+                                       #   a scene's obstacles: "table", "empty" (none) or a
+                                       #   MuJoCo scene file (relative to the
                                        #   config file); `torch-rwpo check` executes the
                                        #   result in the same scene (torch_rwpo.app.scene)
 
@@ -76,7 +76,7 @@ end-effector positions), the via points and the hyperparameters::
     margin = 0.02                      # m: a capsule pair closer than this is penalised
     weight = 1.0                       # weight * sum of (margin - clearance)^2 in m^2
     substeps = 1                       # configurations per stretch between steps
-    self_collision = true              # the robot's own link pairs count too
+    self_collision = false             # whether the robot's own link pairs count too
 
 Every key is checked: an unknown key, a value of the wrong type or out of range (numbers
 must be finite and at most :data:`MAX_MAGNITUDE` in magnitude: TOML reads ``inf``,
@@ -483,7 +483,8 @@ def _scene(read, top: dict, base: Path, has_robot: bool) -> tuple[str | None, di
     if top["scene"] is None:
         if top["clearance"] is not None:
             raise read.error("[clearance] ", "needs the key 'scene' (a built-in scene name or "
-                             "a MuJoCo scene file; 'empty' for self-collision only)")
+                             "a MuJoCo scene file; 'empty' and self_collision = true for "
+                             "self-collision only)")
         return None, None
     if not has_robot:
         raise read.error("", "scene needs a [robot]: the clearance is that of the robot's "

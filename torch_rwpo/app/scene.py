@@ -19,15 +19,20 @@ __all__ = ["BUILTIN_SCENES", "CLEARANCE_DEFAULTS", "clearance_for", "load_scene"
 _SCENES = Path(__file__).resolve().parents[1] / "robots" / "scenes"
 
 #: The built-in scenes, ``torch_rwpo/robots/scenes/<name>.xml``: "table" (the thesis' table
-#: with its U- and S-shapes, laid out for the iiwa) and "empty" (no obstacles: the
-#: robot's self-collision pairs only).
+#: with its U- and S-shapes, laid out for the iiwa) and "empty" (no obstacles: with
+#: ``self_collision = true``, the robot's self-collision pairs only).
 BUILTIN_SCENES = tuple(sorted(p.stem for p in _SCENES.glob("*.xml")))
 
 #: The ``[clearance]`` keys' defaults: the clearance (m) below which a pair is penalised,
 #: the cost's weight (its unit is m^2 summed over the steps and pairs:
 #: :class:`~torch_rwpo.collision.objective.Clearance`), the configurations per stretch
-#: between steps, and whether the robot's self pairs count.
-CLEARANCE_DEFAULTS = {"margin": 0.02, "weight": 1.0, "substeps": 1, "self_collision": True}
+#: between steps, and whether the robot's self pairs count. Self pairs are off by default:
+#: the iiwa's capsules of links 5 and 7 come within 7.5 mm of each other in ordinary
+#: configurations (the capsules bound the links from outside), so a margin pushes them
+#: apart for nothing: on the demo's task at 10 iterations x 32 samples x 30 steps the
+#: grasp ended 21 mm from its target with them, 11 mm without (and without a scene;
+#: benchmarks/bench_scene_run.py, docs/performance.md).
+CLEARANCE_DEFAULTS = {"margin": 0.02, "weight": 1.0, "substeps": 1, "self_collision": False}
 
 
 def resolve_scene(value: str, base: Path, *, what: str) -> str:
