@@ -2,6 +2,7 @@
 
 import pytest
 import torch
+from test_app_runner import IIWA_TASK
 
 from torch_rwpo.app.config import ConfigError, load_config
 from torch_rwpo.app.runner import DEMO_CONFIG
@@ -268,16 +269,7 @@ def test_a_missing_dataset_is_named(tmp_path):
         load_config(write(tmp_path, DATASET.format(path="gone", options='format = "lerobot"')))
 
 
-IIWA_SCENE = """
-seed = 3
-scene = {scene!r}
-[demos]
-scenario = "iiwa_table"
-[robot]
-urdf = "iiwa14"
-[[via_points]]
-target = [0.65, 0.0, 0.15]
-"""
+IIWA_SCENE = "scene = {scene!r}\n" + IIWA_TASK
 
 
 def test_the_scene_key_and_the_clearance_defaults(tmp_path):

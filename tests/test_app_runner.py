@@ -109,8 +109,8 @@ PILLAR_SCENE = """<mujoco model="pillar">
 </mujoco>
 """
 
-IIWA_SCENE = """
-scene = "pillar.xml"
+#: The iiwa at its table task through one via point (a config's tables, no scene).
+IIWA_TASK = """
 [demos]
 scenario = "iiwa_table"
 [robot]
@@ -118,7 +118,9 @@ urdf = "iiwa14"
 [[via_points]]
 target = [0.65, 0.0, 0.15]
 phase = 0.5
-[rwpo]
+"""
+
+IIWA_SCENE = 'scene = "pillar.xml"\n' + IIWA_TASK + """[rwpo]
 iterations = 1
 samples = 4
 n_steps = 8
