@@ -259,7 +259,7 @@ def main(quick: bool = False, out: Path | str = "docs/_static/collision") -> dic
               + ", ".join(f"{v.name} {d:.3f}" for v, d in zip(vias, run["via"], strict=True)))
         print(run["report"].format())
     for file, fig in figures.items():
-        fig.savefig(out / file, dpi=90)
+        fig.savefig(out / file, dpi=60 if quick else 90)
     print(f"written to {out}/: {', '.join(figures)}")
     return runs
 
