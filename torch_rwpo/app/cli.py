@@ -531,8 +531,8 @@ def _add_run_options(p: argparse.ArgumentParser, default_out: str) -> None:
                    "run, cached on disk, then faster iterations (docs/performance.md)")
     p.add_argument("--scene", default=None, metavar="NAME|FILE",
                    help="keep the whole arm clear of a scene's obstacles: 'table', 'empty' "
-                   "(self-collision only) or a MuJoCo scene file (override the config's "
-                   "scene; its [clearance] or the defaults: margin 0.02 m, weight 1); "
+                   "(no obstacles) or a MuJoCo scene file (override the config's scene; "
+                   "its [clearance] or the defaults: margin 0.02 m, weight 1, no self pairs); "
                    "`torch-rwpo check` then executes the result in that scene")
     p.add_argument("--threads", type=int, default=None, metavar="N",
                    help="torch's CPU threads for the run (override the config's threads; "
@@ -597,11 +597,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "check", help="execute a saved result in MuJoCo, on its robot, and report it",
         formatter_class=_HelpFormatter,
-        description="Execute a result in MuJoCo on the robot it was made with (the table "
-        "scene for the built-in iiwa14, an empty one for other robots unless --scene names "
-        "one): its mean trajectory and SAMPLES trajectories sampled from the optimised "
-        "ProMP, each tracked by the robot's position servos for DURATION seconds, and print "
-        "one row per trajectory. A trajectory passes when the executed end effector comes "
+        description="Execute a result in MuJoCo on the robot it was made with (in the scene "
+        "its run kept clear of, else the table scene for the built-in iiwa14 and an empty "
+        "one for other robots, unless --scene names one): its mean trajectory and SAMPLES "
+        "trajectories sampled from the optimised ProMP, each tracked by the robot's "
+        "position servos for DURATION seconds, and print one row per trajectory. A "
+        "trajectory passes when the executed end effector comes "
         "within 15 mm of every via point, tracks the planned path with an rms error of at "
         "most 5 mm, touches nothing, stays within the joint position and velocity limits "
         "and the simulation stays stable (torch_rwpo.sim.Thresholds). The trajectories are "
@@ -633,7 +634,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jerk-limit", default=None, metavar="J",
                    help="joint jerk limit in rad/s^3, as --acceleration-limit")
     p.add_argument("--scene", default=None, help="'table', 'empty' or an MJCF scene file "
-                   "(default: table for the iiwa, empty for other robots)")
+                   "(default: the scene of the result's run if it had one, else table for the "
+                   "iiwa, empty for other robots); contacts with obstacles the run's scene did "
+                   "not model are named")
     p.add_argument("--render", type=Path, default=None, metavar="DIR",
                    help="also write a PNG of each execution and a GIF of the mean's to DIR")
     p = sub.add_parser(
