@@ -89,7 +89,9 @@ def main() -> None:
                          1e3 * r["demo depth"], 1e3 * r["via"], 1e3 * r["mean clearance"],
                          1e3 * r["planned clearance"], 100 * r["free"], r["contacts"],
                          r["seconds"], "yes" if r["ok"] else "NO"])
-            print(f"variant {seed}: {'solved' if r['ok'] else 'NOT solved'}", flush=True)
+            print(f"variant {seed}: {'solved' if r['ok'] else 'NOT solved'} "
+                  f"({', '.join(f'{k} {v:.4g}' for k, v in r.items() if k != 'seed')})",
+                  flush=True)
     print(format_table(["variant", "demos' mean collides", "its clearance (mm)",
                         "farthest via (mm)", "mean clearance (mm)", "planning scene (mm)",
                         "samples free (%)", "MuJoCo contacts", "seconds", "solved"], rows))

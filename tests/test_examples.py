@@ -100,6 +100,8 @@ EXAMPLE_TESTS = {
     "iiwa_via_points": "test_tasks_iiwa.py::test_iiwa_example_reaches_every_task_space_via_point",
     "iiwa_mujoco_check":
         "test_sim_execute.py::test_iiwa_example_optimised_trajectory_executes_cleanly",
+    "disentangling":
+        "test_tasks_disentangling.py::test_example_plans_small_variants_clear_of_the_scene",
     "bar_through_window":
         "test_tasks_bar_window_solve.py::test_example_two_stage_passes_one_stage_does_not",
     "haptic_guidance": "test_user_simulation.py::test_example_guidance_reduces_the_via_point_error",

@@ -2,5 +2,7 @@
 
 - :mod:`~torch_rwpo.tasks.scenarios`: demonstrations and via points of the 3D experiments;
 - :mod:`~torch_rwpo.tasks.iiwa`: the iiwa table task and its task-space recipe;
+- :mod:`~torch_rwpo.tasks.disentangling`: the iiwa disentangling task on the table scene,
+  clear of the U- and S-shapes;
 - :mod:`~torch_rwpo.tasks.bar_window`: the bar through the window.
 """
