@@ -21,9 +21,16 @@ The table also says whether the demonstrations' mean collided (the task's premis
 seconds per variant (wall time of fitting, conditioning, RWPO and refinement; noisy on a
 shared machine).
 
+``--overhead N`` times instead, on the first N variants (medians, wall time, one thread):
+the clearance cost on one RWPO update's configurations (3 objectives x 60 samples x 30
+steps) unsplit on the full scene, unsplit on the planning scene and split
+(``task_clearance``), and ``solve_disentangling`` with and without the clearance costs
+(``weight=0``: the same RWPO run and refinement without them).
+
 Run::
 
     MUJOCO_GL=egl python benchmarks/bench_disentangling.py [--variants 50] [--first 0]
+    python benchmarks/bench_disentangling.py --overhead 3
 """
 
 from __future__ import annotations
@@ -32,6 +39,7 @@ import argparse
 import os
 import tempfile
 import time
+from dataclasses import replace
 
 import torch
 
@@ -69,16 +77,59 @@ def evaluate(kin, robot, seed: int, directory: str) -> dict:
             "seconds": solution.seconds, "ok": ok}
 
 
+def _seconds(costs, q: torch.Tensor, repeats: int = 3) -> float:
+    """Median wall time of the summed ``costs`` on trajectories ``q``."""
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        sum(c(q) for c in costs)
+        times.append(time.perf_counter() - start)
+    return sorted(times)[len(times) // 2]
+
+
+def overhead(kin, robot, seeds) -> None:
+    settings = DisentanglingSettings()
+    rows = []
+    for seed in seeds:
+        variant = disentangling_variant(seed)
+        with_costs = solve_disentangling(kin, variant, robot=robot, seed=seed)
+        without = solve_disentangling(kin, variant, robot=robot, seed=seed,
+                                      settings=replace(settings, weight=0.0))
+        q = with_costs.sample(3 * settings.samples,
+                              generator=torch.Generator().manual_seed(seed))
+        excluded = with_costs.clearance.excluded
+        full = Clearance(robot, variant.scene(), ignore=excluded)
+        planning = Clearance(robot, variant.planning_scene(), ignore=excluded)
+        split = with_costs.clearance.costs
+        with torch.no_grad():
+            t_full = _seconds([full], q)
+            t_planning = _seconds([planning], q)
+            t_split = _seconds(split, q)
+        rows.append([seed, 1e3 * t_full, 1e3 * t_planning, 1e3 * t_split, t_full / t_split,
+                     without.seconds, with_costs.seconds,
+                     with_costs.seconds / without.seconds,
+                     1e3 * float(without.via_distances.max()),
+                     1e3 * min(full.report(without.mean).clearance)])
+    print(format_table(["variant", "full scene (ms)", "planning scene (ms)", "split (ms)",
+                        "full / split", "solve without (s)", "solve with (s)", "ratio",
+                        "without: farthest via (mm)", "without: clearance (mm)"], rows))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--variants", type=int, default=50)
     parser.add_argument("--first", type=int, default=0, help="seed of the first variant")
+    parser.add_argument("--overhead", type=int, default=0,
+                        help="time the clearance costs on this many variants instead")
     args = parser.parse_args()
     os.environ.setdefault("MUJOCO_GL", "egl")
     torch.set_num_threads(1)
     kin = Kinematics.iiwa14()
     robot = RobotCollision.from_kinematics(kin)
     print(f"settings: {DisentanglingSettings()}")
+    if args.overhead:
+        overhead(kin, robot, range(args.first, args.first + args.overhead))
+        return
     rows, results = [], []
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as directory:

@@ -389,7 +389,8 @@ class DisentanglingSettings:
         and steps. RWPO's relative temperature divides each update's costs by their
         spread, so what matters is the cost's spread beside the via points' distances
         (m): with 10, a sample whose wrist sits 1 cm inside the margin at one step pays
-        1 mm of distance, one that sweeps through the bar pays metres.
+        1 mm of distance, one that sweeps through the bar pays metres. 0: no clearance
+        costs at all (the same run without them, for comparison).
     refine_steps : int
         L-BFGS steps of :func:`~torch_rwpo.refine.refine_mean` after RWPO (0: none).
     """
@@ -482,7 +483,7 @@ def solve_disentangling(kinematics: KinematicsLike, variant: DisentanglingVarian
                                  scenario.phases, n_steps=T)
     objectives = scenario.objectives(dtype=dtype)
     penalties = Penalties(**IIWA_PENALTIES, map=kinematics.position,
-                          costs=list(clearance.costs))
+                          costs=list(clearance.costs) if settings.weight > 0 else [])
     opt = RWPO(conditioned, objectives, samples=settings.samples, n_steps=T,
                penalties=penalties, generator=torch.Generator().manual_seed(seed))
     with warnings.catch_warnings():  # the refinement below puts the mean onto them
