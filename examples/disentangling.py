@@ -44,6 +44,8 @@ from torch_rwpo.kinematics import Kinematics  # noqa: E402
 from torch_rwpo.sim import format_reports, save_png  # noqa: E402
 from torch_rwpo.tasks.disentangling import (  # noqa: E402
     DISENTANGLING_NAMES,
+    LAYOUT,
+    MOVED_BODIES,
     DisentanglingSettings,
     check_in_mujoco,
     disentangling_variant,
@@ -127,8 +129,9 @@ def main(*, seed: int = 0, settings: DisentanglingSettings | None = None,
     clearance = Clearance(robot, variant.scene(), margin=solution.clearance.costs[0].margin,
                           ignore=solution.clearance.excluded)
     before, after = clearance.report(solution.demo_mean), clearance.report(solution.mean)
-    moved = "; ".join(f"{1e3 * x:+.0f}, {1e3 * y:+.0f} mm" for x, y, _ in variant.offsets)
-    print(f"variant {seed}: U-shapes moved by (x, y) {moved} from the task's layout")
+    moved = "; ".join(f"{name} {1e3 * (x - bx):+.0f}, {1e3 * (y - by):+.0f} mm" for name, (x, y, _),
+                      (bx, by, _) in zip(MOVED_BODIES, variant.offsets, LAYOUT, strict=True))
+    print(f"variant {seed}: the U-shapes moved (x, y) from the task's layout: {moved}")
     print("self pairs left out (closer than the margin in the demonstrations): "
           + (", ".join("-".join(p) for p in solution.clearance.excluded) or "none"))
     print(f"\nthe demonstrations' mean (collision-free: {before.collision_free}):")
