@@ -100,6 +100,8 @@ def test_planning_scene_bounds_the_full_scene_and_split_costs_equal_the_whole(ii
     # no configuration is clearer of the planning scene than of the full one
     full = Clearance(robot, variant.scene(dtype=torch.float64), ignore=split.excluded)
     assert (whole.distances(q).amin((-2, -1)) <= full.distances(q).amin((-2, -1))).all()
+    with pytest.raises(ValueError, match=r"demos\[0\] must be a joint trajectory"):
+        task_clearance(robot, planning, [kin.home], margin=0.05, weight=3.0)
     # float64 gradients of the split cost
     x = q[:2, :2].clone().requires_grad_()
     assert torch.autograd.gradcheck(lambda t: sum(c(t) for c in split.costs), (x,))

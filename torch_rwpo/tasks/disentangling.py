@@ -210,6 +210,7 @@ class DisentanglingVariant:
         return path
 
 
+@functools.cache
 def _u_right_origin() -> tuple[float, float, float]:
     root = ET.parse(SCENES / "table.xml").getroot()
     body = next(b for b in root.iter("body") if b.get("name") == "u_right")
@@ -335,6 +336,12 @@ def task_clearance(robot: RobotCollision, scene: Scene, demos, *, margin: float,
     if not isinstance(scene, Scene):
         raise TypeError(f"scene must be a Scene, got {type(scene).__name__}")
     margin = check_positive(margin, "margin", allow_zero=True)
+    n = robot.frames.n_joints
+    for i, d in enumerate(demos):
+        if not isinstance(d, torch.Tensor) or d.ndim != 2 or d.shape[-1] != n:
+            got = tuple(d.shape) if isinstance(d, torch.Tensor) else type(d).__name__
+            raise ValueError(f"demos[{i}] must be a joint trajectory (T_i, n_joints) = "
+                             f"(T_i, {n}), got {got}")
     self_only = Clearance(robot, None, margin=margin)
     excluded = []
     if self_only.pairs:
@@ -467,7 +474,10 @@ def solve_disentangling(kinematics: KinematicsLike, variant: DisentanglingVarian
     if not isinstance(variant, DisentanglingVariant):
         raise TypeError(f"variant must be a DisentanglingVariant, got "
                         f"{type(variant).__name__}")
-    settings = settings or DisentanglingSettings()
+    settings = DisentanglingSettings() if settings is None else settings
+    if not isinstance(settings, DisentanglingSettings):
+        raise TypeError(f"settings must be a DisentanglingSettings or None, got "
+                        f"{type(settings).__name__}")
     check_int(seed, "seed", minimum=0)
     start = time.perf_counter()
     robot = robot or RobotCollision.from_kinematics(kinematics)
