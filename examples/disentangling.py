@@ -32,12 +32,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering: before MuJoCo i
 import argparse  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-import matplotlib  # noqa: E402
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
 
 from torch_rwpo.collision import Clearance, RobotCollision  # noqa: E402
 from torch_rwpo.kinematics import Kinematics  # noqa: E402
@@ -71,7 +68,8 @@ def plot_closest_approach(kin, clearance: Clearance, solution, path: Path) -> Pa
     robot (the y-z plane, right) in front of the U-shapes and S-shapes, for the
     demonstrations' mean and the plan."""
     variant = solution.variant
-    fig, (ax, front) = plt.subplots(1, 2, figsize=(12, 5), width_ratios=(1.25, 1))
+    fig = Figure(figsize=(12, 5))
+    ax, front = fig.subplots(1, 2, width_ratios=(1.25, 1))
     colours = dict(zip(WRIST, ("tab:blue", "tab:orange", "tab:green"), strict=True))
     for traj, style, label in ((solution.demo_mean, "--", "demonstrations' mean"),
                                (solution.mean, "-", "planned mean")):
@@ -112,7 +110,6 @@ def plot_closest_approach(kin, clearance: Clearance, solution, path: Path) -> Pa
     front.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 
