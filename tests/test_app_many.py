@@ -101,7 +101,7 @@ def test_batches_hold_compatible_tasks_in_order():
 
 def test_a_record_is_the_task_run_alone_with_its_seed(reference):
     """The record of task c03, solved in a batch of six, against RWPO run on that task
-    alone (unbatched) with its seed."""
+    alone (unbatched) with its seed (a sequence of its one generator: per-task streams)."""
     task = cartesian_tasks(6)[3]
     s = task.settings
     promp = ProMP(3, s["n_basis"], cov_floor=s["cov_floor"]).fit(cartesian_scenario(seed=0).demos)
@@ -110,7 +110,7 @@ def test_a_record_is_the_task_run_alone_with_its_seed(reference):
                samples=s["samples"], n_steps=s["n_steps"], beta=s["beta"],
                relevance=PCCRelevance(samples=s["relevance_samples"]),
                penalties=Penalties(length=s["length"], jerk=s["jerk"]),
-               generator=torch.Generator().manual_seed(task.seed))
+               generator=[torch.Generator().manual_seed(task.seed)])
     with pytest.warns(Warning):  # three iterations reach nothing
         alone = opt.run(s["iterations"])
     record = reference["c03"]

@@ -1,11 +1,12 @@
 """Per-task random streams: a task's run in a batch equals the same task run alone."""
 
+import numpy as np
 import pytest
 import torch
 
 from torch_rwpo import ProMP
 from torch_rwpo.demos import synthetic_demos
-from torch_rwpo.numerics import sequential_matmul, sequential_sum
+from torch_rwpo.numerics import ORDERED_BLOCK, ordered_matmul, ordered_sum
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.relevance import PCCRelevance, SigmoidRelevance
 from torch_rwpo.rwpo import RWPO
@@ -68,17 +69,48 @@ def test_states_round_trip_and_seeds():
         TaskGenerators([torch.Generator(), 3])
 
 
-def test_sequential_sums_and_products_add_in_order_whatever_the_layout():
-    x = torch.randn(300, 13, generator=torch.Generator().manual_seed(0)) * 1e3
-    ref = x.double().cumsum(0)[-1]  # float64 in order: the reference
-    assert torch.equal(sequential_sum(x, 0)[0], ref.float())
+def scalar_ordered_sum(values: list[float]) -> float:
+    """ordered_sum's order on Python scalars, in float32 (numpy): each block of
+    ORDERED_BLOCK added by halves (an odd entry out onto the first), then the blocks' sums
+    one after the other in float64 (torch's CPU cumulative sum of float32), rounded."""
+    def halves(v):
+        v = [np.float32(a) for a in v]
+        while len(v) > 1:
+            h = len(v) // 2
+            out = [np.float32(v[i] + v[h + i]) for i in range(h)]
+            if len(v) % 2:
+                out[0] = np.float32(out[0] + v[-1])
+            v = out
+        return v[0]
+
+    blocks = [halves(values[i:i + ORDERED_BLOCK]) for i in range(0, len(values), ORDERED_BLOCK)]
+    total = np.float64(0.0)
+    for b in blocks:
+        total += np.float64(b)
+    return float(np.float32(total))
+
+
+@pytest.mark.parametrize("n", [1, 5, 16, 64, 75, 300])
+def test_ordered_sums_and_products_take_one_order_whatever_the_layout(n):
+    x = torch.randn(n, 13, generator=torch.Generator().manual_seed(n)) * 1e3
+    total = ordered_sum(x, 0)
+    assert total.shape == (1, 13)
+    ref = torch.tensor([scalar_ordered_sum(x[:, j].tolist()) for j in range(13)])
+    assert torch.equal(total[0], ref)  # the order the docstring gives, bit for bit
+    torch.testing.assert_close(total[0].double(), x.double().sum(0), rtol=1e-6, atol=1e-3)
     for b in range(13):  # a column alone (contiguous) gives the bits of the batch
-        assert torch.equal(sequential_sum(x[:, b].contiguous(), 0), sequential_sum(x, 0)[:, b])
+        assert torch.equal(ordered_sum(x[:, b].contiguous(), 0), total[:, b])
+    # along a middle dim of a strided view, and after a running total of earlier entries
+    y = x.T.reshape(13, 1, n).expand(13, 2, n).transpose(1, 2)  # (13, n, 2), strided
+    assert torch.equal(ordered_sum(y, 1)[:, 0, 1], total[0])
+    start = torch.full((1, 13), 7.0, dtype=torch.float64)
+    torch.testing.assert_close(ordered_sum(x.double(), 0, start=start), start + x.double().sum(0),
+                               rtol=1e-12, atol=1e-9)
     a, m = x[:18, :6], torch.randn(6, 40, generator=torch.Generator().manual_seed(1))
-    product = sequential_matmul(a, m)
+    product = ordered_matmul(a, m)
     torch.testing.assert_close(product.double(), a.double() @ m.double(), rtol=1e-6, atol=1e-3)
     for rows in (1, 3, 7):  # a row's bits do not depend on the rows beside it
-        assert torch.equal(sequential_matmul(a[:rows], m), product[:rows])
+        assert torch.equal(ordered_matmul(a[:rows], m), product[:rows])
 
 
 @pytest.mark.parametrize("relevance", ["pcc", "uniform", "sigmoid"])
@@ -95,7 +127,8 @@ def test_a_task_in_a_batch_equals_the_task_alone_bit_for_bit(promp, relevance):
     other = run(promp.expand(3), targets[[2, 0, 1]],
                 [torch.Generator().manual_seed(SEEDS[i]) for i in (2, 0, 1)], relevance=strategy)
     for b, seed in enumerate(SEEDS):
-        alone = run(promp, targets[b], torch.Generator().manual_seed(seed), relevance=strategy)
+        # alone: a sequence of its one generator (the sums of per-task streams)
+        alone = run(promp, targets[b], [torch.Generator().manual_seed(seed)], relevance=strategy)
         cov = torch.diagonal(batched.promp.cov, dim1=-2, dim2=-1)
         assert torch.equal(batched.promp.mean[b], alone.promp.mean), b
         assert torch.equal(cov[b], torch.diagonal(alone.promp.cov))
@@ -117,7 +150,7 @@ def test_in_float64_a_batched_task_differs_from_alone_by_rounding_only(promp):
     targets = torch.stack([task_targets(b) for b in range(3)]).double()
     batched = run(p.expand(3), targets, TaskGenerators.from_seeds(SEEDS[:3]))
     for b in range(3):
-        alone = run(p, targets[b], torch.Generator().manual_seed(SEEDS[b]))
+        alone = run(p, targets[b], [torch.Generator().manual_seed(SEEDS[b])])
         torch.testing.assert_close(batched.promp.mean[b], alone.promp.mean, rtol=0, atol=1e-10)
 
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import torch
 
-from torch_rwpo.numerics import sequential_mean_std, sequential_sum
+from torch_rwpo.numerics import ordered_mean_std, ordered_sum
 from torch_rwpo.units import format_distance
 
 __all__ = ["ObjectiveReport", "UnreachedWarning", "PrecisionWarning", "REPORT_SAMPLES",
@@ -76,7 +76,8 @@ def unresolved_message(name: str, mapped: torch.Tensor, target: torch.Tensor,
             f"targets (subtract a point near them, e.g. the first demonstration's start)")
 
 
-def task_scale(mapped: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+def task_scale(mapped: torch.Tensor, target: torch.Tensor, *, ordered: bool = False
+               ) -> torch.Tensor:
     """The extent of a trajectory in a via point's space, its target included.
 
     Parameters
@@ -86,6 +87,9 @@ def task_scale(mapped: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
         trajectory through the via point's map).
     target : torch.Tensor
         ``(*batch, P)`` or ``(P,)``.
+    ordered : bool
+        The sum of squares in :func:`~torch_rwpo.numerics.ordered_sum`'s order: the same
+        bits alone and in a batch.
 
     Returns
     -------
@@ -94,8 +98,10 @@ def task_scale(mapped: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """
     target = target.to(mapped.dtype).expand(*mapped.shape[:-2], mapped.shape[-1])
     points = torch.cat([mapped, target[..., None, :]], dim=-2)
-    # the sum of squares in order (sequential_sum): the same bits alone and in a batch
-    return sequential_sum((points.amax(-2) - points.amin(-2)).square(), -1).squeeze(-1).sqrt()
+    extent = points.amax(-2) - points.amin(-2)
+    if not ordered:
+        return torch.linalg.vector_norm(extent, dim=-1)
+    return ordered_sum(extent.square(), -1).squeeze(-1).sqrt()
 
 
 @dataclass(frozen=True)
@@ -131,12 +137,15 @@ class ObjectiveReport:
 
     @classmethod
     def from_distances(cls, distances: torch.Tensor, tolerance: torch.Tensor,
-                       history: torch.Tensor | None = None) -> ObjectiveReport:
+                       history: torch.Tensor | None = None, *,
+                       ordered: bool = False) -> ObjectiveReport:
         """The report of distances ``(O, S, *batch)`` against tolerances ``(O, *batch)``;
         ``history``: the run's mean distances per iteration ``(iterations, O, *batch)``,
-        for :attr:`stalled` (False without)."""
-        # sums in order over the samples: a task's report does not depend on its batch
-        distance, spread = sequential_mean_std(distances, 1)
+        for :attr:`stalled` (False without). With ``ordered`` the mean and spread sum in
+        :func:`~torch_rwpo.numerics.ordered_sum`'s order: a task's report does not depend
+        on its batch."""
+        distance, spread = (ordered_mean_std(distances, 1) if ordered
+                            else (distances.mean(1), distances.std(1)))
         reached = ~(distance > tolerance)  # NaN tolerance (no target): reached
         collapsed = ~reached & (spread < COLLAPSE_RATIO * distance)
         still = torch.zeros_like(reached) if history is None else stalled(history)

@@ -1,4 +1,5 @@
-"""Numerical helpers shared by the kernels: denormal flushing and short vector norms."""
+"""Numerical helpers shared by the kernels: denormal flushing, short vector norms and sums
+whose order of additions does not depend on the batch."""
 
 from __future__ import annotations
 
@@ -6,8 +7,8 @@ import math
 
 import torch
 
-__all__ = ["flush_tiny", "safe_norm", "sequential_matmul", "sequential_mean_std", "sequential_sum",
-           "squared_norm"]
+__all__ = ["ORDERED_BLOCK", "flush_tiny", "ordered_matmul", "ordered_mean_std", "ordered_sum",
+           "safe_norm", "squared_norm"]
 
 
 def flush_tiny(values: torch.Tensor) -> torch.Tensor:
@@ -61,34 +62,73 @@ def safe_norm(x: torch.Tensor, keepdim: bool = False, *, dim: int = -1) -> torch
     return squared_norm(x, keepdim, dim=dim).clamp_min(torch.finfo(x.dtype).tiny).sqrt()
 
 
-def sequential_sum(x: torch.Tensor, dim: int = 0) -> torch.Tensor:
-    """The sum of ``x`` along ``dim`` (kept, of size 1), adding the entries one after the
-    other in their order.
+#: entries per block of :func:`ordered_sum`: added pairwise within, the blocks in order
+ORDERED_BLOCK = 16
+
+
+def ordered_sum(x: torch.Tensor, dim: int = 0, *, start: torch.Tensor | None = None
+                ) -> torch.Tensor:
+    """The sum of ``x`` along ``dim`` (kept, of size 1) in an order fixed by the size of
+    ``dim`` alone, whatever the other dims and the memory layout.
+
+    The entries are taken in blocks of :data:`ORDERED_BLOCK` consecutive ones (the last
+    may be shorter); each block is added pairwise (its halves, elementwise, until one is
+    left; an odd entry out goes onto the first), and the blocks' sums one after the other
+    (a cumulative sum; on the CPU accumulated in float64 for float32), after ``start``
+    where given (a running total of earlier entries, of the shape of the result).
 
     torch's reductions choose their order of additions by the memory layout (a contiguous
     dim is summed with several vector accumulators, a strided one column by column), so
     the sum of one task's samples changes in its last bits with the number of tasks in a
-    batch. A cumulative sum adds in order whatever the layout (on the CPU in float64 for
-    float32 inputs): the same bits for a task alone and in any batch.
+    batch; this order does not: the same bits for a task alone and in any batch. It costs
+    a few elementwise additions over halves and a cumulative sum over one entry in
+    :data:`ORDERED_BLOCK` (docs/performance.md).
     """
     if x.ndim == 0:
-        return x
-    # a copy: a view would keep (and torch.save would store) the whole cumulative sum
-    return x.cumsum(dim).narrow(dim, x.shape[dim] - 1, 1).clone()
-
-
-def sequential_mean_std(x: torch.Tensor, dim: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """The mean and the unbiased standard deviation of ``x`` along ``dim`` (removed), as
-    ``torch.std_mean`` gives them, with sums in order (:func:`sequential_sum`)."""
+        return x if start is None else start + x
+    dim = dim % x.ndim
     n = x.shape[dim]
-    mean = sequential_sum(x, dim) / n
-    std = (sequential_sum((x - mean).square(), dim) / (n - 1)).sqrt()
+    full = n - n % ORDERED_BLOCK
+    sums = [] if start is None else [start]
+    if full:
+        blocks = x.narrow(dim, 0, full).unflatten(dim, (full // ORDERED_BLOCK, ORDERED_BLOCK))
+        sums.append(_pairwise_sum(blocks, dim + 1).squeeze(dim + 1))
+    if n > full:
+        sums.append(_pairwise_sum(x.narrow(dim, full, n - full), dim))
+    if not sums:  # an empty dim
+        return x.sum(dim, keepdim=True)
+    total = sums[0] if len(sums) == 1 else torch.cat(sums, dim)
+    if total.shape[dim] == 1:
+        return total.clone() if n == 1 and start is None else total  # not a view of x
+    # a copy: a view would keep (and torch.save would store) the whole cumulative sum
+    return total.cumsum(dim).narrow(dim, total.shape[dim] - 1, 1).clone()
+
+
+def _pairwise_sum(x: torch.Tensor, dim: int) -> torch.Tensor:
+    """``x`` summed along ``dim`` (kept, of size 1) by halves: the first half plus the
+    second, elementwise, until one entry is left; an odd entry out goes onto the first."""
+    while x.shape[dim] > 1:
+        n = x.shape[dim]
+        half = n // 2
+        out = x.narrow(dim, 0, half) + x.narrow(dim, half, half)
+        if n % 2:
+            out.narrow(dim, 0, 1).add_(x.narrow(dim, n - 1, 1))
+        x = out
+    return x
+
+
+def ordered_mean_std(x: torch.Tensor, dim: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """The mean and the unbiased standard deviation of ``x`` along ``dim`` (removed), as
+    ``torch.std_mean`` gives them, with the sums of :func:`ordered_sum`."""
+    n = x.shape[dim]
+    mean = ordered_sum(x, dim) / n
+    std = (ordered_sum((x - mean).square(), dim) / (n - 1)).sqrt()
     return mean.squeeze(dim), std.squeeze(dim)
 
 
-def sequential_matmul(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+def ordered_matmul(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """``a @ b`` for ``a`` ``(..., J)`` and ``b`` ``(J, K)``: ``(..., K)``, each entry summed
-    over J in order (:func:`sequential_sum`). A matrix product of few rows rounds by their
-    number, so one task's row would change in its last bits with the tasks beside it; for
-    small products (a task's mean trajectory, relevance functions), not the samples'."""
-    return sequential_sum(a.unsqueeze(-1) * b, -2).squeeze(-2)
+    over J by :func:`ordered_sum`. A matrix product of few rows rounds by their number, so
+    one task's row would change in its last bits with the tasks beside it; for small
+    products (a task's mean trajectory, relevance functions), not the samples'."""
+    return ordered_sum(a.unsqueeze(-1) * b, -2).squeeze(-2)

@@ -35,9 +35,9 @@ from torch_rwpo._checks import (
     check_ndim,
     check_positive,
 )
-from torch_rwpo.numerics import sequential_matmul, sequential_mean_std, sequential_sum
+from torch_rwpo.numerics import ORDERED_BLOCK, ordered_matmul, ordered_mean_std, ordered_sum
 from torch_rwpo.rwr import reward_weights, weighted_moments
-from torch_rwpo.streams import normal, task_generators
+from torch_rwpo.streams import TaskGenerators, normal, task_generators
 
 __all__ = [
     "Relevance",
@@ -227,7 +227,10 @@ def pcc_relevance(mean: torch.Tensor, evaluate: Evaluate, *, samples: int = 1000
                  device=mean.device, generator=generator)
     scale = variance.sqrt() if isinstance(variance, torch.Tensor) else math.sqrt(variance)
     chunk = min(chunk, samples)
-    moments = _CorrelationMoments()
+    ordered = isinstance(generator, TaskGenerators)  # per-task streams: batch-invariant sums
+    if ordered and ORDERED_BLOCK <= chunk < samples:  # chunks of whole blocks: the same
+        chunk -= chunk % ORDERED_BLOCK  # sums whatever the chunk (default_chunk: by batch)
+    moments = _CorrelationMoments(ordered)
     for e in eps.split(chunk):
         n = e.shape[0]
         if n < chunk:  # pad the last chunk: every call sees one shape (for compiled evaluators)
@@ -246,15 +249,19 @@ def pcc_relevance(mean: torch.Tensor, evaluate: Evaluate, *, samples: int = 1000
 class _CorrelationMoments:
     """Float64 sums, chunk by chunk, for the correlations of distances and noise.
 
-    The distances are shifted by the first sample's, so that their sums of squares do
+    The distances are shifted by the first chunk's mean, so that their sums of squares do
     not lose the tiny variations (~1e-4 around distances of ~1) to cancellation; the noise
     is centred already. Summing per chunk never holds all ``R x N`` samples in float64.
-    Each sum adds the samples one after the other, the running total of the chunks before
-    first (:func:`~torch_rwpo.numerics.sequential_sum`): the same bits whatever the chunk
-    and whatever the tasks beside a task in a batch.
+
+    ``ordered`` (per-task streams): the distances are shifted by the first sample's, and
+    each sum takes :func:`~torch_rwpo.numerics.ordered_sum`'s order, the running total of
+    the chunks before first: for chunks of whole blocks (:data:`~torch_rwpo.numerics.
+    ORDERED_BLOCK` samples) the same bits whatever the chunk and whatever the tasks beside
+    a task in a batch.
     """
 
-    def __init__(self):
+    def __init__(self, ordered: bool = False):
+        self.ordered = ordered
         self.count = 0
         self.shift = self.d = self.dd = self.e = self.ee = self.de = None
 
@@ -264,30 +271,36 @@ class _CorrelationMoments:
 
     def add(self, distances: torch.Tensor, eps: torch.Tensor) -> None:
         """Distances ``(O, n, *batch)`` of the samples with noise ``eps`` ``(n, *batch, N)``."""
-        d, e = distances.double(), eps.to(torch.float64, copy=True)
+        d, e = distances.double(), eps.double()
         if self.shift is None:
-            self.shift = d[:, :1]
+            self.shift = d[:, :1] if self.ordered else d.mean(1, keepdim=True)
         d = d - self.shift
-        # the terms per sample, each a new tensor, and the dim of the samples in each:
-        # (O, n, *batch), (n, *batch, N) and (O, n, *batch, N)
-        terms = ((d.square(), 1), (d.unsqueeze(-1) * e, 1), (e.square(), 0), (d, 1), (e, 0))
-        totals = (self.dd, self.de, self.ee, self.d, self.e)
-        sums = []
-        for (term, dim), total in zip(terms, totals, strict=True):
-            if total is not None:  # the running total first: added to the first sample's
-                term.narrow(dim, 0, 1).add_(total)
-            sums.append(sequential_sum(term, dim))  # keeps the sample dim, of size 1
-        self.dd, self.de, self.ee, self.d, self.e = sums
+        totals = (self.d, self.dd, self.e, self.ee, self.de)
+        if self.ordered:
+            # the terms per sample and the dim of the samples in each:
+            # (O, n, *batch), (n, *batch, N) and (O, n, *batch, N)
+            terms = ((d, 1), (d.square(), 1), (e, 0), (e.square(), 0), (d.unsqueeze(-1) * e, 1))
+            sums = tuple(ordered_sum(term, dim, start=None if total is None
+                                     else total.unsqueeze(dim)).squeeze(dim)
+                         for (term, dim), total in zip(terms, totals, strict=True))
+        else:
+            # sums over the samples: (O, *batch), (*batch, N) and (O, *batch, N)
+            sums = (d.sum(1), d.square().sum(1), e.sum(0), e.square().sum(0),
+                    torch.einsum("or...,r...n->o...n", d, e))
+            if self.count:
+                for total, part in zip(totals, sums, strict=True):
+                    total += part
+                sums = totals
+        self.d, self.dd, self.e, self.ee, self.de = sums
         self.count += eps.shape[0]
 
     def correlation(self) -> torch.Tensor:
         """Pearson correlations ``(O, *batch, N)``; 0 where either side does not vary."""
         r = self.count
-        d, dd, de = self.d[:, 0], self.dd[:, 0], self.de[:, 0]
-        mean_d, mean_e = d / r, self.e[0] / r
-        cov = de / r - mean_d[..., None] * mean_e
-        var_d = (dd / r - mean_d.square()).clamp_min(0.0)
-        var_e = (self.ee[0] / r - mean_e.square()).clamp_min(0.0)
+        mean_d, mean_e = self.d / r, self.e / r
+        cov = self.de / r - mean_d[..., None] * mean_e
+        var_d = (self.dd / r - mean_d.square()).clamp_min(0.0)
+        var_e = (self.ee / r - mean_e.square()).clamp_min(0.0)
         denom = var_d.sqrt()[..., None] * var_e.sqrt()
         return torch.where(denom > 0, cov / denom.clamp_min(torch.finfo(torch.float64).tiny),
                            torch.zeros((), dtype=torch.float64, device=cov.device))
@@ -520,6 +533,9 @@ class SigmoidRelevance(Relevance):
         check_int(n_basis, "n_basis", minimum=1)
         check_callable(evaluate, "evaluate", "(R, *batch, N) -> (O, R, *batch)")
         generator = task_generators(generator)
+        # per-task streams: sums and products in an order independent of the batch
+        ordered = isinstance(generator, TaskGenerators)
+        matmul = ordered_matmul if ordered else torch.matmul
         mean = as_float(mean, "mean")
         check_ndim(mean, "mean", 1, "(*batch, N)")
         var = as_float(var, "var", dtype=mean.dtype)
@@ -544,7 +560,7 @@ class SigmoidRelevance(Relevance):
             rho = rho_mean + rho_var.sqrt() * normal(
                 (m, o), batch, features.shape[:1], dtype=mean.dtype, device=mean.device,
                 generator=generator)
-            f = self.tile(sequential_matmul(rho, features), n_dofs)  # (M, O, *batch, N)
+            f = self.tile(matmul(rho, features), n_dofs)  # (M, O, *batch, N)
             eps = normal((inner, m, o), batch, (n,), dtype=mean.dtype, device=mean.device,
                          generator=generator)
             w = mean + (var * f).sqrt() * eps  # (L, M, O, *batch, N)
@@ -553,18 +569,19 @@ class SigmoidRelevance(Relevance):
             if not bool(torch.isfinite(dist).all()):
                 raise ValueError("evaluate returned NaN/Inf distances: the objectives must "
                                  "give finite costs")
-            # sums in order: a task's relevances do not depend on the tasks beside it
-            sigma = sequential_mean_std(dist.reshape(o, inner, m, o, *batch), 1)[1]
-            # (O', M, O, *batch)
+            dist = dist.reshape(o, inner, m, o, *batch)
+            sigma = (ordered_mean_std(dist, 1)[1] if ordered
+                     else dist.std(1))  # (O', M, O, *batch)
             sigma = sigma.movedim(0, 2)  # (M, O, O', *batch)
             own = torch.diagonal(sigma, dim1=1, dim2=2).movedim(-1, 1)  # (M, O, *batch)
-            others = sequential_sum(sigma, 2).squeeze(2) - own
+            others = (ordered_sum(sigma, 2).squeeze(2) if ordered else sigma.sum(2)) - own
             if self.normalise and o > 1:
                 others = others / (o - 1)
-            weights = reward_weights(-(own - others), self.beta)  # softmax over M
-            rho_mean, rho_var = weighted_moments(rho, weights)
+            # softmax over M
+            weights = reward_weights(-(own - others), self.beta, ordered=ordered)
+            rho_mean, rho_var = weighted_moments(rho, weights, ordered=ordered)
             rho_var = rho_var.clamp_min(1e-6)
-        return self.tile(sequential_matmul(rho_mean, features), n_dofs)
+        return self.tile(matmul(rho_mean, features), n_dofs)
 
     @staticmethod
     def tile(f: torch.Tensor, n_dofs: int) -> torch.Tensor:

@@ -38,7 +38,7 @@ from torch_rwpo.diagnostics import (
     unreached_message,
     unresolved_message,
 )
-from torch_rwpo.numerics import sequential_matmul, squared_norm
+from torch_rwpo.numerics import ordered_matmul, squared_norm
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.objectives.path_order import (
     default_phase_gap,
@@ -263,8 +263,12 @@ class RWPO:
         ``torch.Generator`` on the ProMP's device type), not at the first iteration. A
         sequence (or :class:`~torch_rwpo.streams.TaskGenerators`) of one generator per task
         of a batched ProMP (row-major over ``batch_shape``) gives each task its own random
-        stream: task b draws exactly the noise it draws unbatched with generator b, so its
-        run does not depend on the tasks beside it (a checkpoint saves all the states).
+        stream: task b draws exactly the noise it draws unbatched with generator b, and
+        every sum over samples, the report's included, adds in an order fixed by the
+        number of samples (:func:`~torch_rwpo.numerics.ordered_sum`), so its run does not
+        depend on the tasks beside it: in float32 task b's result is bit for bit the
+        unbatched run with the one-generator sequence ``[generator b]`` (a checkpoint saves
+        all the states). One ``torch.Generator`` takes torch's faster reductions instead.
     """
 
     def __init__(self, promp: ProMP, objectives: Sequence[Objective], *, samples: int = 120,
@@ -325,6 +329,8 @@ class RWPO:
                              f"tasks: give one generator per task")
         self.compile = check_bool(compile, "compile")
         self.generator = generator
+        # per-task streams ask for batch invariance: sums over samples in a fixed order
+        self._ordered = isinstance(generator, TaskGenerators)
         self._seed_fingerprint = seed_fingerprint(self._rng())  # before anything draws
         check_rwpo_sizes(self)  # before allocating: sizes that cannot fit are refused
         self.basis = promp.basis(self.n_steps)
@@ -453,14 +459,14 @@ class RWPO:
         """``(O, *batch)``: ``reach_tolerance`` times each via point's task scale (NaN for
         other objectives)."""
         p = self.promp
-        mean = _mean_trajectory(p.mean, self.basis)  # (*batch, T, D)
+        mean = _mean_trajectory(p.mean, self.basis, self._ordered)  # (*batch, T, D)
         nan = torch.full(tuple(p.batch_shape), float("nan"), dtype=p.dtype, device=p.device)
         out = []
         for name, obj in zip(self.names, self.objectives, strict=True):
             if isinstance(obj, ViaPoint):
                 mapped = mean if obj.map is None else obj.map(mean)
                 target = obj.target.to(device=p.device)
-                scale = task_scale(mapped, target)
+                scale = task_scale(mapped, target, ordered=self._ordered)
                 out.append(self.reach_tolerance * scale.expand_as(nan).to(p.dtype))
                 message = unresolved_message(name, mapped, target, out[-1])
                 if message is not None:  # called by __init__: the warning points at its caller
@@ -485,7 +491,7 @@ class RWPO:
                               device=mean.device, generator=generator)
             distances.append(self.distances(torch.addcmul(mean, var.sqrt(), eps)))
         return ObjectiveReport.from_distances(torch.cat(distances, 1), self._tolerance,
-                                              history)
+                                              history, ordered=self._ordered)
 
     # ------------------------------------------------------------------ evaluation
     def distances(self, w: torch.Tensor, *, between_steps: bool = True) -> torch.Tensor:
@@ -578,7 +584,7 @@ class RWPO:
             out[self._route[0]] = self._route_steps[0]
         if len(self._route) < 2:
             return out
-        traj = _mean_trajectory(mean, self.basis)  # (*batch, T, D)
+        traj = _mean_trajectory(mean, self.basis, self._ordered)  # (*batch, T, D)
         groups = []
         for _, targets, map in self._route_groups:  # one map, one profile per group
             x = traj if map is None else map(traj)
@@ -680,7 +686,7 @@ class RWPO:
         mean, var = unchecked_rwr_update(mean, var, w, cost, relevance, beta=self.beta,
                                          var_floor=self._var_floor,
                                          variance_update=self.variance_update,
-                                         temperature=self.temperature)
+                                         temperature=self.temperature, ordered=self._ordered)
         return mean, var, distance, cost
 
     def _raise_non_finite(self, iteration: int, mean, var, eps, sd_relevances,
@@ -1018,13 +1024,15 @@ def _with_saved(err: Exception, checkpoint, done: int, lost: OSError | None) -> 
     return err
 
 
-def _mean_trajectory(mean: torch.Tensor, basis: torch.Tensor) -> torch.Tensor:
+def _mean_trajectory(mean: torch.Tensor, basis: torch.Tensor, ordered: bool) -> torch.Tensor:
     """The trajectories ``(*batch, T, D)`` of the weights ``mean`` ``(*batch, N)`` (one per
-    task), summed over the basis functions in order
-    (:func:`~torch_rwpo.numerics.sequential_matmul`): a task's mean trajectory does not
+    task); with ``ordered`` summed over the basis functions in a fixed order
+    (:func:`~torch_rwpo.numerics.ordered_matmul`): a task's mean trajectory does not
     change with its batch."""
+    if not ordered:
+        return unchecked_weights_to_trajectory(mean, basis)
     w = mean.unflatten(-1, (-1, basis.shape[-1]))  # (*batch, D, K)
-    return sequential_matmul(w, basis.T).transpose(-1, -2)  # (*batch, D, T) -> (*batch, T, D)
+    return ordered_matmul(w, basis.T).transpose(-1, -2)  # (*batch, D, T) -> (*batch, T, D)
 
 
 def _reads_whole(objective, n_steps: int) -> bool:

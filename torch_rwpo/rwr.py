@@ -13,7 +13,7 @@ import warnings
 import torch
 
 from torch_rwpo._checks import check_positive
-from torch_rwpo.numerics import flush_tiny, sequential_sum
+from torch_rwpo.numerics import flush_tiny, ordered_sum
 
 __all__ = ["reward_weights", "weighted_moments", "rwr_update", "unchecked_rwr_update",
            "TEMPERATURES", "VARIANCE_UPDATES"]
@@ -24,7 +24,7 @@ TEMPERATURES = ("relative", "absolute")
 
 
 def reward_weights(costs: torch.Tensor, beta: float, dim: int = 0, *,
-                   temperature: str = "absolute") -> torch.Tensor:
+                   temperature: str = "absolute", ordered: bool = False) -> torch.Tensor:
     """Normalised rewards ``exp(-beta c_s) / sum_j exp(-beta c_j)`` along ``dim``.
 
     The softmax of ``-beta * costs``: the thesis' normalised weights (eq. 2.6), computed
@@ -32,6 +32,9 @@ def reward_weights(costs: torch.Tensor, beta: float, dim: int = 0, *,
     With ``temperature="relative"`` the costs are first divided by their standard deviation
     along ``dim``: beta is then dimensionless (a selection pressure), and the weights are
     the same whatever the units of the costs (all equal costs give equal weights).
+    With ``ordered`` the sums along ``dim`` take :func:`~torch_rwpo.numerics.ordered_sum`'s
+    order: a task's weights are then the same bits whatever the tasks beside it in a batch
+    (torch's softmax and variance, the default, round by the layout).
 
     Parameters
     ----------
@@ -45,6 +48,8 @@ def reward_weights(costs: torch.Tensor, beta: float, dim: int = 0, *,
         Inverse temperature > 0, finite: in 1 / cost units when ``temperature`` is
         ``"absolute"``, dimensionless when it is ``"relative"``.
     temperature : {"absolute", "relative"}
+    ordered : bool
+        Sums in an order independent of the batch (slower).
 
     Returns
     -------
@@ -73,14 +78,14 @@ def reward_weights(costs: torch.Tensor, beta: float, dim: int = 0, *,
                       f"{costs.dtype}): their weights are NaN or 0; give finite costs (a "
                       f"cost that overflows {costs.dtype} needs rescaling or float64)",
                       RuntimeWarning, stacklevel=2)
-    return _reward_weights(costs, beta, dim, temperature == "relative")
+    return _reward_weights(costs, beta, dim, temperature == "relative", ordered=bool(ordered))
 
 
 def _reward_weights(costs: torch.Tensor, beta: float, dim: int = 0,
-                    relative: bool = False) -> torch.Tensor:
-    """The kernel of :func:`reward_weights`, without checks. Its sums run in order along
-    ``dim`` (:func:`sequential_sum`): a task's weights do not depend on the tasks beside it
-    in a batch."""
+                    relative: bool = False, *, ordered: bool = False) -> torch.Tensor:
+    """The kernel of :func:`reward_weights`, without checks. With ``ordered`` its sums
+    along ``dim`` are :func:`~torch_rwpo.numerics.ordered_sum`'s: a task's weights do not
+    depend on the tasks beside it in a batch."""
     if not costs.is_floating_point():
         costs = costs.to(torch.get_default_dtype())
     # shifted by the best cost: -beta * c alone overflows to -inf for every sample when
@@ -95,24 +100,34 @@ def _reward_weights(costs: torch.Tensor, beta: float, dim: int = 0,
         tiny = torch.finfo(costs.dtype).tiny
         lo, hi = torch.aminmax(costs, dim=dim, keepdim=True)
         u = (costs - lo).div_((hi - lo).clamp_min_(tiny))
-        centred = u - sequential_sum(u, dim) / n
-        var = sequential_sum(centred.square(), dim) / (n - 1)  # unbiased, as torch.var
+        if ordered:
+            centred = u - ordered_sum(u, dim) / n
+            var = ordered_sum(centred.square(), dim) / (n - 1)  # unbiased, as torch.var
+        else:
+            var = torch.var_mean(u, dim, keepdim=True)[0]
         factor = var.clamp_min_(tiny).rsqrt_().mul_(-beta)
-        return flush_tiny(_softmax(u.mul_(factor), dim))
+        return flush_tiny(_softmax(u.mul_(factor), dim, ordered))
     shifted = costs - costs.amin(dim, keepdim=True)
-    return flush_tiny(_softmax(shifted.mul_(-beta), dim))
+    return flush_tiny(_softmax(shifted.mul_(-beta), dim, ordered))
 
 
-def _softmax(x: torch.Tensor, dim: int) -> torch.Tensor:
-    """``softmax(x, dim)`` with its sum in order (:func:`sequential_sum`); torch's softmax
-    rounds differently by the layout."""
+def _softmax(x: torch.Tensor, dim: int, ordered: bool) -> torch.Tensor:
+    """``softmax(x, dim)``; with ``ordered`` its sum is
+    :func:`~torch_rwpo.numerics.ordered_sum`'s (torch's softmax rounds by the layout)."""
+    if not ordered:
+        return torch.softmax(x, dim=dim)
     e = (x - x.amax(dim, keepdim=True)).exp_() if x.ndim else torch.ones_like(x)
-    return e / sequential_sum(e, dim)
+    return e / ordered_sum(e, dim)
 
 
 def weighted_moments(samples: torch.Tensor, weights: torch.Tensor,
-                     centre: torch.Tensor | None = None):
+                     centre: torch.Tensor | None = None, *, ordered: bool = False):
     """Weighted mean and per-coordinate second moment over the sample dim 0.
+
+    With ``ordered`` the sums over the samples take
+    :func:`~torch_rwpo.numerics.ordered_sum`'s order: the same bits for a task alone and in
+    any batch, which torch's matrix-vector products (unbatched) and ``sum(0)`` (batched),
+    the default, do not give.
 
     Parameters
     ----------
@@ -124,6 +139,8 @@ def weighted_moments(samples: torch.Tensor, weights: torch.Tensor,
         ``(*batch, N)``: the second moment is taken around it, ``sum_s w_s (x_s - centre)^2``
         (RWR around the mean the samples were drawn from, as the RWPO authors' code does).
         By default around the weighted mean itself (the weighted variance).
+    ordered : bool
+        Sums in an order independent of the batch (slower).
 
     Returns
     -------
@@ -136,20 +153,25 @@ def weighted_moments(samples: torch.Tensor, weights: torch.Tensor,
         got = tuple(centre.shape) if isinstance(centre, torch.Tensor) else type(centre).__name__
         raise ValueError(f"centre must have shape (*batch, N) = {tuple(samples.shape[1:])} "
                          f"like samples (S, *batch, N) = {tuple(samples.shape)}, got {got}")
-    return _weighted_moments(samples, weights, centre)
+    return _weighted_moments(samples, weights, centre, ordered=bool(ordered))
 
 
 def _weighted_moments(samples: torch.Tensor, weights: torch.Tensor,
-                      centre: torch.Tensor | None = None):
+                      centre: torch.Tensor | None = None, *, ordered: bool = False):
     """The kernel of :func:`weighted_moments`, without checks."""
     if weights.dtype != samples.dtype:
         weights = weights.to(samples.dtype)
-    # sums in order over the samples (sequential_sum): the same bits for a task alone and
-    # in a batch, which matrix-vector products (unbatched) and sum(0) (batched) do not give
+    if ordered:  # the same bits for a task alone and in a batch
+        w = weights.unsqueeze(-1)
+        mean = ordered_sum(w * samples, 0)[0]
+        spread = (samples - (mean if centre is None else centre)).square_()
+        return mean, ordered_sum(spread.mul_(w), 0)[0]
+    if samples.ndim == 2:  # unbatched: two matrix-vector products
+        mean = weights @ samples
+        return mean, weights @ (samples - (mean if centre is None else centre)).square_()
     w = weights.unsqueeze(-1)
-    mean = sequential_sum(w * samples, 0)[0]
-    spread = (samples - (mean if centre is None else centre)).square_()
-    return mean, sequential_sum(spread.mul_(w), 0)[0]
+    mean = (w * samples).sum(0)
+    return mean, (w * (samples - (mean if centre is None else centre)).square_()).sum(0)
 
 
 #: Where the RWR variance update centres the samples (:func:`rwr_update`).
@@ -159,7 +181,7 @@ VARIANCE_UPDATES = ("sampling_mean", "weighted_mean")
 def rwr_update(mean: torch.Tensor, var: torch.Tensor, samples: torch.Tensor,
                costs: torch.Tensor, relevance: torch.Tensor, *, beta: float,
                var_floor: float, variance_update: str = "sampling_mean",
-               temperature: str = "absolute"):
+               temperature: str = "absolute", ordered: bool = False):
     """One relevance-weighted RWR update of ``N(mean, diag(var))``.
 
     The samples were drawn from ``N(mean, diag(var * relevance))``. The mean becomes the
@@ -197,6 +219,10 @@ def rwr_update(mean: torch.Tensor, var: torch.Tensor, samples: torch.Tensor,
         Where ``v`` is centred.
     temperature : {"absolute", "relative"}
         Of the rewards, :func:`reward_weights`.
+    ordered : bool
+        Sums over the samples in an order independent of the batch
+        (:func:`~torch_rwpo.numerics.ordered_sum`; slower): a task's update is the same
+        bits alone and in any batch.
 
     Returns
     -------
@@ -223,19 +249,20 @@ def rwr_update(mean: torch.Tensor, var: torch.Tensor, samples: torch.Tensor,
         var_floor = check_positive(var_floor, "var_floor", allow_zero=True)
     return unchecked_rwr_update(mean, var, samples, costs, relevance,
                                 beta=check_positive(beta, "beta"), var_floor=var_floor,
-                                variance_update=variance_update, temperature=temperature)
+                                variance_update=variance_update, temperature=temperature,
+                                ordered=bool(ordered))
 
 
 def unchecked_rwr_update(mean: torch.Tensor, var: torch.Tensor, samples: torch.Tensor,
                          costs: torch.Tensor, relevance: torch.Tensor, *, beta: float,
                          var_floor, variance_update: str = "sampling_mean",
-                         temperature: str = "absolute"):
+                         temperature: str = "absolute", ordered: bool = False):
     """:func:`rwr_update` without its checks, for hot loops whose shapes were checked once
     (RWPO checks them when it is built); ``var_floor`` may be a tensor broadcasting with
     ``var``."""
     centre = mean if variance_update == "sampling_mean" else None
-    weights = _reward_weights(costs, beta, 0, temperature == "relative")
-    new_mean, second_moment = _weighted_moments(samples, weights, centre)
+    weights = _reward_weights(costs, beta, 0, temperature == "relative", ordered=ordered)
+    new_mean, second_moment = _weighted_moments(samples, weights, centre, ordered=ordered)
     new_var = torch.lerp(var, second_moment, relevance)  # (1 - f) var + f v
     return new_mean, new_var.clamp_min_(var_floor)
 
