@@ -115,8 +115,11 @@ def normal(sample_shape: Sequence[int], batch_shape: Sequence[int], event_shape:
     if len(generator) != n:
         raise ValueError(f"{len(generator)} task generators for a batch of shape "
                          f"{batch_shape} ({n} tasks): give one generator per task")
-    # (*sample, B, *event): each task's draw in the shape it has alone
-    draws = [torch.randn(*sample_shape, *event_shape, dtype=dtype, device=device, generator=g)
-             for g in generator]
-    return torch.stack(draws, len(sample_shape)).reshape(*sample_shape, *batch_shape,
-                                                         *event_shape)
+    # each task's draw in the shape it has alone, written into its contiguous slice of one
+    # (B, *sample, *event) tensor (no copy), seen as (*sample, *batch, *event)
+    out = torch.empty(n, *sample_shape, *event_shape, dtype=dtype, device=device)
+    for draw, g in zip(out, generator, strict=True):
+        torch.randn(*sample_shape, *event_shape, dtype=dtype, device=device, generator=g,
+                    out=draw)
+    return out.movedim(0, len(sample_shape)).reshape(*sample_shape, *batch_shape,
+                                                     *event_shape)  # a view
