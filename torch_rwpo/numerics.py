@@ -66,16 +66,20 @@ def safe_norm(x: torch.Tensor, keepdim: bool = False, *, dim: int = -1) -> torch
 ORDERED_BLOCK = 16
 
 
-def ordered_sum(x: torch.Tensor, dim: int = 0, *, start: torch.Tensor | None = None
-                ) -> torch.Tensor:
-    """The sum of ``x`` along ``dim`` (kept, of size 1) in an order fixed by the size of
-    ``dim`` alone, whatever the other dims and the memory layout.
+def ordered_sum(x: torch.Tensor, dim: int = 0, *, weights: torch.Tensor | None = None,
+                start: torch.Tensor | None = None) -> torch.Tensor:
+    """The sum of ``x`` (or of ``weights * x``) along ``dim`` (kept, of size 1) in an order
+    fixed by the size of ``dim`` alone, whatever the other dims and the memory layout.
 
     The entries are taken in blocks of :data:`ORDERED_BLOCK` consecutive ones (the last
     may be shorter); each block is added pairwise (its halves, elementwise, until one is
     left; an odd entry out goes onto the first), and the blocks' sums one after the other
     (a cumulative sum; on the CPU accumulated in float64 for float32), after ``start``
     where given (a running total of earlier entries, of the shape of the result).
+    ``weights`` (broadcasting with ``x``; ``dim`` counts in their broadcast shape) are
+    multiplied in at the first pairwise step, ``w_i x_i + w_j x_j`` with the second
+    product added by ``addcmul`` (fused where the CPU has FMA), so that the products
+    are never stored whole.
 
     torch's reductions choose their order of additions by the memory layout (a contiguous
     dim is summed with several vector accumulators, a strided one column by column), so
@@ -84,29 +88,47 @@ def ordered_sum(x: torch.Tensor, dim: int = 0, *, start: torch.Tensor | None = N
     a few elementwise additions over halves and a cumulative sum over one entry in
     :data:`ORDERED_BLOCK` (docs/performance.md).
     """
+    if weights is not None:
+        x, weights = torch.broadcast_tensors(x, weights)
     if x.ndim == 0:
+        x = x if weights is None else x * weights
         return x if start is None else start + x
     dim = dim % x.ndim
     n = x.shape[dim]
     full = n - n % ORDERED_BLOCK
     sums = [] if start is None else [start]
     if full:
-        blocks = x.narrow(dim, 0, full).unflatten(dim, (full // ORDERED_BLOCK, ORDERED_BLOCK))
-        sums.append(_pairwise_sum(blocks, dim + 1).squeeze(dim + 1))
+        shape = (full // ORDERED_BLOCK, ORDERED_BLOCK)
+        blocks = x.narrow(dim, 0, full).unflatten(dim, shape)
+        w = None if weights is None else weights.narrow(dim, 0, full).unflatten(dim, shape)
+        sums.append(_pairwise_sum(blocks, dim + 1, w).squeeze(dim + 1))
     if n > full:
-        sums.append(_pairwise_sum(x.narrow(dim, full, n - full), dim))
+        w = None if weights is None else weights.narrow(dim, full, n - full)
+        sums.append(_pairwise_sum(x.narrow(dim, full, n - full), dim, w))
     if not sums:  # an empty dim
-        return x.sum(dim, keepdim=True)
+        return (x if weights is None else x * weights).sum(dim, keepdim=True)
     total = sums[0] if len(sums) == 1 else torch.cat(sums, dim)
-    if total.shape[dim] == 1:
-        return total.clone() if n == 1 and start is None else total  # not a view of x
+    if total.shape[dim] == 1:  # not a view of x
+        return total.clone() if n == 1 and start is None and weights is None else total
     # a copy: a view would keep (and torch.save would store) the whole cumulative sum
     return total.cumsum(dim).narrow(dim, total.shape[dim] - 1, 1).clone()
 
 
-def _pairwise_sum(x: torch.Tensor, dim: int) -> torch.Tensor:
-    """``x`` summed along ``dim`` (kept, of size 1) by halves: the first half plus the
-    second, elementwise, until one entry is left; an odd entry out goes onto the first."""
+def _pairwise_sum(x: torch.Tensor, dim: int, weights: torch.Tensor | None = None
+                  ) -> torch.Tensor:
+    """``x`` (or ``weights * x``, of the same shape) summed along ``dim`` (kept, of size 1)
+    by halves: the first half plus the second, elementwise, until one entry is left; an
+    odd entry out goes onto the first."""
+    if weights is not None:  # the first step on products: w_i x_i + w_j x_j
+        n = x.shape[dim]
+        if n == 1:
+            return x * weights
+        half = n // 2
+        out = x.narrow(dim, 0, half) * weights.narrow(dim, 0, half)
+        out.addcmul_(x.narrow(dim, half, half), weights.narrow(dim, half, half))
+        if n % 2:
+            out.narrow(dim, 0, 1).addcmul_(x.narrow(dim, n - 1, 1), weights.narrow(dim, n - 1, 1))
+        x = out
     while x.shape[dim] > 1:
         n = x.shape[dim]
         half = n // 2

@@ -279,10 +279,12 @@ class _CorrelationMoments:
         if self.ordered:
             # the terms per sample and the dim of the samples in each:
             # (O, n, *batch), (n, *batch, N) and (O, n, *batch, N)
-            terms = ((d, 1), (d.square(), 1), (e, 0), (e.square(), 0), (d.unsqueeze(-1) * e, 1))
-            sums = tuple(ordered_sum(term, dim, start=None if total is None
+            # (the products d e summed without storing them: ordered_sum's weights)
+            terms = ((d, None, 1), (d, d, 1), (e, None, 0), (e, e, 0),
+                     (e.unsqueeze(0), d.unsqueeze(-1), 1))
+            sums = tuple(ordered_sum(term, dim, weights=w, start=None if total is None
                                      else total.unsqueeze(dim)).squeeze(dim)
-                         for (term, dim), total in zip(terms, totals, strict=True))
+                         for (term, w, dim), total in zip(terms, totals, strict=True))
         else:
             # sums over the samples: (O, *batch), (*batch, N) and (O, *batch, N)
             sums = (d.sum(1), d.square().sum(1), e.sum(0), e.square().sum(0),

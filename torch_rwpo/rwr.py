@@ -163,9 +163,9 @@ def _weighted_moments(samples: torch.Tensor, weights: torch.Tensor,
         weights = weights.to(samples.dtype)
     if ordered:  # the same bits for a task alone and in a batch
         w = weights.unsqueeze(-1)
-        mean = ordered_sum(w * samples, 0)[0]
+        mean = ordered_sum(samples, 0, weights=w)[0]
         spread = (samples - (mean if centre is None else centre)).square_()
-        return mean, ordered_sum(spread.mul_(w), 0)[0]
+        return mean, ordered_sum(spread, 0, weights=w)[0]
     if samples.ndim == 2:  # unbatched: two matrix-vector products
         mean = weights @ samples
         return mean, weights @ (samples - (mean if centre is None else centre)).square_()
