@@ -123,3 +123,34 @@ def test_flush_tiny_zeroes_below_the_root_of_tiny_and_keeps_nan(dtype):
     out = flush_tiny(x)
     assert torch.isnan(out[0]) and out[1] == 0 and out[2] == x[2] and out[3] == x[3]
     assert out[4] == 0 and out[5] == float("inf") and out.dtype == dtype
+
+
+@pytest.mark.parametrize("temperature", ["absolute", "relative"])
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_ordered_update_equals_the_authors_formula_and_is_the_same_bits_in_any_batch(
+        temperature, dtype):
+    """``ordered=True`` (per-task streams): the authors' update to rounding, and a task's
+    update in a batch of 5 (tasks in the middle of the layout) is its update alone."""
+    g = torch.Generator().manual_seed(2)
+    s, b, n = 37, 5, 6  # S not a multiple of the block: a short last block
+    mean = torch.randn(b, n, generator=g, dtype=dtype)
+    var = torch.rand(b, n, generator=g, dtype=dtype) + 0.5
+    f = torch.rand(b, n, generator=g, dtype=dtype)
+    samples = mean + (var * f).sqrt() * torch.randn(s, b, n, generator=g, dtype=dtype)
+    costs = (samples[..., 0] - 1.0) ** 2 + samples[..., 1] ** 2
+    kw = {"beta": 1.0, "var_floor": 0.0, "temperature": temperature, "ordered": True}
+    new_mean, new_var = rwr_update(mean, var, samples, costs, f, **kw)
+    for k in range(b):
+        alone = rwr_update(mean[k], var[k], samples[:, k].contiguous(), costs[:, k].contiguous(),
+                           f[k], **kw)
+        assert torch.equal(alone[0], new_mean[k]) and torch.equal(alone[1], new_var[k])
+        if temperature == "absolute":
+            ref_mean, ref_var = _authors_update(mean[k], var[k], f[k], samples[:, k],
+                                                costs[:, k], 1.0)
+            tol = 1e-5 if dtype == torch.float32 else 1e-12
+            np.testing.assert_allclose(new_mean[k].double().numpy(), ref_mean, rtol=tol, atol=tol)
+            np.testing.assert_allclose(new_var[k].double().numpy(), ref_var, rtol=tol, atol=tol)
+    # the relative temperature: torch's variance and softmax to rounding
+    plain = rwr_update(mean, var, samples, costs, f, **{**kw, "ordered": False})
+    torch.testing.assert_close(new_mean, plain[0])
+    torch.testing.assert_close(new_var, plain[1])

@@ -100,6 +100,8 @@ def gaussian_basis(z: torch.Tensor, n_basis: int, *, width: float | None = None)
     centres = torch.linspace(0.0, 1.0, n_basis, dtype=z.dtype, device=z.device)
     squared = (z[..., None] - centres) ** 2  # (..., T, K)
     psi = torch.softmax(-squared / (2.0 * h), dim=-1)
+    if not torch.compiler.is_compiling() and bool(torch.isfinite(psi).all()):
+        return flush_tiny(psi)  # eager, every row finite: no fallback to compute
     # rows where 2h underflowed the dtype: relative to the nearest centre, whose logit is 0
     scale = min(1.0 / (2.0 * h), torch.finfo(z.dtype).max)
     narrow = torch.softmax(-(squared - squared.amin(-1, keepdim=True)) * scale, dim=-1)
