@@ -106,6 +106,14 @@ def test_ordered_sums_and_products_take_one_order_whatever_the_layout(n):
     start = torch.full((1, 13), 7.0, dtype=torch.float64)
     torch.testing.assert_close(ordered_sum(x.double(), 0, start=start), start + x.double().sum(0),
                                rtol=1e-12, atol=1e-9)
+    # of products (weights): float64's sum to rounding, and a column alone is the batch's
+    w = torch.rand(n, 1, generator=torch.Generator().manual_seed(2))
+    weighted = ordered_sum(x, 0, weights=w)
+    torch.testing.assert_close(weighted[0].double(), (w.double() * x.double()).sum(0),
+                               rtol=1e-6, atol=1e-3)
+    for b in range(13):
+        assert torch.equal(ordered_sum(x[:, b].contiguous(), 0, weights=w[:, 0].contiguous()),
+                           weighted[:, b])
     a, m = x[:18, :6], torch.randn(6, 40, generator=torch.Generator().manual_seed(1))
     product = ordered_matmul(a, m)
     torch.testing.assert_close(product.double(), a.double() @ m.double(), rtol=1e-6, atol=1e-3)

@@ -192,7 +192,13 @@ def pcc_relevance(mean: torch.Tensor, evaluate: Evaluate, *, samples: int = 1000
         broadcasting to ``(*batch, 1)`` (one per batched task), > 0.
     chunk : int, optional
         Samples per call of ``evaluate``, >= 1; :func:`default_chunk` of the number of
-        batched tasks by default.
+        batched tasks by default. With per-task streams (a
+        :class:`~torch_rwpo.streams.TaskGenerators` ``generator``) a chunk of at least
+        :data:`~torch_rwpo.numerics.ORDERED_BLOCK` samples is rounded down to whole
+        blocks, and the moments sum in :func:`~torch_rwpo.numerics.ordered_sum`'s order:
+        a task's relevances are then the same bits in any batch.
+    generator : torch.Generator or TaskGenerators, optional
+        The source of the noise.
 
     Returns
     -------
@@ -255,9 +261,9 @@ class _CorrelationMoments:
 
     ``ordered`` (per-task streams): the distances are shifted by the first sample's, and
     each sum takes :func:`~torch_rwpo.numerics.ordered_sum`'s order, the running total of
-    the chunks before first: for chunks of whole blocks (:data:`~torch_rwpo.numerics.
-    ORDERED_BLOCK` samples) the same bits whatever the chunk and whatever the tasks beside
-    a task in a batch.
+    the chunks before first: for chunks of whole blocks
+    (:data:`~torch_rwpo.numerics.ORDERED_BLOCK` samples) the same bits whatever the chunk
+    and whatever the tasks beside a task in a batch.
     """
 
     def __init__(self, ordered: bool = False):
