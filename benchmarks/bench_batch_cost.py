@@ -11,16 +11,21 @@ standard normal numbers drawn (``aten::normal_`` elements), the sines and cosine
 (``aten::sin``/``aten::cos`` elements) and the flops of the matrix products (``aten::mm``,
 ``bmm``, ``addmm``, ``baddbmm``: 2 m k n), from ``torch.profiler`` over one solve per B.
 
-Table "time": the wall time per task, the median of ``--repeats`` solves per B taken in
-turns (B = 1 solves a different task each time), and its ratio to B = 1 measured in the
-same run. The goal: at most 1/8 of B = 1 at B = 64 (issue 31) and B = 128 (issue 30).
+Table "time": the time per task, the median of ``--repeats`` solves per B taken in turns
+(B = 1 solves a different task each time), and its ratio to B = 1 measured in the same
+run: the process's CPU time (``time.process_time``, one thread: it leaves out the time
+the process waits for a core on a shared machine) and the wall time of the whole solve
+(issue 30's measure: the robot and the ProMP fit per batch included), and the CPU time of
+the batched ``RWPO.run`` call alone (issue 31's: RWPO's relevances, iterations and
+report). The goal: at most 1/8 of B = 1 at B = 64 (issue 31) and B = 128 (issue 30).
 
 Table "floor": this CPU's rates for the three kinds of counted work (sin + cos of a
 ``(6, 409,600)`` float32 tensor, a task's draw of ``(3, 64, 147)`` normal numbers from its
-own generator, a ``(57,344, 21) @ (21, 50)`` float32 product; medians of ``--repeats``),
+own generator, a ``(57,344, 21) @ (21, 50)`` float32 product; CPU time, medians of
+5 x ``--repeats``),
 and what the counted work of a task at the largest B takes at those rates: the part of a
 batched task that no reordering of the remaining small operations removes, against 1/8
-of B = 1.
+of ``RWPO.run`` and of the whole solve at B = 1.
 
 Run::
 
@@ -38,22 +43,46 @@ import time
 from pathlib import Path
 
 import torch
-from timing import median_seconds  # benchmarks/timing.py
 from torch.profiler import ProfilerActivity, profile
 
 from torch_rwpo.app.many.solve import solve_batch
 from torch_rwpo.app.many.taskset import iiwa_task_set
+from torch_rwpo.rwpo import RWPO
 from torch_rwpo.tables import format_table
 
 SETTINGS = {"iterations": 20, "samples": 64, "n_steps": 50, "relevance_samples": 1000}
 PRODUCTS = {"aten::mm", "aten::bmm", "aten::addmm", "aten::baddbmm"}
 
 
-def solve_seconds(tasks) -> float:
-    with tempfile.TemporaryDirectory() as out:
-        start = time.perf_counter()
+class RunClock:
+    """CPU seconds spent in ``RWPO.run`` while it is on (the method wrapped, then restored)."""
+
+    def __init__(self):
+        self.seconds = 0.0
+
+    def __enter__(self):
+        self._run = run = RWPO.run
+
+        def timed(opt, *args, **kwargs):
+            start = time.process_time()
+            try:
+                return run(opt, *args, **kwargs)
+            finally:
+                self.seconds += time.process_time() - start
+
+        RWPO.run = timed
+        return self
+
+    def __exit__(self, *exc):
+        RWPO.run = self._run
+
+
+def solve_seconds(tasks) -> tuple[float, float, float]:
+    """CPU and wall seconds of one solve, and the CPU seconds of its ``RWPO.run``."""
+    with tempfile.TemporaryDirectory() as out, RunClock() as clock:
+        cpu, wall = time.process_time(), time.perf_counter()
         solve_batch(tasks, Path(out))
-        return time.perf_counter() - start
+        return time.process_time() - cpu, time.perf_counter() - wall, clock.seconds
 
 
 def flops(name: str, shapes) -> int:
@@ -82,14 +111,26 @@ def counted(tasks) -> dict:
     return out
 
 
+def cpu_median(fn, repeats: int) -> float:
+    """Median CPU seconds of ``repeats`` calls of ``fn`` after a warm-up call."""
+    fn()
+    out = []
+    for _ in range(repeats):
+        start = time.process_time()
+        fn()
+        out.append(time.process_time() - start)
+    return statistics.median(out)
+
+
 def rates(repeats: int) -> dict:
-    """Elements, numbers and flops per second of this CPU (one thread)."""
+    """Elements, numbers and flops per CPU second of this CPU (one thread)."""
     x = torch.rand(6, 409_600, generator=torch.Generator().manual_seed(0))
     g = torch.Generator().manual_seed(0)
     a, b = torch.rand(57_344, 21), torch.rand(21, 50)
-    trig = median_seconds(lambda: (torch.sin(x), torch.cos(x)), repeats)
-    draw = median_seconds(lambda: torch.randn(3, 64, 147, generator=g), 20 * repeats)
-    gemm = median_seconds(lambda: a @ b, repeats)
+    trig = cpu_median(lambda: (torch.sin(x), torch.cos(x)), 5 * repeats)
+    draw = cpu_median(lambda: [torch.randn(3, 64, 147, generator=g) for _ in range(100)],
+                      5 * repeats) / 100
+    gemm = cpu_median(lambda: a @ b, 5 * repeats)
     return {"trig": 2 * x.numel() / trig, "normal": 3 * 64 * 147 / draw,
             "flops": 2 * a.numel() * b.shape[1] / gemm}
 
@@ -108,9 +149,10 @@ def main() -> None:
     for r in range(args.repeats):  # in turns: a slow spell of the machine hits every B
         for b in sizes:
             batch = tasks[r:r + 1] if b == 1 else tasks[:b]
-            times[b].append(solve_seconds(batch) / b)
-    per_task = {b: statistics.median(t) for b, t in times.items()}
-    alone = per_task[1]
+            times[b].append([s / b for s in solve_seconds(batch)])
+    cpu, wall, run = ({b: statistics.median(x[i] for x in t) for b, t in times.items()}
+                      for i in range(3))
+    alone = cpu[1]
     print(f"torch {torch.__version__}, 1 thread, float32, CPU; iiwa tasks, {SETTINGS}, "
           f"one generator per task")
     print()
@@ -120,23 +162,28 @@ def main() -> None:
                         for b, c in counts.items()]))
     print()
     print(f"time, per task (median of {args.repeats})")
-    print(format_table(["B", "ms per task", "vs B = 1 (goal: <= 0.125)"],
-                       [[b, t * 1e3, t / alone] for b, t in per_task.items()]))
+    print(format_table(["B", "solve: CPU ms per task", "vs B = 1 (goal: <= 0.125)",
+                        "wall ms per task", "vs B = 1", "RWPO.run: CPU ms per task",
+                        "vs B = 1 (goal: <= 0.125)"],
+                       [[b, cpu[b] * 1e3, cpu[b] / alone, wall[b] * 1e3, wall[b] / wall[1],
+                         run[b] * 1e3, run[b] / run[1]] for b in sizes]))
     print()
     rate = rates(args.repeats)
     big = max(sizes)
     work = {k: counts[big][k] / big for k in rate}
     floor = {k: work[k] / rate[k] for k in rate}
-    print(f"floor: the counted work of a task at B = {big} at this CPU's rates "
-          f"(B = 1: {alone * 1e3:.1f} ms, 1/8 of it: {alone / 8 * 1e3:.1f} ms; "
-          f"measured at B = {big}: {per_task[big] * 1e3:.1f} ms)")
+    print(f"floor: the counted work of a task at B = {big} at this CPU's rates (CPU time; "
+          f"RWPO.run at B = 1: {run[1] * 1e3:.1f} ms, 1/8 of it: {run[1] / 8 * 1e3:.1f} ms; "
+          f"measured at B = {big}: {run[big] * 1e3:.1f} ms; the whole solve at B = 1: "
+          f"{alone * 1e3:.1f} ms, 1/8: {alone / 8 * 1e3:.1f} ms)")
     names = {"trig": "sin + cos (elements)", "normal": "normal numbers (per-task draws)",
              "flops": "matrix products (flops)"}
-    rows = [[names[k], work[k], rate[k], floor[k] * 1e3, floor[k] / (alone / 8)] for k in rate]
+    rows = [[names[k], work[k], rate[k], floor[k] * 1e3, floor[k] / (run[1] / 8),
+             floor[k] / (alone / 8)] for k in rate]
     total = sum(floor.values())
-    rows.append(["all three", "", "", total * 1e3, total / (alone / 8)])
-    print(format_table(["work", "per task", "per second", "ms per task", "of 1/8 of B = 1"],
-                       rows))
+    rows.append(["all three", "", "", total * 1e3, total / (run[1] / 8), total / (alone / 8)])
+    print(format_table(["work", "per task", "per second", "ms per task",
+                        "of 1/8 of RWPO.run at B = 1", "of 1/8 of the solve at B = 1"], rows))
 
 
 if __name__ == "__main__":
