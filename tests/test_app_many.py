@@ -162,6 +162,43 @@ def test_ray_gives_the_records_of_this_process(reference, tmp_path):
     assert signal.getsignal(signal.SIGTERM) is before
 
 
+def test_dask_gives_the_records_of_this_process(reference, tmp_path, capsys):
+    """A local Dask cluster of two spawned worker processes, started here: a ``Client``
+    handed to solve_many, then ``torch-rwpo many --dask ADDRESS`` connecting to it."""
+    distributed = require("distributed", "dask")
+
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGINT)}
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                       host="127.0.0.1", dashboard_address=None)
+    try:
+        with distributed.Client(cluster) as client:
+            outcome = solve_many(cartesian_tasks(6), tmp_path / "client", batch_size=3,
+                                 executor=client)
+            assert client.status == "running"  # solve_many leaves a client handed over open
+        path = write_tasks(cartesian_tasks(6), tmp_path / "tasks.jsonl")
+        code = run_many(path, out=tmp_path / "cli", dask=cluster.scheduler_address,
+                        batch_size=2, progress=False)
+        assert len(cluster.scheduler.workers) == 2  # the command's client left it running
+    finally:
+        cluster.close()
+    assert not outcome.failed
+    assert_same(outcome.records, reference)
+    assert code == 0 and f"6 solved now in Dask ({cluster.scheduler_address})" in \
+        capsys.readouterr().out
+    assert_same(read_results(tmp_path / "cli"), reference)
+    # unlike ray.init, Dask leaves this process's signal handlers as they were
+    assert {s: signal.getsignal(s) for s in handlers} == handlers
+
+
+def test_an_executor_must_be_one(tmp_path):
+    with pytest.raises(TypeError, match="executor must be a concurrent.futures.Executor or "
+                                        "a Dask Client, got str"):
+        solve_many(cartesian_tasks(1), tmp_path, executor="local")
+    path = write_tasks(cartesian_tasks(1), tmp_path / "tasks.jsonl")
+    with pytest.raises(ValueError, match="give --ray or --dask, not both"):
+        run_many(path, out=tmp_path, ray="local", dask="local", progress=False)
+
+
 def _command(tasks: Path, out: Path, *extra: str) -> list[str]:
     return [sys.executable, "-m", "torch_rwpo", "many", str(tasks), "--out", str(out),
             "--batch-size", "1", *extra]

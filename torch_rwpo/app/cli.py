@@ -624,10 +624,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="folder of the result shards (default: out/<task file name>)")
     p.add_argument("--workers", type=int, default=1, metavar="N",
                    help="worker processes (1: in this process); with --ray local, the CPUs "
-                   "of the local cluster")
+                   "of the local cluster, with --dask local its worker processes")
     p.add_argument("--ray", default=None, metavar="ADDRESS",
                    help="run the batches on the Ray cluster at ADDRESS ('auto', "
                    "'ray://host:10001'), or 'local' to start one (extra ray)")
+    p.add_argument("--dask", default=None, metavar="ADDRESS",
+                   help="run the batches on the Dask cluster whose scheduler is at ADDRESS "
+                   "('tcp://host:8786'), or 'local' to start one (extra dask)")
     p.add_argument("--batch-size", type=int, default=32, metavar="B",
                    help="tasks per batched RWPO run")
     return parser
@@ -655,7 +658,7 @@ def main(argv: list[str] | None = None) -> int:
                 raise ValueError(f"--workers and --batch-size must be >= 1, got "
                                  f"{args.workers} and {args.batch_size}")
             return run_many(args.tasks, out=args.out, workers=args.workers, ray=args.ray,
-                            batch_size=args.batch_size)
+                            dask=args.dask, batch_size=args.batch_size)
         from torch_rwpo.app.config import load_config
         from torch_rwpo.app.runner import DEMO_CONFIG
 

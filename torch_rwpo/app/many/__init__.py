@@ -5,8 +5,9 @@
 - :mod:`~torch_rwpo.app.many.shards`: one result record per task, in one shard file per
   batch, written atomically;
 - :mod:`~torch_rwpo.app.many.solve`: :func:`solve_many`, B-batched RWPO per batch on a
-  ``concurrent.futures.Executor`` (in-process, a process pool, Ray);
-- :mod:`~torch_rwpo.app.many.ray_executor`: Ray behind the ``Executor`` interface.
+  ``concurrent.futures.Executor`` (in-process, a process pool, Ray, Dask);
+- :mod:`~torch_rwpo.app.many.ray_executor`, :mod:`~torch_rwpo.app.many.dask_executor`: Ray
+  and Dask behind the ``Executor`` interface.
 """
 
 from torch_rwpo.app.many.shards import read_results

@@ -4,7 +4,8 @@ Results go to one shard per batch in the output folder (:mod:`~torch_rwpo.app.ma
 a rerun with the same folder skips the tasks done. ``--workers N`` runs the batches in a
 process pool of N processes (spawned, not forked: torch's thread pools do not survive a
 fork), each with its share of the cores as torch threads (``OMP_NUM_THREADS``, unless set),
-``--ray ADDRESS`` on a Ray cluster (``local``: one started for the run). Exit code 0
+``--ray ADDRESS`` on a Ray cluster, ``--dask ADDRESS`` on a Dask cluster (``local``: one
+started for the run, of ``--workers`` CPUs or worker processes). Exit code 0
 when every task has a result, 1 when a batch failed (the table says which; a rerun tries
 them again).
 """
@@ -47,16 +48,25 @@ def summary_rows(tasks, records: dict) -> list[list]:
 
 
 def run_many(path, *, out: Path | None = None, workers: int = 1, ray: str | None = None,
-             batch_size: int = 32, progress: bool = True) -> int:
-    """Solve the task set at ``path`` into ``out`` (default: ``out/<file name>``); prints
-    the summary; returns the exit code."""
+             dask: str | None = None, batch_size: int = 32, progress: bool = True) -> int:
+    """Solve the task set at ``path`` into ``out`` (default: ``out/<file name>``) on
+    ``workers`` processes, or the Ray or the Dask cluster at ``ray`` or ``dask``
+    (``"local"``: one of ``workers`` CPUs or processes, started for the run); prints the
+    summary; returns the exit code."""
     from torch_rwpo.progress import Progress
     from torch_rwpo.tables import format_table
 
     path = Path(path)
     tasks = read_tasks(path)
     out = Path("out") / path.stem if out is None else Path(out)
-    if ray is not None:
+    if ray is not None and dask is not None:
+        raise ValueError(f"give --ray or --dask, not both (got {ray!r} and {dask!r})")
+    if dask is not None:
+        from torch_rwpo.app.many.dask_executor import DaskExecutor
+
+        executor = DaskExecutor(None if dask == "local" else dask,
+                                n_workers=workers if dask == "local" else None)
+    elif ray is not None:
         from torch_rwpo.app.many.ray_executor import RayExecutor
 
         executor = RayExecutor(None if ray == "local" else ray,
@@ -92,7 +102,7 @@ def run_many(path, *, out: Path | None = None, workers: int = 1, ray: str | None
             executor.shutdown()
     rows = summary_rows(tasks, outcome.records)
     seconds = [r["seconds"] for r in outcome.records.values()]
-    where = (f"Ray ({ray})" if ray is not None else
+    where = (f"Ray ({ray})" if ray is not None else f"Dask ({dask})" if dask is not None else
              f"{workers} worker processes" if workers > 1 else "this process")
     print(f"{path.name}: {len(tasks)} tasks, {len(outcome.solved)} solved now in {where}, "
           f"{len(outcome.skipped)} done before, {len(outcome.failed)} failed; results in "

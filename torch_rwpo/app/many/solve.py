@@ -4,10 +4,11 @@
 (:func:`~torch_rwpo.app.many.taskset.batches`) and submits :func:`solve_batch` once per
 batch to the executor: none runs them one after the other in this process; a
 ``ProcessPoolExecutor`` spreads them over one machine's cores; Ray
-(:class:`~torch_rwpo.app.many.ray_executor.RayExecutor`) or Dask's ``Client`` (its
-``get_executor()``) over many machines. The executor schedules, places and retries; each
-batch writes its own shard (:mod:`~torch_rwpo.app.many.shards`) where it ran, so a batch is
-saved even if the driver is killed after submitting it.
+(:class:`~torch_rwpo.app.many.ray_executor.RayExecutor`) or Dask (a ``distributed.Client``,
+or :class:`~torch_rwpo.app.many.dask_executor.DaskExecutor`) over many machines. The
+executor schedules, places and retries; each batch writes its own shard
+(:mod:`~torch_rwpo.app.many.shards`) where it ran, so a batch is saved even if the driver
+is killed after submitting it.
 
 Every task draws from its own random stream (:class:`~torch_rwpo.streams.TaskGenerators`):
 its record is bit for bit the same whatever batch, worker or executor solved it (float32).
@@ -138,10 +139,11 @@ def solve_many(tasks: Sequence[Task], out, *, executor: Executor | None = None,
         Ids unique.
     out : str or Path
         Folder of the result shards (created); tasks with a record there are skipped.
-    executor : concurrent.futures.Executor, optional
+    executor : concurrent.futures.Executor or distributed.Client, optional
         Where the batches run: in this process, one after the other, when None; any
-        executor otherwise (``ProcessPoolExecutor``, ``RayExecutor``, Dask's
-        ``Client.get_executor()``). Its workers must import torch_rwpo and reach ``out``.
+        executor otherwise (``ProcessPoolExecutor``, ``RayExecutor``, ``DaskExecutor``), or
+        a Dask client (its scheduler's workers; the client stays open). The workers must
+        import torch_rwpo and reach ``out``.
     batch_size : int
         Tasks per batched RWPO run (at most; a batch holds tasks of one batch key).
     on_done : callable, optional
@@ -154,6 +156,13 @@ def solve_many(tasks: Sequence[Task], out, *, executor: Executor | None = None,
         A batch that raised (or whose worker died) is in ``failed``, the others go on; a
         rerun solves the failed ones again.
     """
+    if executor is not None and not isinstance(executor, Executor):
+        if not callable(getattr(executor, "get_executor", None)):
+            raise TypeError(f"executor must be a concurrent.futures.Executor or a Dask "
+                            f"Client, got {type(executor).__name__}")
+        from torch_rwpo.app.many.dask_executor import DaskExecutor
+
+        executor = DaskExecutor(executor)
     ids = [t.id for t in tasks]
     if len(set(ids)) != len(ids):
         raise ValueError("task ids must be unique")

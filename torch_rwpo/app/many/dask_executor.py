@@ -1,0 +1,70 @@
+"""Dask behind the ``concurrent.futures.Executor`` interface (extra ``dask``).
+
+:class:`DaskExecutor` submits each call to a Dask ``distributed`` cluster through its
+client's own executor (``Client.get_executor()``): Dask's scheduler places the calls and
+runs a call again whose worker died (up to its ``distributed.scheduler.allowed-failures``).
+Connect to a running scheduler by its address, hand over a ``Client`` of your own, or let
+:class:`DaskExecutor` start a local cluster of worker processes. :func:`~torch_rwpo.app.
+many.solve.solve_many` also takes a ``Client`` itself.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import Executor, Future
+
+__all__ = ["DaskExecutor"]
+
+
+class DaskExecutor(Executor):
+    """A ``concurrent.futures.Executor`` whose calls run as Dask tasks.
+
+    Parameters
+    ----------
+    address : str or distributed.Client, optional
+        The scheduler to connect to (``"tcp://host:8786"``), or a client (left open by
+        :meth:`shutdown`); when None, a local cluster of ``n_workers`` processes of one
+        thread each, on 127.0.0.1 without a dashboard, that :meth:`shutdown` stops. Dask
+        starts its worker processes with one OpenMP thread (``OMP_NUM_THREADS=1``).
+    n_workers : int, optional
+        Worker processes of a local cluster (default: Dask's, one per core).
+    retries : int
+        How often Dask runs a call again that raised (a call whose worker died runs again
+        anyway).
+    """
+
+    def __init__(self, address=None, *, n_workers: int | None = None, retries: int = 0):
+        try:
+            import distributed
+        except ImportError as err:
+            raise ImportError("DaskExecutor needs Dask: pip install 'torch-rwpo[dask]'") from err
+        if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
+            raise ValueError(f"retries must be an int >= 0, got {retries!r}")
+        self._cluster = None
+        if isinstance(address, distributed.Client):
+            self._client, self._owns_client = address, False
+        else:
+            if address is None:
+                self._cluster = distributed.LocalCluster(
+                    n_workers=n_workers, threads_per_worker=1, processes=True,
+                    host="127.0.0.1", dashboard_address=None)
+                address = self._cluster
+            self._client, self._owns_client = distributed.Client(address), True
+        # pure=False: every call is its own task (a batch writes its shard), never merged
+        # with an equal-looking one
+        self._executor = self._client.get_executor(pure=False, retries=retries)
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:
+        """Run ``fn(*args, **kwargs)`` as a Dask task; its result's future."""
+        return self._executor.submit(fn, *args, **kwargs)
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        """Wait for the calls (or cancel them: ``wait=False`` or ``cancel_futures``), then
+        close the client this executor opened and stop the local cluster it started; a
+        client handed over stays open."""
+        self._executor.shutdown(wait=wait and not cancel_futures)
+        if self._owns_client:
+            self._client.close()
+            self._owns_client = False
+        if self._cluster is not None:
+            self._cluster.close()
+            self._cluster = None
