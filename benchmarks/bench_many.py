@@ -3,8 +3,9 @@
 Table "solve": variants of the iiwa table task (:func:`~torch_rwpo.app.many.taskset.
 iiwa_task_set`) solved by :func:`~torch_rwpo.app.many.solve.solve_many` into a fresh
 folder, per batch size B (1, 8, 32, 128) in this process, and at B = 32 on 2 workers: a
-spawned process pool and a local Ray cluster of 2 CPUs (extra ``ray``; its start is not
-timed). Goal: the cost per task at B = 128 at most 1/8 of B = 1. Each row's time includes
+spawned process pool, a local Ray cluster of 2 CPUs (extra ``ray``) and a local Dask
+cluster of 2 one-thread worker processes (extra ``dask``); the workers' start is not
+timed. Goal: the cost per task at B = 128 at most 1/8 of B = 1. Each row's time includes
 the ProMP fit and the robot per batch and the shard writes. The B = 1 row solves
 ``--tasks-alone`` tasks (a few suffice: every task costs the same alone), the others
 ``--tasks``; timings are one run each, on a shared machine: noisy. One torch thread per
@@ -25,6 +26,7 @@ from __future__ import annotations
 import argparse
 import multiprocessing
 import os
+import sys
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -41,6 +43,22 @@ from torch_rwpo.tables import format_table
 SETTINGS = {"iterations": 20, "samples": 64, "n_steps": 50, "relevance_samples": 1000}
 
 
+def _ready() -> int:
+    """A call that starts a worker and imports what a batch imports, before the timing."""
+    import torch_rwpo.app.many.solve  # noqa: F401
+    import torch_rwpo.kinematics  # noqa: F401
+    import torch_rwpo.rwpo  # noqa: F401
+
+    return os.getpid()
+
+
+def warm(executor, workers: int = 2) -> None:
+    """Start the executor's workers (calls of seconds each, submitted together, go to
+    different idle workers)."""
+    for future in [executor.submit(_ready) for _ in range(workers)]:
+        future.result()
+
+
 def solve_row(label: str, tasks, batch_size: int, executor=None) -> tuple[str, int, int, float]:
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
@@ -49,6 +67,8 @@ def solve_row(label: str, tasks, batch_size: int, executor=None) -> tuple[str, i
     if outcome.failed:
         raise RuntimeError(f"{label}: {len(outcome.failed)} tasks failed: "
                            f"{next(iter(outcome.failed.values()))}")
+    print(f"{label}, B = {batch_size}: {len(tasks)} tasks in {seconds:.1f} s", file=sys.stderr,
+          flush=True)
     return label, batch_size, len(tasks), seconds
 
 
@@ -76,30 +96,42 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1,
                         help="torch threads here and in each worker (Ray's workers: 1)")
     parser.add_argument("--no-ray", action="store_true", help="skip the Ray row")
+    parser.add_argument("--no-dask", action="store_true", help="skip the Dask row")
     args = parser.parse_args()
     # two threads per process on a shared 2-core machine wait for each other at every op
     # (a task alone took 60x longer under load): one per process, the workers in parallel
     torch.set_num_threads(args.threads)
     os.environ["OMP_NUM_THREADS"] = str(args.threads)  # the spawned workers inherit it
     tasks = iiwa_task_set(args.tasks, settings=SETTINGS)
+    load = os.getloadavg()
     rows = [solve_row("in-process", tasks[:args.tasks_alone], 1)]
     for b in (8, 32, 128):
         rows.append(solve_row("in-process", tasks, b))
     spawn = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(2, mp_context=spawn) as pool:
-        pool.submit(int).result()  # the workers' start is not timed
+        warm(pool)
         rows.append(solve_row("process pool, 2 workers", tasks, 32, pool))
     if not args.no_ray:
         from torch_rwpo.app.many.ray_executor import RayExecutor
 
         executor = RayExecutor(num_cpus=2)
         try:
+            warm(executor)
             rows.append(solve_row("Ray, local cluster of 2 CPUs", tasks, 32, executor))
+        finally:
+            executor.shutdown()
+    if not args.no_dask:
+        from torch_rwpo.app.many.dask_executor import DaskExecutor
+
+        executor = DaskExecutor(n_workers=2)
+        try:
+            warm(executor)
+            rows.append(solve_row("Dask, local cluster of 2 workers", tasks, 32, executor))
         finally:
             executor.shutdown()
     alone = rows[0][3] / rows[0][2]
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, float32, CPU; "
-          f"iiwa tasks, {SETTINGS}")
+          f"iiwa tasks, {SETTINGS}; load average {load} before, {os.getloadavg()} after")
     print(format_table(
         ["where", "B", "tasks", "s", "tasks/s", "ms per task", "vs B = 1 (goal at B = 128: "
          "<= 0.125)"],

@@ -163,31 +163,44 @@ def test_ray_gives_the_records_of_this_process(reference, tmp_path):
 
 
 def test_dask_gives_the_records_of_this_process(reference, tmp_path, capsys):
-    """A local Dask cluster of two spawned worker processes, started here: a ``Client``
-    handed to solve_many, then ``torch-rwpo many --dask ADDRESS`` connecting to it."""
+    """A local Dask cluster of two one-thread worker processes, started here
+    (``DaskExecutor``: ``LocalCluster(n_workers=2, threads_per_worker=1, processes=True)``
+    on 127.0.0.1): through the executor, through a ``Client`` handed to solve_many, and
+    through ``torch-rwpo many --dask ADDRESS``."""
     distributed = require("distributed", "dask")
+    from torch_rwpo.app.many.dask_executor import DaskExecutor
 
     handlers = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGINT)}
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                       host="127.0.0.1", dashboard_address=None)
+    environ = dict(os.environ)
+    executor = DaskExecutor(n_workers=2)
     try:
-        with distributed.Client(cluster) as client:
-            outcome = solve_many(cartesian_tasks(6), tmp_path / "client", batch_size=3,
-                                 executor=client)
+        # the workers: one OpenMP thread, glibc's own memory trimming (Dask's 65536 made
+        # torch several times slower)
+        assert executor.submit(os.environ.get, "OMP_NUM_THREADS").result() == "1"
+        assert executor.submit(os.environ.get, "MALLOC_TRIM_THRESHOLD_").result() is None
+        runs = {"executor": solve_many(cartesian_tasks(6), tmp_path / "executor",
+                                       batch_size=3, executor=executor)}
+        with distributed.Client(executor.address) as client:
+            runs["client"] = solve_many(cartesian_tasks(6), tmp_path / "client",
+                                        batch_size=2, executor=client)
             assert client.status == "running"  # solve_many leaves a client handed over open
         path = write_tasks(cartesian_tasks(6), tmp_path / "tasks.jsonl")
-        code = run_many(path, out=tmp_path / "cli", dask=cluster.scheduler_address,
-                        batch_size=2, progress=False)
-        assert len(cluster.scheduler.workers) == 2  # the command's client left it running
+        code = run_many(path, out=tmp_path / "cli", dask=executor.address, batch_size=4,
+                        progress=False)
+        assert code == 0 and f"6 solved now in Dask ({executor.address})" in \
+            capsys.readouterr().out
+        assert executor.submit(os.getpid).result() > 0  # the command left the cluster up
     finally:
-        cluster.close()
-    assert not outcome.failed
-    assert_same(outcome.records, reference)
-    assert code == 0 and f"6 solved now in Dask ({cluster.scheduler_address})" in \
-        capsys.readouterr().out
+        executor.shutdown()
+    for outcome in runs.values():
+        assert not outcome.failed
+        assert_same(outcome.records, reference)
     assert_same(read_results(tmp_path / "cli"), reference)
-    # unlike ray.init, Dask leaves this process's signal handlers as they were
+    # unlike ray.init, Dask leaves this process's signal handlers as they were, and the
+    # variables its nannies set here (OMP_NUM_THREADS=1, ...) are gone with the cluster
+    # (but for distributed.proctitle's mark of the process that imported it)
     assert {s: signal.getsignal(s) for s in handlers} == handlers
+    assert {k: v for k, v in os.environ.items() if k != "__DASK_PARENT_PID"} == environ
 
 
 def test_an_executor_must_be_one(tmp_path):

@@ -6,10 +6,21 @@ runs a call again whose worker died (up to its ``distributed.scheduler.allowed-f
 Connect to a running scheduler by its address, hand over a ``Client`` of your own, or let
 :class:`DaskExecutor` start a local cluster of worker processes. :func:`~torch_rwpo.app.
 many.solve.solve_many` also takes a ``Client`` itself.
+
+Dask's nannies start their worker processes with the environment of
+``distributed.nanny.pre-spawn-environ``, which sets ``MALLOC_TRIM_THRESHOLD_=65536``: glibc
+then hands freed memory back to the system at once, and torch's allocations of every
+operation pay for new pages (RWPO's batches ran several times slower in such workers,
+docs/performance.md). The local cluster of :class:`DaskExecutor` leaves it out; start the
+workers of a cluster of your own with ``distributed.nanny.pre-spawn-environ.
+MALLOC_TRIM_THRESHOLD_: null`` in their Dask configuration. The nannies also write those
+variables into the environment of the process that runs them (``OMP_NUM_THREADS=1`` and
+more): :meth:`DaskExecutor.shutdown` puts this process's back as they were.
 """
 
 from __future__ import annotations
 
+import os
 from concurrent.futures import Executor, Future
 
 __all__ = ["DaskExecutor"]
@@ -24,7 +35,8 @@ class DaskExecutor(Executor):
         The scheduler to connect to (``"tcp://host:8786"``), or a client (left open by
         :meth:`shutdown`); when None, a local cluster of ``n_workers`` processes of one
         thread each, on 127.0.0.1 without a dashboard, that :meth:`shutdown` stops. Dask
-        starts its worker processes with one OpenMP thread (``OMP_NUM_THREADS=1``).
+        starts its worker processes with one OpenMP thread (``OMP_NUM_THREADS=1``), this
+        one without ``MALLOC_TRIM_THRESHOLD_``.
     n_workers : int, optional
         Worker processes of a local cluster (default: Dask's, one per core).
     retries : int
@@ -39,19 +51,22 @@ class DaskExecutor(Executor):
             raise ImportError("DaskExecutor needs Dask: pip install 'torch-rwpo[dask]'") from err
         if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
             raise ValueError(f"retries must be an int >= 0, got {retries!r}")
-        self._cluster = None
+        self._cluster, self._environ = None, _nanny_environ()
         if isinstance(address, distributed.Client):
             self._client, self._owns_client = address, False
         else:
             if address is None:
-                self._cluster = distributed.LocalCluster(
-                    n_workers=n_workers, threads_per_worker=1, processes=True,
-                    host="127.0.0.1", dashboard_address=None)
+                self._cluster = _local_cluster(distributed, n_workers)
                 address = self._cluster
             self._client, self._owns_client = distributed.Client(address), True
         # pure=False: every call is its own task (a batch writes its shard), never merged
         # with an equal-looking one
         self._executor = self._client.get_executor(pure=False, retries=retries)
+
+    @property
+    def address(self) -> str:
+        """The scheduler's address (for other clients of the same cluster)."""
+        return self._client.scheduler.address
 
     def submit(self, fn, /, *args, **kwargs) -> Future:
         """Run ``fn(*args, **kwargs)`` as a Dask task; its result's future."""
@@ -68,3 +83,27 @@ class DaskExecutor(Executor):
         if self._cluster is not None:
             self._cluster.close()
             self._cluster = None
+            for key, value in self._environ.items():  # what the nannies wrote here
+                if value is None:
+                    os.environ.pop(key, None)
+                else:
+                    os.environ[key] = value
+
+
+def _nanny_environ() -> dict[str, str | None]:
+    """This process's values of the variables Dask's nannies set in it (None: unset)."""
+    import dask
+
+    keys = {*dask.config.get("distributed.nanny.pre-spawn-environ"), "PYTHONHASHSEED"}
+    return {key: os.environ.get(key) for key in keys}
+
+
+def _local_cluster(distributed, n_workers: int | None):
+    """A local cluster of one-thread worker processes on 127.0.0.1 without a dashboard,
+    whose workers keep glibc's default memory trimming (see the module's docstring)."""
+    import dask
+
+    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+        return distributed.LocalCluster(n_workers=n_workers, threads_per_worker=1,
+                                        processes=True, host="127.0.0.1",
+                                        dashboard_address=None)
