@@ -16,7 +16,7 @@ unseen targets; the docs' tutorial "torch_rwpo in learning code" walks through i
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import torch
@@ -29,7 +29,7 @@ from torch_rwpo.promp import ProMP
 from torch_rwpo.tasks.iiwa import IIWA_TASK, IIWA_TASK_PHASES
 
 __all__ = ["IIWA_TARGET_RADIUS", "sample_iiwa_targets", "ViaPointNetwork",
-           "via_point_distances", "TrainingLog", "train_network"]
+           "via_point_distances", "TrainingLog", "train_network", "optimise_network"]
 
 #: Half-width (m) of the cubes around the demo task's start, grasp and place
 #: (:data:`~torch_rwpo.tasks.iiwa.IIWA_TASK`) in which new targets are drawn.
@@ -206,8 +206,10 @@ class TrainingLog:
     Attributes
     ----------
     loss : torch.Tensor
-        ``(steps,)`` the training loss per step (summed distances in m, plus the
-        penalties), float64.
+        ``(steps,)`` the training loss per step, float64: through the kinematics
+        (:func:`train_network`) the summed distances in m plus the penalties; from RWPO
+        solutions (:func:`~torch_rwpo.tasks.amortised_solutions.train_on_solutions`) the
+        weighted squared error of the mean weights.
     seconds : float
         Wall time of the training.
     cpu_seconds : float
@@ -276,12 +278,8 @@ def train_network(network: ViaPointNetwork, kinematics, *, steps: int = 2000,
                      dtype=network.base_mean.dtype, device=network.base_mean.device)
     basis = template.basis(n_steps)
     centre = network.centre
-    opt = torch.optim.Adam(network.parameters(), lr=lr)
-    schedule = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps)
-    losses = torch.empty(steps, dtype=torch.float64)
-    tic, cpu = time.perf_counter(), time.process_time()
-    network.train()
-    for k in range(steps):
+
+    def step_loss() -> torch.Tensor:
         targets = centre + radius * (2 * torch.rand(batch_size, *centre.shape,
                                                     generator=generator, dtype=centre.dtype,
                                                     device=centre.device) - 1)
@@ -289,7 +287,23 @@ def train_network(network: ViaPointNetwork, kinematics, *, steps: int = 2000,
         distances = via_point_distances(weights, targets, kinematics, basis)
         traj = weights_to_trajectory(weights, basis)
         cost = distances.sum(0) + limits(traj)
-        loss = (cost if penalties is None else cost + penalties(traj)).mean()
+        return (cost if penalties is None else cost + penalties(traj)).mean()
+
+    return optimise_network(network, step_loss, steps=steps, lr=lr)
+
+
+def optimise_network(network: nn.Module, step_loss: Callable[[], torch.Tensor], *,
+                     steps: int, lr: float) -> TrainingLog:
+    """Minimise ``step_loss()`` (a new batch's scalar loss per call) over the network's
+    parameters: ``steps`` Adam steps with a one-cycle learning-rate schedule peaking at
+    ``lr``; the network is left in eval mode."""
+    opt = torch.optim.Adam(network.parameters(), lr=lr)
+    schedule = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps)
+    losses = torch.empty(steps, dtype=torch.float64)
+    tic, cpu = time.perf_counter(), time.process_time()
+    network.train()
+    for k in range(steps):
+        loss = step_loss()
         opt.zero_grad()
         loss.backward()
         opt.step()
