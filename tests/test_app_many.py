@@ -14,6 +14,8 @@ from optional_deps import require
 
 from torch_rwpo.app.many import Task, batches, read_results, read_tasks, solve_many, write_tasks
 from torch_rwpo.app.many.command import run_many
+from torch_rwpo.app.many.shards import write_shard
+from torch_rwpo.app.many.solutions import read_solutions
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.promp import ProMP
 from torch_rwpo.relevance import PCCRelevance
@@ -210,6 +212,32 @@ def test_an_executor_must_be_one(tmp_path):
     path = write_tasks(cartesian_tasks(1), tmp_path / "tasks.jsonl")
     with pytest.raises(ValueError, match="give --ray or --dask, not both"):
         run_many(path, out=tmp_path, ray="local", dask="local", progress=False)
+
+
+def test_solutions_are_the_records_beside_their_tasks_targets(reference, tmp_path):
+    """The reference's records of c00-c03 in a shard (c01 marked as having reached every
+    via point, which none of the three-iteration runs did), read beside the task set."""
+    tasks = cartesian_tasks(6)
+    records = [dict(reference[i]) for i in ("c00", "c01", "c02", "c03")]
+    records[1]["report"] = {**records[1]["report"],
+                            "reached": torch.ones(3, dtype=torch.bool)}
+    assert not any(bool(r["report"]["reached"].any()) for r in records[::2])
+    write_shard(tmp_path, records)
+    solutions = read_solutions(tasks[::-1], tmp_path)  # the tasks' order; c04, c05 unsolved
+    assert solutions.ids == ("c03", "c02", "c01", "c00")
+    for k, i in enumerate(solutions.ids):
+        assert torch.equal(solutions.mean[k], reference[i]["mean"])
+        assert torch.equal(solutions.var[k], reference[i]["var"])
+        task = tasks[int(i[1:])]
+        assert torch.equal(solutions.targets[k], torch.tensor(task.via_points))
+    assert read_solutions(tasks, tmp_path, reached_only=True).ids == ("c01",)
+    changed = [Task(**{**t.to_dict(), "seed": t.seed + 1}) for t in tasks]
+    with pytest.raises(ValueError, match="task 'c00' .* another definition of the task"):
+        read_solutions(changed, tmp_path)
+    with pytest.raises(ValueError, match="no solutions of these tasks"):
+        read_solutions(tasks[4:], tmp_path)
+    with pytest.raises(ValueError, match="that reached every via point"):
+        read_solutions(tasks[2:], tmp_path, reached_only=True)
 
 
 def _command(tasks: Path, out: Path, *extra: str) -> list[str]:

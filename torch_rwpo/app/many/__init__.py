@@ -7,7 +7,9 @@
 - :mod:`~torch_rwpo.app.many.solve`: :func:`solve_many`, B-batched RWPO per batch on a
   ``concurrent.futures.Executor`` (in-process, a process pool, Ray, Dask);
 - :mod:`~torch_rwpo.app.many.ray_executor`, :mod:`~torch_rwpo.app.many.dask_executor`: Ray
-  and Dask behind the ``Executor`` interface.
+  and Dask behind the ``Executor`` interface;
+- :mod:`~torch_rwpo.app.many.solutions`: the shards as a dataset of RWPO solutions (for
+  :func:`~torch_rwpo.tasks.amortised_solutions.train_on_solutions`).
 """
 
 from torch_rwpo.app.many.shards import read_results
