@@ -12,6 +12,7 @@ import pytest
 import torch
 from optional_deps import require
 
+from torch_rwpo.app.cli import main
 from torch_rwpo.app.many import Task, batches, read_results, read_tasks, solve_many, write_tasks
 from torch_rwpo.app.many.command import run_many
 from torch_rwpo.app.many.shards import write_shard
@@ -168,7 +169,7 @@ def test_dask_gives_the_records_of_this_process(reference, tmp_path, capsys):
     """A local Dask cluster of two one-thread worker processes, started here
     (``DaskExecutor``: ``LocalCluster(n_workers=2, threads_per_worker=1, processes=True)``
     on 127.0.0.1): through the executor, through a ``Client`` handed to solve_many, and
-    through ``torch-rwpo many --dask ADDRESS``."""
+    through ``torch-rwpo many --dask ADDRESS`` (its ``main``)."""
     distributed = require("distributed", "dask")
     from torch_rwpo.app.many.dask_executor import DaskExecutor
 
@@ -187,8 +188,8 @@ def test_dask_gives_the_records_of_this_process(reference, tmp_path, capsys):
                                         batch_size=2, executor=client)
             assert client.status == "running"  # solve_many leaves a client handed over open
         path = write_tasks(cartesian_tasks(6), tmp_path / "tasks.jsonl")
-        code = run_many(path, out=tmp_path / "cli", dask=executor.address, batch_size=4,
-                        progress=False)
+        code = main(["many", str(path), "--out", str(tmp_path / "cli"), "--dask",
+                     executor.address, "--batch-size", "4"])
         assert code == 0 and f"6 solved now in Dask ({executor.address})" in \
             capsys.readouterr().out
         assert executor.submit(os.getpid).result() > 0  # the command left the cluster up
@@ -205,13 +206,13 @@ def test_dask_gives_the_records_of_this_process(reference, tmp_path, capsys):
     assert {k: v for k, v in os.environ.items() if k != "__DASK_PARENT_PID"} == environ
 
 
-def test_an_executor_must_be_one(tmp_path):
+def test_an_executor_must_be_one(tmp_path, capsys):
     with pytest.raises(TypeError, match="executor must be a concurrent.futures.Executor or "
                                         "a Dask Client, got str"):
         solve_many(cartesian_tasks(1), tmp_path, executor="local")
     path = write_tasks(cartesian_tasks(1), tmp_path / "tasks.jsonl")
-    with pytest.raises(ValueError, match="give --ray or --dask, not both"):
-        run_many(path, out=tmp_path, ray="local", dask="local", progress=False)
+    assert main(["many", str(path), "--ray", "local", "--dask", "local"]) == 1
+    assert "give --ray or --dask, not both" in capsys.readouterr().err
 
 
 def test_solutions_are_the_records_beside_their_tasks_targets(reference, tmp_path):

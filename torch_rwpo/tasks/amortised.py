@@ -8,6 +8,8 @@ fitted to the demonstrations, and :func:`train_network` trains it by back-propag
 task-space distances of its mean trajectories through the forward kinematics, on batches
 of random targets (:func:`sample_iiwa_targets`) inside the robot's reachable workspace
 around the demo task. A prediction is one forward pass.
+:func:`~torch_rwpo.tasks.amortised_solutions.train_on_solutions` trains the same network
+from a dataset of RWPO solutions instead (a many-task run's shards).
 
 ``examples/amortised_adaptation.py`` trains it and compares it with RWPO on the same
 unseen targets; the docs' tutorial "torch_rwpo in learning code" walks through it.
