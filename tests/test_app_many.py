@@ -213,6 +213,11 @@ def test_an_executor_must_be_one(tmp_path, capsys):
     path = write_tasks(cartesian_tasks(1), tmp_path / "tasks.jsonl")
     assert main(["many", str(path), "--ray", "local", "--dask", "local"]) == 1
     assert "give --ray or --dask, not both" in capsys.readouterr().err
+    require("distributed", "dask")
+    from torch_rwpo.app.many.dask_executor import DaskExecutor
+
+    with pytest.raises(ValueError, match="retries must be an int >= 0, got -1"):
+        DaskExecutor(retries=-1)  # refused before a cluster starts
 
 
 def test_solutions_are_the_records_beside_their_tasks_targets(reference, tmp_path):
