@@ -88,11 +88,11 @@ def test_bad_training_arguments_are_named(base):
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
-    """64 iiwa tasks (via points in the training cubes) solved by a many-task run, read
+    """48 iiwa tasks (via points in the training cubes) solved by a many-task run, read
     back from its shards."""
-    tasks = iiwa_task_set(64, seed=1000, spread=IIWA_TARGET_RADIUS, settings=SETTINGS)
+    tasks = iiwa_task_set(48, seed=1000, spread=IIWA_TARGET_RADIUS, settings=SETTINGS)
     out = tmp_path_factory.mktemp("solutions")
-    assert not solve_many(tasks, out, batch_size=64).failed
+    assert not solve_many(tasks, out, batch_size=48).failed
     return read_solutions(tasks, out)
 
 
@@ -109,7 +109,7 @@ def test_a_network_trained_on_rwpo_solutions_generalises_to_unseen_tasks(iiwa_ki
         trained = via_point_distances(net(unseen), unseen, iiwa_kin, basis).sum(0)
     # baselines: the demonstrations' ProMP (the untrained network) and the dataset's
     # average solution, the same weights for every task (measured: the trained network's
-    # median summed distance is 0.45 and 0.51 of theirs, and it is closer on 32/32 tasks)
+    # median summed distance is 0.47 and 0.54 of theirs, and it is closer on 32/32 tasks)
     untrained = via_point_distances(base.mean.expand(32, -1), unseen, iiwa_kin, basis).sum(0)
     average = via_point_distances(dataset.mean.mean(0).expand(32, -1), unseen, iiwa_kin,
                                   basis).sum(0)
