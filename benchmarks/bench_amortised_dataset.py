@@ -9,7 +9,8 @@ trained
 
 - through the forward kinematics (``train_network``, RWPO's length and jerk penalties),
 - from the solutions (:func:`~torch_rwpo.tasks.amortised_solutions.train_on_solutions`),
-  plain and precision-weighted,
+  plain and precision-weighted, and from those that reached every via point alone (their
+  report's ``reached``),
 - from the solutions, then through the kinematics (half the steps each),
 
 for ``--steps`` steps of ``--batch`` each, and evaluated on the SAME ``--unseen`` unseen
@@ -94,6 +95,10 @@ def main() -> None:
         solve_many(train + unseen, out, batch_size=64)
         solve_seconds = time.perf_counter() - tic
         solutions = read_solutions(train, out)
+        try:
+            reached = read_solutions(train, out, reached_only=True)
+        except ValueError:  # none reached every via point: no such row
+            reached = None
         teacher = read_solutions(unseen, out)
     penalties = Penalties(**IIWA_PENALTIES, map=kinematics.position)
 
@@ -102,18 +107,22 @@ def main() -> None:
                              penalties=penalties, n_steps=basis.shape[0],
                              generator=torch.Generator().manual_seed(args.seed + 1))
 
-    def data(net, steps, precision=False):
-        return train_on_solutions(net, solutions, steps=steps, batch_size=args.batch,
+    def data(net, steps, precision=False, dataset=solutions):
+        return train_on_solutions(net, dataset, steps=steps, batch_size=args.batch,
                                   precision=precision,
                                   generator=torch.Generator().manual_seed(args.seed + 2))
 
     half = max(1, args.steps // 2)
+    only = {} if reached is None else {
+        f"from the {len(reached)} solutions that reached every via point":
+            lambda net: data(net, args.steps, dataset=reached).seconds}
     methods = {
         "untrained (the demonstrations' ProMP)": lambda net: 0.0,
         "through FK (train_network)": lambda net: fk(net, args.steps).seconds,
         "from the solutions (train_on_solutions)": lambda net: data(net, args.steps).seconds,
         "from the solutions, precision-weighted":
             lambda net: data(net, args.steps, precision=True).seconds,
+        **only,
         "from the solutions, then through FK":
             lambda net: data(net, half).seconds + fk(net, half).seconds,
     }

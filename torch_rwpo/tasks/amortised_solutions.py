@@ -3,10 +3,11 @@
 A dataset of optimised tasks (many-task runs, :mod:`torch_rwpo.app.many`, whose shards
 :func:`~torch_rwpo.app.many.solutions.read_solutions` turns into :class:`Solutions`) holds,
 per task, its via point targets and the weight distribution ``N(mean, diag(var))`` that
-RWPO found. :func:`train_on_solutions` fits a :class:`~torch_rwpo.tasks.amortised.
-ViaPointNetwork` to them by regression of the solutions' mean weights on the targets: no
-kinematics in the loop, the network imitates RWPO, whose variances may weight the errors
-(a weight RWPO left uncertain - it did not matter for the task - counts less). Beside
+RWPO found. :func:`train_on_solutions` fits a
+:class:`~torch_rwpo.tasks.amortised.ViaPointNetwork` to them by regression of the
+solutions' mean weights on the targets: no kinematics in the loop, the network imitates
+RWPO, whose variances may weight the errors (a weight RWPO left uncertain - it did not
+matter for the task - counts less). Beside
 :func:`~torch_rwpo.tasks.amortised.train_network` (through the forward kinematics) it is
 the other way to train the same network; ``benchmarks/bench_amortised_dataset.py``
 compares the two on the same unseen tasks.

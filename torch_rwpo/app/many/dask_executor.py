@@ -4,18 +4,19 @@
 client's own executor (``Client.get_executor()``): Dask's scheduler places the calls and
 runs a call again whose worker died (up to its ``distributed.scheduler.allowed-failures``).
 Connect to a running scheduler by its address, hand over a ``Client`` of your own, or let
-:class:`DaskExecutor` start a local cluster of worker processes. :func:`~torch_rwpo.app.
-many.solve.solve_many` also takes a ``Client`` itself.
+:class:`DaskExecutor` start a local cluster of worker processes.
+:func:`~torch_rwpo.app.many.solve.solve_many` also takes a ``Client`` itself.
 
 Dask's nannies start their worker processes with the environment of
 ``distributed.nanny.pre-spawn-environ``, which sets ``MALLOC_TRIM_THRESHOLD_=65536``: glibc
 then hands freed memory back to the system at once, and torch's allocations of every
 operation pay for new pages (RWPO's batches ran several times slower in such workers,
-docs/performance.md). The local cluster of :class:`DaskExecutor` leaves it out; start the
-workers of a cluster of your own with ``distributed.nanny.pre-spawn-environ.
-MALLOC_TRIM_THRESHOLD_: null`` in their Dask configuration. The nannies also write those
-variables into the environment of the process that runs them (``OMP_NUM_THREADS=1`` and
-more): :meth:`DaskExecutor.shutdown` puts this process's back as they were.
+docs/performance.md). The local cluster of :class:`DaskExecutor` leaves it out; for the
+workers of a cluster of your own, set
+``distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_`` to null in their Dask
+configuration. The nannies also write those variables into the environment of the
+process that runs them (``OMP_NUM_THREADS=1`` and more): :meth:`DaskExecutor.shutdown`
+puts this process's back as they were.
 """
 
 from __future__ import annotations

@@ -1,9 +1,10 @@
 """A many-task run's results as a dataset of RWPO solutions, for learning code.
 
 :func:`read_solutions` joins a task set with the records of its shards
-(:mod:`~torch_rwpo.app.many.shards`) into :class:`~torch_rwpo.tasks.amortised_solutions.
-Solutions`: the via point targets of each solved task beside the weight distribution RWPO
-found, ready for :func:`~torch_rwpo.tasks.amortised_solutions.train_on_solutions`.
+(:mod:`~torch_rwpo.app.many.shards`) into
+:class:`~torch_rwpo.tasks.amortised_solutions.Solutions`: the via point targets of each
+solved task beside the weight distribution RWPO found, ready for
+:func:`~torch_rwpo.tasks.amortised_solutions.train_on_solutions`.
 """
 
 from __future__ import annotations
