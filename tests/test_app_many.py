@@ -219,6 +219,14 @@ def test_an_executor_must_be_one(tmp_path, capsys):
     with pytest.raises(ValueError, match="retries must be an int >= 0, got -1"):
         DaskExecutor(retries=-1)  # refused before a cluster starts
 
+    class Lookalike:
+        def get_executor(self):
+            return None
+
+    with pytest.raises(TypeError, match="address must be a scheduler's address .* got "
+                                        "Lookalike"):
+        solve_many(cartesian_tasks(1), tmp_path, executor=Lookalike())
+
 
 def test_solutions_are_the_records_beside_their_tasks_targets(reference, tmp_path):
     """The reference's records of c00-c03 in a shard (c01 marked as having reached every

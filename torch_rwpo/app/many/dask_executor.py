@@ -52,6 +52,9 @@ class DaskExecutor(Executor):
             raise ImportError("DaskExecutor needs Dask: pip install 'torch-rwpo[dask]'") from err
         if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
             raise ValueError(f"retries must be an int >= 0, got {retries!r}")
+        if not (address is None or isinstance(address, (str, distributed.Client))):
+            raise TypeError(f"address must be a scheduler's address (str), a "
+                            f"distributed.Client or None, got {type(address).__name__}")
         self._cluster, self._environ = None, _nanny_environ()
         if isinstance(address, distributed.Client):
             self._client, self._owns_client = address, False
