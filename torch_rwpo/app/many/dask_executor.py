@@ -21,6 +21,7 @@ puts this process's back as they were.
 
 from __future__ import annotations
 
+import logging
 import os
 from concurrent.futures import Executor, Future
 
@@ -85,7 +86,15 @@ class DaskExecutor(Executor):
             self._client.close()
             self._owns_client = False
         if self._cluster is not None:
-            self._cluster.close()
+            # a worker slower than 4 s to exit is killed with a warning per worker: here
+            # it is this executor's own, done with its work, and the warning only noise
+            nanny = logging.getLogger("distributed.nanny")
+            level = nanny.level
+            nanny.setLevel(logging.ERROR)
+            try:
+                self._cluster.close()
+            finally:
+                nanny.setLevel(level)
             self._cluster = None
             for key, value in self._environ.items():  # what the nannies wrote here
                 if value is None:
