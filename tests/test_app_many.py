@@ -12,8 +12,11 @@ import pytest
 import torch
 from optional_deps import require
 
+from torch_rwpo.app.cli import main
 from torch_rwpo.app.many import Task, batches, read_results, read_tasks, solve_many, write_tasks
 from torch_rwpo.app.many.command import run_many
+from torch_rwpo.app.many.shards import write_shard
+from torch_rwpo.app.many.solutions import read_solutions
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.promp import ProMP
 from torch_rwpo.relevance import PCCRelevance
@@ -160,6 +163,95 @@ def test_ray_gives_the_records_of_this_process(reference, tmp_path):
     # Ray's own SIGTERM handler (an exit) goes with its local cluster: a later run in this
     # process handles SIGTERM itself again (it killed this test suite when it stayed)
     assert signal.getsignal(signal.SIGTERM) is before
+
+
+def test_dask_gives_the_records_of_this_process(reference, tmp_path, capsys):
+    """A local Dask cluster of two one-thread worker processes, started here
+    (``DaskExecutor``: ``LocalCluster(n_workers=2, threads_per_worker=1, processes=True)``
+    on 127.0.0.1): through the executor, through a ``Client`` handed to solve_many, and
+    through ``torch-rwpo many --dask ADDRESS`` (its ``main``)."""
+    distributed = require("distributed", "dask")
+    from torch_rwpo.app.many.dask_executor import DaskExecutor
+
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGINT)}
+    environ = dict(os.environ)
+    executor = DaskExecutor(n_workers=2)
+    try:
+        # the workers: one OpenMP thread, glibc's own memory trimming (Dask's 65536 made
+        # torch several times slower)
+        assert executor.submit(os.environ.get, "OMP_NUM_THREADS").result() == "1"
+        assert executor.submit(os.environ.get, "MALLOC_TRIM_THRESHOLD_").result() is None
+        runs = {"executor": solve_many(cartesian_tasks(6), tmp_path / "executor",
+                                       batch_size=3, executor=executor)}
+        with distributed.Client(executor.address) as client:
+            runs["client"] = solve_many(cartesian_tasks(6), tmp_path / "client",
+                                        batch_size=2, executor=client)
+            assert client.status == "running"  # solve_many leaves a client handed over open
+        path = write_tasks(cartesian_tasks(6), tmp_path / "tasks.jsonl")
+        code = main(["many", str(path), "--out", str(tmp_path / "cli"), "--dask",
+                     executor.address, "--batch-size", "4"])
+        assert code == 0 and f"6 solved now in Dask ({executor.address})" in \
+            capsys.readouterr().out
+        assert executor.submit(os.getpid).result() > 0  # the command left the cluster up
+    finally:
+        executor.shutdown()
+    for outcome in runs.values():
+        assert not outcome.failed
+        assert_same(outcome.records, reference)
+    assert_same(read_results(tmp_path / "cli"), reference)
+    # unlike ray.init, Dask leaves this process's signal handlers as they were, and the
+    # variables its nannies set here (OMP_NUM_THREADS=1, ...) are gone with the cluster
+    # (but for distributed.proctitle's mark of the process that imported it)
+    assert {s: signal.getsignal(s) for s in handlers} == handlers
+    assert {k: v for k, v in os.environ.items() if k != "__DASK_PARENT_PID"} == environ
+
+
+def test_an_executor_must_be_one(tmp_path, capsys):
+    with pytest.raises(TypeError, match="executor must be a concurrent.futures.Executor or "
+                                        "a Dask Client, got str"):
+        solve_many(cartesian_tasks(1), tmp_path, executor="local")
+    path = write_tasks(cartesian_tasks(1), tmp_path / "tasks.jsonl")
+    assert main(["many", str(path), "--ray", "local", "--dask", "local"]) == 1
+    assert "give --ray or --dask, not both" in capsys.readouterr().err
+    require("distributed", "dask")
+    from torch_rwpo.app.many.dask_executor import DaskExecutor
+
+    with pytest.raises(ValueError, match="retries must be an int >= 0, got -1"):
+        DaskExecutor(retries=-1)  # refused before a cluster starts
+
+    class Lookalike:
+        def get_executor(self):
+            return None
+
+    with pytest.raises(TypeError, match="address must be a scheduler's address .* got "
+                                        "Lookalike"):
+        solve_many(cartesian_tasks(1), tmp_path, executor=Lookalike())
+
+
+def test_solutions_are_the_records_beside_their_tasks_targets(reference, tmp_path):
+    """The reference's records of c00-c03 in a shard (c01 marked as having reached every
+    via point, which none of the three-iteration runs did), read beside the task set."""
+    tasks = cartesian_tasks(6)
+    records = [dict(reference[i]) for i in ("c00", "c01", "c02", "c03")]
+    records[1]["report"] = {**records[1]["report"],
+                            "reached": torch.ones(3, dtype=torch.bool)}
+    assert not any(bool(r["report"]["reached"].any()) for r in records[::2])
+    write_shard(tmp_path, records)
+    solutions = read_solutions(tasks[::-1], tmp_path)  # the tasks' order; c04, c05 unsolved
+    assert solutions.ids == ("c03", "c02", "c01", "c00")
+    for k, i in enumerate(solutions.ids):
+        assert torch.equal(solutions.mean[k], reference[i]["mean"])
+        assert torch.equal(solutions.var[k], reference[i]["var"])
+        task = tasks[int(i[1:])]
+        assert torch.equal(solutions.targets[k], torch.tensor(task.via_points))
+    assert read_solutions(tasks, tmp_path, reached_only=True).ids == ("c01",)
+    changed = [Task(**{**t.to_dict(), "seed": t.seed + 1}) for t in tasks]
+    with pytest.raises(ValueError, match="task 'c00' .* another definition of the task"):
+        read_solutions(changed, tmp_path)
+    with pytest.raises(ValueError, match="no solutions of these tasks"):
+        read_solutions(tasks[4:], tmp_path)
+    with pytest.raises(ValueError, match="that reached every via point"):
+        read_solutions(tasks[2:], tmp_path, reached_only=True)
 
 
 def _command(tasks: Path, out: Path, *extra: str) -> list[str]:
