@@ -32,12 +32,14 @@ every robot of ``tests/data/robots/`` beside the iiwa (a Panda-like and a Gen3-l
 arm, the Gen3 from MJCF; a UR5e-like and an xArm-like 6-DoF arm), float32, at batch
 25,600 and 256,000, against pytorch-kinematics' FK of the same chain.
 
-``--hot-path`` prints only the rows of issue 18: the iiwa's ``position_joint_major`` in
-float32 at batch 25,600, eager and compiled, against pytorch-kinematics, with
+``--hot-path`` prints only the rows of issues 18 and 31: the iiwa's ``position_joint_major``
+in float32 at batch 25,600, eager and compiled, against pytorch-kinematics, with
 ``--repeats`` calls of each interleaved (run it with ``--threads 1`` on a shared machine;
 ``PYTHONPATH=<another checkout>`` measures that checkout with this script): on one fixed
-input, and on the trajectories of an RWPO update (256 samples x 100 steps) made by the
-weights -> trajectory product just before each call, as RWPO hands them over.
+input, on the same configurations row-major through ``position`` (``(25,600, 7)``, the
+public API's usual layout), and on the trajectories of an RWPO update (256 samples x 100
+steps) made by the weights -> trajectory product just before each call, as RWPO hands
+them over.
 
 A third table times one full iiwa RWPO run (7 DoF, K = 21, T = 100, 3 task-space via
 points of :func:`torch_rwpo.tasks.iiwa.iiwa_table_scenario`, 100 iterations x 256 samples
@@ -189,7 +191,8 @@ def print_robot_table(device: torch.device, repeats: int) -> None:
 
 def print_hot_path(device: torch.device, repeats: int) -> None:
     """The iiwa's position_joint_major, float32, batch 25,600: eager, compiled, pk; on one
-    fixed input, and on trajectories made just before each call, as in RWPO."""
+    fixed input (and the same row-major through position), and on trajectories made just
+    before each call, as in RWPO."""
     batch = 25_600
     eager = Kinematics.iiwa14(device=device, compile_mode="never")
     compiled = Kinematics.iiwa14(device=device, compile_mode="always")
@@ -200,8 +203,9 @@ def print_hot_path(device: torch.device, repeats: int) -> None:
     # pk on its own: its large temporaries, freed between the calls of a round robin,
     # would hand the kernels' small allocations fresh pages (page faults) every call
     (pk,) = time_round_robin([lambda: eager.chain.forward_kinematics(q)], [repeats], device)
-    fns = [lambda: eager.position_joint_major(qT), lambda: compiled.position_joint_major(qT)]
-    t_eager, t_compiled = time_round_robin(fns, [repeats] * 2, device)
+    fns = [lambda: eager.position_joint_major(qT), lambda: compiled.position_joint_major(qT),
+           lambda: eager.position(q), lambda: compiled.position(q)]
+    t_eager, t_compiled, r_eager, r_compiled = time_round_robin(fns, [repeats] * 4, device)
     # RWPO's hot path: the (7, 256 x 100) trajectories of one update, made by the weights
     # -> trajectory product just before the call (in cache, as RWPO hands them over); the
     # fixed input above comes out of the cache after the other kernel's call
@@ -217,6 +221,9 @@ def print_hot_path(device: torch.device, repeats: int) -> None:
     rows = [[BASELINE, batch / pk, 1.0, "-"],
             ["position_joint_major, eager", batch / t_eager, pk / t_eager, ">= 4e7"],
             ["position_joint_major, compiled", batch / t_compiled, pk / t_compiled, ">= 1e8"],
+            ["position on (25,600, 7), eager", batch / r_eager, pk / r_eager, ">= 5e7"],
+            ["position on (25,600, 7), compiled", batch / r_compiled, pk / r_compiled,
+             ">= 1e8"],
             ["  the same on fresh trajectories, eager", batch / f_eager, pk / f_eager,
              ">= 4e7"],
             ["  the same on fresh trajectories, compiled", batch / f_compiled,

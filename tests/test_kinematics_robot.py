@@ -262,8 +262,28 @@ def test_compiled_matches_eager(generator):
     qT = random_q(kin, 512, generator).T.contiguous()
     with compiled():
         pos = kin.position_joint_major(qT)
-    assert "position" in kin._compiled and not kin._compile_failed
+    assert ("position", False) in kin._compiled and not kin._compile_failed
     assert torch.allclose(pos, eager.position_joint_major(qT), rtol=0, atol=1e-6)
+    # a row-major batch: its own graph, which transposes it inside (no copy outside)
+    q = random_q(kin, 300, generator)
+    with compiled():
+        pos = kin.position(q)
+    assert ("position", True) in kin._compiled and not kin._compile_failed
+    assert torch.equal(pos, kin.position_joint_major(q.T.contiguous()).T)
+
+
+def test_each_chain_compiles_a_function_of_its_own(compile_calls, generic_urdf, generator):
+    # dynamo caches compiled code per code object: kernels of different chains sharing
+    # one (a closure) would recompile for every chain and, with more than its recompile
+    # limit (8) of chains in a process, fail and run eagerly
+    kins = [Kinematics.iiwa14(compile_mode="always"),
+            Kinematics.from_urdf(generic_urdf, "tool", compile_mode="always")]
+    for kin in kins:
+        q = random_q(kin, 8, generator)
+        kin.position(q)
+        kin.position_joint_major(q.T.contiguous())
+    codes = {fn.forward.__code__ for fn in compile_calls}
+    assert len(compile_calls) == 4 and len(codes) == 4
 
 
 def test_auto_compiles_only_large_batches_without_grad(compile_calls):
@@ -385,6 +405,53 @@ def test_kernel_variants_equal_the_eager_kernel(iiwa, generator, kind):
         for a, b in zip(kernel.variant(kind, "functional")(qT), want, strict=True):
             torch.testing.assert_close(a, b, rtol=0, atol=1e-14 if dtype == torch.float64
                                        else 1e-6)
+        # into buffers (no gradient): the same operations in the same order, the same bits
+        for a, b in zip(kernel.variant(kind, "buffered")(qT), want, strict=True):
+            assert torch.equal(a, b)
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+def test_position_of_any_layout_is_the_same_bits(iiwa, dtype, generator):
+    # (M, 7) row-major (read through its transpose, no copy), joint-major, and strided
+    # views (copied) all give the bits of the kernel on a contiguous joint-major copy, and
+    # match pytorch-kinematics (an independent evaluation)
+    kin = iiwa[dtype]
+    q = random_q(kin, 300, generator)  # 300: not a multiple of the vector width
+    want = kin._kernel.position(q.T.contiguous()).T
+    assert kin._kernel.reads_rows is False  # the iiwa's position reads sines and cosines
+    layouts = {"row-major": q, "joint-major": q.T.contiguous().T,
+               "every other row": torch.stack([q, q], 1)[:, 0],
+               "expanded": q[:, None].expand(300, 2, 7)}
+    for name, x in layouts.items():
+        got = kin.position(x)
+        assert torch.equal(got.reshape(-1, 2, 3)[:, 0] if name == "expanded" else got,
+                           want), name
+    assert torch.allclose(want, pk_pose(kin.chain, q)[0], rtol=0, atol=TOL[dtype])
+    assert torch.equal(kin.position_joint_major(q.T), want.T)  # a strided qT as well
+
+
+def test_position_of_a_chain_that_reads_joint_values_on_rows(generic_urdf, generator):
+    # a prismatic joint: its value enters the kernel itself, which then gets a copy
+    kin = Kinematics.from_urdf(generic_urdf, "tool", dtype=torch.float64, compile_mode="never")
+    assert kin._kernel.reads_rows
+    q = random_q(kin, 50, generator)
+    assert torch.equal(kin.position(q), kin._kernel.position(q.T.contiguous()).T)
+    torch.testing.assert_close(kin.position(q), pk_pose(kin.chain, q)[0], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("mode", ["never", "always"])
+def test_non_finite_q_raises_also_in_the_joint_position_does_not_use(compile_calls, mode):
+    # the iiwa's end position does not depend on its last joint: the check is on the input
+    kin = Kinematics.iiwa14(compile_mode=mode, compile_min_batch=1)
+    for bad in (math.nan, math.inf, -math.inf):
+        q = torch.zeros(5, 7)
+        q[3, 6] = bad
+        with pytest.raises(ValueError, match=r"q must be finite, but 1 entries.*\(3, 6\)"):
+            kin.position(q)
+        with pytest.raises(ValueError, match="qT must be finite"):
+            kin.position_joint_major(q.T)
+        with pytest.raises(ValueError, match="q must be finite"):
+            kin.position(q.requires_grad_(True))
 
 
 def test_compiled_float64_keeps_float64_trigonometry(compile_calls, iiwa, generator):

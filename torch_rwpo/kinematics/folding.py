@@ -13,7 +13,11 @@ So a kernel traced with ``torch.fx`` holds only the passes over memory the chain
 allocates one tensor per computed value; ``torch.compile`` fuses the same graph into one
 loop. Every operation is differentiable (the in-place ones act on tensors that nothing
 else holds). ``torch.func.vmap`` has no batching rule for ``addcmul_``: under
-:func:`out_of_place` the same values are computed without in-place operations.
+:func:`out_of_place` the same values are computed without in-place operations. Under
+:func:`buffered` (calls that need no gradient: ``out=`` arguments are not differentiable) a
+kernel writes its results straight into the rows of one output tensor (``materialize(x,
+out=row)``) instead of stacking them afterwards, and its trigonometry into buffers of its
+own, whatever the strides of its input.
 """
 
 from __future__ import annotations
@@ -24,20 +28,38 @@ from collections.abc import Callable, Iterator, Sequence
 
 import torch
 
-__all__ = ["Lin", "Mat3", "Value", "lin", "prod", "matvec", "rotate", "materialize", "out_of_place"]
+__all__ = ["Lin", "Mat3", "Value", "buffered", "lin", "materialize", "matvec", "mode",
+           "out_of_place", "prod", "rotate"]
 
-_IN_PLACE = contextvars.ContextVar("in_place", default=True)
+#: How :func:`materialize` computes: "in_place" (the default), "out_of_place" or "buffered".
+_MODE = contextvars.ContextVar("mode", default="in_place")
 
 
 @contextlib.contextmanager
-def out_of_place() -> Iterator[None]:
-    """Within it, :func:`materialize` allocates a tensor per operation (for kernels traced
-    for ``torch.func`` transforms)."""
-    token = _IN_PLACE.set(False)
+def _mode(name: str) -> Iterator[None]:
+    token = _MODE.set(name)
     try:
         yield
     finally:
-        _IN_PLACE.reset(token)
+        _MODE.reset(token)
+
+
+def out_of_place() -> contextlib.AbstractContextManager[None]:
+    """Within it, :func:`materialize` allocates a tensor per operation (for kernels traced
+    for ``torch.func`` transforms)."""
+    return _mode("out_of_place")
+
+
+def buffered() -> contextlib.AbstractContextManager[None]:
+    """Within it, :func:`mode` is ``"buffered"``: kernels traced in it write into ``out=``
+    buffers (not differentiable), as :func:`materialize` does with ``out``."""
+    return _mode("buffered")
+
+
+def mode() -> str:
+    """``"in_place"`` (the default), ``"out_of_place"`` (:func:`out_of_place`) or
+    ``"buffered"`` (:func:`buffered`)."""
+    return _MODE.get()
 
 Mat3 = tuple[tuple[float, float, float], tuple[float, float, float],
              tuple[float, float, float]]
@@ -110,7 +132,12 @@ def _combine(const: float, terms: Sequence[_Term]) -> Value:
 
 
 def lin(terms: Sequence[tuple[float, Value]]) -> Value:
-    """``sum(coef * x for coef, x in terms)``, not computed yet."""
+    """``sum(coef * x for coef, x in terms)``, not computed yet (``1 * x + 0`` is ``x``
+    itself, computed where it is used: a kernel's result straight into its output)."""
+    kept = [(coef, x) for coef, x in terms if coef != 0.0 and not (
+        isinstance(x, float) and x == 0.0)]
+    if len(kept) == 1 and kept[0][0] == 1.0:
+        return kept[0][1]
     const, out = 0.0, []
     for coef, x in terms:
         if coef == 0.0:
@@ -174,51 +201,65 @@ def _priority(term: _Term) -> int:
     return 2 if coef == 1.0 else 3
 
 
-def materialize(x: Value, like: torch.Tensor | None = None) -> torch.Tensor:
-    """The tensor of value ``x``; a constant needs ``like``, a tensor of the output's shape.
+def materialize(x: Value, like: torch.Tensor | None = None, *,
+                out: torch.Tensor | None = None) -> torch.Tensor:
+    """The tensor of value ``x``; a constant needs ``like``, a tensor of the output's shape,
+    or ``out``.
 
     A :class:`Lin` is computed once: its first term (and its constant, where that term is
-    ``+-x``) allocates the result, the others are added to it in place.
+    ``+-x``) allocates the result, the others are added to it in place. With ``out`` (a
+    tensor of the result's shape, not differentiable) the first pass writes into ``out``
+    instead of allocating, and a value computed before is copied into it.
     """
     if isinstance(x, float):
+        if out is not None:
+            return out.fill_(x)
         if like is None:
             raise ValueError("a constant needs `like` to become a tensor")
         return torch.full_like(like, x)
-    if not isinstance(x, Lin):  # a tensor (or, while tracing, its torch.fx proxy)
-        return x
-    if x.tensor is not None:
-        return x.tensor
+    if not isinstance(x, Lin) or x.tensor is not None:  # a tensor (or its torch.fx proxy)
+        tensor = x if not isinstance(x, Lin) else x.tensor
+        return tensor if out is None else out.copy_(tensor)
     terms = sorted(x.terms, key=_priority)
     const = x.const
+    in_place = _MODE.get() != "out_of_place"
+    pending = [out] if out is not None else []  # `out`, until a pass has written into it
+
+    def dest() -> dict:
+        """Keyword arguments of a pass that allocates: the first writes into `out`."""
+        return {"out": pending.pop()} if pending else {}
+
     coef, a, b = terms[0]
-    in_place = _IN_PLACE.get()
     owned = in_place  # whether acc is a tensor of our own, which may be updated in place
     if b is not None:
-        acc = a * b
+        acc = torch.mul(a, b, **dest())
         if coef != 1.0:
             acc = acc.mul_(coef) if owned else acc * coef
     elif coef == 1.0:
         if const != 0.0:
-            acc, const = a + const, 0.0
+            acc, const = torch.add(a, const, **dest()), 0.0
         else:
             acc, owned = a, False
     elif coef == -1.0:
-        acc, const = const - a, 0.0
+        acc, const = const - a, 0.0  # rsub has no out=: copied into `out` below
     else:
-        acc = a * coef
+        acc = torch.mul(a, coef, **dest())
     for coef, a, b in terms[1:]:
         if b is None:
             if coef == 1.0:
-                acc = acc.add_(a) if owned else acc + a
+                acc = acc.add_(a) if owned else torch.add(acc, a, **dest())
             elif coef == -1.0:
-                acc = acc.sub_(a) if owned else acc - a
+                acc = acc.sub_(a) if owned else torch.sub(acc, a, **dest())
             else:
-                acc = acc.add_(a, alpha=coef) if owned else torch.add(acc, a, alpha=coef)
+                acc = (acc.add_(a, alpha=coef) if owned
+                       else torch.add(acc, a, alpha=coef, **dest()))
         else:
             acc = (acc.addcmul_(a, b, value=coef) if owned
-                   else torch.addcmul(acc, a, b, value=coef))
+                   else torch.addcmul(acc, a, b, value=coef, **dest()))
         owned = in_place
     if const != 0.0:
         acc = acc.add_(const) if owned else acc + const
+    if pending:  # no pass wrote into `out`
+        acc = pending.pop().copy_(acc)
     x.tensor = acc
     return acc

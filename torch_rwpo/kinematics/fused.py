@@ -38,9 +38,11 @@ import torch
 from torch_rwpo.kinematics.folding import (
     Mat3,
     Value,
+    buffered,
     lin,
     materialize,
     matvec,
+    mode,
     out_of_place,
     prod,
     rotate,
@@ -106,7 +108,12 @@ class _Trig:
     """Cosines and sines of rows of ``qT``, computed by one call each for a block of rows.
 
     ``rows`` is the block (every row by default); :attr:`used` records the rows asked for,
-    so that a first trace of a kernel tells which block a second one needs.
+    so that a first trace of a kernel tells which block a second one needs. Traced under
+    :func:`~torch_rwpo.kinematics.folding.buffered`, the two calls write into contiguous
+    buffers of their own, so that ``qT`` may be a strided view (the transpose of a
+    row-major ``(M, n_joints)`` batch): torch's sine and cosine gather a strided input
+    into a contiguous buffer chunk by chunk and compute on it with the same vectorised
+    code, so the values are the same bits as on a contiguous copy, without the copy.
     """
 
     def __init__(self, qT: torch.Tensor, rows: range | None):
@@ -115,6 +122,11 @@ class _Trig:
         block = qT if rows is None else qT[rows.start:rows.stop]
         if rows is not None and not len(rows):
             self.c = self.s = ()
+        elif mode() == "buffered":
+            c, s = block.new_empty(block.shape), block.new_empty(block.shape)
+            torch.cos(block, out=c)
+            torch.sin(block, out=s)
+            self.c, self.s = c.unbind(0), s.unbind(0)
         else:
             self.c, self.s = torch.cos(block).unbind(0), torch.sin(block).unbind(0)
 
@@ -142,11 +154,14 @@ class FusedKernel:
     uses (the iiwa's position does not depend on its last joint), with one call each.
 
     :meth:`variant` gives the same kernels for ``torch.func`` transforms (no in-place
-    operations, which ``vmap`` cannot batch).
+    operations, which ``vmap`` cannot batch), for calls that need no gradient
+    (``"buffered"``: results written into their output's rows, no stacking; its position
+    kernel takes ``qT`` of any strides where :attr:`reads_rows` is false), and for
+    ``torch.compile`` on row-major input (``"on_rows"``).
     """
 
     KINDS = ("position", "pose", "position_jacobian")
-    VARIANTS = ("eager", "functional")
+    VARIANTS = ("eager", "functional", "buffered", "on_rows")
 
     def __init__(self, joints: Sequence[_Joint], tail_rot: Mat3,
                  tail_pos: tuple[float, float, float], n_joints: int | None = None):
@@ -154,6 +169,11 @@ class FusedKernel:
         self.n_joints = len(self.joints) if n_joints is None else n_joints
         self.tail_rot = tail_rot
         self.tail_pos = tail_pos
+        #: Whether a kernel reads joint values themselves (a prismatic or mimic joint), not
+        #: only their cosines and sines: then the buffered position kernel needs a
+        #: contiguous ``qT`` (elementwise operations on strided rows are slow).
+        self.reads_rows = any(jt.prismatic or jt.scale != 1.0 or jt.shift != 0.0
+                              for jt in self.joints)
         self._variants: dict[tuple[str, str], torch.fx.GraphModule] = {}
         self.position = self.variant("position")
         self.pose = self.variant("pose")
@@ -162,25 +182,38 @@ class FusedKernel:
     def variant(self, kind: str, variant: str = "eager") -> torch.fx.GraphModule:
         """Kernel ``kind`` (one of :attr:`KINDS`), traced for ``variant``: ``"eager"`` (the
         attributes ``position``, ``pose``, ``position_jacobian``; also what
-        ``torch.compile`` compiles) or ``"functional"`` (for ``torch.func`` transforms).
-        Traced on first use."""
+        ``torch.compile`` compiles), ``"functional"`` (for ``torch.func`` transforms) or
+        ``"buffered"`` (the same operations as ``"eager"``, writing into ``out=``
+        buffers: for calls that need no gradient) or ``"on_rows"`` (``"eager"`` on a
+        row-major ``q`` ``(M, n_joints)``, for ``torch.compile``: it returns the kernel's
+        output and ``qT``, the joint-major copy of ``q`` it makes; returning the copy makes
+        inductor store it in tiles of the kernel's own loop, which then reads them
+        contiguously, where a kernel reading the strided rows compiles to a scalar loop,
+        3x slower). Traced on first use; a traced graph is a function of its own, so
+        that ``torch.compile`` keeps one compiled graph per chain (a closure of the
+        same code would recompile for every chain)."""
         key = (kind, variant)
         if key not in self._variants:
             method = {"position": self._position, "pose": self._pose,
                       "position_jacobian": self._position_jacobian}[kind]
-            with out_of_place() if variant == "functional" else contextlib.nullcontext():
-                self._variants[key] = self._trace(method)
+            context = {"eager": contextlib.nullcontext, "functional": out_of_place,
+                       "buffered": buffered, "on_rows": contextlib.nullcontext}[variant]
+            with context():
+                self._variants[key] = self._trace(method, on_rows=variant == "on_rows")
         return self._variants[key]
 
-    def _trace(self, method: Callable) -> torch.fx.GraphModule:
-        """``method(qT, trig)`` traced with ``torch.fx``; traced again with the trigonometry
+    def _trace(self, method: Callable, on_rows: bool = False) -> torch.fx.GraphModule:
+        """``method(qT, trig)`` traced with ``torch.fx`` (``on_rows``: of ``qT = q.T``
+        copied contiguous, returning ``qT`` as well); traced again with the trigonometry
         of just the block of joints it used if that is not all of them."""
         rows: range | None = None
         trig: list[_Trig] = []
 
-        def kernel(qT):
+        def kernel(q):
+            qT = q.T.contiguous() if on_rows else q
             trig.append(_Trig(qT, rows))
-            return method(qT, trig[-1])
+            out = method(qT, trig[-1])
+            return (out, qT) if on_rows else out
 
         graph = torch.fx.symbolic_trace(kernel)
         used = trig[-1].used
@@ -291,6 +324,11 @@ class FusedKernel:
         """End-link position ``(3, M)`` of ``qT`` ``(n_joints, M)``."""
         values, like = self._values(qT, trig)
         v, _ = self._backward(values, record=False)
+        if mode() == "buffered":  # each coordinate's last pass writes into its row
+            out = qT.new_empty((3, qT.shape[1]))
+            for i, vi in enumerate(v):
+                materialize(vi, out=out[i])
+            return out
         return torch.stack([materialize(vi, like) for vi in v])
 
     def _pose(self, qT: torch.Tensor, trig: _Trig) -> tuple[torch.Tensor, torch.Tensor]:

@@ -188,7 +188,7 @@ class Kinematics(nn.Module):
         self.register_buffer("home", torch.clamp(mid, lower, upper))
         self._kernel = (FusedKernel.from_chain(chain, self._mimic) if backend == "fused"
                         else PkKernel(chain, self._mimic))
-        self._compiled: dict[str, CompiledOrEager] = {}
+        self._compiled: dict[tuple[str, bool], CompiledOrEager] = {}  # (kind, on rows)
         self.end_link = chain.get_frame_names(exclude_fixed=False)[-1]
         self.root_link = chain.get_frame_names(exclude_fixed=False)[0]
 
@@ -484,37 +484,60 @@ class Kinematics(nn.Module):
                                  f"got {tuple(q.shape)}")
         else:
             check_last_dims(q, name, (n,), "(..., n_joints)")
-        # one cheap reduction; the elementwise check (and its message) only if it fails,
+        # one cheap reduction, read as a Python number (torch.isfinite of the sum costs
+        # four more operations); the elementwise check (and its message) only if it fails,
         # which includes the harmless case of a sum that overflows. Skipped inside a
         # torch.compile-d caller (RWPO(compile=True)), where it would break the graph, and
         # under torch.func transforms, where vmap refuses data-dependent control flow.
         if (not torch.compiler.is_compiling() and not in_functorch_transform()
-                and not bool(torch.isfinite(q.detach().sum()))):
+                and not math.isfinite(float(q.detach().sum()))):
             check_finite(q, name)
         return q
 
     def _run(self, kind: str, qT: torch.Tensor, *, auto: bool = True):
-        """Evaluate kernel method ``kind`` on joint-major ``qT`` ``(n_joints, M)``.
+        """Evaluate kernel method ``kind`` on joint-major ``qT`` ``(n_joints, M)`` of any
+        strides (a view of the caller's batch: the transpose of a row-major ``(M,
+        n_joints)`` one costs no copy where the kernel reads it as it is).
 
         ``auto=False`` marks a one-off computation: ``compile_mode="auto"`` runs it eagerly.
         """
-        if self.backend == "fused":
-            if in_functorch_transform():  # vmap cannot batch the eager kernel's in-place ops
-                return self._kernel.variant(kind, "functional")(qT)
-            if torch.compiler.is_compiling():
-                # traced into a compiled caller (RWPO(compile=True)): the kernel becomes
-                # part of that graph, and the eager-work counter stays untouched (dynamo
-                # would guard on its value and recompile the caller on every call)
-                return getattr(self._kernel, kind)(qT)
-            if self._wants_compile(kind, qT, auto):
-                compiled = self._compiled.get(kind)
-                if compiled is None:
-                    # the warning points at the user of the public method that called _run
-                    compiled = self._compiled[kind] = CompiledOrEager(
-                        getattr(self._kernel, kind), what="the kinematics kernel",
-                        fullgraph=True, dynamic=True, stacklevel=3)
-                return compiled(qT)
-        return getattr(self._kernel, kind)(qT)
+        if self.backend != "fused":
+            return getattr(self._kernel, kind)(qT.contiguous())
+        if in_functorch_transform():  # vmap cannot batch the eager kernel's in-place ops
+            return self._kernel.variant(kind, "functional")(qT.contiguous())
+        if torch.compiler.is_compiling():
+            # traced into a compiled caller (RWPO(compile=True)): the kernel becomes part
+            # of that graph, and the eager-work counter stays untouched (dynamo would guard
+            # on its value and recompile the caller on every call)
+            return getattr(self._kernel, kind)(qT.contiguous())
+        if self._wants_compile(kind, qT, auto):
+            return self._compiled_kernel(kind, qT)
+        if qT.requires_grad and torch.is_grad_enabled():
+            return getattr(self._kernel, kind)(qT.contiguous())
+        # no gradient: the same operations, written into buffers; the position kernel
+        # reads the rows of a strided qT as they are (its trigonometry gathers them)
+        kernel = self._kernel.variant(kind, "buffered")
+        if kind == "position" and not self._kernel.reads_rows:
+            return kernel(qT)
+        return kernel(qT.contiguous())
+
+    def _compiled_kernel(self, kind: str, qT: torch.Tensor):
+        """Kernel ``kind`` through ``torch.compile``, compiled on first use: one graph
+        for contiguous ``qT``, one for the transpose of a row-major batch, which
+        transposes it inside the graph (in tiles of the kernel's own loop; the kernel's
+        ``"on_rows"`` variant)."""
+        rows = qT.shape[1] > 1 and qT.stride() == (1, self.n_joints)
+        key = (kind, rows)
+        compiled = self._compiled.get(key)
+        if compiled is None:
+            kernel = self._kernel.variant(kind, "on_rows" if rows else "eager")
+            # the warning points at the user of the public method that called _run
+            compiled = self._compiled[key] = CompiledOrEager(
+                kernel, what="the kinematics kernel", fullgraph=True, dynamic=True,
+                stacklevel=4)
+        if rows:
+            return compiled(qT.T)[0]
+        return compiled(qT.contiguous())
 
     @property
     def _compile_failed(self) -> bool:
@@ -526,7 +549,7 @@ class Kinematics(nn.Module):
             return False
         if qT.requires_grad and torch.is_grad_enabled():
             return False
-        if self.compile_mode == "always" or kind in self._compiled:
+        if self.compile_mode == "always" or any(k == kind for k, _ in self._compiled):
             return True
         if not (auto and qT.dtype != torch.float64 and qT.shape[1] >= self.compile_min_batch):
             return False
@@ -537,10 +560,11 @@ class Kinematics(nn.Module):
         return False
 
     def _joint_major(self, q: torch.Tensor) -> torch.Tensor:
-        """``(..., n_joints)`` -> contiguous ``(n_joints, M)``: a view where ``q`` is one
-        already (the trajectories of :func:`~torch_rwpo.basis.weights_to_trajectory`),
-        otherwise one copy."""
-        return q.movedim(-1, 0).reshape(self.n_joints, -1).contiguous()
+        """``(..., n_joints)`` -> ``(n_joints, M)``, a view: contiguous where ``q`` is
+        joint-major (the trajectories of :func:`~torch_rwpo.basis.weights_to_trajectory`),
+        the transpose of a row-major ``(M, n_joints)`` where ``q`` is contiguous (a copy
+        only where ``q`` is neither); :meth:`_run` reads either."""
+        return q.reshape(-1, self.n_joints).T
 
     # ---------------------------------------------------------------- public API
 
@@ -628,7 +652,7 @@ class Kinematics(nn.Module):
             ``(3, *batch)`` end-link positions.
         """
         qT = self._as_q(qT, "qT", joint_major=True)
-        flat = qT.reshape(self.n_joints, -1).contiguous()
+        flat = qT.reshape(self.n_joints, -1)
         return self._run("position", flat).reshape(3, *qT.shape[1:])
 
     def pose(self, q) -> tuple[torch.Tensor, torch.Tensor]:
@@ -667,7 +691,7 @@ class Kinematics(nn.Module):
             ``(4, *batch)`` unit quaternions (w, x, y, z) with ``w >= 0``.
         """
         qT = self._as_q(qT, "qT", joint_major=True)
-        pos, quat = self._run("pose", qT.reshape(self.n_joints, -1).contiguous())
+        pos, quat = self._run("pose", qT.reshape(self.n_joints, -1))
         batch = qT.shape[1:]
         return pos.reshape(3, *batch), quat.reshape(4, *batch)
 
@@ -746,7 +770,7 @@ class Kinematics(nn.Module):
         with torch.no_grad():
             qT, dist = damped_least_squares(
                 lambda qT: self._run("position_jacobian", qT, auto=False),
-                target.reshape(-1, 3).T, self._joint_major(self.clamp(q_start)),
+                target.reshape(-1, 3).T, self._joint_major(self.clamp(q_start)).contiguous(),
                 self.lower[:, None], self.upper[:, None], iterations=iterations,
                 damping=lam0, tol=tol)
         return InverseResult(qT.T.reshape(*batch, n), dist.reshape(batch))
