@@ -467,9 +467,11 @@ def test_position_kernel_computes_no_trigonometry_of_joints_it_does_not_use(iiwa
     qT = random_q(kin, 8, generator).T.contiguous()
     want = kin._kernel.position(qT)
     qT[6] = math.nan
-    for variant in ("eager", "functional"):
+    for variant in ("eager", "functional", "buffered"):
         got = kin._kernel.variant("position", variant)(qT)
         assert torch.allclose(got, want, rtol=0, atol=1e-6)
+    got, copy = kin._kernel.variant("position", "on_rows")(qT.T)  # row-major input
+    assert torch.allclose(got, want, rtol=0, atol=1e-6) and copy[6].isnan().all()
     assert kin._kernel.pose(qT)[1].isnan().all()  # the orientation does
 
 
