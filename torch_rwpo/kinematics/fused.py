@@ -135,6 +135,13 @@ class _Trig:
         return self.c[j - self.start], self.s[j - self.start]
 
 
+def _writes(node: torch.fx.Node) -> bool:
+    """Whether a traced operation must stay although nothing reads its result: it writes
+    into a tensor (an in-place method, an ``out=`` argument), or torch.fx says so."""
+    return (node.is_impure() or "out" in node.kwargs
+            or (node.op == "call_method" and str(node.target).endswith("_")))
+
+
 def _cos_sin(x: Value) -> tuple[Value, Value]:
     if isinstance(x, float):
         return math.cos(x), math.sin(x)
@@ -220,6 +227,10 @@ class FusedKernel:
         if used != set(range(self.n_joints)):
             rows = range(min(used), max(used) + 1) if used else range(0)
             graph = torch.fx.symbolic_trace(kernel)
+        # the rows of qT that no operation reads (a revolute joint's value enters through
+        # its sine and cosine only): not split off on every call
+        graph.graph.eliminate_dead_code(is_impure_node=_writes)
+        graph.recompile()
         return graph
 
     @classmethod
