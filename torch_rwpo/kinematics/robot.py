@@ -512,14 +512,12 @@ class Kinematics(nn.Module):
             return getattr(self._kernel, kind)(qT.contiguous())
         if self._wants_compile(kind, qT, auto):
             return self._compiled_kernel(kind, qT)
-        if qT.requires_grad and torch.is_grad_enabled():
-            return getattr(self._kernel, kind)(qT.contiguous())
-        # no gradient: the same operations, written into buffers; the position kernel
-        # reads the rows of a strided qT as they are (its trigonometry gathers them)
-        kernel = self._kernel.variant(kind, "buffered")
-        if kind == "position" and not self._kernel.reads_rows:
-            return kernel(qT)
-        return kernel(qT.contiguous())
+        if (kind == "position" and not qT.is_contiguous() and not self._kernel.reads_rows
+                and not (qT.requires_grad and torch.is_grad_enabled())):
+            # the same operations, written into buffers, on the rows of qT as they are:
+            # its trigonometry gathers them (no copy of the batch)
+            return self._kernel.variant(kind, "buffered")(qT)
+        return getattr(self._kernel, kind)(qT.contiguous())
 
     def _compiled_kernel(self, kind: str, qT: torch.Tensor):
         """Kernel ``kind`` through ``torch.compile``, compiled on first use: one graph
