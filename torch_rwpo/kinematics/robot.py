@@ -603,7 +603,9 @@ class Kinematics(nn.Module):
             the kernel's ``(3, M)`` output, coordinate-major (``.movedim(-1, 0)`` is
             contiguous; copying it would cost about as much as the kernel). ``q`` costs no
             copy on the way in if it is joint-major (``q.movedim(-1, 0)`` contiguous), as
-            the trajectories of :func:`~torch_rwpo.basis.weights_to_trajectory` are.
+            the trajectories of :func:`~torch_rwpo.basis.weights_to_trajectory` are, or
+            contiguous (row-major: the kernel reads it through its transpose, eagerly
+            where no gradient is needed and compiled); other layouts are copied once.
 
         Raises
         ------
