@@ -93,8 +93,10 @@ def test_mjcf_capsules_are_posed_as_mujoco_poses_its_geoms(generator):
         warnings.simplefilter("ignore", MissingMeshWarning)
         kin = Kinematics.from_file(path, "pinch", dtype=torch.float64)
         model = RobotCollision.from_kinematics(kin, samples=50)
-    q = kin.lower + (kin.upper - kin.lower) * torch.rand(10, 7, generator=generator,
-                                                         dtype=torch.float64)
+    # within the limits, continuous joints within +-pi (an infinite limit would make q NaN)
+    lo = torch.where(kin.lower.isfinite(), kin.lower, -torch.pi)
+    hi = torch.where(kin.upper.isfinite(), kin.upper, torch.pi)
+    q = lo + (hi - lo) * torch.rand(10, 7, generator=generator, dtype=torch.float64)
     a, b = model.capsules(q.T)
     ref = mujoco_model(path)
     data = mujoco.MjData(ref)
@@ -109,9 +111,9 @@ def test_mjcf_capsules_are_posed_as_mujoco_poses_its_geoms(generator):
         for p, g in enumerate(caps):
             centre, axis = data.geom_xpos[g], data.geom_xmat[g].reshape(3, 3)[:, 2]
             half = ref.geom_size[g, 1]
-            ends = sorted([centre - half * axis, centre + half * axis], key=tuple)
-            ours = sorted([a[m, p].numpy(), b[m, p].numpy()], key=tuple)
-            np.testing.assert_allclose(np.array(ours), np.array(ends), rtol=0, atol=1e-12)
+            ends = np.array([centre - half * axis, centre + half * axis])
+            ours = np.array([a[m, p].numpy(), b[m, p].numpy()])  # either way round
+            assert min(np.abs(ours - ends).max(), np.abs(ours - ends[::-1]).max()) <= 1e-12
             assert model.radius[p] == ref.geom_size[g, 0]
 
 

@@ -320,6 +320,8 @@ class RobotCollision(nn.Module):
         self.register_buffer("pair_index", torch.tensor(pairs, dtype=torch.long,
                                                         device=device).reshape(-1, 2))
         self.register_buffer("reach", torch.tensor(_reach(frames, self.primitives), **kw))
+        self._local_ends = ([(k, p.a) for k, p in zip(index, self.primitives, strict=True)]
+                            + [(k, p.b) for k, p in zip(index, self.primitives, strict=True)])
 
     @classmethod
     def from_kinematics(cls, kin, *, self_pairs: Sequence[tuple[str, str]] | None = None,
@@ -363,12 +365,15 @@ class RobotCollision(nn.Module):
     def capsules(self, qT: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """World end points ``(M, P, 3)`` and ``(M, P, 3)`` of every capsule for
         configurations ``qT`` ``(n_joints, M)``."""
-        rot, pos = self.frames(qT)  # (F, 3, 3, M), (F, 3, M)
-        rot, pos = rot[self.link_index], pos[self.link_index]  # (P, 3, 3, M), (P, 3, M)
-        # world point = pos + sum_j rot[:, :, j] * local_j: elementwise over M
-        a = pos + (rot * self.a.to(qT)[:, None, :, None]).sum(2)  # (P, 3, M)
-        b = pos + (rot * self.b.to(qT)[:, None, :, None]).sum(2)
-        return a.permute(2, 0, 1), b.permute(2, 0, 1)
+        a, b = self.segments(qT)
+        return a.permute(2, 1, 0), b.permute(2, 1, 0)
+
+    def segments(self, qT: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """World end points ``(3, P, M)`` and ``(3, P, M)`` of every capsule for
+        configurations ``qT`` ``(n_joints, M)``, coordinate-major (the layout of FK): the
+        points are folded into all-link FK (:meth:`LinkFrames.points`), one pass."""
+        ends = self.frames.points(qT, self._local_ends)
+        return ends[:, :len(self.primitives)], ends[:, len(self.primitives):]
 
     def self_distances(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
         """Signed distances ``(..., Q)`` of the self-collision pairs of capsules with end

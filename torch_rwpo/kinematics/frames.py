@@ -12,7 +12,7 @@ frame. Every operation is elementwise over ``M``; there are no data-dependent br
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from typing import NamedTuple
 
 import pytorch_kinematics as pk
@@ -93,15 +93,9 @@ class LinkFrames:
         self.parents = tuple(range(-1, len(frames) - 1))
         self.n_joints = len(joints)
 
-    def __call__(self, qT: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Rotations ``(n_frames, 3, 3, M)`` and positions ``(n_frames, 3, M)`` of every
-        frame for configurations ``qT`` ``(n_joints, M)`` (unchecked: the chain's dtype and
-        device as given). Column ``j`` of a rotation is the frame's axis ``j``.
-
-        Written with the constant folding of the fused kernels
-        (:mod:`~torch_rwpo.kinematics.folding`): the chain's numbers are Python floats, so
-        every operation is elementwise over ``M`` and zero terms cost nothing.
-        """
+    def _walk(self, qT: torch.Tensor) -> Iterator[tuple[list[list[Value]], list[Value]]]:
+        """The rotation (rows) and position of every frame, root to end, as folded values
+        (:mod:`~torch_rwpo.kinematics.folding`), computed only where they are used."""
         q = qT.contiguous().unbind(0)
         like = q[0]
         revolute = [f for f in self.specs if f.kind == "revolute"]
@@ -113,7 +107,6 @@ class LinkFrames:
             trig = {id(f): (c, s) for f, c, s in zip(revolute, cos, sin, strict=True)}
         rot: list[list[Value]] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
         pos: list[Value] = [0.0, 0.0, 0.0]
-        rots, poss = [], []
         for f in self.specs:
             s_rot, s_pos = f.static
             # pos <- pos + rot @ s_pos; rot <- rot @ s_rot (row-wise: row_i @ s_rot)
@@ -129,11 +122,48 @@ class LinkFrames:
             elif f.kind == "revolute":
                 # row i of rot @ Rot(x) is Rot(x)^T @ row i
                 rot = [rotate(*f.transposed, lambda f=f: trig[id(f)], row) for row in rot]
+            yield rot, pos
+
+    def __call__(self, qT: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Rotations ``(n_frames, 3, 3, M)`` and positions ``(n_frames, 3, M)`` of every
+        frame for configurations ``qT`` ``(n_joints, M)`` (unchecked: the chain's dtype and
+        device as given). Column ``j`` of a rotation is the frame's axis ``j``.
+
+        Written with the constant folding of the fused kernels
+        (:mod:`~torch_rwpo.kinematics.folding`): the chain's numbers are Python floats, so
+        every operation is elementwise over ``M`` and zero terms cost nothing.
+        """
+        like = qT[0]
+        rots, poss = [], []
+        for rot, pos in self._walk(qT):
             rots.append(torch.stack([torch.stack([materialize(v, like) for v in row])
                                      for row in rot]))
             poss.append(torch.stack([materialize(v, like) for v in pos]))
         return torch.stack(rots), torch.stack(poss)
 
+    def points(self, qT: torch.Tensor,
+               local: Sequence[tuple[int, tuple[float, float, float]]]) -> torch.Tensor:
+        """World positions ``(3, n_points, M)`` (coordinate-major) of points fixed in the
+        frames, for configurations ``qT`` ``(n_joints, M)`` (unchecked, as ``__call__``).
+
+        ``local`` lists ``(frame index, (x, y, z))``: a point at ``(x, y, z)`` in that
+        frame. Only the rotation entries the points use are computed (a point on a frame's
+        z axis needs one column), with the constants folded as in ``__call__``.
+        """
+        like = qT[0]
+        wanted: dict[int, list[int]] = {}
+        for k, (frame, _) in enumerate(local):
+            wanted.setdefault(frame, []).append(k)
+        out: list[list[torch.Tensor]] = [[] for _ in local]
+        for frame, (rot, pos) in enumerate(self._walk(qT)):
+            for k in wanted.get(frame, ()):
+                x = local[k][1]
+                out[k] = [materialize(lin([(1.0, pos[i])] + [(float(x[j]), rot[i][j])
+                                                            for j in range(3)]), like)
+                          for i in range(3)]
+            if frame >= max(wanted, default=-1):
+                break
+        return torch.stack([p[i] for i in range(3) for p in out]).unflatten(0, (3, len(out)))
 
 
 def _floats(m: torch.Tensor) -> tuple[tuple[float, ...], ...]:
