@@ -21,8 +21,9 @@ function, minus radius``:
 
 Capsule-capsule and capsule-sphere are closed form (the closest points of two segments,
 Ericson, *Real-Time Collision Detection*, 5.1.9); capsule-plane is the lower end point;
-capsule-box evaluates the box's signed distance function at 18 segment parameters among
-which its minimum lies (exactly: see :func:`capsule_box`). For cylinders the segment's
+capsule-box finds, in the box's frame and coordinate by coordinate, the segment's
+parameters of least outside distance and of least depth in closed form (exactly: see
+:func:`capsule_box`). For cylinders the segment's
 closest point is found by a fixed number of golden-section steps on the cylinder's signed
 distance function, which is convex along the segment (the signed distance of a convex
 solid is convex), so the search converges to the minimum: :data:`GOLDEN_STEPS` steps
@@ -167,44 +168,44 @@ def _segment_minimum(sdf, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return sdf(points).amin(-1)
 
 
-def _box_candidates(a: torch.Tensor, d: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
-    """Segment parameters ``(..., 18)`` among which the box's signed distance along
-    ``a + t d`` (``(..., 3)``, box frame, half-extents ``h``) takes its minimum over
-    ``t in [0, 1]``.
+def _box_parameters(a: torch.Tensor, d: torch.Tensor,
+                    h: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Segment parameters ``(...)``, ``(...)`` of the segment ``a + t d`` (``(3, ...)``,
+    coordinate-major, box frame, half-extents ``h``) where, for ``t in [0, 1]``, its
+    distance outside the box and its depth inside are least.
 
-    Apart, the squared distance ``f(t) = sum_i max(|x_i| - h_i, 0)^2`` is convex with a
+    Outside, the squared distance ``f(t) = sum_i max(|x_i| - h_i, 0)^2`` is convex with a
     derivative that is linear between the parameters where a coordinate crosses a face
     plane: the minimum lies where ``f'`` changes sign, found exactly between the two
     neighbouring crossings (or at an end). Inside, the signed distance
-    ``max_i (|x_i| - h_i)`` is the maximum of six linear functions of ``t``: its minimum
-    lies at an end or where two of them are equal (15 candidates).
+    ``g(t) = max_i (|x_i| - h_i)`` is the maximum of six linear functions of ``t``: its
+    minimum lies at an end or where two of them are equal (15 candidates).
     """
     tiny = torch.finfo(a.dtype).tiny
     moving = d.abs() > tiny
 
-    def slope(t):  # f'(t) / 2 at parameters t (..., k)
-        x = a[..., None, :] + t[..., None] * d[..., None, :]
-        return ((x.abs() - h[..., None, :]).clamp_min(0.0) * x.sign() * d[..., None, :]).sum(-1)
+    def slope(t):  # f'(t) / 2 at parameters t (k, ...)
+        x = a[:, None] + t * d[:, None]  # (3, k, ...)
+        return ((x.abs() - h[:, None]).clamp_min(0.0) * x.sign() * d[:, None]).sum(0)
 
-    faces = torch.cat([_safe_div(h - a, d, moving), _safe_div(-h - a, d, moving)], -1)
-    ends = torch.stack([torch.zeros_like(a[..., 0]), torch.ones_like(a[..., 0])], -1)
-    t = torch.cat([ends, faces.clamp(0.0, 1.0)], -1)  # (..., 8)
+    ends = torch.stack([torch.zeros_like(a[0]), torch.ones_like(a[0])])
+    t = torch.cat([ends, _safe_div(h - a, d, moving).clamp(0.0, 1.0),
+                   _safe_div(-h - a, d, moving).clamp(0.0, 1.0)])  # (8, ...)
     g = slope(t)
-    t_lo = torch.where(g <= 0, t, 0.0).amax(-1)
-    t_hi = torch.where(g >= 0, t, 1.0).amin(-1)
-    g_lo, g_hi = slope(torch.stack([t_lo, t_hi], -1)).unbind(-1)
+    t_lo = torch.where(g <= 0, t, 0.0).amax(0)
+    t_hi = torch.where(g >= 0, t, 1.0).amin(0)
+    g_lo, g_hi = slope(torch.stack([t_lo, t_hi])).unbind(0)
     rising = g_hi > g_lo
     t_out = torch.minimum(torch.maximum(t_lo - _safe_div(g_lo * (t_hi - t_lo), g_hi - g_lo,
                                                          rising), t_lo), t_hi)
     # the six linear pieces s * x_i(t) - h_i: offset c + slope m t
-    sign = a.new_tensor([1.0, -1.0])
-    c = (sign[:, None] * a[..., None, :] - h[..., None, :]).flatten(-2)  # (..., 6)
-    m = (sign[:, None] * d[..., None, :]).flatten(-2)
+    c, m = torch.cat([a - h, -a - h]), torch.cat([d, -d])  # (6, ...)
     i, j = torch.triu_indices(6, 6, 1, device=a.device)
-    dm = m[..., i] - m[..., j]
-    ok = dm.abs() > tiny
-    cross = _safe_div(c[..., j] - c[..., i], dm, ok).clamp(0.0, 1.0)  # (..., 15)
-    return torch.cat([t_out[..., None], ends, cross], -1)
+    dm = m[i] - m[j]
+    cross = _safe_div(c[j] - c[i], dm, dm.abs() > tiny).clamp(0.0, 1.0)  # (15, ...)
+    t = torch.cat([ends, cross])  # (17, ...)
+    depth = ((a[:, None] + t * d[:, None]).abs() - h[:, None]).amax(0)
+    return t_out, t.gather(0, depth.argmin(0, keepdim=True))[0]
 
 
 def capsule_box(a0: torch.Tensor, a1: torch.Tensor, radius_a: torch.Tensor,
@@ -214,16 +215,34 @@ def capsule_box(a0: torch.Tensor, a1: torch.Tensor, radius_a: torch.Tensor,
     and the box at ``center`` ``(..., 3)`` with axes the columns of ``rotation``
     ``(..., 3, 3)`` and ``half_extents`` ``(..., 3)``.
 
-    Closed form: the segment's parameters where its signed distance to the box can be
-    least (:func:`_box_candidates`, not differentiated) are evaluated, and the least taken.
+    Closed form, in the box's frame, coordinate by coordinate: the segment's parameters
+    where its distance outside the box and its depth inside are least
+    (:func:`_box_parameters`, not differentiated); the distance is the least outside
+    distance (at that parameter or an end) plus the least depth (0 where the segment
+    stays outside: the depth function is positive there).
     """
-    a, b = to_local(a0, center, rotation), to_local(a1, center, rotation)
+    shape = torch.broadcast_shapes(a0.shape[:-1], a1.shape[:-1], center.shape[:-1],
+                                   rotation.shape[:-2], half_extents.shape[:-1])
+    cols = [col.unbind(-1) for col in rotation.unbind(-1)]  # cols[j][i] = rotation[i, j]
+
+    def local(x):  # rotation^T (x - center), one (...) tensor per axis
+        x = (x - center).unbind(-1)
+        return torch.stack([(x[0] * col[0] + x[1] * col[1] + x[2] * col[2]).expand(shape)
+                            for col in cols])
+
+    a, b = local(a0), local(a1)  # (3, ...)
     d = b - a
-    h = half_extents.expand(torch.broadcast_shapes(half_extents.shape, a.shape))
+    h = half_extents.expand(shape + (3,)).movedim(-1, 0)
     with torch.no_grad():
-        t = _box_candidates(a, d, h)
-    points = a[..., None, :] + t[..., None] * d[..., None, :]
-    return box_sdf(points, h[..., None, :]).amin(-1) - radius_a
+        t_out, t_in = _box_parameters(a, d, h)
+
+    def outside(x):
+        q = (x.abs() - h).clamp_min(0.0)
+        return (q * q).sum(0).clamp_min(torch.finfo(q.dtype).tiny).sqrt()
+
+    nearest = torch.minimum(outside(a + t_out * d), torch.minimum(outside(a), outside(b)))
+    depth = ((a + t_in * d).abs() - h).amax(0).clamp_max(0.0)
+    return nearest + depth - radius_a
 
 
 def capsule_cylinder(a0: torch.Tensor, a1: torch.Tensor, radius_a: torch.Tensor,
