@@ -64,7 +64,15 @@ _INV_PHI = (math.sqrt(5.0) - 1.0) / 2.0
 
 
 def _dot(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
-    return (x * y).sum(-1)
+    """``x . y`` over the last dim (3), coordinate by coordinate: as fast on the
+    coordinate-major views :meth:`RobotCollision.capsules` returns as on contiguous
+    points (a reduction over a strided last dim is not)."""
+    return x[..., 0] * y[..., 0] + x[..., 1] * y[..., 1] + x[..., 2] * y[..., 2]
+
+
+def _norm(x: torch.Tensor) -> torch.Tensor:
+    """:func:`~torch_rwpo.numerics.safe_norm` of points ``(..., 3)`` by :func:`_dot`."""
+    return _dot(x, x).clamp_min(torch.finfo(x.dtype).tiny).sqrt()
 
 
 def _safe_div(num: torch.Tensor, den: torch.Tensor, ok: torch.Tensor) -> torch.Tensor:
@@ -96,7 +104,7 @@ def segment_segment(a0: torch.Tensor, a1: torch.Tensor, b0: torch.Tensor,
     s_redo = _safe_div(torch.where(t_high, b, torch.zeros_like(b)) - c, a, has_a)
     s = torch.where(has_a & (t_low | t_high | ~has_e), s_redo.clamp(0.0, 1.0), s)
     s = torch.where(has_a, s, torch.zeros_like(s))
-    return safe_norm(a0 + s[..., None] * d1 - b0 - t[..., None] * d2)
+    return _norm(a0 + s[..., None] * d1 - b0 - t[..., None] * d2)
 
 
 def capsule_capsule(a0: torch.Tensor, a1: torch.Tensor, radius_a: torch.Tensor,

@@ -320,6 +320,7 @@ class RobotCollision(nn.Module):
         self.register_buffer("pair_index", torch.tensor(pairs, dtype=torch.long,
                                                         device=device).reshape(-1, 2))
         self.register_buffer("reach", torch.tensor(_reach(frames, self.primitives), **kw))
+        self._kernels: dict[str, torch.fx.GraphModule] = {}
         self._local_ends = ([(k, p.a) for k, p in zip(index, self.primitives, strict=True)]
                             + [(k, p.b) for k, p in zip(index, self.primitives, strict=True)])
 
@@ -371,8 +372,12 @@ class RobotCollision(nn.Module):
     def segments(self, qT: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """World end points ``(3, P, M)`` and ``(3, P, M)`` of every capsule for
         configurations ``qT`` ``(n_joints, M)``, coordinate-major (the layout of FK): the
-        points are folded into all-link FK (:meth:`LinkFrames.points`), one pass."""
-        ends = self.frames.points(qT, self._local_ends)
+        points are folded into all-link FK (:meth:`LinkFrames.points`), traced once with
+        ``torch.fx`` into straight-line code."""
+        if "segments" not in self._kernels:  # the folding traced once, as FK's kernels are
+            self._kernels["segments"] = torch.fx.symbolic_trace(
+                lambda qT: self.frames.points(qT, self._local_ends))
+        ends = self._kernels["segments"](qT)
         return ends[:, :len(self.primitives)], ends[:, len(self.primitives):]
 
     def self_distances(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:

@@ -104,6 +104,11 @@ class Clearance(nn.Module):
     ignore : sequence of (str, str)
         ``(link, obstacle or link)`` pairs left out. Links that no joint moves (the base)
         are never checked against the scene: they stand where they are mounted.
+    broad_phase : int
+        From how many robot-obstacle pair evaluations (configurations times pairs) on
+        the eager cost (:meth:`forward`) skips the pairs far beyond the margin (0:
+        always). Below it, evaluating every pair costs fewer operations than finding the
+        near ones.
 
     Notes
     -----
@@ -113,7 +118,7 @@ class Clearance(nn.Module):
 
     def __init__(self, robot: RobotCollision, scene: Scene | None = None, *,
                  margin: float = 0.02, weight: float = 1.0, self_collision: bool = True,
-                 substeps: int = 1, ignore=()):
+                 substeps: int = 1, ignore=(), broad_phase: int = 2 ** 14):
         super().__init__()
         if not isinstance(robot, RobotCollision):
             raise TypeError(f"robot must be a RobotCollision, got {type(robot).__name__}")
@@ -125,6 +130,7 @@ class Clearance(nn.Module):
         self.weight = check_positive(weight, "weight", allow_zero=True)
         self.self_collision = bool(self_collision)
         self.substeps = check_int(substeps, "substeps", minimum=1)
+        self.broad_phase = check_int(broad_phase, "broad_phase", minimum=0)
         names = scene.names if scene is not None else ()
         links = robot.links
         ignore = {tuple(pair) for pair in ignore}
@@ -163,6 +169,14 @@ class Clearance(nn.Module):
                                                      dtype=torch.long, device=device))
         self.register_buffer("_has_second", torch.tensor([j >= 0 for j in second],
                                                          device=device))
+        # the broad phase of forward: each capsule's bounding sphere, and the scene pairs
+        # it checks (not the fixed links, not the ignored pairs), (O, P)
+        self.register_buffer("_bound_radius", robot.radius + (robot.b - robot.a).norm(dim=-1) / 2)
+        allowed = torch.zeros(len(names), len(links), dtype=torch.bool, device=device)
+        for p, o in scene_pairs:
+            allowed[o, p] = True
+        self.register_buffer("_allowed", allowed)
+        self._n_scene = len(scene_pairs)
 
     def _q(self, traj: torch.Tensor) -> torch.Tensor:
         traj = check_trajectory(traj, "traj", min_steps=1)
@@ -187,13 +201,6 @@ class Clearance(nn.Module):
         d = torch.cat(parts, -1) if parts else a.new_zeros(a.shape[0], 0)
         return d.reshape(*lead, d.shape[-1])
 
-    def _motion(self, q: torch.Tensor) -> torch.Tensor:
-        """``(..., T - 1, K)``: how far the pairs' capsules can move relative to each other
-        between steps of ``q`` ``(..., T, n_joints)``."""
-        per_prim = torch.diff(q, dim=-2).abs() @ self.robot.reach  # (..., T - 1, P)
-        return per_prim[..., self._first] + torch.where(self._has_second,
-                                                        per_prim[..., self._second], 0.0)
-
     def _dense(self, q: torch.Tensor) -> torch.Tensor:
         """``q`` ``(..., T, n)`` with ``substeps - 1`` configurations inserted on the straight
         line between steps: ``(..., (T - 1) * substeps + 1, n)``."""
@@ -207,20 +214,100 @@ class Clearance(nn.Module):
     def path_clearance(self, traj: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Signed distances at the (sub)steps ``(..., T', K)`` and their lower bounds between
         consecutive ones ``(..., T' - 1, K)`` (``T' = (T - 1) * substeps + 1``)."""
-        q = self._dense(self._q(traj))
-        d = self.distances(q)
-        bound = (d[..., :-1, :] + d[..., 1:, :] - self._motion(q)) / 2
-        return d, bound
+        return self._clearance_and_bound(self._dense(self._q(traj)))
 
     def forward(self, traj: torch.Tensor) -> torch.Tensor:
         """The cost ``(...)`` of joint trajectories ``traj`` ``(..., T, n_joints)``:
         ``weight * sum relu(margin - c)^2`` over every pair's clearance ``c`` at the
-        (sub)steps and its bound between them."""
-        d, bound = self.path_clearance(traj)
+        (sub)steps and its bound between them.
+
+        Eager and from ``broad_phase`` pair evaluations on, a broad phase keeps the work
+        to the robot-obstacle pairs near the margin
+        (:meth:`Scene.near`: each capsule's bounding sphere against the obstacles' box
+        tree): a pair whose bounding sphere stays at least ``margin`` plus the motion to
+        the neighbouring steps away from an obstacle contributes exactly zero cost and zero
+        gradient at that step, whatever its exact distance, and the exact distances are
+        computed for the other pairs only (:meth:`Scene.pair_distances`). The cost is the
+        same as from :meth:`path_clearance` (up to the order of the sums). Under
+        ``torch.compile`` every pair is evaluated (the broad phase's output size depends on
+        the data).
+        """
+        q = self._dense(self._q(traj))
+        if (torch.compiler.is_compiling()
+                or q.shape[:-1].numel() * self._n_scene < self.broad_phase):
+            return self.weight * self._hinge(*self._clearance_and_bound(q))
+        lead, (T, n) = q.shape[:-2], q.shape[-2:]
+        q = q.reshape(-1, T, n)
+        a, b = self.robot.segments(q.reshape(-1, n).T)  # (3, P, M), M = B * T
+        motion = torch.diff(q, dim=-2).abs() @ self.robot.reach  # (B, T - 1, P)
+        cost = q.new_zeros(q.shape[0])
+        if self._n_scene:
+            cost = cost + self._scene_cost(a, b, motion)
+        if self.self_collision and len(self._self_columns):
+            ends = (x.permute(2, 1, 0) for x in (a, b))  # (M, P, 3)
+            d = self.robot.self_distances(*ends)[:, self._self_columns]
+            cols = slice(self._n_scene, None)
+            bound = self._bound(d.reshape(q.shape[0], T, -1), motion, cols)
+            cost = cost + self._hinge(d.reshape(q.shape[0], T, -1), bound)
+        return self.weight * cost.reshape(lead)
+
+    def _hinge(self, d: torch.Tensor, bound: torch.Tensor) -> torch.Tensor:
+        """``sum relu(margin - x)^2`` over the steps and pairs of ``d`` ``(..., T, K)`` and
+        ``bound`` ``(..., T - 1, K)``: ``(...)``."""
         short = (self.margin - d).clamp_min(0.0)
         short_between = (self.margin - bound).clamp_min(0.0)
-        return self.weight * ((short * short).sum((-2, -1))
-                              + (short_between * short_between).sum((-2, -1)))
+        return (short * short).sum((-2, -1)) + (short_between * short_between).sum((-2, -1))
+
+    def _scene_cost(self, a: torch.Tensor, b: torch.Tensor,
+                    motion: torch.Tensor) -> torch.Tensor:
+        """The robot-scene part of the cost ``(B,)`` of capsules ``a``-``b`` ``(3, P, B * T)``
+        that move at most ``motion`` ``(B, T - 1, P)`` between steps.
+
+        Exact distances are computed only where a pair's bounding-sphere distance ``s_t``
+        (a lower bound of its distance ``d_t``) is below ``margin + L``, ``L`` the larger
+        motion to a neighbouring step. Elsewhere the pair adds exactly nothing: its step
+        term as ``d_t >= s_t >= margin``; and a stretch to step ``t + 1`` has
+        ``d_t + d_{t+1} - L_t >= 2 margin`` (``d`` changes by at most ``L_t`` over the
+        stretch, so ``d_{t+1} >= s_t - L_t >= margin``), so only stretches with both ends
+        kept can add to the cost.
+        """
+        (_, P, M), (B, T) = a.shape, (motion.shape[0], motion.shape[1] + 1)
+        move = motion.permute(2, 0, 1)  # (P, B, T - 1)
+        with torch.no_grad():
+            pad = move.new_zeros(P, B, 1)
+            within = self.margin + torch.maximum(torch.cat([pad, move], -1),
+                                                 torch.cat([move, pad], -1))  # (P, B, T)
+            center = ((a + b) / 2).reshape(3, P * M)
+            obstacle, pm = self.scene.near(center, self._bound_radius.repeat_interleave(M),
+                                           within.reshape(-1))
+            keep = self._allowed.flatten()[obstacle * P + pm // M].nonzero()[:, 0]
+            obstacle, pm = obstacle[keep], pm[keep]  # ascending in (obstacle, p, b, t)
+            key = obstacle * (P * M) + pm
+            stretch = ((key[1:] == key[:-1] + 1) & (pm[:-1] % T != T - 1)).nonzero()[:, 0]
+        a, b = (x.reshape(3, P * M).index_select(1, pm).T for x in (a, b))  # (n, 3)
+        d = self.scene.pair_distances(a, b, self.robot.radius[pm // M], obstacle)
+        short = (self.margin - d).clamp_min(0.0)
+        cost = d.new_zeros(B).index_add(0, pm % M // T, short * short)
+        at = pm[stretch]  # p * M + b * T + t
+        moved = move.reshape(-1)[at // T * (T - 1) + at % T]
+        short = (self.margin - (d[stretch] + d[stretch + 1] - moved) / 2).clamp_min(0.0)
+        return cost.index_add(0, at % M // T, short * short)
+
+    def _clearance_and_bound(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Signed distances ``(..., T, K)`` at every configuration of ``q``
+        ``(..., T, n_joints)`` and their bounds between steps ``(..., T - 1, K)``."""
+        d = self.distances(q)
+        return d, self._bound(d, torch.diff(q, dim=-2).abs() @ self.robot.reach,
+                              slice(None))
+
+    def _bound(self, d: torch.Tensor, motion: torch.Tensor, cols: slice) -> torch.Tensor:
+        """``(d_t + d_{t+1} - L) / 2`` ``(..., T - 1, K')`` of the pairs ``cols`` of
+        :attr:`pairs` with distances ``d`` ``(..., T, K')``, their capsules moving at most
+        ``motion`` ``(..., T - 1, P)`` between steps."""
+        first, second = self._first[cols], self._second[cols]
+        moved = motion[..., first] + torch.where(self._has_second[cols], motion[..., second],
+                                                 0.0)
+        return (d[..., :-1, :] + d[..., 1:, :] - moved) / 2
 
     @torch.no_grad()
     def report(self, traj: torch.Tensor) -> ClearanceReport:

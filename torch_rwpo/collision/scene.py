@@ -22,6 +22,7 @@ import torch
 from torch import nn
 
 from torch_rwpo.collision import distances as D
+from torch_rwpo.collision.broadphase import BoxTree
 
 __all__ = ["KINDS", "Obstacle", "Scene", "SCENES"]
 
@@ -142,6 +143,8 @@ class Scene(nn.Module):
             width = {"plane": 0, "box": 3, "sphere": 1, "capsule": 2, "cylinder": 2}[k]
             self.register_buffer(f"{k}_size", torch.tensor(
                 [o.size for o in g], **kw).reshape(len(g), width))
+        solids = [_bounds(o) for o in self.obstacles[self._counts[0]:]]  # not the planes
+        self.tree = BoxTree([lo for lo, _ in solids], [hi for _, hi in solids], **kw)
 
     def __len__(self) -> int:
         return len(self.obstacles)
@@ -201,28 +204,108 @@ class Scene(nn.Module):
                           f"world): {', '.join(unmodelled)}", stacklevel=2)
         return cls(obstacles, unmodelled=unmodelled, dtype=dtype, device=device)
 
+    def _kind_distances(self, kind: str, a: torch.Tensor, b: torch.Tensor, r: torch.Tensor,
+                        which) -> torch.Tensor:
+        """Signed distances of capsules ``a``-``b`` ``(..., 3)``, radius ``r`` ``(...)``, to
+        the obstacles ``which`` (a slice or an index tensor) of ``kind``, broadcast; ``b``
+        None: of spheres at ``a`` (the signed distance function at ``a``, less ``r``)."""
+        pos = getattr(self, f"{kind}_position")[which]
+        rot = getattr(self, f"{kind}_rotation")[which]
+        size = getattr(self, f"{kind}_size")[which]
+        point = b is None
+        if kind == "plane":
+            n = rot[..., :, 2]
+            return D.capsule_plane(a, a if point else b, r, n, (n * pos).sum(-1))
+        if kind == "box":
+            if point:
+                return D.box_sdf(D.to_local(a, pos, rot), size) - r
+            return D.capsule_box(a, b, r, pos, rot, size)
+        if kind == "sphere":
+            return D.capsule_sphere(a, a if point else b, r, pos, size[..., 0])
+        if kind == "capsule":
+            axis = rot[..., :, 2] * size[..., 1:]
+            return D.capsule_capsule(a, a if point else b, r, pos - axis, pos + axis,
+                                     size[..., 0])
+        if point:
+            return D.cylinder_sdf(D.to_local(a, pos, rot), size[..., 0], size[..., 1]) - r
+        return D.capsule_cylinder(a, b, r, pos, rot, size[..., 0], size[..., 1])
+
     def distances(self, a: torch.Tensor, b: torch.Tensor, radius: torch.Tensor) -> torch.Tensor:
         """Signed distances ``(..., P, O)`` of capsules ``a``-``b`` ``(..., P, 3)`` with
         ``radius`` ``(P,)`` to every obstacle, in the order of :attr:`names`."""
         a, b, r = a[..., :, None, :], b[..., :, None, :], radius[:, None]
-        parts = []
-        if self._counts[0]:
-            n = self.plane_rotation[:, :, 2]
-            parts.append(D.capsule_plane(a, b, r, n, (n * self.plane_position).sum(-1)))
-        if self._counts[1]:
-            parts.append(D.capsule_box(a, b, r, self.box_position, self.box_rotation,
-                                       self.box_size))
-        if self._counts[2]:
-            parts.append(D.capsule_sphere(a, b, r, self.sphere_position, self.sphere_size[:, 0]))
-        if self._counts[3]:
-            axis = self.capsule_rotation[:, :, 2] * self.capsule_size[:, 1:]
-            parts.append(D.capsule_capsule(a, b, r, self.capsule_position - axis,
-                                           self.capsule_position + axis,
-                                           self.capsule_size[:, 0]))
-        if self._counts[4]:
-            parts.append(D.capsule_cylinder(a, b, r, self.cylinder_position,
-                                            self.cylinder_rotation, self.cylinder_size[:, 0],
-                                            self.cylinder_size[:, 1]))
+        parts = [self._kind_distances(k, a, b, r, slice(None))
+                 for k, n in zip(KINDS, self._counts, strict=True) if n]
         if not parts:
             return a.new_zeros(a.shape[:-2] + (0,))
         return torch.cat(parts, -1)
+
+    def pair_distances(self, a: torch.Tensor, b: torch.Tensor | None, radius: torch.Tensor,
+                       obstacle: torch.Tensor) -> torch.Tensor:
+        """Signed distances ``(n,)`` of capsules ``a``-``b`` ``(n, 3)`` with ``radius``
+        ``(n,)`` (``b`` None: spheres at ``a``), each to one obstacle: ``obstacle``
+        ``(n,)``, indices into :attr:`names` in ascending order (the pairs a broad phase
+        kept, grouped by obstacle kind).
+
+        The split into kinds reads ``obstacle``'s values (a device synchronisation on
+        CUDA), so it is for eager code; under ``torch.compile`` use :meth:`distances`.
+        """
+        starts = torch.tensor([sum(self._counts[:k]) for k in range(len(KINDS))],
+                              device=obstacle.device)
+        bounds = torch.searchsorted(obstacle, starts).tolist() + [len(obstacle)]
+        parts = []
+        for k, kind in enumerate(KINDS):
+            lo, hi = bounds[k], bounds[k + 1]
+            if hi > lo:
+                parts.append(self._kind_distances(kind, a[lo:hi],
+                                                  None if b is None else b[lo:hi],
+                                                  radius[lo:hi],
+                                                  obstacle[lo:hi] - int(starts[k])))
+        return torch.cat(parts) if parts else a.new_zeros(0)
+
+    def near(self, center: torch.Tensor, radius: torch.Tensor,
+             within: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """A broad phase: the (obstacle, sphere) pairs of spheres at ``center`` ``(3, N)``
+        (coordinate-major) with ``radius`` ``(N,)`` whose signed distance to the obstacle
+        is below ``within`` ``(N,)``.
+
+        The spheres are tested against the obstacles' bounding box tree
+        (:class:`~torch_rwpo.collision.broadphase.BoxTree`), the planes against every
+        sphere, and the pairs that remain by their exact signed distance. A solid inside
+        a sphere is at least as far from every obstacle as the sphere, so a pair left out
+        is at least ``within`` apart for every solid inside the sphere.
+
+        Returns
+        -------
+        obstacle, index : torch.Tensor
+            ``(n,)`` each, indices into :attr:`names` and into the spheres, in ascending
+            order of ``obstacle * N + index``. Not differentiable.
+        """
+        with torch.no_grad():
+            planes, N = self._counts[0], center.shape[1]
+            leaf, index = self.tree.candidates(center, radius, within)
+            n = self.plane_rotation[:, :, 2]  # (planes, 3)
+            above = n @ center - (n * self.plane_position).sum(-1, keepdim=True) - radius
+            plane, on = (above < within).nonzero().unbind(1)
+            key = torch.sort(torch.cat([plane * N + on, (leaf + planes) * N + index])).values
+            obstacle, index = key // N, key % N
+            c = center.index_select(1, index).T
+            near = self.pair_distances(c, None, radius.index_select(0, index),
+                                       obstacle) < within.index_select(0, index)
+            near = near.nonzero()[:, 0]
+            return obstacle.index_select(0, near), index.index_select(0, near)
+
+def _bounds(obstacle: Obstacle) -> tuple[list[float], list[float]]:
+    """The corners of the axis-aligned box around a (non-plane) obstacle."""
+    rot = torch.tensor(obstacle.rotation, dtype=torch.float64).abs()
+    size = torch.tensor(obstacle.size, dtype=torch.float64)
+    if obstacle.kind == "sphere":
+        half = size.expand(3)
+    elif obstacle.kind == "capsule":  # the segment's box, and the radius about it
+        half = rot[:, 2] * size[1] + size[0]
+    elif obstacle.kind == "cylinder":  # the box around the box about it
+        half = rot @ torch.stack([size[0], size[0], size[1]])
+    else:
+        half = rot @ size
+    centre = torch.tensor(obstacle.position, dtype=torch.float64)
+    return (centre - half).tolist(), (centre + half).tolist()

@@ -103,8 +103,8 @@ class LinkFrames:
         if revolute:  # one cos and one sin call for all revolute joints (each call has a cost)
             angles = torch.stack([materialize(lin([(f.scale, q[f.index]), (f.shift, 1.0)]),
                                               like) for f in revolute])
-            cos, sin = torch.cos(angles).unbind(0), torch.sin(angles).unbind(0)
-            trig = {id(f): (c, s) for f, c, s in zip(revolute, cos, sin, strict=True)}
+            cos, sin = torch.cos(angles), torch.sin(angles)  # indexed: torch.fx traces it
+            trig = {id(f): (cos[k], sin[k]) for k, f in enumerate(revolute)}
         rot: list[list[Value]] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
         pos: list[Value] = [0.0, 0.0, 0.0]
         for f in self.specs:
@@ -148,23 +148,35 @@ class LinkFrames:
 
         ``local`` lists ``(frame index, (x, y, z))``: a point at ``(x, y, z)`` in that
         frame. Only the rotation entries the points use are computed (a point on a frame's
-        z axis needs one column), with the constants folded as in ``__call__``.
+        z axis needs one column), with the constants folded as in ``__call__``. The folding
+        runs in Python, which costs more than the tensor operations for small ``M``: trace
+        it once with ``torch.fx`` (:meth:`RobotCollision.segments` does) to pay for the
+        operations only.
         """
-        like = qT[0]
         wanted: dict[int, list[int]] = {}
         for k, (frame, _) in enumerate(local):
             wanted.setdefault(frame, []).append(k)
-        out: list[list[torch.Tensor]] = [[] for _ in local]
+        values: list[Value] = [0.0] * (3 * len(local))  # coordinate-major
         for frame, (rot, pos) in enumerate(self._walk(qT)):
             for k in wanted.get(frame, ()):
                 x = local[k][1]
-                out[k] = [materialize(lin([(1.0, pos[i])] + [(float(x[j]), rot[i][j])
-                                                            for j in range(3)]), like)
-                          for i in range(3)]
+                for i in range(3):
+                    v = lin([(1.0, pos[i])] + [(float(x[j]), rot[i][j]) for j in range(3)])
+                    values[i * len(local) + k] = v if isinstance(v, float) else materialize(v)
             if frame >= max(wanted, default=-1):
                 break
-        return torch.stack([p[i] for i in range(3) for p in out]).unflatten(0, (3, len(out)))
-
+        # the constants (points that no joint moves) as one tensor, not one per value
+        moving = [k for k, v in enumerate(values) if not isinstance(v, float)]
+        fixed = [k for k, v in enumerate(values) if isinstance(v, float)]
+        parts = [torch.stack([values[k] for k in moving])] if moving else []
+        if fixed:
+            parts.append(qT.new_tensor([values[k] for k in fixed])[:, None].expand(
+                len(fixed), qT.shape[1]))
+        flat = torch.cat(parts) if len(parts) > 1 else parts[0]
+        if fixed and moving:  # back into the order of values
+            order = torch.tensor(moving + fixed).argsort().to(qT.device)
+            flat = flat.index_select(0, order)
+        return flat.unflatten(0, (3, len(local)))
 
 def _floats(m: torch.Tensor) -> tuple[tuple[float, ...], ...]:
     """A constant 3x3 matrix as Python floats (what the folding folds)."""

@@ -1,0 +1,104 @@
+"""The clearance cost's broad phase: the box tree and Scene.near find every near pair
+(checked against brute force over all pairs), and the cost with it equals the cost of
+every pair's exact distance, gradients included."""
+
+import numpy as np
+import pytest
+import torch
+
+from torch_rwpo import Kinematics
+from torch_rwpo.collision import Clearance, Obstacle, RobotCollision, Scene
+from torch_rwpo.collision.broadphase import BoxTree
+
+
+@pytest.fixture(scope="module")
+def iiwa():
+    kin = Kinematics.iiwa14(dtype=torch.float64)
+    robot = RobotCollision.from_kinematics(kin, generator=torch.Generator().manual_seed(0))
+    return kin, robot
+
+
+@pytest.fixture(scope="module")
+def table():
+    return Scene.from_mjcf("table", dtype=torch.float64)
+
+
+def _paths(kin, n, T, generator):
+    lo, hi = kin.joint_limits
+    start = lo + (hi - lo) * torch.rand(n, 1, 7, generator=generator, dtype=torch.float64)
+    end = lo + (hi - lo) * torch.rand(n, 1, 7, generator=generator, dtype=torch.float64)
+    return start + torch.linspace(0, 1, T, dtype=torch.float64)[:, None] * (end - start)
+
+
+@pytest.mark.parametrize("leaves", [1, 2, 17])
+def test_box_tree_finds_every_pair_closer_than_within(leaves):
+    rng = np.random.default_rng(leaves)
+    centre = rng.uniform(-1, 1, (leaves, 3))
+    half = rng.uniform(0.01, 0.4, (leaves, 3)) ** 2 * [[1, 1, 8]]  # some long and thin
+    tree = BoxTree(centre - half, centre + half, dtype=torch.float64)
+    x = rng.uniform(-1.5, 1.5, (3000, 3))
+    radius, within = rng.uniform(0, 0.1, 3000), rng.uniform(0, 0.2, 3000)
+    got = tree.candidates(*(torch.as_tensor(v) for v in (x.T, radius, within)))
+    got = set(zip(*(t.tolist() for t in got), strict=True))
+    # brute force: the distance of every centre from every box, less the radius
+    gap = np.linalg.norm(np.maximum(np.abs(x[:, None] - centre) - half, 0), axis=-1)
+    want = {(int(j), int(i)) for i, j in zip(*np.nonzero(gap - radius[:, None]
+                                                         < within[:, None]), strict=True)}
+    assert got == want and len(want) >= min(leaves, 10)
+
+
+def test_scene_near_keeps_every_sphere_within_reach(table):
+    g = torch.Generator().manual_seed(0)
+    x = torch.rand(3, 600, generator=g, dtype=torch.float64) * torch.tensor(
+        [[1.6], [1.8], [1.2]], dtype=torch.float64) - torch.tensor([[0.3], [0.9], [0.8]],
+                                                                   dtype=torch.float64)
+    radius = 0.02 + 0.1 * torch.rand(600, generator=g, dtype=torch.float64)
+    within = 0.05 * torch.rand(600, generator=g, dtype=torch.float64)
+    obstacle, index = table.near(x, radius, within)
+    key = (obstacle * 600 + index).tolist()
+    assert key == sorted(key)
+    # every pair's exact distance (a sphere: a capsule of no length)
+    d = table.distances(x.T[:, None], x.T[:, None], radius[:1] * 0)[:, 0] - radius[:, None]
+    i, o = (d < within[:, None]).nonzero().unbind(1)
+    assert set(zip(obstacle.tolist(), index.tolist(), strict=True)) == set(
+        zip(o.tolist(), i.tolist(), strict=True))
+    assert len(set(o.tolist())) >= 10  # the floor, table parts and U-shapes near some
+
+
+def _every_pair_cost(clearance, q):
+    d, bound = clearance.path_clearance(q)  # exact distances of every pair
+    short, between = (clearance.margin - d).clamp_min(0), (clearance.margin - bound).clamp_min(0)
+    return clearance.weight * ((short ** 2).sum((-2, -1)) + (between ** 2).sum((-2, -1)))
+
+
+@pytest.mark.parametrize(("margin", "T", "substeps"), [(0.0, 12, 1), (0.03, 12, 1),
+                                                       (0.1, 7, 2), (0.05, 1, 1)])
+def test_cost_with_the_broad_phase_equals_every_pairs_cost(iiwa, table, margin, T, substeps):
+    kin, robot = iiwa
+    clearance = Clearance(robot, table, margin=margin, weight=3.0, substeps=substeps,
+                          ignore=[("iiwa_link_7", "u_left_bar")], broad_phase=0)
+    q = _paths(kin, 4, T, torch.Generator().manual_seed(T)).requires_grad_(True)
+    cost, want = clearance(q), _every_pair_cost(clearance, q)
+    assert cost.shape == (4,) and (want > 0).sum() >= 3
+    torch.testing.assert_close(cost, want, rtol=1e-12, atol=1e-12)
+    grad, = torch.autograd.grad(cost.sum(), q)
+    want_grad, = torch.autograd.grad(want.sum(), q)
+    torch.testing.assert_close(grad, want_grad, rtol=1e-9, atol=1e-9)
+
+
+def test_broad_phase_cost_without_scene_pairs_and_in_float32(iiwa, table):
+    """Also below the size from which the broad phase is used by default."""
+    kin, robot = iiwa
+    q = _paths(kin, 4, 10, torch.Generator().manual_seed(3))
+    ball = Scene([Obstacle("ball", "sphere", (0.4, 0.0, 0.6), size=(0.1,))],
+                 dtype=torch.float64)
+    for scene in (None, ball, table):
+        clearance = Clearance(robot, scene, margin=0.05, broad_phase=0)
+        want = _every_pair_cost(clearance, q)
+        torch.testing.assert_close(clearance(q), want, rtol=1e-12, atol=1e-12)
+        clearance.broad_phase = 2 ** 14
+        torch.testing.assert_close(clearance(q), want, rtol=1e-12, atol=1e-12)
+    robot32 = RobotCollision.from_kinematics(Kinematics.iiwa14(), self_pairs=robot.self_pairs)
+    c32 = Clearance(robot32, table.to(torch.float32), margin=0.05, broad_phase=0)
+    torch.testing.assert_close(c32(q.float()), _every_pair_cost(c32, q.float()),
+                               rtol=1e-5, atol=1e-5)
