@@ -6,6 +6,9 @@
   the robot's collision capsules from its own file, and its self-collision pairs.
 - :mod:`~torch_rwpo.collision.scene`: :class:`~torch_rwpo.collision.scene.Scene`, the
   obstacles, from Python or a MuJoCo scene file.
+- :mod:`~torch_rwpo.collision.broadphase`:
+  :class:`~torch_rwpo.collision.broadphase.BoxTree`, the obstacles' bounding boxes in a
+  tree, which finds the pairs near the margin.
 - :mod:`~torch_rwpo.collision.objective`: :class:`~torch_rwpo.collision.objective.Clearance`,
   the clearance cost over the whole path, and its report.
 """

@@ -27,6 +27,7 @@ import torch
 from torch import nn
 
 from torch_rwpo._checks import check_int, check_positive, check_trajectory
+from torch_rwpo.collision.distances import capsule_capsule
 from torch_rwpo.collision.model import RobotCollision
 from torch_rwpo.collision.scene import Scene
 from torch_rwpo.tables import format_table
@@ -244,11 +245,7 @@ class Clearance(nn.Module):
         if self._n_scene:
             cost = cost + self._scene_cost(a, b, motion)
         if self.self_collision and len(self._self_columns):
-            ends = (x.permute(2, 1, 0) for x in (a, b))  # (M, P, 3)
-            d = self.robot.self_distances(*ends)[:, self._self_columns]
-            cols = slice(self._n_scene, None)
-            bound = self._bound(d.reshape(q.shape[0], T, -1), motion, cols)
-            cost = cost + self._hinge(d.reshape(q.shape[0], T, -1), bound)
+            cost = cost + self._self_cost(a, b, motion)
         return self.weight * cost.reshape(lead)
 
     def _hinge(self, d: torch.Tensor, bound: torch.Tensor) -> torch.Tensor:
@@ -261,37 +258,73 @@ class Clearance(nn.Module):
     def _scene_cost(self, a: torch.Tensor, b: torch.Tensor,
                     motion: torch.Tensor) -> torch.Tensor:
         """The robot-scene part of the cost ``(B,)`` of capsules ``a``-``b`` ``(3, P, B * T)``
-        that move at most ``motion`` ``(B, T - 1, P)`` between steps.
-
-        Exact distances are computed only where a pair's bounding-sphere distance ``s_t``
-        (a lower bound of its distance ``d_t``) is below ``margin + L``, ``L`` the larger
-        motion to a neighbouring step. Elsewhere the pair adds exactly nothing: its step
-        term as ``d_t >= s_t >= margin``; and a stretch to step ``t + 1`` has
-        ``d_t + d_{t+1} - L_t >= 2 margin`` (``d`` changes by at most ``L_t`` over the
-        stretch, so ``d_{t+1} >= s_t - L_t >= margin``), so only stretches with both ends
-        kept can add to the cost.
-        """
-        (_, P, M), (B, T) = a.shape, (motion.shape[0], motion.shape[1] + 1)
+        that move at most ``motion`` ``(B, T - 1, P)`` between steps: exact distances for
+        the pairs :meth:`Scene.near` keeps (:meth:`_kept_cost`)."""
+        (_, P, M), B = a.shape, motion.shape[0]
         move = motion.permute(2, 0, 1)  # (P, B, T - 1)
         with torch.no_grad():
-            pad = move.new_zeros(P, B, 1)
-            within = self.margin + torch.maximum(torch.cat([pad, move], -1),
-                                                 torch.cat([move, pad], -1))  # (P, B, T)
             center = ((a + b) / 2).reshape(3, P * M)
             obstacle, pm = self.scene.near(center, self._bound_radius.repeat_interleave(M),
-                                           within.reshape(-1))
+                                           self._within(move).reshape(-1))
             keep = self._allowed.flatten()[obstacle * P + pm // M].nonzero()[:, 0]
             obstacle, pm = obstacle[keep], pm[keep]  # ascending in (obstacle, p, b, t)
-            key = obstacle * (P * M) + pm
-            stretch = ((key[1:] == key[:-1] + 1) & (pm[:-1] % T != T - 1)).nonzero()[:, 0]
-        a, b = (x.reshape(3, P * M).index_select(1, pm).T for x in (a, b))  # (n, 3)
-        d = self.scene.pair_distances(a, b, self.robot.radius[pm // M], obstacle)
+        ends = (x.reshape(3, P * M).index_select(1, pm).T for x in (a, b))  # (n, 3)
+        d = self.scene.pair_distances(*ends, self.robot.radius[pm // M], obstacle)
+        return self._kept_cost(d, obstacle * P + pm // M, pm // M, pm % M, move, B)
+
+    def _self_cost(self, a: torch.Tensor, b: torch.Tensor,
+                   motion: torch.Tensor) -> torch.Tensor:
+        """The self-collision part of the cost ``(B,)``, as :meth:`_scene_cost`: exact
+        distances where the two capsules' bounding spheres come near."""
+        (_, P, M), B = a.shape, motion.shape[0]
+        i, j = self.robot.pair_index[self._self_columns].unbind(1)  # (Q,)
+        move = motion.permute(2, 0, 1)  # (P, B, T - 1)
+        move = move[i] + move[j]  # (Q, B, T - 1): both capsules move
+        with torch.no_grad():
+            c = (a + b) / 2  # (3, P, M)
+            gap = ((c[:, i] - c[:, j]).square().sum(0).sqrt()
+                   - (self._bound_radius[i] + self._bound_radius[j])[:, None])
+            qm = (gap < self._within(move).reshape(len(i), M)).flatten().nonzero()[:, 0]
+            pair, m = qm // M, qm % M  # ascending in (pair, b, t)
+        r = self.robot.radius
+
+        def ends(x, k):  # (n, 3) of the capsules k (Q,) of the kept pairs
+            return x.reshape(3, P * M).index_select(1, k[pair] * M + m).T
+
+        d = capsule_capsule(ends(a, i), ends(b, i), r[i][pair], ends(a, j), ends(b, j),
+                            r[j][pair])
+        return self._kept_cost(d, pair, pair, m, move, B)
+
+    def _within(self, move: torch.Tensor) -> torch.Tensor:
+        """``margin`` plus the larger motion to a neighbouring step ``(R, B, T)``, of
+        ``move`` ``(R, B, T - 1)``: below it a pair must be evaluated (:meth:`_kept_cost`)."""
+        pad = move.new_zeros(move.shape[:-1] + (1,))
+        return self.margin + torch.maximum(torch.cat([pad, move], -1),
+                                           torch.cat([move, pad], -1))
+
+    def _kept_cost(self, d: torch.Tensor, pair: torch.Tensor, row: torch.Tensor,
+                   m: torch.Tensor, move: torch.Tensor, B: int) -> torch.Tensor:
+        """The cost ``(B,)`` of the pairs a broad phase kept: distances ``d`` ``(n,)`` of
+        pairs ``pair`` at configurations ``m = b * T + t`` ``(n,)``, in ascending order of
+        ``(pair, m)``, whose capsules move at most ``move[row]`` ``(R, B, T - 1)``.
+
+        A pair is kept where a lower bound ``s_t`` of its distance ``d_t`` is below
+        ``margin + L`` (:meth:`_within`), ``L`` the larger motion to a neighbouring step.
+        Elsewhere it adds exactly nothing: its step term as ``d_t >= s_t >= margin``; and
+        a stretch to step ``t + 1`` has ``d_t + d_{t+1} - L_t >= 2 margin`` (``d`` changes
+        by at most ``L_t`` over the stretch, so ``d_{t+1} >= s_t - L_t >= margin``), so
+        only stretches with both ends kept (consecutive entries) can add to the cost.
+        """
+        T = move.shape[-1] + 1
         short = (self.margin - d).clamp_min(0.0)
-        cost = d.new_zeros(B).index_add(0, pm % M // T, short * short)
-        at = pm[stretch]  # p * M + b * T + t
-        moved = move.reshape(-1)[at // T * (T - 1) + at % T]
+        cost = d.new_zeros(B).index_add(0, m // T, short * short)
+        with torch.no_grad():
+            key = pair * (B * T) + m
+            stretch = ((key[1:] == key[:-1] + 1) & (m[:-1] % T != T - 1)).nonzero()[:, 0]
+        at = m[stretch]
+        moved = move.reshape(-1)[(row[stretch] * B + at // T) * (T - 1) + at % T]
         short = (self.margin - (d[stretch] + d[stretch + 1] - moved) / 2).clamp_min(0.0)
-        return cost.index_add(0, at % M // T, short * short)
+        return cost.index_add(0, at // T, short * short)
 
     def _clearance_and_bound(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Signed distances ``(..., T, K)`` at every configuration of ``q``
