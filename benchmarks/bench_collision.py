@@ -2,9 +2,10 @@
 
 What it measures
 ----------------
-For 25,600 configurations (256 samples x 100 steps, an RWPO update) within the joint
-limits, on the iiwa's 14 collision capsules and the 30 obstacles of
-``robots/scenes/table.xml`` (a plane, 5 boxes, 24 capsules) plus its 3 self pairs:
+For 25,600 configurations (256 trajectories x 100 steps, an RWPO update: each a straight
+joint-space path between two configurations drawn uniformly within the joint limits), on
+the iiwa's 14 collision capsules and the 30 obstacles of ``robots/scenes/table.xml`` (a
+plane, 5 boxes, 24 capsules) plus its 3 self pairs:
 
 ``FK position`` (the baseline)
     :meth:`Kinematics.position_joint_major`, the end effector only, as RWPO uses it.
@@ -17,7 +18,10 @@ limits, on the iiwa's 14 collision capsules and the 30 obstacles of
     configuration.
 ``clearance cost``
     :class:`Clearance` on the ``(256, 100, 7)`` trajectories: distances and the bound
-    between steps, the penalty.
+    between steps, the penalty (eager: with the broad phase, exact distances for the pairs
+    near the margin only).
+``cost from every pair``
+    The same cost from :meth:`Clearance.path_clearance`: every pair's exact distance.
 
 each eager and, with ``--compile``, under ``torch.compile`` (compiling takes minutes on 2
 cores). A time is the median of ``--repeats`` interleaved calls after a warm-up call
@@ -33,7 +37,7 @@ How to run
 ----------
 From the repository root::
 
-    python benchmarks/bench_collision.py                 # about a minute on 2 cores
+    python benchmarks/bench_collision.py                 # minutes: every-pair rows ~20 s a call
     python benchmarks/bench_collision.py --compile       # and compiled: several minutes
     python benchmarks/bench_collision.py --rwpo --threads 1
     python benchmarks/bench_collision.py --device cuda
@@ -71,8 +75,18 @@ def throughput_rows(device: torch.device, repeats: int, compile_: bool,
     clearance = Clearance(robot, scene)
     gen = torch.Generator().manual_seed(0)
     lower, upper = kin.joint_limits
-    u = torch.rand(SAMPLES, STEPS, 7, generator=gen, dtype=torch.float64)
-    traj = (lower + (upper - lower) * u.to(device=device, dtype=dtype)).contiguous()
+    ends = lower + (upper - lower) * torch.rand(2, SAMPLES, 1, 7, generator=gen,
+                                                dtype=torch.float64).to(lower)
+    s = torch.linspace(0, 1, STEPS, dtype=dtype, device=device)[:, None]
+    traj = (ends[0] + s * (ends[1] - ends[0])).contiguous()
+
+    def every_pair():
+        d, bound = clearance.path_clearance(traj)
+        short, between = (clearance.margin - d).clamp_min(0), (clearance.margin
+                                                               - bound).clamp_min(0)
+        return clearance.weight * ((short * short).sum((-2, -1))
+                                   + (between * between).sum((-2, -1)))
+
     qT = traj.reshape(-1, 7).T.contiguous()
     frames = kin.link_frames()
     cases = {
@@ -81,6 +95,7 @@ def throughput_rows(device: torch.device, repeats: int, compile_: bool,
         "capsules": lambda: robot.capsules(qT),
         "distances": lambda: clearance.distances(traj),
         "clearance cost": lambda: clearance(traj),
+        "cost from every pair": every_pair,
     }
     modes = [("eager", cases)]
     if compile_:

@@ -11,7 +11,8 @@ steps the clearance is bounded from below, so that no sample slips through a thi
 signed distances are ``d_t`` and ``d_{t+1}`` at the steps stays at least
 ``(d_t + d_{t+1} - L) / 2`` apart all along (``L`` summed over both capsules of a self
 pair). ``substeps`` evaluates the distances at interpolated configurations as well, which
-tightens the bound by that factor.
+tightens the bound by that factor. The eager cost evaluates exactly only the pairs that
+can add to it (a broad phase, :meth:`Clearance.forward`); the others add exactly zero.
 
 Use it in RWPO and :func:`~torch_rwpo.refine.refine_mean` through
 ``Penalties(costs=[clearance])`` (:class:`~torch_rwpo.objectives.penalties.Penalties`), or
