@@ -320,9 +320,11 @@ class RobotCollision(nn.Module):
         self.register_buffer("pair_index", torch.tensor(pairs, dtype=torch.long,
                                                         device=device).reshape(-1, 2))
         self.register_buffer("reach", torch.tensor(_reach(frames, self.primitives), **kw))
-        self._kernels: dict[str, torch.fx.GraphModule] = {}
-        self._local_ends = ([(k, p.a) for k, p in zip(index, self.primitives, strict=True)]
-                            + [(k, p.b) for k, p in zip(index, self.primitives, strict=True)])
+        local_ends = ([(k, p.a) for k, p in zip(index, self.primitives, strict=True)]
+                      + [(k, p.b) for k, p in zip(index, self.primitives, strict=True)])
+        # the folding traced once, as FK's kernels are (in a dict: not a submodule)
+        self._kernels = {"segments": torch.fx.symbolic_trace(
+            lambda qT: frames.points(qT, local_ends))}
 
     @classmethod
     def from_kinematics(cls, kin, *, self_pairs: Sequence[tuple[str, str]] | None = None,
@@ -374,9 +376,6 @@ class RobotCollision(nn.Module):
         configurations ``qT`` ``(n_joints, M)``, coordinate-major (the layout of FK): the
         points are folded into all-link FK (:meth:`LinkFrames.points`), traced once with
         ``torch.fx`` into straight-line code."""
-        if "segments" not in self._kernels:  # the folding traced once, as FK's kernels are
-            self._kernels["segments"] = torch.fx.symbolic_trace(
-                lambda qT: self.frames.points(qT, self._local_ends))
         ends = self._kernels["segments"](qT)
         return ends[:, :len(self.primitives)], ends[:, len(self.primitives):]
 
