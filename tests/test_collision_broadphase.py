@@ -63,6 +63,8 @@ def test_scene_near_keeps_every_sphere_within_reach(table):
     assert set(zip(obstacle.tolist(), index.tolist(), strict=True)) == set(
         zip(o.tolist(), i.tolist(), strict=True))
     assert len(set(o.tolist())) >= 10  # the floor, table parts and U-shapes near some
+    with pytest.raises(ValueError, match=r"center must have shape \(3, N\)"):
+        table.near(x.T, radius, within)
 
 
 def _every_pair_cost(clearance, q):

@@ -250,8 +250,8 @@ class Scene(nn.Module):
         The split into kinds reads ``obstacle``'s values (a device synchronisation on
         CUDA), so it is for eager code; under ``torch.compile`` use :meth:`distances`.
         """
-        starts = torch.tensor([sum(self._counts[:k]) for k in range(len(KINDS))],
-                              device=obstacle.device)
+        first = [sum(self._counts[:k]) for k in range(len(KINDS))]
+        starts = torch.tensor(first, device=obstacle.device)
         bounds = torch.searchsorted(obstacle, starts).tolist() + [len(obstacle)]
         parts = []
         for k, kind in enumerate(KINDS):
@@ -260,7 +260,7 @@ class Scene(nn.Module):
                 parts.append(self._kind_distances(kind, a[lo:hi],
                                                   None if b is None else b[lo:hi],
                                                   radius[lo:hi],
-                                                  obstacle[lo:hi] - int(starts[k])))
+                                                  obstacle[lo:hi] - first[k]))
         return torch.cat(parts) if parts else a.new_zeros(0)
 
     def near(self, center: torch.Tensor, radius: torch.Tensor,
@@ -281,8 +281,13 @@ class Scene(nn.Module):
             ``(n,)`` each, indices into :attr:`names` and into the spheres, in ascending
             order of ``obstacle * N + index``. Not differentiable.
         """
+        N = center.shape[-1]
+        if center.shape != (3, N) or radius.shape != (N,) or within.shape != (N,):
+            raise ValueError(f"near: center must have shape (3, N), radius and within (N,), "
+                             f"got {tuple(center.shape)}, {tuple(radius.shape)} and "
+                             f"{tuple(within.shape)}")
         with torch.no_grad():
-            planes, N = self._counts[0], center.shape[1]
+            planes = self._counts[0]
             leaf, index = self.tree.candidates(center, radius, within)
             n = self.plane_rotation[:, :, 2]  # (planes, 3)
             above = n @ center - (n * self.plane_position).sum(-1, keepdim=True) - radius
@@ -294,6 +299,7 @@ class Scene(nn.Module):
                                        obstacle) < within.index_select(0, index)
             near = near.nonzero()[:, 0]
             return obstacle.index_select(0, near), index.index_select(0, near)
+
 
 def _bounds(obstacle: Obstacle) -> tuple[list[float], list[float]]:
     """The corners of the axis-aligned box around a (non-plane) obstacle."""
