@@ -37,6 +37,11 @@ class BoxTree(nn.Module):
     ----------
     n_leaves : int
         ``L``.
+
+    Notes
+    -----
+    Building tries every split of every node along each axis, ``O(L^2)`` area evaluations
+    per level: meant for scenes of tens to hundreds of obstacles.
     """
 
     def __init__(self, lower: Sequence[Sequence[float]], upper: Sequence[Sequence[float]], *,
