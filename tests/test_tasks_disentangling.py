@@ -92,14 +92,15 @@ def test_planning_scene_bounds_the_full_scene_and_split_costs_equal_the_whole(ii
     mine, every = split.min_distance(q), whole.distances(q).amin((-2, -1))
     near = every <= 0.05
     assert near.sum() > 5 and (~near).any()
-    torch.testing.assert_close(mine[near], every[near], rtol=0, atol=0)
+    torch.testing.assert_close(mine[near], every[near], rtol=0, atol=1e-12)  # other rounding paths
     assert (mine[~near] > 0.05).all()
     # batched equals the loop
     loop = torch.stack([split.min_distance(x) for x in q])
     torch.testing.assert_close(split.min_distance(q), loop, rtol=0, atol=0)
     # no configuration is clearer of the planning scene than of the full one
     full = Clearance(robot, variant.scene(dtype=torch.float64), ignore=split.excluded)
-    assert (whole.distances(q).amin((-2, -1)) <= full.distances(q).amin((-2, -1))).all()
+    # (to rounding: an obstacle of both scenes is measured in pair lists of other lengths)
+    assert (whole.distances(q).amin((-2, -1)) <= full.distances(q).amin((-2, -1)) + 1e-12).all()
     with pytest.raises(ValueError, match=r"demos\[0\] must be a joint trajectory"):
         task_clearance(robot, planning, [kin.home], margin=0.05, weight=3.0)
     # float64 gradients of the split cost
