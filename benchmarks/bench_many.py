@@ -111,22 +111,20 @@ def main() -> None:
     with ProcessPoolExecutor(2, mp_context=spawn) as pool:
         warm(pool)
         rows.append(solve_row("process pool, 2 workers", tasks, 32, pool))
+    engines = []
     if not args.no_ray:
         from torch_rwpo.app.many.ray_executor import RayExecutor
 
-        executor = RayExecutor(num_cpus=2)
-        try:
-            warm(executor)
-            rows.append(solve_row("Ray, local cluster of 2 CPUs", tasks, 32, executor))
-        finally:
-            executor.shutdown()
+        engines.append(("Ray, local cluster of 2 CPUs", lambda: RayExecutor(num_cpus=2)))
     if not args.no_dask:
         from torch_rwpo.app.many.dask_executor import DaskExecutor
 
-        executor = DaskExecutor(n_workers=2)
+        engines.append(("Dask, local cluster of 2 workers", lambda: DaskExecutor(n_workers=2)))
+    for name, start in engines:
+        executor = start()
         try:
             warm(executor)
-            rows.append(solve_row("Dask, local cluster of 2 workers", tasks, 32, executor))
+            rows.append(solve_row(name, tasks, 32, executor))
         finally:
             executor.shutdown()
     alone = rows[0][3] / rows[0][2]
