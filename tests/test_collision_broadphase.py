@@ -45,6 +45,11 @@ def test_box_tree_finds_every_pair_closer_than_within(leaves):
     want = {(int(j), int(i)) for i, j in zip(*np.nonzero(gap - radius[:, None]
                                                          < within[:, None]), strict=True)}
     assert got == want and len(want) >= min(leaves, 10)
+    # spheres far from every box: no pair, as empty index tensors
+    far = torch.full((3, 5), 10.0, dtype=torch.float64)
+    leaf, query = tree.candidates(far, torch.zeros(5, dtype=torch.float64),
+                                  torch.zeros(5, dtype=torch.float64))
+    assert leaf.shape == query.shape == (0,) and leaf.dtype == query.dtype == torch.long
 
 
 def test_scene_near_keeps_every_sphere_within_reach(table):

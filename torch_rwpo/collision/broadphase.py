@@ -120,7 +120,7 @@ class BoxTree(nn.Module):
         gap = _box_distance(center - self.node_center[:, :1], self.node_half[:, :1])
         query = (gap < slack).nonzero()[:, 0]
         node = torch.zeros_like(query)
-        leaves, queries = [], []
+        leaves, queries = [query[:0]], [query[:0]]  # (0,) each where no sphere is near
         while node.numel():
             child = self.child.index_select(0, node).flatten()  # (2 n,)
             is_leaf = self.child_is_leaf.index_select(0, node).flatten()
