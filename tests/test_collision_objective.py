@@ -7,7 +7,7 @@ import torch
 
 from torch_rwpo import Kinematics
 from torch_rwpo.collision import Obstacle, RobotCollision, Scene
-from torch_rwpo.collision.objective import Clearance
+from torch_rwpo.collision.objective import Clearance, densify
 
 
 @pytest.fixture(scope="module")
@@ -61,7 +61,7 @@ def test_no_tunnelling_through_a_thin_bar_between_two_steps(iiwa):
     d, bound = clearance.path_clearance(q)
     assert (d > 0.01).all()  # both steps are clear of the bar
     dense = Clearance(robot, bar, margin=0.0, self_collision=False, substeps=100)
-    assert dense.distances(dense._dense(q)).min() < 0  # the straight path hits it
+    assert dense.distances(densify(q, 100)).min() < 0  # the straight path hits it
     assert bound.min() < 0 and clearance(q) > 0  # the cost sees it
     report = clearance.report(q)
     assert report.collision_free and min(report.path_clearance) < 0

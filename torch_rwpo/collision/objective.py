@@ -33,7 +33,20 @@ from torch_rwpo.collision.model import RobotCollision
 from torch_rwpo.collision.scene import Scene
 from torch_rwpo.tables import format_table
 
-__all__ = ["Clearance", "ClearanceReport"]
+__all__ = ["Clearance", "ClearanceReport", "densify"]
+
+
+def densify(traj: torch.Tensor, substeps: int) -> torch.Tensor:
+    """``(..., T, D) -> (..., (T - 1) * substeps + 1, D)``: ``substeps - 1`` linearly
+    interpolated steps between each pair of consecutive steps (the straight path between
+    them, in the trajectory's own coordinates)."""
+    check_int(substeps, "substeps", minimum=1)
+    if substeps == 1:
+        return traj
+    frac = torch.arange(substeps, dtype=traj.dtype, device=traj.device) / substeps
+    a, b = traj[..., :-1, None, :], traj[..., 1:, None, :]  # (..., T-1, 1, D)
+    mid = a + frac[:, None] * (b - a)  # (..., T-1, substeps, D)
+    return torch.cat([mid.flatten(-3, -2), traj[..., -1:, :]], -2)
 
 
 @dataclass(frozen=True)
@@ -203,20 +216,10 @@ class Clearance(nn.Module):
         d = torch.cat(parts, -1) if parts else a.new_zeros(a.shape[0], 0)
         return d.reshape(*lead, d.shape[-1])
 
-    def _dense(self, q: torch.Tensor) -> torch.Tensor:
-        """``q`` ``(..., T, n)`` with ``substeps - 1`` configurations inserted on the straight
-        line between steps: ``(..., (T - 1) * substeps + 1, n)``."""
-        if self.substeps == 1 or q.shape[-2] < 2:
-            return q
-        s = torch.arange(self.substeps, dtype=q.dtype, device=q.device) / self.substeps
-        step = torch.diff(q, dim=-2)  # (..., T - 1, n)
-        inner = q[..., :-1, None, :] + s[:, None] * step[..., None, :]  # (..., T-1, s, n)
-        return torch.cat([inner.flatten(-3, -2), q[..., -1:, :]], -2)
-
     def path_clearance(self, traj: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Signed distances at the (sub)steps ``(..., T', K)`` and their lower bounds between
         consecutive ones ``(..., T' - 1, K)`` (``T' = (T - 1) * substeps + 1``)."""
-        return self._clearance_and_bound(self._dense(self._q(traj)))
+        return self._clearance_and_bound(densify(self._q(traj), self.substeps))
 
     def forward(self, traj: torch.Tensor) -> torch.Tensor:
         """The cost ``(...)`` of joint trajectories ``traj`` ``(..., T, n_joints)``:
@@ -234,7 +237,7 @@ class Clearance(nn.Module):
         ``torch.compile`` every pair is evaluated (the broad phase's output size depends on
         the data).
         """
-        q = self._dense(self._q(traj))
+        q = densify(self._q(traj), self.substeps)
         if (torch.compiler.is_compiling()
                 or q.shape[:-1].numel() * self._n_scene < self.broad_phase):
             return self.weight * self._hinge(*self._clearance_and_bound(q))

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import torch
 
-from torch_rwpo._checks import check_int
+from torch_rwpo.collision.objective import densify
 from torch_rwpo.collision.scene import Obstacle, Scene
 from torch_rwpo.rotations import quaternion_from_xyz, rotate_vector
 from torch_rwpo.tasks.bar_window.geometry import BAR_AXIS, Bar, Wall, Window, check_window
@@ -79,18 +79,6 @@ def bar_clearance(positions: torch.Tensor, quaternions: torch.Tensor, wall: Wall
     a, b = bar_segment(positions, quaternions, bar)
     radius = positions.new_full((1,), bar.radius)
     return scene.distances(a[..., None, :], b[..., None, :], radius).amin((-2, -1))
-
-
-def densify(traj: torch.Tensor, substeps: int) -> torch.Tensor:
-    """``(..., T, D) -> (..., (T - 1) * substeps + 1, D)``: ``substeps - 1`` linearly
-    interpolated steps between each pair (the xyz encoding is interpolated as such)."""
-    check_int(substeps, "substeps", minimum=1)
-    if substeps == 1:
-        return traj
-    frac = torch.arange(substeps, dtype=traj.dtype, device=traj.device) / substeps
-    a, b = traj[..., :-1, None, :], traj[..., 1:, None, :]  # (..., T-1, 1, D)
-    mid = a + frac[:, None] * (b - a)  # (..., T-1, substeps, D)
-    return torch.cat([mid.flatten(-3, -2), traj[..., -1:, :]], -2)
 
 
 @dataclass(frozen=True)
