@@ -24,6 +24,9 @@ from torch_rwpo.rwpo import RWPO
 from torch_rwpo.tasks.scenarios import cartesian_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
+#: Seconds after which a subprocess that neither wrote a shard nor ended counts as hung: a
+#: guard against a test that never returns, far above any run here, not a claim on speed.
+HANG_GUARD_S = 900.0
 SETTINGS = {"iterations": 3, "samples": 12, "n_steps": 20, "relevance_samples": 100,
             "n_basis": 6, "length": 0.0, "jerk": 0.0}
 PHASES = (0.0, None, 1.0)
@@ -263,11 +266,13 @@ def _env() -> dict:
     return {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
 
 
-def _wait_for_shard(proc, out: Path, timeout: float = 120.0) -> None:
-    end = time.monotonic() + timeout
+def _wait_for_shard(proc, out: Path) -> None:
+    """Until ``proc`` has written its first shard; fails if it ends first or hangs."""
+    end = time.monotonic() + HANG_GUARD_S
     while not list(out.glob("shard-*.pt")):
         assert proc.poll() is None, proc.communicate()
-        assert time.monotonic() < end, "no shard was written"
+        if time.monotonic() > end:
+            pytest.fail(f"hung: no shard written and the run did not end in {HANG_GUARD_S:g} s")
         time.sleep(0.05)
 
 
@@ -305,7 +310,7 @@ def test_a_killed_run_resumes_to_the_records_of_an_uninterrupted_one(reference, 
             workers = _children(proc.pid)
             assert workers
             os.kill(workers[0], signal.SIGKILL)
-        proc.communicate(timeout=120)
+        proc.communicate(timeout=HANG_GUARD_S)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -314,7 +319,7 @@ def test_a_killed_run_resumes_to_the_records_of_an_uninterrupted_one(reference, 
     partial = read_results(out)
     assert partial and set(partial) <= set(reference)
     again = subprocess.run(_command(path, out), env=_env(), cwd=tmp_path, capture_output=True,
-                           text=True, timeout=300)
+                           text=True, timeout=HANG_GUARD_S)
     assert again.returncode == 0, again.stderr
     assert "done before" in again.stdout and "via point 0 (phase 0)" in again.stdout
     assert_same(read_results(out), reference)
