@@ -1,5 +1,6 @@
 """Length and jerk penalties: closed forms, weights and maps, gradients."""
 
+import numpy as np
 import pytest
 import torch
 
@@ -28,6 +29,28 @@ def test_penalties_weights_and_map(line):
     assert Penalties()(line()).item() == 0.0
     with pytest.raises(ValueError, match="jerk must be a finite number >= 0"):
         Penalties(jerk=-1.0)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("n_steps", [0, 1, 3, 4, 5, 30])
+def test_penalties_with_both_weights_match_numpy_on_short_and_long_paths(dtype, n_steps):
+    # length and jerk share one first difference (the jerk is the steps' second
+    # difference): both against NumPy's float64 differences, batched, with fewer steps than
+    # a jerk needs (no jerk then) and with enough
+    y = torch.randn(3, 2, n_steps, 3, generator=torch.Generator().manual_seed(n_steps),
+                    dtype=dtype)
+    x = y.double().numpy()
+    length = np.linalg.norm(np.diff(x, axis=-2), axis=-1).sum(-1)
+    jerk = ((np.diff(x, n=3, axis=-2) ** 2).sum((-1, -2)) if n_steps >= 4
+            else np.zeros(x.shape[:-2]))
+    got = Penalties(length=0.3, jerk=20.0)(y)
+    assert got.dtype == dtype and got.shape == (3, 2)
+    tol = 1e-5 if dtype == torch.float32 else 1e-12
+    torch.testing.assert_close(got.double(), torch.from_numpy(0.3 * length + 20.0 * jerk),
+                               rtol=tol, atol=tol)
+    for i in range(3):  # a batch is the loop over its trajectories
+        torch.testing.assert_close(Penalties(length=0.3, jerk=20.0)(y[i]), got[i], rtol=0,
+                                   atol=0)
 
 
 def test_trajectory_length_equals_vector_norm_and_has_finite_gradients():

@@ -28,8 +28,7 @@ def trajectory_length(traj: torch.Tensor) -> torch.Tensor:
     the strided D was slow: docs/performance.md).
     """
     traj = check_trajectory(traj, "traj", min_steps=0)
-    steps = torch.diff(traj.movedim(-1, 0), dim=-1)  # (D, ..., T - 1)
-    return safe_norm(steps, dim=0).sum(-1)
+    return _length_of_steps(_steps(traj))
 
 
 def trajectory_jerk(traj: torch.Tensor) -> torch.Tensor:
@@ -44,7 +43,24 @@ def trajectory_jerk(traj: torch.Tensor) -> torch.Tensor:
     traj = check_trajectory(traj, "traj", min_steps=0)
     if traj.shape[-2] < 4:
         return traj.new_zeros(traj.shape[:-2])
-    return squared_norm(torch.diff(traj.movedim(-1, 0), n=3, dim=-1), dim=0).sum(-1)
+    return _jerk_of_steps(_steps(traj))
+
+
+def _steps(traj: torch.Tensor) -> torch.Tensor:
+    """The steps ``(D, ..., T - 1)`` of trajectories ``(..., T, D)``, coordinate-major."""
+    return torch.diff(traj.movedim(-1, 0), dim=-1)
+
+
+def _length_of_steps(steps: torch.Tensor) -> torch.Tensor:
+    """:func:`trajectory_length` ``(...)`` of the :func:`_steps` ``(D, ..., T - 1)``."""
+    return safe_norm(steps, dim=0).sum(-1)
+
+
+def _jerk_of_steps(steps: torch.Tensor) -> torch.Tensor:
+    """:func:`trajectory_jerk` ``(...)`` of the :func:`_steps` ``(D, ..., T - 1)``, T >= 4:
+    their second difference is the trajectory's third (``torch.diff`` with ``n=3`` takes
+    the same three differences one after the other, so the bits are the same)."""
+    return squared_norm(torch.diff(steps, n=2, dim=-1), dim=0).sum(-1)
 
 
 @dataclass(frozen=True)
@@ -133,8 +149,14 @@ class Penalties:
         """Penalty ``(...)`` of trajectories ``(..., T, P)`` already through ``map`` (e.g.
         mapped once for a via point with the same map)."""
         x = check_trajectory(x, "x", min_steps=0)
-        terms = [weight * penalty(x) for weight, penalty in
-                 ((self.length, trajectory_length), (self.jerk, trajectory_jerk)) if weight]
-        if not terms:
+        if not (self.length or self.jerk):
             return x.new_zeros(x.shape[:-2])
+        # one first difference for both: the jerk is the second difference of the steps
+        steps = _steps(x)
+        terms = []
+        if self.length:
+            terms.append(self.length * _length_of_steps(steps))
+        if self.jerk:
+            terms.append(self.jerk * (_jerk_of_steps(steps) if x.shape[-2] >= 4
+                                      else x.new_zeros(x.shape[:-2])))
         return terms[0] if len(terms) == 1 else terms[0] + terms[1]
