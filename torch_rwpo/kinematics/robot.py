@@ -516,8 +516,11 @@ class Kinematics(nn.Module):
                 and not (qT.requires_grad and torch.is_grad_enabled())):
             # the same operations, written into buffers, on the rows of qT as they are:
             # its trigonometry gathers them (no copy of the batch)
-            return self._kernel.variant(kind, "buffered")(qT)
-        return getattr(self._kernel, kind)(qT.contiguous())
+            return self._kernel.variant(kind, "buffered").forward(qT)
+        # the traced graph's forward itself, without the Module call around it (hooks, the
+        # wrapper that formats errors in generated code): a fixed cost per call
+        # (docs/performance.md)
+        return getattr(self._kernel, kind).forward(qT.contiguous())
 
     def _compiled_kernel(self, kind: str, qT: torch.Tensor):
         """Kernel ``kind`` through ``torch.compile``, compiled on first use: one graph
