@@ -8,7 +8,11 @@ Rows (issue 18), each against a baseline checkout measured in the same run:
   time the demo reports on its first line in brackets.
 - :func:`torch_rwpo.tasks.iiwa.iiwa_ik_rwpo` (IK conditioning + 100 iterations x 256
   samples + the 1,000-sample evaluation) in a fresh process with an empty inductor cache:
-  its first call, and its second call (the median of 3 calls after the first).
+  its first call, and its second call (the median of 3 calls after the first); and, in
+  the same process, how many times the second call pytorch-kinematics' FK alone would
+  take for the configurations a call maps (counted in a fifth call; pk's rate measured
+  on one update's 256 x 100 configurations, the median of 3): a lower bound of the speed-up
+  over the same run on pk's FK, whose other work is the same.
 
 Every process runs with one torch thread. Wall time is what a user feels; CPU time
 (``RUSAGE_CHILDREN`` for the processes, ``time.process_time`` inside the recipe's
@@ -61,8 +65,29 @@ def timed():
 
 first = timed()
 second = sorted(timed() for _ in range(3))[1]
+
+# the configurations one call maps, and pytorch-kinematics' FK rate on an update's batch
+mapped = [0]
+position = Kinematics.position
+
+def counting(self, q):
+    mapped[0] += q.numel() // q.shape[-1]
+    return position(self, q)
+
+Kinematics.position = counting  # a scenario of its own: its via points take the map now
+iiwa_ik_rwpo(kin, iiwa_table_scenario(kin))
+Kinematics.position = position
+pk = Kinematics.iiwa14(backend="pk")
+q = torch.rand(256, 100, 7, generator=torch.Generator().manual_seed(0))
+pk_seconds = []
+for _ in range(3):
+    tic = time.perf_counter()
+    pk.position(q)
+    pk_seconds.append(time.perf_counter() - tic)
+pk_rate = q.numel() // 7 / sorted(pk_seconds)[1]
 print(json.dumps({"file": __import__("torch_rwpo").__file__, "setup": t1 - t0,
-                  "first": first[:2], "second": second[:2], "distances": second[2]}))
+                  "first": first[:2], "second": second[:2], "distances": second[2],
+                  "mapped": mapped[0], "pk_rate": pk_rate}))
 """
 REPORTED = re.compile(r" in ([0-9.]+) s")
 
@@ -176,8 +201,13 @@ def main() -> None:
               cell_recipe("now", "first"), "<= 1.5 s"],
              ["iiwa_ik_rwpo, second call in a process", cell_recipe("baseline", "second"),
               cell_recipe("now", "second"), "<= 0.4 s"],
-             ["recipe process (import, robot, scenario, 4 calls)",
+             ["recipe process (import, robot, scenario, 5 calls, pk's FK)",
               cell_recipe("baseline", "process"), cell_recipe("now", "process"), "-"]]
+    # pytorch-kinematics on the FK alone of a call: the whole run on its FK takes longer
+    pk = {v: med(r["mapped"] / r["pk_rate"] / r["second"][0] for r in raw[v]["recipe"])
+          for v in versions}
+    rows.append(["second call: pk's FK of its configurations / the call (wall)",
+                 f"{pk['baseline']:.0f}x", f"{pk['now']:.0f}x", ">= 200x"])
     print(f"fresh processes, 1 thread, median of {args.repeats} (baseline and now in turns) "
           f"on {os.cpu_count()} cores; load average {load:.1f} before, "
           f"{os.getloadavg()[0]:.1f} after; seconds (demo: the optimisation time it "

@@ -39,7 +39,8 @@ in float32 at batch 25,600, eager and compiled, against pytorch-kinematics, with
 input, on the same configurations row-major through ``position`` (``(25,600, 7)``, the
 public API's usual layout), and on the trajectories of an RWPO update (256 samples x 100
 steps) made by the weights -> trajectory product just before each call, as RWPO hands
-them over.
+them over; and, as the eager kernel's floor, one ``torch.sin`` and one ``torch.cos`` call
+on the 6 joints the end position depends on (what every eager call computes first).
 
 A third table times one full iiwa RWPO run (7 DoF, K = 21, T = 100, 3 task-space via
 points of :func:`torch_rwpo.tasks.iiwa.iiwa_table_scenario`, 100 iterations x 256 samples
@@ -203,9 +204,14 @@ def print_hot_path(device: torch.device, repeats: int) -> None:
     # pk on its own: its large temporaries, freed between the calls of a round robin,
     # would hand the kernels' small allocations fresh pages (page faults) every call
     (pk,) = time_round_robin([lambda: eager.chain.forward_kinematics(q)], [repeats], device)
+    # the eager kernel's floor: one sine and one cosine call on the rows of the joints the
+    # end position depends on (6 of the 7), what every eager FK of these batches computes
+    used = qT[:6]
     fns = [lambda: eager.position_joint_major(qT), lambda: compiled.position_joint_major(qT),
-           lambda: eager.position(q), lambda: compiled.position(q)]
-    t_eager, t_compiled, r_eager, r_compiled = time_round_robin(fns, [repeats] * 4, device)
+           lambda: eager.position(q), lambda: compiled.position(q),
+           lambda: (torch.sin(used), torch.cos(used))]
+    t_eager, t_compiled, r_eager, r_compiled, t_trig = time_round_robin(fns, [repeats] * 5,
+                                                                        device)
     # RWPO's hot path: the (7, 256 x 100) trajectories of one update, made by the weights
     # -> trajectory product just before the call (in cache, as RWPO hands them over); the
     # fixed input above comes out of the cache after the other kernel's call
@@ -227,7 +233,9 @@ def print_hot_path(device: torch.device, repeats: int) -> None:
             ["  the same on fresh trajectories, eager", batch / f_eager, pk / f_eager,
              ">= 4e7"],
             ["  the same on fresh trajectories, compiled", batch / f_compiled,
-             pk / f_compiled, ">= 1e8"]]
+             pk / f_compiled, ">= 1e8"],
+            ["sine and cosine alone (6 joints; the eager floor)", batch / t_trig,
+             pk / t_trig, "-"]]
     print(f"iiwa 14 position FK, float32, batch {batch:,}, joint-major input")
     print(format_table(["kernel", "configurations/s", "over pk", "target"], rows))
 
