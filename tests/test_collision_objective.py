@@ -8,6 +8,7 @@ import torch
 from torch_rwpo import Kinematics
 from torch_rwpo.collision import Obstacle, RobotCollision, Scene
 from torch_rwpo.collision.objective import Clearance, densify
+from torch_rwpo.tasks.ball import ball_on_the_path
 
 
 @pytest.fixture(scope="module")
@@ -108,36 +109,17 @@ def test_report_names_the_closest_obstacle_and_the_colliding_pairs(iiwa):
     assert ("iiwa_link_7", "table_top") not in free.pairs
 
 
-def _ball_on_the_path(kin, robot, T):
-    """A ball on the straight joint path from the iiwa's home to a goal, which sweeps the
-    wrist through it; the clearance against it, and a ProMP of 8 demonstrations around
-    the path (their mean collides)."""
-    from torch_rwpo import ProMP
-
-    start = kin.home.clone()
-    goal = kin.home + torch.tensor([1.2, 0.3, 0, -0.2, 0, 0, 0], dtype=torch.float64)
-    mid = kin.link_frames()(((start + goal) / 2)[:, None])[1][-2, :, 0]
-    ball = Scene([Obstacle("ball", "sphere", tuple(mid.tolist()), size=(0.05,))],
-                 dtype=torch.float64)
-    clearance = Clearance(robot, ball, margin=0.03, weight=1e3, self_collision=False)
-    s = torch.linspace(0, 1, T, dtype=torch.float64)[:, None]
-    g = torch.Generator().manual_seed(0)
-    demos = torch.stack([start + s * (goal - start) + torch.sin(torch.pi * s) * 0.15
-                         * torch.randn(7, generator=g, dtype=torch.float64) for _ in range(8)])
-    return start, goal, clearance, ProMP(7, 5, dtype=torch.float64).fit(demos)
-
-
 @pytest.mark.outcome
 def test_rwpo_with_clearance_moves_the_mean_clear_of_a_ball(iiwa):
-    from torch_rwpo import RWPO, ViaPoint
+    from torch_rwpo import RWPO
     from torch_rwpo.objectives import Penalties
 
     kin, robot = iiwa
     T = 12
-    start, goal, clearance, promp = _ball_on_the_path(kin, robot, T)
+    task = ball_on_the_path(kin, robot, n_steps=T)
+    clearance, promp, vias = task.clearance, task.promp, task.via_points
     before = clearance.report(promp.mean_trajectory(T))
     assert not before.collision_free and min(before.clearance) < -0.02
-    vias = [ViaPoint(start, phase=0.0), ViaPoint(goal, phase=1.0)]
     cleared = 0
     for seed in range(3):
         opt = RWPO(promp, vias, penalties=Penalties(costs=[clearance]), n_steps=T, samples=30,
@@ -154,14 +136,13 @@ def test_rwpo_with_clearance_moves_the_mean_clear_of_a_ball(iiwa):
 
 @pytest.mark.outcome
 def test_refine_mean_with_clearance_reaches_the_margin_and_the_via_points(iiwa):
-    from torch_rwpo import ViaPoint
     from torch_rwpo.objectives import Penalties
     from torch_rwpo.refine import refine_mean
 
     kin, robot = iiwa
     T = 12
-    start, goal, clearance, promp = _ball_on_the_path(kin, robot, T)
-    vias = [ViaPoint(start, phase=0.0), ViaPoint(goal, phase=1.0)]
+    task = ball_on_the_path(kin, robot, n_steps=T)
+    clearance, promp, vias = task.clearance, task.promp, task.via_points
     assert min(clearance.report(promp.mean_trajectory(T)).path_clearance) < -0.05
     refined = refine_mean(promp, vias, n_steps=T, penalties=Penalties(costs=[clearance]))
     mean = refined.promp.mean_trajectory(T)
