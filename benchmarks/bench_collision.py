@@ -11,8 +11,22 @@ plane, 5 boxes, 24 capsules) plus its 3 self pairs:
     :meth:`Kinematics.position_joint_major`, the end effector only, as RWPO uses it.
 ``all-link frames``
     :class:`~torch_rwpo.kinematics.frames.LinkFrames`, every link's pose.
-``capsules``
-    :meth:`RobotCollision.capsules`, the capsules' end points in the world.
+``one point per link``
+    :meth:`LinkFrames.points` of one point per collision link (the centre of its capsules'
+    end points' box in the link's frame): what a clearance with one bounding sphere per
+    link (7 moving links of the iiwa) computes of FK at the least.
+``capsule end points``
+    :meth:`RobotCollision.segments`, the 28 end points of the 14 capsules in the world
+    (26 of them moved by a joint): what a clearance of the capsules computes at the least
+    before it tests anything.
+``sphere test, root box``
+    Given the end points: each capsule's bounding sphere (about its segment's midpoint)
+    against the box around every solid obstacle (the tree's root) and against the floor,
+    one test each: the least a broad phase does per capsule and configuration.
+``sphere test, every obstacle``
+    Given the end points: each bounding sphere against every obstacle's box and the
+    floor, dense (no gathers: compiles), the number of (capsule, obstacle, configuration)
+    triples within the margin: a broad phase without a tree.
 ``distances``
     :meth:`Clearance.distances`, the signed distance of every pair (397) at every
     configuration.
@@ -30,8 +44,9 @@ on a shared machine are noisy, the table also counts the aten operations of one 
 (torch.profiler), which do not depend on the machine.
 
 ``--rwpo`` also times an RWPO run on the iiwa (joint space, 2 via points, a ball on the
-straight path, as in the outcome test of tests/test_collision_objective.py; ``--iterations``
-iterations of 40 samples x 16 steps) with and without ``Penalties(costs=[clearance])``.
+straight path: :func:`torch_rwpo.tasks.ball.ball_on_the_path`, the task of the outcome tests
+of tests/test_collision_objective.py; ``--iterations`` iterations of 40 samples x 16 steps)
+with and without ``Penalties(costs=[clearance])``.
 
 How to run
 ----------
@@ -53,10 +68,11 @@ import warnings
 import torch
 from timing import time_round_robin  # benchmarks/timing.py
 
-from torch_rwpo import RWPO, Kinematics, ProMP, ViaPoint
-from torch_rwpo.collision import Clearance, Obstacle, RobotCollision, Scene
+from torch_rwpo import RWPO, Kinematics
+from torch_rwpo.collision import Clearance, RobotCollision, Scene
 from torch_rwpo.objectives import Penalties
 from torch_rwpo.tables import format_table
+from torch_rwpo.tasks.ball import ball_on_the_path
 
 SAMPLES, STEPS = 256, 100
 
@@ -65,6 +81,50 @@ def _op_count(fn) -> int:
     with torch.profiler.profile() as prof:
         fn()
     return sum(e.count for e in prof.key_averages() if e.key.startswith("aten::"))
+
+
+def _link_points(robot: RobotCollision):
+    """``qT (n_joints, M) -> (3, links, M)``: one point per link with collision capsules,
+    the centre of the box around its capsules' end points in the link's frame, traced once
+    with ``torch.fx`` as :meth:`RobotCollision.segments` is."""
+    local = []
+    for k in sorted(set(robot.link_index.tolist())):
+        ends = torch.cat([robot.a, robot.b])[torch.cat([robot.link_index] * 2) == k]
+        local.append((k, tuple(((ends.amin(0) + ends.amax(0)) / 2).tolist())))
+    frames = robot.frames
+    return torch.fx.symbolic_trace(lambda qT: frames.points(qT, local))
+
+
+def _sphere_tests(robot: RobotCollision, scene: Scene, margin: float):
+    """The bounding-sphere tests of a broad phase on the capsules' end points ``a``, ``b``
+    ``(3, P, M)``: ``dense=False`` each sphere against the box around all solid obstacles
+    and the planes (one test each), ``dense=True`` against every solid's box and the
+    planes; the number of (sphere, box or plane) pairs within ``margin``."""
+    radius = (robot.radius + (robot.b - robot.a).norm(dim=-1) / 2)[:, None]  # (P, 1)
+    tree = scene.tree
+    lo = (tree.leaf_center - tree.leaf_half).amin(1)
+    hi = (tree.leaf_center + tree.leaf_half).amax(1)
+    root_center, root_half = (lo + hi) / 2, (hi - lo) / 2
+    normal = scene.plane_rotation[:, :, 2]  # (planes, 3)
+    offset = (normal * scene.plane_position).sum(-1)
+
+    def box_gap(c, center, half):  # c (3, P, M), center and half (3,) -> (P, M)
+        q = ((c[0] - center[0]).abs() - half[0]).clamp_min(0).square()
+        q = q + ((c[1] - center[1]).abs() - half[1]).clamp_min(0).square()
+        q = q + ((c[2] - center[2]).abs() - half[2]).clamp_min(0).square()
+        return q.sqrt() - radius
+
+    def tests(a, b, *, dense):
+        c = (a + b) / 2
+        near = sum(((normal[k, 0] * c[0] + normal[k, 1] * c[1] + normal[k, 2] * c[2]
+                     - offset[k] - radius) < margin).sum() for k in range(len(normal)))
+        boxes = ([(tree.leaf_center[:, k], tree.leaf_half[:, k])
+                  for k in range(tree.n_leaves)] if dense else [(root_center, root_half)])
+        for center, half in boxes:
+            near = near + (box_gap(c, center, half) < margin).sum()
+        return near
+
+    return tests
 
 
 def throughput_rows(device: torch.device, repeats: int, compile_: bool,
@@ -89,10 +149,16 @@ def throughput_rows(device: torch.device, repeats: int, compile_: bool,
 
     qT = traj.reshape(-1, 7).T.contiguous()
     frames = kin.link_frames()
+    per_link = _link_points(robot)
+    a, b = robot.segments(qT)
+    spheres = _sphere_tests(robot, scene, clearance.margin)
     cases = {
         "FK position": lambda: kin.position_joint_major(qT),
         "all-link frames": lambda: frames(qT),
-        "capsules": lambda: robot.capsules(qT),
+        "one point per link": lambda: per_link(qT),
+        "capsule end points": lambda: robot.segments(qT),
+        "sphere test, root box": lambda: spheres(a, b, dense=False),
+        "sphere test, every obstacle": lambda: spheres(a, b, dense=True),
         "distances": lambda: clearance.distances(traj),
         "clearance cost": lambda: clearance(traj),
         "cost from every pair": every_pair,
@@ -120,21 +186,9 @@ def throughput_rows(device: torch.device, repeats: int, compile_: bool,
 
 
 def rwpo_rows(iterations: int) -> list[list]:
-    kin = Kinematics.iiwa14(dtype=torch.float64)
-    robot = RobotCollision.from_kinematics(kin, generator=torch.Generator().manual_seed(0))
-    start = kin.home.clone()
-    goal = kin.home + torch.tensor([1.2, 0.3, 0, -0.2, 0, 0, 0], dtype=torch.float64)
-    mid = kin.link_frames()(((start + goal) / 2)[:, None])[1][-2, :, 0]
-    ball = Scene([Obstacle("ball", "sphere", tuple(mid.tolist()), size=(0.05,))],
-                 dtype=torch.float64)
-    clearance = Clearance(robot, ball, margin=0.03, weight=1e3, self_collision=False)
     T = 16
-    s = torch.linspace(0, 1, T, dtype=torch.float64)[:, None]
-    g = torch.Generator().manual_seed(0)
-    demos = torch.stack([start + s * (goal - start) + torch.sin(torch.pi * s) * 0.15
-                         * torch.randn(7, generator=g, dtype=torch.float64) for _ in range(8)])
-    promp = ProMP(7, 5, dtype=torch.float64).fit(demos)
-    vias = [ViaPoint(start, phase=0.0), ViaPoint(goal, phase=1.0)]
+    task = ball_on_the_path(Kinematics.iiwa14(dtype=torch.float64), n_steps=T)
+    clearance, promp, vias = task.clearance, task.promp, task.via_points
     rows = []
     for label, costs in (("without clearance", ()), ("with clearance", (clearance,))):
         opt = RWPO(promp, vias, penalties=Penalties(costs=costs), n_steps=T, samples=40,
