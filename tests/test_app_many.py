@@ -17,6 +17,7 @@ from torch_rwpo.app.many import Task, batches, read_results, read_tasks, solve_m
 from torch_rwpo.app.many.command import run_many
 from torch_rwpo.app.many.shards import write_shard
 from torch_rwpo.app.many.solutions import read_solutions
+from torch_rwpo.app.many.taskset import iiwa_task_set
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.promp import ProMP
 from torch_rwpo.relevance import PCCRelevance
@@ -48,9 +49,11 @@ def assert_same(a: dict, b: dict) -> None:
         ra, rb = stable({i: a[i]})[i], stable({i: b[i]})[i]
         assert ra.keys() == rb.keys()
         for key in ra:
-            if key == "report":
-                for k in ra[key]:
-                    assert torch.equal(ra[key][k], rb[key][k]), (i, k)
+            if isinstance(ra[key], dict):  # the report, the clearance
+                assert ra[key].keys() == rb[key].keys()
+                for k, v in ra[key].items():
+                    assert (torch.equal(v, rb[key][k]) if isinstance(v, torch.Tensor)
+                            else v == rb[key][k]), (i, k)
             elif isinstance(ra[key], torch.Tensor):
                 assert torch.equal(ra[key], rb[key]), (i, key)
             else:
@@ -329,3 +332,77 @@ def test_the_summary_counts_reached_via_points(reference, tmp_path, capsys):
     assert "6 tasks, 0 solved now in this process, 6 done before, 0 failed" in text
     reached = sum(bool(r["report"]["reached"][1]) for r in reference.values())
     assert f"via point 1 (closest point)  {reached}/6" in text
+
+
+IIWA_SETTINGS = {"iterations": 2, "samples": 8, "n_steps": 12, "relevance_samples": 50,
+                 "n_basis": 6}
+
+
+def iiwa_tasks(n: int, prefix: str, **scene) -> list[Task]:
+    """n variants of the iiwa table task, with the task-set keys ``scene`` (and
+    ``clearance``) given."""
+    return [Task(**{**t.to_dict(), "id": f"{prefix}{i}", **scene})
+            for i, t in enumerate(iiwa_task_set(n, settings=IIWA_SETTINGS))]
+
+
+def test_a_scene_adds_its_clearance_to_each_tasks_costs(tmp_path, capsys):
+    plain = iiwa_tasks(1, "plain")
+    zero = iiwa_tasks(1, "zero", scene="table", clearance={"weight": 0.0})
+    # the iiwa's wrist capsules (links 5 and 7) come within 7.5 mm of each other: with its
+    # self pairs and no obstacles, a margin of 2 cm costs something in every update
+    selfish = iiwa_tasks(2, "self", scene="empty", clearance={"self_collision": True,
+                                                              "weight": 100.0})
+    assert len(batches(plain + zero + selfish, 2)) == 3  # one scene per batch
+    records = solve_many(plain + zero + selfish, tmp_path / "a", batch_size=2).records
+    p, z, h = records["plain0"], records["zero0"], records["self0"]
+    # weight 0: the same run, bit for bit (the cost adds exactly 0), and the report
+    assert torch.equal(z["mean"], p["mean"]) and torch.equal(z["var"], p["var"])
+    assert "clearance" not in p
+    assert z["clearance"]["links"][1:] == tuple(f"iiwa_link_{k}" for k in range(1, 8))
+    assert z["clearance"]["path_clearance"].shape == (8,)
+    # the cost reaches RWPO's updates: another mean
+    assert not torch.equal(h["mean"], p["mean"])
+    # a task's record does not depend on its batch, with a scene too
+    alone = solve_many(selfish[1:], tmp_path / "b").records
+    assert_same(alone, {"self1": records["self1"]})
+    path = write_tasks(plain + zero + selfish, tmp_path / "tasks.jsonl")
+    assert run_many(path, out=tmp_path / "a", progress=False) == 0
+    assert "clearance of the mean trajectories: " in capsys.readouterr().out
+
+
+def test_scene_keys_of_a_task_set_round_trip_and_mistakes_are_named(tmp_path):
+    from torch_rwpo.collision.scene import SCENES
+
+    (tmp_path / "scenes").mkdir()
+    mine = tmp_path / "scenes" / "mine.xml"
+    mine.write_text((SCENES / "table.xml").read_text())
+    line = iiwa_tasks(1, "t")[0].to_dict()
+    path = tmp_path / "tasks.jsonl"
+    path.write_text(json.dumps({**line, "scene": "scenes/mine.xml",
+                                "clearance": {"margin": 0.05}}) + "\n")
+    (task,) = read_tasks(path)
+    assert task.scene == str(mine.resolve())  # relative to the task set's file
+    assert task.clearance == {"margin": 0.05, "weight": 1.0, "substeps": 1,
+                              "self_collision": False}
+    for suffix in (".jsonl", ".parquet"):
+        if suffix == ".parquet":
+            require("pyarrow", "parquet")
+        tasks = [task, iiwa_tasks(1, "u")[0]]
+        assert read_tasks(write_tasks(tasks, tmp_path / f"again{suffix}")) == tasks
+    cases = [({"scene": "kitchen"}, "line 1: task 't0': scene: 'kitchen' is neither a "
+                                    "built-in scene"),
+             ({"scene": "table", "robot": None, "via_points": [[0.0, 0.0, 0.0]] * 3},
+              "scene needs a robot"),
+             ({"clearance": {"margin": 0.1}}, "clearance needs the key 'scene'"),
+             ({"scene": "table", "clearance": {"gap": 0.1}}, r"unknown clearance keys \['gap'\]"),
+             ({"scene": "table", "clearance": {"margin": -1}},
+              "clearance.margin must be a number >= 0, got -1"),
+             ({"scene": "table", "clearance": {"substeps": 0}},
+              "clearance.substeps must be an integer >= 1"),
+             ({"scene": "table", "clearance": {"self_collision": "yes"}},
+              "clearance.self_collision must be true or false"),
+             ({"scene": 3}, "scene must be a built-in scene name or a MuJoCo scene file")]
+    for change, match in cases:
+        path.write_text(json.dumps({**line, **change}) + "\n")
+        with pytest.raises(ValueError, match=match):
+            read_tasks(path)

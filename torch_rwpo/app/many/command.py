@@ -24,7 +24,7 @@ from torch_rwpo.app.many.shards import done_ids
 from torch_rwpo.app.many.solve import solve_many
 from torch_rwpo.app.many.taskset import read_tasks
 
-__all__ = ["run_many", "summary_rows"]
+__all__ = ["clearance_summary", "run_many", "summary_rows"]
 
 
 def summary_rows(tasks, records: dict) -> list[list]:
@@ -45,6 +45,19 @@ def summary_rows(tasks, records: dict) -> list[list]:
         rows.append([f"via point {i} ({where})", f"{reached}/{len(d)}",
                      statistics.median(d), max(d)])
     return rows
+
+
+def clearance_summary(tasks, records: dict) -> str | None:
+    """One line on the tasks with a scene that have a record: how many mean trajectories
+    are collision-free, and the smallest clearance (mm) of any; None if there are none."""
+    done = [records[t.id]["clearance"] for t in tasks
+            if t.scene is not None and "clearance" in records.get(t.id, {})]
+    if not done:
+        return None
+    free = sum(not c["colliding"] for c in done)
+    least = min(float(c["path_clearance"].min()) for c in done)
+    return (f"clearance of the mean trajectories: {free} of {len(done)} tasks with a scene "
+            f"collision-free, smallest {1e3 * least:.1f} mm")
 
 
 def run_many(path, *, out: Path | None = None, workers: int = 1, ray: str | None = None,
@@ -111,6 +124,9 @@ def run_many(path, *, out: Path | None = None, workers: int = 1, ray: str | None
         unit = " (mm)" if tasks[0].robot is not None else ""
         print(format_table(["via point", "reached", f"median distance{unit}",
                             f"worst distance{unit}"], rows))
+        line = clearance_summary(tasks, outcome.records)
+        if line is not None:
+            print(line)
         per_task = statistics.median(seconds) if seconds else math.nan
         print(f"time per task (median, in its batch): {per_task:.3f} s")
     if outcome.failed:

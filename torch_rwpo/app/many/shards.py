@@ -10,7 +10,10 @@ definition: its robot, demonstrations, via points, phases, settings and seed), `
 (``distance``, ``spread``, ``tolerance`` ``(O,)`` and ``reached`` ``(O,)`` bool),
 ``mean`` and ``var`` ``(N,)`` (the optimised weight distribution ``N(mean, diag(var))``),
 ``iterations``, ``converged``, and ``seconds`` (the batch's wall time divided by its
-tasks; the only entry that differs between runs).
+tasks; the only entry that differs between runs). A task with a scene adds ``clearance``:
+of its optimised mean trajectory (``n_steps`` steps), ``links``, the ``path_clearance``
+``(links,)`` (m, the bound between the steps included) and the ``colliding`` pairs
+(:class:`~torch_rwpo.collision.objective.ClearanceReport`).
 """
 
 from __future__ import annotations

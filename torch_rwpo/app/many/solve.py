@@ -72,6 +72,18 @@ def _promp(task: Task, kinematics):
     return ProMP(demos[0].shape[-1], int(s["n_basis"]), cov_floor=float(s["cov_floor"])).fit(demos)
 
 
+def _clearance(task: Task, kinematics):
+    """The :class:`~torch_rwpo.collision.objective.Clearance` of the task's scene (None
+    without one), the same for its whole batch: the robot's self-collision pairs drawn
+    with seed 0 (a property of the robot, not of the task's random stream)."""
+    if task.scene is None:
+        return None
+    from torch_rwpo.app.scene import clearance_for, load_scene
+
+    scene = load_scene(task.scene, what=f"task {task.id!r}: scene", dtype=kinematics.dtype)
+    return clearance_for(kinematics, scene, seed=0, **task.clearance)
+
+
 def fingerprint(task: Task) -> str:
     """The SHA-256 of everything that determines the task's result (all but its id)."""
     return "sha256:" + content_digest({k: v for k, v in task.to_dict().items() if k != "id"})
@@ -103,11 +115,13 @@ def solve_batch(tasks: Sequence[Task], out) -> list[dict]:
     objectives = [ViaPoint(targets[:, i], phase=phase, map=position)
                   for i, phase in enumerate(first.phases)]
     s = first.settings
+    clearance = _clearance(first, kinematics)
     opt = RWPO(promp.expand(b), objectives, samples=int(s["samples"]), beta=float(s["beta"]),
                n_steps=int(s["n_steps"]),
                relevance=PCCRelevance(samples=int(s["relevance_samples"])),
                penalties=Penalties(length=float(s["length"]), jerk=float(s["jerk"]),
-                                   map=position),
+                                   map=position,
+                                   costs=() if clearance is None else (clearance,)),
                generator=TaskGenerators.from_seeds([t.seed for t in tasks]))
     with warnings.catch_warnings():  # unreached via points are in the records
         warnings.simplefilter("ignore")
@@ -123,6 +137,13 @@ def solve_batch(tasks: Sequence[Task], out) -> list[dict]:
                 "mean": mean[k].clone(), "var": var[k].clone(),
                 "iterations": result.iterations, "converged": result.converged,
                 "seconds": seconds} for k, t in enumerate(tasks)]
+    if clearance is not None:
+        paths = result.promp.mean_trajectory(int(s["n_steps"]))  # (B, T, 7)
+        for record, path in zip(records, paths, strict=True):
+            report = clearance.report(path)
+            record["clearance"] = {"links": report.links,
+                                   "path_clearance": torch.tensor(report.path_clearance),
+                                   "colliding": report.colliding}
     write_shard(out, records)
     return records
 

@@ -10,9 +10,20 @@ its via points and their phases, the RWPO settings and a seed. One JSON object p
      "phases": [0.0, null, 1.0],
      "settings": {"iterations": 40, "samples": 64}}
 
-Parquet files hold the same records, one row per task, with ``demos`` and ``settings`` as
-JSON strings. :func:`batches` groups tasks that differ only in their id, seed and via point
-targets (the same robot, demonstrations, phases and settings: one batched RWPO run).
+A task with a robot may name a ``scene`` (``"table"``, ``"empty"`` or a MuJoCo scene file,
+relative to the task set's file) and a ``clearance`` object (``margin``, ``weight``,
+``substeps``, ``self_collision``; the defaults of the app's ``[clearance]`` table,
+:data:`~torch_rwpo.app.scene.CLEARANCE_DEFAULTS`): its RWPO run then adds the
+:class:`~torch_rwpo.collision.objective.Clearance` of the robot's collision capsules
+against the scene to every update's costs, as ``scene = ...`` does for ``torch-rwpo run``::
+
+    {"id": "t1", "seed": 8, "robot": "iiwa14", "scene": "table",
+     "clearance": {"margin": 0.03}, "via_points": ..., "phases": ...}
+
+Parquet files hold the same records, one row per task, with ``demos``, ``settings`` and
+``clearance`` as JSON strings. :func:`batches` groups tasks that differ only in their id,
+seed and via point targets (the same robot, demonstrations, phases, settings and scene:
+one batched RWPO run).
 """
 
 from __future__ import annotations
@@ -55,6 +66,13 @@ class Task:
         ``"iiwa14"``, or None (no forward kinematics).
     settings : dict
         Any of :data:`SETTINGS` (the others take their defaults).
+    scene : str or None
+        A built-in scene (:data:`~torch_rwpo.app.scene.BUILTIN_SCENES`) or a MuJoCo scene
+        file (kept as an absolute path: relative to the current folder here, to the task
+        set's file in :func:`read_tasks`), or None (no clearance cost). Needs a robot.
+    clearance : dict
+        Any of :data:`~torch_rwpo.app.scene.CLEARANCE_DEFAULTS` (the others take their
+        defaults); only with a scene.
     """
 
     id: str
@@ -64,6 +82,8 @@ class Task:
     demos: dict | list = field(default_factory=lambda: {"scenario": "iiwa_table", "seed": 0})
     robot: str | None = "iiwa14"
     settings: dict = field(default_factory=dict)
+    scene: str | None = None
+    clearance: dict | None = None
 
     def __post_init__(self):
         where = f"task {self.id!r}"
@@ -99,12 +119,19 @@ class Task:
         object.__setattr__(self, "via_points", points)
         object.__setattr__(self, "phases", phases)
         object.__setattr__(self, "settings", {**SETTINGS, **self.settings})
+        scene, clearance = _scene(self.scene, self.clearance, self.robot, Path.cwd(), where)
+        object.__setattr__(self, "scene", scene)
+        object.__setattr__(self, "clearance", clearance)
 
     def to_dict(self) -> dict:
-        """The task as plain JSON values (what :func:`write_tasks` writes)."""
+        """The task as plain JSON values (what :func:`write_tasks` writes); ``scene`` and
+        ``clearance`` only where it has a scene (so a task without one keeps the record and
+        fingerprint it had before tasks could have one)."""
         out = dataclasses.asdict(self)
         out["via_points"] = [list(p) for p in self.via_points]
         out["phases"] = list(self.phases)
+        if self.scene is None:
+            del out["scene"], out["clearance"]
         return out
 
     def batch_key(self) -> str:
@@ -115,13 +142,58 @@ class Task:
         return json.dumps(shared, sort_keys=True)
 
 
+def _scene(scene, clearance, robot, base: Path, where: str) -> tuple[str | None, dict | None]:
+    """The resolved ``scene`` (a built-in name or an absolute path, files relative to
+    ``base``) and the ``clearance`` settings with their defaults; (None, None) without a
+    scene. A ValueError begins with ``where`` and names the key."""
+    from torch_rwpo.app.scene import CLEARANCE_DEFAULTS, resolve_scene
+
+    if scene is None:
+        if clearance is not None:
+            raise ValueError(f"{where}: clearance needs the key 'scene' (a built-in scene "
+                             f"name or a MuJoCo scene file), got clearance = {clearance!r}")
+        return None, None
+    if not isinstance(scene, str) or not scene:
+        raise ValueError(f"{where}: scene must be a built-in scene name or a MuJoCo scene "
+                         f"file, got {scene!r}")
+    if robot is None:
+        raise ValueError(f"{where}: scene needs a robot (\"robot\": \"iiwa14\"): the "
+                         f"clearance is that of the robot's collision geometry")
+    resolved = resolve_scene(scene, base, what=f"{where}: scene")
+    if clearance is None:
+        clearance = {}
+    if not isinstance(clearance, dict):
+        raise ValueError(f"{where}: clearance must be an object of "
+                         f"{sorted(CLEARANCE_DEFAULTS)}, got {clearance!r}")
+    unknown = sorted(set(clearance) - set(CLEARANCE_DEFAULTS))
+    if unknown:
+        raise ValueError(f"{where}: unknown clearance keys {unknown}; known: "
+                         f"{sorted(CLEARANCE_DEFAULTS)}")
+    out = {**CLEARANCE_DEFAULTS, **clearance}
+    for key, value in out.items():
+        if key == "self_collision":
+            ok = isinstance(value, bool)
+            expected = "true or false"
+        elif key == "substeps":
+            ok = isinstance(value, int) and not isinstance(value, bool) and value >= 1
+            expected = "an integer >= 1"
+        else:
+            ok = (isinstance(value, (int, float)) and not isinstance(value, bool)
+                  and math.isfinite(value) and value >= 0)
+            expected = "a number >= 0"
+        if not ok:
+            raise ValueError(f"{where}: clearance.{key} must be {expected}, got {value!r}")
+    return resolved, out
+
+
 def read_tasks(path) -> list[Task]:
     """The tasks of a ``.jsonl`` (JSON Lines) or ``.parquet`` file; a ValueError names the
     file, the line (or row) and the problem; ids must be unique."""
     path = Path(path)
     if path.suffix == ".parquet":
         rows = _pyarrow()[1].read_table(path).to_pylist()
-        records = [{**r, "demos": json.loads(r["demos"]), "settings": json.loads(r["settings"])}
+        records = [{**r, "demos": json.loads(r["demos"]), "settings": json.loads(r["settings"]),
+                    **({"clearance": json.loads(r["clearance"])} if "clearance" in r else {})}
                    for r in rows]
         where = "row"
     else:
@@ -139,6 +211,11 @@ def read_tasks(path) -> list[Task]:
         if record is None:
             continue
         try:
+            if isinstance(record, dict) and isinstance(record.get("scene"), str):
+                # a scene file relative to the task set's folder, not to the current one
+                record = {**record, "scene": _scene(
+                    record["scene"], record.get("clearance"), record.get("robot", "iiwa14"),
+                    path.parent, f"task {record.get('id')!r}")[0]}
             task = Task(**record)
         except (TypeError, ValueError) as err:
             raise ValueError(f"{path}, {where} {n}: {err}") from err
@@ -156,7 +233,8 @@ def write_tasks(tasks: Iterable[Task], path) -> Path:
     records = [t.to_dict() for t in tasks]
     if path.suffix == ".parquet":
         pa, pq = _pyarrow()
-        rows = [{**r, "demos": json.dumps(r["demos"]), "settings": json.dumps(r["settings"])}
+        rows = [{**r, "demos": json.dumps(r["demos"]), "settings": json.dumps(r["settings"]),
+                 "scene": r.get("scene"), "clearance": json.dumps(r.get("clearance"))}
                 for r in records]
         pq.write_table(pa.Table.from_pylist(rows), path)
     else:
