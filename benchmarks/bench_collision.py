@@ -27,6 +27,9 @@ plane, 5 boxes, 24 capsules) plus its 3 self pairs:
     Given the end points: each bounding sphere against every obstacle's box and the
     floor, dense (no gathers: compiles), the number of (capsule, obstacle, configuration)
     triples within the margin: a broad phase without a tree.
+``end points + root box test``, ``end points + every obstacle test``
+    The two in one call from the configurations: compiled, one fused kernel that never
+    writes the end points to memory.
 ``distances``
     :meth:`Clearance.distances`, the signed distance of every pair (397) at every
     configuration.
@@ -40,7 +43,9 @@ plane, 5 boxes, 24 capsules) plus its 3 self pairs:
 each eager and, with ``--compile``, under ``torch.compile`` (compiling takes minutes on 2
 cores). A time is the median of ``--repeats`` interleaved calls after a warm-up call
 (benchmarks/timing.py); the ratio is over FK position in the same mode. Because wall times
-on a shared machine are noisy, the table also counts the aten operations of one call
+on a shared machine are noisy, the table also gives the calls' CPU time on 1 thread
+(``--threads 1``: the calling thread's user and system time, which leaves out the time
+other processes hold the core) and counts the aten operations of one eager call
 (torch.profiler), which do not depend on the machine.
 
 ``--rwpo`` also times an RWPO run on the iiwa (joint space, 2 via points, a ball on the
@@ -55,6 +60,7 @@ From the repository root::
     python benchmarks/bench_collision.py                 # minutes: every-pair rows ~20 s a call
     python benchmarks/bench_collision.py --compile       # and compiled: several minutes
     python benchmarks/bench_collision.py --rwpo --threads 1
+    python benchmarks/bench_collision.py --compile --no-every-pair   # the lower bounds only
     python benchmarks/bench_collision.py --device cuda
 """
 
@@ -128,7 +134,7 @@ def _sphere_tests(robot: RobotCollision, scene: Scene, margin: float):
 
 
 def throughput_rows(device: torch.device, repeats: int, compile_: bool,
-                    dtype: torch.dtype) -> list[list]:
+                    dtype: torch.dtype, every_pair_rows: bool = True) -> list[list]:
     kin = Kinematics.iiwa14(dtype=dtype, device=device, compile_mode="never")
     robot = RobotCollision.from_kinematics(kin, generator=torch.Generator().manual_seed(0))
     scene = Scene.from_mjcf("table", dtype=dtype, device=device)
@@ -159,14 +165,21 @@ def throughput_rows(device: torch.device, repeats: int, compile_: bool,
         "capsule end points": lambda: robot.segments(qT),
         "sphere test, root box": lambda: spheres(a, b, dense=False),
         "sphere test, every obstacle": lambda: spheres(a, b, dense=True),
+        "end points + root box test": lambda: spheres(*robot.segments(qT), dense=False),
+        "end points + every obstacle test": lambda: spheres(*robot.segments(qT), dense=True),
         "distances": lambda: clearance.distances(traj),
         "clearance cost": lambda: clearance(traj),
         "cost from every pair": every_pair,
     }
+    if not every_pair_rows:
+        for label in ("distances", "cost from every pair"):
+            del cases[label]
     modes = [("eager", cases)]
     if compile_:
         compiled = {}
         for label, fn in cases.items():
+            if label == "clearance cost" and not every_pair_rows:
+                continue  # compiled, it evaluates every pair
             c = torch.compile(fn)
             start = time.perf_counter()
             with torch.no_grad():
@@ -178,10 +191,13 @@ def throughput_rows(device: torch.device, repeats: int, compile_: bool,
     for mode, fns in modes:
         with torch.no_grad():
             seconds = time_round_robin(list(fns.values()), [repeats] * len(fns), device)
+            cpu = (time_round_robin(list(fns.values()), [repeats] * len(fns), device,
+                                    clock=time.thread_time)
+                   if device.type == "cpu" and torch.get_num_threads() == 1
+                   else [float("nan")] * len(fns))
             ops = [_op_count(fn) for fn in fns.values()] if mode == "eager" else [""] * len(fns)
-        base = seconds[0]
-        for (label, _), s, n in zip(fns.items(), seconds, ops, strict=True):
-            rows.append([f"{label}, {mode}", SAMPLES * STEPS / s, 1e3 * s, s / base, n])
+        for (label, _), s, c, n in zip(fns.items(), seconds, cpu, ops, strict=True):
+            rows.append([f"{label}, {mode}", 1e3 * s, s / seconds[0], 1e3 * c, c / cpu[0], n])
     return rows
 
 
@@ -213,6 +229,9 @@ def main() -> None:
     parser.add_argument("--rwpo", action="store_true")
     parser.add_argument("--iterations", type=int, default=12)
     parser.add_argument("--threads", type=int, default=None)
+    parser.add_argument("--no-every-pair", action="store_true",
+                        help="leave out the rows that evaluate every pair (distances, the "
+                        "cost from every pair, the compiled cost): seconds a call each")
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -220,11 +239,12 @@ def main() -> None:
     dtype = torch.float64 if args.float64 else torch.float32
     print(f"torch {torch.__version__}, {platform.processor() or platform.machine()}, "
           f"{torch.get_num_threads()} threads, device {device}, {dtype}")
-    rows = throughput_rows(device, args.repeats, args.compile, dtype)
+    rows = throughput_rows(device, args.repeats, args.compile, dtype,
+                           every_pair_rows=not args.no_every_pair)
     print(f"\niiwa (14 capsules) vs the table scene (30 obstacles) + 3 self pairs, "
           f"{SAMPLES * STEPS:,} configurations")
-    print(format_table(["what", "configurations/s", "ms per call", "x FK position",
-                        "aten ops"], rows))
+    print(format_table(["what", "ms per call", "x FK position", "CPU ms per call",
+                        "CPU x FK position", "aten ops"], rows))
     if args.rwpo:
         print(f"\nRWPO on the iiwa, joint space, a ball on the path, {args.iterations} "
               f"iterations x 40 samples x 16 steps (float64)")
