@@ -27,6 +27,9 @@ plane, 5 boxes, 24 capsules) plus its 3 self pairs:
     Given the end points: each bounding sphere against every obstacle's box and the
     floor, dense (no gathers: compiles), the number of (capsule, obstacle, configuration)
     triples within the margin: a broad phase without a tree.
+``sphere test, the cost's broad phase``
+    Given the end points: :meth:`Scene.near` as the eager cost calls it (the box tree, the
+    floor, the spheres' exact distances), without the motion between steps; eager only.
 ``end points + root box test``, ``end points + every obstacle test``
     The two in one call from the configurations: compiled, one fused kernel that never
     writes the end points to memory.
@@ -133,6 +136,19 @@ def _sphere_tests(robot: RobotCollision, scene: Scene, margin: float):
     return tests
 
 
+def _near(clearance: Clearance, a: torch.Tensor, b: torch.Tensor) -> int:
+    """The (obstacle, capsule, configuration) triples within the margin that the cost's
+    broad phase finds (:meth:`Scene.near`: the box tree, the floor, then the spheres' exact
+    distances) for capsules ``a``-``b`` ``(3, P, M)`` standing still: its sphere tests
+    without the motion between steps."""
+    P, M = a.shape[1:]
+    center = ((a + b) / 2).reshape(3, P * M)
+    radius = clearance._bound_radius.repeat_interleave(M)
+    obstacle, _ = clearance.scene.near(center, radius, torch.full_like(radius,
+                                                                       clearance.margin))
+    return len(obstacle)
+
+
 def throughput_rows(device: torch.device, repeats: int, compile_: bool,
                     dtype: torch.dtype, every_pair_rows: bool = True) -> list[list]:
     kin = Kinematics.iiwa14(dtype=dtype, device=device, compile_mode="never")
@@ -167,6 +183,7 @@ def throughput_rows(device: torch.device, repeats: int, compile_: bool,
         "sphere test, every obstacle": lambda: spheres(a, b, dense=True),
         "end points + root box test": lambda: spheres(*robot.segments(qT), dense=False),
         "end points + every obstacle test": lambda: spheres(*robot.segments(qT), dense=True),
+        "sphere test, the cost's broad phase": lambda: _near(clearance, a, b),
         "distances": lambda: clearance.distances(traj),
         "clearance cost": lambda: clearance(traj),
         "cost from every pair": every_pair,
@@ -180,6 +197,8 @@ def throughput_rows(device: torch.device, repeats: int, compile_: bool,
         for label, fn in cases.items():
             if label == "clearance cost" and not every_pair_rows:
                 continue  # compiled, it evaluates every pair
+            if label == "sphere test, the cost's broad phase":
+                continue  # eager only: its sizes depend on the data
             c = torch.compile(fn)
             start = time.perf_counter()
             with torch.no_grad():
