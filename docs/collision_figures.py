@@ -33,6 +33,7 @@ from torch_rwpo import RWPO, ProMP, ViaPoint  # noqa: E402
 from torch_rwpo.collision import Clearance, Obstacle, RobotCollision, Scene  # noqa: E402
 from torch_rwpo.kinematics import Kinematics  # noqa: E402
 from torch_rwpo.objectives import Penalties  # noqa: E402
+from torch_rwpo.tasks.ball import ball_on_the_path  # noqa: E402
 from torch_rwpo.threads import num_threads  # noqa: E402
 
 F64 = torch.float64
@@ -211,22 +212,6 @@ def closest_approach_figure(runs: dict, margin: float) -> Figure:
     return fig
 
 
-def task(kin: Kinematics):
-    """``(start, goal, demos (8, T, 7), ball)``: the wrist's straight path from start to
-    goal passes through the ball's centre at its middle."""
-    start = kin.home.to(F64)
-    goal = start + torch.tensor([1.2, 0.3, 0, -0.2, 0, 0, 0], dtype=F64)
-    wrist = kin.link_frames().names.index("iiwa_link_7")
-    with torch.no_grad():
-        mid = kin.link_frames()(((start + goal) / 2)[:, None])[1][wrist, :, 0]
-    s = torch.linspace(0, 1, N_STEPS, dtype=F64)[:, None]
-    g = torch.Generator().manual_seed(0)
-    demos = torch.stack([start + s * (goal - start) + torch.sin(torch.pi * s) * 0.15
-                         * torch.randn(7, generator=g, dtype=F64) for _ in range(8)])
-    return start, goal, demos, Obstacle("ball", "sphere", tuple(mid.tolist()),
-                                        size=(BALL_RADIUS,))
-
-
 def main(quick: bool = False, out: Path | str = "docs/_static/collision") -> dict:
     """Make the figures; returns per run (``"without clearance"``, ``"with clearance"``)
     its mean trajectory, its ClearanceReport, link 7's clearance to the ball per step and
@@ -238,13 +223,15 @@ def main(quick: bool = False, out: Path | str = "docs/_static/collision") -> dic
         robot = RobotCollision.from_kinematics(kin,
                                                generator=torch.Generator().manual_seed(0))
         table = Scene.from_mjcf("table", dtype=F64)
-        start, goal, demos, ball = task(kin)
-        scene = Scene([*table.obstacles, ball], dtype=F64)
+        # the wrist's straight path from start to goal passes through the ball's centre at
+        # its middle (torch_rwpo.tasks.ball), hung over the table
+        ball_task = ball_on_the_path(kin, robot, n_steps=N_STEPS, radius=BALL_RADIUS)
+        start, goal, promp = ball_task.start, ball_task.goal, ball_task.promp
+        scene = Scene([*table.obstacles, *ball_task.scene.obstacles], dtype=F64)
         # the capsules of links 5 and 7 (a self pair) come within 12 mm of each other in
         # the demonstrations, closer than the margin but not touching: the scene's pairs
         margin = 0.03
         clearance = Clearance(robot, scene, margin=margin, weight=1e3, self_collision=False)
-        promp = ProMP(7, 5, dtype=F64).fit(demos)
         vias = [ViaPoint(start, phase=0.0, name="start"),
                 ViaPoint(goal, phase=1.0, name="goal")]
         runs = {name: _run(promp, vias, clearance, penalties, quick=quick) for name, penalties
