@@ -9,7 +9,8 @@ random amount, so their mean still goes through the ball); the two joint-space v
 :class:`~torch_rwpo.collision.objective.Clearance` of the arm's capsules against the ball.
 A run with ``Penalties(costs=[task.clearance])`` has to leave the straight path to reach the
 goal clear of the ball: the task of the clearance tests of RWPO and ``refine_mean``
-(tests/test_collision_objective.py) and of ``benchmarks/bench_collision.py --rwpo``.
+(tests/test_collision_objective.py), of ``benchmarks/bench_collision.py --rwpo`` and of the
+collision tutorial (docs/collision_figures.py, which hangs the ball over the table scene).
 """
 
 from __future__ import annotations
