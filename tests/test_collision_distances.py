@@ -106,14 +106,57 @@ def test_gradcheck_where_apart(robot, scene):
     assert torch.autograd.gradcheck(lambda x, y: _ours(robot, scene, x, r1, y, r2), (p1, p2))
 
 
-def test_degenerate_segments_have_finite_gradients():
+def _pairs_distance(a, b, c, d):
+    """:func:`D.capsule_pairs` of radius 0 on points ``(n, 3)``."""
+    zero = a.new_zeros(len(a))
+    return D.capsule_pairs(a.T, b.T, zero, c.T, d.T, zero)
+
+
+@pytest.mark.parametrize("distance", [D.segment_segment, _pairs_distance])
+def test_degenerate_segments_have_finite_gradients(distance):
     # a point against a point, a parallel pair and crossing segments (distance 0)
     a = torch.tensor([[0.0, 0, 0], [0, 0, 0], [-1, 0, 0]], dtype=torch.float64,
                      requires_grad=True)
     b = torch.tensor([[0.0, 0, 0], [1, 0, 0], [1, 0, 0]], dtype=torch.float64)
     c = torch.tensor([[0.0, 0, 1], [0.5, 0.3, 0], [0, -1, 0]], dtype=torch.float64)
     d = torch.tensor([[0.0, 0, 1], [2.5, 0.3, 0], [0, 1, 0]], dtype=torch.float64)
-    dist = D.segment_segment(a, b, c, d)
+    dist = distance(a, b, c, d)
     torch.testing.assert_close(dist, torch.tensor([1.0, 0.3, 0.0], dtype=torch.float64))
     dist.sum().backward()
     assert torch.isfinite(a.grad).all()
+
+
+def _pairs(robot, p1, r1, p2, r2):
+    """:func:`D.capsule_pairs` (coordinate-major pairs) of the robot primitive and the
+    scene's capsule on the poses."""
+    half1 = SIZES[robot][1] if robot == "rcapsule" else 0.0
+    radius, half2 = SIZES["capsule"]
+    axis1, axis2 = r1[..., :, 2], r2[..., :, 2]
+    ra = torch.full_like(p1[..., 0], SIZES[robot][0])
+    return D.capsule_pairs((p1 - half1 * axis1).T, (p1 + half1 * axis1).T, ra,
+                           (p2 - half2 * axis2).T, (p2 + half2 * axis2).T,
+                           torch.full_like(ra, radius))
+
+
+@pytest.mark.parametrize("robot", ROBOT)
+def test_capsule_pairs_equal_mujoco_in_float64_and_float32_with_gradients(robot):
+    """The coordinate-major kernel of the broad phase's pairs, apart and overlapping."""
+    poses = _poses(robot, "capsule", seed=3)
+    ref = geom_distances(XML, [((robot, p1, r1), ("capsule", p2, r2))
+                               for p1, r1, p2, r2 in zip(*poses, strict=True)])
+    p1, r1, p2, r2 = (torch.as_tensor(x) for x in poses)
+    ours = _pairs(robot, p1, r1, p2, r2)
+    assert ours.shape == (len(ref),) and (ref > 0).sum() > 20 and (ref <= 0).sum() > 5
+    np.testing.assert_allclose(ours.numpy(), ref, rtol=0, atol=1e-6)
+    ours32 = _pairs(robot, *(x.float() for x in (p1, r1, p2, r2)))
+    assert ours32.dtype == torch.float32
+    np.testing.assert_allclose(ours32.numpy(), ours.numpy(), rtol=0, atol=2e-5)
+    # one pair at a time (batch == loop)
+    loop = torch.cat([_pairs(robot, p1[i:i + 1], r1[i:i + 1], p2[i:i + 1], r2[i:i + 1])
+                      for i in range(10)])
+    torch.testing.assert_close(loop, ours[:10], rtol=0, atol=1e-12)
+    keep = (ours > 0.02).nonzero()[:4, 0]
+    x, y = p1[keep].requires_grad_(True), p2[keep].requires_grad_(True)
+    assert torch.autograd.gradcheck(lambda x, y: _pairs(robot, x, r1[keep], y, r2[keep]),
+                                    (x, y))
+

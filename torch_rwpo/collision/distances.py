@@ -50,6 +50,7 @@ __all__ = [
     "capsule_box",
     "capsule_capsule",
     "capsule_cylinder",
+    "capsule_pairs",
     "capsule_plane",
     "capsule_sphere",
     "cylinder_sdf",
@@ -81,17 +82,13 @@ def _safe_div(num: torch.Tensor, den: torch.Tensor, ok: torch.Tensor) -> torch.T
                        torch.zeros_like(num))
 
 
-def segment_segment(a0: torch.Tensor, a1: torch.Tensor, b0: torch.Tensor,
-                    b1: torch.Tensor) -> torch.Tensor:
-    """Distance ``(...)`` between the segments ``a0``-``a1`` and ``b0``-``b1`` ``(..., 3)``.
-
-    Either segment may be a point (equal end points). The closest points of Ericson
-    (5.1.9), branch-free: parallel segments take ``s = 0`` on the first and the closest
-    point to it on the second, then the closest point on the first to that one.
-    """
-    d1, d2, r = a1 - a0, b1 - b0, a0 - b0
-    a, e = _dot(d1, d1), _dot(d2, d2)
-    b, c, f = _dot(d1, d2), _dot(d1, r), _dot(d2, r)
+def _closest_parameters(a: torch.Tensor, b: torch.Tensor, c: torch.Tensor, e: torch.Tensor,
+                        f: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The parameters ``s``, ``t`` ``(...)`` of the closest points ``a0 + s d1`` and
+    ``b0 + t d2`` of two segments from the dot products ``a = d1.d1``, ``b = d1.d2``,
+    ``c = d1.r``, ``e = d2.d2``, ``f = d2.r`` (``r = a0 - b0``): Ericson (5.1.9),
+    branch-free; parallel segments take ``s = 0`` on the first and the closest point to it
+    on the second, then the closest point on the first to that one."""
     tiny = torch.finfo(a.dtype).tiny
     has_a, has_e = a > tiny, e > tiny
     denom = a * e - b * b
@@ -103,7 +100,20 @@ def segment_segment(a0: torch.Tensor, a1: torch.Tensor, b0: torch.Tensor,
     t = t.clamp(0.0, 1.0)
     s_redo = _safe_div(torch.where(t_high, b, torch.zeros_like(b)) - c, a, has_a)
     s = torch.where(has_a & (t_low | t_high | ~has_e), s_redo.clamp(0.0, 1.0), s)
-    s = torch.where(has_a, s, torch.zeros_like(s))
+    return torch.where(has_a, s, torch.zeros_like(s)), t
+
+
+def segment_segment(a0: torch.Tensor, a1: torch.Tensor, b0: torch.Tensor,
+                    b1: torch.Tensor) -> torch.Tensor:
+    """Distance ``(...)`` between the segments ``a0``-``a1`` and ``b0``-``b1`` ``(..., 3)``.
+
+    Either segment may be a point (equal end points). The closest points of Ericson
+    (5.1.9), branch-free: parallel segments take ``s = 0`` on the first and the closest
+    point to it on the second, then the closest point on the first to that one.
+    """
+    d1, d2, r = a1 - a0, b1 - b0, a0 - b0
+    s, t = _closest_parameters(_dot(d1, d1), _dot(d1, d2), _dot(d1, r), _dot(d2, d2),
+                               _dot(d2, r))
     return _norm(a0 + s[..., None] * d1 - b0 - t[..., None] * d2)
 
 
@@ -112,6 +122,23 @@ def capsule_capsule(a0: torch.Tensor, a1: torch.Tensor, radius_a: torch.Tensor,
     """Signed distance ``(...)`` of capsules ``a0``-``a1`` and ``b0``-``b1`` ``(..., 3)``
     with radii ``(...)``: the distance of their segments minus both radii."""
     return segment_segment(a0, a1, b0, b1) - radius_a - radius_b
+
+
+def capsule_pairs(a0: torch.Tensor, a1: torch.Tensor, radius_a: torch.Tensor,
+                  b0: torch.Tensor, b1: torch.Tensor, radius_b: torch.Tensor) -> torch.Tensor:
+    """:func:`capsule_capsule` of ``n`` pairs given coordinate-major: end points ``(3, n)``,
+    radii ``(n,)``; the signed distances ``(n,)``.
+
+    The same closest points (:func:`segment_segment`) in fewer, larger operations: the
+    five dot products in one product and sum of the stacked coordinates, for the many
+    small calls of a broad phase's pairs.
+    """
+    d1, d2, r = a1 - a0, b1 - b0, a0 - b0
+    a, b, c, e, f = (torch.stack([d1, d1, d1, d2, d2]) * torch.stack([d1, d2, r, d2, r])
+                     ).sum(1)
+    s, t = _closest_parameters(a, b, c, e, f)
+    x = a0 + s * d1 - b0 - t * d2
+    return (x * x).sum(0).clamp_min(torch.finfo(x.dtype).tiny).sqrt() - radius_a - radius_b
 
 
 def capsule_sphere(a0: torch.Tensor, a1: torch.Tensor, radius_a: torch.Tensor,

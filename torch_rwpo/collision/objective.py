@@ -28,9 +28,10 @@ import torch
 from torch import nn
 
 from torch_rwpo._checks import check_int, check_positive, check_trajectory
-from torch_rwpo.collision.distances import capsule_capsule
+from torch_rwpo.collision.distances import capsule_pairs
 from torch_rwpo.collision.model import RobotCollision
 from torch_rwpo.collision.scene import Scene
+from torch_rwpo.collision.sweep import needed, swept_pairs
 from torch_rwpo.tables import format_table
 
 __all__ = ["Clearance", "ClearanceReport", "densify"]
@@ -263,23 +264,28 @@ class Clearance(nn.Module):
                     motion: torch.Tensor) -> torch.Tensor:
         """The robot-scene part of the cost ``(B,)`` of capsules ``a``-``b`` ``(3, P, B * T)``
         that move at most ``motion`` ``(B, T - 1, P)`` between steps: exact distances for
-        the pairs :meth:`Scene.near` keeps (:meth:`_kept_cost`)."""
+        the pairs :func:`~torch_rwpo.collision.sweep.swept_pairs` keeps
+        (:meth:`_kept_cost`)."""
         (_, P, M), B = a.shape, motion.shape[0]
         move = motion.permute(2, 0, 1)  # (P, B, T - 1)
+        scene = self.scene
         with torch.no_grad():
-            center = ((a + b) / 2).reshape(3, P * M)
-            obstacle, pm = self.scene.near(center, self._bound_radius.repeat_interleave(M),
-                                           self._within(move).reshape(-1))
-            keep = self._allowed.flatten()[obstacle * P + pm // M].nonzero()[:, 0]
-            obstacle, pm = obstacle[keep], pm[keep]  # ascending in (obstacle, p, b, t)
+            normal = scene.plane_rotation[:, :, 2]
+            obstacle, p, m = swept_pairs(
+                ((a + b) / 2).reshape(3, P, B, -1), self._bound_radius, move, self.margin,
+                box_center=scene.tree.leaf_center, box_half=scene.tree.leaf_half,
+                plane_normal=normal, plane_offset=(normal * scene.plane_position).sum(-1),
+                allowed=self._allowed)
+            pm = p * M + m  # ascending in (obstacle, p, b, t)
         ends = (x.reshape(3, P * M).index_select(1, pm).T for x in (a, b))  # (n, 3)
-        d = self.scene.pair_distances(*ends, self.robot.radius[pm // M], obstacle)
-        return self._kept_cost(d, obstacle * P + pm // M, pm // M, pm % M, move, B)
+        d = scene.pair_distances(*ends, self.robot.radius[p], obstacle)
+        return self._kept_cost(d, obstacle * P + p, p, m, move, B)
 
     def _self_cost(self, a: torch.Tensor, b: torch.Tensor,
                    motion: torch.Tensor) -> torch.Tensor:
         """The self-collision part of the cost ``(B,)``, as :meth:`_scene_cost`: exact
-        distances where the two capsules' bounding spheres come near."""
+        distances where the two capsules' bounding spheres come near
+        (:func:`~torch_rwpo.collision.sweep.needed`)."""
         (_, P, M), B = a.shape, motion.shape[0]
         i, j = self.robot.pair_index[self._self_columns].unbind(1)  # (Q,)
         move = motion.permute(2, 0, 1)  # (P, B, T - 1)
@@ -288,23 +294,17 @@ class Clearance(nn.Module):
             c = (a + b) / 2  # (3, P, M)
             gap = ((c[:, i] - c[:, j]).square().sum(0).sqrt()
                    - (self._bound_radius[i] + self._bound_radius[j])[:, None])
-            qm = (gap < self._within(move).reshape(len(i), M)).flatten().nonzero()[:, 0]
+            qm = needed(gap.reshape(len(i), B, -1), move, self.margin).flatten()
+            qm = qm.nonzero()[:, 0]
             pair, m = qm // M, qm % M  # ascending in (pair, b, t)
         r = self.robot.radius
 
-        def ends(x, k):  # (n, 3) of the capsules k (Q,) of the kept pairs
-            return x.reshape(3, P * M).index_select(1, k[pair] * M + m).T
+        def ends(x, k):  # (3, n) of the capsules k (Q,) of the kept pairs
+            return x.reshape(3, P * M).index_select(1, k[pair] * M + m)
 
-        d = capsule_capsule(ends(a, i), ends(b, i), r[i][pair], ends(a, j), ends(b, j),
-                            r[j][pair])
+        d = capsule_pairs(ends(a, i), ends(b, i), r[i][pair], ends(a, j), ends(b, j),
+                          r[j][pair])
         return self._kept_cost(d, pair, pair, m, move, B)
-
-    def _within(self, move: torch.Tensor) -> torch.Tensor:
-        """``margin`` plus the larger motion to a neighbouring step ``(R, B, T)``, of
-        ``move`` ``(R, B, T - 1)``: below it a pair must be evaluated (:meth:`_kept_cost`)."""
-        pad = move.new_zeros(move.shape[:-1] + (1,))
-        return self.margin + torch.maximum(torch.cat([pad, move], -1),
-                                           torch.cat([move, pad], -1))
 
     def _kept_cost(self, d: torch.Tensor, pair: torch.Tensor, row: torch.Tensor,
                    m: torch.Tensor, move: torch.Tensor, B: int) -> torch.Tensor:
@@ -312,12 +312,10 @@ class Clearance(nn.Module):
         pairs ``pair`` at configurations ``m = b * T + t`` ``(n,)``, in ascending order of
         ``(pair, m)``, whose capsules move at most ``move[row]`` ``(R, B, T - 1)``.
 
-        A pair is kept where a lower bound ``s_t`` of its distance ``d_t`` is below
-        ``margin + L`` (:meth:`_within`), ``L`` the larger motion to a neighbouring step.
-        Elsewhere it adds exactly nothing: its step term as ``d_t >= s_t >= margin``; and
-        a stretch to step ``t + 1`` has ``d_t + d_{t+1} - L_t >= 2 margin`` (``d`` changes
-        by at most ``L_t`` over the stretch, so ``d_{t+1} >= s_t - L_t >= margin``), so
-        only stretches with both ends kept (consecutive entries) can add to the cost.
+        A pair is kept where lower bounds ``s`` of its distances say its distance at the
+        step can add to the cost (:func:`~torch_rwpo.collision.sweep.needed`): elsewhere
+        its step term and both its stretches' terms are exactly zero, and every stretch
+        that can add to the cost has both ends kept (consecutive entries).
         """
         T = move.shape[-1] + 1
         short = (self.margin - d).clamp_min(0.0)

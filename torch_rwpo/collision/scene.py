@@ -143,6 +143,10 @@ class Scene(nn.Module):
             width = {"plane": 0, "box": 3, "sphere": 1, "capsule": 2, "cylinder": 2}[k]
             self.register_buffer(f"{k}_size", torch.tensor(
                 [o.size for o in g], **kw).reshape(len(g), width))
+        # the capsules' segments' end points, coordinate-major (6, capsules): 3 + 3
+        axis = self.capsule_rotation[:, :, 2] * self.capsule_size[:, 1:]
+        self.register_buffer("_capsule_ends", torch.cat(
+            [self.capsule_position - axis, self.capsule_position + axis], 1).T.contiguous())
         solids = [_bounds(o) for o in self.obstacles[self._counts[0]:]]  # not the planes
         self.tree = BoxTree([lo for lo, _ in solids], [hi for _, hi in solids], **kw)
 
@@ -256,7 +260,14 @@ class Scene(nn.Module):
         parts = []
         for k, kind in enumerate(KINDS):
             lo, hi = bounds[k], bounds[k + 1]
-            if hi > lo:
+            if hi > lo and kind == "capsule":  # coordinate-major, in few operations
+                which = obstacle[lo:hi] - first[k]
+                ends = self._capsule_ends.index_select(1, which)  # (6, n)
+                x = a[lo:hi].T
+                parts.append(D.capsule_pairs(x, x if b is None else b[lo:hi].T,
+                                             radius[lo:hi], ends[:3], ends[3:],
+                                             self.capsule_size[:, 0].index_select(0, which)))
+            elif hi > lo:
                 parts.append(self._kind_distances(kind, a[lo:hi],
                                                   None if b is None else b[lo:hi],
                                                   radius[lo:hi],
