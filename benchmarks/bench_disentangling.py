@@ -21,27 +21,30 @@ The table also says whether the demonstrations' mean collided (the task's premis
 seconds per variant (wall time of fitting, conditioning, RWPO and refinement; noisy on a
 shared machine).
 
-``--overhead N`` times instead, on the first N variants (medians, wall time, one thread):
-the clearance cost on one RWPO update's configurations (3 objectives x 60 samples x 30
-steps) unsplit on the full scene, unsplit on the planning scene and split
-(``task_clearance``), and ``solve_disentangling`` with and without the clearance costs
-(``weight=0``: the same RWPO run and refinement without them).
+``--overhead N`` times instead, on the first N variants, one thread: ``RWPO.run`` (the
+default settings' 30 iterations x 60 samples x 30 steps, float32) with the clearance cost
+and without it (``weight=0``: the same run without it), ``--repeats`` interleaved runs of
+each in this process (medians of wall times, noisy on a shared machine), their ratio, and
+one clearance call on one update's 1,800 configurations (CPU time, and its aten operator
+calls counted with ``torch.profiler``, deterministic).
 
 Run::
 
     MUJOCO_GL=egl python benchmarks/bench_disentangling.py [--variants 50] [--first 0]
-    python benchmarks/bench_disentangling.py --overhead 3
+    python benchmarks/bench_disentangling.py --overhead 3 [--repeats 5]
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import tempfile
 import time
 from dataclasses import replace
 
 import torch
+from torch.profiler import ProfilerActivity, profile
 
 from torch_rwpo.collision import Clearance, RobotCollision
 from torch_rwpo.kinematics import Kinematics
@@ -77,42 +80,48 @@ def evaluate(kin, robot, seed: int, directory: str) -> dict:
             "seconds": solution.seconds, "ok": ok}
 
 
-def _seconds(costs, q: torch.Tensor, repeats: int = 3) -> float:
-    """Median wall time of the summed ``costs`` on trajectories ``q``."""
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        sum(c(q) for c in costs)
-        times.append(time.perf_counter() - start)
-    return sorted(times)[len(times) // 2]
+def _cost_call(costs, q: torch.Tensor, repeats: int) -> tuple[float, int]:
+    """Median CPU time (s, this thread) of the summed ``costs`` on ``q`` and its aten
+    operator calls (views included; deterministic)."""
+
+    def cost(q):
+        return sum(c(q) for c in costs)
+
+    with torch.no_grad():
+        cost(q)
+        with profile(activities=[ProfilerActivity.CPU]) as prof:
+            cost(q)
+        times = []
+        for _ in range(repeats):
+            start = time.thread_time()
+            cost(q)
+            times.append(time.thread_time() - start)
+    return statistics.median(times), sum(e.count for e in prof.key_averages())
 
 
-def overhead(kin, robot, seeds) -> None:
-    settings = DisentanglingSettings()
+def overhead(kin, robot, seeds, repeats: int) -> None:
+    """RWPO.run with and without the clearance cost, interleaved in this process."""
+    settings = replace(DisentanglingSettings(), refine_steps=0)  # RWPO's run alone
     rows = []
     for seed in seeds:
         variant = disentangling_variant(seed)
-        with_costs = solve_disentangling(kin, variant, robot=robot, seed=seed)
-        without = solve_disentangling(kin, variant, robot=robot, seed=seed,
-                                      settings=replace(settings, weight=0.0))
-        q = with_costs.sample(3 * settings.samples,
-                              generator=torch.Generator().manual_seed(seed))
-        excluded = with_costs.clearance.excluded
-        full = Clearance(robot, variant.scene(), ignore=excluded)
-        planning = Clearance(robot, variant.planning_scene(), ignore=excluded)
-        split = with_costs.clearance.costs
-        with torch.no_grad():
-            t_full = _seconds([full], q)
-            t_planning = _seconds([planning], q)
-            t_split = _seconds(split, q)
-        rows.append([seed, 1e3 * t_full, 1e3 * t_planning, 1e3 * t_split, t_full / t_split,
-                     without.seconds, with_costs.seconds,
-                     with_costs.seconds / without.seconds,
-                     1e3 * float(without.via_distances.max()),
-                     1e3 * min(full.report(without.mean).clearance)])
-    print(format_table(["variant", "full scene (ms)", "planning scene (ms)", "split (ms)",
-                        "full / split", "solve without (s)", "solve with (s)", "ratio",
-                        "without: farthest via (mm)", "without: clearance (mm)"], rows))
+        runs = {"without": [], "with": []}
+        for _ in range(repeats):
+            for name, weight in (("without", 0.0), ("with", settings.weight)):
+                solution = solve_disentangling(kin, variant, robot=robot, seed=seed,
+                                               settings=replace(settings, weight=weight))
+                runs[name].append(solution.rwpo.seconds)
+        # one update's configurations: 60 samples of the planned ProMP x 30 steps
+        q = solution.sample(settings.samples, generator=torch.Generator().manual_seed(seed))
+        call, ops = _cost_call(solution.clearance.costs, q, 2 * repeats + 1)
+        without, with_costs = (statistics.median(runs[k]) for k in ("without", "with"))
+        rows.append([seed, without, with_costs, with_costs / without, 1e3 * call, ops])
+    print(f"RWPO.run, {settings.iterations} iterations x {settings.samples} samples x "
+          f"{settings.n_steps} steps, one thread; medians of {repeats} interleaved runs "
+          f"(wall time); one clearance call on {settings.samples * settings.n_steps} "
+          f"configurations (CPU time, median of {2 * repeats + 1})")
+    print(format_table(["variant", "without (s)", "with clearance (s)", "ratio",
+                        "clearance call (ms)", "aten calls per call"], rows))
 
 
 def main() -> None:
@@ -120,7 +129,10 @@ def main() -> None:
     parser.add_argument("--variants", type=int, default=50)
     parser.add_argument("--first", type=int, default=0, help="seed of the first variant")
     parser.add_argument("--overhead", type=int, default=0,
-                        help="time the clearance costs on this many variants instead")
+                        help="time RWPO with and without the clearance on this many variants "
+                             "instead")
+    parser.add_argument("--repeats", type=int, default=5,
+                        help="runs of each for --overhead (medians)")
     args = parser.parse_args()
     os.environ.setdefault("MUJOCO_GL", "egl")
     torch.set_num_threads(1)
@@ -128,7 +140,7 @@ def main() -> None:
     robot = RobotCollision.from_kinematics(kin)
     print(f"settings: {DisentanglingSettings()}")
     if args.overhead:
-        overhead(kin, robot, range(args.first, args.first + args.overhead))
+        overhead(kin, robot, range(args.first, args.first + args.overhead), args.repeats)
         return
     rows, results = [], []
     start = time.perf_counter()

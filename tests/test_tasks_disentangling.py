@@ -1,7 +1,8 @@
 """The disentangling task: variants move the U-shapes as drawn (checked against MuJoCo's
-compilation of the written file), the planning scene bounds the full one, the split
-clearance costs equal the unsplit cost, the demonstrations collide, and a small variant is
-planned clear of the scene (torch and MuJoCo)."""
+compilation of the written file), the planning scene bounds the full one, the task's
+clearance leaves out the self pairs the demonstrations bring within the margin, the
+demonstrations collide, and a small variant is planned clear of the scene (torch and
+MuJoCo)."""
 
 import importlib.util
 from pathlib import Path
@@ -74,7 +75,7 @@ def test_grasp_is_the_tool_length_above_the_s_shapes_hook():
     torch.testing.assert_close(variant.via_points()[1], expected, rtol=0, atol=1e-12)
 
 
-def test_planning_scene_bounds_the_full_scene_and_split_costs_equal_the_whole(iiwa64):
+def test_planning_scene_bounds_the_full_scene_and_task_clearance_excludes_demo_pairs(iiwa64):
     kin, robot = iiwa64
     variant = disentangling_variant(4)
     g = torch.Generator().manual_seed(0)
@@ -82,30 +83,30 @@ def test_planning_scene_bounds_the_full_scene_and_split_costs_equal_the_whole(ii
     q = torch.cat([base, base + 0.02 * torch.randn(64, 1, 7, generator=g,
                                                    dtype=torch.float64)], 1)  # (64, 2, 7)
     planning = variant.planning_scene(dtype=torch.float64)
-    split = task_clearance(robot, planning, [kin.home[None]], margin=0.05, weight=3.0)
-    whole = Clearance(robot, planning, margin=0.05, weight=3.0, ignore=split.excluded)
-    cost = sum(c(q) for c in split.costs)
+    task = task_clearance(robot, planning, [kin.home[None]], margin=0.05, weight=3.0)
+    # the self pairs left out are those within the margin at the demonstration (home):
+    # their capsules' segments' distances less both radii
+    a, b = robot.capsules(kin.home[:, None])  # (1, P, 3)
+    i, j = robot.pair_index.unbind(1)
+    near = robot.self_distances(a, b)[0] < 0.05
+    want = sorted((robot.links[p], robot.links[r]) for p, r, c in zip(
+        i.tolist(), j.tolist(), near.tolist(), strict=True) if c)
+    assert task.excluded == tuple(want) and want
+    cost = sum(c(q) for c in task.costs)
     assert (cost > 0).sum() > 5 and (cost == 0).sum() > 5  # both kinds of configurations
-    torch.testing.assert_close(cost, whole(q), rtol=1e-12, atol=1e-12)
-    assert split.unreachable  # the shoulder never reaches the U-shapes: pairs left out
-    # the smallest distance is the whole cost's wherever that is within the margin
-    mine, every = split.min_distance(q), whole.distances(q).amin((-2, -1))
-    near = every <= 0.05
-    assert near.sum() > 5 and (~near).any()
-    torch.testing.assert_close(mine[near], every[near], rtol=0, atol=1e-12)  # other rounding paths
-    assert (mine[~near] > 0.05).all()
     # batched equals the loop
-    loop = torch.stack([split.min_distance(x) for x in q])
-    torch.testing.assert_close(split.min_distance(q), loop, rtol=0, atol=0)
+    loop = torch.stack([task.min_distance(x) for x in q])
+    torch.testing.assert_close(task.min_distance(q), loop, rtol=0, atol=0)
     # no configuration is clearer of the planning scene than of the full one
-    full = Clearance(robot, variant.scene(dtype=torch.float64), ignore=split.excluded)
+    whole = Clearance(robot, planning, ignore=task.excluded)
+    full = Clearance(robot, variant.scene(dtype=torch.float64), ignore=task.excluded)
     # (to rounding: an obstacle of both scenes is measured in pair lists of other lengths)
     assert (whole.distances(q).amin((-2, -1)) <= full.distances(q).amin((-2, -1)) + 1e-12).all()
     with pytest.raises(ValueError, match=r"demos\[0\] must be a joint trajectory"):
         task_clearance(robot, planning, [kin.home], margin=0.05, weight=3.0)
-    # float64 gradients of the split cost
+    # float64 gradients of the cost
     x = q[:2, :2].clone().requires_grad_()
-    assert torch.autograd.gradcheck(lambda t: sum(c(t) for c in split.costs), (x,))
+    assert torch.autograd.gradcheck(lambda t: sum(c(t) for c in task.costs), (x,))
 
 
 def test_demonstrations_collide_with_the_u_shape_and_float32_agrees():
@@ -121,14 +122,14 @@ def test_demonstrations_collide_with_the_u_shape_and_float32_agrees():
     hits = {other for _, other, _, _ in report.colliding}
     assert hits & {"u_right_bar", "s_right_2", "s_right_3"}, report.format()
     # the task's clearance in float32 agrees with float64
-    split32 = task_clearance(robot, variant.planning_scene(), demos, margin=0.02, weight=1.0)
+    task32 = task_clearance(robot, variant.planning_scene(), demos, margin=0.02, weight=1.0)
     kin64 = Kinematics.iiwa14(dtype=torch.float64)
     robot64 = RobotCollision.from_kinematics(kin64, generator=torch.Generator().manual_seed(0))
-    split64 = task_clearance(robot64, variant.planning_scene(dtype=torch.float64),
+    task64 = task_clearance(robot64, variant.planning_scene(dtype=torch.float64),
                              [d.double() for d in demos], margin=0.02, weight=1.0)
-    assert split32.excluded == split64.excluded
-    torch.testing.assert_close(split32.min_distance(mean).double(),
-                               split64.min_distance(mean.double()), rtol=0, atol=2e-5)
+    assert task32.excluded == task64.excluded
+    torch.testing.assert_close(task32.min_distance(mean).double(),
+                               task64.min_distance(mean.double()), rtol=0, atol=2e-5)
 
 
 @pytest.mark.outcome

@@ -19,7 +19,7 @@ and the S-shape stays an obstacle that the arm keeps clear of.
 
 :func:`solve_disentangling` plans: a joint-space ProMP fitted to the demonstrations,
 conditioned on the via points' inverse kinematics, RWPO on the three task-space via points
-(``Kinematics.position``) with length and jerk penalties and the clearance costs of
+(``Kinematics.position``) with length and jerk penalties and the clearance cost of
 :func:`task_clearance` in ``Penalties(costs=...)``, then
 :func:`~torch_rwpo.refine.refine_mean` with the same costs, which puts the mean onto the via
 points that RWPO's samples leave a centimetre or two short (:class:`DisentanglingSettings`).
@@ -29,7 +29,6 @@ points that RWPO's samples leave a centimetre or two short (:class:`Disentanglin
 from __future__ import annotations
 
 import functools
-import math
 import time
 import warnings
 import xml.etree.ElementTree as ET
@@ -264,26 +263,23 @@ def disentangling_scenario(kinematics: KinematicsLike, variant: DisentanglingVar
 
 @dataclass(frozen=True)
 class TaskClearance:
-    """The clearance costs of a task, split so that each capsule is measured only against
-    the obstacles it can reach.
+    """The clearance cost of a task.
 
     Attributes
     ----------
     costs : tuple of Clearance
-        Their sum is the clearance cost (``Penalties(costs=costs)``): one per group of
-        robot capsules that can reach the same obstacles, and one of the self pairs kept.
+        For ``Penalties(costs=costs)``: one :class:`~torch_rwpo.collision.Clearance` of the
+        scene and the robot's self pairs not excluded. (Splitting it by what each capsule
+        can reach no longer pays: its broad phase drops the far pairs at least as
+        cheaply, docs/performance.md.)
     excluded : tuple of (str, str)
         The robot's self pairs left out: closer than the margin somewhere in the
         demonstrations, which the robot performed, so where the capsules (which bound the
         links from outside) bring them that close the capsules overlap, not the links.
-    unreachable : tuple of (str, str)
-        ``(link, obstacle)`` pairs never measured: in no configuration does the link's
-        capsule come within the margin of the obstacle (a bound by the chain's lengths).
     """
 
     costs: tuple[Clearance, ...]
     excluded: tuple[tuple[str, str], ...]
-    unreachable: tuple[tuple[str, str], ...]
 
     def min_distance(self, traj: torch.Tensor) -> torch.Tensor:
         """``(...)``: the smallest signed distance of any measured pair at any step of
@@ -291,45 +287,15 @@ class TaskClearance:
         return torch.stack([c.distances(traj).amin((-2, -1)) for c in self.costs]).amin(0)
 
 
-def _fixed_frames(robot: RobotCollision) -> list[int]:
-    """The frames whose origin no joint moves (found on 64 random configurations)."""
-    g = torch.Generator().manual_seed(0)
-    q = 4 * torch.rand(robot.frames.n_joints, 64, generator=g, dtype=robot.a.dtype) - 2
-    _, pos = robot.frames(q.to(robot.a.device))  # (F, 3, M)
-    spread = (pos - pos[..., :1]).abs().amax((1, 2))
-    return [k for k in range(len(robot.frames.names)) if float(spread[k]) < 1e-6]
-
-
-def _reach_balls(robot: RobotCollision) -> tuple[torch.Tensor, torch.Tensor]:
-    """Per capsule, a ball ``(P, 3)``, ``(P,)`` that holds it in every configuration: about
-    the last frame before its link whose origin no joint moves, of radius the chain's
-    offsets from there to the link plus the segment's farther end and the radius."""
-    frames = robot.frames
-    fixed = _fixed_frames(robot)
-    q0 = torch.zeros(frames.n_joints, 1, dtype=robot.a.dtype, device=robot.a.device)
-    _, pos = frames(q0)
-    lengths = [float(f.pos.norm()) for f in frames.specs]
-    centres, radii = [], []
-    for prim in robot.primitives:
-        link = frames.names.index(prim.link)
-        k = max(f for f in fixed if f <= link)
-        extent = max(math.hypot(*prim.a), math.hypot(*prim.b))
-        centres.append(pos[k, :, 0])
-        radii.append(sum(lengths[k + 1:link + 1]) + extent + prim.radius)
-    return torch.stack(centres), torch.tensor(radii, dtype=robot.a.dtype,
-                                              device=robot.a.device)
-
-
 def task_clearance(robot: RobotCollision, scene: Scene, demos, *, margin: float,
                    weight: float) -> TaskClearance:
-    """Clearance costs of ``robot`` against ``scene`` and itself for a task with
-    demonstrations ``demos`` (a list of ``(T_i, n_joints)`` joint trajectories).
+    """The clearance cost of ``robot`` against ``scene`` and itself for a task with
+    demonstrations ``demos`` (a list of ``(T_i, n_joints)`` joint trajectories):
+    ``Clearance(robot, scene, margin=margin, weight=weight, ignore=excluded)``.
 
     The self pairs that come within ``margin`` in a demonstration are left out (reported
     in :attr:`TaskClearance.excluded`), as MoveIt's setup drops pairs that collide in
-    configurations known to be free. Pairs of a capsule and an obstacle beyond its reach
-    (:attr:`TaskClearance.unreachable`) are not measured: with the same ``margin`` and
-    ``weight`` the sum of the costs equals ``Clearance(robot, scene, ignore=excluded)``.
+    configurations known to be free.
     """
     if not isinstance(robot, RobotCollision):
         raise TypeError(f"robot must be a RobotCollision, got {type(robot).__name__}")
@@ -348,31 +314,8 @@ def task_clearance(robot: RobotCollision, scene: Scene, demos, *, margin: float,
         near = torch.stack([self_only.distances(d).amin(0) for d in demos]).amin(0)
         excluded = sorted({self_only.pairs[k] for k in range(len(near))
                            if float(near[k]) < margin})
-    centres, radii = _reach_balls(robot)
-    reach = scene.distances(centres[None], centres[None], radii)[0] <= margin  # (P, O)
-    specs = robot.frames.specs
-    first_moving = min(k for k, f in enumerate(specs) if f.kind != "fixed")
-    moving = [p for p, prim in enumerate(robot.primitives)  # as Clearance: mounted links
-              if robot.frames.names.index(prim.link) >= first_moving]  # are not checked
-    groups: dict[tuple[int, ...], list[int]] = {}
-    for p in moving:
-        groups.setdefault(tuple(reach[p].nonzero()[:, 0].tolist()), []).append(p)
-    kw = {"dtype": robot.a.dtype, "device": robot.a.device}
-    costs = []
-    for obstacles, prims in groups.items():
-        if obstacles:
-            part = RobotCollision(robot.frames, [robot.primitives[p] for p in prims], (), **kw)
-            costs.append(Clearance(part, Scene([scene.obstacles[o] for o in obstacles], **kw),
-                                   margin=margin, weight=weight, self_collision=False))
-    kept = [p for p in robot.self_pairs if p not in excluded]
-    if kept:
-        part = RobotCollision(robot.frames, robot.primitives, kept, **kw)
-        costs.append(Clearance(part, None, margin=margin, weight=weight))
-    links = dict.fromkeys(robot.primitives[p].link for p in moving)
-    unreachable = tuple((link, scene.names[o]) for link in links for o in range(len(scene))
-                        if not any(bool(reach[p, o]) for p in moving
-                                   if robot.primitives[p].link == link))
-    return TaskClearance(tuple(costs), tuple(excluded), unreachable)
+    cost = Clearance(robot, scene, margin=margin, weight=weight, ignore=excluded)
+    return TaskClearance((cost,), tuple(excluded))
 
 
 @dataclass(frozen=True)
