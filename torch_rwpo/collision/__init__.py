@@ -8,7 +8,10 @@
   obstacles, from Python or a MuJoCo scene file.
 - :mod:`~torch_rwpo.collision.broadphase`:
   :class:`~torch_rwpo.collision.broadphase.BoxTree`, the obstacles' bounding boxes in a
-  tree, which finds the pairs near the margin.
+  tree, which finds the pairs near the margin (:meth:`Scene.near`).
+- :mod:`~torch_rwpo.collision.sweep`: the clearance cost's broad phase, bounds swept over
+  each trajectory's steps, which keeps only the pairs whose exact distance can add to the
+  cost.
 - :mod:`~torch_rwpo.collision.objective`: :class:`~torch_rwpo.collision.objective.Clearance`,
   the clearance cost over the whole path, and its report.
 """

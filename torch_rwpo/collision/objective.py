@@ -228,13 +228,15 @@ class Clearance(nn.Module):
         (sub)steps and its bound between them.
 
         Eager and from ``broad_phase`` pair evaluations on, a broad phase keeps the work
-        to the robot-obstacle pairs near the margin
-        (:meth:`Scene.near`: each capsule's bounding sphere against the obstacles' box
-        tree): a pair whose bounding sphere stays at least ``margin`` plus the motion to
-        the neighbouring steps away from an obstacle contributes exactly zero cost and zero
-        gradient at that step, whatever its exact distance, and the exact distances are
-        computed for the other pairs only (:meth:`Scene.pair_distances`). The cost is the
-        same as from :meth:`path_clearance` (up to the order of the sums). Under
+        to the pairs near the margin (:func:`~torch_rwpo.collision.sweep.swept_pairs`:
+        each capsule's bounding spheres over a trajectory's steps against the obstacles'
+        bounding boxes, then step by step; the self pairs by their bounding spheres): a
+        pair whose bounds say that neither its step's term nor a neighbouring stretch's
+        can be below the margin (:func:`~torch_rwpo.collision.sweep.needed`) contributes
+        exactly zero cost and zero gradient at that step, whatever its exact distance, and
+        the exact distances are computed for the other pairs only
+        (:meth:`Scene.pair_distances`). The cost is the same as from
+        :meth:`path_clearance` (up to the order of the sums). Under
         ``torch.compile`` every pair is evaluated (the broad phase's output size depends on
         the data).
         """

@@ -19,6 +19,14 @@ of trajectories with few, large tensor operations and no tree walk: first one te
 its steps against the obstacle's box, then, for the triples that pass, the bounding
 spheres' distances from the obstacle's box at every step (planes: at every step of every
 trajectory, exactly).
+
+The bounds: a capsule lies inside its bounding sphere and an obstacle inside its box, so
+where the sphere is apart from the box, its distance from it is at most the capsule's
+distance from the obstacle; where the sphere reaches into the box it bounds nothing (the
+obstacle may reach deeper into the capsule than the sphere's radius) and counts as
+``-inf``. The swept test drops a triple only where the two boxes are apart by at least
+``margin`` plus half the trajectory's largest motion of the capsule: then every step's
+bound is at least that, and neither condition above holds anywhere.
 """
 
 from __future__ import annotations
@@ -34,7 +42,8 @@ def needed(s: torch.Tensor, motion: torch.Tensor, margin: float) -> torch.Tensor
     Parameters
     ----------
     s : torch.Tensor
-        ``(..., T)`` lower bounds of the pair's signed distances at the steps.
+        ``(..., T)`` lower bounds of the pair's signed distances at the steps (``-inf``:
+        none).
     motion : torch.Tensor
         ``(..., T - 1)`` bounds ``L_t`` of the motion over each stretch (both capsules'
         summed for a self pair).
