@@ -14,9 +14,11 @@ from optional_deps import require
 
 from torch_rwpo.app.cli import main
 from torch_rwpo.app.many import Task, batches, read_results, read_tasks, solve_many, write_tasks
+from torch_rwpo.app.many import solve as many_solve
 from torch_rwpo.app.many.command import run_many
 from torch_rwpo.app.many.shards import write_shard
 from torch_rwpo.app.many.solutions import read_solutions
+from torch_rwpo.app.many.taskset import iiwa_task_set
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.promp import ProMP
 from torch_rwpo.relevance import PCCRelevance
@@ -128,6 +130,27 @@ def test_records_do_not_depend_on_the_batches(reference, tmp_path):
     small = solve_many(cartesian_tasks(6), tmp_path, batch_size=4)  # batches of 4 and 2
     assert_same(small.records, reference)
     assert len(list(tmp_path.glob("shard-*.pt"))) == 2
+
+
+def test_an_iiwa_record_does_not_depend_on_its_batch_and_batches_share_one_robot(tmp_path):
+    """iiwa tasks (forward kinematics): task 1 in a batch of three and alone, in one
+    process whose batches share the robot; its kernel is eager whatever the batch size
+    (``compile_mode="never"``: "auto" would compile it in the middle of a large batch), or
+    compiled for every batch, a robot of its own."""
+    settings = {"iterations": 2, "samples": 12, "n_steps": 12, "relevance_samples": 32}
+    tasks = iiwa_task_set(3, settings=settings)
+    (tmp_path / "batch").mkdir()
+    (tmp_path / "alone").mkdir()
+    batch = {r["id"]: r for r in many_solve.solve_batch(tasks, tmp_path / "batch")}
+    alone = {r["id"]: r for r in many_solve.solve_batch(tasks[1:2], tmp_path / "alone")}
+    assert_same({"iiwa-000001": alone["iiwa-000001"]}, {"iiwa-000001": batch["iiwa-000001"]})
+    assert not torch.equal(batch["iiwa-000000"]["mean"], batch["iiwa-000001"]["mean"])
+    eager = many_solve._robot("iiwa14")
+    assert eager is many_solve._robot("iiwa14") and eager.compile_mode == "never"
+    compiled = many_solve._robot("iiwa14", compiled=True)
+    assert compiled is not eager and compiled.compile_mode == "always"
+    with pytest.raises(ValueError, match="robot must be 'iiwa14'"):
+        many_solve._robot("ur5")
 
 
 def test_a_rerun_skips_done_tasks_and_a_failing_batch_is_reported(reference, tmp_path):

@@ -11,11 +11,15 @@ executor schedules, places and retries; each batch writes its own shard
 is killed after submitting it.
 
 Every task draws from its own random stream (:class:`~torch_rwpo.streams.TaskGenerators`):
-its record is bit for bit the same whatever batch, worker or executor solved it (float32).
+its record is bit for bit the same whatever batch, worker or executor solved it (float32),
+for one choice of ``compiled_kinematics``. The robot is built once per process and that
+choice, and its kinematics kernel is one for every batch size: eager, or compiled for
+every batch (``compiled_kinematics``), never switched in the middle of a run.
 """
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, as_completed
@@ -51,6 +55,26 @@ class ManyOutcome:
     failed: dict = field(default_factory=dict)
 
 
+@functools.cache
+def _robot(name: str, *, compiled: bool = False):
+    """The robot ``name`` (``"iiwa14"``) of the tasks of this process, built on the first
+    call and shared by every later batch with the same ``compiled``.
+
+    Its fused kinematics kernel runs eagerly (``compile_mode="never"``), or under
+    ``torch.compile`` for every call that needs no gradient (``compiled``:
+    ``compile_mode="always"``; the first call compiles, seconds, or loads the kernel from
+    inductor's cache). Either way every batch size takes the same kernel, whose results
+    do not depend on the size of the call: ``compile_mode="auto"`` would switch to the
+    compiled kernel after its ``compile_after`` configurations, in the middle of a large
+    batch, and round that batch's tasks otherwise than the same tasks alone.
+    """
+    from torch_rwpo.kinematics import Kinematics
+
+    if name != "iiwa14":
+        raise ValueError(f"robot must be 'iiwa14', got {name!r}")
+    return Kinematics.iiwa14(compile_mode="always" if compiled else "never")
+
+
 def _promp(task: Task, kinematics):
     """The task's ProMP, fitted to its demonstrations (the same for its whole batch)."""
     from torch_rwpo.promp import ProMP
@@ -77,15 +101,19 @@ def fingerprint(task: Task) -> str:
     return "sha256:" + content_digest({k: v for k, v in task.to_dict().items() if k != "id"})
 
 
-def solve_batch(tasks: Sequence[Task], out) -> list[dict]:
+def solve_batch(tasks: Sequence[Task], out, *, compiled_kinematics: bool = False
+                ) -> list[dict]:
     """Solve tasks of one batch (one :meth:`~Task.batch_key`) as one B-batched RWPO run,
     each task with its own random stream, and write their shard into ``out``.
+
+    ``compiled_kinematics``: the robot's forward kinematics through its compiled kernel
+    (built once per process); a task's record is then the same bits in every batch as well, and
+    differs from the eager kernel's by rounding (positions ~1e-7 m apart).
 
     Returns the records written (:mod:`~torch_rwpo.app.many.shards`).
     """
     import warnings
 
-    from torch_rwpo.kinematics import Kinematics
     from torch_rwpo.objectives import Penalties, ViaPoint
     from torch_rwpo.relevance import PCCRelevance
     from torch_rwpo.rwpo import RWPO
@@ -96,7 +124,8 @@ def solve_batch(tasks: Sequence[Task], out) -> list[dict]:
         raise ValueError("solve_batch takes tasks of one batch (see taskset.batches)")
     start = time.perf_counter()
     first, b = tasks[0], len(tasks)
-    kinematics = Kinematics.iiwa14() if first.robot == "iiwa14" else None
+    kinematics = (None if first.robot is None
+                  else _robot(first.robot, compiled=bool(compiled_kinematics)))
     promp = _promp(first, kinematics)
     targets = torch.tensor([t.via_points for t in tasks], dtype=promp.dtype)  # (B, M, P)
     position = None if kinematics is None else kinematics.position
@@ -128,7 +157,7 @@ def solve_batch(tasks: Sequence[Task], out) -> list[dict]:
 
 
 def solve_many(tasks: Sequence[Task], out, *, executor: Executor | None = None,
-               batch_size: int = 32,
+               batch_size: int = 32, compiled_kinematics: bool = False,
                on_done: Callable[[list[dict], list[str], str | None], None] | None = None
                ) -> ManyOutcome:
     """Solve every task of ``tasks`` that has no record in the folder ``out`` yet.
@@ -146,6 +175,9 @@ def solve_many(tasks: Sequence[Task], out, *, executor: Executor | None = None,
         import torch_rwpo and reach ``out``.
     batch_size : int
         Tasks per batched RWPO run (at most; a batch holds tasks of one batch key).
+    compiled_kinematics : bool
+        The robot's forward kinematics compiled (:func:`solve_batch`): each process
+        compiles it once (or loads it from inductor's cache), for every batch.
     on_done : callable, optional
         Called in this process after each batch with its records, its ids and its error
         (``"TypeName: message"``, or None): for a progress bar.
@@ -184,13 +216,15 @@ def solve_many(tasks: Sequence[Task], out, *, executor: Executor | None = None,
     if executor is None:
         for batch in todo:
             try:
-                records = solve_batch(batch, out)
+                records = solve_batch(batch, out, compiled_kinematics=compiled_kinematics)
             except Exception as err:  # noqa: BLE001 - a failed batch is reported, others go on
                 finished(batch, None, f"{type(err).__name__}: {err}")
             else:
                 finished(batch, records, None)
     else:
-        futures = {executor.submit(solve_batch, batch, str(out)): batch for batch in todo}
+        futures = {executor.submit(solve_batch, batch, str(out),
+                                   compiled_kinematics=compiled_kinematics): batch
+                   for batch in todo}
         for future in as_completed(futures):
             error = future.exception()
             finished(futures[future], None if error else future.result(),
