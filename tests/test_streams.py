@@ -6,7 +6,7 @@ import torch
 
 from torch_rwpo import ProMP
 from torch_rwpo.demos import synthetic_demos
-from torch_rwpo.numerics import ORDERED_BLOCK, ordered_matmul, ordered_sum
+from torch_rwpo.numerics import ORDERED_BLOCK, ordered_bmm, ordered_matmul, ordered_sum
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.relevance import PCCRelevance, SigmoidRelevance
 from torch_rwpo.rwpo import RWPO
@@ -192,3 +192,31 @@ def test_one_generator_per_task_is_required(promp):
         RWPO(promp.expand(3), [ViaPoint(TARGETS[0])], generator=TaskGenerators.from_seeds([1, 2]))
     with pytest.raises(TypeError, match="generator must be"):
         RWPO(promp, [ViaPoint(TARGETS[0])], generator=3)
+
+
+def test_reported_distances_between_steps_are_a_tasks_own_in_any_batch():
+    """The report's distance of a via point without a phase is refined between the steps
+    (the basis at substeps, times each sample's weights): with per-task streams a task's
+    distances are the same bits in a batch of 64 as alone. A batched matrix product of
+    the (substeps, K) @ (K, D) matrices (K = 21, D = 7: the iiwa's) rounded by the number
+    of matrices (tasks 0 and 17 differed here; 1 sample in 3,000 of an iiwa task's
+    report at B = 64). ``ordered_bmm`` is that product to float32 rounding."""
+    g = torch.Generator().manual_seed(0)
+    waypoints = torch.rand(3, 7, generator=g)
+    promp = ProMP(7, 21).fit(synthetic_demos(waypoints, n=8, noise=0.05, generator=g))
+    b, phases = 64, (0.0, None, 1.0)
+    targets = waypoints + 0.02 * torch.randn(b, 3, 7, generator=g)  # (B, 3, 7)
+
+    def opt(targets, generator):
+        return RWPO(promp.expand(len(targets)) if targets.ndim == 3 else promp,
+                    [ViaPoint(targets[..., i, :], phase=ph) for i, ph in enumerate(phases)],
+                    samples=24, n_steps=50, generator=generator)
+
+    w = promp.mean + 0.3 * torch.randn(64, b, promp.mean.shape[-1], generator=g)
+    batch = opt(targets, TaskGenerators.from_seeds(range(b))).distances(w)  # (O, R, B)
+    for k in (0, 17, 63):
+        alone = opt(targets[k], [torch.Generator().manual_seed(k)]).distances(w[:, k])
+        assert torch.equal(alone, batch[..., k])
+    a, m = torch.rand(5, 3, 6, 21, generator=g), torch.randn(5, 3, 21, 7, generator=g)
+    assert torch.allclose(ordered_bmm(a, m).double(), a.double() @ m.double(), rtol=1e-6,
+                          atol=1e-6)

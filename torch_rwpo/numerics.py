@@ -7,8 +7,8 @@ import math
 
 import torch
 
-__all__ = ["ORDERED_BLOCK", "flush_tiny", "ordered_matmul", "ordered_mean_std", "ordered_sum",
-           "safe_norm", "squared_norm"]
+__all__ = ["ORDERED_BLOCK", "flush_tiny", "ordered_bmm", "ordered_matmul", "ordered_mean_std",
+           "ordered_sum", "safe_norm", "squared_norm"]
 
 
 def flush_tiny(values: torch.Tensor) -> torch.Tensor:
@@ -154,3 +154,21 @@ def ordered_matmul(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     one task's row would change in its last bits with the tasks beside it; for small
     products (a task's mean trajectory, relevance functions), not the samples'."""
     return ordered_sum(a.unsqueeze(-1) * b, -2).squeeze(-2)
+
+
+def ordered_bmm(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """``a @ b`` for batches of small matrices, ``a`` ``(..., I, J)`` and ``b``
+    ``(..., J, K)`` (batch dims broadcasting): ``(..., I, K)``, each entry summed over J
+    from the first term to the last (a product, then one ``addcmul`` per term), whatever
+    the batch.
+
+    A batched matrix product picks its kernel by the number and size of the matrices, so
+    one task's products rounded otherwise in a batch of 64 than alone (``(6, 21) @ (21,
+    7)``); these elementwise steps take the same order for every entry. J passes over the
+    ``(..., I, K)`` result: for the few matrices of short sums where that matters.
+    """
+    x, y = a.unsqueeze(-1), b.unsqueeze(-3)  # (..., I, J, 1) and (..., 1, J, K)
+    out = x[..., 0, :] * y[..., 0, :]  # (..., I, K)
+    for j in range(1, a.shape[-1]):
+        out.addcmul_(x[..., j, :], y[..., j, :])
+    return out

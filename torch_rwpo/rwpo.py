@@ -38,7 +38,7 @@ from torch_rwpo.diagnostics import (
     unreached_message,
     unresolved_message,
 )
-from torch_rwpo.numerics import ordered_matmul, squared_norm
+from torch_rwpo.numerics import ordered_bmm, ordered_matmul, squared_norm
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.objectives.path_order import (
     default_phase_gap,
@@ -559,8 +559,10 @@ class RWPO:
         offsets = torch.tensor(_SUBSTEP_OFFSETS, dtype=w.dtype, device=w.device)
         at = (step[..., None].to(w.dtype) + offsets).clamp(*window)  # (R, *batch, n)
         psi = gaussian_basis(at / (self.n_steps - 1), p.n_basis, width=p.width)
-        # (R, *batch, n, K) @ (R, *batch, K, D) -> (R, *batch, n, D)
-        x = psi @ w.unflatten(-1, (p.n_dofs, p.n_basis)).transpose(-1, -2)
+        # (R, *batch, n, K) @ (R, *batch, K, D) -> (R, *batch, n, D); with per-task
+        # streams in an order that does not depend on the batch (a batched product's does)
+        x = (ordered_bmm if self._ordered else torch.matmul)(
+            psi, w.unflatten(-1, (p.n_dofs, p.n_basis)).transpose(-1, -2))
         between = objective.squared_profile(x if objective.map is None else objective.map(x))
         at_step = torch.gather(profile, -1, step[..., None])[..., 0]
         return torch.minimum(at_step, between.amin(-1)).sqrt()
