@@ -107,8 +107,9 @@ def solve_batch(tasks: Sequence[Task], out, *, compiled_kinematics: bool = False
     each task with its own random stream, and write their shard into ``out``.
 
     ``compiled_kinematics``: the robot's forward kinematics through its compiled kernel
-    (built once per process); a task's record is then the same bits in every batch as well, and
-    differs from the eager kernel's by rounding (positions ~1e-7 m apart).
+    (the robot is built once per process for either choice). A task's record is then the
+    same bits in every batch as well; its positions differ from the eager kernel's by
+    rounding (up to ~2e-7 m), which the optimisation amplifies (docs/performance.md).
 
     Returns the records written (:mod:`~torch_rwpo.app.many.shards`).
     """
