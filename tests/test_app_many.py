@@ -153,6 +153,24 @@ def test_an_iiwa_record_does_not_depend_on_its_batch_and_batches_share_one_robot
         many_solve._robot("ur5")
 
 
+def test_solve_many_hands_the_kernel_choice_to_every_batch(tmp_path, monkeypatch):
+    """``compiled_kinematics`` reaches the robot of each batch (the eager robot stands in
+    for the compiled one here: compiling takes seconds to minutes)."""
+    asked = []
+
+    def robot(name, *, compiled=False):
+        asked.append((name, compiled))
+        return eager(name)
+
+    eager = many_solve._robot
+    monkeypatch.setattr(many_solve, "_robot", robot)
+    settings = {"iterations": 1, "samples": 12, "n_steps": 12, "relevance_samples": 16}
+    outcome = solve_many(iiwa_task_set(3, settings=settings), tmp_path, batch_size=2,
+                         compiled_kinematics=True)
+    assert not outcome.failed and len(outcome.solved) == 3
+    assert asked == [("iiwa14", True), ("iiwa14", True)]  # batches of 2 and 1
+
+
 def test_a_rerun_skips_done_tasks_and_a_failing_batch_is_reported(reference, tmp_path):
     tasks = cartesian_tasks(4)
     # 2D via points for a 3D ProMP: its batch fails, the others do not
