@@ -1,10 +1,11 @@
-"""Short vector norms and denormal flushing against torch's own."""
+"""Short vector norms, denormal flushing and batch-invariant products against torch's and
+NumPy's own."""
 
 import numpy as np
 import pytest
 import torch
 
-from torch_rwpo.numerics import flush_tiny, safe_norm, squared_norm
+from torch_rwpo.numerics import flush_tiny, ordered_bmm, safe_norm, squared_norm
 
 
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
@@ -79,3 +80,18 @@ def test_flush_tiny_zeroes_denormal_sized_entries_and_keeps_nan():
     x = torch.tensor([tiny, -tiny, 1e-3, float("nan")])
     out = flush_tiny(x)
     assert out[:2].eq(0).all() and out[2] == x[2] and out[3].isnan()
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_ordered_bmm_is_the_product_and_the_same_bits_in_any_batch(dtype):
+    g = torch.Generator().manual_seed(0)
+    a = torch.rand(7, 9, 6, 21, generator=g, dtype=dtype)
+    b = torch.randn(7, 9, 21, 5, generator=g, dtype=dtype)
+    out = ordered_bmm(a, b)
+    assert out.shape == (7, 9, 6, 5) and out.dtype == dtype
+    # the product, against float64 (rounded once to dtype)
+    torch.testing.assert_close(out, (a.double() @ b.double()).to(dtype))
+    # a slice of the batch, alone or broadcast, gives the same bits
+    assert torch.equal(ordered_bmm(a[2:3, 3:4].clone(), b[2:3, 3:4].clone()), out[2:3, 3:4])
+    assert torch.equal(ordered_bmm(a[:, :1], b[:1, :1]).expand(7, 9, 6, 5)[:, 0],
+                       ordered_bmm(a[:, 0], b[0, 0].expand(7, 21, 5)))
