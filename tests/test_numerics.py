@@ -20,7 +20,7 @@ def test_norms_equal_vector_norm_over_any_dim(dtype, dim):
 
 
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
-@pytest.mark.parametrize("size", [1, 2, 3, 4, 5])
+@pytest.mark.parametrize("size", [1, 2, 3, 4])
 def test_squared_norm_adds_short_dims_in_order_bit_for_bit(dtype, size):
     # short dims are added slice by slice: the same bits as torch's reduction, on
     # contiguous tensors, the coordinate-major layout and strided views of it
@@ -35,7 +35,7 @@ def test_squared_norm_adds_short_dims_in_order_bit_for_bit(dtype, size):
 
 
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
-@pytest.mark.parametrize("size", [2, 3, 4])
+@pytest.mark.parametrize("size", [2, 3, 4, 5, 7, 16])
 def test_squared_norm_is_the_in_order_sum_of_numpy(dtype, size):
     # the order the docstring gives, x_0^2 + x_1^2 + ..., in numpy's elementwise IEEE
     # arithmetic of the same dtype: a reference that does not depend on torch's reduction
@@ -47,6 +47,18 @@ def test_squared_norm_is_the_in_order_sum_of_numpy(dtype, size):
     assert want.dtype == x.numpy().dtype
     assert torch.equal(squared_norm(x, dim=0), torch.from_numpy(want))
     assert torch.equal(squared_norm(x.movedim(0, -1)), torch.from_numpy(want))
+
+
+@pytest.mark.parametrize("size", [5, 7, 16])
+def test_squared_norm_of_a_row_does_not_depend_on_the_rows_beside_it(size):
+    # joint vectors (7 for the iiwa): a row's bits are the same in a batch as alone, on
+    # the DoF-major strided views that trajectories are
+    x = torch.randn(size, 64, 37, generator=torch.Generator().manual_seed(size)) * 100
+    rows = x.movedim(0, -1)  # (64, 37, size), strided
+    batch = squared_norm(rows)
+    for k in (0, 17, 63):
+        assert torch.equal(squared_norm(rows[k:k + 1]), batch[k:k + 1])
+        assert torch.equal(squared_norm(rows[k]), batch[k])
 
 
 def test_squared_norm_of_other_dtypes_is_torch_sum():

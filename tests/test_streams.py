@@ -1,11 +1,14 @@
 """Per-task random streams: a task's run in a batch equals the same task run alone."""
 
+import warnings
+
 import numpy as np
 import pytest
 import torch
 
 from torch_rwpo import ProMP
 from torch_rwpo.demos import synthetic_demos
+from torch_rwpo.diagnostics import UnreachedWarning
 from torch_rwpo.numerics import ORDERED_BLOCK, ordered_bmm, ordered_matmul, ordered_sum
 from torch_rwpo.objectives import Penalties, ViaPoint
 from torch_rwpo.relevance import PCCRelevance, SigmoidRelevance
@@ -220,3 +223,29 @@ def test_reported_distances_between_steps_are_a_tasks_own_in_any_batch():
     a, m = torch.rand(5, 3, 6, 21, generator=g), torch.randn(5, 3, 21, 7, generator=g)
     assert torch.allclose(ordered_bmm(a, m).double(), a.double() @ m.double(), rtol=1e-6,
                           atol=1e-6)
+
+
+def test_a_joint_space_task_of_seven_dofs_in_a_batch_equals_the_task_alone():
+    """Via points of 7 joint coordinates: their distances add the squares in order
+    (``squared_norm``), so a task's run in a batch is its run alone bit for bit. torch's
+    sum over 7 coordinates took an order that depended on the batch (3 of 3 tasks
+    differed)."""
+    g = torch.Generator().manual_seed(0)
+    waypoints = torch.rand(3, 7, generator=g)
+    promp = ProMP(7, 5).fit(synthetic_demos(waypoints, n=10, noise=0.05, generator=g))
+    targets = torch.stack([waypoints[[0, 2]] + 0.01 * b for b in range(3)])  # (B, 2, 7)
+
+    def opt(p, t, generator):
+        objectives = [ViaPoint(t[..., 0, :], phase=0.0), ViaPoint(t[..., 1, :], phase=None)]
+        return RWPO(p, objectives, samples=24, n_steps=30, generator=generator,
+                    relevance=PCCRelevance(samples=200),
+                    penalties=Penalties(length=0.01, jerk=0.1)).run(5)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UnreachedWarning)  # 5 iterations: not converged
+        batched = opt(promp.expand(3), targets, TaskGenerators.from_seeds(SEEDS[:3]))
+        for b, seed in enumerate(SEEDS[:3]):
+            alone = opt(promp, targets[b], [torch.Generator().manual_seed(seed)])
+            assert torch.equal(batched.promp.mean[b], alone.promp.mean), b
+            assert torch.equal(batched.history.cost_mean[..., b], alone.history.cost_mean)
+            assert torch.equal(batched.report.distance[:, b], alone.report.distance)

@@ -29,21 +29,29 @@ def flush_tiny(values: torch.Tensor) -> torch.Tensor:
 _ADDED_IN_SLICES = (torch.float32, torch.float64)
 
 
+#: Up to this many coordinates :func:`squared_norm` adds the squares in order, one slice
+#: after the other (robot joint vectors included).
+SLICED_COORDINATES = 16
+
+
 def squared_norm(x: torch.Tensor, keepdim: bool = False, *, dim: int = -1) -> torch.Tensor:
     """``sum(x * x)`` over ``dim``, the last by default: ``(..., P) -> (...)``.
 
-    For the few coordinates (P <= 4) of float32/float64 positions and quaternions the
-    squares are added slice by slice (``x_0^2 + x_1^2 + ...``, in order: on the CPU the
-    result equals ``(x * x).sum(dim)`` bit for bit): torch's reduction over a short dim costs
-    several times the additions, on the strided (DoF-major) views that trajectories are and
-    on the coordinate-major ``(P, ...)`` layout of their memory (``dim=0``, where the slices
-    are contiguous rows) alike (docs/performance.md). Other dtypes and sizes take
-    ``(x * x).sum(dim)`` (whose accumulation and result dtype differ for half precision and
-    integers).
+    For the few coordinates (2 <= P <= :data:`SLICED_COORDINATES`) of float32/float64
+    positions, quaternions and joint vectors the squares are added slice by slice
+    (``x_0^2 + x_1^2 + ...``, in order; for P <= 4 on the CPU the result equals
+    ``(x * x).sum(dim)`` bit for bit): torch's reduction over a short dim costs several times
+    the additions, on the strided (DoF-major) views that trajectories are and on the
+    coordinate-major ``(P, ...)`` layout of their memory (``dim=0``, where the slices are
+    contiguous rows) alike (docs/performance.md); and its order of additions for P > 4
+    depends on the sizes of the other dims, so an element's bits would depend on the batch
+    it is in (a 7-DoF joint-space via point's distance in a batch of tasks against the task
+    alone). Other dtypes and sizes take ``(x * x).sum(dim)`` (whose accumulation and result
+    dtype differ for half precision and integers).
     """
     squares = x * x
     if (squares.dtype not in _ADDED_IN_SLICES or squares.ndim == 0
-            or not 2 <= squares.size(dim) <= 4):
+            or not 2 <= squares.size(dim) <= SLICED_COORDINATES):
         return squares.sum(dim, keepdim=keepdim)
     parts = squares.unbind(dim)
     out = parts[0] + parts[1]
