@@ -148,7 +148,7 @@ def test_swept_pairs_keep_every_pair_that_adds_to_the_cost(iiwa, table, fat, sce
     normal = scene.plane_rotation[:, :, 2]
     got = swept_pairs(((a + e) / 2).reshape(3, len(robot.links), B, T),
                       clearance._bound_radius, motion.permute(2, 0, 1), margin,
-                      box_center=scene.tree.leaf_center, box_half=scene.tree.leaf_half,
+                      box_center=scene.bound_center, box_half=scene.bound_half,
                       plane_normal=normal, plane_offset=(normal * scene.plane_position).sum(-1),
                       allowed=clearance._allowed)
     key = ((got[0] * len(robot.links) + got[1]) * B * T + got[2]).tolist()

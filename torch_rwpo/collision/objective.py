@@ -266,39 +266,38 @@ class Clearance(nn.Module):
                     motion: torch.Tensor) -> torch.Tensor:
         """The robot-scene part of the cost ``(B,)`` of capsules ``a``-``b`` ``(3, P, B * T)``
         that move at most ``motion`` ``(B, T - 1, P)`` between steps: exact distances for
-        the pairs :func:`~torch_rwpo.collision.sweep.swept_pairs` keeps
-        (:meth:`_kept_cost`)."""
+        the pairs :meth:`_scene_pairs` keeps (:meth:`_kept_cost`)."""
         (_, P, M), B = a.shape, motion.shape[0]
         move = motion.permute(2, 0, 1)  # (P, B, T - 1)
+        obstacle, p, m = self._scene_pairs(a, b, move)
+        pm = p * M + m  # ascending in (obstacle, p, b, t)
+        ends = (x.reshape(3, P * M).index_select(1, pm).T for x in (a, b))  # (n, 3)
+        d = self.scene.pair_distances(*ends, self.robot.radius[p], obstacle)
+        return self._kept_cost(d, obstacle * P + p, p, m, move, B)
+
+    def _scene_pairs(self, a: torch.Tensor, b: torch.Tensor,
+                     move: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The scene's broad phase: the (obstacle, capsule, configuration) triples ``(n,)``
+        each whose exact distance can add to the cost
+        (:func:`~torch_rwpo.collision.sweep.swept_pairs`), of capsules ``a``-``b``
+        ``(3, P, B * T)`` that move at most ``move`` ``(P, B, T - 1)``."""
+        P, B = a.shape[1], move.shape[1]
         scene = self.scene
         with torch.no_grad():
             normal = scene.plane_rotation[:, :, 2]
-            obstacle, p, m = swept_pairs(
+            return swept_pairs(
                 ((a + b) / 2).reshape(3, P, B, -1), self._bound_radius, move, self.margin,
-                box_center=scene.tree.leaf_center, box_half=scene.tree.leaf_half,
+                box_center=scene.bound_center, box_half=scene.bound_half,
                 plane_normal=normal, plane_offset=(normal * scene.plane_position).sum(-1),
                 allowed=self._allowed)
-            pm = p * M + m  # ascending in (obstacle, p, b, t)
-        ends = (x.reshape(3, P * M).index_select(1, pm).T for x in (a, b))  # (n, 3)
-        d = scene.pair_distances(*ends, self.robot.radius[p], obstacle)
-        return self._kept_cost(d, obstacle * P + p, p, m, move, B)
 
     def _self_cost(self, a: torch.Tensor, b: torch.Tensor,
                    motion: torch.Tensor) -> torch.Tensor:
         """The self-collision part of the cost ``(B,)``, as :meth:`_scene_cost`: exact
-        distances where the two capsules' bounding spheres come near
-        (:func:`~torch_rwpo.collision.sweep.needed`)."""
+        distances for the pairs :meth:`_self_pairs` keeps."""
         (_, P, M), B = a.shape, motion.shape[0]
+        pair, m, move = self._self_pairs(a, b, motion.permute(2, 0, 1))
         i, j = self.robot.pair_index[self._self_columns].unbind(1)  # (Q,)
-        move = motion.permute(2, 0, 1)  # (P, B, T - 1)
-        move = move[i] + move[j]  # (Q, B, T - 1): both capsules move
-        with torch.no_grad():
-            c = (a + b) / 2  # (3, P, M)
-            gap = ((c[:, i] - c[:, j]).square().sum(0).sqrt()
-                   - (self._bound_radius[i] + self._bound_radius[j])[:, None])
-            qm = needed(gap.reshape(len(i), B, -1), move, self.margin).flatten()
-            qm = qm.nonzero()[:, 0]
-            pair, m = qm // M, qm % M  # ascending in (pair, b, t)
         r = self.robot.radius
 
         def ends(x, k):  # (3, n) of the capsules k (Q,) of the kept pairs
@@ -307,6 +306,24 @@ class Clearance(nn.Module):
         d = capsule_pairs(ends(a, i), ends(b, i), r[i][pair], ends(a, j), ends(b, j),
                           r[j][pair])
         return self._kept_cost(d, pair, pair, m, move, B)
+
+    def _self_pairs(self, a: torch.Tensor, b: torch.Tensor, move: torch.Tensor
+                    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The self pairs' broad phase, of capsules ``a``-``b`` ``(3, P, B * T)`` that move
+        at most ``move`` ``(P, B, T - 1)``: the (self pair, configuration) pairs ``(n,)``
+        each, ascending, where the two capsules' bounding spheres come near
+        (:func:`~torch_rwpo.collision.sweep.needed`), and how far both capsules of each
+        self pair move ``(Q, B, T - 1)``."""
+        M, B = a.shape[2], move.shape[1]
+        i, j = self.robot.pair_index[self._self_columns].unbind(1)  # (Q,)
+        move = move[i] + move[j]  # (Q, B, T - 1): both capsules move
+        with torch.no_grad():
+            c = (a + b) / 2  # (3, P, M)
+            gap = ((c[:, i] - c[:, j]).square().sum(0).sqrt()
+                   - (self._bound_radius[i] + self._bound_radius[j])[:, None])
+            qm = needed(gap.reshape(len(i), B, -1), move, self.margin).flatten()
+            qm = qm.nonzero()[:, 0]
+        return qm // M, qm % M, move  # ascending in (pair, b, t)
 
     def _kept_cost(self, d: torch.Tensor, pair: torch.Tensor, row: torch.Tensor,
                    m: torch.Tensor, move: torch.Tensor, B: int) -> torch.Tensor:

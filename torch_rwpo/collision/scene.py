@@ -123,6 +123,10 @@ class Scene(nn.Module):
     names : tuple of str
         ``(O,)`` the obstacles, in the order of the last dim of :meth:`distances`.
     unmodelled : tuple of str
+    bound_center, bound_half : torch.Tensor
+        ``(3, O - planes)`` buffers, coordinate-major: the centres and half-extents of the
+        axis-aligned boxes around the obstacles that are not planes, in the order of
+        :attr:`names` (the planes come first there).
     """
 
     def __init__(self, obstacles: Sequence[Obstacle], *, unmodelled: Sequence[str] = (),
@@ -149,6 +153,10 @@ class Scene(nn.Module):
             [self.capsule_position - axis, self.capsule_position + axis], 1).T.contiguous())
         solids = [_bounds(o) for o in self.obstacles[self._counts[0]:]]  # not the planes
         self.tree = BoxTree([lo for lo, _ in solids], [hi for _, hi in solids], **kw)
+        lo, hi = (torch.tensor([x[k] for x in solids], dtype=torch.float64).reshape(-1, 3).T
+                  for k in (0, 1))  # (3, O - planes) each
+        self.register_buffer("bound_center", ((lo + hi) / 2).to(**kw).contiguous())
+        self.register_buffer("bound_half", ((hi - lo) / 2).to(**kw).contiguous())
 
     def __len__(self) -> int:
         return len(self.obstacles)
