@@ -21,15 +21,18 @@ plane, 5 boxes, 24 capsules) plus its 3 self pairs:
     before it tests anything.
 ``sphere test, root box``
     Given the end points: each capsule's bounding sphere (about its segment's midpoint)
-    against the box around every solid obstacle (the tree's root) and against the floor,
+    against the box around every solid obstacle and against the floor,
     one test each: the least a broad phase does per capsule and configuration.
 ``sphere test, every obstacle``
     Given the end points: each bounding sphere against every obstacle's box and the
     floor, dense (no gathers: compiles), the number of (capsule, obstacle, configuration)
-    triples within the margin: a broad phase without a tree.
+    triples within the margin.
 ``sphere test, the cost's broad phase``
-    Given the end points: :meth:`Scene.near` as the eager cost calls it (the box tree, the
-    floor, the spheres' exact distances), without the motion between steps; eager only.
+    Given the end points: the broad phases the eager cost runs, as
+    :meth:`Clearance.forward` calls them (the motion bounds between steps, then
+    :func:`~torch_rwpo.collision.sweep.swept_pairs` for the scene and
+    :func:`~torch_rwpo.collision.sweep.needed` for the self pairs); the number of pairs
+    they keep; eager only.
 ``end points + root box test``, ``end points + every obstacle test``
     The two in one call from the configurations: compiled, one fused kernel that never
     writes the end points to memory.
@@ -110,9 +113,8 @@ def _sphere_tests(robot: RobotCollision, scene: Scene, margin: float):
     and the planes (one test each), ``dense=True`` against every solid's box and the
     planes; the number of (sphere, box or plane) pairs within ``margin``."""
     radius = (robot.radius + (robot.b - robot.a).norm(dim=-1) / 2)[:, None]  # (P, 1)
-    tree = scene.tree
-    lo = (tree.leaf_center - tree.leaf_half).amin(1)
-    hi = (tree.leaf_center + tree.leaf_half).amax(1)
+    lo = (scene.bound_center - scene.bound_half).amin(1)
+    hi = (scene.bound_center + scene.bound_half).amax(1)
     root_center, root_half = (lo + hi) / 2, (hi - lo) / 2
     normal = scene.plane_rotation[:, :, 2]  # (planes, 3)
     offset = (normal * scene.plane_position).sum(-1)
@@ -127,8 +129,9 @@ def _sphere_tests(robot: RobotCollision, scene: Scene, margin: float):
         c = (a + b) / 2
         near = sum(((normal[k, 0] * c[0] + normal[k, 1] * c[1] + normal[k, 2] * c[2]
                      - offset[k] - radius) < margin).sum() for k in range(len(normal)))
-        boxes = ([(tree.leaf_center[:, k], tree.leaf_half[:, k])
-                  for k in range(tree.n_leaves)] if dense else [(root_center, root_half)])
+        boxes = ([(scene.bound_center[:, k], scene.bound_half[:, k])
+                  for k in range(scene.bound_center.shape[1])] if dense
+                 else [(root_center, root_half)])
         for center, half in boxes:
             near = near + (box_gap(c, center, half) < margin).sum()
         return near
@@ -136,17 +139,14 @@ def _sphere_tests(robot: RobotCollision, scene: Scene, margin: float):
     return tests
 
 
-def _near(clearance: Clearance, a: torch.Tensor, b: torch.Tensor) -> int:
-    """The (obstacle, capsule, configuration) triples within the margin that the cost's
-    broad phase finds (:meth:`Scene.near`: the box tree, the floor, then the spheres' exact
-    distances) for capsules ``a``-``b`` ``(3, P, M)`` standing still: its sphere tests
-    without the motion between steps."""
-    P, M = a.shape[1:]
-    center = ((a + b) / 2).reshape(3, P * M)
-    radius = clearance._bound_radius.repeat_interleave(M)
-    obstacle, _ = clearance.scene.near(center, radius, torch.full_like(radius,
-                                                                       clearance.margin))
-    return len(obstacle)
+def _swept(clearance: Clearance, q: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> int:
+    """The (obstacle or self pair, configuration) pairs whose exact distance can add to the
+    cost, as :meth:`Clearance.forward` finds them for trajectories ``q`` ``(B, T, n)`` with
+    capsules ``a``-``b`` ``(3, P, B * T)``: the motion between steps, the scene's swept
+    bounds and the self pairs' bounding spheres."""
+    motion = (torch.diff(q, dim=-2).abs() @ clearance.robot.reach).permute(2, 0, 1)
+    kept = len(clearance._scene_pairs(a, b, motion)[0])
+    return kept + len(clearance._self_pairs(a, b, motion)[0])
 
 
 def throughput_rows(device: torch.device, repeats: int, compile_: bool,
@@ -183,7 +183,7 @@ def throughput_rows(device: torch.device, repeats: int, compile_: bool,
         "sphere test, every obstacle": lambda: spheres(a, b, dense=True),
         "end points + root box test": lambda: spheres(*robot.segments(qT), dense=False),
         "end points + every obstacle test": lambda: spheres(*robot.segments(qT), dense=True),
-        "sphere test, the cost's broad phase": lambda: _near(clearance, a, b),
+        "sphere test, the cost's broad phase": lambda: _swept(clearance, traj, a, b),
         "distances": lambda: clearance.distances(traj),
         "clearance cost": lambda: clearance(traj),
         "cost from every pair": every_pair,
