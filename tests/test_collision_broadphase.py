@@ -1,15 +1,12 @@
-"""The clearance cost's broad phase: the box tree and Scene.near find every near pair
-(checked against brute force over all pairs), the swept bounds of Clearance keep every
-pair that adds to the cost, and the cost with them equals the cost of every pair's exact
-distance, gradients included."""
+"""The clearance cost's broad phase: the swept bounds of Clearance keep every pair that
+adds to the cost (checked against every pair's exact distances), and the cost with them
+equals the cost of every pair's exact distance, gradients included."""
 
-import numpy as np
 import pytest
 import torch
 
 from torch_rwpo import Kinematics
 from torch_rwpo.collision import Clearance, Obstacle, RobotCollision, Scene
-from torch_rwpo.collision.broadphase import BoxTree
 from torch_rwpo.collision.sweep import swept_pairs
 
 
@@ -30,48 +27,6 @@ def _paths(kin, n, T, generator):
     start = lo + (hi - lo) * torch.rand(n, 1, 7, generator=generator, dtype=torch.float64)
     end = lo + (hi - lo) * torch.rand(n, 1, 7, generator=generator, dtype=torch.float64)
     return start + torch.linspace(0, 1, T, dtype=torch.float64)[:, None] * (end - start)
-
-
-@pytest.mark.parametrize("leaves", [1, 2, 17])
-def test_box_tree_finds_every_pair_closer_than_within(leaves):
-    rng = np.random.default_rng(leaves)
-    centre = rng.uniform(-1, 1, (leaves, 3))
-    half = rng.uniform(0.01, 0.4, (leaves, 3)) ** 2 * [[1, 1, 8]]  # some long and thin
-    tree = BoxTree(centre - half, centre + half, dtype=torch.float64)
-    x = rng.uniform(-1.5, 1.5, (3000, 3))
-    radius, within = rng.uniform(0, 0.1, 3000), rng.uniform(0, 0.2, 3000)
-    got = tree.candidates(*(torch.as_tensor(v) for v in (x.T, radius, within)))
-    got = set(zip(*(t.tolist() for t in got), strict=True))
-    # brute force: the distance of every centre from every box, less the radius
-    gap = np.linalg.norm(np.maximum(np.abs(x[:, None] - centre) - half, 0), axis=-1)
-    want = {(int(j), int(i)) for i, j in zip(*np.nonzero(gap - radius[:, None]
-                                                         < within[:, None]), strict=True)}
-    assert got == want and len(want) >= min(leaves, 10)
-    # spheres far from every box: no pair, as empty index tensors
-    far = torch.full((3, 5), 10.0, dtype=torch.float64)
-    leaf, query = tree.candidates(far, torch.zeros(5, dtype=torch.float64),
-                                  torch.zeros(5, dtype=torch.float64))
-    assert leaf.shape == query.shape == (0,) and leaf.dtype == query.dtype == torch.long
-
-
-def test_scene_near_keeps_every_sphere_within_reach(table):
-    g = torch.Generator().manual_seed(0)
-    x = torch.rand(3, 600, generator=g, dtype=torch.float64) * torch.tensor(
-        [[1.6], [1.8], [1.2]], dtype=torch.float64) - torch.tensor([[0.3], [0.9], [0.8]],
-                                                                   dtype=torch.float64)
-    radius = 0.02 + 0.1 * torch.rand(600, generator=g, dtype=torch.float64)
-    within = 0.05 * torch.rand(600, generator=g, dtype=torch.float64)
-    obstacle, index = table.near(x, radius, within)
-    key = (obstacle * 600 + index).tolist()
-    assert key == sorted(key)
-    # every pair's exact distance (a sphere: a capsule of no length)
-    d = table.distances(x.T[:, None], x.T[:, None], radius[:1] * 0)[:, 0] - radius[:, None]
-    i, o = (d < within[:, None]).nonzero().unbind(1)
-    assert set(zip(obstacle.tolist(), index.tolist(), strict=True)) == set(
-        zip(o.tolist(), i.tolist(), strict=True))
-    assert len(set(o.tolist())) >= 10  # the floor, table parts and U-shapes near some
-    with pytest.raises(ValueError, match=r"center must have shape \(3, N\)"):
-        table.near(x.T, radius, within)
 
 
 def _every_pair_cost(clearance, q):

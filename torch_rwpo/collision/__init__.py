@@ -6,9 +6,6 @@
   the robot's collision capsules from its own file, and its self-collision pairs.
 - :mod:`~torch_rwpo.collision.scene`: :class:`~torch_rwpo.collision.scene.Scene`, the
   obstacles, from Python or a MuJoCo scene file.
-- :mod:`~torch_rwpo.collision.broadphase`:
-  :class:`~torch_rwpo.collision.broadphase.BoxTree`, the obstacles' bounding boxes in a
-  tree, which finds the pairs near the margin (:meth:`Scene.near`).
 - :mod:`~torch_rwpo.collision.sweep`: the clearance cost's broad phase, bounds swept over
   each trajectory's steps, which keeps only the pairs whose exact distance can add to the
   cost.

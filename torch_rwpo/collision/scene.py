@@ -22,7 +22,6 @@ import torch
 from torch import nn
 
 from torch_rwpo.collision import distances as D
-from torch_rwpo.collision.broadphase import BoxTree
 
 __all__ = ["KINDS", "Obstacle", "Scene", "SCENES"]
 
@@ -152,7 +151,6 @@ class Scene(nn.Module):
         self.register_buffer("_capsule_ends", torch.cat(
             [self.capsule_position - axis, self.capsule_position + axis], 1).T.contiguous())
         solids = [_bounds(o) for o in self.obstacles[self._counts[0]:]]  # not the planes
-        self.tree = BoxTree([lo for lo, _ in solids], [hi for _, hi in solids], **kw)
         lo, hi = (torch.tensor([x[k] for x in solids], dtype=torch.float64).reshape(-1, 3).T
                   for k in (0, 1))  # (3, O - planes) each
         self.register_buffer("bound_center", ((lo + hi) / 2).to(**kw).contiguous())
@@ -281,43 +279,6 @@ class Scene(nn.Module):
                                                   radius[lo:hi],
                                                   obstacle[lo:hi] - first[k]))
         return torch.cat(parts) if parts else a.new_zeros(0)
-
-    def near(self, center: torch.Tensor, radius: torch.Tensor,
-             within: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """A broad phase: the (obstacle, sphere) pairs of spheres at ``center`` ``(3, N)``
-        (coordinate-major) with ``radius`` ``(N,)`` whose signed distance to the obstacle
-        is below ``within`` ``(N,)``.
-
-        The spheres are tested against the obstacles' bounding box tree
-        (:class:`~torch_rwpo.collision.broadphase.BoxTree`), the planes against every
-        sphere, and the pairs that remain by their exact signed distance. A solid inside
-        a sphere is at least as far from every obstacle as the sphere, so a pair left out
-        is at least ``within`` apart for every solid inside the sphere.
-
-        Returns
-        -------
-        obstacle, index : torch.Tensor
-            ``(n,)`` each, indices into :attr:`names` and into the spheres, in ascending
-            order of ``obstacle * N + index``. Not differentiable.
-        """
-        N = center.shape[-1]
-        if center.shape != (3, N) or radius.shape != (N,) or within.shape != (N,):
-            raise ValueError(f"near: center must have shape (3, N), radius and within (N,), "
-                             f"got {tuple(center.shape)}, {tuple(radius.shape)} and "
-                             f"{tuple(within.shape)}")
-        with torch.no_grad():
-            planes = self._counts[0]
-            leaf, index = self.tree.candidates(center, radius, within)
-            n = self.plane_rotation[:, :, 2]  # (planes, 3)
-            above = n @ center - (n * self.plane_position).sum(-1, keepdim=True) - radius
-            plane, on = (above < within).nonzero().unbind(1)
-            key = torch.sort(torch.cat([plane * N + on, (leaf + planes) * N + index])).values
-            obstacle, index = key // N, key % N
-            c = center.index_select(1, index).T
-            near = self.pair_distances(c, None, radius.index_select(0, index),
-                                       obstacle) < within.index_select(0, index)
-            near = near.nonzero()[:, 0]
-            return obstacle.index_select(0, near), index.index_select(0, near)
 
 
 def _bounds(obstacle: Obstacle) -> tuple[list[float], list[float]]:
