@@ -67,6 +67,39 @@ def test_scene_from_python_matches_closed_forms():
         Obstacle("x", "torus", (0, 0, 0))
 
 
+def test_bounds_hold_every_obstacle_and_are_the_closed_forms_when_aligned():
+    aligned = Scene([Obstacle("ball", "sphere", (1.0, 0, 0), size=(0.5,)),
+                     Obstacle.plane("floor", (0, 0, -1.0), (0, 0, 1)),
+                     Obstacle("crate", "box", (0, 2.0, 0), size=(0.5, 0.4, 0.3)),
+                     Obstacle.capsule_between("bar", (0, 0, 3.0), (0, 1.0, 3.0), 0.1),
+                     Obstacle("can", "cylinder", (0, 0, -5.0), size=(0.3, 0.2))],
+                    dtype=torch.float64)
+    # (3, 4): crate, ball, bar, can (the planes have none)
+    want_center = [[0, 1.0, 0, 0], [2.0, 0, 0.5, 0], [0, 0, 3.0, -5.0]]
+    want_half = [[0.5, 0.5, 0.1, 0.3], [0.4, 0.5, 0.6, 0.3], [0.3, 0.5, 0.1, 0.2]]
+    for dtype in (torch.float64, torch.float32):
+        scene = aligned.to(dtype)
+        assert scene.bound_center.dtype == scene.bound_half.dtype == dtype
+        torch.testing.assert_close(scene.bound_center, torch.tensor(want_center, dtype=dtype))
+        torch.testing.assert_close(scene.bound_half, torch.tensor(want_half, dtype=dtype))
+    # turned obstacles: every point inside one (its signed distance <= 0) is in its box
+    g = torch.Generator().manual_seed(0)
+    turn = torch.linalg.qr(torch.randn(4, 3, 3, generator=g, dtype=torch.float64)).Q.tolist()
+    scene = Scene([Obstacle("crate", "box", (0.1, 0.2, 0), turn[0], (0.3, 0.1, 0.2)),
+                   Obstacle("ball", "sphere", (-0.4, 0, 0.3), turn[1], (0.25,)),
+                   Obstacle("bar", "capsule", (0, -0.5, -0.2), turn[2], (0.1, 0.3)),
+                   Obstacle("can", "cylinder", (0.5, 0.4, 0.4), turn[3], (0.2, 0.3)),
+                   Obstacle.plane("floor", (0, 0, -0.9), (0.1, 0, 1))], dtype=torch.float64)
+    x = torch.rand(20_000, 3, generator=g, dtype=torch.float64) * 2 - 1
+    solid = torch.arange(1, 5).repeat_interleave(len(x))  # the planes come first
+    inside = scene.pair_distances(x.repeat(4, 1), None, torch.zeros(len(solid),
+                                                                    dtype=torch.float64),
+                                  solid).reshape(4, -1).T <= 0  # (N, 4)
+    gap = ((x[:, :, None] - scene.bound_center).abs() - scene.bound_half).amax(1)  # (N, 4)
+    assert (inside.sum(0) > 50).all()
+    assert (gap[inside] <= 1e-12).all()
+
+
 def test_geoms_the_scene_cannot_model_are_named(tmp_path):
     path = tmp_path / "scene.xml"
     path.write_text("""<mujoco><worldbody>
