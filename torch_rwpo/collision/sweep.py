@@ -14,7 +14,7 @@ everywhere else both terms are exactly zero, whatever ``d_t`` is, and so is thei
 gradient; and every stretch that can add to the cost has both its ends needed.
 
 :func:`swept_pairs` finds the needed (obstacle, capsule, configuration) triples of a batch
-of trajectories with few, large tensor operations and no tree walk: first one test per
+of trajectories with few, large tensor operations: first one test per
 (obstacle, capsule, trajectory) of the box around the capsule's bounding spheres at all
 its steps against the obstacle's box, then, for the triples that pass, the bounding
 spheres' distances from the obstacle's box at every step (planes: at every step of every
@@ -119,17 +119,17 @@ def swept_pairs(center: torch.Tensor, radius: torch.Tensor, motion: torch.Tensor
                            + box_half[:, :, None, None])  # (L, P, B)
             largest = motion.amax(-1) if T > 1 else motion.new_zeros(P, B)
             near = ((gap < margin + largest / 2) | (gap == 0)) & allowed[planes:, :, None]
-            leaf, p, b = near.nonzero().unbind(1)
+            box, p, b = near.nonzero().unbind(1)
             pb = p * B + b
             c = center.reshape(3, P * B, T).index_select(1, pb)  # (3, k, T)
-            s = _box_gap(c.sub_(box_center.index_select(1, leaf)[..., None]),
-                         box_half.index_select(1, leaf)[..., None]).sub_(radius[p, None])
+            s = _box_gap(c.sub_(box_center.index_select(1, box)[..., None]),
+                         box_half.index_select(1, box)[..., None]).sub_(radius[p, None])
             # a sphere that reaches into the box bounds nothing: the obstacle inside the
             # box can be deeper in the capsule than the sphere's radius
             s.masked_fill_(s < 0, -torch.inf)
             k, t = needed(s, motion.reshape(P * B, T - 1).index_select(0, pb),
                           margin).nonzero().unbind(1)
-            found.append((leaf.index_select(0, k) + planes, p.index_select(0, k),
+            found.append((box.index_select(0, k) + planes, p.index_select(0, k),
                           b.index_select(0, k) * T + t))
         if not found:
             empty = center.new_zeros(0, dtype=torch.long)
