@@ -146,7 +146,8 @@ def _swept(clearance: Clearance, q: torch.Tensor, a: torch.Tensor, b: torch.Tens
     bounds and the self pairs' bounding spheres."""
     motion = (torch.diff(q, dim=-2).abs() @ clearance.robot.reach).permute(2, 0, 1)
     kept = len(clearance._scene_pairs(a, b, motion)[0])
-    return kept + len(clearance._self_pairs(a, b, motion)[0])
+    i, j = clearance.robot.pair_index[clearance._self_columns].unbind(1)
+    return kept + len(clearance._self_pairs(a, b, motion, i, j)[0])
 
 
 def throughput_rows(device: torch.device, repeats: int, compile_: bool,

@@ -296,8 +296,8 @@ class Clearance(nn.Module):
         """The self-collision part of the cost ``(B,)``, as :meth:`_scene_cost`: exact
         distances for the pairs :meth:`_self_pairs` keeps."""
         (_, P, M), B = a.shape, motion.shape[0]
-        pair, m, move = self._self_pairs(a, b, motion.permute(2, 0, 1))
         i, j = self.robot.pair_index[self._self_columns].unbind(1)  # (Q,)
+        pair, m, move = self._self_pairs(a, b, motion.permute(2, 0, 1), i, j)
         r = self.robot.radius
 
         def ends(x, k):  # (3, n) of the capsules k (Q,) of the kept pairs
@@ -307,15 +307,16 @@ class Clearance(nn.Module):
                           r[j][pair])
         return self._kept_cost(d, pair, pair, m, move, B)
 
-    def _self_pairs(self, a: torch.Tensor, b: torch.Tensor, move: torch.Tensor
+    def _self_pairs(self, a: torch.Tensor, b: torch.Tensor, move: torch.Tensor,
+                    i: torch.Tensor, j: torch.Tensor
                     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """The self pairs' broad phase, of capsules ``a``-``b`` ``(3, P, B * T)`` that move
-        at most ``move`` ``(P, B, T - 1)``: the (self pair, configuration) pairs ``(n,)``
-        each, ascending, where the two capsules' bounding spheres come near
+        at most ``move`` ``(P, B, T - 1)``, for the self pairs of capsules ``i``, ``j``
+        ``(Q,)``: the (self pair, configuration) pairs ``(n,)`` each, ascending, where the
+        two capsules' bounding spheres come near
         (:func:`~torch_rwpo.collision.sweep.needed`), and how far both capsules of each
         self pair move ``(Q, B, T - 1)``."""
         M, B = a.shape[2], move.shape[1]
-        i, j = self.robot.pair_index[self._self_columns].unbind(1)  # (Q,)
         move = move[i] + move[j]  # (Q, B, T - 1): both capsules move
         with torch.no_grad():
             c = (a + b) / 2  # (3, P, M)
