@@ -382,7 +382,7 @@ CASES = [
      TypeError, r"generator must be a torch.Generator, a sequence of them \(one per task\) "
      r"or None, got str"),  # at iteration 1
     ("RWPO-compile-str", lambda _: RWPO(fx().promp64, [fx().vp64], compile="no", n_steps=20),
-     TypeError, r"compile must be True or False, got str 'no'"),  # compiled
+     TypeError, r"compile must be True, False or 'package', got str 'no'"),  # compiled
     ("RWPO-samples-too-large",
      lambda _: RWPO(fx().promp64, [fx().vp64], samples=10**9, n_steps=20), ValueError,
      r"samples = 1000000000: an RWPO iteration and its relevances \(S = 1000000000, O = 1, "

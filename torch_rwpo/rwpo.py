@@ -48,6 +48,7 @@ from torch_rwpo.objectives.path_order import (
     window_steps,
 )
 from torch_rwpo.objectives.via_point import check_objectives
+from torch_rwpo.packaged import PackagedOrEager
 from torch_rwpo.progress import Progress
 from torch_rwpo.promp import ProMP
 from torch_rwpo.relevance import (
@@ -250,14 +251,19 @@ class RWPO:
         Convergence stop: after at least ``2 * window`` iterations, stop once the mean
         distance of every objective, averaged over the last ``window`` iterations, changed by
         less than ``tol`` from the ``window`` before. Off when ``tol`` is None.
-    compile : bool
-        ``torch.compile`` the relevance evaluation (:meth:`distances`) and the iteration
-        (every objective's update, one graph): fused kernels instead of many small ops and
-        passes over memory, after a one-off compilation of a few seconds (cached on disk
-        by inductor for later processes); docs/performance.md says when it pays off. The
-        random numbers are drawn outside the graph, so ``generator`` keeps its meaning
-        and the results equal eager ones to rounding. Falls back to eager, with a
-        warning, where compilation fails.
+    compile : bool or "package"
+        True: ``torch.compile`` the relevance evaluation (:meth:`distances`) and the
+        iteration (every objective's update, one graph): fused kernels instead of many
+        small ops and passes over memory, after a one-off compilation of a few seconds
+        (cached on disk by inductor for later processes, which still import dynamo and
+        trace the iteration); docs/performance.md says when it pays off. ``"package"``:
+        the iteration (not the relevance evaluation) as an AOTInductor package
+        (:class:`~torch_rwpo.packaged.PackagedOrEager`), compiled by the first process on
+        a machine (about a minute) and loaded by every later one with the same task,
+        shapes, dtype, torch and ATen capability in milliseconds, without dynamo. Either
+        way the random numbers are drawn outside the graph, so ``generator`` keeps its
+        meaning and the results equal eager ones to rounding; and either falls back to
+        eager, with a warning, where compiling fails.
     generator : torch.Generator or sequence of torch.Generator, optional
         Source of all randomness: the same seed gives the same run. Checked here (a
         ``torch.Generator`` on the ProMP's device type), not at the first iteration. A
@@ -327,7 +333,10 @@ class RWPO:
             raise ValueError(f"generator holds {len(generator)} task generators but the "
                              f"ProMP's batch_shape {tuple(promp.batch_shape)} has {tasks} "
                              f"tasks: give one generator per task")
-        self.compile = check_bool(compile, "compile")
+        if not (isinstance(compile, bool) or isinstance(compile, str) and compile == "package"):
+            raise TypeError(f"compile must be True, False or 'package', got "
+                            f"{type(compile).__name__} {compile!r}")
+        self.compile = compile
         self.generator = generator
         # per-task streams ask for batch invariance: sums over samples in a fixed order
         self._ordered = isinstance(generator, TaskGenerators)
@@ -362,10 +371,18 @@ class RWPO:
         # the warning of a failed compilation points at the caller of run/compute_relevances
         self._evaluate = (CompiledOrEager(self._step_distances, what="the RWPO distances",
                                           options=options, stacklevel=3)
-                          if compile else self._step_distances)
-        self._update = (CompiledOrEager(self._iteration, what="the RWPO iteration",
-                                        options=options, stacklevel=2)
-                        if compile else self._iteration)
+                          if compile is True else self._step_distances)
+        if self.compile == "package":
+            # an AOTInductor package: only the first process on a machine compiles, a later
+            # one loads it without dynamo (docs/performance.md, "The compile cache")
+            self._evaluate = self._step_distances
+            self._packaged = PackagedOrEager(self._stacked_iteration, what="the RWPO iteration",
+                                             structure=self._package_structure, stacklevel=2)
+            self._update = self._packaged_iteration
+        else:
+            self._update = (CompiledOrEager(self._iteration, what="the RWPO iteration",
+                                            options=options, stacklevel=2)
+                            if compile else self._iteration)
 
 
     def _set_route(self, objectives) -> None:
@@ -657,6 +674,27 @@ class RWPO:
             costs.append(cost)
         distances = torch.stack(distances)
         return mean, var, distances, distances if self.penalties is None else torch.stack(costs)
+
+    def _stacked_iteration(self, mean, var, eps, sd_relevances, relevances):
+        """:meth:`_iteration` with the relevances and their square roots stacked
+        ``(O, *batch, N)``: a function of tensors alone, for the package."""
+        return self._iteration(mean, var, eps, sd_relevances.unbind(0), relevances.unbind(0))
+
+    def _packaged_iteration(self, mean, var, eps, sd_relevances, relevances):
+        """The iteration run from its AOTInductor package (``compile="package"``)."""
+        return self._packaged(mean, var, eps, torch.stack(sd_relevances),
+                              torch.stack(relevances))
+
+    def _package_structure(self) -> dict:
+        """What the packaged iteration reads besides its inputs (its constants): the
+        run's fingerprint without the settings that do not reach the iteration (the seed,
+        the relevance strategy, the stop), with the summation order and the tolerance of
+        the route's costs."""
+        out = {k: v for k, v in fingerprint(self).items()
+               if not k.startswith("relevance") and k not in
+               ("seed", "generator state", "tol", "window", "compile")}
+        out.update(ordered=self._ordered, reach_tolerance=self.reach_tolerance)
+        return out
 
     def _objective_update(self, i: int, mean, var, eps, sd_relevance, relevance, window):
         """The update of objective ``i``: samples ``w ~ N(mean, diag(var * f_o))`` from
