@@ -1,6 +1,6 @@
 """PackagedOrEager and RWPO(compile="package"): a second process loads the AOTInductor
-package of the iteration instead of compiling it, without importing dynamo; a changed task,
-shape or dtype gets a package of its own."""
+packages of the iteration and of the relevances' distances instead of compiling them,
+without importing dynamo; a changed task, shape or dtype gets a package of its own."""
 
 import json
 import os
@@ -20,7 +20,7 @@ from torch_rwpo.packaged import PackagedOrEager, package_dir
 # assignment in the graph), one with a phase, length and jerk penalties; float64.
 _TASK = """
 import torch
-from torch_rwpo import RWPO, ProMP, ViaPoint
+from torch_rwpo import RWPO, PCCRelevance, ProMP, ViaPoint
 from torch_rwpo.demos import synthetic_demos
 from torch_rwpo.objectives import Penalties
 
@@ -34,7 +34,8 @@ def task(compile, *, dtype=torch.float64, samples=24, shift=0.0):
     promp = ProMP(3, 6, dtype=dtype).fit(demos)
     targets = torch.tensor(TARGETS, dtype=dtype) + shift
     objectives = [ViaPoint(targets[0]), ViaPoint(targets[1]), ViaPoint(targets[2], phase=1.0)]
-    return RWPO(promp, objectives, samples=samples, n_steps=20, relevance="uniform",
+    return RWPO(promp, objectives, samples=samples, n_steps=20,
+                relevance=PCCRelevance(samples=64, chunk=32),
                 penalties=Penalties(length=0.1, jerk=10.0), compile=compile,
                 generator=torch.Generator().manual_seed(5))
 
@@ -55,9 +56,12 @@ path = opt._packaged.path(*example(opt))
 others = [task("package", shift=0.01), task("package", samples=25),
           task("package", dtype=torch.float32)]
 print(json.dumps({
-    "compiled": opt._packaged.compiled, "loaded": opt._packaged.loaded,
-    "failed": opt._packaged.failed, "path": path, "exists": os.path.exists(path),
+    "compiled": [p.compiled for p in (opt._packaged, opt._packaged_distances)],
+    "loaded": [p.loaded for p in (opt._packaged, opt._packaged_distances)],
+    "failed": opt._packaged.failed or opt._packaged_distances.failed,
+    "path": path, "exists": os.path.exists(path),
     "mean": result.promp.mean.tolist(), "distances": result.history.distance_mean.tolist(),
+    "relevances": result.relevances.tolist(),
     "dynamo": "torch._dynamo" in sys.modules, "inductor": "torch._inductor" in sys.modules,
     "others": [o._packaged.path(*example(o)) for o in others],
     "others exist": [os.path.exists(o._packaged.path(*example(o))) for o in others]}))
@@ -83,15 +87,17 @@ def test_a_second_process_loads_the_package_without_dynamo_and_a_changed_task_co
 
     first, first_err = process()
     assert not first["failed"], first_err
-    assert (first["compiled"], first["loaded"]) == (1, 0)
+    assert (first["compiled"], first["loaded"]) == ([1, 1], [0, 0])
     assert "compiling the RWPO iteration (AOTInductor package" in first_err
+    assert "compiling the RWPO distances (AOTInductor package" in first_err
     assert first["exists"] and first["path"].startswith(str(tmp_path / "cache" / "aoti"))
     second, second_err = process()
-    assert (second["compiled"], second["loaded"]) == (0, 1), second_err
+    assert (second["compiled"], second["loaded"]) == ([0, 0], [1, 1]), second_err
     assert f"loaded the RWPO iteration from {first['path']}" in second_err
     assert not second["dynamo"] and not second["inductor"]  # neither imported, nothing traced
     # the same package on the same inputs: the same run, bit for bit
     assert second["mean"] == first["mean"] and second["distances"] == first["distances"]
+    assert second["relevances"] == first["relevances"]
     # against the eager iteration: rounding only (float64)
     namespace: dict = {}
     exec(_TASK, namespace)
@@ -100,6 +106,9 @@ def test_a_second_process_loads_the_package_without_dynamo_and_a_changed_task_co
                                eager.promp.mean, rtol=1e-6, atol=0)
     torch.testing.assert_close(torch.tensor(first["distances"], dtype=torch.float64),
                                eager.history.distance_mean, rtol=1e-6, atol=0)
+    # relevances in [0, 1], of correlations: absolutely close
+    torch.testing.assert_close(torch.tensor(first["relevances"], dtype=torch.float64),
+                               eager.relevances, rtol=0, atol=1e-6)
     # another target, sample count or dtype: another package, none of them there
     assert len({first["path"], *second["others"]}) == 4
     assert second["others exist"] == [False, False, False]

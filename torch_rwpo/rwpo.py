@@ -257,9 +257,9 @@ class RWPO:
         small ops and passes over memory, after a one-off compilation of a few seconds
         (cached on disk by inductor for later processes, which still import dynamo and
         trace the iteration); docs/performance.md says when it pays off. ``"package"``:
-        the iteration (not the relevance evaluation) as an AOTInductor package
+        the iteration and the relevance evaluation as AOTInductor packages
         (:class:`~torch_rwpo.packaged.PackagedOrEager`), compiled by the first process on
-        a machine (about a minute) and loaded by every later one with the same task,
+        a machine (about a minute each) and loaded by every later one with the same task,
         shapes, dtype, torch and ATen capability in milliseconds, without dynamo. Either
         way the random numbers are drawn outside the graph, so ``generator`` keeps its
         meaning and the results equal eager ones to rounding; and either falls back to
@@ -375,7 +375,10 @@ class RWPO:
         if self.compile == "package":
             # an AOTInductor package: only the first process on a machine compiles, a later
             # one loads it without dynamo (docs/performance.md, "The compile cache")
-            self._evaluate = self._step_distances
+            self._packaged_distances = PackagedOrEager(
+                self._step_distances_tuple, what="the RWPO distances",
+                structure=self._package_structure, stacklevel=3)
+            self._evaluate = self._packaged_step_distances
             self._packaged = PackagedOrEager(self._stacked_iteration, what="the RWPO iteration",
                                              structure=self._package_structure, stacklevel=2)
             self._update = self._packaged_iteration
@@ -554,6 +557,15 @@ class RWPO:
         """:meth:`distances` at the steps (``between_steps=False``): what the updates
         optimise, and so what the relevances are computed on."""
         return self.distances(w, between_steps=False)
+
+    def _step_distances_tuple(self, w: torch.Tensor) -> tuple[torch.Tensor]:
+        """:meth:`_step_distances` as a one-tuple, for the package."""
+        return (self._step_distances(w),)
+
+    def _packaged_step_distances(self, w: torch.Tensor) -> torch.Tensor:
+        """:meth:`_step_distances` run from its package (``compile="package"``), one per
+        shape of ``w`` (the relevance strategies call it with one shape)."""
+        return self._packaged_distances(w)[0]
 
     def _route_costs(self, profiles) -> torch.Tensor:
         """``(M, ..., T)``: the route's distances per step, each divided by its via point's
