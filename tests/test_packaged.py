@@ -68,7 +68,7 @@ print(json.dumps({
 """
 
 
-def test_a_second_process_loads_the_package_without_dynamo_and_a_changed_task_compiles(
+def test_a_second_process_loads_the_packages_without_dynamo_and_a_changed_task_finds_none(
         tmp_path):
     require_compiler()
     env = {k: v for k, v in os.environ.items() if k != "ATEN_CPU_CAPABILITY"}
