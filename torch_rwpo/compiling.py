@@ -5,12 +5,13 @@ on stderr, once per function: what is being compiled, how long it took, and whet
 kernels came from the cache or were compiled into it (:func:`inductor_cache_dir`).
 
 Only the first process on a machine compiles: a later one finds inductor's FX graphs
-and AOTAutograd's artifacts in the cache and loads them (it still traces the function
-with dynamo, which takes about a second per function). Unless ``TORCHINDUCTOR_CACHE_DIR``
-is set, that cache is a folder of the user's cache (:func:`cache_dir`) per torch version
-and ATen CPU capability: inductor's own cache keys do not hold ``ATEN_CPU_CAPABILITY``,
-and kernels it generated for AVX2 fail to build on the portable path
-(``ATEN_CPU_CAPABILITY=default``). docs/performance.md says how to move or clear it.
+and AOTAutograd's artifacts in the cache and loads them (it still imports dynamo and
+traces the function, which takes seconds; :mod:`torch_rwpo.packaged` skips both).
+Unless ``TORCHINDUCTOR_CACHE_DIR`` is set, that cache is a folder of the user's cache
+(:func:`cache_dir`) per torch version and ATen CPU capability: inductor's own cache keys
+do not hold ``ATEN_CPU_CAPABILITY``, and kernels it generated for AVX2 fail to build on
+the portable path (``ATEN_CPU_CAPABILITY=default``). docs/performance.md says how to move
+or clear it.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from collections.abc import Callable
 
 import torch
 
-__all__ = ["CACHE_ENV", "CompiledOrEager", "cache_dir", "inductor_cache_dir"]
+__all__ = ["CACHE_ENV", "CompiledOrEager", "build_key", "cache_dir", "inductor_cache_dir"]
 
 #: The environment variable that moves :func:`cache_dir`.
 CACHE_ENV = "TORCH_RWPO_CACHE_DIR"
@@ -55,8 +56,15 @@ def inductor_cache_dir() -> str:
     path = os.environ.get("TORCHINDUCTOR_CACHE_DIR")
     if path and os.path.abspath(path) != os.path.abspath(default_cache_dir()):
         return os.path.abspath(path)
+    return os.path.join(cache_dir(), "inductor", build_key())
+
+
+def build_key() -> str:
+    """``<torch version>-<capability>``, a folder name (``2.13.0+cpu-AVX2``): what compiled
+    code is valid for. ``<capability>`` is ATen's CPU capability
+    (``torch.backends.cpu.get_cpu_capability()``)."""
     key = f"{torch.__version__}-{torch.backends.cpu.get_cpu_capability()}"
-    return os.path.join(cache_dir(), "inductor", re.sub(r'[\\/:*?"<>|]', "_", key))
+    return re.sub(r'[\\/:*?"<>|]', "_", key)
 
 
 def _use_inductor_cache_dir() -> str:

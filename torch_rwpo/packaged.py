@@ -35,7 +35,7 @@ from pathlib import Path
 import torch
 from torch.utils import _pytree as pytree
 
-from torch_rwpo.compiling import _use_inductor_cache_dir, cache_dir
+from torch_rwpo.compiling import _use_inductor_cache_dir, build_key, cache_dir
 
 __all__ = ["PackagedOrEager", "package_dir", "source_digest"]
 
@@ -44,8 +44,7 @@ def package_dir() -> str:
     """Where the packages lie: ``aoti/<torch version>-<capability>`` in
     :func:`~torch_rwpo.compiling.cache_dir` (``<capability>`` as in
     :func:`~torch_rwpo.compiling.inductor_cache_dir`). Read without creating it."""
-    key = f"{torch.__version__}-{torch.backends.cpu.get_cpu_capability()}"
-    return os.path.join(cache_dir(), "aoti", re.sub(r'[\\/:*?"<>|]', "_", key))
+    return os.path.join(cache_dir(), "aoti", build_key())
 
 
 @cache
