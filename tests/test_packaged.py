@@ -28,16 +28,16 @@ WAYPOINTS = [[0.0, 0.0, 1.0], [0.5, 0.3, 1.4], [1.0, -0.2, 1.1]]
 TARGETS = [[0.05, -0.05, 1.02], [0.5, 0.35, 1.35], [0.95, -0.15, 1.15]]
 
 
-def task(compile, *, dtype=torch.float64, samples=24, shift=0.0):
+def task(compile, *, dtype=torch.float64, samples=24, shift=0.0, seed=5, relevance=None):
     demos = synthetic_demos(torch.tensor(WAYPOINTS, dtype=dtype), n=8, noise=0.08,
                             generator=torch.Generator().manual_seed(0), dtype=dtype)
     promp = ProMP(3, 6, dtype=dtype).fit(demos)
     targets = torch.tensor(TARGETS, dtype=dtype) + shift
     objectives = [ViaPoint(targets[0]), ViaPoint(targets[1]), ViaPoint(targets[2], phase=1.0)]
     return RWPO(promp, objectives, samples=samples, n_steps=20,
-                relevance=PCCRelevance(samples=64, chunk=32),
+                relevance=relevance or PCCRelevance(samples=64, chunk=32),
                 penalties=Penalties(length=0.1, jerk=10.0), compile=compile,
-                generator=torch.Generator().manual_seed(5))
+                generator=torch.Generator().manual_seed(seed))
 
 
 def example(opt):
@@ -151,3 +151,21 @@ def test_a_failed_package_warns_once_then_runs_eagerly(monkeypatch, tmp_path):
         warnings.simplefilter("error")
         assert torch.equal(wrapped(x)[0], x + 1)  # eager, without trying again
     assert len(calls) == 1 and not os.listdir(tmp_path)
+
+
+def test_the_rwpo_key_ignores_the_seed_and_the_relevance_strategy_not_the_task(
+        monkeypatch, tmp_path):
+    monkeypatch.setenv("TORCH_RWPO_CACHE_DIR", str(tmp_path))
+    namespace: dict = {}
+    exec(_TASK, namespace)
+    task, example = namespace["task"], namespace["example"]
+
+    def path(opt):
+        return opt._packaged.path(*example(opt))
+
+    opt = task("package")
+    # neither reaches the graph
+    assert path(task("package", seed=6)) == path(opt)
+    assert path(task("package", relevance="uniform")) == path(opt)
+    assert path(task("package", shift=1e-9)) != path(opt)
+    assert not os.listdir(tmp_path)  # keys only: nothing compiled or written

@@ -369,12 +369,10 @@ class RWPO:
         # which pays off for the small per-iteration graphs (docs/performance.md)
         options = {"cpp_wrapper": True} if promp.device.type == "cpu" else None
         # the warning of a failed compilation points at the caller of run/compute_relevances
-        self._evaluate = (CompiledOrEager(self._step_distances, what="the RWPO distances",
-                                          options=options, stacklevel=3)
-                          if compile is True else self._step_distances)
-        if self.compile == "package":
-            # an AOTInductor package: only the first process on a machine compiles, a later
-            # one loads it without dynamo (docs/performance.md, "The compile cache")
+        if compile == "package":
+            # AOTInductor packages: only the first process on a machine compiles, a later
+            # one loads them without dynamo (docs/performance.md, "The compile cache")
+            self._package_key: dict | None = None
             self._packaged_distances = PackagedOrEager(
                 self._step_distances_tuple, what="the RWPO distances",
                 structure=self._package_structure, stacklevel=3)
@@ -382,10 +380,13 @@ class RWPO:
             self._packaged = PackagedOrEager(self._stacked_iteration, what="the RWPO iteration",
                                              structure=self._package_structure, stacklevel=2)
             self._update = self._packaged_iteration
+        elif compile:
+            self._evaluate = CompiledOrEager(self._step_distances, what="the RWPO distances",
+                                             options=options, stacklevel=3)
+            self._update = CompiledOrEager(self._iteration, what="the RWPO iteration",
+                                           options=options, stacklevel=2)
         else:
-            self._update = (CompiledOrEager(self._iteration, what="the RWPO iteration",
-                                            options=options, stacklevel=2)
-                            if compile else self._iteration)
+            self._evaluate, self._update = self._step_distances, self._iteration
 
 
     def _set_route(self, objectives) -> None:
@@ -698,15 +699,17 @@ class RWPO:
                               torch.stack(relevances))
 
     def _package_structure(self) -> dict:
-        """What the packaged iteration reads besides its inputs (its constants): the
-        run's fingerprint without the settings that do not reach the iteration (the seed,
-        the relevance strategy, the stop), with the summation order and the tolerance of
-        the route's costs."""
-        out = {k: v for k, v in fingerprint(self).items()
-               if not k.startswith("relevance") and k not in
-               ("seed", "generator state", "tol", "window", "compile")}
-        out.update(ordered=self._ordered, reach_tolerance=self.reach_tolerance)
-        return out
+        """What the packaged iteration and distances read besides their inputs (their
+        constants): the run's fingerprint without the settings that do not reach them (the
+        seed, the relevance strategy, the stop), with the summation order and the
+        tolerance of the route's costs. Computed once, by the first package's call."""
+        if self._package_key is None:
+            out = {k: v for k, v in fingerprint(self).items()
+                   if not k.startswith("relevance") and k not in
+                   ("seed", "generator state", "tol", "window", "compile")}
+            out.update(ordered=self._ordered, reach_tolerance=self.reach_tolerance)
+            self._package_key = out
+        return self._package_key
 
     def _objective_update(self, i: int, mean, var, eps, sd_relevance, relevance, window):
         """The update of objective ``i``: samples ``w ~ N(mean, diag(var * f_o))`` from
