@@ -25,7 +25,8 @@ from collections.abc import Callable
 
 import torch
 
-__all__ = ["CACHE_ENV", "CompiledOrEager", "build_key", "cache_dir", "inductor_cache_dir"]
+__all__ = ["CACHE_ENV", "CompiledOrEager", "build_key", "cache_dir", "inductor_cache_dir",
+           "use_inductor_cache_dir"]
 
 #: The environment variable that moves :func:`cache_dir`.
 CACHE_ENV = "TORCH_RWPO_CACHE_DIR"
@@ -67,7 +68,7 @@ def build_key() -> str:
     return re.sub(r'[\\/:*?"<>|]', "_", key)
 
 
-def _use_inductor_cache_dir() -> str:
+def use_inductor_cache_dir() -> str:
     """Point inductor at :func:`inductor_cache_dir` (it reads ``TORCHINDUCTOR_CACHE_DIR``
     whenever it opens its cache) and return it."""
     path = inductor_cache_dir()
@@ -118,7 +119,7 @@ class CompiledOrEager:
         self.report = report
         self.calls = 0
         # before torch.compile imports dynamo, which would set torch's default folder
-        _use_inductor_cache_dir()
+        use_inductor_cache_dir()
         self.compiled = torch.compile(fn, dynamic=dynamic, fullgraph=fullgraph,
                                       options=options)
 
@@ -139,7 +140,7 @@ class CompiledOrEager:
                 sys.stderr.write(f"torch_rwpo: compiling {self.what} (torch.compile, first "
                                  f"call) ... ")
                 sys.stderr.flush()
-            cache = _use_inductor_cache_dir() if first else ""
+            cache = use_inductor_cache_dir() if first else ""
             counts = _cache_counts() if first else (0, 0)
             tic = time.perf_counter()
             try:

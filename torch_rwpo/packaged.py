@@ -35,7 +35,7 @@ from pathlib import Path
 import torch
 from torch.utils import _pytree as pytree
 
-from torch_rwpo.compiling import _use_inductor_cache_dir, build_key, cache_dir
+from torch_rwpo.compiling import build_key, cache_dir, use_inductor_cache_dir
 
 __all__ = ["PackagedOrEager", "package_dir", "source_digest"]
 
@@ -198,7 +198,7 @@ class PackagedOrEager:
             def forward(self, *inputs):
                 return tuple(fn(*inputs))
 
-        _use_inductor_cache_dir()  # inductor's own cache, per capability, as for torch.compile
+        use_inductor_cache_dir()  # inductor's own cache, per capability, as for torch.compile
         from torch._inductor import aoti_compile_and_package
 
         with torch.inference_mode(False), torch.no_grad():
