@@ -429,6 +429,56 @@ def test_threads_and_compile_options_reach_the_run(tmp_path, capsys):
     assert _with_options(load_config(config), args).rwpo["compile"] is False
 
 
+def test_compile_package_reaches_rwpo_from_the_config_and_the_command_line(
+        tmp_path, capsys, monkeypatch):
+    import torch_rwpo.app.runner as runner
+
+    received = []
+
+    def spy(*args, compile, **kwargs):  # records the request, runs eagerly (no compiling)
+        received.append(compile)
+        return runner_rwpo(*args, compile=False, **kwargs)
+
+    runner_rwpo = runner.RWPO
+    monkeypatch.setattr(runner, "RWPO", spy)
+    text = ('[demos]\nscenario = "cartesian"\n[[via_points]]\ntarget = [0.0, 0.0, 1.0]\n'
+            '[rwpo]\niterations = 2\nsamples = 20\nn_steps = 20\nrelevance_samples = 100\n')
+    packaged, eager = tmp_path / "p.toml", tmp_path / "e.toml"
+    packaged.write_text(text + 'compile = "package"\n')
+    eager.write_text(text + "compile = false\n")
+    assert main(["run", str(packaged), "--out", str(tmp_path / "a")]) == 0
+    assert "(1 thread, AOTInductor packages)" in capsys.readouterr().out
+    assert main(["run", str(eager), "--out", str(tmp_path / "b"), "--compile=package"]) == 0
+    assert main(["run", str(eager), "--out", str(tmp_path / "c"), "--compile", "package"]) == 0
+    capsys.readouterr()
+    assert main(["run", str(packaged), "--out", str(tmp_path / "d"), "--no-compile"]) == 0
+    assert "(1 thread, eager)" in capsys.readouterr().out
+    assert received == ["package", "package", "package", False]
+
+
+@pytest.mark.parametrize("argv, value", [
+    (["--compile"], True), (["--no-compile"], False), (["--compile=package"], "package"),
+    (["--compile", "package"], "package"), ([], None)])
+def test_compile_flag_values(tmp_path, argv, value):
+    from torch_rwpo.app.cli import build_parser
+
+    for command in (["run", "c.toml"], ["demo"]):
+        assert build_parser().parse_args(command + argv).compile == value
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["run", "c.toml", "--compile=yes"], "argument --compile: expected nothing (torch.compile)"
+     " or 'package' (AOTInductor packages), got 'yes'"),
+    (["run", "--compile", "c.toml"], "got 'c.toml' (write --compile after the configuration"),
+    (["run", "c.toml", "--no-compile=package"], "argument --no-compile: ignored explicit"),
+    (["demo", "--compile", "--no-compile"], "--no-compile: not allowed with argument --compile"),
+])
+def test_compile_flag_mistakes_name_the_flag(capsys, argv, message):
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    assert exit_.value.code == 2 and message in " ".join(capsys.readouterr().err.split())
+
+
 @pytest.mark.outcome
 def test_a_stalled_route_is_run_again_and_the_table_says_so(tmp_path, capsys):
     """bench_quality's "3D far, 5 via" task 10 as a config: v1 and v2 stall at the default

@@ -74,6 +74,9 @@ def test_threads_and_compile(tmp_path):
     config = load_config(write(tmp_path, text + "compile = true\n"))
     assert config.threads == 2 and config.rwpo["compile"] is True
     assert config.to_dict()["threads"] == 2
+    package = load_config(write(tmp_path, JOINT_SPACE + 'compile = "package"\n'))
+    assert package.rwpo["compile"] == "package"
+    assert package.to_dict()["rwpo"]["compile"] == "package"
 
 
 
@@ -131,7 +134,12 @@ def test_demos_path_is_relative_to_the_config(tmp_path):
     (('name = "line"', 'name = "line"\nseed = -1'), "seed must be an integer in [0, 2**64)"),
     (('name = "line"', 'name = "line"\nthreads = 0'), "threads must be an integer >= 1"),
     (('name = "line"', 'name = "line"\nthreads = true'), "threads must be an integer"),
-    (('iterations = 3', 'compile = 1'), "[rwpo] compile must be true or false, got 1"),
+    (('iterations = 3', 'compile = 1'),
+     "[rwpo] compile must be true, false or 'package', got 1"),
+    (('iterations = 3', 'compile = "yes"'),
+     "[rwpo] compile must be true, false or 'package', got 'yes'"),
+    (('iterations = 3', 'compile = "true"'),
+     "[rwpo] compile must be true, false or 'package', got 'true'"),
 ])
 def test_mistakes_name_the_file_table_and_key(tmp_path, edit, message):
     text = JOINT_SPACE.replace(*edit)

@@ -173,7 +173,7 @@ def run(config, *, checkpoint_every: int | None = None, resume: bool = False,
     threads = "thread" if outcome.threads == 1 else "threads"
     line = (f"{config.name}: {method}, {space}, {result.iterations} iterations x "
             f"{config.rwpo['samples']} samples in {result.seconds:.2f} s "
-            f"({outcome.threads} {threads}, {'compiled' if config.rwpo['compile'] else 'eager'})")
+            f"({outcome.threads} {threads}, {_COMPILED[config.rwpo['compile']]})")
     if kin is not None:
         mean = result.promp.mean_trajectory(n_steps)
         lower, upper = kin.joint_limits
@@ -506,6 +506,19 @@ def _duration(text: str) -> float | str:
         raise argparse.ArgumentTypeError(f"expected seconds or 'auto', got {text!r}") from None
 
 
+#: How the run line names [rwpo] compile's values.
+_COMPILED = {False: "eager", True: "compiled", "package": "AOTInductor packages"}
+
+
+def _compile_mode(text: str) -> str:
+    """``--compile``'s value: ``package`` (``--compile`` alone is True)."""
+    if text == "package":
+        return text
+    raise argparse.ArgumentTypeError(
+        f"expected nothing (torch.compile) or 'package' (AOTInductor packages), got {text!r}"
+        " (write --compile after the configuration file, or --compile=package)")
+
+
 class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
     """Shows an option's default once: not where its help already says "(default",
     nor for defaults that say nothing (None: "not given", False of a flag)."""
@@ -525,10 +538,16 @@ def _add_run_options(p: argparse.ArgumentParser, default_out: str) -> None:
     p.add_argument("--samples", type=int, default=None,
                    help="override [rwpo] samples (per objective update)")
     p.add_argument("--seed", type=int, default=None, help="override the seed")
-    p.add_argument("--compile", action=argparse.BooleanOptionalAction, default=None,
-                   help="torch.compile the RWPO iteration (override [rwpo] compile; default: "
-                   "the config's, off in the demo): seconds of compilation on the first "
-                   "run, cached on disk, then faster iterations (docs/performance.md)")
+    compile = p.add_mutually_exclusive_group()
+    compile.add_argument("--compile", nargs="?", const=True, default=None, type=_compile_mode,
+                         metavar="package",
+                         help="torch.compile the RWPO iteration (override [rwpo] compile; "
+                         "default: the config's, off in the demo): seconds of compilation on "
+                         "the first run, cached on disk, then faster iterations; "
+                         "--compile=package: AOTInductor packages instead, which a later "
+                         "process loads without compiling (docs/performance.md)")
+    compile.add_argument("--no-compile", dest="compile", action="store_const", const=False,
+                         help="run the RWPO iteration eagerly (override [rwpo] compile)")
     p.add_argument("--scene", default=None, metavar="NAME|FILE",
                    help="keep the whole arm clear of a scene's obstacles: 'table', 'empty' "
                    "(no obstacles) or a MuJoCo scene file (override the config's scene; "

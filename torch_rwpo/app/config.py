@@ -64,7 +64,9 @@ end-effector positions), the via points and the hyperparameters::
     # tol = 1e-5                       # convergence stop (with window)
     # window = 10
     # reach_tolerance = 0.01           # a via point is reached within 1% of the task's scale
-    compile = false                    # torch.compile the iteration (docs/performance.md)
+    compile = false                    # true: torch.compile the iteration; "package":
+                                       #   AOTInductor packages that a later process loads
+                                       #   without compiling (docs/performance.md)
     condition = "ik"                   # with a robot: "ik" (IK conditioning first, the
                                        #   default) or "none"
 
@@ -206,7 +208,7 @@ _RWPO_KEYS = {
     "window": (int, 10, "an integer >= 1"),
     "reach_tolerance": ((int, float), 0.01, "a number > 0"),
     "condition": (str, None, "'ik' or 'none'"),
-    "compile": (bool, False, "true or false"),
+    "compile": ((bool, str), False, "true, false or 'package'"),
 }
 _RANGES = {
     "iterations": lambda v: v >= 1, "samples": lambda v: v >= 2, "beta": lambda v: v > 0,
@@ -220,6 +222,7 @@ _RANGES = {
     "phase": lambda v: 0 <= v <= 1, "seed": lambda v: 0 <= v < 2**64,
     "threads": lambda v: v >= 1, "margin": lambda v: v >= 0, "weight": lambda v: v >= 0,
     "substeps": lambda v: v >= 1,
+    "compile": lambda v: v is True or v is False or v == "package",
 }
 
 
