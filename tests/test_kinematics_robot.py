@@ -12,6 +12,7 @@ import torch
 import yourdfpy
 from compile_checks import compiled
 from optional_deps import require
+from torch._dynamo.utils import counters
 from urdf_reference import yourdfpy_poses
 
 from torch_rwpo import Kinematics
@@ -270,6 +271,29 @@ def test_compiled_matches_eager(generator):
         pos = kin.position(q)
     assert ("position", True) in kin._compiled and not kin._compile_failed
     assert torch.equal(pos, kin.position_joint_major(q.T.contiguous()).T)
+    # those two graphs serve every call that needs no gradient, whatever the grad mode
+    # or inference mode it comes in, or whether its input is a view or requires grad
+    # (dynamo guards on all of them: each made a graph of its own, 9 for these calls);
+    # only a contiguous inference tensor gets one more (its dispatch keys)
+    pos_jm = kin.position_joint_major(qT)
+    wide = torch.cat([qT, qT[:, :7]], dim=1)
+    grads = qT.clone().requires_grad_()
+    made = counters["stats"]["unique_graphs"]
+    for context in (torch.enable_grad, torch.no_grad, torch.inference_mode):
+        with context():
+            assert torch.equal(kin.position(q), pos)
+            assert torch.equal(kin.position_joint_major(qT), pos_jm)
+            assert torch.equal(kin.position_joint_major(qT.reshape(7, 512)), pos_jm)
+            assert torch.equal(kin.position_joint_major(wide[:, :512]), pos_jm)
+            if not torch.is_grad_enabled():
+                assert torch.equal(kin.position_joint_major(grads), pos_jm)
+    assert counters["stats"]["unique_graphs"] == made
+    with torch.inference_mode():  # a contiguous inference tensor: one more graph
+        assert torch.equal(kin.position_joint_major(qT.clone()), pos_jm)
+        assert torch.equal(kin.position_joint_major(qT.clone() + 0.0), pos_jm)
+        # one that is no view of its own layout is copied outside inference mode
+        assert torch.equal(kin.position_joint_major(wide.clone()[:, :512]), pos_jm)
+    assert counters["stats"]["unique_graphs"] == made + 1
 
 
 def test_each_chain_compiles_a_function_of_its_own(compile_calls, generic_urdf, generator):
@@ -324,8 +348,6 @@ def test_a_compiled_caller_traces_the_kernel_once(generator):
     # RWPO(compile=True) traces Kinematics.position into its own graph: the eager-work
     # count of compile_mode="auto" must stay out of it (dynamo guarded on the count and
     # compiled the caller again on every call, up to its recompile limit, then ran eagerly)
-    from torch._dynamo.utils import counters
-
     kin = Kinematics.iiwa14(compile_mode="auto", compile_min_batch=1, compile_after=10**9)
     eager = Kinematics.iiwa14(compile_mode="never")
     caller = torch.compile(lambda q: kin.position(q) * 2.0, fullgraph=True)

@@ -536,9 +536,17 @@ class Kinematics(nn.Module):
             compiled = self._compiled[key] = CompiledOrEager(
                 kernel, what="the kinematics kernel", fullgraph=True, dynamic=True,
                 stacklevel=4)
-        if rows:
-            return compiled(qT.T)[0]
-        return compiled(qT.contiguous())
+        # one graph per kernel and layout in every context: dynamo guards on the grad
+        # mode, on the dispatch keys (inference mode, and a copy made in it is an
+        # inference tensor), on requires_grad and on whether an input is a view (its
+        # base), so the call runs under one grad mode outside inference mode on a tensor
+        # that is no view. Only calls that need no gradient get here (_wants_compile), so
+        # the bits are those of a call in the caller's context; an inference tensor the
+        # caller made (RWPO's updates) still differs in its dispatch keys and gets a
+        # graph of its own.
+        with torch.inference_mode(False), torch.no_grad():
+            out = compiled((qT.T if rows else qT.contiguous()).detach())
+        return out[0] if rows else out
 
     @property
     def _compile_failed(self) -> bool:
