@@ -25,8 +25,10 @@ compile workers' time is not in it) changes less on a busy machine; both are pri
 The second table is one more process (on the same cache, so nothing compiles) that runs
 the three recipes in turns (:func:`timing.time_round_robin`, after a warm-up call each):
 the medians of ``--warm`` calls each, and their ratios to the eager one, measured in the
-same process. On the shared 2-core test machine the wall times swing by 2x between runs:
-compare the rows of one run, and the counts.
+same process, and the time pytorch-kinematics' FK takes for the configurations one call
+maps (its rate on one update's (256, 100) batch, timed in the same turns) over each. On
+the shared 2-core test machine the wall times swing by 2x between runs: compare the rows
+of one run, and the counts.
 
 Run::
 
@@ -81,8 +83,22 @@ kin = Kinematics.iiwa14()
 scenario = iiwa_table_scenario(kin)
 modes = [False, True, "package"]
 calls = [lambda c=c: iiwa_ik_rwpo(kin, scenario, compile=c) for c in modes]
+# pytorch-kinematics' FK on one update's batch, in the same turns (the issue's >= 200x)
+pk = Kinematics.iiwa14(backend="pk")
+q = torch.rand(256, 100, 7, generator=torch.Generator().manual_seed(0))
+calls.append(lambda: pk.position(q))
 n = int(sys.argv[1])
-print(json.dumps(time_round_robin(calls, [n] * len(calls))))
+medians = time_round_robin(calls, [n] * len(calls))
+mapped = [0]  # the configurations a call maps (every objective maps through position)
+position = Kinematics.position
+
+def counting(self, q):
+    mapped[0] += q.numel() // q.shape[-1]
+    return position(self, q)
+
+Kinematics.position = counting
+iiwa_ik_rwpo(kin, iiwa_table_scenario(kin))  # a scenario of its own: its map is counted
+print(json.dumps({"medians": medians[:-1], "pk_call": mapped[0] / (25600 / medians[-1])}))
 """
 KERNEL = """
 import json, time
@@ -164,11 +180,12 @@ def main() -> None:
                         "dynamo imported", "from the caches"], rows))
     print(f"\nthe warm recipe in one process (on that cache), in turns, median of "
           f"{args.warm} calls each, seconds wall; load average {os.getloadavg()[0]:.1f}")
-    eager = medians[0]
-    print(format_table(["recipe", "warm call (s)", "eager / this"],
-                       [[name, f"{t:.3f}", f"{eager / t:.2f}"] for name, t in zip(
-                           ["eager", "compile=True", 'compile="package"'], medians,
-                           strict=True)]))
+    eager, pk_call = medians["medians"][0], medians["pk_call"]
+    print(format_table(["recipe", "warm call (s)", "eager / this",
+                        "pk's FK of the call's configurations / this (target >= 200x)"],
+                       [[name, f"{t:.3f}", f"{eager / t:.2f}", f"{pk_call / t:.0f}x"]
+                        for name, t in zip(["eager", "compile=True", 'compile="package"'],
+                                           medians["medians"], strict=True)]))
 
 
 if __name__ == "__main__":
