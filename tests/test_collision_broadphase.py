@@ -35,6 +35,17 @@ def _every_pair_cost(clearance, q):
     return clearance.weight * ((short ** 2).sum((-2, -1)) + (between ** 2).sum((-2, -1)))
 
 
+def _assert_cost_is_every_pairs(clearance, q):
+    """The cost of ``q`` (requires grad) equals every pair's, and so do its gradients
+    (float64: 1e-12 and 1e-9); returns both costs."""
+    cost, want = clearance(q), _every_pair_cost(clearance, q)
+    torch.testing.assert_close(cost, want, rtol=1e-12, atol=1e-12)
+    grad, = torch.autograd.grad(cost.sum(), q)
+    want_grad, = torch.autograd.grad(want.sum(), q)
+    torch.testing.assert_close(grad, want_grad, rtol=1e-9, atol=1e-9)
+    return cost, want
+
+
 @pytest.mark.parametrize(("margin", "T", "substeps"), [(0.0, 12, 1), (0.03, 12, 1),
                                                        (0.1, 7, 2), (0.05, 1, 1)])
 def test_cost_with_the_broad_phase_equals_every_pairs_cost(iiwa, table, margin, T, substeps):
@@ -42,12 +53,8 @@ def test_cost_with_the_broad_phase_equals_every_pairs_cost(iiwa, table, margin, 
     clearance = Clearance(robot, table, margin=margin, weight=3.0, substeps=substeps,
                           ignore=[("iiwa_link_7", "u_left_bar")], broad_phase=0)
     q = _paths(kin, 4, T, torch.Generator().manual_seed(T)).requires_grad_(True)
-    cost, want = clearance(q), _every_pair_cost(clearance, q)
+    cost, want = _assert_cost_is_every_pairs(clearance, q)
     assert cost.shape == (4,) and (want > 0).sum() >= 3
-    torch.testing.assert_close(cost, want, rtol=1e-12, atol=1e-12)
-    grad, = torch.autograd.grad(cost.sum(), q)
-    want_grad, = torch.autograd.grad(want.sum(), q)
-    torch.testing.assert_close(grad, want_grad, rtol=1e-9, atol=1e-9)
 
 
 def test_broad_phase_cost_without_scene_pairs_and_in_float32(iiwa, table):
@@ -121,15 +128,11 @@ def test_cost_deep_inside_a_fat_obstacle_equals_every_pairs_cost(iiwa, fat, marg
     kin, robot = iiwa
     clearance = Clearance(robot, fat, margin=margin, weight=2.0, broad_phase=0)
     q = _paths(kin, 8, 9, torch.Generator().manual_seed(11)).requires_grad_(True)
-    cost, want = clearance(q), _every_pair_cost(clearance, q)
+    _, want = _assert_cost_is_every_pairs(clearance, q)
     d, _ = clearance.path_clearance(q)
     # deeper than the bounding sphere of any capsule is wide
     assert float(d.detach().min()) < -float(clearance._bound_radius.max())
     assert (want > 0).sum() >= 4
-    torch.testing.assert_close(cost, want, rtol=1e-12, atol=1e-12)
-    grad, = torch.autograd.grad(cost.sum(), q)
-    want_grad, = torch.autograd.grad(want.sum(), q)
-    torch.testing.assert_close(grad, want_grad, rtol=1e-9, atol=1e-9)
 
 
 def test_broad_phase_cost_gradcheck_batch_equals_loop(iiwa, fat):
